@@ -1,0 +1,422 @@
+"""Decomposition of model B into N uncertain third-order subsystems, and their bounds (spec §3).
+
+Subsystem i (0-based), model B in the additive-gravity form::
+
+    qddd_i = a_i . x_i + sum_{j != i} a_ij . x_j + b_i u_i + sum_{j != i} b_ij u_j + gamma_i
+
+with ``a_i[k] = (Psi_k)_ii``, ``a_ij[k] = (Psi_k)_ij`` (k = 0, 1, 2 for q, qd, qdd), ``b_i = (B_theta)_ii``,
+``b_ij = (B_theta)_ij``, ``gamma_i`` the gravity term.
+
+How the bounds are obtained (documented in docs/decomposition.md): every coefficient is evaluated at
+dense samples of the operating region Omega x Xi (uniform random points, all corners of the angle box
+at both payload ends, and the desired trajectory at both payload ends); each extreme is then refined by
+a bounded local optimisation (L-BFGS-B over the normalised box) started from the best sample, and the
+interval is finally inflated by ``inflation`` (default 5 %) of its width on each side. This is sound in
+practice, not a proof: the tests check containment at fresh random points of the region.
+
+Two bounding modes (spec Q5):
+
+* ``element`` (faithful default): each coefficient bounded on its own; nominal = midpoint.
+* ``ratio`` (the affine-in-b form of spec §13.3): the ratios to b_i are bounded (a_i/b_i, a_ij/b_i,
+  b_ij/b_i, gamma_i/b_i) and row 3 is regrouped as ``b_i (u_i + rbar_i . x_i) + ...`` with rbar the ratio
+  midpoint. The nominal pair (abar_i, bbar_i) stays the element midpoint (so K_i is the same as in
+  element mode: a nominal abar_i = bbar_i rbar_i would move the acceleration gain and destabilise the
+  true subsystems, the "pure ratio form" of spec §13.3). The self uncertainty becomes
+  ``delta_i (u_i + rbar_i . x_i) + H_i . x_i`` with the *correlated* residual
+  ``H_i = (a_i - abar_i - (b_i - bbar_i) rbar_i) / bbar_i``, bounded by sampling; it is small on a
+  geared arm because a_i ~ b_i rbar_i, and ``u_i + rbar_i . x_i`` is small because the voltage mostly
+  balances back-emf. The interconnection terms are the same in both modes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize
+
+from manipctl.decomposition.region import OperatingRegion
+from manipctl.dynamics.integrated import IntegratedModel
+from manipctl.errors import ConfigError, DesignError
+
+__all__ = ["Interval", "Decomposition", "SubsystemConstants", "decompose", "coefficients_at",
+           "BOUNDS_MODES"]
+
+BOUNDS_MODES = ("element", "ratio")
+
+
+def _ro(a) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class Interval:
+    """Element-wise interval [lo, hi] of an array of coefficients."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "lo", _ro(self.lo))
+        object.__setattr__(self, "hi", _ro(self.hi))
+
+    @property
+    def mid(self) -> np.ndarray:
+        return 0.5 * (self.lo + self.hi)
+
+    @property
+    def half(self) -> np.ndarray:
+        """Half-width (the spec's r, s)."""
+        return 0.5 * (self.hi - self.lo)
+
+    @property
+    def abs_max(self) -> np.ndarray:
+        return np.maximum(np.abs(self.lo), np.abs(self.hi))
+
+    def contains(self, values: np.ndarray) -> np.ndarray:
+        """Boolean array: lo <= values <= hi (values broadcast against the interval)."""
+        return (values >= self.lo) & (values <= self.hi)
+
+    def to_dict(self) -> dict:
+        return {"min": self.lo.tolist(), "max": self.hi.tolist()}
+
+
+@dataclass(frozen=True)
+class SubsystemConstants:
+    """Normalised bounding constants of every subsystem for one bounding mode (spec §3.3-3.4).
+
+    The lumped uncertainty of subsystem i, relative to the nominal pair (abar_i, bbar_i), is::
+
+        e_i = delta_i (u_i + w_i . x_i) + h_i . x_i + sum_j g_ij . x_j + sum_j beta_ij u_j
+              + gamma_i / bbar_i - u_ff_i,        u_ff_i = (qddd_di - abar_i . x_di) / bbar_i
+
+    with |delta_i| <= delta_bar_i, |h_i[k]| <= h[i, k], |g_ij[k]| <= g[i, j, k], |beta_ij| <= beta[i, j],
+    |gamma_i / bbar_i| <= gamma[i]. ``w_i`` is 0 in element mode and rbar_i in ratio mode.
+
+    Attributes
+    ----------
+    mode : str
+    a_nominal : (N, 3)   nominal row abar_i
+    b_nominal : (N,)     bbar_i
+    delta_bar : (N,)     < 1
+    w : (N, 3)
+    h : (N, 3)           component bounds of the self uncertainty
+    g : (N, N, 3)        component bounds of the interconnections (zero diagonal)
+    beta : (N, N)        input-coupling bounds (zero diagonal)
+    gamma : (N,)         gravity bound divided by bbar_i
+    """
+
+    mode: str
+    a_nominal: np.ndarray
+    b_nominal: np.ndarray
+    delta_bar: np.ndarray
+    w: np.ndarray
+    h: np.ndarray
+    g: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+
+    def __post_init__(self):
+        for name in ("a_nominal", "b_nominal", "delta_bar", "w", "h", "g", "beta", "gamma"):
+            object.__setattr__(self, name, _ro(getattr(self, name)))
+
+    @property
+    def n(self) -> int:
+        return self.b_nominal.size
+
+    @property
+    def A_nominal(self) -> np.ndarray:
+        """Nominal companion matrices, (N, 3, 3)."""
+        A = np.zeros((self.n, 3, 3))
+        A[:, 0, 1] = A[:, 1, 2] = 1.0
+        A[:, 2, :] = self.a_nominal
+        return A
+
+    @property
+    def h_hat(self) -> np.ndarray:
+        """Spec's h^_i = ||h_i|| (Euclidean norm of the component bounds), (N,)."""
+        return np.linalg.norm(self.h, axis=1)
+
+    @property
+    def g_hat(self) -> np.ndarray:
+        """Spec's g^_ij = ||g_ij||, (N, N)."""
+        return np.linalg.norm(self.g, axis=2)
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """Bounds of every subsystem coefficient over Omega x Xi (frozen). See the module docstring.
+
+    Attributes (intervals; arrays indexed [i], [i, k], [i, j] or [i, j, k], 0-based)
+    ----------
+    a : Interval (N, 3)            a^i_3k
+    a_inter : Interval (N, N, 3)   a^ij_3k (zero diagonal)
+    b : Interval (N,)              b^i (all > 0)
+    b_inter : Interval (N, N)      b^ij (zero diagonal)
+    gamma : Interval (N,)          gamma_i
+    ratio_a : Interval (N, 3)      a^i_3k / b^i
+    ratio_b : Interval (N, N)      b^ij / b^i
+    ratio_gamma : Interval (N,)    gamma_i / b^i
+    h_ratio : Interval (N, 3)      (a^i_3k - abar_ik - (b^i - bbar_i) rbar_ik) / bbar_i, rbar = ratio_a.mid
+    matching_residual : float      max |rows 1-2 of model B minus the integrator chain| (0: matched)
+    model_a_unmatched : float      max |config-dependent part of model A's qd rows| (> 0: A is unmatched)
+    """
+
+    robot_name: str
+    n: int
+    region: OperatingRegion
+    gravity_form: str
+    a: Interval
+    a_inter: Interval
+    b: Interval
+    b_inter: Interval
+    gamma: Interval
+    ratio_a: Interval
+    ratio_b: Interval
+    ratio_gamma: Interval
+    h_ratio: Interval
+    matching_residual: float
+    model_a_unmatched: float
+    n_samples: int
+    inflation: float
+    seed: int
+    polished: bool
+    notes: tuple[str, ...] = field(default=())
+    joint_names: tuple[str, ...] = field(default=())
+    # the raw samples (kept for the centralized design's matrix bounds; not part of equality or repr)
+    samples_z: np.ndarray | None = field(default=None, compare=False, repr=False)
+    samples_A3: np.ndarray | None = field(default=None, compare=False, repr=False)
+    samples_B: np.ndarray | None = field(default=None, compare=False, repr=False)
+    samples_gamma: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    def constants(self, mode: str = "element") -> SubsystemConstants:
+        """The normalised constants of spec §3.4 for bounding ``mode`` ('element' or 'ratio')."""
+        if mode not in BOUNDS_MODES:
+            raise ConfigError(f"bounds: must be one of {BOUNDS_MODES} (got {mode!r})")
+        n = self.n
+        bbar = self.b.mid
+        delta_bar = self.b.half / bbar
+        off = ~np.eye(n, dtype=bool)
+        g = self.a_inter.abs_max / bbar[:, None, None] * off[:, :, None]
+        beta = self.b_inter.abs_max / bbar[:, None] * off
+        gamma = self.gamma.abs_max / bbar
+        if mode == "element":
+            a_nom = self.a.mid
+            w = np.zeros((n, 3))
+            h = self.a.half / bbar[:, None]
+        else:
+            a_nom = self.a.mid
+            w = self.ratio_a.mid
+            h = self.h_ratio.abs_max
+        return SubsystemConstants(mode=mode, a_nominal=a_nom, b_nominal=bbar, delta_bar=delta_bar, w=w, h=h,
+                                  g=g, beta=beta, gamma=gamma)
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable summary (bounds tables, both modes' constants)."""
+        out = {
+            "robot": self.robot_name, "n": self.n, "region": self.region.describe(),
+            "gravity_form": self.gravity_form, "n_samples": self.n_samples, "inflation": self.inflation,
+            "seed": self.seed, "polished": self.polished,
+            "a": self.a.to_dict(), "a_inter": self.a_inter.to_dict(), "b": self.b.to_dict(),
+            "b_inter": self.b_inter.to_dict(), "gamma": self.gamma.to_dict(),
+            "ratio_a": self.ratio_a.to_dict(), "ratio_b": self.ratio_b.to_dict(),
+            "ratio_gamma": self.ratio_gamma.to_dict(), "h_ratio": self.h_ratio.to_dict(),
+            "matching_residual": self.matching_residual, "model_a_unmatched": self.model_a_unmatched,
+            "notes": list(self.notes),
+        }
+        for mode in BOUNDS_MODES:
+            c = self.constants(mode)
+            out[f"constants_{mode}"] = {
+                "a_nominal": c.a_nominal.tolist(), "b_nominal": c.b_nominal.tolist(),
+                "delta_bar": c.delta_bar.tolist(), "h_hat": c.h_hat.tolist(), "g_hat": c.g_hat.tolist(),
+                "beta_hat": c.beta.tolist(), "gamma_hat": c.gamma.tolist(),
+            }
+        return out
+
+
+# -------------------------------------------------------------------------------------------------
+def coefficients_at(model: IntegratedModel, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Subsystem coefficients at one point ``z = (q, qd, qdd, payload)`` of the region.
+
+    Returns ``A3`` (N, N, 3) with ``A3[i, j, k] = (Psi_k)_ij``, ``Bth`` (N, N) = H^{-1} K_u and
+    ``gam`` (N,) = gamma.
+    """
+    n = model.n
+    q, qd, qdd, m = z[:n], z[n:2 * n], z[2 * n:3 * n], float(z[3 * n])
+    mb = model.matrices_b(model.stack_state(q, qd, qdd), m)
+    A3 = np.stack([mb.Psi0, mb.Psi1, mb.Psi2], axis=2)
+    return A3, mb.B_theta, mb.gamma
+
+
+def _flat(model, z, rbar=None, bbar=None, abar=None) -> np.ndarray:
+    """All coefficients at z as one vector (the order of :func:`_split`)."""
+    A3, B, g = coefficients_at(model, z)
+    bd = np.diag(B)
+    parts = [A3.ravel(), B.ravel(), g, (A3 / bd[:, None, None]).ravel(), (B / bd[:, None]).ravel(), g / bd]
+    if rbar is not None:
+        idx = np.arange(model.n)
+        parts.append(((A3[idx, idx, :] - abar - (bd - bbar)[:, None] * rbar) / bbar[:, None]).ravel())
+    return np.concatenate(parts)
+
+
+def _split(n: int, v: np.ndarray) -> dict[str, np.ndarray]:
+    sizes = [("A3", (n, n, 3)), ("B", (n, n)), ("g", (n,)), ("RA", (n, n, 3)), ("RB", (n, n)), ("RG", (n,)),
+             ("H", (n, 3))]
+    out, off = {}, 0
+    for name, shape in sizes:
+        size = int(np.prod(shape))
+        if off + size > v.shape[-1]:
+            break
+        out[name] = v[..., off:off + size].reshape(v.shape[:-1] + shape)
+        off += size
+    return out
+
+
+def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx=None, maxiter=40):
+    """Refine min and max of each selected coefficient by L-BFGS-B from the best sample."""
+    lo_box, hi_box = region.lower, region.upper
+    span = np.where(hi_box > lo_box, hi_box - lo_box, 1.0)
+    fixed = hi_box <= lo_box
+    vmin = values.min(axis=0).copy()
+    vmax = values.max(axis=0).copy()
+    for e in idx:
+        col = values[:, e]
+        if np.ptp(col) == 0.0 and np.all(col == 0.0):
+            continue  # structurally zero (e.g. a^i_31 in the additive form)
+        for sign in (+1.0, -1.0):
+            k = int(np.argmin(sign * col))
+            x0 = (samples[k] - lo_box) / span
+
+            def f(x, e=e, sign=sign):
+                z = lo_box + np.where(fixed, 0.0, x) * span
+                return sign * _flat(model, z, rbar, bbar, abar)[e]
+
+            res = minimize(f, x0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * x0.size,
+                           options={"maxiter": maxiter, "eps": 1e-7})
+            if np.isfinite(res.fun):
+                if sign > 0:
+                    vmin[e] = min(vmin[e], res.fun)
+                else:
+                    vmax[e] = max(vmax[e], -res.fun)
+    return vmin, vmax
+
+
+def decompose(model: IntegratedModel, region: OperatingRegion, *, samples: int = 20000, inflation: float = 0.05,
+              seed: int = 0, polish: bool = True, trajectory=None) -> Decomposition:
+    """Bound every subsystem coefficient over ``region`` (see the module docstring).
+
+    Parameters
+    ----------
+    model : IntegratedModel
+    region : OperatingRegion
+    samples : int
+        Number of uniform random points (>= 100); corners and trajectory points come on top.
+    inflation : float
+        Fraction of each interval's width added on each side (>= 0).
+    seed : int
+        Seed of the sampling (the result is deterministic for a given seed).
+    polish : bool
+        Refine each extreme by a local bounded optimisation.
+    trajectory : Trajectory, optional
+        Desired trajectory whose states are added to the samples at both payload ends.
+
+    Raises
+    ------
+    DesignError
+        If some b_i^min <= 0 (input gain not sign-definite: no design is possible).
+    """
+    if samples < 100:
+        raise ConfigError(f"decompose: samples must be >= 100 (got {samples})")
+    if not (0.0 <= inflation <= 1.0):
+        raise ConfigError(f"decompose: inflation must be in [0, 1] (got {inflation})")
+    if region.n != model.n:
+        raise ConfigError(f"decompose: region has {region.n} joints, model has {model.n}")
+    n = model.n
+    rng = np.random.default_rng(seed)
+    pts = [region.sample(rng, samples), region.corners(rng)]
+    if trajectory is not None:
+        s = trajectory.evaluate(np.linspace(0.0, trajectory.duration, 201))
+        for m in region.payload:
+            pts.append(np.column_stack([s.q, s.qd, s.qdd, np.full(len(s.t), m)]))
+    Z = np.vstack(pts)
+    V = np.array([_flat(model, z) for z in Z])
+    parts = _split(n, V)
+    bd = np.einsum("sii->si", parts["B"])
+    if np.any(bd <= 0):
+        i = int(np.argwhere(bd <= 0)[0, 1])
+        raise DesignError(f"decompose: b_{i + 1} = (H^-1 K_u)_ii <= 0 at a sampled point: the input gain "
+                          f"of joint {model.robot.joint_names[i]!r} is not sign-definite; no design exists")
+    notes = []
+    idx_all = np.arange(V.shape[1])
+    if polish:
+        vmin, vmax = _polish(model, region, V, Z, idx=idx_all)
+    else:
+        vmin, vmax = V.min(axis=0), V.max(axis=0)
+
+    def interval(lo, hi):
+        w = hi - lo
+        return lo - inflation * w, hi + inflation * w
+
+    lo_all, hi_all = interval(vmin, vmax)
+    lo, hi = _split(n, lo_all), _split(n, hi_all)
+    if np.any(lo["B"].diagonal() <= 0):
+        raise DesignError("decompose: after inflation some b_i^min <= 0; the input gain is too uncertain "
+                          f"(b_min = {lo['B'].diagonal().tolist()})")
+    ii = np.arange(n)
+    off = ~np.eye(n, dtype=bool)
+    a = Interval(lo["A3"][ii, ii, :], hi["A3"][ii, ii, :])
+    a_inter = Interval(lo["A3"] * off[:, :, None], hi["A3"] * off[:, :, None])
+    b = Interval(lo["B"].diagonal(), hi["B"].diagonal())
+    b_inter = Interval(lo["B"] * off, hi["B"] * off)
+    gamma = Interval(lo["g"], hi["g"])
+    ratio_a = Interval(lo["RA"][ii, ii, :], hi["RA"][ii, ii, :])
+    ratio_b = Interval(lo["RB"] * off, hi["RB"] * off)
+    ratio_gamma = Interval(lo["RG"], hi["RG"])
+    # correlated self residual of the ratio mode, with rbar fixed from the ratio bounds
+    rbar, bbar, abar = ratio_a.mid, b.mid, a.mid
+    hvals = np.array([((A3[ii, ii, :] - abar - (np.diag(Bm) - bbar)[:, None] * rbar) / bbar[:, None]).ravel()
+                      for A3, Bm in zip(parts["A3"], parts["B"])])
+    if polish:
+        full = np.hstack([V, hvals])
+        start = V.shape[1]
+        hmin, hmax = _polish(model, region, full, Z, rbar=rbar, bbar=bbar, abar=abar,
+                             idx=np.arange(start, start + 3 * n))
+        hmin, hmax = hmin[start:], hmax[start:]
+    else:
+        hmin, hmax = hvals.min(axis=0), hvals.max(axis=0)
+    hlo, hhi = interval(hmin, hmax)
+    h_ratio = Interval(hlo.reshape(n, 3), hhi.reshape(n, 3))
+    # matching: rows 1-2 of model B are exact integrator chains (spec §3.3); model A is not matched
+    match_res, a_unmatched = _matching(model, Z[: min(200, len(Z))])
+    if model.gravity_form == "factored":
+        notes.append("gravity in the factored form G = Gbar q (a^i_31 carries gravity)")
+    return Decomposition(robot_name=model.robot.name, n=n, region=region, gravity_form=model.gravity_form,
+                         a=a, a_inter=a_inter, b=b, b_inter=b_inter, gamma=gamma, ratio_a=ratio_a,
+                         ratio_b=ratio_b, ratio_gamma=ratio_gamma, h_ratio=h_ratio,
+                         matching_residual=match_res, model_a_unmatched=a_unmatched, n_samples=len(Z),
+                         inflation=inflation, seed=seed, polished=polish, notes=tuple(notes),
+                         joint_names=tuple(model.robot.joint_names),
+                         samples_z=_ro(Z), samples_A3=_ro(parts["A3"]), samples_B=_ro(parts["B"]),
+                         samples_gamma=_ro(parts["g"]))
+
+
+def _matching(model: IntegratedModel, Z: np.ndarray) -> tuple[float, float]:
+    n = model.n
+    chain = np.zeros((3 * n, 3 * n))
+    for i in range(n):
+        chain[3 * i, 3 * i + 1] = chain[3 * i + 1, 3 * i + 2] = 1.0
+    rows12 = np.array([r for i in range(n) for r in (3 * i, 3 * i + 1)])
+    res, unmatched = 0.0, 0.0
+    for z in Z:
+        q, qd, qdd, m = z[:n], z[n:2 * n], z[2 * n:3 * n], float(z[3 * n])
+        mb = model.matrices_b(model.stack_state(q, qd, qdd), m)
+        res = max(res, float(np.abs(mb.A[rows12] - chain[rows12]).max()), float(np.abs(mb.B[rows12]).max()),
+                  float(np.abs(mb.c[rows12]).max()))
+        ia = model.current_from_acceleration(q, qd, qdd, m)
+        ma = model.matrices_a(model.stack_state(q, qd, ia), m)
+        # in model A the configuration-dependent terms sit in the qd rows, where u does not enter
+        vel_rows = np.arange(1, 3 * n, 3)
+        unmatched = max(unmatched, float(np.abs(ma.A[vel_rows]).max()), float(np.abs(ma.c[vel_rows]).max()))
+    return res, unmatched

@@ -1,0 +1,124 @@
+"""The operating region Omega x Xi over which the decomposition is bounded (spec §3.2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from manipctl.description.robot import Robot
+from manipctl.errors import ConfigError
+
+__all__ = ["OperatingRegion", "region_from_trajectory", "region_from_limits"]
+
+
+def _box(lo, hi, name: str) -> np.ndarray:
+    box = np.stack([np.asarray(lo, float), np.asarray(hi, float)], axis=1)
+    if not np.all(np.isfinite(box)):
+        raise ConfigError(f"region.{name}: bounds must be finite (got {box.tolist()})")
+    if np.any(box[:, 0] > box[:, 1]):
+        raise ConfigError(f"region.{name}: lower bound above upper bound (got {box.tolist()})")
+    box.setflags(write=False)
+    return box
+
+
+@dataclass(frozen=True)
+class OperatingRegion:
+    """Box of joint states times a payload interval.
+
+    Attributes
+    ----------
+    q, qd, qdd : ndarray, shape (N, 2)
+        Lower and upper ends per joint: rad, rad/s, rad/s^2.
+    payload : tuple (lo, hi)
+        Payload mass interval Xi, kg.
+    origin : str
+        How the box was made (for reports).
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    payload: tuple[float, float]
+    origin: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "q", _box(self.q[:, 0], self.q[:, 1], "q"))
+        object.__setattr__(self, "qd", _box(self.qd[:, 0], self.qd[:, 1], "qd"))
+        object.__setattr__(self, "qdd", _box(self.qdd[:, 0], self.qdd[:, 1], "qdd"))
+        lo, hi = (float(v) for v in self.payload)
+        if not (np.isfinite(lo) and np.isfinite(hi)) or lo < 0 or lo > hi:
+            raise ConfigError(f"region.payload: need 0 <= lo <= hi, finite (got {self.payload})")
+        object.__setattr__(self, "payload", (lo, hi))
+
+    @property
+    def n(self) -> int:
+        return self.q.shape[0]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower corner of the (3N + 1)-dimensional box (q, qd, qdd, payload)."""
+        return np.concatenate([self.q[:, 0], self.qd[:, 0], self.qdd[:, 0], [self.payload[0]]])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.concatenate([self.q[:, 1], self.qd[:, 1], self.qdd[:, 1], [self.payload[1]]])
+
+    def sample(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        """Uniform samples of the box, shape (count, 3N + 1): columns q, qd, qdd, payload."""
+        lo, hi = self.lower, self.upper
+        return lo + (hi - lo) * rng.random((count, lo.size))
+
+    def corners(self, rng: np.random.Generator) -> np.ndarray:
+        """All 2^N corners of the angle box at both payload ends, with qd, qdd at random box vertices."""
+        n = self.n
+        rows = []
+        for bits in range(2**n):
+            sel = np.array([(bits >> k) & 1 for k in range(n)])
+            q = self.q[np.arange(n), sel]
+            for m in self.payload:
+                vd = self.qd[np.arange(n), rng.integers(0, 2, n)]
+                va = self.qdd[np.arange(n), rng.integers(0, 2, n)]
+                rows.append(np.concatenate([q, vd, va, [m]]))
+        return np.array(rows)
+
+    def describe(self) -> dict:
+        return {"q": self.q.tolist(), "qd": self.qd.tolist(), "qdd": self.qdd.tolist(),
+                "payload": list(self.payload), "origin": self.origin}
+
+
+def region_from_trajectory(robot: Robot, trajectory, *, margin_q: float = 0.1, velocity_factor: float = 1.5,
+                           acceleration_factor: float = 1.5, min_velocity: float = 0.05,
+                           min_acceleration: float = 0.1, payload_range: tuple[float, float] | None = None,
+                           n_eval: int = 2001) -> OperatingRegion:
+    """Trajectory envelope +- ``margin_q`` in angle (clipped to the joint limits), and symmetric
+    velocity / acceleration boxes of ``factor x`` the peak desired values (spec §3.2: 1.5-2x).
+
+    ``trajectory`` is a :class:`manipctl.trajectory.Trajectory`; ``payload_range`` defaults to the robot's.
+    """
+    if margin_q < 0 or velocity_factor < 1 or acceleration_factor < 1:
+        raise ConfigError("region: need margin_q >= 0 and velocity/acceleration factors >= 1 "
+                          f"(got {margin_q}, {velocity_factor}, {acceleration_factor})")
+    if trajectory.n != robot.n:
+        raise ConfigError(f"region: trajectory has {trajectory.n} joints, robot {robot.name!r} has {robot.n}")
+    s = trajectory.evaluate(np.linspace(0.0, trajectory.duration, n_eval))
+    lim = robot.q_limits()
+    qlo = np.maximum(s.q.min(axis=0) - margin_q, lim[:, 0])
+    qhi = np.minimum(s.q.max(axis=0) + margin_q, lim[:, 1])
+    vmax = np.maximum(velocity_factor * np.abs(s.qd).max(axis=0), min_velocity)
+    amax = np.maximum(acceleration_factor * np.abs(s.qdd).max(axis=0), min_acceleration)
+    pr = robot.payload.mass_range if payload_range is None else payload_range
+    return OperatingRegion(q=np.stack([qlo, qhi], 1), qd=np.stack([-vmax, vmax], 1),
+                           qdd=np.stack([-amax, amax], 1), payload=tuple(pr),
+                           origin=f"trajectory envelope +-{margin_q} rad, {velocity_factor}x peak qd, "
+                                  f"{acceleration_factor}x peak qdd")
+
+
+def region_from_limits(robot: Robot, *, qdd_max: float | np.ndarray = 5.0,
+                       payload_range: tuple[float, float] | None = None) -> OperatingRegion:
+    """The whole joint-limit box, the velocity limits, and +- ``qdd_max`` rad/s^2."""
+    n = robot.n
+    amax = np.broadcast_to(np.asarray(qdd_max, float), (n,))
+    pr = robot.payload.mass_range if payload_range is None else payload_range
+    return OperatingRegion(q=robot.q_limits(), qd=robot.qd_limits(), qdd=np.stack([-amax, amax], 1),
+                           payload=tuple(pr), origin="joint limits")

@@ -1,0 +1,307 @@
+"""Load robot descriptions from the catalog, from YAML files and from dicts.
+
+Every entry point validates with the strict schema of :mod:`manipctl.description.schema` and
+raises one :class:`manipctl.errors.RobotFileError` that lists *all* problems, one line each:
+``<source>: <field path>: <rule> (got <value>)``, for example
+``puma3.yaml: joints[1].motor.resistance: must be > 0 (got -1.6)``.
+
+YAML is read with a safe loader that differs from PyYAML's ``safe_load`` in two ways, both to
+make the strict schema usable:
+
+* floats in exponent form without a dot or without an exponent sign (``2e-4``, ``1.0e5``) are
+  numbers, as in YAML 1.2 (PyYAML's YAML 1.1 rules would read them as strings, which the schema
+  then rejects); a *quoted* ``'2e-4'`` is still a string and still rejected;
+* a key repeated in one mapping is reported as a problem instead of silently keeping the last
+  value.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
+from manipctl.description.schema import RobotSpec, validate_robot_data
+from manipctl.errors import RobotFileError
+
+__all__ = ["CatalogEntry", "load_robot", "list_robots", "robot_from_dict", "robot_to_dict"]
+
+_CATALOG_PACKAGE = "manipctl.description"
+_CATALOG_DIR = "catalog"
+_SUFFIXES = (".yaml", ".yml")
+
+
+# -- YAML --------------------------------------------------------------------------------------
+class _StrictYamlLoader(yaml.SafeLoader):
+    """Safe loader with YAML 1.2 exponent floats and duplicate-key detection."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self.duplicate_keys: list[str] = []
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            first_line: dict[str, int] = {}
+            for key_node, _ in node.value:
+                if not isinstance(key_node, yaml.ScalarNode) or key_node.tag.endswith(":merge"):
+                    continue
+                line = key_node.start_mark.line + 1
+                if key_node.value in first_line:
+                    self.duplicate_keys.append(
+                        f"line {line}: duplicate key {key_node.value!r} "
+                        f"(first given on line {first_line[key_node.value]})")
+                else:
+                    first_line[key_node.value] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+_StrictYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+
+                   |[-+]?\.[0-9][0-9_]*[eE][-+]?[0-9]+)$""", re.X),
+    list("-+0123456789."),
+)
+
+
+def _parse_yaml(text: str, source: str) -> tuple[Any, list[str]]:
+    loader = _StrictYamlLoader(text)
+    try:
+        data = loader.get_single_data()
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        what = exc.problem or exc.context or "syntax error"
+        raise RobotFileError(source, [f"not valid YAML: {what}{where}"]) from None
+    except yaml.YAMLError as exc:
+        raise RobotFileError(source, [f"not valid YAML: {' '.join(str(exc).split())}"]) from None
+    finally:
+        loader.dispose()
+    return data, loader.duplicate_keys
+
+
+# -- conversion --------------------------------------------------------------------------------
+def _plain(obj: Any) -> Any:
+    """Turn numpy values, tuples and other mappings into plain dict / list / float / int."""
+    if isinstance(obj, Mapping):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def _robot_from_spec(spec: RobotSpec, origin: str) -> Robot:
+    joints = []
+    for js in spec.joints:
+        m = js.motor
+        joints.append(Joint(
+            name=js.name,
+            dh=DH(a=js.dh.a, alpha=js.dh.alpha, d=js.dh.d, offset=js.dh.offset),
+            q_limits=(js.limits.q[0], js.limits.q[1]),
+            qd_limits=(js.limits.qd[0], js.limits.qd[1]),
+            link=Link(mass=js.link.mass, com=js.link.com, inertia=js.link.inertia.matrix()),
+            motor=Motor(rotor_inertia=m.rotor_inertia, viscous_friction=m.viscous_friction,
+                        torque_constant=m.torque_constant, back_emf_constant=m.back_emf_constant,
+                        resistance=m.resistance, inductance=m.inductance,
+                        gear_ratio=m.gear_ratio, voltage_limit=m.voltage_limit),
+            type=js.type,
+        ))
+    return Robot(
+        name=spec.name,
+        description=spec.description,
+        source=spec.source,
+        gravity=spec.gravity,
+        joints=tuple(joints),
+        payload=Payload(mass_range=(spec.payload.mass_range[0], spec.payload.mass_range[1]),
+                        com=spec.payload.com),
+        origin=origin,
+    )
+
+
+def _build(data: Any, source: str, origin: str, extra_problems: list[str] = ()) -> Robot:
+    spec, problems = validate_robot_data(data)
+    problems = list(extra_problems) + problems
+    if problems:
+        raise RobotFileError(source, problems)
+    assert spec is not None
+    return _robot_from_spec(spec, origin)
+
+
+def robot_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Robot:
+    """Build a :class:`Robot` from a dict with the file schema (same validation as a file).
+
+    Parameters
+    ----------
+    data : mapping
+        Parsed description. Tuples and numpy arrays / scalars are accepted where the file has
+        lists and numbers.
+    source : str
+        Name used in error messages and stored as ``Robot.origin``.
+
+    Raises
+    ------
+    RobotFileError
+        Listing every problem of ``data``.
+    """
+    return _build(_plain(data), source, source)
+
+
+def robot_to_dict(robot: Robot) -> dict[str, Any]:
+    """Plain-Python dict of a :class:`Robot` in the file schema (JSON/YAML serialisable).
+
+    ``robot_from_dict(robot_to_dict(r)) == r`` for every valid robot ``r`` (``origin`` aside).
+    ``voltage_limit`` is always present (``None`` when absent).
+    """
+    joints = []
+    for j in robot.joints:
+        inertia = np.asarray(j.link.inertia, dtype=float)
+        m = j.motor
+        joints.append({
+            "name": j.name,
+            "type": j.type,
+            "dh": {"a": float(j.dh.a), "alpha": float(j.dh.alpha), "d": float(j.dh.d),
+                   "offset": float(j.dh.offset)},
+            "limits": {"q": [float(x) for x in j.q_limits],
+                       "qd": [float(x) for x in j.qd_limits]},
+            "link": {
+                "mass": float(j.link.mass),
+                "com": [float(x) for x in j.link.com],
+                "inertia": {"xx": float(inertia[0, 0]), "yy": float(inertia[1, 1]),
+                            "zz": float(inertia[2, 2]), "xy": float(inertia[0, 1]),
+                            "yz": float(inertia[1, 2]), "xz": float(inertia[0, 2])},
+            },
+            "motor": {
+                "rotor_inertia": float(m.rotor_inertia),
+                "viscous_friction": float(m.viscous_friction),
+                "torque_constant": float(m.torque_constant),
+                "back_emf_constant": float(m.back_emf_constant),
+                "resistance": float(m.resistance),
+                "inductance": float(m.inductance),
+                "gear_ratio": float(m.gear_ratio),
+                "voltage_limit": None if m.voltage_limit is None else float(m.voltage_limit),
+            },
+        })
+    return {
+        "name": robot.name,
+        "description": robot.description,
+        "source": robot.source,
+        "gravity": [float(x) for x in robot.gravity],
+        "joints": joints,
+        "payload": {"mass_range": [float(x) for x in robot.payload.mass_range],
+                    "com": [float(x) for x in robot.payload.com]},
+    }
+
+
+# -- files and catalog -------------------------------------------------------------------------
+def _load_text(text: str, source: str, origin: str) -> Robot:
+    data, duplicates = _parse_yaml(text, source)
+    if data is None:
+        raise RobotFileError(source, duplicates + ["file is empty (expected a mapping of "
+                                                   "robot fields)"])
+    return _build(data, source, origin, duplicates)
+
+
+def _load_path(path: Path, source: str) -> Robot:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RobotFileError(source, ["file not found"]) from None
+    except IsADirectoryError:
+        raise RobotFileError(source, ["is a directory, not a robot file"]) from None
+    except UnicodeDecodeError as exc:
+        raise RobotFileError(source, [f"not UTF-8 text (byte {exc.start})"]) from None
+    except OSError as exc:
+        raise RobotFileError(source, [f"cannot read file: {exc.strerror or exc}"]) from None
+    return _load_text(text, source, os.path.abspath(path))
+
+
+def _catalog_files() -> dict[str, Any]:
+    folder = importlib.resources.files(_CATALOG_PACKAGE).joinpath(_CATALOG_DIR)
+    return {f.name[: -len(".yaml")]: f for f in folder.iterdir() if f.name.endswith(".yaml")}
+
+
+def _looks_like_path(text: str) -> bool:
+    seps = [s for s in (os.sep, os.altsep, "/") if s]
+    return any(s in text for s in seps) or text.lower().endswith(_SUFFIXES)
+
+
+def load_robot(robot: str | os.PathLike | Robot) -> Robot:
+    """Load and validate a robot description.
+
+    Parameters
+    ----------
+    robot : str, path-like or Robot
+        A catalog name (``"puma3"``, ``"puma3-hd"``, ``"puma560"``, ``"planar2"``; see
+        :func:`list_robots`), or a path to a YAML file (any path-like, or a string that contains
+        a path separator or ends in ``.yaml`` / ``.yml``). A :class:`Robot` is returned as is.
+
+    Returns
+    -------
+    Robot
+        With ``origin`` set to ``"catalog:NAME"`` or to the file's absolute path.
+
+    Raises
+    ------
+    RobotFileError
+        If the file is missing, not YAML, or breaks the schema (all problems listed at once),
+        or if a name is not in the catalog (the message lists the catalog names).
+    """
+    if isinstance(robot, Robot):
+        return robot
+    if isinstance(robot, os.PathLike):
+        return _load_path(Path(robot), os.fspath(robot))
+    if not isinstance(robot, str):
+        raise TypeError(f"load_robot expects a catalog name, a path or a Robot, "
+                        f"not {type(robot).__name__}")
+    if _looks_like_path(robot):
+        return _load_path(Path(robot), robot)
+    files = _catalog_files()
+    if robot not in files:
+        raise RobotFileError(robot, [
+            f"unknown robot {robot!r}: not in the catalog ({', '.join(sorted(files))}); "
+            "to load a file give a path ending in .yaml"])
+    name = f"catalog:{robot}"
+    return _load_text(files[robot].read_text(encoding="utf-8"), name, name)
+
+
+@dataclass(frozen=True)
+class CatalogEntry:
+    """One robot of the built-in catalog.
+
+    Attributes
+    ----------
+    name : str
+        Catalog name, accepted by :func:`load_robot`.
+    n_joints : int
+        Number of joints N.
+    description : str
+        The file's ``description``.
+    path : str
+        Location of the YAML file.
+    """
+
+    name: str
+    n_joints: int
+    description: str
+    path: str
+
+
+def list_robots() -> list[CatalogEntry]:
+    """The catalog's robots, sorted by name (each file is loaded and validated)."""
+    entries = []
+    for name, file in sorted(_catalog_files().items()):
+        robot = load_robot(name)
+        entries.append(CatalogEntry(name=name, n_joints=robot.n,
+                                    description=robot.description, path=str(file)))
+    return entries

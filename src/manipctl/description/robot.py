@@ -1,0 +1,185 @@
+"""Frozen, validated description of a serial revolute arm with DC motor drives.
+
+A :class:`Robot` is what :func:`manipctl.description.load_robot` returns. Every number is in
+SI units; D-H parameters follow the *standard* (distal) convention of Fu, Gonzalez & Lee (1987):
+
+    A_i^{i-1} = Rot_z(q_i + offset_i) Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i)
+
+Link i's centre of mass and inertia tensor are expressed in frame i (the frame at the distal end
+of link i). The payload is a point mass at ``payload.com`` in the last link's frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+__all__ = ["DH", "Link", "Motor", "Joint", "Payload", "Robot"]
+
+
+def _ro(a) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+def _fields_equal(a, b):
+    """Field-wise ``==`` of two dataclasses that hold arrays (the generated one cannot)."""
+    if a.__class__ is not b.__class__:
+        return NotImplemented
+    for f in fields(a):
+        if not f.compare:
+            continue
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not np.array_equal(x, y):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+@dataclass(frozen=True)
+class DH:
+    """Standard D-H row of one joint (m, rad)."""
+
+    a: float
+    alpha: float
+    d: float
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Link:
+    """Rigid-body inertials of one link.
+
+    Attributes
+    ----------
+    mass : float
+        kg.
+    com : ndarray, shape (3,)
+        Centre of mass in frame i, m.
+    inertia : ndarray, shape (3, 3)
+        Inertia tensor about the centre of mass, frame-i axes, kg m^2.
+    """
+
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "com", _ro(self.com))
+        object.__setattr__(self, "inertia", _ro(self.inertia))
+
+    def __eq__(self, other):  # arrays compared element-wise
+        return _fields_equal(self, other)
+
+
+@dataclass(frozen=True)
+class Motor:
+    """Armature-controlled permanent-magnet DC motor and its ideal gear train.
+
+    ``gear_ratio`` is 1/N_i of the thesis (> 1 for a reduction); the joint angle is
+    ``q_i = theta_m_i / gear_ratio``. Motor-side quantities are SI.
+    """
+
+    rotor_inertia: float  # J_m, kg m^2
+    viscous_friction: float  # B_m, N m s / rad
+    torque_constant: float  # K_a, N m / A
+    back_emf_constant: float  # K_b, V s / rad
+    resistance: float  # R_a, ohm
+    inductance: float  # L_a, H
+    gear_ratio: float  # 1/N_i
+    voltage_limit: float | None = None  # V
+
+    @property
+    def inv_gear_ratio(self) -> float:
+        """The thesis's N_i = 1 / gear_ratio."""
+        return 1.0 / self.gear_ratio
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One revolute joint: D-H row, limits, the link it moves and its drive."""
+
+    name: str
+    dh: DH
+    q_limits: tuple[float, float]
+    qd_limits: tuple[float, float]
+    link: Link
+    motor: Motor
+    type: str = "revolute"
+
+
+@dataclass(frozen=True)
+class Payload:
+    """Unknown payload: a point mass in ``mass_range`` at ``com`` (last link frame, m)."""
+
+    mass_range: tuple[float, float]
+    com: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "com", _ro(self.com))
+
+    def __eq__(self, other):  # arrays compared element-wise
+        return _fields_equal(self, other)
+
+    @property
+    def nominal_mass(self) -> float:
+        """Midpoint of the mass range, kg."""
+        return 0.5 * (self.mass_range[0] + self.mass_range[1])
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A serial revolute arm with DC motors, gears and a payload range (frozen)."""
+
+    name: str
+    description: str
+    source: str
+    gravity: np.ndarray
+    joints: tuple[Joint, ...]
+    payload: Payload
+    origin: str = field(default="", compare=False)  # file or catalog entry it was loaded from
+
+    def __post_init__(self):
+        object.__setattr__(self, "gravity", _ro(self.gravity))
+        object.__setattr__(self, "joints", tuple(self.joints))
+
+    def __eq__(self, other):  # arrays compared element-wise; ``origin`` is not compared
+        return _fields_equal(self, other)
+
+    @property
+    def n(self) -> int:
+        """Number of joints N."""
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    # -- flat arrays, one row per joint ------------------------------------------------------
+    def dh_table(self) -> np.ndarray:
+        """D-H table, shape (N, 4), columns (a, alpha, d, offset)."""
+        return np.array([[j.dh.a, j.dh.alpha, j.dh.d, j.dh.offset] for j in self.joints], float)
+
+    def motor_array(self, attr: str) -> np.ndarray:
+        """One motor attribute for every joint, shape (N,)."""
+        return np.array([getattr(j.motor, attr) for j in self.joints], float)
+
+    def q_limits(self) -> np.ndarray:
+        """Joint-angle limits, shape (N, 2), rad."""
+        return np.array([j.q_limits for j in self.joints], float)
+
+    def qd_limits(self) -> np.ndarray:
+        """Joint-velocity limits, shape (N, 2), rad/s."""
+        return np.array([j.qd_limits for j in self.joints], float)
+
+    def with_joint_changes(self, index: int, *, link: Link | None = None,
+                           motor: Motor | None = None) -> "Robot":
+        """Return a copy with joint ``index``'s link and/or motor replaced."""
+        joints = list(self.joints)
+        jt = joints[index]
+        joints[index] = replace(jt, link=link or jt.link, motor=motor or jt.motor)
+        return replace(self, joints=tuple(joints))

@@ -1,0 +1,94 @@
+"""One entry point for every design: ``design(decomposition, options, trajectory)``.
+
+``design_for_robot`` runs the whole front of the pipeline (robot -> model -> region -> decomposition ->
+design) for callers that start from a robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from manipctl.decomposition import decompose, region_from_trajectory
+from manipctl.decomposition.bounds import Decomposition
+from manipctl.description import load_robot
+from manipctl.design.centralized import design_centralized
+from manipctl.design.decentralized import design_global, design_linear, design_local
+from manipctl.design.hierarchical import design_hier1, design_hier2
+from manipctl.design.options import DesignOptions
+from manipctl.design.types import ControllerDesign
+from manipctl.dynamics.integrated import IntegratedModel, build_model
+from manipctl.errors import ConfigError
+
+__all__ = ["design", "design_for_robot", "DesignBundle", "default_trajectory"]
+
+
+def default_trajectory(n: int):
+    """The thesis move (spec §8) for 3 joints; otherwise a 2 s cycloidal move of 0.5 rad on every joint."""
+    import numpy as np
+
+    from manipctl.trajectory import cycloidal, thesis_move
+
+    return thesis_move(n) if n == 3 else cycloidal(np.zeros(n), np.full(n, 0.5), 2.0)
+
+_BUILDERS = {
+    "linear": design_linear, "pd": design_linear, "local": design_local, "global": design_global,
+    "centralized": design_centralized, "hier1": design_hier1, "hier2": design_hier2,
+}
+
+
+def design(decomposition: Decomposition, options: DesignOptions | str, trajectory=None,
+           **option_changes) -> ControllerDesign:
+    """Design the controller named by ``options`` on ``decomposition`` for ``trajectory``.
+
+    Parameters
+    ----------
+    decomposition : Decomposition
+    options : DesignOptions or str
+        A controller name is shorthand for ``DesignOptions(controller=name, **option_changes)``.
+    trajectory : Trajectory, optional
+        The desired motion the time-varying bound terms follow (default: the thesis move).
+
+    Returns
+    -------
+    ControllerDesign
+        Frozen, with its :class:`~manipctl.design.types.Certificate` (an answer: it may not hold).
+
+    Raises
+    ------
+    DesignError
+        If the design cannot be built (b_min <= 0, delta_bar >= 1, a non-Hurwitz nominal loop).
+    ConfigError
+        For invalid options.
+    """
+    if isinstance(options, str):
+        options = DesignOptions(controller=options, **option_changes)
+    elif option_changes:
+        options = options.with_changes(**option_changes)
+    if trajectory is None:
+        trajectory = default_trajectory(decomposition.n)
+    if trajectory.n != decomposition.n:
+        raise ConfigError(f"trajectory has {trajectory.n} joints, the decomposition {decomposition.n}")
+    return _BUILDERS[options.controller](decomposition, options, trajectory)
+
+
+@dataclass(frozen=True)
+class DesignBundle:
+    """The pipeline front for one robot: model, decomposition and the design."""
+
+    model: IntegratedModel
+    decomposition: Decomposition
+    design: ControllerDesign
+
+
+def design_for_robot(robot, options: DesignOptions | str, trajectory=None, *, payload_range=None,
+                     samples: int = 20000, seed: int = 0, polish: bool = True, decomposition: Decomposition | None = None,
+                     **option_changes) -> DesignBundle:
+    """Robot (catalog name, path or Robot) -> model -> trajectory region -> decomposition -> design."""
+    robot = load_robot(robot)
+    model = build_model(robot)
+    traj = default_trajectory(robot.n) if trajectory is None else trajectory
+    if decomposition is None:
+        region = region_from_trajectory(robot, traj, payload_range=payload_range)
+        decomposition = decompose(model, region, samples=samples, seed=seed, polish=polish, trajectory=traj)
+    d = design(decomposition, options, traj, **option_changes)
+    return DesignBundle(model=model, decomposition=decomposition, design=d)

@@ -1,0 +1,1 @@
+"""Link dynamics (Lagrange-Euler and recursive) and the integrated link + motor models."""

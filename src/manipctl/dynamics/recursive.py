@@ -1,0 +1,888 @@
+"""Compiled recursive link dynamics: Newton-Euler (RNEA), composite rigid body (CRBA) and exact
+forward-mode derivatives, for a serial revolute arm in standard D-H form.
+
+Frames and conventions are those of :mod:`manipctl.dynamics.kinematics`; row ``i`` (0-based) of
+every array is joint/link ``i + 1`` of the spec. Let ``R_i`` be the rotation of ``A_i^{i-1}``; the
+recursion uses the two constant vectors of a D-H link expressed in its own frame i,
+
+* ``p*_i = R_i^T (a_i cos th_i, a_i sin th_i, d_i) = (a_i, d_i sin alpha_i, d_i cos alpha_i)``,
+  the origin of frame i seen from frame i-1, and
+* ``z_i = R_i^T e_3 = (0, sin alpha_i, cos alpha_i)``, the axis of joint i,
+
+and link inertials about the frame origin (:class:`~manipctl.dynamics.params.RigidBodyParams`):
+
+forward (base to tip, gravity entered as a base acceleration ``vd_0 = -g``)::
+
+    w_i   = R_i^T (w_{i-1} + e3 qd_i)
+    wd_i  = R_i^T (wd_{i-1} + e3 qdd_i + w_{i-1} x e3 qd_i)
+    vd_i  = R_i^T vd_{i-1} + wd_i x p*_i + w_i x (w_i x p*_i)           (origin of frame i)
+    F_i   = m_i vd_i + wd_i x h_i + w_i x (w_i x h_i)                   (h_i = m_i c_i)
+    N_i   = I_i wd_i + w_i x (I_i w_i) + h_i x vd_i                     (about origin i)
+
+backward (tip to base), wrench of links i..N on frame i-1 expressed in frame i-1::
+
+    f~_i = R_i (F_i + f~_{i+1}),   n~_i = R_i (N_i + n~_{i+1} + p*_i x (F_i + f~_{i+1}))
+    tau_i = e3 . n~_i
+
+The mass matrix (CRBA) accumulates composite inertias of links i..N about the origin of frame
+i-1 and carries the wrench of a unit acceleration of joint i down the chain.
+
+Exact derivatives come from forward-mode automatic differentiation: every quantity of the RNEA
+carries its directional derivative (a dual number), using ``d(R_i^T v) = R_i^T (dv - dq_i e3 x v)``
+and ``d(R_i v) = R_i dv + dq_i e3 x (R_i v)``. No finite differences are used anywhere.
+
+All kernels are ``@njit(cache=True)`` with fastmath off and work for any N >= 1. The Python
+wrappers take :class:`RigidBodyParams`; the ``*_kernel`` functions and :func:`dynamics_terms` take
+the flat arrays and can be called from other compiled code.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import carray, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from manipctl.dynamics.kinematics import check_q
+from manipctl.dynamics.lagrange import coriolis_pairs, velocity_factor
+from manipctl.dynamics.params import RigidBodyParams
+
+__all__ = [
+    # Python wrappers
+    "inverse_dynamics",
+    "mass_matrix",
+    "coriolis",
+    "gravity",
+    "bias",
+    "coriolis_factor",
+    "coriolis_matrix",
+    "velocity_factor",
+    "rnea_directional",
+    "rnea_derivatives",
+    "mass_matrix_dot",
+    "mass_matrix_derivatives",
+    "christoffel_matrix",
+    "coriolis_factor_dot",
+    "gravity_jacobian",
+    "torque_rate",
+    # compiled kernels on flat arrays
+    "dynamics_terms",
+    "rnea_kernel",
+    "crba_kernel",
+    "rnea_directional_kernel",
+    "MAX_STACK_JOINTS",
+]
+
+_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+# Cores inlined at numba-IR level into the hot kernels: one straight function per kernel lets
+# LLVM schedule the three passes together (measured 195 vs 247 ns per dynamics_terms call, N = 3).
+_JIT_INLINE = dict(_JIT, inline="always")
+
+#: Largest N for which :func:`dynamics_terms` keeps its scratch space on the stack (larger arms
+#: fall back to one heap allocation per call).
+MAX_STACK_JOINTS = 16
+_W = 10  # scratch doubles per link: cos th, sin th, cos alpha, sin alpha, F (3), N (3)
+_WD = 16  # dual RNEA: cos th, sin th, cos alpha, sin alpha, F, dF, N, dN
+
+
+@intrinsic
+def _stack_scratch(typingctx):
+    """Pointer to ``MAX_STACK_JOINTS * _WD`` float64 on the caller's stack (entry-block alloca)."""
+    size = MAX_STACK_JOINTS * _WD
+    sig = types.CPointer(types.float64)()
+
+    def codegen(context, builder, signature, args):
+        return cgutils.alloca_once(builder, context.get_value_type(types.float64), size=size)
+
+    return sig, codegen
+
+
+@intrinsic
+def _borrow(typingctx, arr):
+    """A view of ``arr`` without a reference-counted owner (NULL meminfo).
+
+    Numba updates reference counts with atomic instructions whenever an array is bound or passed
+    on; for the ~10 arrays of a dynamics kernel that is ~100 ns per call, more than half the
+    arithmetic for N = 3. A borrowed view makes those updates no-ops. It must not outlive the
+    call that received ``arr`` (the caller keeps the owner alive), so it is never returned or
+    stored.
+    """
+    if not isinstance(arr, types.Array):
+        return None
+    sig = arr(arr)
+
+    def codegen(context, builder, signature, args):
+        ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        ary.parent = cgutils.get_null_value(ary.parent.type)
+        return ary._getvalue()
+
+    return sig, codegen
+
+
+# ------------------------------------------------------------------------------------------------
+# small 3-vector helpers on tuples (LLVM keeps them in registers)
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(**_JIT)
+def _add(a, b):
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@njit(**_JIT)
+def _add3(a, b, c):
+    return (a[0] + b[0] + c[0], a[1] + b[1] + c[1], a[2] + b[2] + c[2])
+
+
+@njit(**_JIT)
+def _scale(s, a):
+    return (s * a[0], s * a[1], s * a[2])
+
+
+@njit(**_JIT)
+def _matvec(I, i, v):
+    """``I[i] @ v`` for a (N, 3, 3) array."""
+    return (
+        I[i, 0, 0] * v[0] + I[i, 0, 1] * v[1] + I[i, 0, 2] * v[2],
+        I[i, 1, 0] * v[0] + I[i, 1, 1] * v[1] + I[i, 1, 2] * v[2],
+        I[i, 2, 0] * v[0] + I[i, 2, 1] * v[1] + I[i, 2, 2] * v[2],
+    )
+
+
+@njit(**_JIT)
+def _rot(c, s, ca, sa, v):
+    """``R v`` with ``R = Rot_z(th) Rot_x(alpha)`` (frame i -> frame i-1)."""
+    wy = ca * v[1] - sa * v[2]
+    wz = sa * v[1] + ca * v[2]
+    return (c * v[0] - s * wy, s * v[0] + c * wy, wz)
+
+
+@njit(**_JIT)
+def _rot_t(c, s, ca, sa, v):
+    """``R^T v`` (frame i-1 -> frame i)."""
+    wx = c * v[0] + s * v[1]
+    wy = -s * v[0] + c * v[1]
+    return (wx, ca * wy + sa * v[2], -sa * wy + ca * v[2])
+
+
+@njit(**_JIT)
+def _zperp(v):
+    """``-e3 x v = (v_y, -v_x, 0)``."""
+    return (v[1], -v[0], 0.0)
+
+
+@njit(**_JIT)
+def _ezx(v):
+    """``e3 x v = (-v_y, v_x, 0)``."""
+    return (-v[1], v[0], 0.0)
+
+
+# ------------------------------------------------------------------------------------------------
+# core recursions on a scratch buffer
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT_INLINE)
+def _fill_trig(dh, q, buf):
+    for i in range(q.shape[0]):
+        th = q[i] + dh[i, 3]
+        buf[i, 0] = math.cos(th)
+        buf[i, 1] = math.sin(th)
+        buf[i, 2] = math.cos(dh[i, 1])
+        buf[i, 3] = math.sin(dh[i, 1])
+
+
+@njit(**_JIT_INLINE)
+def _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, use_qdd, tau, buf):
+    """RNEA with trig already in ``buf[:, 0:4]``; writes ``tau`` (uses ``buf[:, 4:10]``)."""
+    n = q.shape[0]
+    w = (0.0, 0.0, 0.0)
+    wd = (0.0, 0.0, 0.0)
+    vd = (-gscale * gvec[0], -gscale * gvec[1], -gscale * gvec[2])
+    for i in range(n):
+        c = buf[i, 0]
+        s = buf[i, 1]
+        ca = buf[i, 2]
+        sa = buf[i, 3]
+        qdi = qd[i]
+        qddi = qdd[i] if use_qdd else 0.0
+        b = (wd[0] + w[1] * qdi, wd[1] - w[0] * qdi, wd[2] + qddi)
+        w = _rot_t(c, s, ca, sa, (w[0], w[1], w[2] + qdi))
+        wd = _rot_t(c, s, ca, sa, b)
+        p = (dh[i, 0], sa * dh[i, 2], ca * dh[i, 2])
+        vd = _add3(_rot_t(c, s, ca, sa, vd), _cross(wd, p), _cross(w, _cross(w, p)))
+        h = (fm[i, 0], fm[i, 1], fm[i, 2])
+        F = _add3(_scale(mass[i], vd), _cross(wd, h), _cross(w, _cross(w, h)))
+        Nm = _add3(_matvec(Io, i, wd), _cross(w, _matvec(Io, i, w)), _cross(h, vd))
+        buf[i, 4] = F[0]
+        buf[i, 5] = F[1]
+        buf[i, 6] = F[2]
+        buf[i, 7] = Nm[0]
+        buf[i, 8] = Nm[1]
+        buf[i, 9] = Nm[2]
+    f = (0.0, 0.0, 0.0)
+    nn = (0.0, 0.0, 0.0)
+    for i in range(n - 1, -1, -1):
+        c = buf[i, 0]
+        s = buf[i, 1]
+        ca = buf[i, 2]
+        sa = buf[i, 3]
+        p = (dh[i, 0], sa * dh[i, 2], ca * dh[i, 2])
+        f = (buf[i, 4] + f[0], buf[i, 5] + f[1], buf[i, 6] + f[2])
+        m = (buf[i, 7] + nn[0], buf[i, 8] + nn[1], buf[i, 9] + nn[2])
+        nn = _rot(c, s, ca, sa, _add(m, _cross(p, f)))
+        f = _rot(c, s, ca, sa, f)
+        tau[i] = nn[2]
+
+
+@njit(**_JIT_INLINE)
+def _crba_core(dh, mass, fm, Io, M, buf):
+    """CRBA with trig already in ``buf[:, 0:4]``; writes the full symmetric ``M``."""
+    n = M.shape[0]
+    # composite of links i+1..N about the origin of frame i, frame-i axes (after transformation)
+    cm = 0.0
+    ch = (0.0, 0.0, 0.0)
+    cxx = cyy = czz = cxy = cxz = cyz = 0.0
+    for i in range(n - 1, -1, -1):
+        c = buf[i, 0]
+        s = buf[i, 1]
+        ca = buf[i, 2]
+        sa = buf[i, 3]
+        # add link i (frame i)
+        m = cm + mass[i]
+        h = (ch[0] + fm[i, 0], ch[1] + fm[i, 1], ch[2] + fm[i, 2])
+        Ixx = cxx + Io[i, 0, 0]
+        Iyy = cyy + Io[i, 1, 1]
+        Izz = czz + Io[i, 2, 2]
+        Ixy = cxy + 0.5 * (Io[i, 0, 1] + Io[i, 1, 0])
+        Ixz = cxz + 0.5 * (Io[i, 0, 2] + Io[i, 2, 0])
+        Iyz = cyz + 0.5 * (Io[i, 1, 2] + Io[i, 2, 1])
+        # rotate into frame i-1 axes: R I R^T with R = [r0; r1; r2] (rows)
+        r0 = (c, -s * ca, s * sa)
+        r1 = (s, c * ca, -c * sa)
+        r2 = (0.0, sa, ca)
+        # columns of I R^T are I r_k
+        t0 = (Ixx * r0[0] + Ixy * r0[1] + Ixz * r0[2],
+              Ixy * r0[0] + Iyy * r0[1] + Iyz * r0[2],
+              Ixz * r0[0] + Iyz * r0[1] + Izz * r0[2])
+        t1 = (Ixx * r1[0] + Ixy * r1[1] + Ixz * r1[2],
+              Ixy * r1[0] + Iyy * r1[1] + Iyz * r1[2],
+              Ixz * r1[0] + Iyz * r1[1] + Izz * r1[2])
+        t2 = (Ixx * r2[0] + Ixy * r2[1] + Ixz * r2[2],
+              Ixy * r2[0] + Iyy * r2[1] + Iyz * r2[2],
+              Ixz * r2[0] + Iyz * r2[1] + Izz * r2[2])
+        Rxx = r0[0] * t0[0] + r0[1] * t0[1] + r0[2] * t0[2]
+        Ryy = r1[0] * t1[0] + r1[1] * t1[1] + r1[2] * t1[2]
+        Rzz = r2[0] * t2[0] + r2[1] * t2[1] + r2[2] * t2[2]
+        Rxy = r0[0] * t1[0] + r0[1] * t1[1] + r0[2] * t1[2]
+        Rxz = r0[0] * t2[0] + r0[1] * t2[1] + r0[2] * t2[2]
+        Ryz = r1[0] * t2[0] + r1[1] * t2[1] + r1[2] * t2[2]
+        hR = _rot(c, s, ca, sa, h)
+        # translate from origin i to origin i-1: p = (a c, a s, d) in frame i-1
+        a = dh[i, 0]
+        p = (a * c, a * s, dh[i, 2])
+        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+        ph2 = 2.0 * (p[0] * hR[0] + p[1] * hR[1] + p[2] * hR[2])
+        # I_O = R I R^T + m(|p|^2 I - p p^T) + 2(p.h) I - p h^T - h p^T
+        cxx = Rxx + m * (pp - p[0] * p[0]) + ph2 - 2.0 * p[0] * hR[0]
+        cyy = Ryy + m * (pp - p[1] * p[1]) + ph2 - 2.0 * p[1] * hR[1]
+        czz = Rzz + m * (pp - p[2] * p[2]) + ph2 - 2.0 * p[2] * hR[2]
+        cxy = Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1]
+        cxz = Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2]
+        cyz = Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2]
+        ch = (hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2])
+        cm = m
+        # unit acceleration of joint i (rotation about e3 through origin i-1):
+        # force e3 x h, moment I e3 (about origin i-1, frame i-1 axes)
+        M[i, i] = czz
+        f = (-ch[1], ch[0], 0.0)
+        nn = (cxz, cyz, czz)
+        for j in range(i - 1, -1, -1):
+            cj = buf[j, 0]
+            sj = buf[j, 1]
+            caj = buf[j, 2]
+            saj = buf[j, 3]
+            aj = dh[j, 0]
+            pj = (aj * cj, aj * sj, dh[j, 2])
+            f = _rot(cj, sj, caj, saj, f)
+            nn = _add(_rot(cj, sj, caj, saj, nn), _cross(pj, f))
+            M[j, i] = nn[2]
+            M[i, j] = nn[2]
+
+
+@njit(**_JIT_INLINE)
+def _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf):
+    _fill_trig(dh, q, buf)
+    _rnea_core(dh, mass, fm, Io, gvec, 1.0, q, qd, qd, False, bias_out, buf)
+    _crba_core(dh, mass, fm, Io, M_out, buf)
+
+
+@njit(**_JIT)
+def _dynamics_terms_stack(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
+    buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+    _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
+
+
+@njit(**_JIT)
+def _dynamics_terms_heap(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
+    buf = np.empty((q.shape[0], _W))
+    _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
+
+
+@njit(**_JIT)
+def dynamics_terms(dh, mass, first_moment, inertia_origin, gravity, q, qd, M_out, bias_out):
+    """Mass matrix and bias torque at one state, into preallocated outputs (hot path).
+
+    Allocation-free for ``N <= MAX_STACK_JOINTS`` (scratch space on the stack, one heap
+    allocation per call beyond); shapes are not checked.
+
+    Parameters
+    ----------
+    dh : ndarray, shape (N, 4)
+        D-H table ``(a, alpha, d, offset)``.
+    mass : ndarray, shape (N,)
+        kg.
+    first_moment : ndarray, shape (N, 3)
+        kg m, frame i.
+    inertia_origin : ndarray, shape (N, 3, 3)
+        kg m^2 about origin i.
+    gravity : ndarray, shape (3,)
+        m/s^2, base frame.
+    q, qd : ndarray, shape (N,)
+        rad, rad/s.
+    M_out : ndarray, shape (N, N)
+        Filled with the mass matrix M(q) (CRBA), kg m^2.
+    bias_out : ndarray, shape (N,)
+        Filled with ``coriolis + gravity`` (RNEA with qdd = 0), N m.
+    """
+    # borrowed views: no atomic reference counting below this line
+    args = (_borrow(dh), _borrow(mass), _borrow(first_moment), _borrow(inertia_origin),
+            _borrow(gravity), _borrow(q), _borrow(qd), _borrow(M_out), _borrow(bias_out))
+    if q.shape[0] <= MAX_STACK_JOINTS:
+        _dynamics_terms_stack(*args)
+    else:
+        _dynamics_terms_heap(*args)
+
+
+@njit(**_JIT)
+def _rnea_stack(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
+    buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+    _fill_trig(dh, q, buf)
+    _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
+
+
+@njit(**_JIT)
+def _rnea_heap(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
+    buf = np.empty((q.shape[0], _W))
+    _fill_trig(dh, q, buf)
+    _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
+
+
+@njit(**_JIT)
+def rnea_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd, with_gravity,
+                tau_out):
+    """Recursive Newton-Euler inverse dynamics ``tau = M qdd + coriolis (+ gravity)``.
+
+    Allocation-free for ``N <= MAX_STACK_JOINTS``.
+
+    Parameters
+    ----------
+    dh, mass, first_moment, inertia_origin, gravity
+        Flat parameters as in :func:`dynamics_terms`.
+    q, qd, qdd : ndarray, shape (N,)
+        rad, rad/s, rad/s^2.
+    with_gravity : bool
+        Include the gravity torque.
+    tau_out : ndarray, shape (N,)
+        Filled with the joint torques, N m.
+    """
+    gs = 1.0 if with_gravity else 0.0
+    args = (_borrow(dh), _borrow(mass), _borrow(first_moment), _borrow(inertia_origin),
+            _borrow(gravity), gs, _borrow(q), _borrow(qd), _borrow(qdd), _borrow(tau_out))
+    if q.shape[0] <= MAX_STACK_JOINTS:
+        _rnea_stack(*args)
+    else:
+        _rnea_heap(*args)
+
+
+@njit(**_JIT)
+def _crba_stack(dh, mass, fm, Io, q, M):
+    buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+    _fill_trig(dh, q, buf)
+    _crba_core(dh, mass, fm, Io, M, buf)
+
+
+@njit(**_JIT)
+def _crba_heap(dh, mass, fm, Io, q, M):
+    buf = np.empty((q.shape[0], _W))
+    _fill_trig(dh, q, buf)
+    _crba_core(dh, mass, fm, Io, M, buf)
+
+
+@njit(**_JIT)
+def crba_kernel(dh, mass, first_moment, inertia_origin, q, M_out):
+    """Composite-rigid-body mass matrix into ``M_out`` (N, N), kg m^2 (allocation-free for
+    ``N <= MAX_STACK_JOINTS``)."""
+    args = (_borrow(dh), _borrow(mass), _borrow(first_moment), _borrow(inertia_origin),
+            _borrow(q), _borrow(M_out))
+    if q.shape[0] <= MAX_STACK_JOINTS:
+        _crba_stack(*args)
+    else:
+        _crba_heap(*args)
+
+
+# ------------------------------------------------------------------------------------------------
+# forward-mode (dual-number) RNEA
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def _dcross(a, da, b, db):
+    """Value and derivative of ``a x b``."""
+    return _cross(a, b), _add(_cross(da, b), _cross(a, db))
+
+
+@njit(**_JIT)
+def rnea_directional_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd,
+                            dq, dqd, dqdd, with_gravity, tau_out, dtau_out):
+    """RNEA and its exact directional derivative (forward-mode AD, dual numbers).
+
+    ``dtau_out = d/de tau(q + e dq, qd + e dqd, qdd + e dqdd)`` at ``e = 0``; the parameters and
+    gravity are held fixed. Arguments as in :func:`rnea_kernel`. Allocation-free for
+    ``N <= MAX_STACK_JOINTS``.
+    """
+    gs = 1.0 if with_gravity else 0.0
+    args = (_borrow(dh), _borrow(mass), _borrow(first_moment), _borrow(inertia_origin),
+            _borrow(gravity), _borrow(q), _borrow(qd), _borrow(qdd), _borrow(dq), _borrow(dqd),
+            _borrow(dqdd), gs, _borrow(tau_out), _borrow(dtau_out))
+    if q.shape[0] <= MAX_STACK_JOINTS:
+        _rnea_directional_stack(*args)
+    else:
+        _rnea_directional_heap(*args)
+
+
+@njit(**_JIT)
+def _rnea_directional_stack(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                            tau_out, dtau_out):
+    buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WD))
+    _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                           tau_out, dtau_out, buf)
+
+
+@njit(**_JIT)
+def _rnea_directional_heap(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                           tau_out, dtau_out):
+    buf = np.empty((q.shape[0], _WD))
+    _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                           tau_out, dtau_out, buf)
+
+
+@njit(**_JIT_INLINE)
+def _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                           tau_out, dtau_out, buf):
+    """Dual-number RNEA; ``buf`` (>= N, 16) holds c, s, ca, sa, F, dF, N, dN per link."""
+    n = q.shape[0]
+    w = (0.0, 0.0, 0.0)
+    dw = (0.0, 0.0, 0.0)
+    wd = (0.0, 0.0, 0.0)
+    dwd = (0.0, 0.0, 0.0)
+    vd = (-gs * gravity[0], -gs * gravity[1], -gs * gravity[2])
+    dvd = (0.0, 0.0, 0.0)
+    for i in range(n):
+        th = q[i] + dh[i, 3]
+        c = math.cos(th)
+        s = math.sin(th)
+        ca = math.cos(dh[i, 1])
+        sa = math.sin(dh[i, 1])
+        dth = dq[i]
+        qdi = qd[i]
+        dqdi = dqd[i]
+        # w_i = R^T u, u = w + e3 qd
+        u = (w[0], w[1], w[2] + qdi)
+        du = (dw[0], dw[1], dw[2] + dqdi)
+        # wd_i = R^T b, b = wd + e3 qdd + w x e3 qd
+        b = (wd[0] + w[1] * qdi, wd[1] - w[0] * qdi, wd[2] + qdd[i])
+        db = (dwd[0] + dw[1] * qdi + w[1] * dqdi,
+              dwd[1] - dw[0] * qdi - w[0] * dqdi,
+              dwd[2] + dqdd[i])
+        w = _rot_t(c, s, ca, sa, u)
+        dw = _rot_t(c, s, ca, sa, _add(du, _scale(dth, _zperp(u))))
+        wd = _rot_t(c, s, ca, sa, b)
+        dwd = _rot_t(c, s, ca, sa, _add(db, _scale(dth, _zperp(b))))
+        p = (dh[i, 0], sa * dh[i, 2], ca * dh[i, 2])
+        # vd_i = R^T vd + wd x p + w x (w x p)
+        v0 = _rot_t(c, s, ca, sa, vd)
+        dv0 = _rot_t(c, s, ca, sa, _add(dvd, _scale(dth, _zperp(vd))))
+        wxp = _cross(w, p)
+        dwxp = _cross(dw, p)
+        wwp, dwwp = _dcross(w, dw, wxp, dwxp)
+        vd = _add3(v0, _cross(wd, p), wwp)
+        dvd = _add3(dv0, _cross(dwd, p), dwwp)
+        h = (fm[i, 0], fm[i, 1], fm[i, 2])
+        mi = mass[i]
+        wxh = _cross(w, h)
+        dwxh = _cross(dw, h)
+        wwh, dwwh = _dcross(w, dw, wxh, dwxh)
+        F = _add3(_scale(mi, vd), _cross(wd, h), wwh)
+        dF = _add3(_scale(mi, dvd), _cross(dwd, h), dwwh)
+        Iw = _matvec(Io, i, w)
+        dIw = _matvec(Io, i, dw)
+        wIw, dwIw = _dcross(w, dw, Iw, dIw)
+        Nm = _add3(_matvec(Io, i, wd), wIw, _cross(h, vd))
+        dNm = _add3(_matvec(Io, i, dwd), dwIw, _cross(h, dvd))
+        buf[i, 0] = c
+        buf[i, 1] = s
+        buf[i, 2] = ca
+        buf[i, 3] = sa
+        for k in range(3):
+            buf[i, 4 + k] = F[k]
+            buf[i, 7 + k] = dF[k]
+            buf[i, 10 + k] = Nm[k]
+            buf[i, 13 + k] = dNm[k]
+    f = (0.0, 0.0, 0.0)
+    df = (0.0, 0.0, 0.0)
+    nn = (0.0, 0.0, 0.0)
+    dnn = (0.0, 0.0, 0.0)
+    for i in range(n - 1, -1, -1):
+        c = buf[i, 0]
+        s = buf[i, 1]
+        ca = buf[i, 2]
+        sa = buf[i, 3]
+        dth = dq[i]
+        p = (dh[i, 0], sa * dh[i, 2], ca * dh[i, 2])
+        f = (buf[i, 4] + f[0], buf[i, 5] + f[1], buf[i, 6] + f[2])
+        df = (buf[i, 7] + df[0], buf[i, 8] + df[1], buf[i, 9] + df[2])
+        m = _add(_add(nn, (buf[i, 10], buf[i, 11], buf[i, 12])), _cross(p, f))
+        dm = _add(_add(dnn, (buf[i, 13], buf[i, 14], buf[i, 15])), _cross(p, df))
+        nn = _rot(c, s, ca, sa, m)
+        dnn = _add(_rot(c, s, ca, sa, dm), _scale(dth, _ezx(nn)))
+        Rf = _rot(c, s, ca, sa, f)
+        df = _add(_rot(c, s, ca, sa, df), _scale(dth, _ezx(Rf)))
+        f = Rf
+        tau_out[i] = nn[2]
+        dtau_out[i] = dnn[2]
+
+
+# ------------------------------------------------------------------------------------------------
+# derived exact quantities (compiled loops over directional derivatives)
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
+    """D(q) of spec §1.4: column (k,k) = c(e_k) = h_kk, column (k,m) = d c(e_k)[e_m] = 2 h_km."""
+    n = q.shape[0]
+    z = np.zeros(n)
+    ek = np.zeros(n)
+    em = np.zeros(n)
+    tau = np.empty(n)
+    dtau = np.empty(n)
+    col = 0
+    for k in range(n):
+        ek[k] = 1.0
+        for m in range(k, n):
+            em[m] = 1.0
+            # c(v) = sum_km h_km v_k v_m is quadratic: its derivative at e_k along e_m is 2 h_km
+            rnea_directional_kernel(dh, mass, fm, Io, g, q, ek, z, z, em, z, False, tau, dtau)
+            for i in range(n):
+                D[i, col] = tau[i] if m == k else dtau[i]
+            em[m] = 0.0
+            col += 1
+        ek[k] = 0.0
+
+
+@njit(**_JIT)
+def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
+    """Ddot = sum_j dD/dq_j qd_j, by polarisation of c(v) and AD along dq = qd."""
+    n = q.shape[0]
+    z = np.zeros(n)
+    v = np.zeros(n)
+    tau = np.empty(n)
+    dk = np.empty((n, n))  # dk[k] = d/dt c(e_k)
+    dtau = np.empty(n)
+    for k in range(n):
+        v[k] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, g, q, v, z, qd, z, z, False, tau, dtau)
+        for i in range(n):
+            dk[k, i] = dtau[i]
+        v[k] = 0.0
+    col = 0
+    for k in range(n):
+        for m in range(k, n):
+            if m == k:
+                for i in range(n):
+                    Dd[i, col] = dk[k, i]
+            else:
+                v[k] = 1.0
+                v[m] = 1.0
+                rnea_directional_kernel(dh, mass, fm, Io, g, q, v, z, qd, z, z, False, tau, dtau)
+                # 2 h_km = c(e_k + e_m) - c(e_k) - c(e_m)  (algebraically exact)
+                for i in range(n):
+                    Dd[i, col] = dtau[i] - dk[k, i] - dk[m, i]
+                v[k] = 0.0
+                v[m] = 0.0
+            col += 1
+
+
+@njit(**_JIT)
+def _mass_matrix_dot_kernel(dh, mass, fm, Io, g, q, qd, Md):
+    """Mdot: column j = d/dt (M e_j) = directional derivative of RNEA(q, 0, e_j) along dq = qd."""
+    n = q.shape[0]
+    z = np.zeros(n)
+    e = np.zeros(n)
+    tau = np.empty(n)
+    dtau = np.empty(n)
+    for j in range(n):
+        e[j] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, g, q, z, e, qd, z, z, False, tau, dtau)
+        for i in range(n):
+            Md[i, j] = dtau[i]
+        e[j] = 0.0
+
+
+@njit(**_JIT)
+def _mass_matrix_derivatives_kernel(dh, mass, fm, Io, g, q, dM):
+    """dM[k] = dM/dq_k (exact)."""
+    n = q.shape[0]
+    z = np.zeros(n)
+    e = np.zeros(n)
+    d = np.zeros(n)
+    tau = np.empty(n)
+    dtau = np.empty(n)
+    for k in range(n):
+        d[k] = 1.0
+        for j in range(n):
+            e[j] = 1.0
+            rnea_directional_kernel(dh, mass, fm, Io, g, q, z, e, d, z, z, False, tau, dtau)
+            for i in range(n):
+                dM[k, i, j] = dtau[i]
+            e[j] = 0.0
+        d[k] = 0.0
+
+
+@njit(**_JIT)
+def _rnea_jacobians_kernel(dh, mass, fm, Io, g, q, qd, qdd, with_gravity, Jq, Jqd, Jqdd):
+    n = q.shape[0]
+    z = np.zeros(n)
+    e = np.zeros(n)
+    tau = np.empty(n)
+    dtau = np.empty(n)
+    for j in range(n):
+        e[j] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, g, q, qd, qdd, e, z, z, with_gravity, tau, dtau)
+        for i in range(n):
+            Jq[i, j] = dtau[i]
+        rnea_directional_kernel(dh, mass, fm, Io, g, q, qd, qdd, z, e, z, with_gravity, tau, dtau)
+        for i in range(n):
+            Jqd[i, j] = dtau[i]
+        # d tau / d qdd = M(q): RNEA is linear in qdd, so this directional derivative is exact
+        rnea_directional_kernel(dh, mass, fm, Io, g, q, qd, qdd, z, z, e, with_gravity, tau, dtau)
+        for i in range(n):
+            Jqdd[i, j] = dtau[i]
+        e[j] = 0.0
+
+
+@njit(**_JIT)
+def _gravity_jacobian_kernel(dh, mass, fm, Io, g, q, Gq):
+    """G_q: column j = directional derivative of RNEA(q, 0, 0) with gravity along dq = e_j."""
+    n = q.shape[0]
+    z = np.zeros(n)
+    e = np.zeros(n)
+    tau = np.empty(n)
+    dtau = np.empty(n)
+    for j in range(n):
+        e[j] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, g, q, z, z, e, z, z, True, tau, dtau)
+        for i in range(n):
+            Gq[i, j] = dtau[i]
+        e[j] = 0.0
+
+
+# ------------------------------------------------------------------------------------------------
+# Python wrappers on RigidBodyParams
+# ------------------------------------------------------------------------------------------------
+def _flat(p: RigidBodyParams):
+    return p.dh, p.mass, p.first_moment, p.inertia_origin, p.gravity
+
+
+def inverse_dynamics(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray,
+                     qdd: np.ndarray) -> np.ndarray:
+    """Link torque ``T = M(q) qdd + coriolis(q, qd) + gravity(q)`` by RNEA.
+
+    Parameters
+    ----------
+    params : RigidBodyParams
+    q, qd, qdd : ndarray, shape (N,)
+        rad, rad/s, rad/s^2.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        N m.
+    """
+    n = params.n
+    tau = np.empty(n)
+    rnea_kernel(*_flat(params), check_q(q, n), check_q(qd, n, "qd"), check_q(qdd, n, "qdd"),
+                True, tau)
+    return tau
+
+
+def mass_matrix(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
+    """Mass matrix M(q) by CRBA, shape (N, N), kg m^2 (exactly symmetric)."""
+    n = params.n
+    M = np.empty((n, n))
+    crba_kernel(params.dh, params.mass, params.first_moment, params.inertia_origin,
+                check_q(q, n), M)
+    return M
+
+
+def coriolis(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Coriolis/centrifugal torque ``D(q, qd) = sum h_ikm qd_k qd_m``, shape (N,), N m."""
+    n = params.n
+    tau = np.empty(n)
+    rnea_kernel(*_flat(params), check_q(q, n), check_q(qd, n, "qd"), np.zeros(n), False, tau)
+    return tau
+
+
+def gravity(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
+    """Gravity torque G(q), shape (N,), N m."""
+    n = params.n
+    tau = np.empty(n)
+    z = np.zeros(n)
+    rnea_kernel(*_flat(params), check_q(q, n), z, z, True, tau)
+    return tau
+
+
+def bias(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(M(q), coriolis + gravity)`` via :func:`dynamics_terms`; shapes (N, N), (N,)."""
+    n = params.n
+    M = np.empty((n, n))
+    b = np.empty(n)
+    dynamics_terms(*_flat(params), check_q(q, n), check_q(qd, n, "qd"), M, b)
+    return M, b
+
+
+def coriolis_factor(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
+    """The Coriolis factor D(q) of spec §1.4, shape (N, N(N+1)/2), kg m^2.
+
+    Columns are ordered (0,0), (0,1), .., (0,N-1), (1,1), .., (N-1,N-1) (0-based pairs k <= m;
+    :func:`manipctl.dynamics.lagrange.coriolis_pairs`) with entry ``(2 - delta_km) h_ikm``, so that
+    ``coriolis(q, qd) = D(q) @ velocity_factor(qd) @ qd``. Column (k,k) is the Coriolis torque at
+    ``qd = e_k``; column (k,m), k < m, is the exact directional derivative of that torque along
+    ``e_m`` (forward-mode AD), which equals ``2 h_ikm`` without any cancellation.
+    """
+    n = params.n
+    D = np.empty((n, n * (n + 1) // 2))
+    _coriolis_factor_kernel(*_flat(params), check_q(q, n), D)
+    return D
+
+
+def coriolis_matrix(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """``Dbar(q, qd) = D(q) V(qd)`` (spec §1.4), shape (N, N), so ``coriolis = Dbar @ qd``."""
+    n = params.n
+    qd = check_q(qd, n, "qd")
+    return coriolis_factor(params, q) @ velocity_factor(qd)
+
+
+def rnea_directional(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                     dq: np.ndarray, dqd: np.ndarray, dqdd: np.ndarray,
+                     with_gravity: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse dynamics and its exact directional derivative (forward-mode AD).
+
+    Parameters
+    ----------
+    params : RigidBodyParams
+    q, qd, qdd : ndarray, shape (N,)
+        State and acceleration, rad, rad/s, rad/s^2.
+    dq, dqd, dqdd : ndarray, shape (N,)
+        Direction (tangent) in (q, qd, qdd).
+    with_gravity : bool
+        Include gravity in tau.
+
+    Returns
+    -------
+    tau : ndarray, shape (N,)
+        N m.
+    dtau : ndarray, shape (N,)
+        ``d/de tau(q + e dq, qd + e dqd, qdd + e dqdd)`` at e = 0.
+    """
+    n = params.n
+    tau = np.empty(n)
+    dtau = np.empty(n)
+    rnea_directional_kernel(*_flat(params), check_q(q, n), check_q(qd, n, "qd"),
+                            check_q(qdd, n, "qdd"), check_q(dq, n, "dq"), check_q(dqd, n, "dqd"),
+                            check_q(dqdd, n, "dqdd"), bool(with_gravity), tau, dtau)
+    return tau, dtau
+
+
+def rnea_derivatives(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                     with_gravity: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact Jacobians of the inverse dynamics, each shape (N, N).
+
+    Returns
+    -------
+    dtau_dq, dtau_dqd, dtau_dqdd : ndarray, shape (N, N)
+        ``dtau_dqdd`` equals M(q).
+    """
+    n = params.n
+    Jq, Jqd, Jqdd = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+    _rnea_jacobians_kernel(*_flat(params), check_q(q, n), check_q(qd, n, "qd"),
+                           check_q(qdd, n, "qdd"), bool(with_gravity), Jq, Jqd, Jqdd)
+    return Jq, Jqd, Jqdd
+
+
+def mass_matrix_dot(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """``Mdot = sum_k dM/dq_k qd_k``, shape (N, N), kg m^2/s (exact)."""
+    n = params.n
+    Md = np.empty((n, n))
+    _mass_matrix_dot_kernel(*_flat(params), check_q(q, n), check_q(qd, n, "qd"), Md)
+    return Md
+
+
+def mass_matrix_derivatives(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
+    """Partial derivatives of M, shape (N, N, N): ``dM[k] = dM/dq_k`` (kg m^2/rad, exact)."""
+    n = params.n
+    dM = np.empty((n, n, n))
+    _mass_matrix_derivatives_kernel(*_flat(params), check_q(q, n), dM)
+    return dM
+
+
+def christoffel_matrix(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Christoffel Coriolis matrix ``C_ij = sum_k c_ijk qd_k``, shape (N, N), kg m^2/s.
+
+    ``c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)``; then ``C qd = coriolis`` and
+    ``Mdot - 2 C`` is skew-symmetric.
+    """
+    qd = check_q(qd, params.n, "qd")
+    dM = mass_matrix_derivatives(params, q)  # dM[k, i, j] = dM_ij / dq_k
+    # c[i, j, k] = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)
+    c = 0.5 * (np.transpose(dM, (1, 2, 0)) + np.transpose(dM, (1, 0, 2))
+               - np.transpose(dM, (0, 1, 2)))
+    return np.einsum("ijk,k->ij", c, qd)
+
+
+def coriolis_factor_dot(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """``Ddot = sum_k dD/dq_k qd_k``, shape (N, N(N+1)/2), kg m^2/s (exact; spec §2.4)."""
+    n = params.n
+    Dd = np.empty((n, n * (n + 1) // 2))
+    _coriolis_factor_dot_kernel(*_flat(params), check_q(q, n), check_q(qd, n, "qd"), Dd)
+    return Dd
+
+
+def gravity_jacobian(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
+    """``G_q = dG/dq``, shape (N, N), N m/rad (exact)."""
+    n = params.n
+    Gq = np.empty((n, n))
+    _gravity_jacobian_kernel(*_flat(params), check_q(q, n), Gq)
+    return Gq
+
+
+def torque_rate(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                qddd: np.ndarray) -> np.ndarray:
+    """Time derivative of the link torque along a trajectory (spec §2.4), shape (N,), N m/s.
+
+    ``Tdot = d/dt tau(q, qd, qdd) = M qddd + Ctilde qdd + Dtilde qd + G_q qd``, computed as one
+    directional derivative of the RNEA along ``(qd, qdd, qddd)``.
+    """
+    _, dtau = rnea_directional(params, q, qd, qdd, qd, qdd, qddd, True)
+    return dtau

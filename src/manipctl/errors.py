@@ -1,0 +1,49 @@
+"""Exception tree of manipctl.
+
+An *answer* is never an error: a certificate that does not hold is returned as
+``Certificate(holds=False, ...)`` and a diverging run as ``SimResult(status="diverged")``.
+Errors are for inputs that cannot be processed and for internal failures.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ManipctlError",
+    "RobotFileError",
+    "ConfigError",
+    "DesignError",
+    "SimulationError",
+]
+
+
+class ManipctlError(Exception):
+    """Base class of every error raised by manipctl."""
+
+
+class RobotFileError(ManipctlError, ValueError):
+    """A robot description is invalid.
+
+    Parameters
+    ----------
+    source
+        The file (or catalog name) the description came from.
+    problems
+        One human-readable line per problem, each naming the field path and the value.
+    """
+
+    def __init__(self, source: str, problems: list[str]):
+        self.source = str(source)
+        self.problems = list(problems)
+        super().__init__("\n".join(f"{self.source}: {p}" for p in self.problems))
+
+
+class ConfigError(ManipctlError, ValueError):
+    """A study, campaign, scenario or command-line option is invalid."""
+
+
+class DesignError(ManipctlError):
+    """A controller design cannot be built (e.g. b_min <= 0, no stabilising gain)."""
+
+
+class SimulationError(ManipctlError, RuntimeError):
+    """The simulator itself failed (not a diverging run, which is a result)."""

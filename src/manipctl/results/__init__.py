@@ -1,0 +1,9 @@
+"""Run results: the SimResult type, per-joint metrics and run folders (NetCDF + JSON, atomic writes)."""
+
+from __future__ import annotations
+
+from manipctl.results.metrics import METRIC_NAMES, compute_metrics, metrics_table
+from manipctl.results.simresult import SimResult
+from manipctl.results.store import read_run, write_run
+
+__all__ = ["SimResult", "compute_metrics", "metrics_table", "METRIC_NAMES", "write_run", "read_run"]

@@ -1,0 +1,169 @@
+"""Per-joint run metrics (spec §9.2), computed by ONE running accumulator.
+
+The same compiled :func:`accumulate` is called by the simulation loop of a batch (on the fly, no time
+series kept) and by :func:`compute_metrics` over a stored run's time series, so a batch's metrics equal
+single runs' metrics bit for bit.
+
+Conventions
+-----------
+Every statistic is over the run's control samples k = 0 .. n-1 (t_k = k T), each standing for the
+interval [t_k, t_k + T) on which its control is held; a diverged run's statistics cover its valid
+samples. Errors are true (not measured) ``x - x_d``; ``u`` is the applied voltage (after delay and
+saturation).
+
+=====================  ======================================================  ======
+name                   definition                                              unit
+=====================  ======================================================  ======
+``max_e_q``            max_k |e_q|                                             rad
+``rms_e_q``            sqrt(mean_k e_q^2)                                      rad
+``max_e_qd``, ...      same for e_qd, e_qdd                                    rad/s, rad/s^2
+``final_e_q``          e_q at the last sample (signed)                         rad
+``final_e_qd``         e_qd at the last sample (signed)                        rad/s
+``max_u``, ``rms_u``   of the applied voltage                                  V
+``frac_saturated``     fraction of samples whose voltage was clipped           -
+``time_outside``       T x number of samples outside the boundary layer        s
+``layer_exits``        number of inside -> outside transitions (a run that     -
+                       starts outside counts one)
+``tv_u_per_s``         sum_k |u_k - u_{k-1}| / ((n - 1) T): total variation    V/s
+                       of u per second (a chattering measure)
+=====================  ======================================================  ======
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["METRIC_NAMES", "METRIC_UNITS", "N_ACC", "new_accumulator", "accumulate", "finalize",
+           "compute_metrics", "metrics_table", "metrics_to_dict"]
+
+_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+
+(A_MAXEQ, A_SSEQ, A_MAXEQD, A_SSEQD, A_MAXEQDD, A_SSEQDD, A_MAXU, A_SSU, A_NSAT, A_NOUT, A_NEXIT,
+ A_TV, A_LASTFLAG, A_LASTU, A_FINALEQ, A_FINALEQD, A_N) = range(17)
+N_ACC = 17
+
+METRIC_NAMES: tuple[str, ...] = ("max_e_q", "rms_e_q", "max_e_qd", "rms_e_qd", "max_e_qdd", "rms_e_qdd",
+                                 "final_e_q", "final_e_qd", "max_u", "rms_u", "frac_saturated",
+                                 "time_outside", "layer_exits", "tv_u_per_s")
+METRIC_UNITS: dict[str, str] = {"max_e_q": "rad", "rms_e_q": "rad", "max_e_qd": "rad/s", "rms_e_qd": "rad/s",
+                                "max_e_qdd": "rad/s^2", "rms_e_qdd": "rad/s^2", "final_e_q": "rad",
+                                "final_e_qd": "rad/s", "max_u": "V", "rms_u": "V", "frac_saturated": "1",
+                                "time_outside": "s", "layer_exits": "1", "tv_u_per_s": "V/s"}
+
+
+def new_accumulator(n: int) -> np.ndarray:
+    """A zeroed accumulator, shape (N_ACC, N)."""
+    return np.zeros((N_ACC, n))
+
+
+@njit(**_JIT)
+def accumulate(acc, k, eq, eqd, eqdd, u, flags, sat):
+    """Add control sample ``k`` (0, 1, ...; in order) to ``acc`` (N_ACC, N). Vectors are (N,)."""
+    n = eq.shape[0]
+    for i in range(n):
+        a = abs(eq[i])
+        if a > acc[A_MAXEQ, i]:
+            acc[A_MAXEQ, i] = a
+        acc[A_SSEQ, i] += eq[i] * eq[i]
+        a = abs(eqd[i])
+        if a > acc[A_MAXEQD, i]:
+            acc[A_MAXEQD, i] = a
+        acc[A_SSEQD, i] += eqd[i] * eqd[i]
+        a = abs(eqdd[i])
+        if a > acc[A_MAXEQDD, i]:
+            acc[A_MAXEQDD, i] = a
+        acc[A_SSEQDD, i] += eqdd[i] * eqdd[i]
+        a = abs(u[i])
+        if a > acc[A_MAXU, i]:
+            acc[A_MAXU, i] = a
+        acc[A_SSU, i] += u[i] * u[i]
+        if sat[i] != 0.0:
+            acc[A_NSAT, i] += 1.0
+        if flags[i] != 0.0:
+            acc[A_NOUT, i] += 1.0
+            if k == 0 or acc[A_LASTFLAG, i] == 0.0:
+                acc[A_NEXIT, i] += 1.0
+        if k > 0:
+            acc[A_TV, i] += abs(u[i] - acc[A_LASTU, i])
+        acc[A_LASTFLAG, i] = flags[i]
+        acc[A_LASTU, i] = u[i]
+        acc[A_FINALEQ, i] = eq[i]
+        acc[A_FINALEQD, i] = eqd[i]
+        acc[A_N, i] += 1.0
+
+
+def finalize(acc: np.ndarray, control_period: float) -> np.ndarray:
+    """Metrics from an accumulator: array (len(METRIC_NAMES), N) in the order of :data:`METRIC_NAMES`."""
+    acc = np.asarray(acc, dtype=float)
+    n = acc[A_N]
+    safe = np.where(n > 0, n, 1.0)
+    span = np.where(n > 1, (n - 1.0) * control_period, np.inf)
+    out = np.stack([
+        acc[A_MAXEQ], np.sqrt(acc[A_SSEQ] / safe), acc[A_MAXEQD], np.sqrt(acc[A_SSEQD] / safe),
+        acc[A_MAXEQDD], np.sqrt(acc[A_SSEQDD] / safe), acc[A_FINALEQ], acc[A_FINALEQD],
+        acc[A_MAXU], np.sqrt(acc[A_SSU] / safe), acc[A_NSAT] / safe, acc[A_NOUT] * control_period,
+        acc[A_NEXIT], acc[A_TV] / span])
+    return out
+
+
+def compute_metrics(result) -> dict:
+    """Metrics of a :class:`~manipctl.results.simresult.SimResult` (or a stored run) as a dict.
+
+    Returns
+    -------
+    dict
+        ``{"joints": [...], "units": {...}, "status": str, "n_samples": int,
+        name: [per-joint values] for name in METRIC_NAMES}``.
+    """
+    ds = result.dataset
+    acc = accumulate_dataset(ds)
+    tc = float(ds.attrs["control_period"])
+    return metrics_to_dict(finalize(acc, tc), list(ds["joint"].values), result.status, int(ds.sizes["time"]))
+
+
+def accumulate_dataset(ds) -> np.ndarray:
+    """Run :func:`accumulate` over a run's time series (xarray Dataset with the SimResult layout)."""
+    eq = np.ascontiguousarray((ds["q"] - ds["q_d"]).values)
+    eqd = np.ascontiguousarray((ds["qd"] - ds["qd_d"]).values)
+    eqdd = np.ascontiguousarray((ds["qdd"] - ds["qdd_d"]).values)
+    u = np.ascontiguousarray(ds["u"].values, dtype=float)
+    fl = np.ascontiguousarray(ds["outside_layer"].values, dtype=float)
+    sat = np.ascontiguousarray(ds["saturated"].values, dtype=float)
+    acc = new_accumulator(eq.shape[1])
+    _accumulate_series(acc, eq, eqd, eqdd, u, fl, sat)
+    return acc
+
+
+@njit(**_JIT)
+def _accumulate_series(acc, eq, eqd, eqdd, u, fl, sat):
+    for k in range(eq.shape[0]):
+        accumulate(acc, k, eq[k], eqd[k], eqdd[k], u[k], fl[k], sat[k])
+
+
+def metrics_to_dict(values: np.ndarray, joints: list[str], status: str, n_samples: int) -> dict:
+    """Pack a (len(METRIC_NAMES), N) array as the JSON-ready dict of :func:`compute_metrics`."""
+    out: dict = {"joints": [str(j) for j in joints], "units": dict(METRIC_UNITS), "status": status,
+                 "n_samples": int(n_samples)}
+    for name, row in zip(METRIC_NAMES, values):
+        out[name] = [float(v) if math.isfinite(v) else None for v in row]
+    return out
+
+
+def metrics_table(rows: list[dict]) -> "object":
+    """Per-scenario metric dicts as a flat table (pandas DataFrame if pandas is installed, else a list
+    of flat dicts with keys like ``max_e_q[shoulder]``)."""
+    flat = []
+    for r in rows:
+        d = {k: v for k, v in r.items() if not isinstance(v, (list, dict))}
+        for name in METRIC_NAMES:
+            for j, v in zip(r["joints"], r[name]):
+                d[f"{name}[{j}]"] = v
+        flat.append(d)
+    try:
+        import pandas as pd  # noqa: PLC0415
+    except ImportError:  # pragma: no cover
+        return flat
+    return pd.DataFrame(flat)

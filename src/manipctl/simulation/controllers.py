@@ -1,0 +1,232 @@
+"""Digital control laws as compiled kernels over flat arrays (and their numpy references).
+
+A design (``manipctl.design``) is unpacked once, outside the loop, into a :class:`ControllerArrays`
+for the sample times of a run; the simulation engine then calls, at every control sample k:
+
+1. at coordinator samples only (hierarchical kinds): :func:`coordinator_update` -> ``coord`` (N,), held;
+2. :func:`control_law` -> ``u`` (N,) and the boundary-layer flags, held on [t_k, t_{k+1}).
+
+Inputs are the *measured* state ``x`` (3N,) in model-B layout (q, qd, qdd per joint, subsystem-major),
+the tracking error ``xt = x - x_d(t_k)`` (3N,), and the last applied voltages ``u_prev`` (N,).
+
+Laws (``kind``):
+
+* ``LINEAR``: u = uff[k] - K xt  (independent-joint state feedback; PD is K = [kp, kd, 0]).
+* ``ROBUST``: u = uff[k] - K xt + phi, phi_i = -rho_i sat(mu_i / eps_i), mu_i = rho_i s_i (``variant`` 0,
+  Corless-Leitmann 1981) or mu_i = s_i (``variant`` 1, Leitmann 1981), s = S_rows xt (s_i = B_i^T P_i xt_i),
+  rho = G ||xi|| + r0[k] with ||xi||_i = ||sigma_i * xt_i|| (scaled error norm of spec Q9). Local: G
+  diagonal; global: G full (the solved linear system of spec §5). With ``layer_gain`` g_i > 0 the boundary
+  layer is sampling-aware: eps_i = max(rho_i^2, tiny) / g_i (cl81) or rho_i / g_i (leitmann81), i.e. the
+  gain inside the layer is exactly g_i on s_i.
+* ``HIER1``: lower u = uff[k] - K xt; the coordinator at its own period sends phi_U = -rho_U sat(rho_U s/eps)
+  with rho_U = G ||xi|| + r0c[kc] (spec §7.1); ``coord_mode`` 1 sends rho_U only and the lower level forms
+  phi with its current s (spec Q8).
+* ``HIER2``: lower u = uff[k] - K xt + phi_I (ROBUST with the local-only rho of spec §7.2); the coordinator
+  sends u_U = -rho_U sat(rho_U s/eps_U) with rho_U,i = sum_m Gx[i, m] |x_m| + sum_j Bu[i, j] |u_prev_j|
+  (+ r0c[kc, i]) (spec §7.2: it knows all states and the last controls). ``layer_gain_c`` > 0 makes the
+  coordinator's boundary layer sampling-aware as well (gain layer_gain_c on s inside it).
+* ``CENTRAL``: u = uff[k] - K xt + p, mu = rho S_rows xt (N-vector), p = -rho mu/||mu|| outside the layer,
+  -rho mu/eps inside; rho = G[0, 0] ||sigma * xt|| + r0[k, 0] (scalar, spec §6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from manipctl.design.runtime import (CENTRAL, HIER1, HIER2, KIND_NAMES, LINEAR, ROBUST, ControllerArrays,
+                                     linear_arrays)
+
+__all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "KIND_NAMES", "ControllerArrays",
+           "control_law", "coordinator_update", "control_law_reference", "coordinator_update_reference",
+           "linear_arrays"]
+
+_TINY = 1e-12
+
+# ----------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _scaled_norms(sigma, xt, out):
+    n = sigma.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for k in range(3):
+            v = sigma[i, k] * xt[3 * i + k]
+            acc += v * v
+        out[i] = np.sqrt(acc)
+
+
+@njit(cache=True)
+def _sat_term(rho, s, eps, gain, variant):
+    """phi = -rho sat(mu/eps) and the flag |mu| > eps (1.0) for one joint."""
+    if rho <= 0.0:
+        return 0.0, 0.0
+    mu = rho * s if variant == 0 else s
+    if gain > 0.0:
+        eps = (rho * rho if variant == 0 else rho) / gain
+        if eps < _TINY:
+            eps = _TINY
+    if abs(mu) > eps:
+        return (-rho if mu > 0.0 else rho), 1.0
+    return -rho * mu / eps, 0.0
+
+
+@njit(cache=True)
+def coordinator_update(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                       coord_mode, layer_gain_c, kc, xt, x, u_prev, coord):
+    """Upper level of HIER1 / HIER2 at coordinator sample ``kc``: fills ``coord`` (N,), held until the next."""
+    n = K.shape[0]
+    if kind != 2 and kind != 3:
+        for i in range(n):
+            coord[i] = 0.0
+        return
+    kc = min(kc, r0c.shape[0] - 1)
+    xi = np.empty(n)
+    _scaled_norms(sigma, xt, xi)
+    for i in range(n):
+        s = 0.0
+        for m in range(3 * n):
+            s += S_rows[i, m] * xt[m]
+        rho = r0c[kc, i]
+        if kind == 2:
+            for j in range(n):
+                rho += Gc[i, j] * xi[j]
+        else:
+            for m in range(3 * n):
+                rho += Gx[i, m] * abs(x[m])
+            for j in range(n):
+                rho += Bu[i, j] * abs(u_prev[j])
+        if kind == 2 and coord_mode == 1:
+            coord[i] = rho
+        else:
+            phi, _ = _sat_term(rho, s, eps_c[i], layer_gain_c[i], variant)
+            coord[i] = phi
+
+
+@njit(cache=True)
+def control_law(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags):
+    """Control voltages at control sample ``k`` into ``u_out`` (N,); ``flags`` (N,) = 1 outside the layer."""
+    n = K.shape[0]
+    k = min(k, r0.shape[0] - 1)
+    for i in range(n):
+        acc = uff[k, i]
+        for m in range(3 * n):
+            acc -= K[i, m] * xt[m]
+        u_out[i] = acc
+        flags[i] = 0.0
+    if kind == 0:
+        return
+    s = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for m in range(3 * n):
+            acc += S_rows[i, m] * xt[m]
+        s[i] = acc
+    if kind == 4:  # centralized: vector CL term with scalar rho
+        nrm = 0.0
+        for m in range(3 * n):
+            v = sigma[m // 3, m % 3] * xt[m]
+            nrm += v * v
+        rho = G[0, 0] * np.sqrt(nrm) + r0[k, 0]
+        if rho <= 0.0:
+            return
+        mu_norm = 0.0
+        for i in range(n):
+            mu_norm += (rho * s[i]) ** 2
+        mu_norm = np.sqrt(mu_norm)
+        e = eps[0]
+        if layer_gain[0] > 0.0:
+            e = max(rho * rho / layer_gain[0], _TINY)
+        for i in range(n):
+            if mu_norm > e:
+                u_out[i] -= rho * (rho * s[i]) / mu_norm
+                flags[i] = 1.0
+            else:
+                u_out[i] -= rho * (rho * s[i]) / e
+        return
+    if kind == 2:  # HIER1: linear lower level plus the held coordinator term
+        for i in range(n):
+            if coord_mode == 1:
+                phi, fl = _sat_term(coord[i], s[i], eps_c[i], layer_gain_c[i], variant)
+                u_out[i] += phi
+                flags[i] = fl
+            else:
+                u_out[i] += coord[i]
+        return
+    # ROBUST and the lower level of HIER2
+    xi = np.empty(n)
+    _scaled_norms(sigma, xt, xi)
+    for i in range(n):
+        rho = r0[k, i]
+        for j in range(n):
+            rho += G[i, j] * xi[j]
+        phi, fl = _sat_term(rho, s[i], eps[i], layer_gain[i], variant)
+        u_out[i] += phi
+        flags[i] = fl
+        if kind == 3:
+            u_out[i] += coord[i]
+
+
+# ---- numpy references (for the tests that cross-check the compiled kernels) ---------------------
+def _sat_ref(rho, s, eps, gain, variant):
+    if rho <= 0.0:
+        return 0.0, 0.0
+    mu = rho * s if variant == 0 else s
+    if gain > 0.0:
+        eps = max((rho * rho if variant == 0 else rho) / gain, _TINY)
+    if abs(mu) > eps:
+        return -rho * np.sign(mu), 1.0
+    return -rho * mu / eps, 0.0
+
+
+def coordinator_update_reference(ca: ControllerArrays, kc: int, xt, x, u_prev) -> np.ndarray:
+    """Plain-numpy twin of :func:`coordinator_update`."""
+    n = ca.n
+    if ca.kind not in (HIER1, HIER2):
+        return np.zeros(n)
+    kc = min(kc, ca.r0c.shape[0] - 1)
+    xi = np.linalg.norm(ca.sigma * np.asarray(xt).reshape(n, 3), axis=1)
+    s = ca.S_rows @ xt
+    if ca.kind == HIER1:
+        rho = ca.r0c[kc] + ca.Gc @ xi
+        if ca.coord_mode == 1:
+            return rho
+    else:
+        rho = ca.r0c[kc] + ca.Gx @ np.abs(x) + ca.Bu @ np.abs(u_prev)
+    return np.array([_sat_ref(rho[i], s[i], ca.eps_c[i], ca.layer_gain_c[i], ca.variant)[0] for i in range(n)])
+
+
+def control_law_reference(ca: ControllerArrays, k: int, xt, x, coord) -> tuple[np.ndarray, np.ndarray]:
+    """Plain-numpy twin of :func:`control_law`: returns (u, flags)."""
+    n = ca.n
+    k = min(k, ca.n_samples - 1)
+    xt = np.asarray(xt, float)
+    u = ca.uff[k] - ca.K @ xt
+    flags = np.zeros(n)
+    if ca.kind == LINEAR:
+        return u, flags
+    s = ca.S_rows @ xt
+    if ca.kind == CENTRAL:
+        rho = ca.G[0, 0] * np.linalg.norm(ca.sigma.ravel() * xt) + ca.r0[k, 0]
+        if rho <= 0:
+            return u, flags
+        mu = rho * s
+        e = ca.eps[0] if ca.layer_gain[0] <= 0 else max(rho * rho / ca.layer_gain[0], _TINY)
+        if np.linalg.norm(mu) > e:
+            return u - rho * mu / np.linalg.norm(mu), np.ones(n)
+        return u - rho * mu / e, flags
+    if ca.kind == HIER1:
+        if ca.coord_mode == 1:
+            for i in range(n):
+                phi, flags[i] = _sat_ref(coord[i], s[i], ca.eps_c[i], ca.layer_gain_c[i], ca.variant)
+                u[i] += phi
+            return u, flags
+        return u + np.asarray(coord), flags
+    xi = np.linalg.norm(ca.sigma * xt.reshape(n, 3), axis=1)
+    rho = ca.r0[k] + ca.G @ xi
+    for i in range(n):
+        phi, flags[i] = _sat_ref(rho[i], s[i], ca.eps[i], ca.layer_gain[i], ca.variant)
+        u[i] += phi
+    if ca.kind == HIER2:
+        u = u + np.asarray(coord)
+    return u, flags

@@ -1,0 +1,571 @@
+"""The sampled-data closed-loop simulator: one compiled loop per run.
+
+Timing convention (docs/conventions.md, design.md §3)
+----------------------------------------------------
+Time is counted in integer ticks of the base step h (``Scenario.step``); tick j is t = j h. The
+control period is ``T = r h`` (r integer) and control sample k is tick ``k r``; the coordinator
+period is ``T_c = c T`` and coordinator sample kc is control sample ``kc c``. At control sample k
+the loop, in this order,
+
+1. switches the plant's payload if a payload change falls on this tick (so the sensors see the
+   right limit of the acceleration);
+2. measures: ``q_m = Q(q + n_q)``, ``qd_m = qd + n_qd``, ``qdd_m = qdd + n_qdd``, where qdd is the
+   acceleration-sensor reading computed from the plant's true current (spec §2.5; model A:
+   ``H^{-1}(K_r i_a - B_r qd - coriolis - G)``; factorised model B: its qdd state), n are the
+   scenario's seeded Gaussian noises and Q the encoder quantisation;
+3. forms the error ``xt = x_m - x_d(t_k)`` with ``x_d = (q_d, qd_d, qdd_d)`` (the jerk reaches the
+   controller only through the design's schedules);
+4. at coordinator samples runs ``coordinator_update`` (its output is held until the next one);
+5. runs ``control_law`` -> ``u_cmd(t_k)``;
+6. delay: without it the voltage applied on [t_k, t_{k+1}) is ``u_cmd(t_k)``; with the one-sample
+   computation delay it is ``u_cmd(t_{k-1})``, and on [t_0, t_1) the static holding voltage
+   ``R_a i_a(0) + K_b n qd(0)`` (which keeps di_a/dt = 0 at t = 0);
+7. saturation: the applied voltage is clipped to +-``voltage_limit``;
+8. logs sample k and advances the plant by r RK4 steps of size h with that voltage held.
+
+The coordinator's "last controls" ``u(t_k^-)`` are the voltages applied on [t_{k-1}, t_k) (the
+holding voltage before t_0). The last sample (t = duration) is measured, controlled and logged but
+its voltage is never applied.
+
+Divergence is an answer: a non-finite state or voltage, an H that is not positive definite, a
+tracking error above ``divergence_error`` (checked at control samples), or |qd| / |i_a| above the
+sanity limits (checked after every step) stop the run with status "diverged"; the samples logged
+up to that point are kept.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numba import njit
+
+from manipctl.description import load_robot
+from manipctl.description.robot import Robot
+from manipctl.dynamics.integrated import IntegratedModel, build_model
+from manipctl.dynamics.params import rigid_body_params
+from manipctl.errors import ConfigError, SimulationError
+from manipctl.results.metrics import accumulate, new_accumulator
+from manipctl.results.simresult import SimResult, build_result
+from manipctl.simulation.controllers import ControllerArrays, control_law, coordinator_update
+from manipctl.simulation.plant import (MOT_KB, MOT_RA, PLANT_A, PLANT_B, accel_a, current_from_accel, gauss,
+                                       motor_table, quantize, rk4_step)
+from manipctl.simulation.scenario import ResolvedScenario, Scenario
+from manipctl.trajectory import Trajectory, sample_grid, thesis_move
+
+__all__ = ["DesignLike", "simulate", "prepare_run", "PreparedRun", "closed_loop", "CAUSES",
+           "LOG_VARS", "as_model"]
+
+_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+
+#: Logged per-sample variables (axis 1 of the log array), in order.
+LOG_VARS: tuple[str, ...] = ("q", "qd", "qdd", "i_a", "q_meas", "qd_meas", "qdd_meas", "u", "u_cmd",
+                             "outside_layer", "saturated")
+(_LQ, _LQD, _LQDD, _LIA, _LQM, _LQDM, _LQDDM, _LU, _LUC, _LFL, _LSAT) = range(len(LOG_VARS))
+
+#: Divergence causes (code -> text); 0 = none.
+CAUSES = {0: "", 1: "non-finite state", 2: "tracking error above the divergence limit",
+          3: "joint velocity above the sanity limit", 4: "armature current above the sanity limit",
+          5: "total inertia H not positive definite", 6: "non-finite control voltage"}
+
+# Gauss-Legendre nodes on [0, 1] for the factored-gravity mean-value factor (as in dynamics.integrated)
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(24)
+_GL_NODES = np.ascontiguousarray(0.5 * (_GL_NODES + 1.0))
+_GL_WEIGHTS = np.ascontiguousarray(0.5 * _GL_WEIGHTS)
+
+
+@runtime_checkable
+class DesignLike(Protocol):
+    """What the simulator needs from a controller design.
+
+    Attributes
+    ----------
+    name : str
+        Label for reports.
+    controller : str
+        Kind of law (``"linear"``, ``"robust"``, ``"hier1"``, ...), for reports.
+    control_period_s : float
+        Control sampling period T, s (a scenario may override it).
+    coordinator_period_s : float or None
+        Coordinator period, s (None: no coordinator).
+    """
+
+    name: str
+    controller: str
+    control_period_s: float
+    coordinator_period_s: float | None
+
+    def controller_arrays(self, sample_times: np.ndarray, coordinator_times: np.ndarray,
+                          trajectory: Trajectory) -> ControllerArrays:
+        """Flat controller arrays for the run's control samples (n_s,) and coordinator samples (n_c,)."""
+        ...
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable description."""
+        ...
+
+
+# ------------------------------------------------------------------------------------------------
+# the compiled loop
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot, E, factored,
+                gl_nodes, gl_weights, x0a, h, ratio, n_samples, cratio, vlim, noise, quant, delay, seed,
+                div_err, div_vel, div_cur, xd,
+                kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
+                do_log, log, clog, acc, status, value):
+    """One closed-loop run (see the module docstring for the timing).
+
+    Parameters (all float64 arrays C-contiguous unless noted)
+    ----------
+    plant : int
+        0: model A; 1: factorised model B with interconnection matrix ``E`` (N, N).
+    dh, mass, fm, Io, grav
+        True rigid-body parameters (payload included) before the payload change.
+    mass2, fm2, Io2
+        After the change, applied at tick ``change_tick`` (-1: never).
+    mot : (8, N)
+        Motor table of :func:`manipctl.simulation.plant.motor_table`.
+    factored : bool
+        Model B gravity in the factored form (Psi0 q) instead of the additive gamma.
+    x0a : (3N,)
+        Initial model-A state (q, qd, i_a per joint).
+    h : float
+        Base step, s. ``ratio`` ticks per control sample, ``n_samples`` samples, coordinator every
+        ``cratio`` samples (0: never).
+    vlim : (N,)
+        Saturation limits, V (inf: none). ``noise`` (3, N) std of q, qd, qdd; ``quant`` (N,) encoder
+        resolution (0: none); ``delay`` bool; ``seed`` int.
+    div_err, div_vel, div_cur : float
+        Divergence limits (rad, rad/s, A).
+    xd : (n_samples, 4, N)
+        Desired q, qd, qdd, qddd at the control samples.
+    kind .. coord_mode
+        :meth:`ControllerArrays.kernel_args` with ``kind`` first.
+    do_log : bool
+        Fill ``log`` (n_samples, len(LOG_VARS), N) and ``clog`` (n_coord, N); otherwise they may be
+        dummies (only the accumulator ``acc`` is filled).
+    acc : (N_ACC, N)
+        Metric accumulator (:mod:`manipctl.results.metrics`), updated at every sample.
+    status : int64 (4,)
+        Out: [cause code, tick of detection, joint index, number of valid samples].
+    value : (1,)
+        Out: the offending value.
+    """
+    n = mass.shape[0]
+    m3 = 3 * n
+    nc = n * (n + 1) // 2
+    wm = mass.copy()
+    wfm = fm.copy()
+    wIo = Io.copy()
+    x = x0a.copy()
+    K4 = np.zeros((4, m3))
+    xrk = np.empty(m3)
+    q = np.empty(n)
+    qd = np.empty(n)
+    ia = np.empty(n)
+    qdd = np.empty(n)
+    M = np.empty((n, n))
+    L = np.zeros((n, n))
+    bias = np.empty(n)
+    Psi = np.zeros((5, n, n))
+    ws_nn = np.zeros((8, n, n))
+    ws_nc = np.zeros((2, n, nc))
+    ws_v = np.zeros((8, n))
+    qs = np.empty(n)
+    qds = np.empty(n)
+    ias = np.empty(n)
+    qdds = np.empty(n)
+    xm = np.empty(m3)
+    xe = np.empty(m3)
+    coord = np.zeros(n)
+    ucmd = np.zeros(n)
+    flags = np.zeros(n)
+    upend = np.empty(n)
+    uapp = np.empty(n)
+    uprev = np.empty(n)
+    sat = np.zeros(n)
+    eq = np.empty(n)
+    eqd = np.empty(n)
+    eqdd = np.empty(n)
+    for r in range(4):
+        status[r] = 0
+    value[0] = 0.0
+    # holding voltage: di_a/dt = 0 at t = 0
+    for i in range(n):
+        upend[i] = mot[MOT_RA, i] * x0a[3 * i + 2] + mot[MOT_KB, i] * x0a[3 * i + 1]
+        uprev[i] = upend[i]
+        uapp[i] = upend[i]
+    if plant == 1:
+        for i in range(n):
+            q[i] = x0a[3 * i]
+            qd[i] = x0a[3 * i + 1]
+            ia[i] = x0a[3 * i + 2]
+        if not accel_a(dh, wm, wfm, wIo, grav, mot, q, qd, ia, M, bias, L, qdd):
+            status[0] = 5
+            return
+        for i in range(n):
+            x[3 * i + 2] = qdd[i]
+    n_ticks = ratio * (n_samples - 1)
+    kc = 0
+    for tick in range(n_ticks + 1):
+        if tick == change_tick:
+            if plant == 1:  # keep the current continuous: qdd jumps with the mass
+                for i in range(n):
+                    q[i] = x[3 * i]
+                    qd[i] = x[3 * i + 1]
+                    qdd[i] = x[3 * i + 2]
+                current_from_accel(dh, wm, wfm, wIo, grav, mot, q, qd, qdd, M, bias, ia)
+            for i in range(n):
+                wm[i] = mass2[i]
+                for a in range(3):
+                    wfm[i, a] = fm2[i, a]
+                    for b in range(3):
+                        wIo[i, a, b] = Io2[i, a, b]
+            if plant == 1:
+                if not accel_a(dh, wm, wfm, wIo, grav, mot, q, qd, ia, M, bias, L, qdd):
+                    status[0] = 5
+                    status[1] = tick
+                    return
+                for i in range(n):
+                    x[3 * i + 2] = qdd[i]
+        k1_ready = False
+        if tick % ratio == 0:
+            k = tick // ratio
+            for i in range(n):
+                qs[i] = x[3 * i]
+                qds[i] = x[3 * i + 1]
+            if plant == 0:
+                for i in range(n):
+                    ias[i] = x[3 * i + 2]
+                if not accel_a(dh, wm, wfm, wIo, grav, mot, qs, qds, ias, M, bias, L, qdds):
+                    status[0] = 5
+                    status[1] = tick
+                    return
+                for i in range(n):
+                    K4[0, 3 * i] = qds[i]
+                    K4[0, 3 * i + 1] = qdds[i]
+                k1_ready = True
+            else:
+                for i in range(n):
+                    qdds[i] = x[3 * i + 2]
+                current_from_accel(dh, wm, wfm, wIo, grav, mot, qs, qds, qdds, M, bias, ias)
+            # true errors and the measurement
+            for i in range(n):
+                eq[i] = qs[i] - xd[k, 0, i]
+                eqd[i] = qds[i] - xd[k, 1, i]
+                eqdd[i] = qdds[i] - xd[k, 2, i]
+                vq = qs[i]
+                if noise[0, i] > 0.0:
+                    vq = vq + noise[0, i] * gauss(seed, k, i)
+                if quant[i] > 0.0:
+                    vq = quantize(vq, quant[i])
+                vqd = qds[i]
+                if noise[1, i] > 0.0:
+                    vqd = vqd + noise[1, i] * gauss(seed, k, n + i)
+                vqdd = qdds[i]
+                if noise[2, i] > 0.0:
+                    vqdd = vqdd + noise[2, i] * gauss(seed, k, 2 * n + i)
+                xm[3 * i] = vq
+                xm[3 * i + 1] = vqd
+                xm[3 * i + 2] = vqdd
+                xe[3 * i] = vq - xd[k, 0, i]
+                xe[3 * i + 1] = vqd - xd[k, 1, i]
+                xe[3 * i + 2] = vqdd - xd[k, 2, i]
+            if cratio > 0 and k % cratio == 0:
+                coordinator_update(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx,
+                                   Bu, eps_c, coord_mode, kc, xe, xm, uprev, coord)
+                if do_log:
+                    for i in range(n):
+                        clog[kc, i] = coord[i]
+                kc += 1
+            control_law(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                        coord_mode, k, xe, xm, coord, ucmd, flags)
+            bad_u = False
+            for i in range(n):
+                if delay:
+                    v = upend[i]
+                    upend[i] = ucmd[i]
+                else:
+                    v = ucmd[i]
+                if v > vlim[i]:
+                    uapp[i] = vlim[i]
+                    sat[i] = 1.0
+                elif v < -vlim[i]:
+                    uapp[i] = -vlim[i]
+                    sat[i] = 1.0
+                else:
+                    uapp[i] = v
+                    sat[i] = 0.0
+                if not np.isfinite(v):
+                    bad_u = True
+                uprev[i] = uapp[i]
+            if do_log:
+                for i in range(n):
+                    log[k, 0, i] = qs[i]
+                    log[k, 1, i] = qds[i]
+                    log[k, 2, i] = qdds[i]
+                    log[k, 3, i] = ias[i]
+                    log[k, 4, i] = xm[3 * i]
+                    log[k, 5, i] = xm[3 * i + 1]
+                    log[k, 6, i] = xm[3 * i + 2]
+                    log[k, 7, i] = uapp[i]
+                    log[k, 8, i] = ucmd[i]
+                    log[k, 9, i] = flags[i]
+                    log[k, 10, i] = sat[i]
+            accumulate(acc, k, eq, eqd, eqdd, uapp, flags, sat)
+            status[3] = k + 1
+            for i in range(n):
+                if not abs(eq[i]) <= div_err:
+                    status[0] = 2 if np.isfinite(eq[i]) else 1
+                    status[1] = tick
+                    status[2] = i
+                    value[0] = eq[i]
+                    return
+                if plant == 1 and not abs(ias[i]) <= div_cur:
+                    status[0] = 4
+                    status[1] = tick
+                    status[2] = i
+                    value[0] = ias[i]
+                    return
+            if bad_u:
+                for i in range(n):
+                    if not np.isfinite(uapp[i]):
+                        status[2] = i
+                        value[0] = uapp[i]
+                status[0] = 6
+                status[1] = tick
+                return
+            if k == n_samples - 1:
+                break
+        ok = rk4_step(plant, dh, wm, wfm, wIo, grav, mot, E, factored, gl_nodes, gl_weights, x, uapp, h,
+                      k1_ready, K4, xrk, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v)
+        if not ok:
+            status[0] = 5
+            status[1] = tick + 1
+            return
+        for i in range(n):
+            a = x[3 * i]
+            b = x[3 * i + 1]
+            c = x[3 * i + 2]
+            if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(c)):
+                status[0] = 1
+                status[1] = tick + 1
+                status[2] = i
+                value[0] = np.nan
+                return
+            if abs(b) > div_vel:
+                status[0] = 3
+                status[1] = tick + 1
+                status[2] = i
+                value[0] = b
+                return
+            if plant == 0 and abs(c) > div_cur:
+                status[0] = 4
+                status[1] = tick + 1
+                status[2] = i
+                value[0] = c
+                return
+
+
+# ------------------------------------------------------------------------------------------------
+# preparation (Python): unpack model, design, scenario and trajectory into flat arrays, once
+# ------------------------------------------------------------------------------------------------
+def as_model(model_or_robot: IntegratedModel | Robot | str) -> IntegratedModel:
+    """An :class:`IntegratedModel` from a model, a :class:`Robot` or a catalog name / path."""
+    if isinstance(model_or_robot, IntegratedModel):
+        return model_or_robot
+    return build_model(load_robot(model_or_robot))
+
+
+@dataclass(frozen=True)
+class PreparedRun:
+    """Flat kernel inputs of one run (everything :func:`closed_loop` needs besides the outputs)."""
+
+    resolved: ResolvedScenario
+    plant_model: IntegratedModel  # the true plant (parameter-scaled robot)
+    trajectory: Trajectory
+    ca: ControllerArrays
+    xd: np.ndarray  # (n_s, 4, N)
+    x0a: np.ndarray  # (3N,)
+    plant_args: tuple  # plant .. gl_weights
+    run_args: tuple  # x0a .. xd  (after plant_args)
+
+    def kernel_args(self) -> tuple:
+        ca = self.ca
+        return self.plant_args + self.run_args + (ca.kind,) + ca.kernel_args()
+
+
+def _ca_check(ca: ControllerArrays, n: int, n_s: int, n_c: int) -> None:
+    if not isinstance(ca, ControllerArrays):
+        raise ConfigError(f"design.controller_arrays: must return ControllerArrays, got {type(ca).__name__}")
+    if ca.n != n:
+        raise ConfigError(f"design.controller_arrays: controller is for {ca.n} joints, the robot has {n}")
+    if ca.r0.shape[0] not in (1,) and ca.r0.shape[0] < n_s:
+        raise ConfigError(f"design.controller_arrays: schedules r0/uff have {ca.r0.shape[0]} rows for {n_s} "
+                          "control samples")
+    if n_c > 0 and ca.r0c.shape[0] not in (1,) and ca.r0c.shape[0] < n_c:
+        raise ConfigError(f"design.controller_arrays: schedule r0c has {ca.r0c.shape[0]} rows for {n_c} "
+                          "coordinator samples")
+
+
+def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
+                trajectory: Trajectory | None = None, controller_arrays: ControllerArrays | None = None,
+                resolved: ResolvedScenario | None = None) -> PreparedRun:
+    """Unpack one run into flat arrays (validating the combination of model, design and scenario).
+
+    Raises
+    ------
+    ConfigError
+        Naming the scenario field or the design's arrays that do not fit.
+    """
+    traj = thesis_move(model.n) if trajectory is None else trajectory
+    if traj.n != model.n:
+        raise ConfigError(f"trajectory has {traj.n} joints, robot {model.robot.name!r} has {model.n}")
+    if not isinstance(scenario, Scenario):
+        raise ConfigError(f"scenario: must be a Scenario, got {type(scenario).__name__}")
+    rs = resolved if resolved is not None else scenario.resolve(
+        model.robot, getattr(design, "control_period_s", None), getattr(design, "coordinator_period_s", None))
+    n = model.n
+    plant_model = model if scenario.parameter_scale is None else build_model(rs.plant_robot, model.gravity_form)
+    h = scenario.step
+    tc = rs.ratio * h
+    xd = np.ascontiguousarray(sample_grid(traj, tc, rs.n_samples))
+    if controller_arrays is None:
+        controller_arrays = design.controller_arrays(rs.sample_times, rs.coordinator_times, traj)
+    _ca_check(controller_arrays, n, rs.n_samples, rs.n_coord)
+    p1 = rigid_body_params(rs.plant_robot, scenario.payload)
+    p2 = rigid_body_params(rs.plant_robot, rs.new_mass) if rs.change_tick >= 0 else p1
+    mot = motor_table(plant_model.motors)
+    if rs.initial_state is None:
+        q0 = xd[0, 0].copy()
+        x0a = plant_model.stack_state(q0, np.zeros(n), plant_model.equilibrium_current(q0, scenario.payload))
+    else:
+        x0a = rs.initial_state.copy()
+    plant = PLANT_A if rs.perturbation is None else PLANT_B
+    E = np.ones((n, n)) if rs.perturbation is None else np.ascontiguousarray(rs.perturbation)
+    factored = plant_model.gravity_form == "factored"
+    plant_args = (plant, np.ascontiguousarray(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
+                  np.array(p1.inertia_origin), np.array(p1.gravity), np.array(p2.mass), np.array(p2.first_moment),
+                  np.array(p2.inertia_origin), int(rs.change_tick), mot, E, bool(factored), _GL_NODES, _GL_WEIGHTS)
+    vlim = np.full(n, np.inf) if rs.voltage_limit is None else np.ascontiguousarray(rs.voltage_limit, float)
+    quant = np.zeros(n) if rs.quantization is None else np.ascontiguousarray(rs.quantization, float)
+    run_args = (np.ascontiguousarray(x0a, float), float(h), int(rs.ratio), int(rs.n_samples), int(rs.cratio),
+                vlim, np.ascontiguousarray(rs.noise), quant, bool(scenario.delay), int(scenario.seed),
+                float(scenario.divergence_error), float(rs.divergence_velocity), float(rs.divergence_current), xd)
+    return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
+                       x0a=x0a, plant_args=plant_args, run_args=run_args)
+
+
+def _divergence_text(status: np.ndarray, value: float, h: float, joints: tuple[str, ...], rs) -> tuple[str, float]:
+    code, tick, joint = int(status[0]), int(status[1]), int(status[2])
+    t = tick * h
+    name = joints[joint] if 0 <= joint < len(joints) else "?"
+    sc = rs.scenario
+    if code == 2:
+        cause = f"|e_q[{name}]| = {abs(value):.4g} rad > divergence_error {sc.divergence_error:g} rad"
+    elif code == 3:
+        cause = f"|qd[{name}]| = {abs(value):.4g} rad/s > {rs.divergence_velocity:g} rad/s (sanity limit)"
+    elif code == 4:
+        cause = f"|i_a[{name}]| = {abs(value):.4g} A > {rs.divergence_current:g} A (sanity limit)"
+    elif code == 1:
+        cause = f"non-finite state (joint {name})"
+    elif code == 6:
+        cause = f"non-finite control voltage (joint {name})"
+    else:
+        cause = CAUSES.get(code, f"cause {code}")
+    return f"diverged at t = {t:.6g} s: {cause}", t
+
+
+def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, scenario: Scenario,
+             trajectory: Trajectory | None = None) -> SimResult:
+    """Simulate one closed-loop run (sampled-data loop, compiled; see the module docstring).
+
+    Parameters
+    ----------
+    model_or_robot : IntegratedModel, Robot or str
+        The robot (file / catalog name) or its model; the plant is this robot's model A with the
+        scenario's true payload (and parameter scalings, perturbation, payload change).
+    design : DesignLike
+        The controller; it never sees the true payload.
+    scenario : Scenario
+    trajectory : Trajectory, optional
+        Desired motion; default :func:`manipctl.trajectory.thesis_move`.
+
+    Returns
+    -------
+    SimResult
+        status "ok" or "diverged" (with the time, cause, and the samples logged up to then).
+
+    Raises
+    ------
+    ConfigError
+        If the scenario does not fit the robot or design (field named in the message).
+    SimulationError
+        If the compiled loop itself fails.
+    """
+    model = as_model(model_or_robot)
+    prep = prepare_run(model, design, scenario, trajectory)
+    rs = prep.resolved
+    n = model.n
+    log = np.zeros((rs.n_samples, len(LOG_VARS), n))
+    clog = np.zeros((max(rs.n_coord, 1), n))
+    acc = new_accumulator(n)
+    status = np.zeros(4, dtype=np.int64)
+    value = np.zeros(1)
+    t0 = time.perf_counter()
+    try:
+        closed_loop(*prep.kernel_args(), True, log, clog, acc, status, value)
+    except Exception as exc:  # pragma: no cover - numba internal failure
+        raise SimulationError(f"simulation loop failed: {exc}") from exc
+    wall = time.perf_counter() - t0
+    n_valid = int(status[3])
+    if status[0] == 0:
+        stat, message, t_div = "ok", "", None
+    else:
+        stat = "diverged"
+        message, t_div = _divergence_text(status, float(value[0]), scenario.step, model.robot.joint_names, rs)
+    n_cvalid = 0 if rs.cratio == 0 else min(rs.n_coord, (n_valid - 1) // rs.cratio + 1) if n_valid else 0
+    return build_result(
+        status=stat, message=message, diverged_at=t_div, cause_code=int(status[0]),
+        times=rs.sample_times[:n_valid], joints=model.robot.joint_names,
+        log={name: log[:n_valid, j] for j, name in enumerate(LOG_VARS)}, xd=prep.xd[:n_valid],
+        coord_times=rs.coordinator_times[:n_cvalid], coord=clog[:n_cvalid],
+        scenario=scenario.to_dict(), design=_design_dict(design), robot=_robot_dict(model.robot),
+        seed=scenario.seed, wall_time_s=wall,
+        attrs=_run_attrs(rs, prep, design))
+
+
+def _design_dict(design) -> dict:
+    try:
+        d = design.to_dict()
+    except Exception as exc:  # a design's description must not break a run, but say so
+        d = {"error": f"to_dict failed: {exc}"}
+    d = dict(d)
+    d.setdefault("name", getattr(design, "name", ""))
+    d.setdefault("controller", getattr(design, "controller", ""))
+    return d
+
+
+def _robot_dict(robot: Robot) -> dict:
+    from manipctl.description import robot_to_dict  # noqa: PLC0415
+
+    return {"name": robot.name, "origin": robot.origin, "description": robot_to_dict(robot)}
+
+
+def _run_attrs(rs: ResolvedScenario, prep: PreparedRun, design) -> dict[str, Any]:
+    return {
+        "control_period": rs.ratio * rs.scenario.step,
+        "step": rs.scenario.step,
+        "ticks_per_sample": rs.ratio,
+        "coordinator_period": (rs.cratio * rs.ratio * rs.scenario.step) if rs.cratio else 0.0,
+        "plant": "model A" if rs.perturbation is None else "model B (factorised, perturbed)",
+        "payload": rs.scenario.payload,
+        "delay": int(rs.scenario.delay),
+        "trajectory": prep.trajectory.describe(),
+        "timing": ("controller sampled at t_k reads the state at t_k; output held on [t_k, t_k+1)"
+                   + ("; one-sample delay: applied on [t_k+1, t_k+2), holding voltage R_a i_a(0) on [t_0, t_1)"
+                      if rs.scenario.delay else "")),
+    }

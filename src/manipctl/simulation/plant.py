@@ -1,0 +1,413 @@
+"""Compiled plant kernels of the simulator: model A, factorised model B with structural perturbation,
+RK4 with a held input, the acceleration sensor, and a counter-based Gaussian noise source.
+
+Everything here is ``@njit(cache=True)``, fastmath off, and works on flat float64 arrays that the engine
+allocates once per run (no allocation in the per-step path, except the scratch buffer that
+:func:`manipctl.dynamics.recursive.rnea_directional_kernel` allocates per call, used only by the
+factorised model B of the perturbation study).
+
+Flat data
+---------
+Rigid body: ``dh (N, 4), mass (N,), fm (N, 3), Io (N, 3, 3), grav (3,)`` as in
+:class:`~manipctl.dynamics.params.RigidBodyParams`. Motors: ``mot (8, N)`` with rows
+:data:`MOT_JR` .. :data:`MOT_KU` (joint-side shorthand of spec §2.1)::
+
+    0 J_r = J_m n^2   1 B_r = B_m n^2   2 K_r = K_a n   3 R_a   4 L_a   5 K_b n   6 K_E   7 K_u
+
+States are subsystem-major (3N,): model A ``(q, qd, i_a)``, model B ``(q, qd, qdd)`` per joint.
+
+Models
+------
+* model A (the default plant, spec §2.5)::
+
+      H qdd = K_r i_a - B_r qd - coriolis - G,      L_a di_a/dt = u - R_a i_a - K_b n qd
+
+* model B factorised with the interconnection matrix E (spec §2.4, §7.4), jerk row of joint i::
+
+      qddd_i = sum_j E_ij [ (Psi0)_ij q_j + (Psi1)_ij qd_j + (Psi2)_ij qdd_j + (B_theta)_ij u_j ] + gamma_i
+
+  with ``E_ii = 1`` and the grouping of :meth:`manipctl.dynamics.integrated.IntegratedModel.matrices_b`
+  (``C~ = Mdot + D V(qd)``, ``D~ = Ddot V(qd) + D V(qdd)``), so that E = 1 is exactly model B. The torque
+  derivatives are exact (forward-mode AD of the Newton-Euler recursion, composed from
+  ``rnea_directional_kernel``: 18 directional evaluations per right-hand side for N = 3).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, uint64
+
+from manipctl.dynamics.recursive import dynamics_terms, rnea_directional_kernel
+
+__all__ = ["MOT_JR", "MOT_BR", "MOT_KR", "MOT_RA", "MOT_LA", "MOT_KB", "MOT_KE", "MOT_KU",
+           "motor_table", "chol_factor", "chol_solve", "accel_a", "rhs_a", "rhs_b_factorised",
+           "current_from_accel", "rk4_step", "gauss", "quantize", "PLANT_A", "PLANT_B"]
+
+_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+
+MOT_JR, MOT_BR, MOT_KR, MOT_RA, MOT_LA, MOT_KB, MOT_KE, MOT_KU = range(8)
+PLANT_A, PLANT_B = 0, 1
+
+
+def motor_table(motors) -> np.ndarray:
+    """The (8, N) motor array of :class:`~manipctl.dynamics.integrated.MotorArrays` (rows as above)."""
+    return np.ascontiguousarray(np.stack([
+        motors.J_r, motors.B_r, motors.K_r, motors.resistance, motors.inductance,
+        motors.back_emf_joint, motors.K_E, motors.K_u]), dtype=np.float64)
+
+
+# ------------------------------------------------------------------------------------------------
+# small dense linear algebra (Cholesky of the SPD total inertia H)
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def chol_factor(A, L):
+    """Lower Cholesky factor of the SPD (n, n) ``A`` into ``L``; returns False if not positive definite."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / d
+    return True
+
+
+@njit(**_JIT)
+def chol_solve(L, b, x):
+    """Solve ``L L^T x = b`` (vectors (n,)); ``x`` may be ``b``."""
+    n = L.shape[0]
+    for i in range(n):
+        t = b[i]
+        for k in range(i):
+            t -= L[i, k] * x[k]
+        x[i] = t / L[i, i]
+    for i in range(n - 1, -1, -1):
+        t = x[i]
+        for k in range(i + 1, n):
+            t -= L[k, i] * x[k]
+        x[i] = t / L[i, i]
+
+
+# ------------------------------------------------------------------------------------------------
+# model A
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def accel_a(dh, mass, fm, Io, grav, mot, q, qd, ia, M, bias, L, qdd):
+    """Joint acceleration of model A (the acceleration sensor of spec §2.5), into ``qdd`` (N,).
+
+    ``qdd = H^{-1} (K_r i_a - B_r qd - coriolis - G)``; ``M``, ``L`` (N, N) and ``bias`` (N,) are scratch
+    (on return ``M`` holds H and ``L`` its Cholesky factor). Returns False if H is not positive definite.
+    """
+    n = q.shape[0]
+    dynamics_terms(dh, mass, fm, Io, grav, q, qd, M, bias)
+    for i in range(n):
+        M[i, i] += mot[MOT_JR, i]
+        qdd[i] = mot[MOT_KR, i] * ia[i] - mot[MOT_BR, i] * qd[i] - bias[i]
+    if not chol_factor(M, L):
+        return False
+    chol_solve(L, qdd, qdd)
+    return True
+
+
+@njit(**_JIT)
+def current_from_accel(dh, mass, fm, Io, grav, mot, q, qd, qdd, M, bias, ia):
+    """Armature currents that produce ``qdd``: ``K_r^{-1} (H qdd + B_r qd + coriolis + G)`` into ``ia``."""
+    n = q.shape[0]
+    dynamics_terms(dh, mass, fm, Io, grav, q, qd, M, bias)
+    for i in range(n):
+        t = bias[i] + mot[MOT_JR, i] * qdd[i] + mot[MOT_BR, i] * qd[i]
+        for j in range(n):
+            t += M[i, j] * qdd[j]
+        ia[i] = t / mot[MOT_KR, i]
+
+
+@njit(**_JIT)
+def rhs_a(dh, mass, fm, Io, grav, mot, x, u, out, q, qd, ia, qdd, M, bias, L, mech_ready):
+    """Model A right-hand side ``out = f(x, u)`` (3N,).
+
+    With ``mech_ready`` the q and qd rows of ``out`` already hold ``qd`` and ``qdd`` at ``x`` (the engine
+    computed them for the acceleration sensor); only the current rows are filled. Returns False if H is
+    not positive definite.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        q[i] = x[3 * i]
+        qd[i] = x[3 * i + 1]
+        ia[i] = x[3 * i + 2]
+    if not mech_ready:
+        if not accel_a(dh, mass, fm, Io, grav, mot, q, qd, ia, M, bias, L, qdd):
+            return False
+        for i in range(n):
+            out[3 * i] = qd[i]
+            out[3 * i + 1] = qdd[i]
+    for i in range(n):
+        out[3 * i + 2] = (u[i] - mot[MOT_RA, i] * ia[i] - mot[MOT_KB, i] * qd[i]) / mot[MOT_LA, i]
+    return True
+
+
+# ------------------------------------------------------------------------------------------------
+# model B, factorised (structural perturbation, spec §7.4)
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def _dv(D, v, out):
+    """``out = D V(v)`` (N, N) for a Coriolis factor D (N, N(N+1)/2), pairs (k, m), k <= m, row-major."""
+    n = out.shape[0]
+    for i in range(n):
+        for m in range(n):
+            out[i, m] = 0.0
+    col = 0
+    for k in range(n):
+        for m in range(k, n):
+            for i in range(n):
+                out[i, m] += D[i, col] * v[k]
+            col += 1
+
+
+@njit(**_JIT)
+def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes, gl_weights,
+                     Psi0, Psi1, Psi2, Bth, gamma, ws_nn, ws_nc, ws_v):
+    """Psi0, Psi1, Psi2, B_theta (N, N) and gamma (N,) of model B at ``(q, qd, qdd)`` (spec §2.4).
+
+    Scratch: ``ws_nn`` (8, N, N), ``ws_nc`` (2, N, N(N+1)/2), ``ws_v`` (8, N). Returns False if H is not
+    positive definite. ``factored``: gravity as Psi0 q with the mean-value factor
+    ``Gbar = sum_s w_s G_q(s q)`` (nodes/weights on [0, 1]) and gamma = 0; else Psi0 = 0.
+    """
+    n = q.shape[0]
+    M = ws_nn[0]
+    L = ws_nn[1]
+    Md = ws_nn[2]
+    Gq = ws_nn[3]
+    Dbar = ws_nn[4]
+    DdV = ws_nn[5]
+    DVa = ws_nn[6]
+    Gb = ws_nn[7]
+    D = ws_nc[0]
+    Dd = ws_nc[1]
+    z = ws_v[0]
+    e1 = ws_v[1]
+    e2 = ws_v[2]
+    tau = ws_v[3]
+    dtau = ws_v[4]
+    G = ws_v[5]
+    dk = ws_v[6]
+    col_rhs = ws_v[7]
+    for i in range(n):
+        z[i] = 0.0
+        e1[i] = 0.0
+        e2[i] = 0.0
+    # mass matrix (the bias output is not needed)
+    dynamics_terms(dh, mass, fm, Io, grav, q, z, M, tau)
+    # gravity and its Jacobian: RNEA(q, 0, 0) with gravity, along dq = e_j
+    for j in range(n):
+        e1[j] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, grav, q, z, z, e1, z, z, True, tau, dtau)
+        for i in range(n):
+            Gq[i, j] = dtau[i]
+            G[i] = tau[i]
+        e1[j] = 0.0
+    # Mdot: column j = d/dt (M e_j) along dq = qd
+    for j in range(n):
+        e1[j] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, grav, q, z, e1, qd, z, z, False, tau, dtau)
+        for i in range(n):
+            Md[i, j] = dtau[i]
+        e1[j] = 0.0
+    # D(q): column (k,k) = c(e_k); column (k,m) = d c(e_k)[e_m] = 2 h_km (exact)
+    col = 0
+    for k in range(n):
+        e1[k] = 1.0
+        for m in range(k, n):
+            e2[m] = 1.0
+            rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, z, e2, z, False, tau, dtau)
+            for i in range(n):
+                D[i, col] = tau[i] if m == k else dtau[i]
+            e2[m] = 0.0
+            col += 1
+        e1[k] = 0.0
+    # Ddot: column (k,k) = d/dt c(e_k); (k,m) = d/dt [c(e_k + e_m) - c(e_k) - c(e_m)] (polarisation)
+    for k in range(n):
+        e1[k] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, qd, z, z, False, tau, dtau)
+        e1[k] = 0.0
+        for i in range(n):
+            Gb[k, i] = dtau[i]  # Gb used as scratch for d/dt c(e_k) here
+    col = 0
+    for k in range(n):
+        for m in range(k, n):
+            if m == k:
+                for i in range(n):
+                    Dd[i, col] = Gb[k, i]
+            else:
+                e1[k] = 1.0
+                e1[m] = 1.0
+                rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, qd, z, z, False, tau, dtau)
+                e1[k] = 0.0
+                e1[m] = 0.0
+                for i in range(n):
+                    Dd[i, col] = dtau[i] - Gb[k, i] - Gb[m, i]
+            col += 1
+    # mean-value gravity factor (factored form only)
+    if factored:
+        for i in range(n):
+            for j in range(n):
+                Gb[i, j] = 0.0
+        for s in range(gl_nodes.shape[0]):
+            for i in range(n):
+                dk[i] = gl_nodes[s] * q[i]
+            for j in range(n):
+                e1[j] = 1.0
+                rnea_directional_kernel(dh, mass, fm, Io, grav, dk, z, z, e1, z, z, True, tau, dtau)
+                for i in range(n):
+                    Gb[i, j] += gl_weights[s] * dtau[i]
+                e1[j] = 0.0
+    _dv(D, qd, Dbar)
+    _dv(Dd, qd, DdV)
+    _dv(D, qdd, DVa)
+    # X2 = diag(B_r + R_L J_r) + R_L M + Mdot + D V(qd)   -> Psi2 = -H^{-1} X2
+    # X1 = diag(R_L B_r + K_E) + R_L Dbar + Ddot V(qd) + D V(qdd) + G_q   -> Psi1 = -H^{-1} X1
+    for i in range(n):
+        rl = mot[MOT_RA, i] / mot[MOT_LA, i]
+        for j in range(n):
+            Psi2[i, j] = rl * M[i, j] + (Md[i, j] + Dbar[i, j])
+            Psi1[i, j] = rl * Dbar[i, j] + (DdV[i, j] + DVa[i, j]) + Gq[i, j]
+            Psi0[i, j] = rl * Gb[i, j] if factored else 0.0
+            Bth[i, j] = 0.0
+        Psi2[i, i] += mot[MOT_BR, i] + rl * mot[MOT_JR, i]
+        Psi1[i, i] += rl * mot[MOT_BR, i] + mot[MOT_KE, i]
+        Bth[i, i] = mot[MOT_KU, i]
+        gamma[i] = 0.0 if factored else rl * G[i]
+        M[i, i] += mot[MOT_JR, i]
+    if not chol_factor(M, L):
+        return False
+    # H Y = X column by column; Psi = -Y, B_theta = +Y, gamma = -Y
+    for j in range(n):
+        for i in range(n):
+            col_rhs[i] = Psi2[i, j]
+        chol_solve(L, col_rhs, col_rhs)
+        for i in range(n):
+            Psi2[i, j] = -col_rhs[i]
+        for i in range(n):
+            col_rhs[i] = Psi1[i, j]
+        chol_solve(L, col_rhs, col_rhs)
+        for i in range(n):
+            Psi1[i, j] = -col_rhs[i]
+        if factored:
+            for i in range(n):
+                col_rhs[i] = Psi0[i, j]
+            chol_solve(L, col_rhs, col_rhs)
+            for i in range(n):
+                Psi0[i, j] = -col_rhs[i]
+        for i in range(n):
+            col_rhs[i] = Bth[i, j]
+        chol_solve(L, col_rhs, col_rhs)
+        for i in range(n):
+            Bth[i, j] = col_rhs[i]
+    chol_solve(L, gamma, gamma)
+    for i in range(n):
+        gamma[i] = -gamma[i]
+    return True
+
+
+@njit(**_JIT)
+def rhs_b_factorised(dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, x, u, out,
+                     q, qd, qdd, Psi, ws_nn, ws_nc, ws_v):
+    """Model B right-hand side with interconnections scaled by E (E_ii treated as 1), ``out`` (3N,).
+
+    ``Psi`` (5, N, N) scratch receives Psi0, Psi1, Psi2, B_theta and (row 0 of slot 4) gamma.
+    Returns False if H is not positive definite.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        q[i] = x[3 * i]
+        qd[i] = x[3 * i + 1]
+        qdd[i] = x[3 * i + 2]
+    gam = Psi[4, 0]
+    if not model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes, gl_weights,
+                            Psi[0], Psi[1], Psi[2], Psi[3], gam, ws_nn, ws_nc, ws_v):
+        return False
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            t = Psi[0, i, j] * q[j] + Psi[1, i, j] * qd[j] + Psi[2, i, j] * qdd[j] + Psi[3, i, j] * u[j]
+            acc += t if i == j else E[i, j] * t
+        out[3 * i] = qd[i]
+        out[3 * i + 1] = qdd[i]
+        out[3 * i + 2] = acc + gam[i]
+    return True
+
+
+# ------------------------------------------------------------------------------------------------
+# one RK4 step with the input held
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def rk4_step(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, x, u, h,
+             k1_ready, K4, xt, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v):
+    """Advance ``x`` (3N,) in place by one classical RK4 step of size ``h`` with ``u`` held.
+
+    ``K4`` (4, 3N) holds the stages; with ``k1_ready`` (model A only) the mechanical rows of stage 1
+    are already filled. Returns False if H lost positive definiteness at some stage.
+    """
+    m = x.shape[0]
+    ok = True
+    for stage in range(4):
+        if stage == 0:
+            for r in range(m):
+                xt[r] = x[r]
+        else:
+            c = 0.5 * h if stage < 3 else h
+            for r in range(m):
+                xt[r] = x[r] + c * K4[stage - 1, r]
+        kst = K4[stage]
+        if plant == 0:
+            ok = rhs_a(dh, mass, fm, Io, grav, mot, xt, u, kst, q, qd, ia, qdd, M, bias, L,
+                       k1_ready and stage == 0)
+        else:
+            ok = rhs_b_factorised(dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, xt, u,
+                                  kst, q, qd, qdd, Psi, ws_nn, ws_nc, ws_v)
+        if not ok:
+            return False
+    h6 = h / 6.0
+    for r in range(m):
+        x[r] = x[r] + h6 * (K4[0, r] + 2.0 * K4[1, r] + 2.0 * K4[2, r] + K4[3, r])
+    return True
+
+
+# ------------------------------------------------------------------------------------------------
+# measurement noise: counter-based (stateless) standard normals
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT)
+def _splitmix64(z):
+    z = z + uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> uint64(30))) * uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> uint64(27))) * uint64(0x94D049BB133111EB)
+    return z ^ (z >> uint64(31))
+
+
+@njit(**_JIT)
+def gauss(seed, sample, channel):
+    """Standard normal number keyed by (seed, sample, channel): a pure function (SplitMix64 + Box-Muller).
+
+    The same key gives the same bits in any thread and any run, so single runs, serial batches and
+    parallel batches see identical noise.
+    """
+    key = _splitmix64(uint64(seed)) ^ _splitmix64(uint64(sample) * uint64(0x100000001B3) + uint64(channel))
+    h1 = _splitmix64(key)
+    h2 = _splitmix64(h1 ^ uint64(0xD1B54A32D192ED03))
+    u1 = (float(h1 >> uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
+    u2 = float(h2 >> uint64(11)) * (1.0 / 9007199254740992.0)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@njit(**_JIT)
+def quantize(v, res):
+    """Encoder reading ``res * floor(v / res + 1/2)`` (res > 0)."""
+    return res * math.floor(v / res + 0.5)

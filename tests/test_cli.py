@@ -1,0 +1,95 @@
+"""The command line: outputs, JSON keys, exit codes, one-line errors without tracebacks."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from manipctl.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_robots_lists_catalog(capsys):
+    code, out, _ = run(capsys, "robots", "--json")
+    assert code == 0
+    names = {e["name"] for e in json.loads(out)}
+    assert {"puma3", "puma560", "planar2"} <= names
+
+
+def test_describe_json_has_parameters_and_layout(capsys):
+    code, out, _ = run(capsys, "describe", "puma3", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert d["n_joints"] == 3
+    np.testing.assert_allclose(d["derived"]["reflected_inertia"], [0.784, 2.325, 0.577], rtol=2e-3)
+    assert d["state_layout"]["A"][:3] == ["q[waist]", "qd[waist]", "i_a[waist]"]
+
+
+def test_describe_text(capsys):
+    code, out, _ = run(capsys, "describe", "puma3")
+    assert code == 0
+    assert "reflected" in out or "J_r" in out
+    assert "state layout" in out
+
+
+def test_dynamics_json_keys_and_consistency(capsys):
+    code, out, _ = run(capsys, "dynamics", "puma3", "--q", "0,0.5,-0.5", "--qd", "0.3,-0.2,0.1",
+                       "--qdd", "0.5,0.5,-0.5", "--payload", "10", "--json")
+    assert code == 0
+    d = json.loads(out)
+    for key in ("mass_matrix", "coriolis", "gravity", "tau", "q", "qd", "qdd", "payload"):
+        assert key in d
+    M = np.array(d["mass_matrix"])
+    assert M.shape == (3, 3)
+    tau = M @ np.array(d["qdd"]) + np.array(d["coriolis"]) + np.array(d["gravity"])
+    np.testing.assert_allclose(d["tau"], tau, rtol=1e-10)
+
+
+def test_dynamics_spec_values_at_zero_pose(capsys):
+    """Spec §10.1 [N]: M(0) and G(0) of PUMA-3 with 0 and 20 kg."""
+    code, out, _ = run(capsys, "dynamics", "puma3", "--q", "0,0,0", "--payload", "0", "--json")
+    d = json.loads(out)
+    np.testing.assert_allclose(np.array(d["mass_matrix"])[1:, 1:], [[1.625, 0.110], [0.110, 0.110]], atol=2e-3)
+    np.testing.assert_allclose(d["gravity"], [0.0, 31.94, 0.0], atol=0.01)
+    code, out, _ = run(capsys, "dynamics", "puma3", "--q", "0,0,0", "--payload", "20", "--json")
+    d = json.loads(out)
+    np.testing.assert_allclose(d["mass_matrix"][1][1], 9.44, atol=0.01)
+    np.testing.assert_allclose(d["mass_matrix"][1][2], 4.02, atol=0.01)
+    np.testing.assert_allclose(d["gravity"][1], 120.6, atol=0.1)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["dynamics", "puma3", "--q", "0,0", "--json"], "--q: expected 3 values"),
+    (["dynamics", "puma3", "--q", "a,b,c"], "--q: expected comma-separated numbers"),
+    (["dynamics", "puma3", "--q", "0,0,nan"], "finite"),
+    (["dynamics", "puma3", "--q", "0,0,0", "--payload", "-1"], "--payload"),
+    (["dynamics", "no-such-robot", "--q", "0,0,0"], "no-such-robot"),
+    (["describe"], "robot"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_input_exits_2_with_one_line(capsys, argv, needle):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert needle in err
+    assert "Traceback" not in err
+    assert all(line.startswith("error: ") for line in err.strip().splitlines())
+
+
+def test_bad_robot_file_exits_2_without_traceback(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\njoints: []\n")
+    proc = subprocess.run([sys.executable, "-m", "manipctl.cli", "describe", str(bad)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "bad.yaml" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert proc.stdout == ""
