@@ -48,7 +48,8 @@ def _print_json(obj) -> None:
 def _console():
     from rich.console import Console
 
-    return Console(highlight=False, soft_wrap=True)
+    width = None if sys.stdout.isatty() else 160
+    return Console(highlight=False, soft_wrap=True, width=width)
 
 
 # --------------------------------------------------------------------------------------------
@@ -157,6 +158,194 @@ def cmd_dynamics(args) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+def add_design_options(s: argparse.ArgumentParser, *, controller_required: bool = True) -> None:
+    """The design options shared by ``design``, ``eta-table`` and ``simulate``."""
+    from manipctl.design.options import CONTROLLERS
+
+    s.add_argument("--controller", required=controller_required, choices=CONTROLLERS)
+    s.add_argument("--bounds", choices=("element", "ratio"), default="element",
+                   help="element: faithful separate bounds; ratio: affine-in-b ratio bounds (spec Q5)")
+    s.add_argument("--eps", help="boundary layers eps_i, comma-separated (default: the thesis set)")
+    s.add_argument("--q-scale", help="Q_i = q I in the scaled error coordinates (one value or one per joint)")
+    s.add_argument("--poles", help="three closed-loop poles of each decoupled subsystem (default -20,-150,-250)")
+    s.add_argument("--error-scaling", type=float, default=20.0,
+                   help="omega_c of the state scaling S = diag(1, 1/w, 1/w^2) (spec Q9; default 20; 1 = unscaled)")
+    s.add_argument("--boundary-layer", choices=("constant", "sampled"), default="constant")
+    s.add_argument("--feedforward", action="store_true", help="add the decentralized nominal feed-forward")
+    s.add_argument("--coordinator-period", type=float, help="T_c of hier1/hier2, s (default 0.01)")
+    s.add_argument("--control-period", type=float, default=1e-3, help="controller sample period, s")
+    s.add_argument("--payload-range", help="design payload range LO,HI in kg (default: the robot file's)")
+    s.add_argument("--beta", help="weights beta_i of the composite Lyapunov function")
+    s.add_argument("--input-coupling", choices=("bound", "neglect"), default="bound")
+    s.add_argument("--surface", choices=("cl81", "leitmann81"), default="cl81")
+    s.add_argument("--linear-method", choices=("poles", "lqr"), default="poles")
+    s.add_argument("--coordinator-scaled", action="store_true", help="Method 2 coordinator divides by 1 - delta")
+    s.add_argument("--coordinator-sends", choices=("correction", "rho"), default="correction")
+    s.add_argument("--samples", type=int, default=20000, help="region samples of the bounds (default 20000)")
+    s.add_argument("--seed", type=int, default=0, help="seed of the bound sampling")
+
+
+def options_from_args(args, n: int):
+    """DesignOptions from parsed CLI options (ConfigError naming the option on bad values)."""
+    from manipctl.design.options import DesignOptions
+
+    kw = dict(controller=args.controller, bounds=args.bounds, boundary_layer=args.boundary_layer,
+              feedforward=args.feedforward, control_period_s=args.control_period,
+              coordinator_period_s=args.coordinator_period, input_coupling=args.input_coupling,
+              surface=args.surface, linear_method=args.linear_method, coordinator_scaled=args.coordinator_scaled,
+              coordinator_sends=args.coordinator_sends, error_scaling=args.error_scaling)
+    if args.eps is not None:
+        kw["eps"] = tuple(parse_vector(args.eps, "eps", n))
+    if args.q_scale is not None:
+        kw["q_scale"] = tuple(parse_vector(args.q_scale, "q-scale"))
+    if args.poles is not None:
+        kw["poles"] = tuple(parse_vector(args.poles, "poles", 3))
+    if args.beta is not None:
+        kw["beta"] = tuple(parse_vector(args.beta, "beta"))
+    return DesignOptions(**kw)
+
+
+def _payload_range(args, robot):
+    if args.payload_range is None:
+        return None
+    lo, hi = parse_vector(args.payload_range, "payload-range", 2)
+    if lo < 0 or lo > hi:
+        raise ConfigError(f"--payload-range: need 0 <= LO <= HI (got {args.payload_range!r})")
+    return (float(lo), float(hi))
+
+
+def build_design(args):
+    """robot -> model -> region -> decomposition -> design, from CLI options. Returns the DesignBundle."""
+    from manipctl.description import load_robot
+    from manipctl.design import design_for_robot
+
+    robot = load_robot(args.robot)
+    opts = options_from_args(args, robot.n)
+    if args.samples < 100:
+        raise ConfigError(f"--samples: must be >= 100 (got {args.samples})")
+    return design_for_robot(robot, opts, payload_range=_payload_range(args, robot), samples=args.samples,
+                            seed=args.seed)
+
+
+def _fmt(v, digits=4):
+    if v is None:
+        return "-"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "inf" if v > 0 else "-inf"
+    return f"{v:.{digits}g}"
+
+
+def print_design_report(bundle) -> None:
+    from rich.table import Table
+
+    d, dec = bundle.design, bundle.decomposition
+    con = _console()
+    c = d.certificate
+    con.print(f"[bold]{d.controller}[/bold] design for {d.robot_name} (bounds: {d.bounds_mode}; "
+              f"payload {list(dec.region.payload)} kg; {dec.n_samples} region samples, inflation "
+              f"{dec.inflation:.0%})")
+    cs = dec.constants(d.bounds_mode)
+    t = Table(title="subsystem bounds and gains (b in rad/(V s^3))")
+    for col in ("joint", "b_min", "b_max", "delta_bar", "h^ (scaled)", "K", "poles", "||P B||", "eps", "rho1"):
+        t.add_column(col)
+    hs = d.decomposition_summary.get("h_hat_scaled", [0] * d.n)
+    for i, s in enumerate(d.subsystems):
+        t.add_row(s.name, _fmt(s.b_min), _fmt(s.b_max), _fmt(float(cs.delta_bar[i]), 3), _fmt(float(hs[i])),
+                  ", ".join(_fmt(float(k)) for k in s.K),
+                  ", ".join(_fmt(float(p.real), 3) for p in s.closed_loop_poles), _fmt(s.PB_norm),
+                  _fmt(s.eps), _fmt(s.rho1))
+    con.print(t)
+    if c.test_matrix is not None:
+        con.print(f"test matrix {c.name}:\n" + np.array2string(np.asarray(c.test_matrix), precision=4))
+        con.print(f"lambda_min({c.name}) = {_fmt(c.test_matrix_min_eig)}")
+    if c.input_gain_kappa is not None:
+        con.print(f"input-gain uncertainty kappa = {_fmt(c.input_gain_kappa)} (must be < 1)")
+    if c.holds is None:
+        con.print("certificate: none (the linear baseline has no robust certificate)")
+    else:
+        verdict = "[green]HOLDS[/green]" if c.holds else "[red]DOES NOT HOLD[/red]"
+        con.print(f"certificate: {verdict}; eta = {_fmt(c.eta)} (scaled coordinates; bounds every position "
+                  f"error), eta in original units = {_fmt(c.eta_original)}")
+    for note in c.notes:
+        con.print(f"  - {note}")
+
+
+def cmd_design(args) -> int:
+    from dataclasses import replace
+
+    bundle = build_design(args)
+    search = None
+    if args.search:
+        from manipctl.design.search import search_certificate
+
+        search = search_certificate(bundle.decomposition, bundle.design.options, bundle.design.trajectory)
+        bundle = replace(bundle, design=search.best)
+    d = bundle.design
+    if args.json:
+        out = d.to_dict() | {"decomposition": bundle.decomposition.to_dict()}
+        if search is not None:
+            out["search"] = search.to_dict()
+        _print_json(out)
+    else:
+        if search is not None:
+            from rich.table import Table
+
+            t = Table(title=f"automatic search: {len(search.tried)} candidates (omega_c, poles, beta, Q_i)")
+            for col in ("how", "omega_c", "poles", "beta", "q", "lambda_min(W)", "margin", "holds", "eta"):
+                t.add_column(col)
+            for r in search.tried:
+                if "error" in r:
+                    t.add_row(r["how"], _fmt(r["error_scaling"]), str(r["poles"]), "-", "-", "-", "-", "error", r["error"])
+                    continue
+                t.add_row(r["how"], _fmt(r["error_scaling"]), ",".join(_fmt(p, 3) for p in r["poles"]),
+                          ",".join(_fmt(b, 3) for b in r["beta"]), ",".join(_fmt(q, 3) for q in r["q_scale"]),
+                          _fmt(r["test_matrix_min_eig"]), _fmt(r["normalised_margin"]), str(r["holds"]), _fmt(r["eta"]))
+            _console().print(t)
+            _console().print("best candidate:" + (" certificate holds" if search.holds else " no candidate holds"))
+        print_design_report(bundle)
+    return EXIT_ANSWER_NO if d.certificate.holds is False else EXIT_OK
+
+
+def cmd_eta_table(args) -> int:
+    from manipctl.design import THESIS_EPS_SETS, design
+
+    bundle = build_design(args)
+    dec, base, traj = bundle.decomposition, bundle.design.options, bundle.design.trajectory
+    if dec.n != 3:
+        raise ConfigError("eta-table: the thesis eps sets are for 3 joints")
+    rows_eps = []
+    for eps in THESIS_EPS_SETS:
+        c = design(dec, base.with_changes(eps=eps), traj).certificate
+        rows_eps.append({"eps": list(eps), "eta": c.eta, "holds": c.holds, "test_matrix_min_eig": c.test_matrix_min_eig})
+    rows_q = []
+    for q in (0.5, 1.0, 1.1, 1.5, 2.0, 5.0):
+        c = design(dec, base.with_changes(q_scale=(q,)), traj).certificate
+        rows_q.append({"q": q, "eta": c.eta, "holds": c.holds, "test_matrix_min_eig": c.test_matrix_min_eig})
+    if args.json:
+        from manipctl.design.types import _jsonable
+
+        _print_json(_jsonable({"robot": dec.robot_name, "controller": base.controller, "bounds": base.bounds,
+                               "table_5_1": rows_eps, "table_5_2": rows_q}))
+        return EXIT_OK
+    from rich.table import Table
+
+    con = _console()
+    t = Table(title=f"Table 5-1 analogue: eta of {base.controller} for each eps set ({dec.robot_name}, "
+                    f"{base.bounds} bounds)")
+    for col in ("eps", "eta", "lambda_min(W)", "holds"):
+        t.add_column(col)
+    for r in rows_eps:
+        t.add_row(", ".join(str(e) for e in r["eps"]), _fmt(r["eta"]), _fmt(r["test_matrix_min_eig"]), str(r["holds"]))
+    con.print(t)
+    t = Table(title="Table 5-2 analogue: eta for Q_i = q I_3")
+    for col in ("q", "eta", "lambda_min(W)", "holds"):
+        t.add_column(col)
+    for r in rows_q:
+        t.add_row(_fmt(r["q"]), _fmt(r["eta"]), _fmt(r["test_matrix_min_eig"]), str(r["holds"]))
+    con.print(t)
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="manipctl", description="Decentralized and hierarchical robust control of robot manipulators.")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors (accepted anywhere)")
@@ -179,6 +368,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--payload", type=float, help="payload mass, kg (default: lower end of the range)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_dynamics)
+
+    s = sub.add_parser("design", help="decompose, bound and design a controller with its certificate")
+    s.add_argument("robot")
+    add_design_options(s)
+    s.add_argument("--search", action="store_true",
+                   help="search omega_c, poles, beta and Q_i for a certificate that holds (or the best margin)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_design)
+
+    s = sub.add_parser("eta-table", help="the analogues of the thesis's Tables 5-1 and 5-2 (eta per eps set, per Q)")
+    s.add_argument("robot")
+    add_design_options(s)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_eta_table)
     return p
 
 

@@ -19,7 +19,8 @@ from manipctl.dynamics.params import rigid_body_params
 def _load_factories():
     name = "dynamics_factories"
     if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("factories.py"))
+        path = Path(__file__).with_name("factories.py")
+        spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         spec.loader.exec_module(module)

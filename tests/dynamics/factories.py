@@ -142,7 +142,7 @@ def random_robot(rng: np.random.Generator, n: int, *, random_gravity: bool | Non
 
 
 def random_state(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Random (q, qd, qdd): angles in [-pi, pi], velocities ~ N(0, 1.5^2), accelerations ~ N(0, 4^2)."""
+    """Random (q, qd, qdd): angles U(-pi, pi), velocities N(0, 1.5^2), accelerations N(0, 4^2)."""
     return rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 1.5, n), rng.normal(0.0, 4.0, n)
 
 
@@ -229,7 +229,8 @@ class PinocchioReference:
         return np.triu(M) + np.triu(M, 1).T
 
     def gravity(self, q):
-        return np.array(self.pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float)))
+        q = np.asarray(q, float)
+        return np.array(self.pin.computeGeneralizedGravity(self.model, self.data, q))
 
     def nonlinear(self, q, qd):
         return np.array(self.pin.nonLinearEffects(self.model, self.data, np.asarray(q, float),

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba import njit
 
 from manipctl.dynamics import lagrange, recursive
 from manipctl.dynamics.params import rigid_body_params
@@ -75,25 +76,24 @@ def test_dynamics_terms_equals_separate_kernels(random_arm):
     np.testing.assert_array_equal(M, M.T)
 
 
+@njit(cache=True)
+def _loop_dynamics_terms(dh, mass, fm, Io, g, qs, qds, M, b, out_M, out_b):
+    for k in range(qs.shape[0]):
+        recursive.dynamics_terms(dh, mass, fm, Io, g, qs[k], qds[k], M, b)
+        out_M[k] = M
+        out_b[k] = b
+
+
 def test_dynamics_terms_callable_from_compiled_code():
     """The simulator calls dynamics_terms inside its own njit loop with preallocated outputs."""
-    from numba import njit
-
-    @njit
-    def run(dh, mass, fm, Io, g, qs, qds, M, b, out_M, out_b):
-        for k in range(qs.shape[0]):
-            recursive.dynamics_terms(dh, mass, fm, Io, g, qs[k], qds[k], M, b)
-            out_M[k] = M
-            out_b[k] = b
-
     rng = np.random.default_rng(42)
     robot = random_robot(rng, 3)
     p = rigid_body_params(robot, 4.0)
     qs = rng.uniform(-3, 3, (5, 3))
     qds = rng.normal(size=(5, 3))
     out_M, out_b = np.empty((5, 3, 3)), np.empty((5, 3))
-    run(p.dh, p.mass, p.first_moment, p.inertia_origin, p.gravity, qs, qds, np.empty((3, 3)),
-        np.empty(3), out_M, out_b)
+    _loop_dynamics_terms(p.dh, p.mass, p.first_moment, p.inertia_origin, p.gravity, qs, qds,
+                         np.empty((3, 3)), np.empty(3), out_M, out_b)
     ref = PinocchioReference(robot, 4.0)
     for k in range(5):
         assert rel_err(out_M[k], ref.mass_matrix(qs[k])) <= REL_EXACT

@@ -61,7 +61,9 @@ class DesignOptions:
     q_scale : float or N floats
         Q_i = q_i I_3 in the (scaled) error coordinates.
     error_scaling : float or None
-        omega_c of spec Q9: xi_i = S x~_i, S = diag(1, 1/omega_c, 1/omega_c^2). None: unscaled.
+        omega_c of spec Q9: xi_i = S x~_i, S = diag(1, 1/omega_c, 1/omega_c^2). Default 20 rad/s, the
+        spec's recommended choice (Q9: Q_i = q I_3 as the thesis did, but in scaled error coordinates);
+        None or 1.0: unscaled (Q_i = q I_3 in original units, which weights position error negligibly).
     beta : N floats or None
         Weights beta_i of the composite Lyapunov function (None: all 1, spec Q17).
     boundary_layer : {'constant', 'sampled'}
@@ -94,7 +96,7 @@ class DesignOptions:
     lqr_weights: tuple[float, ...] = (1e4, 1e2, 1.0, 1e-2)
     eps: tuple[float, ...] | None = None
     q_scale: tuple[float, ...] = (1.0,)
-    error_scaling: float | None = None
+    error_scaling: float | None = 20.0
     beta: tuple[float, ...] | None = None
     boundary_layer: str = "constant"
     feedforward: bool = False

@@ -209,9 +209,33 @@ class IntegratedModel:
     def motors(self) -> MotorArrays:
         return MotorArrays.from_robot(self.robot)
 
+    @cached_property
+    def _param_base_and_delta(self) -> tuple[RigidBodyParams, RigidBodyParams]:
+        base = rigid_body_params(self.robot, 0.0)
+        unit = rigid_body_params(self.robot, 1.0)
+        return base, unit
+
     def params(self, payload: float) -> RigidBodyParams:
-        """Rigid-body parameters with the payload (kg) added exactly to the last link."""
-        return rigid_body_params(self.robot, float(payload))
+        """Rigid-body parameters with the payload (kg) added exactly to the last link.
+
+        The parameters are affine in the payload mass, so they are formed as base + m (unit - base)
+        from two validated parameter sets (no re-validation on this hot path).
+        """
+        m = float(payload)
+        base, unit = self._param_base_and_delta
+        if m == 0.0:
+            return base
+        if not np.isfinite(m) or m < 0.0:
+            raise ConfigError(f"payload mass must be finite and >= 0 kg, got {payload!r}")
+        out = object.__new__(RigidBodyParams)
+        for name in ("mass", "first_moment", "inertia_origin"):
+            b, u = getattr(base, name), getattr(unit, name)
+            arr = b + m * (u - b)
+            arr.setflags(write=False)
+            object.__setattr__(out, name, arr)
+        object.__setattr__(out, "dh", base.dh)
+        object.__setattr__(out, "gravity", base.gravity)
+        return out
 
     def state_labels(self, form: str = "A") -> list[str]:
         """Names of the state components, subsystem-major: e.g. ``q[waist], qd[waist], i_a[waist]``."""
@@ -345,14 +369,15 @@ class IntegratedModel:
                - m.K_E * qd - tdot_rest)
         return self.stack_state(qd, qdd, np.linalg.solve(H, rhs))
 
-    def torque_derivative_terms(self, q, qd, qdd, payload: float) -> dict[str, np.ndarray]:
+    def torque_derivative_terms(self, q, qd, qdd, payload: float, _p: RigidBodyParams | None = None
+                                ) -> dict[str, np.ndarray]:
         """The matrices of Tdot = M qddd + C~ qdd + D~ qd + G_q qd (spec §2.4), each (N, N).
 
         Returns a dict with ``M, Mdot, D, Ddot, Dbar, Ctilde, Dtilde, G_q`` (``D``, ``Ddot`` are
         N x N(N+1)/2 Coriolis factors).
         """
         q, qd, qdd = (np.asarray(v, float) for v in (q, qd, qdd))
-        p = self.params(payload)
+        p = self.params(payload) if _p is None else _p
         D = recursive.coriolis_factor(p, q)
         Ddot = recursive.coriolis_factor_dot(p, q, qd)
         Vqd = lagrange.velocity_factor(qd)
@@ -372,14 +397,15 @@ class IntegratedModel:
         """Model B as ``A(x) x + B(x) u + c(q)`` with the Psi matrices of spec §2.4."""
         n, m = self.n, self.motors
         q, qd, qdd = self.split_state(x_b)
-        t = self.torque_derivative_terms(q, qd, qdd, payload)
+        p = self.params(payload)
+        t = self.torque_derivative_terms(q, qd, qdd, payload, _p=p)
         H = t["M"] + np.diag(m.J_r)
         Hinv = np.linalg.inv(H)
         RL = np.diag(m.R_L)
         Psi2 = -Hinv @ (np.diag(m.B_r + m.R_L * m.J_r) + RL @ t["M"] + t["Ctilde"])
         Psi1 = -Hinv @ (np.diag(m.R_L * m.B_r + m.K_E) + RL @ t["Dbar"] + t["Dtilde"] + t["G_q"])
         B_theta = Hinv @ np.diag(m.K_u)
-        G = self.gravity(q, payload)
+        G = recursive.gravity(p, q)
         if self.gravity_form == "factored":
             Psi0 = -Hinv @ RL @ self.gravity_factor(q, payload)
             gamma = np.zeros(n)

@@ -98,7 +98,8 @@ def u_matrices(dh: np.ndarray, q: np.ndarray) -> np.ndarray:
     U = np.zeros((n, n, 4, 4))
     for i in range(n):
         for j in range(i + 1):
-            # spec (1-based): U_ij = ^0T_{j-1} Q_r ^{j-1}T_i; 0-based link i -> T[i+1], joint j -> T[j]
+            # spec (1-based): U_ij = ^0T_{j-1} Q_r ^{j-1}T_i;
+            # 0-based link i -> T[i+1], joint j -> T[j]
             U[i, j] = T[j] @ Q_R @ rel[j, i + 1]
     return U
 
@@ -228,7 +229,9 @@ def gravity(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
 
 
 def coriolis_pairs(n: int) -> list[tuple[int, int]]:
-    """Column order of the Coriolis factorisation: ``(0,0), (0,1), .., (0,N-1), (1,1), .., (N-1,N-1)``.
+    """Column order of the Coriolis factorisation (spec §1.4).
+
+    ``(0,0), (0,1), .., (0,N-1), (1,1), .., (N-1,N-1)``.
 
     Parameters
     ----------

@@ -34,6 +34,13 @@ and ``d(R_i v) = R_i dv + dq_i e3 x (R_i v)``. No finite differences are used an
 All kernels are ``@njit(cache=True)`` with fastmath off and work for any N >= 1. The Python
 wrappers take :class:`RigidBodyParams`; the ``*_kernel`` functions and :func:`dynamics_terms` take
 the flat arrays and can be called from other compiled code.
+
+Speed: the public kernels (a) re-bind their array arguments as *borrowed* views without a
+reference-counted owner, because numba's atomic reference counting of ~10 arrays cost ~100 ns
+per call, and (b) keep their per-link scratch on the stack for N <= ``MAX_STACK_JOINTS`` (one
+heap allocation per call beyond). Pass the read-only arrays of :class:`RigidBodyParams` as they
+are: numba compiles one specialisation per argument type (read-only vs writable, contiguous vs
+strided are different types), each taking a few seconds the first time.
 """
 
 from __future__ import annotations
@@ -46,7 +53,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from manipctl.dynamics.kinematics import check_q
-from manipctl.dynamics.lagrange import coriolis_pairs, velocity_factor
+from manipctl.dynamics.lagrange import velocity_factor
 from manipctl.dynamics.params import RigidBodyParams
 
 __all__ = [
@@ -146,12 +153,12 @@ def _scale(s, a):
 
 
 @njit(**_JIT)
-def _matvec(I, i, v):
-    """``I[i] @ v`` for a (N, 3, 3) array."""
+def _matvec(A, i, v):
+    """``A[i] @ v`` for a (N, 3, 3) array."""
     return (
-        I[i, 0, 0] * v[0] + I[i, 0, 1] * v[1] + I[i, 0, 2] * v[2],
-        I[i, 1, 0] * v[0] + I[i, 1, 1] * v[1] + I[i, 1, 2] * v[2],
-        I[i, 2, 0] * v[0] + I[i, 2, 1] * v[1] + I[i, 2, 2] * v[2],
+        A[i, 0, 0] * v[0] + A[i, 0, 1] * v[1] + A[i, 0, 2] * v[2],
+        A[i, 1, 0] * v[0] + A[i, 1, 1] * v[1] + A[i, 1, 2] * v[2],
+        A[i, 2, 0] * v[0] + A[i, 2, 1] * v[1] + A[i, 2, 2] * v[2],
     )
 
 

@@ -111,11 +111,20 @@ class DesignLike(Protocol):
 # the compiled loop
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT)
+def _control(kind, ca_args, k, xt, x, coord, u_out, flags):
+    # the controller's argument list is the design's business: pass its tuple on unchanged
+    control_law(kind, *ca_args, k, xt, x, coord, u_out, flags)
+
+
+@njit(**_JIT)
+def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord):
+    coordinator_update(kind, *ca_args, kc, xt, x, u_prev, coord)
+
+
+@njit(**_JIT)
 def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot, E, factored,
                 gl_nodes, gl_weights, x0a, h, ratio, n_samples, cratio, vlim, noise, quant, delay, seed,
-                div_err, div_vel, div_cur, xd,
-                kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
-                do_log, log, clog, acc, status, value):
+                div_err, div_vel, div_cur, xd, kind, ca_args, do_log, log, clog, acc, status, value):
     """One closed-loop run (see the module docstring for the timing).
 
     Parameters (all float64 arrays C-contiguous unless noted)
@@ -142,8 +151,9 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         Divergence limits (rad, rad/s, A).
     xd : (n_samples, 4, N)
         Desired q, qd, qdd, qddd at the control samples.
-    kind .. coord_mode
-        :meth:`ControllerArrays.kernel_args` with ``kind`` first.
+    kind : int
+        Controller kind. ``ca_args`` is the tuple :meth:`ControllerArrays.kernel_args` (passed on as
+        ``control_law(kind, *ca_args, k, ...)``).
     do_log : bool
         Fill ``log`` (n_samples, len(LOG_VARS), N) and ``clog`` (n_coord, N); otherwise they may be
         dummies (only the accumulator ``acc`` is filled).
@@ -161,7 +171,10 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
     wfm = fm.copy()
     wIo = Io.copy()
     x = x0a.copy()
-    K4 = np.zeros((4, m3))
+    k1 = np.zeros(m3)
+    k2 = np.zeros(m3)
+    k3 = np.zeros(m3)
+    k4 = np.zeros(m3)
     xrk = np.empty(m3)
     q = np.empty(n)
     qd = np.empty(n)
@@ -245,8 +258,8 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
                     status[1] = tick
                     return
                 for i in range(n):
-                    K4[0, 3 * i] = qds[i]
-                    K4[0, 3 * i + 1] = qdds[i]
+                    k1[3 * i] = qds[i]
+                    k1[3 * i + 1] = qdds[i]
                 k1_ready = True
             else:
                 for i in range(n):
@@ -275,14 +288,12 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
                 xe[3 * i + 1] = vqd - xd[k, 1, i]
                 xe[3 * i + 2] = vqdd - xd[k, 2, i]
             if cratio > 0 and k % cratio == 0:
-                coordinator_update(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx,
-                                   Bu, eps_c, coord_mode, kc, xe, xm, uprev, coord)
+                _coordinator(kind, ca_args, kc, xe, xm, uprev, coord)
                 if do_log:
                     for i in range(n):
                         clog[kc, i] = coord[i]
                 kc += 1
-            control_law(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
-                        coord_mode, k, xe, xm, coord, ucmd, flags)
+            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags)
             bad_u = False
             for i in range(n):
                 if delay:
@@ -341,7 +352,7 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
             if k == n_samples - 1:
                 break
         ok = rk4_step(plant, dh, wm, wfm, wIo, grav, mot, E, factored, gl_nodes, gl_weights, x, uapp, h,
-                      k1_ready, K4, xrk, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v)
+                      k1_ready, k1, k2, k3, k4, xrk, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v)
         if not ok:
             status[0] = 5
             status[1] = tick + 1
@@ -395,7 +406,7 @@ class PreparedRun:
 
     def kernel_args(self) -> tuple:
         ca = self.ca
-        return self.plant_args + self.run_args + (ca.kind,) + ca.kernel_args()
+        return self.plant_args + self.run_args + (ca.kind, tuple(ca.kernel_args()))
 
 
 def _ca_check(ca: ControllerArrays, n: int, n_s: int, n_c: int) -> None:

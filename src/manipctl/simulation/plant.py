@@ -46,6 +46,9 @@ __all__ = ["MOT_JR", "MOT_BR", "MOT_KR", "MOT_RA", "MOT_LA", "MOT_KB", "MOT_KE",
            "current_from_accel", "rk4_step", "gauss", "quantize", "PLANT_A", "PLANT_B"]
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+# Inlined at numba-IR level into the loop: a call boundary with many array arguments costs ~100 ns
+# (reference-count traffic), comparable to the whole Newton-Euler pass for N = 3.
+_JIT_INLINE = dict(_JIT, inline="always")
 
 MOT_JR, MOT_BR, MOT_KR, MOT_RA, MOT_LA, MOT_KB, MOT_KE, MOT_KU = range(8)
 PLANT_A, PLANT_B = 0, 1
@@ -61,9 +64,11 @@ def motor_table(motors) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------
 # small dense linear algebra (Cholesky of the SPD total inertia H)
 # ------------------------------------------------------------------------------------------------
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def chol_factor(A, L):
-    """Lower Cholesky factor of the SPD (n, n) ``A`` into ``L``; returns False if not positive definite."""
+    """Cholesky factor of the SPD (n, n) ``A`` into ``L`` (lower part), with the *reciprocals* of the
+    diagonal stored on L's diagonal (so the solves multiply instead of divide). Returns False if ``A``
+    is not positive definite."""
     n = A.shape[0]
     for j in range(n):
         s = A[j, j]
@@ -71,36 +76,36 @@ def chol_factor(A, L):
             s -= L[j, k] * L[j, k]
         if not s > 0.0:
             return False
-        d = math.sqrt(s)
-        L[j, j] = d
+        dinv = 1.0 / math.sqrt(s)
+        L[j, j] = dinv
         for i in range(j + 1, n):
             t = A[i, j]
             for k in range(j):
                 t -= L[i, k] * L[j, k]
-            L[i, j] = t / d
+            L[i, j] = t * dinv
     return True
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def chol_solve(L, b, x):
-    """Solve ``L L^T x = b`` (vectors (n,)); ``x`` may be ``b``."""
+    """Solve ``A x = b`` with ``L`` from :func:`chol_factor` (vectors (n,)); ``x`` may be ``b``."""
     n = L.shape[0]
     for i in range(n):
         t = b[i]
         for k in range(i):
             t -= L[i, k] * x[k]
-        x[i] = t / L[i, i]
+        x[i] = t * L[i, i]
     for i in range(n - 1, -1, -1):
         t = x[i]
         for k in range(i + 1, n):
             t -= L[k, i] * x[k]
-        x[i] = t / L[i, i]
+        x[i] = t * L[i, i]
 
 
 # ------------------------------------------------------------------------------------------------
 # model A
 # ------------------------------------------------------------------------------------------------
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def accel_a(dh, mass, fm, Io, grav, mot, q, qd, ia, M, bias, L, qdd):
     """Joint acceleration of model A (the acceleration sensor of spec §2.5), into ``qdd`` (N,).
 
@@ -118,7 +123,7 @@ def accel_a(dh, mass, fm, Io, grav, mot, q, qd, ia, M, bias, L, qdd):
     return True
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def current_from_accel(dh, mass, fm, Io, grav, mot, q, qd, qdd, M, bias, ia):
     """Armature currents that produce ``qdd``: ``K_r^{-1} (H qdd + B_r qd + coriolis + G)`` into ``ia``."""
     n = q.shape[0]
@@ -130,7 +135,7 @@ def current_from_accel(dh, mass, fm, Io, grav, mot, q, qd, qdd, M, bias, ia):
         ia[i] = t / mot[MOT_KR, i]
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def rhs_a(dh, mass, fm, Io, grav, mot, x, u, out, q, qd, ia, qdd, M, bias, L, mech_ready):
     """Model A right-hand side ``out = f(x, u)`` (3N,).
 
@@ -348,36 +353,46 @@ def rhs_b_factorised(dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weig
 # ------------------------------------------------------------------------------------------------
 # one RK4 step with the input held
 # ------------------------------------------------------------------------------------------------
+@njit(**_JIT_INLINE)
+def _rhs(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, x, u, out, mech_ready,
+         q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v):
+    if plant == 0:
+        return rhs_a(dh, mass, fm, Io, grav, mot, x, u, out, q, qd, ia, qdd, M, bias, L, mech_ready)
+    return rhs_b_factorised(dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, x, u, out,
+                            q, qd, qdd, Psi, ws_nn, ws_nc, ws_v)
+
+
 @njit(**_JIT)
 def rk4_step(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, x, u, h,
-             k1_ready, K4, xt, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v):
+             k1_ready, k1, k2, k3, k4, xt, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v):
     """Advance ``x`` (3N,) in place by one classical RK4 step of size ``h`` with ``u`` held.
 
-    ``K4`` (4, 3N) holds the stages; with ``k1_ready`` (model A only) the mechanical rows of stage 1
+    ``k1 .. k4`` (3N,) receive the stages; with ``k1_ready`` (model A only) the mechanical rows of stage 1
     are already filled. Returns False if H lost positive definiteness at some stage.
     """
     m = x.shape[0]
-    ok = True
-    for stage in range(4):
-        if stage == 0:
-            for r in range(m):
-                xt[r] = x[r]
-        else:
-            c = 0.5 * h if stage < 3 else h
-            for r in range(m):
-                xt[r] = x[r] + c * K4[stage - 1, r]
-        kst = K4[stage]
-        if plant == 0:
-            ok = rhs_a(dh, mass, fm, Io, grav, mot, xt, u, kst, q, qd, ia, qdd, M, bias, L,
-                       k1_ready and stage == 0)
-        else:
-            ok = rhs_b_factorised(dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, xt, u,
-                                  kst, q, qd, qdd, Psi, ws_nn, ws_nc, ws_v)
-        if not ok:
-            return False
+    hh = 0.5 * h
+    if not _rhs(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, x, u, k1, k1_ready,
+                q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v):
+        return False
+    for r in range(m):
+        xt[r] = x[r] + hh * k1[r]
+    if not _rhs(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, xt, u, k2, False,
+                q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v):
+        return False
+    for r in range(m):
+        xt[r] = x[r] + hh * k2[r]
+    if not _rhs(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, xt, u, k3, False,
+                q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v):
+        return False
+    for r in range(m):
+        xt[r] = x[r] + h * k3[r]
+    if not _rhs(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, xt, u, k4, False,
+                q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v):
+        return False
     h6 = h / 6.0
     for r in range(m):
-        x[r] = x[r] + h6 * (K4[0, r] + 2.0 * K4[1, r] + 2.0 * K4[2, r] + K4[3, r])
+        x[r] = x[r] + h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r])
     return True
 
 

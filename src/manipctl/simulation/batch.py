@@ -1,0 +1,175 @@
+"""Batches of scenarios in ONE compiled call (numba ``prange`` over scenarios), metrics on the fly.
+
+No time series are kept: each scenario runs :func:`manipctl.simulation.engine.closed_loop` with logging
+off, and only its metric accumulator (:mod:`manipctl.results.metrics`), status and divergence data are
+stored, so memory is O(n_scenarios) beyond the inputs shared by all scenarios (the desired trajectory
+and the design's schedules on the common sample grid). Every scenario's computation is exactly the
+single run's (same kernel, same inputs, noise keyed by seed and sample), so a batch's metrics equal the
+single runs' metrics bit for bit, serial or parallel.
+
+All scenarios of a batch share the design and the time grid: the same step, control period,
+coordinator period and duration (a ConfigError says which field differs).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+from numba import njit, prange
+
+from manipctl.dynamics.integrated import IntegratedModel
+from manipctl.description.robot import Robot
+from manipctl.errors import ConfigError
+from manipctl.results.metrics import N_ACC, finalize, metrics_to_dict
+from manipctl.simulation.engine import LOG_VARS, DesignLike, _divergence_text, as_model, closed_loop, prepare_run
+from manipctl.simulation.scenario import ParameterScale, Scenario
+from manipctl.trajectory import Trajectory, thesis_move
+
+__all__ = ["simulate_batch"]
+
+_NV = len(LOG_VARS)
+
+
+@njit(cache=True, parallel=True, nogil=True, fastmath=False, error_model="numpy")
+def _batch_parallel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
+                    gl_weights, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS,
+                    dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
+    n = dh.shape[0]
+    for s in prange(plantS.shape[0]):
+        log = np.zeros((1, _NV, n))
+        clog = np.zeros((1, n))
+        closed_loop(plantS[s], dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], ctickS[s], motS[s],
+                    ES[s], factored, gl_nodes, gl_weights, x0S[s], h, ratio, n_samples, cratio, vlimS[s], noiseS[s],
+                    quantS[s], delayS[s], seedS[s], derrS[s], dvelS[s], dcurS[s], xd, kind, ca_args, False, log,
+                    clog, accS[s], statusS[s], valueS[s])
+
+
+@njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+def _batch_serial(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
+                  gl_weights, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS,
+                  dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
+    """Serial twin of :func:`_batch_parallel` (for tests)."""
+    n = dh.shape[0]
+    for s in range(plantS.shape[0]):
+        log = np.zeros((1, _NV, n))
+        clog = np.zeros((1, n))
+        closed_loop(plantS[s], dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], ctickS[s], motS[s],
+                    ES[s], factored, gl_nodes, gl_weights, x0S[s], h, ratio, n_samples, cratio, vlimS[s], noiseS[s],
+                    quantS[s], delayS[s], seedS[s], derrS[s], dvelS[s], dcurS[s], xd, kind, ca_args, False, log,
+                    clog, accS[s], statusS[s], valueS[s])
+
+
+def _as_scenarios(scenarios, base_scenario: Scenario | None, parameter_scales) -> list[Scenario]:
+    if isinstance(scenarios, np.ndarray) or (isinstance(scenarios, Sequence) and len(scenarios) > 0
+                                             and not isinstance(scenarios[0], Scenario)):
+        payloads = np.asarray(scenarios, dtype=float).ravel()
+        base = Scenario() if base_scenario is None else base_scenario
+        out = [replace(base, payload=float(p)) for p in payloads]
+    else:
+        out = list(scenarios)
+        for j, sc in enumerate(out):
+            if not isinstance(sc, Scenario):
+                raise ConfigError(f"scenarios[{j}]: must be a Scenario, got {type(sc).__name__}")
+    if len(out) == 0:
+        raise ConfigError("scenarios: the batch is empty")
+    if parameter_scales is not None:
+        ps = list(parameter_scales)
+        if len(ps) != len(out):
+            raise ConfigError(f"parameter_scales: {len(ps)} entries for {len(out)} scenarios")
+        for j, p in enumerate(ps):
+            if p is not None and not isinstance(p, (ParameterScale, dict)):
+                raise ConfigError(f"parameter_scales[{j}]: must be a ParameterScale, a mapping or None")
+        out = [replace(sc, parameter_scale=p) for sc, p in zip(out, ps)]
+    return out
+
+
+def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: DesignLike,
+                   scenarios: Sequence[Scenario] | np.ndarray, trajectory: Trajectory | None = None,
+                   parameter_scales: Sequence[ParameterScale | None] | None = None, *,
+                   base_scenario: Scenario | None = None, parallel: bool = True) -> list[dict]:
+    """Run many scenarios of one design in one compiled call and return their metrics.
+
+    Parameters
+    ----------
+    model_or_robot : IntegratedModel, Robot or str
+    design : DesignLike
+    scenarios : list of Scenario, or array of payloads (kg)
+        With payloads, each scenario is ``base_scenario`` (default ``Scenario()``) with that payload.
+    trajectory : Trajectory, optional
+        Default :func:`manipctl.trajectory.thesis_move`.
+    parameter_scales : list of ParameterScale or None, optional
+        Per-scenario plant scalings (replace the scenarios' own ``parameter_scale``).
+    parallel : bool
+        Use the ``prange`` kernel (default) or its serial twin; results are identical.
+
+    Returns
+    -------
+    list of dict
+        One per scenario, in order: ``index``, ``name``, ``payload``, ``status``, ``message``,
+        ``diverged_at``, ``seed`` and the per-joint metrics of
+        :func:`manipctl.results.metrics.compute_metrics` (``metrics_table`` turns it into a table).
+
+    Raises
+    ------
+    ConfigError
+        If the scenarios do not share step, control period, coordinator period and duration, or a
+        scenario does not fit the robot or design.
+    """
+    model = as_model(model_or_robot)
+    scs = _as_scenarios(scenarios, base_scenario, parameter_scales)
+    traj = thesis_move(model.n) if trajectory is None else trajectory
+    dcp, dco = getattr(design, "control_period_s", None), getattr(design, "coordinator_period_s", None)
+    resolved = [sc.resolve(model.robot, dcp, dco) for sc in scs]
+    r0 = resolved[0]
+    for j, rs in enumerate(resolved[1:], start=1):
+        for fld, a, b in (("step", rs.scenario.step, r0.scenario.step), ("control_period", rs.ratio, r0.ratio),
+                          ("duration", rs.n_samples, r0.n_samples), ("coordinator_period", rs.cratio, r0.cratio)):
+            if a != b:
+                raise ConfigError(f"scenarios[{j}].{fld}: a batch shares one time grid; differs from scenarios[0]")
+    ca = design.controller_arrays(r0.sample_times, r0.coordinator_times, traj)
+    preps = [prepare_run(model, design, sc, traj, controller_arrays=ca, resolved=rs) for sc, rs in zip(scs, resolved)]
+    S = len(preps)
+    n = model.n
+
+    pa = [p.plant_args for p in preps]
+    ra = [p.run_args for p in preps]
+    plantS = np.array([a[0] for a in pa], dtype=np.int64)
+    dh = pa[0][1]
+    grav = pa[0][5]
+    massS, fmS, IoS = (np.ascontiguousarray(np.stack([a[i] for a in pa])) for i in (2, 3, 4))
+    mass2S, fm2S, Io2S = (np.ascontiguousarray(np.stack([a[i] for a in pa])) for i in (6, 7, 8))
+    ctickS = np.array([a[9] for a in pa], dtype=np.int64)
+    motS = np.ascontiguousarray(np.stack([a[10] for a in pa]))
+    ES = np.ascontiguousarray(np.stack([a[11] for a in pa]))
+    factored, gl_nodes, gl_weights = pa[0][12], pa[0][13], pa[0][14]
+    x0S = np.ascontiguousarray(np.stack([a[0] for a in ra]))
+    h, ratio, n_samples, cratio = ra[0][1], ra[0][2], ra[0][3], ra[0][4]
+    vlimS, noiseS, quantS = (np.ascontiguousarray(np.stack([a[i] for a in ra])) for i in (5, 6, 7))
+    delayS = np.array([a[8] for a in ra], dtype=np.bool_)
+    seedS = np.array([a[9] for a in ra], dtype=np.int64)
+    derrS, dvelS, dcurS = (np.array([a[i] for a in ra], dtype=float) for i in (10, 11, 12))
+    xd = preps[0].xd
+    accS = np.zeros((S, N_ACC, n))
+    statusS = np.zeros((S, 4), dtype=np.int64)
+    valueS = np.zeros((S, 1))
+    kernel = _batch_parallel if parallel else _batch_serial
+    kernel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes, gl_weights,
+           x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS, dvelS, dcurS, xd,
+           ca.kind, tuple(ca.kernel_args()), accS, statusS, valueS)
+    tc = ratio * h
+    rows = []
+    joints = list(model.robot.joint_names)
+    for s, (sc, rs) in enumerate(zip(scs, resolved)):
+        st = statusS[s]
+        if st[0] == 0:
+            status, message, t_div = "ok", "", None
+        else:
+            status = "diverged"
+            message, t_div = _divergence_text(st, float(valueS[s, 0]), h, model.robot.joint_names, rs)
+        row = {"index": s, "name": sc.name, "payload": sc.payload, "seed": sc.seed, "message": message,
+               "diverged_at": t_div}
+        row.update(metrics_to_dict(finalize(accS[s], tc), joints, status, int(st[3])))
+        rows.append(row)
+    return rows
