@@ -93,3 +93,86 @@ def test_bad_robot_file_exits_2_without_traceback(tmp_path):
     assert "bad.yaml" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert proc.stdout == ""
+
+
+# ---- design and eta-table (issue: design CLI) ------------------------------------------------
+FAST = ["--samples", "1000"]
+
+
+def test_design_puma3hd_local_and_hier2_hold(capsys):
+    for ctrl in ("local", "hier2"):
+        code, out, _ = run(capsys, "design", "puma3-hd", "--controller", ctrl, "--json", *FAST)
+        d = json.loads(out)
+        assert code == 0
+        assert d["certificate_holds"] is True
+        assert d["test_matrix_min_eig"] > 0
+        assert d["controller"] == ctrl and d["bounds_mode"] == "element"
+        for key in ("A_nominal", "b_nominal", "b_min", "b_max", "K", "P", "eps"):
+            assert key in d["subsystems"][0]
+        assert np.isfinite(d["eta"])
+        code, out, _ = run(capsys, "design", "puma3-hd", "--controller", ctrl, "--bounds", "ratio", "--json", *FAST)
+        assert code == 0 and json.loads(out)["certificate_holds"] is True
+
+
+def test_design_puma3_reports_negative_margin_and_exits_1(capsys):
+    code, out, _ = run(capsys, "design", "puma3", "--controller", "local", "--json", *FAST)
+    d = json.loads(out)
+    assert code == 1
+    assert d["certificate_holds"] is False
+    assert d["test_matrix_min_eig"] < 0
+    code, out, _ = run(capsys, "design", "puma3", "--controller", "local", *FAST)
+    assert code == 1
+    assert "DOES NOT HOLD" in out and "lambda_min(W_L)" in out
+
+
+def test_design_b_bounds_contain_independent_values(capsys):
+    """b_i = (H^-1 K_u)_ii computed here from M and the motor data alone lies within [b_min, b_max]."""
+    from manipctl.description import load_robot
+    from manipctl.dynamics.integrated import build_model
+
+    code, out, _ = run(capsys, "design", "puma3", "--controller", "linear", "--json", *FAST)
+    assert code == 0
+    d = json.loads(out)
+    model = build_model(load_robot("puma3"))
+    m = model.motors
+    rng = np.random.default_rng(8)
+    region = d["decomposition"]["region"]
+    qbox = np.array(region["q"])
+    for _ in range(200):
+        q = rng.uniform(qbox[:, 0], qbox[:, 1])
+        payload = rng.uniform(0, 20)
+        H = model.mass_matrix(q, payload) + np.diag(m.rotor_inertia * m.gear_ratio**2)
+        b = np.diag(np.linalg.inv(H)) * m.torque_constant * m.gear_ratio / m.inductance
+        for i, s in enumerate(d["subsystems"]):
+            assert s["b_min"] <= b[i] <= s["b_max"]
+
+
+def test_design_bad_inputs_exit_2(capsys):
+    code, _, err = run(capsys, "design", "puma3", "--controller", "local", "--eps", "0.1,0,0.2", *FAST)
+    assert code == 2 and "eps" in err
+    code, _, err = run(capsys, "design", "puma3", "--controller", "local", "--poles", "-1,2,-3", *FAST)
+    assert code == 2 and "poles" in err
+    code, _, err = run(capsys, "design", "puma3", "--controller", "local", "--payload-range", "5,1", *FAST)
+    assert code == 2 and "payload-range" in err
+    code, _, err = run(capsys, "design", "puma3", "--controller", "nope")
+    assert code == 2
+
+
+def test_eta_table(capsys):
+    code, out, _ = run(capsys, "eta-table", "puma3-hd", "--controller", "global", "--json", *FAST)
+    assert code == 0
+    d = json.loads(out)
+    etas = {tuple(r["eps"]): r["eta"] for r in d["table_5_1"]}
+    assert etas[(0.2, 0.15, 0.5)] < etas[(0.6, 0.3, 0.7)]
+    qs = [r["eta"] for r in d["table_5_2"]]
+    assert all(a > b for a, b in zip(qs, qs[1:]))  # eta falls as Q grows
+    code, out, _ = run(capsys, "eta-table", "puma3-hd", "--controller", "global", *FAST)
+    assert "Table 5-1" in out and "Table 5-2" in out
+
+
+def test_design_search_finds_weights(capsys):
+    code, out, _ = run(capsys, "design", "puma3-hd", "--controller", "local", "--error-scaling", "1", "--search",
+                       "--json", *FAST)
+    d = json.loads(out)
+    assert d["search"]["n_tried"] >= 30
+    assert d["certificate_holds"] is True and code == 0  # the unscaled literal design fails; the search fixes it
