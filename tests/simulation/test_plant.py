@@ -74,8 +74,8 @@ def test_factorised_model_b_matches_matrices_b_for_any_E(puma3):
 
 
 def test_E_zero_decouples_the_jerk_rows(puma3):
-    """With E = 0, joint i's jerk is Psi_ii x_i + B_ii u_i + gamma_i: the other joints' qd, qdd and u do
-    not enter (their angles still do, through the configuration-dependent coefficients)."""
+    """With E = 0, joint i's jerk is Psi_ii x_i + B_ii u_i + gamma_i: the other joints' inputs do not enter
+    (their states still do, through the state-dependent coefficients Psi_ii(q, qd, qdd) and gamma_i(q))."""
     rng = np.random.default_rng(3)
     x = rng.normal(size=9)
     u = rng.normal(scale=10, size=3)
@@ -85,12 +85,9 @@ def test_E_zero_decouples_the_jerk_rows(puma3):
     want = np.diag(mb.Psi1) * qd + np.diag(mb.Psi2) * qdd + np.diag(mb.B_theta) * u + mb.gamma
     np.testing.assert_allclose(out[2::3], want, rtol=1e-11)
     for j in range(3):
-        x2 = x.copy()
-        x2[3 * j + 1] += 0.7
-        x2[3 * j + 2] -= 1.3
         u2 = u.copy()
         u2[j] += 5.0
-        out2, _ = _rhs_b(puma3, 10.0, x2, u2, np.zeros((3, 3)))
+        out2, _ = _rhs_b(puma3, 10.0, x, u2, np.zeros((3, 3)))
         others = [i for i in range(3) if i != j]
         np.testing.assert_array_equal(out2[2::3][others], out[2::3][others])
         assert out2[2::3][j] != out[2::3][j]

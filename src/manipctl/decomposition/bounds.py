@@ -37,6 +37,7 @@ from scipy.optimize import minimize
 
 from manipctl.decomposition.region import OperatingRegion
 from manipctl.dynamics.integrated import IntegratedModel
+from manipctl.dynamics.modelb import coefficients_batch
 from manipctl.errors import ConfigError, DesignError
 
 __all__ = ["Interval", "Decomposition", "SubsystemConstants", "decompose", "coefficients_at",
@@ -250,15 +251,23 @@ def coefficients_at(model: IntegratedModel, z: np.ndarray) -> tuple[np.ndarray, 
     return A3, mb.B_theta, mb.gamma
 
 
-def _flat(model, z, rbar=None, bbar=None, abar=None) -> np.ndarray:
-    """All coefficients at z as one vector (the order of :func:`_split`)."""
-    A3, B, g = coefficients_at(model, z)
-    bd = np.diag(B)
-    parts = [A3.ravel(), B.ravel(), g, (A3 / bd[:, None, None]).ravel(), (B / bd[:, None]).ravel(), g / bd]
+def _flat(model, Z, rbar=None, bbar=None, abar=None) -> np.ndarray:
+    """All coefficients at the points Z (S, 3N+1) as rows (the order of :func:`_split`)."""
+    Z = np.atleast_2d(Z)
+    if model.gravity_form == "additive":
+        A3, B, g = coefficients_batch(model, Z)
+    else:
+        out = [coefficients_at(model, z) for z in Z]
+        A3, B, g = (np.array([o[k] for o in out]) for k in range(3))
+    S = Z.shape[0]
+    bd = np.einsum("sii->si", B)
+    parts = [A3.reshape(S, -1), B.reshape(S, -1), g, (A3 / bd[:, :, None, None]).reshape(S, -1),
+             (B / bd[:, :, None]).reshape(S, -1), g / bd]
     if rbar is not None:
         idx = np.arange(model.n)
-        parts.append(((A3[idx, idx, :] - abar - (bd - bbar)[:, None] * rbar) / bbar[:, None]).ravel())
-    return np.concatenate(parts)
+        Aii = A3[:, idx, idx, :]
+        parts.append(((Aii - abar - (bd - bbar)[:, :, None] * rbar) / bbar[:, None]).reshape(S, -1))
+    return np.hstack(parts)
 
 
 def _split(n: int, v: np.ndarray) -> dict[str, np.ndarray]:
@@ -275,26 +284,36 @@ def _split(n: int, v: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx=None, maxiter=40):
-    """Refine min and max of each selected coefficient by L-BFGS-B from the best sample."""
+    """Refine min and max of each selected coefficient by L-BFGS-B from the best sample.
+
+    The gradient is a forward difference whose 3N + 2 points are evaluated in one compiled batch.
+    """
     lo_box, hi_box = region.lower, region.upper
     span = np.where(hi_box > lo_box, hi_box - lo_box, 1.0)
     fixed = hi_box <= lo_box
+    d = lo_box.size
+    step = 1e-7
     vmin = values.min(axis=0).copy()
     vmax = values.max(axis=0).copy()
     for e in idx:
         col = values[:, e]
-        if np.ptp(col) == 0.0 and np.all(col == 0.0):
+        if np.all(col == 0.0):
             continue  # structurally zero (e.g. a^i_31 in the additive form)
         for sign in (+1.0, -1.0):
             k = int(np.argmin(sign * col))
             x0 = (samples[k] - lo_box) / span
 
-            def f(x, e=e, sign=sign):
-                z = lo_box + np.where(fixed, 0.0, x) * span
-                return sign * _flat(model, z, rbar, bbar, abar)[e]
+            def fg(x, e=e, sign=sign):
+                xs = np.vstack([x, x + step * np.eye(d)])
+                xs = np.minimum(xs, 1.0 + step)
+                Zs = lo_box + np.where(fixed, 0.0, xs) * span
+                v = sign * _flat(model, Zs, rbar, bbar, abar)[:, e]
+                grad = (v[1:] - v[0]) / step
+                grad[fixed] = 0.0
+                return v[0], grad
 
-            res = minimize(f, x0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * x0.size,
-                           options={"maxiter": maxiter, "eps": 1e-7})
+            res = minimize(fg, x0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * d,
+                           options={"maxiter": maxiter})
             if np.isfinite(res.fun):
                 if sign > 0:
                     vmin[e] = min(vmin[e], res.fun)
@@ -341,7 +360,7 @@ def decompose(model: IntegratedModel, region: OperatingRegion, *, samples: int =
         for m in region.payload:
             pts.append(np.column_stack([s.q, s.qd, s.qdd, np.full(len(s.t), m)]))
     Z = np.vstack(pts)
-    V = np.array([_flat(model, z) for z in Z])
+    V = _flat(model, Z)
     parts = _split(n, V)
     bd = np.einsum("sii->si", parts["B"])
     if np.any(bd <= 0):
@@ -376,8 +395,8 @@ def decompose(model: IntegratedModel, region: OperatingRegion, *, samples: int =
     ratio_gamma = Interval(lo["RG"], hi["RG"])
     # correlated self residual of the ratio mode, with rbar fixed from the ratio bounds
     rbar, bbar, abar = ratio_a.mid, b.mid, a.mid
-    hvals = np.array([((A3[ii, ii, :] - abar - (np.diag(Bm) - bbar)[:, None] * rbar) / bbar[:, None]).ravel()
-                      for A3, Bm in zip(parts["A3"], parts["B"])])
+    bdiag = np.einsum("sii->si", parts["B"])
+    hvals = ((parts["A3"][:, ii, ii, :] - abar - (bdiag - bbar)[:, :, None] * rbar) / bbar[:, None]).reshape(len(Z), -1)
     if polish:
         full = np.hstack([V, hvals])
         start = V.shape[1]

@@ -1,0 +1,130 @@
+"""Compiled evaluation of the model-B coefficients at many points (used by the decomposition).
+
+For each point ``z = (q, qd, qdd, payload)`` it computes, exactly as
+:meth:`manipctl.dynamics.integrated.IntegratedModel.matrices_b` in the additive-gravity form::
+
+    Psi_1 = -H^-1 (R_L B_r + K_E + R_L Dbar + D~ + G_q),   Psi_2 = -H^-1 (B_r + R_L J_r + R_L M + C~)
+    B_theta = H^-1 K_u,   gamma = -H^-1 R_L G
+
+with ``Dbar = D V(qd)``, ``C~ = Mdot + D V(qd)``, ``D~ = Ddot V(qd) + D V(qdd)`` from the exact
+(forward-mode) kernels of :mod:`manipctl.dynamics.recursive`. The numpy method is the reference the
+tests hold this kernel to.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from manipctl.dynamics.recursive import (_coriolis_factor_dot_kernel, _coriolis_factor_kernel,
+                                         _gravity_jacobian_kernel, _mass_matrix_dot_kernel, crba_kernel,
+                                         rnea_kernel)
+
+__all__ = ["coefficients_batch"]
+
+
+@njit(cache=True)
+def _dv(D, v, out):
+    """out = D V(v): out[i, j] = sum_{k <= j} D[i, col(k, j)] v_k (spec §1.4 column order)."""
+    n = v.shape[0]
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 0.0
+    col = 0
+    for k in range(n):
+        for m in range(k, n):
+            for i in range(n):
+                out[i, m] += D[i, col] * v[k]
+            col += 1
+
+
+@njit(cache=True, parallel=True)
+def _batch(dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
+    for s in prange(Z.shape[0]):
+        _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam)
+
+
+@njit(cache=True)
+def _batch_serial(dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
+    for s in range(Z.shape[0]):
+        _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam)
+
+
+@njit(cache=True)
+def _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
+    n = dh.shape[0]
+    nc = n * (n + 1) // 2
+    if True:
+        m = Z[s, 3 * n]
+        mass = mass0 + m * dmass
+        fm = fm0 + m * dfm
+        Io = Io0 + m * dIo
+        q = np.ascontiguousarray(Z[s, 0:n])
+        qd = np.ascontiguousarray(Z[s, n:2 * n])
+        qdd = np.ascontiguousarray(Z[s, 2 * n:3 * n])
+        M = np.empty((n, n))
+        crba_kernel(dh, mass, fm, Io, q, M)
+        D = np.empty((n, nc))
+        _coriolis_factor_kernel(dh, mass, fm, Io, grav, q, D)
+        Dd = np.empty((n, nc))
+        _coriolis_factor_dot_kernel(dh, mass, fm, Io, grav, q, qd, Dd)
+        Md = np.empty((n, n))
+        _mass_matrix_dot_kernel(dh, mass, fm, Io, grav, q, qd, Md)
+        Gq = np.empty((n, n))
+        _gravity_jacobian_kernel(dh, mass, fm, Io, grav, q, Gq)
+        z = np.zeros(n)
+        G = np.empty(n)
+        rnea_kernel(dh, mass, fm, Io, grav, q, z, z, True, G)
+        Dbar = np.empty((n, n))
+        _dv(D, qd, Dbar)
+        DdV = np.empty((n, n))
+        _dv(Dd, qd, DdV)
+        DVa = np.empty((n, n))
+        _dv(D, qdd, DVa)
+        H = M.copy()
+        for i in range(n):
+            H[i, i] += Jr[i]
+        Hinv = np.linalg.inv(H)
+        X2 = np.empty((n, n))
+        X1 = np.empty((n, n))
+        for i in range(n):
+            for j in range(n):
+                X2[i, j] = RL[i] * M[i, j] + Md[i, j] + Dbar[i, j]
+                X1[i, j] = RL[i] * Dbar[i, j] + DdV[i, j] + DVa[i, j] + Gq[i, j]
+            X2[i, i] += Br[i] + RL[i] * Jr[i]
+            X1[i, i] += RL[i] * Br[i] + KE[i]
+        P2 = -Hinv @ X2
+        P1 = -Hinv @ X1
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                A3[s, i, j, 0] = 0.0
+                A3[s, i, j, 1] = P1[i, j]
+                A3[s, i, j, 2] = P2[i, j]
+                Bth[s, i, j] = Hinv[i, j] * Ku[j]
+                acc -= Hinv[i, j] * RL[j] * G[j]
+            gam[s, i] = acc
+
+
+def coefficients_batch(model, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Model-B coefficients at the points ``Z`` (S, 3N + 1) = (q, qd, qdd, payload) per row.
+
+    Returns ``A3`` (S, N, N, 3) with ``A3[s, i, j, k] = (Psi_k)_ij``, ``B_theta`` (S, N, N), ``gamma`` (S, N).
+    Only the additive-gravity form (Psi_0 = 0) is compiled; the factored form uses the numpy method.
+    """
+    if model.gravity_form != "additive":
+        raise ValueError("coefficients_batch supports the additive gravity form only")
+    base = model.params(0.0)
+    unit = model.params(1.0)
+    mo = model.motors
+    Z = np.ascontiguousarray(np.atleast_2d(Z), dtype=float)
+    S, n = Z.shape[0], model.n
+    A3 = np.empty((S, n, n, 3))
+    B = np.empty((S, n, n))
+    g = np.empty((S, n))
+    c = np.ascontiguousarray
+    kernel = _batch if S >= 256 else _batch_serial
+    kernel(c(base.dh), c(base.mass), c(base.first_moment), c(base.inertia_origin), c(unit.mass - base.mass),
+           c(unit.first_moment - base.first_moment), c(unit.inertia_origin - base.inertia_origin), c(base.gravity),
+           c(mo.J_r), c(mo.B_r), c(mo.R_L), c(mo.K_E), c(mo.K_u), Z, A3, B, g)
+    return A3, B, g
