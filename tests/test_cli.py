@@ -176,3 +176,38 @@ def test_design_search_finds_weights(capsys):
     d = json.loads(out)
     assert d["search"]["n_tried"] >= 30
     assert d["certificate_holds"] is True and code == 0  # the unscaled literal design fails; the search fixes it
+
+
+# ---- simulate ------------------------------------------------------------------------------------
+def test_simulate_json_and_run_folder(capsys, tmp_path):
+    out_dir = tmp_path / "run"
+    code, out, _ = run(capsys, "simulate", "puma3", "--controller", "linear", "--payload", "20", "--duration", "1",
+                       "--step", "5e-4", "--out", str(out_dir), "--json", *FAST)
+    assert code == 0
+    d = json.loads(out)
+    assert d["status"] == "ok"
+    for key in ("max_abs_error", "rms_error", "max_abs_voltage"):
+        assert len(d[key]) == 3 and all(v >= 0 for v in d[key])
+    for f in ("timeseries.nc", "manifest.json", "metrics.json"):
+        assert (out_dir / f).is_file()
+    manifest = json.loads((out_dir / "manifest.json").read_text())
+    assert manifest["status"] == "ok"
+
+
+def test_simulate_divergence_exits_1_and_keeps_folder(capsys, tmp_path):
+    """The literal local design (element bounds, unscaled, constant eps) diverges at 0 kg (spec §13.2)."""
+    out_dir = tmp_path / "div"
+    code, out, _ = run(capsys, "simulate", "puma3", "--controller", "local", "--error-scaling", "1",
+                       "--payload", "0", "--duration", "2", "--out", str(out_dir), "--json", *FAST)
+    d = json.loads(out)
+    assert code == 1
+    assert d["status"] == "diverged" and "diverged at t =" in d["message"]
+    assert (out_dir / "timeseries.nc").is_file()
+
+
+def test_simulate_bad_options_exit_2(capsys):
+    code, _, err = run(capsys, "simulate", "puma3", "--controller", "linear", "--step", "3e-4",
+                       "--control-period", "1e-3", *FAST)
+    assert code == 2 and "multiple" in err
+    code, _, err = run(capsys, "simulate", "puma3", "--controller", "linear", "--perturbation", "S9", *FAST)
+    assert code == 2 and "perturbation" in err

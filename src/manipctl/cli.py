@@ -346,6 +346,106 @@ def cmd_eta_table(args) -> int:
     return EXIT_OK
 
 
+#: Structural-perturbation presets of spec §7.4 (interconnection matrices E; diagonal ignored).
+def perturbation_preset(name: str, n: int) -> np.ndarray:
+    off = ~np.eye(n, dtype=bool)
+    E = np.ones((n, n))
+    if name == "S0":
+        return E
+    if name == "S1":
+        return np.where(off, 0.5, 1.0)
+    if name == "S2":
+        return np.where(off, 0.0, 1.0)
+    if name == "S3":
+        E[0, 1:] = 0.0
+        E[1:, 0] = 0.0
+        return E
+    if name == "S4":
+        return np.where(off, 1.5, 1.0)
+    raise ConfigError(f"--perturbation: unknown preset {name!r} (S0..S4, a number, or rows 'a,b,c;d,e,f;...')")
+
+
+def parse_perturbation(text: str | None, n: int):
+    if text is None:
+        return None
+    t = text.strip()
+    if t.upper().startswith("S") and len(t) == 2:
+        return tuple(tuple(float(v) for v in row) for row in perturbation_preset(t.upper(), n))
+    if ";" in t:
+        rows = [parse_vector(r, "perturbation", n) for r in t.split(";")]
+        if len(rows) != n:
+            raise ConfigError(f"--perturbation: expected {n} rows separated by ';' (got {len(rows)})")
+        return tuple(tuple(float(v) for v in r) for r in rows)
+    try:
+        v = float(t)
+    except ValueError:
+        raise ConfigError(f"--perturbation: expected a number, S0..S4 or an N x N matrix (got {text!r})") from None
+    if not math.isfinite(v) or v < 0:
+        raise ConfigError(f"--perturbation: must be finite and >= 0 (got {text!r})")
+    return v
+
+
+def cmd_simulate(args) -> int:
+    from pathlib import Path
+
+    from manipctl.results.metrics import compute_metrics
+    from manipctl.results.store import write_run
+    from manipctl.simulation import Scenario, simulate
+
+    bundle = build_design(args)
+    n = bundle.model.n
+    payload = args.payload
+    if payload is None:
+        payload = bundle.model.robot.payload.nominal_mass
+    vlim = None
+    if args.voltage_limit is not None:
+        vlim = args.voltage_limit
+    elif args.robot_voltage_limit:
+        v = bundle.model.motors.voltage_limit
+        vlim = None if not np.all(np.isfinite(v)) else tuple(float(x) for x in v)
+    noise = 0.0 if args.noise is None else args.noise
+    scenario = Scenario(payload=payload, duration=args.duration, step=args.step,
+                        control_period=args.control_period, coordinator_period=args.coordinator_period,
+                        voltage_limit=vlim, noise_q=noise, noise_qd=10 * noise, noise_qdd=100 * noise,
+                        delay=args.delay, perturbation=parse_perturbation(args.perturbation, n), seed=args.seed)
+    result = simulate(bundle.model, bundle.design, scenario, bundle.design.trajectory)
+    metrics = compute_metrics(result)
+    out = {
+        "status": result.status, "message": result.message, "diverged_at": result.diverged_at,
+        "robot": bundle.model.robot.name, "controller": bundle.design.controller, "payload": payload,
+        "joints": metrics["joints"], "max_abs_error": metrics["max_e_q"], "rms_error": metrics["rms_e_q"],
+        "max_abs_voltage": metrics["max_u"], "metrics": metrics,
+        "certificate_holds": bundle.design.certificate.holds, "eta": bundle.design.certificate.eta,
+    }
+    if args.out is not None:
+        folder = write_run(result, Path(args.out))
+        out["run_folder"] = str(folder)
+    if args.json:
+        from manipctl.design.types import _jsonable
+
+        _print_json(_jsonable(out))
+    else:
+        con = _console()
+        con.print(f"{out['robot']} / {out['controller']} at {payload} kg: status {result.status}"
+                  + (f" ({result.message})" if result.message else ""))
+        from rich.table import Table
+
+        t = Table(title="per-joint metrics")
+        for col in ("joint", "max |e_q| [mrad]", "rms e_q [mrad]", "final e_q [mrad]", "max |u| [V]",
+                    "TV(u) [V/s]", "saturated"):
+            t.add_column(col)
+        for i, j in enumerate(metrics["joints"]):
+            def mr(key, scale=1e3):
+                v = metrics[key][i]
+                return "-" if v is None else f"{v * scale:.4g}"
+            t.add_row(j, mr("max_e_q"), mr("rms_e_q"), mr("final_e_q"), mr("max_u", 1), mr("tv_u_per_s", 1),
+                      mr("frac_saturated", 1))
+        con.print(t)
+        if "run_folder" in out:
+            con.print(f"run folder: {out['run_folder']}")
+    return EXIT_ANSWER_NO if result.status != "ok" else EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="manipctl", description="Decentralized and hierarchical robust control of robot manipulators.")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors (accepted anywhere)")
@@ -376,6 +476,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="search omega_c, poles, beta and Q_i for a certificate that holds (or the best margin)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_design)
+
+    s = sub.add_parser("simulate", help="simulate a design as a digital controller on the true plant")
+    s.add_argument("robot")
+    add_design_options(s)
+    s.add_argument("--payload", type=float, help="true payload, kg (default: the middle of the range)")
+    s.add_argument("--duration", type=float, default=3.0, help="s (default 3)")
+    s.add_argument("--step", type=float, default=1e-4, help="RK4 base step, s (default 1e-4)")
+    s.add_argument("--voltage-limit", type=float, help="supply saturation |u| <= V")
+    s.add_argument("--robot-voltage-limit", action="store_true", help="saturate at the robot file's voltage_limit")
+    s.add_argument("--noise", type=float, help="measurement noise std of q (rad); qd, qdd get 10x, 100x")
+    s.add_argument("--delay", action="store_true", help="one-sample computation delay")
+    s.add_argument("--perturbation", help="interconnection matrix E: a number, S0..S4 (spec §7.4) or rows")
+    s.add_argument("--out", help="write the run folder (timeseries.nc, manifest.json, metrics.json) here")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("eta-table", help="the analogues of the thesis's Tables 5-1 and 5-2 (eta per eps set, per Q)")
     s.add_argument("robot")

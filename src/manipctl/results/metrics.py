@@ -40,6 +40,7 @@ __all__ = ["METRIC_NAMES", "METRIC_UNITS", "N_ACC", "new_accumulator", "accumula
            "compute_metrics", "metrics_table", "metrics_to_dict"]
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+_JIT_INLINE = dict(_JIT, inline="always")  # no call boundary in the simulation loop
 
 (A_MAXEQ, A_SSEQ, A_MAXEQD, A_SSEQD, A_MAXEQDD, A_SSEQDD, A_MAXU, A_SSU, A_NSAT, A_NOUT, A_NEXIT,
  A_TV, A_LASTFLAG, A_LASTU, A_FINALEQ, A_FINALEQD, A_N) = range(17)
@@ -59,7 +60,7 @@ def new_accumulator(n: int) -> np.ndarray:
     return np.zeros((N_ACC, n))
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def accumulate(acc, k, eq, eqd, eqdd, u, flags, sat):
     """Add control sample ``k`` (0, 1, ...; in order) to ``acc`` (N_ACC, N). Vectors are (N,)."""
     n = eq.shape[0]

@@ -46,19 +46,19 @@ def _batch_parallel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctick
                     clog, accS[s], statusS[s], valueS[s])
 
 
-@njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 def _batch_serial(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
                   gl_weights, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS,
                   dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
-    """Serial twin of :func:`_batch_parallel` (for tests)."""
+    """Serial twin of :func:`_batch_parallel` (for tests): a Python loop over the same compiled
+    :func:`closed_loop`, scenario by scenario (no extra compilation)."""
     n = dh.shape[0]
     for s in range(plantS.shape[0]):
         log = np.zeros((1, _NV, n))
         clog = np.zeros((1, n))
-        closed_loop(plantS[s], dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], ctickS[s], motS[s],
-                    ES[s], factored, gl_nodes, gl_weights, x0S[s], h, ratio, n_samples, cratio, vlimS[s], noiseS[s],
-                    quantS[s], delayS[s], seedS[s], derrS[s], dvelS[s], dcurS[s], xd, kind, ca_args, False, log,
-                    clog, accS[s], statusS[s], valueS[s])
+        closed_loop(int(plantS[s]), dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], int(ctickS[s]),
+                    motS[s], ES[s], factored, gl_nodes, gl_weights, x0S[s], h, ratio, n_samples, cratio, vlimS[s],
+                    noiseS[s], quantS[s], bool(delayS[s]), int(seedS[s]), float(derrS[s]), float(dvelS[s]),
+                    float(dcurS[s]), xd, kind, ca_args, False, log, clog, accS[s], statusS[s], valueS[s])
 
 
 def _as_scenarios(scenarios, base_scenario: Scenario | None, parameter_scales) -> list[Scenario]:

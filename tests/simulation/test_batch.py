@@ -1,0 +1,83 @@
+"""Batches: one compiled call over scenarios; identical (bit for bit) to single runs, serial or parallel."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from manipctl.errors import ConfigError
+from manipctl.results.metrics import METRIC_NAMES, compute_metrics, metrics_table
+from manipctl.simulation import ParameterScale, Scenario, simulate, simulate_batch
+
+from simulation_support import LinearDesign
+
+
+@pytest.fixture(scope="module")
+def scenarios():
+    return [
+        Scenario(payload=0.0, duration=1.0),
+        Scenario(payload=12.0, duration=1.0, noise_q=1e-4, noise_qdd=0.1, seed=7, quantization=1e-5),
+        Scenario(payload=20.0, duration=1.0, delay=True, voltage_limit=10.0),
+        Scenario(payload=5.0, duration=1.0, payload_change=(0.5, 15.0), perturbation=0.5),
+        Scenario(payload=8.0, duration=1.0, parameter_scale=ParameterScale(link_mass=1.2, resistance=0.9)),
+    ]
+
+
+def _same(row, single):
+    for name in METRIC_NAMES:
+        assert row[name] == single[name], name  # exact equality of the floats (None for non-finite)
+    assert row["status"] == single["status"] and row["n_samples"] == single["n_samples"]
+
+
+def test_batch_metrics_equal_single_runs_bit_for_bit(puma3, puma_design, scenarios):
+    rows = simulate_batch(puma3, puma_design, scenarios)
+    assert [r["index"] for r in rows] == list(range(len(scenarios)))
+    for row, sc in zip(rows, scenarios):
+        single = simulate(puma3, puma_design, sc)
+        _same(row, compute_metrics(single))
+        assert row["payload"] == sc.payload and row["seed"] == sc.seed
+    serial = simulate_batch(puma3, puma_design, scenarios, parallel=False)
+    for a, b in zip(rows, serial):
+        _same(a, b)
+    # and the scenarios really differ
+    assert len({r["max_e_q"][1] for r in rows}) == len(rows)
+
+
+def test_batch_of_payloads_and_parameter_scales(puma3, puma_design):
+    base = Scenario(duration=1.0, noise_q=1e-5, seed=2)
+    rows = simulate_batch(puma3, puma_design, np.array([0.0, 10.0, 20.0]), base_scenario=base)
+    assert [r["payload"] for r in rows] == [0.0, 10.0, 20.0]
+    single = compute_metrics(simulate(puma3, puma_design, base.with_(payload=10.0)))
+    _same(rows[1], single)
+    # joint-2 error grows with the load (gravity), as the baseline should show
+    e2 = [r["max_e_q"][1] for r in rows]
+    assert e2[0] < e2[1] < e2[2]
+    scales = [None, ParameterScale(link_mass=(1.0, 1.5, 1.0)), ParameterScale(motor_constant=0.8)]
+    rows_s = simulate_batch(puma3, puma_design, [base.with_(payload=10.0)] * 3, parameter_scales=scales)
+    _same(rows_s[0], single)
+    for r, ps in zip(rows_s[1:], scales[1:]):
+        _same(r, compute_metrics(simulate(puma3, puma_design, base.with_(payload=10.0, parameter_scale=ps))))
+        assert r["max_e_q"] != rows_s[0]["max_e_q"]
+    table = metrics_table(rows)
+    assert len(table) == 3 and "max_e_q[shoulder]" in list(table.columns)
+
+
+def test_batch_reports_divergence_per_scenario(puma3, puma_design):
+    bad = LinearDesign(K_blocks=-0.3 * puma_design.K_blocks)
+    rows = simulate_batch(puma3, bad, [Scenario(payload=0.0), Scenario(payload=20.0, divergence_error=0.5)])
+    singles = [simulate(puma3, bad, sc) for sc in (Scenario(payload=0.0), Scenario(payload=20.0, divergence_error=0.5))]
+    for r, s in zip(rows, singles):
+        assert r["status"] == "diverged" == s.status
+        assert r["message"] == s.message and r["diverged_at"] == s.diverged_at
+        _same(r, compute_metrics(s))
+
+
+def test_batch_needs_one_time_grid(puma3, puma_design):
+    with pytest.raises(ConfigError, match=r"scenarios\[1\]\.duration: a batch shares one time grid"):
+        simulate_batch(puma3, puma_design, [Scenario(duration=1.0), Scenario(duration=2.0)])
+    with pytest.raises(ConfigError, match=r"scenarios\[1\]\.step"):
+        simulate_batch(puma3, puma_design, [Scenario(duration=1.0), Scenario(duration=1.0, step=2e-4)])
+    with pytest.raises(ConfigError, match="the batch is empty"):
+        simulate_batch(puma3, puma_design, [])
+    with pytest.raises(ConfigError, match="parameter_scales: 1 entries for 2 scenarios"):
+        simulate_batch(puma3, puma_design, np.array([0.0, 1.0]), parameter_scales=[None])
