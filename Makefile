@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench install clean
+.PHONY: demo test bench install clean chromium
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH"; exit 2; }
@@ -19,7 +19,10 @@ demo: $(STAMP)
 	$(VENV)/bin/manipctl describe puma3
 	$(VENV)/bin/manipctl dynamics puma3 --q 0,0.5,-0.5 --qd 0.3,-0.2,0.1 --qdd 0.5,0.5,-0.5 --payload 10
 
-test: $(STAMP)
+chromium:
+	bash scripts/ensure-chromium.sh
+
+test: $(STAMP) chromium
 	$(PY) -m pytest -q
 
 bench: $(STAMP)

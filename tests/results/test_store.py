@@ -2,26 +2,24 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import numpy as np
 import pytest
 import xarray as xr
+from simulation_support import LinearDesign
 
 import manipctl
 from manipctl.results import read_run, write_run
 from manipctl.results.metrics import compute_metrics
-from manipctl.results.store import MANIFEST, METRICS, TIMESERIES, atomic_write, atomic_write_json
+from manipctl.results.store import (
+    MANIFEST,
+    METRICS,
+    TIMESERIES,
+    atomic_write,
+    atomic_write_json,
+)
 from manipctl.simulation import Scenario, simulate
-
-from simulation_support import LinearDesign
-
-
-# h5netcdf >= 1.4 no longer installs h5py, its writing backend; the project's dependencies must name it.
-needs_h5py = pytest.mark.skipif(importlib.util.find_spec("h5py") is None,
-                                reason="h5netcdf needs its h5py backend to write NetCDF-4; h5py is not installed "
-                                       "(add h5py to the project dependencies)")
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +27,6 @@ def result(puma3_model, quick_design):
     return simulate(puma3_model, quick_design, Scenario(payload=7.0, duration=0.3, noise_q=1e-5, seed=9))
 
 
-@needs_h5py
 def test_netcdf_round_trip(tmp_path, result):
     folder = write_run(result, tmp_path / "run")
     assert sorted(p.name for p in folder.iterdir()) == sorted([TIMESERIES, MANIFEST, METRICS])
@@ -51,7 +48,6 @@ def test_netcdf_round_trip(tmp_path, result):
         assert ds.attrs["status"] == "ok" and json.loads(ds.attrs["scenario"])["payload"] == 7.0
 
 
-@needs_h5py
 def test_diverged_run_round_trip(tmp_path, puma3_model, quick_design):
     bad = LinearDesign(K_blocks=-0.3 * quick_design.K_blocks)
     res = simulate(puma3_model, bad, Scenario(payload=10.0))
@@ -63,7 +59,6 @@ def test_diverged_run_round_trip(tmp_path, puma3_model, quick_design):
     assert manifest["status"] == "diverged" and manifest["diverged_at"] == res.diverged_at
 
 
-@needs_h5py
 def test_failing_write_leaves_the_old_file_intact(tmp_path, result, monkeypatch):
     folder = write_run(result, tmp_path / "run")
     old = {name: (folder / name).read_bytes() for name in (TIMESERIES, MANIFEST, METRICS)}

@@ -6,11 +6,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from manipctl.description import load_robot
+
 from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
-from manipctl.dynamics.integrated import build_model
 from manipctl.simulation.controllers import ControllerArrays, linear_arrays
-from manipctl.trajectory import cycloidal, thesis_move
+from manipctl.trajectory import thesis_move
 
 #: Spec §4.1 / §9.1 closed-loop poles of every subsystem, 1/s.
 POLES = (-20.0, -150.0, -250.0)
@@ -74,8 +73,8 @@ def linear_design_for(model, trajectory, control_period=1e-3, **kw) -> LinearDes
 
 # ----------------------------------------------------------------------------------------------
 def _motor(**kw) -> Motor:
-    base = dict(rotor_inertia=2e-4, viscous_friction=1.48e-3, torque_constant=0.228, back_emf_constant=0.228,
-                resistance=1.6, inductance=4.8e-3, gear_ratio=62.6111)
+    base = {"rotor_inertia": 2e-4, "viscous_friction": 1.48e-3, "torque_constant": 0.228, "back_emf_constant": 0.228,
+                "resistance": 1.6, "inductance": 4.8e-3, "gear_ratio": 62.6111}
     base.update(kw)
     return Motor(**base)
 
@@ -121,3 +120,14 @@ def baseline_design(model, trajectory=None, control_period=1e-3, seed=0) -> Line
     return LinearDesign(K_blocks=K, control_period_s=control_period,
                         nominal={"a_nominal": c.a_nominal.tolist(), "b_nominal": c.b_nominal.tolist(),
                                  "nominal_from": f"decompose, {BASELINE_SAMPLES} samples, element midpoints"})
+
+
+def hanging_two_link_robot() -> Robot:
+    """A 2-dof arm whose zero pose is gravity-free (gravity along -x_0 through both joint axes at q = 0), so
+    the factored gravity form G = Gbar q applies (as tests/dynamics/test_integrated.py)."""
+    j1 = Joint(name="j1", dh=DH(0.0, np.pi / 2, 0.0), q_limits=(-3, 3), qd_limits=(-3, 3),
+               link=Link(0.0, np.zeros(3), np.diag([0.175, 0.35, 0.175])), motor=_motor())
+    j2 = Joint(name="j2", dh=DH(0.4, 0.0, 0.0), q_limits=(-3, 3), qd_limits=(-3, 3),
+               link=Link(3.0, np.array([-0.2, 0.0, 0.0]), np.diag([0.01, 0.04, 0.04])), motor=_motor())
+    return Robot(name="hang", description="", source="test", gravity=np.array([-9.81, 0.0, 0.0]), joints=(j1, j2),
+                 payload=Payload((0.0, 2.0), np.zeros(3)))

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from simulation_support import LinearDesign
 
 from manipctl.errors import ConfigError
 from manipctl.results.metrics import METRIC_NAMES, compute_metrics, metrics_table
 from manipctl.simulation import ParameterScale, Scenario, simulate, simulate_batch
-
-from simulation_support import LinearDesign
 
 
 @pytest.fixture(scope="module")

@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from simulation_support import LinearDesign
 
 from manipctl.errors import ConfigError
 from manipctl.simulation import Scenario, simulate, simulate_reference
 from manipctl.simulation.controllers import HIER2, ControllerArrays, linear_arrays
 from manipctl.trajectory import cycloidal, thesis_move
-
-from simulation_support import LinearDesign
 
 VARS = ("q", "qd", "qdd", "i_a", "u", "u_cmd")
 
@@ -181,7 +180,7 @@ def test_payload_change_switches_the_plant_at_its_tick(puma3, puma_design):
     res = simulate(puma3, puma_design, Scenario(payload=0.0, payload_change=(t_c, 20.0)))
     light = simulate(puma3, puma_design, Scenario(payload=0.0))
     heavy = simulate(puma3, puma_design, Scenario(payload=20.0))
-    k = int(round(t_c / 1e-3))
+    k = round(t_c / 1e-3)
     np.testing.assert_array_equal(res["q"][:k], light["q"][:k])
     np.testing.assert_array_equal(res["i_a"][:k + 1], light["i_a"][:k + 1])  # states continuous at t_c
     # the acceleration sensor sees the new mass at t_c (right limit): gravity of 20 kg pulls joint 2 down

@@ -6,10 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.linalg import expm
+from simulation_support import LinearDesign, one_joint_linear_system
 
 from manipctl.simulation import Scenario, simulate
-
-from simulation_support import LinearDesign, one_joint_linear_system
 
 PAYLOAD = 1.0
 DURATION = 0.5
@@ -76,7 +75,7 @@ def _xd(result):
 @pytest.fixture(scope="module")
 def setup(one_joint, one_joint_design):
     rng = np.random.default_rng(0)
-    n_s = int(round(DURATION / TC)) + 1
+    n_s = round(DURATION / TC) + 1
     uff = rng.normal(scale=2.0, size=(n_s, 1))  # a rich input: the feedback and a random schedule
     design = LinearDesign(K_blocks=one_joint_design.K_blocks, control_period_s=TC, uff=uff)
     A, B, C = one_joint_linear_system(one_joint, PAYLOAD)
@@ -92,7 +91,7 @@ def test_engine_is_exactly_rk4_with_the_input_held(one_joint, one_joint_traj, se
     for step in (1e-4, 1e-3):  # 10 ticks per sample, and control at every tick
         res = simulate(one_joint, design, Scenario(payload=PAYLOAD, duration=DURATION, step=step), one_joint_traj)
         assert res.status == "ok"
-        Phi, Gam = _rk4_maps(A, B, step, int(round(TC / step)))
+        Phi, Gam = _rk4_maps(A, B, step, round(TC / step))
         X, U = _closed_loop_recursion(Phi, Gam, C, design.K_blocks[0], uff[:, 0], _xd(res), np.zeros(3))
         Xe = _state(res)
         _assert_close_columns(Xe, X, RTOL_ROUNDOFF)
@@ -119,7 +118,7 @@ def test_engine_converges_to_the_exact_zoh_discretisation_at_fourth_order(one_jo
 
 
 def test_controller_reads_the_state_at_t_k_and_its_output_is_held(one_joint, one_joint_traj, setup):
-    design, A, B, C, uff = setup
+    design, _, _, _, uff = setup
     res = simulate(one_joint, design, Scenario(payload=PAYLOAD, duration=DURATION), one_joint_traj)
     meas = np.stack([res["q"][:, 0], res["qd"][:, 0], res["qdd"][:, 0]], axis=1)
     want = uff[:, 0] - (meas - _xd(res)) @ design.K_blocks[0]
@@ -147,7 +146,7 @@ def test_one_sample_delay_shifts_the_applied_voltage(one_joint, one_joint_traj, 
     assert res["u"][0, 0] == u_hold
     np.testing.assert_array_equal(res["u"][1:, 0], res["u_cmd"][:-1, 0])
     Phi, Gam = _rk4_maps(A, B, 1e-4, 10)
-    X, U = _closed_loop_recursion(Phi, Gam, C, design.K_blocks[0], uff[:, 0], _xd(res), x0, delay=True,
+    X, _ = _closed_loop_recursion(Phi, Gam, C, design.K_blocks[0], uff[:, 0], _xd(res), x0, delay=True,
                                   u_hold=u_hold)
     _assert_close_columns(_state(res), X, RTOL_ROUNDOFF)
     # open loop: a delayed run equals an undelayed run whose schedule is shifted by one sample

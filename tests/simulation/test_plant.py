@@ -79,9 +79,9 @@ def test_E_zero_decouples_the_jerk_rows(puma3):
     rng = np.random.default_rng(3)
     x = rng.normal(size=9)
     u = rng.normal(scale=10, size=3)
-    out, Psi = _rhs_b(puma3, 10.0, x, u, np.zeros((3, 3)))
+    out, _ = _rhs_b(puma3, 10.0, x, u, np.zeros((3, 3)))
     mb = puma3.matrices_b(x, 10.0)
-    q, qd, qdd = x[0::3], x[1::3], x[2::3]
+    qd, qdd = x[1::3], x[2::3]
     want = np.diag(mb.Psi1) * qd + np.diag(mb.Psi2) * qdd + np.diag(mb.B_theta) * u + mb.gamma
     np.testing.assert_allclose(out[2::3], want, rtol=1e-11)
     for j in range(3):
@@ -117,3 +117,23 @@ def test_gauss_is_a_pure_standard_normal_source():
 @pytest.mark.parametrize("v, res, want", [(0.26, 0.1, 0.3), (-0.26, 0.1, -0.3), (0.24, 0.1, 0.2), (0.0, 0.5, 0.0)])
 def test_quantize_rounds_to_the_nearest_level(v, res, want):
     assert P.quantize(v, res) == pytest.approx(want, abs=1e-15)
+
+
+def test_factorised_model_b_in_the_factored_gravity_form():
+    from simulation_support import hanging_two_link_robot
+
+    from manipctl.dynamics.integrated import build_model
+
+    model = build_model(hanging_two_link_robot(), gravity_form="factored")
+    rng = np.random.default_rng(6)
+    for _ in range(3):
+        x = rng.normal(size=6)
+        u = rng.normal(size=2)
+        E = rng.uniform(0, 1.5, size=(2, 2))
+        out, Psi = _rhs_b(model, 1.5, x, u, E, factored=True)
+        mb = model.matrices_b(x, 1.5)
+        assert np.abs(mb.Psi0).max() > 1.0  # gravity really sits in Psi0 here
+        np.testing.assert_allclose(Psi[0], mb.Psi0, rtol=1e-12, atol=1e-12 * np.abs(mb.Psi0).max())
+        np.testing.assert_array_equal(Psi[4, 0], 0.0)
+        ref = factorised_rhs_b(model, x, u, 1.5, E)
+        np.testing.assert_allclose(out, ref, rtol=1e-11, atol=1e-11 * np.abs(ref).max())

@@ -6,4 +6,4 @@ from manipctl.results.metrics import METRIC_NAMES, compute_metrics, metrics_tabl
 from manipctl.results.simresult import SimResult
 from manipctl.results.store import read_run, write_run
 
-__all__ = ["SimResult", "compute_metrics", "metrics_table", "METRIC_NAMES", "write_run", "read_run"]
+__all__ = ["METRIC_NAMES", "SimResult", "compute_metrics", "metrics_table", "read_run", "write_run"]

@@ -36,10 +36,19 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["METRIC_NAMES", "METRIC_UNITS", "N_ACC", "new_accumulator", "accumulate", "finalize",
-           "compute_metrics", "metrics_table", "metrics_to_dict"]
+__all__ = [
+    "METRIC_NAMES",
+    "METRIC_UNITS",
+    "N_ACC",
+    "accumulate",
+    "compute_metrics",
+    "finalize",
+    "metrics_table",
+    "metrics_to_dict",
+    "new_accumulator",
+]
 
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
 _JIT_INLINE = dict(_JIT, inline="always")  # no call boundary in the simulation loop
 
 (A_MAXEQ, A_SSEQ, A_MAXEQD, A_SSEQD, A_MAXEQDD, A_SSEQDD, A_MAXU, A_SSU, A_NSAT, A_NOUT, A_NEXIT,
@@ -66,20 +75,16 @@ def accumulate(acc, k, eq, eqd, eqdd, u, flags, sat):
     n = eq.shape[0]
     for i in range(n):
         a = abs(eq[i])
-        if a > acc[A_MAXEQ, i]:
-            acc[A_MAXEQ, i] = a
+        acc[A_MAXEQ, i] = max(acc[A_MAXEQ, i], a)
         acc[A_SSEQ, i] += eq[i] * eq[i]
         a = abs(eqd[i])
-        if a > acc[A_MAXEQD, i]:
-            acc[A_MAXEQD, i] = a
+        acc[A_MAXEQD, i] = max(acc[A_MAXEQD, i], a)
         acc[A_SSEQD, i] += eqd[i] * eqd[i]
         a = abs(eqdd[i])
-        if a > acc[A_MAXEQDD, i]:
-            acc[A_MAXEQDD, i] = a
+        acc[A_MAXEQDD, i] = max(acc[A_MAXEQDD, i], a)
         acc[A_SSEQDD, i] += eqdd[i] * eqdd[i]
         a = abs(u[i])
-        if a > acc[A_MAXU, i]:
-            acc[A_MAXU, i] = a
+        acc[A_MAXU, i] = max(acc[A_MAXU, i], a)
         acc[A_SSU, i] += u[i] * u[i]
         if sat[i] != 0.0:
             acc[A_NSAT, i] += 1.0
@@ -153,7 +158,7 @@ def metrics_to_dict(values: np.ndarray, joints: list[str], status: str, n_sample
     return out
 
 
-def metrics_table(rows: list[dict]) -> "object":
+def metrics_table(rows: list[dict]) -> object:
     """Per-scenario metric dicts as a flat table (pandas DataFrame if pandas is installed, else a list
     of flat dicts with keys like ``max_e_q[shoulder]``)."""
     flat = []
@@ -164,7 +169,7 @@ def metrics_table(rows: list[dict]) -> "object":
                 d[f"{name}[{j}]"] = v
         flat.append(d)
     try:
-        import pandas as pd  # noqa: PLC0415
+        import pandas as pd
     except ImportError:  # pragma: no cover
         return flat
     return pd.DataFrame(flat)

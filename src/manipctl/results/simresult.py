@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-__all__ = ["SimResult", "build_result", "VARIABLE_UNITS", "STATUSES"]
+__all__ = ["STATUSES", "VARIABLE_UNITS", "SimResult", "build_result"]
 
 STATUSES = ("ok", "diverged")
 
@@ -103,7 +103,7 @@ class SimResult:
 
     def metrics(self) -> dict:
         """Per-joint metrics (:func:`manipctl.results.metrics.compute_metrics`)."""
-        from manipctl.results.metrics import compute_metrics  # noqa: PLC0415
+        from manipctl.results.metrics import compute_metrics
 
         return compute_metrics(self)
 

@@ -13,16 +13,25 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import xarray as xr
 
 from manipctl.results.metrics import compute_metrics
 from manipctl.results.simresult import SimResult
 
-__all__ = ["write_run", "read_run", "atomic_write", "atomic_write_text", "atomic_write_json",
-           "TIMESERIES", "MANIFEST", "METRICS"]
+__all__ = [
+    "MANIFEST",
+    "METRICS",
+    "TIMESERIES",
+    "atomic_write",
+    "atomic_write_json",
+    "atomic_write_text",
+    "read_run",
+    "write_run",
+]
 
 TIMESERIES = "timeseries.nc"
 MANIFEST = "manifest.json"
@@ -92,7 +101,7 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
 
 
 def _version() -> str:
-    from manipctl import __version__  # noqa: PLC0415
+    from manipctl import __version__
 
     return __version__
 

@@ -12,5 +12,12 @@ from manipctl.simulation.engine import DesignLike, simulate
 from manipctl.simulation.reference import simulate_reference
 from manipctl.simulation.scenario import ParameterScale, Scenario
 
-__all__ = ["simulate", "simulate_batch", "simulate_reference", "Scenario", "ParameterScale", "SimResult",
-           "DesignLike"]
+__all__ = [
+           "DesignLike",
+           "ParameterScale",
+           "Scenario",
+           "SimResult",
+           "simulate",
+           "simulate_batch",
+           "simulate_reference",
+]

@@ -19,11 +19,19 @@ from dataclasses import replace
 import numpy as np
 from numba import njit, prange
 
-from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.description.robot import Robot
+from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.errors import ConfigError
 from manipctl.results.metrics import N_ACC, finalize, metrics_to_dict
-from manipctl.simulation.engine import LOG_VARS, DesignLike, _divergence_text, as_model, closed_loop, prepare_run
+from manipctl.simulation.engine import (
+    LOG_VARS,
+    DesignLike,
+    _divergence_text,
+    _normalised,
+    as_model,
+    closed_loop,
+    prepare_run,
+)
 from manipctl.simulation.scenario import ParameterScale, Scenario
 from manipctl.trajectory import Trajectory, thesis_move
 
@@ -157,7 +165,7 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     kernel = _batch_parallel if parallel else _batch_serial
     kernel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes, gl_weights,
            x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS, dvelS, dcurS, xd,
-           ca.kind, tuple(ca.kernel_args()), accS, statusS, valueS)
+           int(ca.kind), _normalised(ca.kernel_args()), accS, statusS, valueS)
     tc = ratio * h
     rows = []
     joints = list(model.robot.joint_names)

@@ -49,16 +49,38 @@ from manipctl.dynamics.params import rigid_body_params
 from manipctl.errors import ConfigError, SimulationError
 from manipctl.results.metrics import accumulate, new_accumulator
 from manipctl.results.simresult import SimResult, build_result
-from manipctl.simulation.controllers import ControllerArrays, control_law, coordinator_update
-from manipctl.simulation.plant import (MOT_KB, MOT_RA, PLANT_A, PLANT_B, accel_a, current_from_accel, gauss,
-                                       motor_table, quantize, rk4_step)
+from manipctl.simulation.controllers import (
+    ControllerArrays,
+    control_law,
+    coordinator_update,
+)
+from manipctl.simulation.plant import (
+    MOT_KB,
+    MOT_RA,
+    PLANT_A,
+    PLANT_B,
+    accel_a,
+    current_from_accel,
+    gauss,
+    motor_table,
+    quantize,
+    rk4_step,
+)
 from manipctl.simulation.scenario import ResolvedScenario, Scenario
 from manipctl.trajectory import Trajectory, sample_grid, thesis_move
 
-__all__ = ["DesignLike", "simulate", "prepare_run", "PreparedRun", "closed_loop", "CAUSES",
-           "LOG_VARS", "as_model"]
+__all__ = [
+    "CAUSES",
+    "LOG_VARS",
+    "DesignLike",
+    "PreparedRun",
+    "as_model",
+    "closed_loop",
+    "prepare_run",
+    "simulate",
+]
 
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
 
 #: Logged per-sample variables (axis 1 of the log array), in order.
 LOG_VARS: tuple[str, ...] = ("q", "qd", "qdd", "i_a", "q_meas", "qd_meas", "qdd_meas", "u", "u_cmd",
@@ -406,7 +428,28 @@ class PreparedRun:
 
     def kernel_args(self) -> tuple:
         ca = self.ca
-        return self.plant_args + self.run_args + (ca.kind, tuple(ca.kernel_args()))
+        return self.plant_args + self.run_args + (int(ca.kind), _normalised(ca.kernel_args()))
+
+
+def _normalised(args) -> tuple:
+    """Writable C-contiguous float64 copies of arrays, plain ints / floats / bools of scalars.
+
+    One numba signature for every design: read-only (frozen) and writable arrays are different numba
+    types, and each new signature costs a full compilation of the loop.
+    """
+    out = []
+    for a in args:
+        if isinstance(a, np.ndarray):
+            out.append(np.array(a, dtype=np.float64 if a.dtype.kind == "f" else a.dtype, order="C", copy=True))
+        elif isinstance(a, (bool, np.bool_)):
+            out.append(bool(a))
+        elif isinstance(a, (int, np.integer)):
+            out.append(int(a))
+        elif isinstance(a, (float, np.floating)):
+            out.append(float(a))
+        else:
+            out.append(a)
+    return tuple(out)
 
 
 def _ca_check(ca: ControllerArrays, n: int, n_s: int, n_c: int) -> None:
@@ -467,7 +510,7 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
                 vlim, np.ascontiguousarray(rs.noise), quant, bool(scenario.delay), int(scenario.seed),
                 float(scenario.divergence_error), float(rs.divergence_velocity), float(rs.divergence_current), xd)
     return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
-                       x0a=x0a, plant_args=plant_args, run_args=run_args)
+                       x0a=x0a, plant_args=_normalised(plant_args), run_args=_normalised(run_args))
 
 
 def _divergence_text(status: np.ndarray, value: float, h: float, joints: tuple[str, ...], rs) -> tuple[str, float]:
@@ -476,11 +519,11 @@ def _divergence_text(status: np.ndarray, value: float, h: float, joints: tuple[s
     name = joints[joint] if 0 <= joint < len(joints) else "?"
     sc = rs.scenario
     if code == 2:
-        cause = f"|e_q[{name}]| = {abs(value):.4g} rad > divergence_error {sc.divergence_error:g} rad"
+        cause = f"|e_q[{name}]| = {abs(value):.6g} rad > divergence_error {sc.divergence_error:g} rad"
     elif code == 3:
-        cause = f"|qd[{name}]| = {abs(value):.4g} rad/s > {rs.divergence_velocity:g} rad/s (sanity limit)"
+        cause = f"|qd[{name}]| = {abs(value):.6g} rad/s > {rs.divergence_velocity:g} rad/s (sanity limit)"
     elif code == 4:
-        cause = f"|i_a[{name}]| = {abs(value):.4g} A > {rs.divergence_current:g} A (sanity limit)"
+        cause = f"|i_a[{name}]| = {abs(value):.6g} A > {rs.divergence_current:g} A (sanity limit)"
     elif code == 1:
         cause = f"non-finite state (joint {name})"
     elif code == 6:
@@ -552,7 +595,7 @@ def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, 
 def _design_dict(design) -> dict:
     try:
         d = design.to_dict()
-    except Exception as exc:  # a design's description must not break a run, but say so
+    except Exception as exc:  # noqa: BLE001 - a design's description must not break a run; say so
         d = {"error": f"to_dict failed: {exc}"}
     d = dict(d)
     d.setdefault("name", getattr(design, "name", ""))
@@ -561,7 +604,7 @@ def _design_dict(design) -> dict:
 
 
 def _robot_dict(robot: Robot) -> dict:
-    from manipctl.description import robot_to_dict  # noqa: PLC0415
+    from manipctl.description import robot_to_dict
 
     return {"name": robot.name, "origin": robot.origin, "description": robot_to_dict(robot)}
 

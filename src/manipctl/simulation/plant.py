@@ -41,11 +41,30 @@ from numba import njit, uint64
 
 from manipctl.dynamics.recursive import dynamics_terms, rnea_directional_kernel
 
-__all__ = ["MOT_JR", "MOT_BR", "MOT_KR", "MOT_RA", "MOT_LA", "MOT_KB", "MOT_KE", "MOT_KU",
-           "motor_table", "chol_factor", "chol_solve", "accel_a", "rhs_a", "rhs_b_factorised",
-           "current_from_accel", "rk4_step", "gauss", "quantize", "PLANT_A", "PLANT_B"]
+__all__ = [
+    "MOT_BR",
+    "MOT_JR",
+    "MOT_KB",
+    "MOT_KE",
+    "MOT_KR",
+    "MOT_KU",
+    "MOT_LA",
+    "MOT_RA",
+    "PLANT_A",
+    "PLANT_B",
+    "accel_a",
+    "chol_factor",
+    "chol_solve",
+    "current_from_accel",
+    "gauss",
+    "motor_table",
+    "quantize",
+    "rhs_a",
+    "rhs_b_factorised",
+    "rk4_step",
+]
 
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
 # Inlined at numba-IR level into the loop: a call boundary with many array arguments costs ~100 ns
 # (reference-count traffic), comparable to the whole Newton-Euler pass for N = 3.
 _JIT_INLINE = dict(_JIT, inline="always")

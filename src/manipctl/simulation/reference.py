@@ -16,21 +16,34 @@ It is slow (pure Python per step) and meant for short runs in tests and accuracy
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel
+from manipctl.errors import ConfigError
 from manipctl.results.simresult import SimResult, build_result
-from manipctl.simulation.controllers import control_law_reference, coordinator_update_reference
-from manipctl.simulation.engine import (LOG_VARS, DesignLike, _design_dict, _divergence_text, _robot_dict, _run_attrs,
-                                        as_model, prepare_run)
+from manipctl.simulation.controllers import (
+    control_law_reference,
+    coordinator_update_reference,
+)
+from manipctl.simulation.engine import (
+    LOG_VARS,
+    DesignLike,
+    _design_dict,
+    _divergence_text,
+    _robot_dict,
+    _run_attrs,
+    as_model,
+    prepare_run,
+)
 from manipctl.simulation.plant import gauss, quantize
 from manipctl.simulation.scenario import Scenario
-from manipctl.errors import ConfigError
 from manipctl.trajectory import Trajectory
 
-__all__ = ["simulate_reference", "factorised_rhs_b"]
+__all__ = ["factorised_rhs_b", "simulate_reference"]
 
 METHODS = ("adaptive", "rk4")
 
@@ -70,7 +83,7 @@ def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: De
     """
     if method not in METHODS:
         raise ConfigError(f"method: must be one of {METHODS}, got {method!r}")
-    import time  # noqa: PLC0415
+    import time
 
     t_start = time.perf_counter()
     model = as_model(model_or_robot)
@@ -119,7 +132,7 @@ def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: De
         else:
             qdd = x[2::3].copy()
             ia = pm.current_from_acceleration(q, qd, qdd, payload)
-        eq, eqd, eqdd = q - xd[k, 0], qd - xd[k, 1], qdd - xd[k, 2]
+        eq = q - xd[k, 0]
         meas = []
         for c, (v, std) in enumerate(zip((q, qd, qdd), rs.noise)):
             vm = v.copy()
@@ -176,10 +189,10 @@ def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: De
                     break
         else:
             cuts = [tick] + [j for j in ticks[1:] if j == rs.change_tick] + [tick + ratio]
-            for a, b in zip(cuts[:-1], cuts[1:]):
+            for a, b in itertools.pairwise(cuts):
                 if a != tick:
                     x = switch(x, a)
-                sol = solve_ivp(lambda t, y: rhs(y, uapp, payload), (a * h, b * h), x, method="DOP853",
+                sol = solve_ivp(lambda t, y, u=uapp, m=payload: rhs(y, u, m), (a * h, b * h), x, method="DOP853",
                                 rtol=rtol, atol=atol)
                 x = sol.y[:, -1].copy()
                 if not sol.success:

@@ -24,8 +24,14 @@ import numpy as np
 from manipctl.description.robot import Link, Motor, Robot
 from manipctl.errors import ConfigError
 
-__all__ = ["Scenario", "ParameterScale", "ResolvedScenario", "DEFAULT_DIVERGENCE_ERROR",
-           "VELOCITY_SANITY_FACTOR", "CURRENT_SANITY_FACTOR"]
+__all__ = [
+    "CURRENT_SANITY_FACTOR",
+    "DEFAULT_DIVERGENCE_ERROR",
+    "VELOCITY_SANITY_FACTOR",
+    "ParameterScale",
+    "ResolvedScenario",
+    "Scenario",
+]
 
 #: Default tracking-error divergence limit, rad. The spec's moves span at most 1 rad per joint
 #: (§8: delta = 1.0 / 0.8 / -0.8 rad) and the worst controller of the spec (the linear baseline at
@@ -163,7 +169,7 @@ class ParameterScale:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
 
     @classmethod
-    def from_dict(cls, data: dict) -> "ParameterScale":
+    def from_dict(cls, data: dict) -> ParameterScale:
         unknown = set(data) - {f.name for f in fields(cls)}
         if unknown:
             raise _fail("parameter_scale", f"unknown keys {sorted(unknown)}", show=False)
@@ -248,7 +254,7 @@ class Scenario:
     name: str = ""
 
     def __post_init__(self):
-        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        set_ = lambda k, v: object.__setattr__(self, k, v)
         set_("payload", _real(self.payload, "payload", nonneg=True))
         set_("duration", _real(self.duration, "duration", positive=True))
         set_("step", _real(self.step, "step", positive=True))
@@ -310,7 +316,7 @@ class Scenario:
 
     # -- combination with a model and a design ------------------------------------------------
     def resolve(self, robot: Robot, design_control_period: float | None,
-                design_coordinator_period: float | None) -> "ResolvedScenario":
+                design_coordinator_period: float | None) -> ResolvedScenario:
         """Check the robot-dependent fields against ``robot`` and fix the periods and tick counts.
 
         Raises
@@ -357,7 +363,7 @@ class Scenario:
         change_tick = -1
         new_mass = self.payload
         if self.payload_change is not None:
-            change_tick = int(round(self.payload_change[0] / self.step))
+            change_tick = round(self.payload_change[0] / self.step)
             new_mass = self.payload_change[1]
         return ResolvedScenario(
             scenario=self, n=n, plant_robot=plant_robot, control_period=tc, ratio=ratio,
@@ -380,7 +386,7 @@ class Scenario:
         return out
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Scenario":
+    def from_dict(cls, data: dict) -> Scenario:
         """Build a scenario from a mapping (unknown keys are a ConfigError naming them)."""
         if not isinstance(data, dict):
             raise ConfigError(f"scenario: must be a mapping, got {type(data).__name__}")
@@ -398,14 +404,14 @@ class Scenario:
             kw[k] = v
         return cls(**kw)
 
-    def with_(self, **changes) -> "Scenario":
+    def with_(self, **changes) -> Scenario:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 
 
 def _ratio(value: float, base: float, name: str, base_name: str) -> int:
     r = value / base
-    k = int(round(r))
+    k = round(r)
     if k < 1 or abs(r - k) > _MULTIPLE_RTOL * max(1.0, r):
         raise _fail(name, f"must be an integer multiple of {base_name} ({base!r} s)", value)
     return k
