@@ -125,12 +125,14 @@ def test_design_puma3_reports_negative_margin_and_exits_1(capsys):
     assert "DOES NOT HOLD" in out and "lambda_min(W_L)" in out
 
 
-def test_design_b_bounds_contain_independent_values(capsys):
-    """b_i = (H^-1 K_u)_ii computed here from M and the motor data alone lies within [b_min, b_max]."""
+@pytest.mark.parametrize("region", ["trajectory", "limits"])
+def test_design_b_bounds_contain_independent_values(capsys, region):
+    """b_i = (H^-1 K_u)_ii computed here from M and the motor data alone lies within [b_min, b_max] at random
+    points of the reported region (the trajectory envelope, or the whole joint-limit box)."""
     from manipctl.description import load_robot
     from manipctl.dynamics.integrated import build_model
 
-    code, out, _ = run(capsys, "design", "puma3", "--controller", "linear", "--json", *FAST)
+    code, out, _ = run(capsys, "design", "puma3", "--controller", "linear", "--region", region, "--json", *FAST)
     assert code == 0
     d = json.loads(out)
     model = build_model(load_robot("puma3"))

@@ -182,6 +182,8 @@ def add_design_options(s: argparse.ArgumentParser, *, controller_required: bool 
     s.add_argument("--coordinator-scaled", action="store_true", help="Method 2 coordinator divides by 1 - delta")
     s.add_argument("--coordinator-sends", choices=("correction", "rho"), default="correction")
     s.add_argument("--samples", type=int, default=20000, help="region samples of the bounds (default 20000)")
+    s.add_argument("--region", choices=("trajectory", "limits"), default="trajectory",
+                   help="bound over the trajectory envelope + margin (default) or the whole joint-limit box")
     s.add_argument("--seed", type=int, default=0, help="seed of the bound sampling")
 
 
@@ -224,7 +226,7 @@ def build_design(args):
     if args.samples < 100:
         raise ConfigError(f"--samples: must be >= 100 (got {args.samples})")
     return design_for_robot(robot, opts, payload_range=_payload_range(args, robot), samples=args.samples,
-                            seed=args.seed)
+                            seed=args.seed, region=args.region)
 
 
 def _fmt(v, digits=4):

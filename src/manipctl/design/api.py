@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from manipctl.decomposition import decompose, region_from_trajectory
+from manipctl.decomposition import decompose, region_from_limits, region_from_trajectory
 from manipctl.decomposition.bounds import Decomposition
 from manipctl.description import load_robot
 from manipctl.design.centralized import design_centralized
@@ -82,13 +82,22 @@ class DesignBundle:
 
 def design_for_robot(robot, options: DesignOptions | str, trajectory=None, *, payload_range=None,
                      samples: int = 20000, seed: int = 0, polish: bool = True, decomposition: Decomposition | None = None,
-                     **option_changes) -> DesignBundle:
-    """Robot (catalog name, path or Robot) -> model -> trajectory region -> decomposition -> design."""
+                     region: str = "trajectory", **option_changes) -> DesignBundle:
+    """Robot (catalog name, path or Robot) -> model -> region -> decomposition -> design.
+
+    ``region`` is 'trajectory' (the desired trajectory's envelope + margin, spec §3.2, default) or 'limits'
+    (the whole joint-limit box and velocity limits: bounds over the workspace).
+    """
     robot = load_robot(robot)
     model = build_model(robot)
     traj = default_trajectory(robot.n) if trajectory is None else trajectory
     if decomposition is None:
-        region = region_from_trajectory(robot, traj, payload_range=payload_range)
-        decomposition = decompose(model, region, samples=samples, seed=seed, polish=polish, trajectory=traj)
+        if region == "trajectory":
+            reg = region_from_trajectory(robot, traj, payload_range=payload_range)
+        elif region == "limits":
+            reg = region_from_limits(robot, payload_range=payload_range)
+        else:
+            raise ConfigError(f"region: must be 'trajectory' or 'limits' (got {region!r})")
+        decomposition = decompose(model, reg, samples=samples, seed=seed, polish=polish, trajectory=traj)
     d = design(decomposition, options, traj, **option_changes)
     return DesignBundle(model=model, decomposition=decomposition, design=d)

@@ -39,7 +39,7 @@ from manipctl.studies.campaign_spec import (FORMAT, SCALE_PARAMETERS, Campaign, 
 
 __all__ = ["Chunk", "ChunkContext", "ChunkOutput", "CampaignProgress", "CampaignOutcome", "plan_chunks",
            "result_columns", "result_schema", "scenario_for_draw", "make_decomposition", "make_design",
-           "simulate_chunk", "compute_campaign", "run_campaign", "read_results", "read_manifest",
+           "simulate_chunk", "compute_campaign", "run_campaign", "read_results", "read_manifest", "campaign_from_manifest",
            "load_campaign", "DEFAULT_WORKERS", "DEFAULT_MAX_ATTEMPTS"]
 
 DEFAULT_WORKERS = 2
@@ -568,6 +568,26 @@ def read_manifest(folder: str | Path) -> dict:
     return m
 
 
+def campaign_from_manifest(manifest: dict) -> Campaign:
+    """The :class:`Campaign` a manifest was written for (its file text, with the robot exactly as recorded).
+
+    Raises
+    ------
+    ConfigError
+        If the re-read campaign does not hash to the manifest's ``campaign_sha256``.
+    """
+    from manipctl.description import robot_from_dict  # noqa: PLC0415
+    from manipctl.studies.campaign_spec import parse_campaign_text  # noqa: PLC0415
+
+    robot = robot_from_dict(manifest["campaign"]["robot_description"], source="manifest robot_description")
+    c = parse_campaign_text(manifest["campaign_text"], source=manifest.get("campaign_file", "<manifest>"),
+                            robot=robot)
+    if c.sha256 != manifest.get("campaign_sha256"):
+        raise ConfigError(f"{manifest.get('campaign_file')}: the campaign recorded in the manifest does not "
+                          "reproduce its hash (written by another manipctl version?)")
+    return c
+
+
 def read_results(folder: str | Path, *, allow_partial: bool = False):
     """The campaign's table from its folder: every finished chunk, checksums verified, sorted by design
     (file order) then scenario id.
@@ -808,17 +828,15 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
 
     summaries = {e.name: client.submit(_context_summary, context_future(e), pure=False,
                                        key=f"campaign-summary-{e.name}-{token}") for e in need}
-    futures = {}
+    live: dict[str, tuple[Any, int]] = {}
     for c in pending:
         f = submit(c)
-        futures[f.key] = c.id
-    ac = as_completed(list(futures and [f for f in _live(client, futures)]), with_results=False)
+        live[f.key] = (f, c.id)
+    ac = as_completed([f for f, _ in live.values()], with_results=False, loop=client.loop)
     failed: list[int] = []
-    outstanding = set(futures)
     try:
         for fut in ac:
-            cid = futures.pop(fut.key)
-            outstanding.discard(fut.key)
+            _, cid = live.pop(fut.key)
             e = entries[cid]
             if fut.status == "finished":
                 out: ChunkOutput = fut.result()
@@ -843,8 +861,7 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
             if e["attempts"] < max_attempts:
                 e["error"] = f"attempt {e['attempts']}: {text}"
                 nf = submit(by_id[cid])
-                futures[nf.key] = cid
-                outstanding.add(nf.key)
+                live[nf.key] = (nf, cid)
                 ac.add(nf)
                 report("retry", f"chunk {cid}: {text}; resubmitted")
             else:
@@ -855,24 +872,14 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
             store.write_manifest(folder, manifest)
         _collect_summaries(summaries, manifest, wait=True)
     finally:
-        live = [f for f in _live(client, futures)] + list(summaries.values()) + list(ctx_futs.values()) \
+        rest = [f for f, _ in live.values()] + list(summaries.values()) + list(ctx_futs.values()) \
             + list(dec_futs.values())
-        if live:
+        if rest:
             try:
-                client.cancel(live, force=True)
+                client.cancel(rest, force=True)
             except Exception:  # noqa: BLE001 - cancelling is best effort
                 pass
     return failed
-
-
-_FUTURES: dict = {}
-
-
-def _live(client, futures: dict):
-    """The Future objects of ``futures`` (key -> chunk id) still held by this process."""
-    from distributed import Future  # noqa: PLC0415
-
-    return [Future(k, client) for k in futures]
 
 
 def _collect_summaries(summaries: dict, manifest: dict, wait: bool = False) -> None:

@@ -62,7 +62,7 @@ import yaml
 from manipctl.errors import ConfigError, RobotFileError
 
 __all__ = ["Campaign", "DesignEntry", "Distribution", "Axis", "ScenarioSpace", "MetricSpec", "load_campaign",
-           "campaign_from_dict", "SCALE_PARAMETERS", "METRIC_ALIASES", "DISTRIBUTIONS", "SIMULATION_FIELDS",
+           "campaign_from_dict", "parse_campaign_text", "SCALE_PARAMETERS", "METRIC_ALIASES", "DISTRIBUTIONS", "SIMULATION_FIELDS",
            "DEFAULT_METRICS", "DEFAULT_CHUNK_SIZE", "DEFAULT_DESIGN_SAMPLES", "FORMAT"]
 
 #: Format tag of campaign manifests (bumped when the layout changes).
@@ -819,7 +819,7 @@ def _parse_designs(pr: _Problems, data: Any, default_samples: int, default_seed:
 
 
 def campaign_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | None = None,
-                       text: str = "") -> Campaign:
+                       text: str = "", robot=None) -> Campaign:
     """Validate a campaign mapping (as read from YAML) into a :class:`Campaign`.
 
     Parameters
@@ -829,6 +829,10 @@ def campaign_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path |
         Named in the error messages.
     base_dir : path, optional
         Directory a relative robot path is resolved against (default: the working directory).
+    text : str
+        The file's text (kept in the manifest).
+    robot : Robot, optional
+        Use this robot instead of loading the ``robot`` field (re-reading a campaign from its manifest).
 
     Raises
     ------
@@ -850,9 +854,8 @@ def campaign_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path |
     description = data.get("description", "")
     if not isinstance(description, str):
         pr.add("description", f"must be a string, got {_show(description)}")
-    robot = None
     robot_ref = data.get("robot")
-    if "robot" in data:
+    if robot is None and "robot" in data:
         if not isinstance(robot_ref, str) or not robot_ref:
             pr.add("robot", f"must be a catalog name or a path, got {_show(robot_ref)}")
         else:
@@ -907,6 +910,11 @@ def _load_robot(pr: _Problems, ref: str, base_dir):
     return None
 
 
+def parse_campaign_text(text: str, source: str = "<text>", base_dir: str | Path | None = None, robot=None) -> Campaign:
+    """Validate a campaign given as YAML text (see :func:`campaign_from_dict`)."""
+    return campaign_from_dict(_parse_yaml(text, source), source=source, base_dir=base_dir, text=text, robot=robot)
+
+
 def load_campaign(path: str | Path) -> Campaign:
     """Read and validate a campaign YAML file.
 
@@ -923,5 +931,4 @@ def load_campaign(path: str | Path) -> Campaign:
         raise ConfigError(f"{source}: campaign file not found") from None
     except OSError as exc:
         raise ConfigError(f"{source}: cannot read the campaign file: {exc}") from None
-    data = _parse_yaml(text, source)
-    return campaign_from_dict(data, source=source, base_dir=path.resolve().parent, text=text)
+    return parse_campaign_text(text, source=source, base_dir=path.resolve().parent)
