@@ -510,7 +510,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         func: Callable = args.func
-        return int(func(args))
+        import warnings
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            code = int(func(args))
+        seen = set()
+        for w in caught:
+            text = str(w.message).splitlines()[0]
+            if text not in seen:
+                seen.add(text)
+                sys.stderr.write(f"warning: {text}\n")
+        return code
     except RobotFileError as exc:
         for prob in exc.problems:
             sys.stderr.write(f"error: {exc.source}: {prob}\n")

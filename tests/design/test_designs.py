@@ -184,3 +184,20 @@ def test_bad_design_inputs(puma3_decomposition):
     bad = replace(dec, b=Interval(np.array([-1.0, 1.0, 1.0]), dec.b.hi))
     with pytest.raises(DesignError, match="b_min <= 0"):
         design(bad, "local", traj)
+
+
+def test_jerk_discontinuity_warning_only_when_the_law_reads_the_jerk(puma3hd_decomposition):
+    import warnings
+
+    from manipctl.trajectory import TrajectoryWarning, septic
+
+    _, dec, traj = puma3hd_decomposition
+    with pytest.warns(TrajectoryWarning, match="discontinuous desired jerk"):
+        design(dec, "local", traj)
+    with pytest.warns(TrajectoryWarning):
+        design(dec, "linear", traj, feedforward=True)
+    smooth = septic(np.zeros(3), np.array([1.0, 0.8, -0.8]), 2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TrajectoryWarning)
+        design(dec, "linear", traj)
+        design(dec, "local", smooth)

@@ -68,6 +68,11 @@ def design(decomposition: Decomposition, options: DesignOptions | str, trajector
         trajectory = default_trajectory(decomposition.n)
     if trajectory.n != decomposition.n:
         raise ConfigError(f"trajectory has {trajectory.n} joints, the decomposition {decomposition.n}")
+    from manipctl.trajectory import check_jerk
+
+    # the robust laws read the desired jerk (trajectory term of rho, centralized n(t)); so does the feed-forward
+    needs_jerk = options.controller not in ("linear", "pd") or options.feedforward
+    check_jerk(trajectory, needs_jerk, stacklevel=3)
     return _BUILDERS[options.controller](decomposition, options, trajectory)
 
 

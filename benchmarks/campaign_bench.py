@@ -1,0 +1,135 @@
+"""Benchmark: a payload + parameter campaign for puma3 / local, on a local Dask cluster versus one direct
+``simulate_batch`` call on the same scenarios, in one run.
+
+    .venv/bin/python benchmarks/campaign_bench.py                  # 10 000 scenarios, the issue's campaign
+    .venv/bin/python benchmarks/campaign_bench.py --samples 1000 --step 1e-3 --json out.json
+
+Target (issue): 10 000 scenarios in < 30 s with the local cluster (2 workers x 1 thread on 2 cores),
+within 1.5 x of the direct call. Measured:
+
+* ``direct_s``: one ``simulate_batch(model, design, scenarios, parallel=True)`` call (numba prange over
+  all cores), scenarios built beforehand (``build_scenarios_s``), design made beforehand (``design_s``).
+* ``campaign_s``: ``run_campaign`` end to end: local cluster start, decomposition + design on a worker,
+  every chunk (draws, scenarios, serial kernel per worker, Parquet), atomic writes, manifest, shutdown.
+* ``ratio`` = campaign_s / direct_s; ``ratio_incl_design`` = campaign_s / (design_s + build_scenarios_s + direct_s).
+* ``identical``: the campaign's metric columns equal the direct call's, bit for bit.
+
+Warm-up: both paths use numba's on-disk cache; a first call in this process (and in each worker) loads
+it. The direct path is warmed with a 2-scenario batch first (not timed), so its number is pure compute;
+the campaign's number includes its workers' start-up and cache loading, as a user would see it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def campaign_dict(samples: int, duration: float, step: float | None, design_samples: int, chunk_size: int) -> dict:
+    sim = {"duration": duration, "control_period": 0.001}
+    if step is not None:
+        sim["step"] = step
+    return {
+        "name": "bench-puma3-local",
+        "robot": "puma3",
+        "design_samples": design_samples,
+        "chunk_size": chunk_size,
+        "designs": [{"name": "local", "controller": "local",
+                     "options": {"bounds": "ratio", "error_scaling": 100, "boundary_layer": "sampled"}}],
+        "scenarios": {"samples": samples, "seed": 7, "payload": {"uniform": [0.0, 20.0]},
+                      "scale": {"motor.resistance": {"normal": [1.0, 0.05]}, "link.mass": {"uniform": [0.9, 1.1]}}},
+        "simulation": sim,
+        "metrics": ["max_abs_error", "rms_error", "max_abs_voltage", "status"],
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=10000)
+    ap.add_argument("--duration", type=float, default=3.0)
+    ap.add_argument("--step", type=float, default=None, help="RK4 step, s (default: the Scenario default, 1e-4)")
+    ap.add_argument("--design-samples", type=int, default=20000)
+    ap.add_argument("--chunk-size", type=int, default=250)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--skip-direct", action="store_true")
+    ap.add_argument("--json", help="also write the result here")
+    args = ap.parse_args(argv)
+
+    import yaml
+
+    from manipctl.simulation import simulate_batch
+    from manipctl.studies.campaign import (compute_campaign, make_design, read_results, run_campaign,
+                                           scenario_for_draw)
+    from manipctl.studies.campaign_spec import load_campaign
+
+    out: dict = {"samples": args.samples, "duration_s": args.duration, "step_s": args.step,
+                 "workers": args.workers, "chunk_size": args.chunk_size, "design_samples": args.design_samples,
+                 "cpus": os.cpu_count(), "python": platform.python_version()}
+    with tempfile.TemporaryDirectory(prefix="campaign-bench-") as tmp:
+        path = Path(tmp) / "bench.yaml"
+        path.write_text(yaml.safe_dump(campaign_dict(args.samples, args.duration, args.step, args.design_samples,
+                                                     args.chunk_size), sort_keys=False))
+        campaign = load_campaign(path)
+        out["step_s"] = campaign.base_scenario().step
+
+        # -- campaign on the local cluster (end to end) ------------------------------------------
+        marks = {}
+
+        def progress(p):
+            if p.phase == "chunk" and "first_chunk" not in marks:
+                marks["first_chunk"] = p.elapsed_s
+
+        t0 = time.perf_counter()
+        outcome = run_campaign(campaign, Path(tmp) / "out", workers=args.workers, progress=progress)
+        out["campaign_s"] = time.perf_counter() - t0
+        out["campaign_first_chunk_s"] = marks.get("first_chunk")
+        out["campaign_complete"] = outcome.complete
+        out["campaign_diverged"] = outcome.diverged
+        chunk_walls = [c["wall_s"] for c in outcome.manifest["chunks"]]
+        out["chunk_compute_s_sum"] = float(np.sum(chunk_walls))
+        out["chunks"] = len(chunk_walls)
+        table = read_results(Path(tmp) / "out")
+
+        if not args.skip_direct:
+            # -- direct: one simulate_batch on the same scenarios -------------------------------
+            t0 = time.perf_counter()
+            ctx = make_design(campaign, campaign.designs[0])
+            out["design_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            base = campaign.base_scenario()
+            n = campaign.robot.n
+            scenarios = [scenario_for_draw(campaign, campaign.space.draw(i, n), base) for i in range(args.samples)]
+            out["build_scenarios_s"] = time.perf_counter() - t0
+            traj = ctx.design.trajectory
+            simulate_batch(ctx.model, ctx.design, scenarios[:2], traj, parallel=True)  # warm-up (cache load)
+            t0 = time.perf_counter()
+            rows = simulate_batch(ctx.model, ctx.design, scenarios, traj, parallel=True)
+            out["direct_s"] = time.perf_counter() - t0
+            out["ratio"] = out["campaign_s"] / out["direct_s"]
+            out["ratio_incl_design"] = out["campaign_s"] / (out["design_s"] + out["build_scenarios_s"]
+                                                            + out["direct_s"])
+            direct = np.array([[v for v in r["max_e_q"]] for r in rows], dtype=float)
+            camp = table[[f"max_abs_error[{j}]" for j in campaign.joint_names]].to_numpy(dtype=float)
+            out["identical"] = bool(np.array_equal(direct, camp, equal_nan=True))
+            out["direct_per_scenario_ms"] = 1e3 * out["direct_s"] / args.samples
+        out["campaign_per_scenario_ms"] = 1e3 * out["campaign_s"] / args.samples
+        out["target_30s_met"] = out["campaign_s"] < 30.0
+        if "ratio" in out:
+            out["target_1_5x_met"] = out["ratio"] <= 1.5
+    text = json.dumps(out, indent=2)
+    print(text)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
