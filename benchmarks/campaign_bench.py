@@ -14,9 +14,10 @@ within 1.5 x of the direct call. Measured:
 * ``ratio`` = campaign_s / direct_s; ``ratio_incl_design`` = campaign_s / (design_s + build_scenarios_s + direct_s).
 * ``identical``: the campaign's metric columns equal the direct call's, bit for bit.
 
-Warm-up: both paths use numba's on-disk cache; a first call in this process (and in each worker) loads
-it. The direct path is warmed with a 2-scenario batch first (not timed), so its number is pure compute;
-the campaign's number includes its workers' start-up and cache loading, as a user would see it.
+Warm-up: both paths use numba's on-disk cache. This process first designs and runs a 2-scenario batch
+with each kernel (``warmup_s``: compilation if the cache is stale, else loading it), so the direct number
+is pure compute and the campaign's workers load the kernels from the cache, as in an installed package;
+the campaign's number includes its cluster start, its own design, the workers' imports and cache loads.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=3.0)
     ap.add_argument("--step", type=float, default=None, help="RK4 step, s (default: the Scenario default, 1e-4)")
     ap.add_argument("--design-samples", type=int, default=20000)
-    ap.add_argument("--chunk-size", type=int, default=250)
+    ap.add_argument("--chunk-size", type=int, default=100)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--skip-direct", action="store_true")
     ap.add_argument("--json", help="also write the result here")
@@ -66,19 +67,50 @@ def main(argv=None) -> int:
     import yaml
 
     from manipctl.simulation import simulate_batch
-    from manipctl.studies.campaign import (compute_campaign, make_design, read_results, run_campaign,
-                                           scenario_for_draw)
+    from manipctl.studies.campaign import (
+        make_design,
+        read_results,
+        run_campaign,
+        scenario_for_draw,
+    )
     from manipctl.studies.campaign_spec import load_campaign
 
     out: dict = {"samples": args.samples, "duration_s": args.duration, "step_s": args.step,
                  "workers": args.workers, "chunk_size": args.chunk_size, "design_samples": args.design_samples,
-                 "cpus": os.cpu_count(), "python": platform.python_version()}
+                 "cpus": os.cpu_count(), "python": platform.python_version(),
+                 "loadavg_1min_at_start": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory(prefix="campaign-bench-") as tmp:
         path = Path(tmp) / "bench.yaml"
         path.write_text(yaml.safe_dump(campaign_dict(args.samples, args.duration, args.step, args.design_samples,
                                                      args.chunk_size), sort_keys=False))
         campaign = load_campaign(path)
         out["step_s"] = campaign.base_scenario().step
+
+        # -- warm-up: numba compiles (or loads from its on-disk cache) both kernels once, so the
+        # workers started below load them from the cache, as they do in an installed package
+        t0 = time.perf_counter()
+        ctx = make_design(campaign, campaign.designs[0])
+        out["design_s"] = time.perf_counter() - t0
+        base = campaign.base_scenario()
+        n = campaign.robot.n
+        traj = ctx.design.trajectory
+        t0 = time.perf_counter()
+        warm = [scenario_for_draw(campaign, campaign.space.draw(i, n), base) for i in range(2)]
+        simulate_batch(ctx.model, ctx.design, warm, traj, parallel=True)
+        simulate_batch(ctx.model, ctx.design, warm, traj, parallel=False)
+        out["warmup_s"] = time.perf_counter() - t0
+
+        if not args.skip_direct:
+            # -- direct: one simulate_batch on the same scenarios -------------------------------
+            t0 = time.perf_counter()
+            scenarios = [scenario_for_draw(campaign, campaign.space.draw(i, n), base) for i in range(args.samples)]
+            out["build_scenarios_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            rows = simulate_batch(ctx.model, ctx.design, scenarios, traj, parallel=True)
+            out["direct_s"] = time.perf_counter() - t0
+            out["direct_per_scenario_ms"] = 1e3 * out["direct_s"] / args.samples
+            direct = np.array([list(r["max_e_q"]) for r in rows], dtype=float)
+            del rows, scenarios
 
         # -- campaign on the local cluster (end to end) ------------------------------------------
         marks = {}
@@ -96,31 +128,16 @@ def main(argv=None) -> int:
         chunk_walls = [c["wall_s"] for c in outcome.manifest["chunks"]]
         out["chunk_compute_s_sum"] = float(np.sum(chunk_walls))
         out["chunks"] = len(chunk_walls)
+        out["worker_per_scenario_ms"] = 1e3 * out["chunk_compute_s_sum"] / args.samples
         table = read_results(Path(tmp) / "out")
-
         if not args.skip_direct:
-            # -- direct: one simulate_batch on the same scenarios -------------------------------
-            t0 = time.perf_counter()
-            ctx = make_design(campaign, campaign.designs[0])
-            out["design_s"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            base = campaign.base_scenario()
-            n = campaign.robot.n
-            scenarios = [scenario_for_draw(campaign, campaign.space.draw(i, n), base) for i in range(args.samples)]
-            out["build_scenarios_s"] = time.perf_counter() - t0
-            traj = ctx.design.trajectory
-            simulate_batch(ctx.model, ctx.design, scenarios[:2], traj, parallel=True)  # warm-up (cache load)
-            t0 = time.perf_counter()
-            rows = simulate_batch(ctx.model, ctx.design, scenarios, traj, parallel=True)
-            out["direct_s"] = time.perf_counter() - t0
             out["ratio"] = out["campaign_s"] / out["direct_s"]
             out["ratio_incl_design"] = out["campaign_s"] / (out["design_s"] + out["build_scenarios_s"]
                                                             + out["direct_s"])
-            direct = np.array([[v for v in r["max_e_q"]] for r in rows], dtype=float)
             camp = table[[f"max_abs_error[{j}]" for j in campaign.joint_names]].to_numpy(dtype=float)
             out["identical"] = bool(np.array_equal(direct, camp, equal_nan=True))
-            out["direct_per_scenario_ms"] = 1e3 * out["direct_s"] / args.samples
         out["campaign_per_scenario_ms"] = 1e3 * out["campaign_s"] / args.samples
+        out["loadavg_1min_at_end"] = os.getloadavg()[0]  # > workers: other processes shared the cores
         out["target_30s_met"] = out["campaign_s"] < 30.0
         if "ratio" in out:
             out["target_1_5x_met"] = out["ratio"] <= 1.5

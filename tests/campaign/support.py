@@ -90,7 +90,7 @@ class DaskCluster:
         self.wait_for_workers(n_workers)
 
     def _start(self, name: str, cmd: list[str]) -> None:
-        log = open(self.folder / f"{name}.log", "wb")
+        log = open(self.folder / f"{name}.log", "wb")  # noqa: SIM115 - kept open for the process's life
         self._logs.append(log)
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
@@ -134,15 +134,18 @@ class DaskCluster:
         self.wait_for_workers(n)
 
     def close(self) -> None:
-        for name, p in reversed(list(self.procs.items())):
+        """Stop the workers (SIGTERM, then SIGKILL after a timeout), then the scheduler: a worker whose
+        scheduler is gone first may wait for it."""
+        order = [k for k in self.procs if k != "scheduler"] + ["scheduler"]
+        for name in order:
+            p = self.procs[name]
             if p.poll() is None:
                 p.terminate()
-        for name, p in self.procs.items():
-            try:
-                p.wait(timeout=STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=STOP_TIMEOUT_S)
+                try:
+                    p.wait(timeout=STOP_TIMEOUT_S)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(timeout=STOP_TIMEOUT_S)
         for log in self._logs:
             log.close()
 
@@ -150,5 +153,5 @@ class DaskCluster:
 def run_cli(*argv) -> tuple[int, str, str]:
     """``python -m manipctl.studies.campaign_cli ARGV`` in a subprocess: (exit code, stdout, stderr)."""
     p = subprocess.run([sys.executable, "-m", "manipctl.studies.campaign_cli", *map(str, argv)],
-                       capture_output=True, text=True, timeout=300)
+                       capture_output=True, text=True, timeout=300, check=False)
     return p.returncode, p.stdout, p.stderr

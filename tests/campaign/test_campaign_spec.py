@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import campaign_support as S
 import pytest
 import yaml
 
-import campaign_support as S
 from manipctl.errors import ConfigError
 from manipctl.studies import campaign_cli
 from manipctl.studies.campaign_spec import load_campaign, parse_campaign_text
@@ -91,7 +91,9 @@ BAD_CASES = {
         S.campaign_data(scenarios=dict(S.BASE_CAMPAIGN["scenarios"], control_period={"grid": [0.001, 0.0015]}),
                         simulation={"duration": 0.5, "step": 0.001}),
         "scenarios.control_period: value 0.0015"),
-    "samples missing": (_with("scenarios", samples=None), "scenarios.samples: must be an integer >= 1"),
+    "samples null": (_with("scenarios", samples=None), "scenarios.samples: must be an integer >= 1, got None"),
+    "samples missing": ({k: ({kk: vv for kk, vv in v.items() if kk != "samples"} if k == "scenarios" else v)
+                         for k, v in S.campaign_data().items()}, "scenarios.samples: required"),
     "samples not an integer": (_with("scenarios", samples=2.5), "scenarios.samples: must be an integer >= 1"),
     "invalid policy": (_with("scenarios", invalid="ignore"), "scenarios.invalid: must be 'resample' or 'reject'"),
     "unknown noise channel": (_with("scenarios", noise={"u": 0.1}), "scenarios.noise.u: unknown field"),
@@ -126,10 +128,6 @@ BAD_CASES = {
 @pytest.mark.parametrize("case", list(BAD_CASES))
 def test_bad_campaign_file_names_the_field(tmp_path, case):
     data, expected = BAD_CASES[case]
-    if case == "samples missing":
-        data = S.campaign_data()
-        del data["scenarios"]["samples"]
-        expected = "scenarios.samples: required"
     msg = _bad(tmp_path, data)
     assert expected in msg, msg
     assert all(line.startswith(str(tmp_path / "bad.yaml")) for line in msg.splitlines())
@@ -164,7 +162,7 @@ def test_cli_bad_file_exit_2_one_line_no_traceback(tmp_path, capsys):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(S.campaign_data(metrics=["max_torque"])))
     code = campaign_cli.main(["campaign", str(path), "--out", str(tmp_path / "out")])
-    out, err = capsys.readouterr()
+    _, err = capsys.readouterr()
     assert code == 2
     assert err.strip().splitlines() == [f"error: {path}: metrics[0]: unknown metric 'max_torque' (allowed: "
                                         + err.split("(allowed: ", 1)[1].strip()]
@@ -173,12 +171,12 @@ def test_cli_bad_file_exit_2_one_line_no_traceback(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, expected", [
-    (["campaign", "{file}", "--out", "{out}", "--workers", "0"], "--workers: expected an integer >= 1"),
+    (["campaign", "{file}", "--out", "{out}", "--workers", "0"], "argument --workers: expected an integer >= 1"),
     (["campaign", "{file}", "--out", "{out}", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
      "--workers: applies to the local cluster only"),
     (["campaign", "{file}"], "the following arguments are required: --out"),
     (["campaign-report", "{out}"], "no campaign manifest here"),
-    (["campaign-report", "{out}", "--tolerance", "-1"], "--tolerance: expected a positive"),
+    (["campaign-report", "{out}", "--tolerance", "-1"], "argument --tolerance: expected a positive"),
 ])
 def test_cli_bad_options_exit_2(tmp_path, capsys, argv, expected):
     path = S.write_campaign(tmp_path)
@@ -197,14 +195,25 @@ def test_cli_unreachable_scheduler_is_bad_input(tmp_path, capsys):
         port = s.getsockname()[1]
     path = S.write_campaign(tmp_path)
     code = campaign_cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
-                              f"tcp://127.0.0.1:{port}", "--no-progress"])
+                              f"tcp://127.0.0.1:{port}", "--no-progress", "--connect-timeout", "2"])
     _, err = capsys.readouterr()
     assert code == 2 and "--scheduler: cannot connect to" in err
+
+
+def test_manipctl_command_has_the_campaign_subcommands(tmp_path, capsys):
+    from manipctl.cli import main
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(S.campaign_data(scenarios={"samples": 5, "payload": {"gauss": [1, 2]}})))
+    assert main(["campaign", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "scenarios.payload: unknown distribution 'gauss'" in capsys.readouterr()[1]
+    assert main(["campaign-report", str(tmp_path / "out")]) == 2
+    assert "no campaign manifest here" in capsys.readouterr()[1]
 
 
 def test_module_entry_point_exit_2(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(S.campaign_data(robot="puma7")))
-    code, out, err = S.run_cli("campaign", path, "--out", tmp_path / "out")
+    code, _, err = S.run_cli("campaign", path, "--out", tmp_path / "out")
     assert code == 2
     assert "robot: unknown robot 'puma7'" in err and "Traceback" not in err

@@ -91,3 +91,14 @@ def test_atomic_write_replaces_only_on_success(tmp_path):
         atomic_write(target, half)
     assert json.loads(target.read_text()) == {"a": 1.0, "nan": None}
     assert [p.name for p in tmp_path.iterdir()] == ["m.json"]
+
+
+def test_atomic_write_gives_ordinary_file_mode(tmp_path):
+    import os
+
+    from manipctl.results.store import atomic_write_text
+
+    p = atomic_write_text(tmp_path / "x.json", "{}")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~umask)

@@ -1,4 +1,7 @@
 """Reports: plots (matplotlib with the Agg backend, imported lazily, never shown) and HTML / Markdown reports.
 
 Import the submodules directly (``manipctl.report.campaign_report``); this package imports nothing.
+
+``plots`` draws the case studies' figures; ``study_report`` writes their metrics, tables, verdicts,
+``report.md`` and the self-contained ``report.html``.
 """

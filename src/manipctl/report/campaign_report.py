@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import base64
 import html
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,8 +40,15 @@ import numpy as np
 
 from manipctl.errors import ConfigError
 
-__all__ = ["DEFAULT_TOLERANCE", "QUANTILES", "CampaignReport", "campaign_statistics", "replay_scenario",
-           "write_campaign_report", "REPORT_DIR"]
+__all__ = [
+    "DEFAULT_TOLERANCE",
+    "QUANTILES",
+    "REPORT_DIR",
+    "CampaignReport",
+    "campaign_statistics",
+    "replay_scenario",
+    "write_campaign_report",
+]
 
 #: Default tolerance of ``fraction_within_tolerance``, rad (10 mrad, 0.57 deg: a quarter of the linear
 #: baseline's worst error at 20 kg in the spec, well above the robust designs' errors).
@@ -117,7 +123,7 @@ def campaign_statistics(table, manifest: dict, tolerance: float = DEFAULT_TOLERA
         rej = status == "rejected"
         evaluated = int(ok.sum() + div.sum())
         s: dict[str, Any] = {
-            "controller": d["controller"], "runs": int(len(sub)), "ok": int(ok.sum()), "diverged": int(div.sum()),
+            "controller": d["controller"], "runs": len(sub), "ok": int(ok.sum()), "diverged": int(div.sum()),
             "rejected": int(rej.sum()), "evaluated": evaluated,
             "fraction_diverged": (float(div.sum()) / evaluated) if evaluated else 0.0,
             "resampled": int(sub["resampled"].sum()),
@@ -162,8 +168,8 @@ def replay_scenario(campaign, design_name: str, scenario_id: int, context=None):
     -------
     (SimResult, ChunkContext)
     """
-    from manipctl.simulation import simulate  # noqa: PLC0415
-    from manipctl.studies.campaign import _design_contexts, scenario_for_draw  # noqa: PLC0415
+    from manipctl.simulation import simulate
+    from manipctl.studies.campaign import _design_contexts, scenario_for_draw
 
     ctx = context if context is not None else _design_contexts(campaign, [design_name])[design_name]
     draw = campaign.space.draw(int(scenario_id), campaign.robot.n)
@@ -177,16 +183,16 @@ def replay_scenario(campaign, design_name: str, scenario_id: int, context=None):
 # figures (matplotlib imported lazily, Agg)
 # ------------------------------------------------------------------------------------------------
 def _plt():
-    import matplotlib  # noqa: PLC0415
+    import matplotlib
 
     matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt  # noqa: PLC0415
+    import matplotlib.pyplot as plt
 
     return plt
 
 
 def _save(fig, path: Path) -> Path:
-    from manipctl.results.store import atomic_write  # noqa: PLC0415
+    from manipctl.results.store import atomic_write
 
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight"))
@@ -301,18 +307,18 @@ def _html(summary: dict, manifest: dict, figures: dict, replays: dict) -> str:
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>campaign {e(summary['campaign'])}</title>",
-        "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
-        "table{border-collapse:collapse;font-size:0.9em}td,th{border:1px solid #bbb;padding:3px 6px;"
-        "text-align:right}th{background:#eee}img{max-width:100%}code{background:#f4f4f4}</style></head><body>",
+        ("<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+         "table{border-collapse:collapse;font-size:0.9em}td,th{border:1px solid #bbb;padding:3px 6px;"
+         "text-align:right}th{background:#eee}img{max-width:100%}code{background:#f4f4f4}</style></head><body>"),
         f"<h1>Campaign {e(summary['campaign'])}</h1>",
-        f"<p>robot <code>{e(str(manifest['campaign']['robot']))}</code>; {summary['n_scenarios']} scenarios x "
-        f"{len(summary['designs'])} designs; scenario seed {manifest['seeds']['scenarios']}; manipctl "
-        f"{e(manifest['version'])}; campaign file <code>{e(str(manifest['campaign_file']))}</code> "
-        f"(sha256 {e(manifest['campaign_sha256'][:16])}...).</p>",
+        (f"<p>robot <code>{e(str(manifest['campaign']['robot']))}</code>; {summary['n_scenarios']} scenarios x "
+         f"{len(summary['designs'])} designs; scenario seed {manifest['seeds']['scenarios']}; manipctl "
+         f"{e(manifest['version'])}; campaign file <code>{e(str(manifest['campaign_file']))}</code> "
+         f"(sha256 {e(manifest['campaign_sha256'][:16])}...).</p>"),
         "<h2>Statistics per design</h2>",
-        "<p>max error = the worst joint's max<sub>k</sub> |q<sub>i</sub> - q<sub>di</sub>| of a run. Quantiles over "
-        "the runs with status ok; the fraction within tolerance counts diverged runs as outside; rejected draws "
-        "(non-physical parameters) are not simulated.</p>",
+        ("<p>max error = the worst joint's max<sub>k</sub> |q<sub>i</sub> - q<sub>di</sub>| of a run. Quantiles "
+         "over the runs with status ok; the fraction within tolerance counts diverged runs as outside; rejected "
+         "draws (non-physical parameters) are not simulated.</p>"),
         "<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in head) + "</tr>" + "".join(rows) + "</table>",
     ]
     for key, title in (("error_vs_payload", "Error versus payload"), ("error_vs_scenario", "Error versus scenario"),
@@ -355,9 +361,13 @@ def write_campaign_report(folder: str | Path, *, tolerance: float = DEFAULT_TOLE
     ConfigError
         If the folder holds no (complete) campaign or a chunk file is corrupt.
     """
-    from manipctl.results.metrics import compute_metrics  # noqa: PLC0415
-    from manipctl.results.store import atomic_write_json, atomic_write_text, write_run  # noqa: PLC0415
-    from manipctl.studies.campaign import campaign_from_manifest, read_manifest, read_results  # noqa: PLC0415
+    from manipctl.results.metrics import compute_metrics
+    from manipctl.results.store import atomic_write_json, atomic_write_text, write_run
+    from manipctl.studies.campaign import (
+        campaign_from_manifest,
+        read_manifest,
+        read_results,
+    )
 
     folder = Path(folder)
     manifest = read_manifest(folder)

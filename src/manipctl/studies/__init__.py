@@ -2,4 +2,22 @@
 
 Import the submodules directly (``manipctl.studies.campaign``); this package imports nothing, so that
 ``import manipctl.studies`` stays cheap and free of side effects.
+
+Case studies (docs/reproduce.md)
+--------------------------------
+``spec``
+    The study-file schema: :func:`~manipctl.studies.spec.load_study`, the 17 packaged thesis studies
+    (``thesis/*.yaml``, :func:`~manipctl.studies.spec.load_thesis_studies`).
+``rules``
+    The declarative verdict rules (ratio, bound, spread, monotone, status, certificate, reference,
+    inside_eta, proportional).
+``runner``
+    Plans a study, builds each decomposition / design / run once, decides its claims.
+``reproduce``
+    :func:`~manipctl.studies.reproduce.reproduce` (all thesis studies) and
+    :func:`~manipctl.studies.reproduce.run_study_file` (one user study), writing the report.
+``presets``
+    Design-option presets (``literal``, ``documented``) and the structural perturbations S0..S4.
+``study_cli``
+    The ``study`` and ``reproduce`` sub-commands (:func:`~manipctl.studies.study_cli.add_study_parsers`).
 """

@@ -21,13 +21,17 @@ The library never prints: progress goes to a callback (:class:`CampaignProgress`
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import signal
+import threading
 import time
 import uuid
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -35,12 +39,37 @@ import numpy as np
 
 from manipctl.errors import ConfigError, ManipctlError
 from manipctl.studies import campaign_store as store
-from manipctl.studies.campaign_spec import (FORMAT, SCALE_PARAMETERS, Campaign, DesignEntry, Draw, load_campaign)
+from manipctl.studies.campaign_spec import (
+    FORMAT,
+    SCALE_PARAMETERS,
+    Campaign,
+    DesignEntry,
+    Draw,
+    load_campaign,
+)
 
-__all__ = ["Chunk", "ChunkContext", "ChunkOutput", "CampaignProgress", "CampaignOutcome", "plan_chunks",
-           "result_columns", "result_schema", "scenario_for_draw", "make_decomposition", "make_design",
-           "simulate_chunk", "compute_campaign", "run_campaign", "read_results", "read_manifest", "campaign_from_manifest",
-           "load_campaign", "DEFAULT_WORKERS", "DEFAULT_MAX_ATTEMPTS"]
+__all__ = [
+    "DEFAULT_MAX_ATTEMPTS",
+    "DEFAULT_WORKERS",
+    "CampaignOutcome",
+    "CampaignProgress",
+    "Chunk",
+    "ChunkContext",
+    "ChunkOutput",
+    "campaign_from_manifest",
+    "compute_campaign",
+    "load_campaign",
+    "make_decomposition",
+    "make_design",
+    "plan_chunks",
+    "read_manifest",
+    "read_results",
+    "result_columns",
+    "result_schema",
+    "run_campaign",
+    "scenario_for_draw",
+    "simulate_chunk",
+]
 
 DEFAULT_WORKERS = 2
 #: Attempts per chunk (the first run plus resubmissions after a failure that is not a manipctl error).
@@ -174,7 +203,7 @@ def result_columns(campaign: Campaign) -> list[tuple[str, str]]:
 
 def result_schema(campaign: Campaign):
     """The pyarrow schema of every chunk file (with the campaign hash and format in its metadata)."""
-    import pyarrow as pa  # noqa: PLC0415
+    import pyarrow as pa
 
     types = {"int64": pa.int64(), "float64": pa.float64(), "string": pa.string()}
     return pa.schema([pa.field(name, types[t], nullable=True) for name, t in result_columns(campaign)],
@@ -192,7 +221,7 @@ def scenario_for_draw(campaign: Campaign, draw: Draw, base=None):
     ConfigError
         If the combination is not a valid scenario (the message names the field).
     """
-    from manipctl.simulation.scenario import ParameterScale  # noqa: PLC0415
+    from manipctl.simulation.scenario import ParameterScale
 
     base = campaign.base_scenario() if base is None else base
     n = campaign.robot.n
@@ -232,6 +261,7 @@ class ChunkContext:
     entry: DesignEntry
     model: Any
     design: Any
+    warnings: tuple[str, ...] = ()
 
     def summary(self) -> dict:
         """JSON-ready summary of the design for the manifest (controller, certificate, options)."""
@@ -241,7 +271,8 @@ class ChunkContext:
                 "certificate_holds": None if c is None else c.holds,
                 "eta": None if eta is None or not math.isfinite(float(eta)) else float(eta),
                 "decomposition_samples": self.entry.samples, "decomposition_seed": self.entry.seed,
-                "payload_range": None if self.entry.payload_range is None else list(self.entry.payload_range)}
+                "payload_range": None if self.entry.payload_range is None else list(self.entry.payload_range),
+                "warnings": list(self.warnings)}
 
 
 def make_decomposition(campaign: Campaign, entry: DesignEntry):
@@ -250,9 +281,9 @@ def make_decomposition(campaign: Campaign, entry: DesignEntry):
     The same calls as :func:`manipctl.design.design_for_robot`, so a design built on it equals
     ``design_for_robot(robot, options, payload_range=..., samples=..., seed=...)``.
     """
-    from manipctl.decomposition import decompose, region_from_trajectory  # noqa: PLC0415
-    from manipctl.design.api import default_trajectory  # noqa: PLC0415
-    from manipctl.dynamics.integrated import build_model  # noqa: PLC0415
+    from manipctl.decomposition import decompose, region_from_trajectory
+    from manipctl.design.api import default_trajectory
+    from manipctl.dynamics.integrated import build_model
 
     robot = campaign.robot
     traj = default_trajectory(robot.n)
@@ -269,13 +300,23 @@ def make_design(campaign: Campaign, entry: DesignEntry, decomposition=None) -> C
     DesignError, ConfigError
         If the design cannot be built.
     """
-    from manipctl.design import design_for_robot  # noqa: PLC0415
+    from manipctl.design import design_for_robot
 
     if decomposition is None:
         decomposition = make_decomposition(campaign, entry)
-    bundle = design_for_robot(campaign.robot, entry.design_options(), payload_range=entry.payload_range,
-                              samples=entry.samples, seed=entry.seed, decomposition=decomposition)
-    return ChunkContext(campaign=campaign, entry=entry, model=bundle.model, design=bundle.design)
+    # warnings of the design (it may run on a worker, whose stderr nobody reads) travel with the design;
+    # the client re-emits them (see _emit_design_warnings)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        bundle = design_for_robot(campaign.robot, entry.design_options(), payload_range=entry.payload_range,
+                                  samples=entry.samples, seed=entry.seed, decomposition=decomposition)
+    texts = tuple(dict.fromkeys(str(w.message).splitlines()[0] for w in caught))
+    return ChunkContext(campaign=campaign, entry=entry, model=bundle.model, design=bundle.design, warnings=texts)
+
+
+def _emit_design_warnings(name: str, texts) -> None:
+    for t in texts:
+        warnings.warn(f"design {name!r}: {t}", UserWarning, stacklevel=3)
 
 
 def _context_summary(ctx: ChunkContext) -> dict:
@@ -302,9 +343,9 @@ def simulate_chunk(ctx: ChunkContext, scenario_ids, *, parallel: bool = False):
     pyarrow.Table
         Rows in the order of ``scenario_ids``, columns of :func:`result_columns`.
     """
-    import pyarrow as pa  # noqa: PLC0415
+    import pyarrow as pa
 
-    from manipctl.simulation.batch import simulate_batch  # noqa: PLC0415
+    from manipctl.simulation.batch import simulate_batch
 
     campaign = ctx.campaign
     n = campaign.robot.n
@@ -367,20 +408,20 @@ class ChunkOutput:
 
 
 def _count(table, column: str, value: str) -> int:
-    import pyarrow.compute as pc  # noqa: PLC0415
+    import pyarrow.compute as pc
 
     return int(pc.sum(pc.equal(table[column], value)).as_py() or 0)
 
 
 def _run_chunk(ctx: ChunkContext, chunk: Chunk) -> ChunkOutput:
     """The task a worker runs for one chunk."""
-    import pyarrow.compute as pc  # noqa: PLC0415
+    import pyarrow.compute as pc
 
     t0 = time.perf_counter()
     table = simulate_chunk(ctx, chunk.scenario_ids(), parallel=False)
     data = store.table_to_parquet_bytes(table)
     try:
-        from distributed import get_worker  # noqa: PLC0415
+        from distributed import get_worker
 
         worker = get_worker().address
     except (ImportError, ValueError):
@@ -404,6 +445,7 @@ def _design_contexts(campaign: Campaign, names=None) -> dict[str, ChunkContext]:
         if key not in decs:
             decs[key] = make_decomposition(campaign, e)
         out[e.name] = make_design(campaign, e, decs[key])
+        _emit_design_warnings(e.name, out[e.name].warnings)
     return out
 
 
@@ -415,7 +457,7 @@ def compute_campaign(campaign: Campaign, *, parallel: bool = True, contexts: dic
     pandas.DataFrame
         Sorted like :func:`read_results` (design order of the file, then scenario id).
     """
-    import pyarrow as pa  # noqa: PLC0415
+    import pyarrow as pa
 
     ctxs = _design_contexts(campaign) if contexts is None else contexts
     tables = [simulate_chunk(ctxs[c.design], c.scenario_ids(), parallel=parallel) for c in plan_chunks(campaign)]
@@ -494,11 +536,11 @@ class CampaignOutcome:
 
 
 def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 def _version() -> str:
-    from manipctl import __version__  # noqa: PLC0415
+    from manipctl import __version__
 
     return __version__
 
@@ -507,8 +549,8 @@ def _version() -> str:
 # the manifest
 # ------------------------------------------------------------------------------------------------
 def _plan_sha(chunks) -> str:
-    import hashlib  # noqa: PLC0415
-    import json  # noqa: PLC0415
+    import hashlib
+    import json
 
     text = json.dumps([c.to_dict() for c in chunks], sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
@@ -576,8 +618,8 @@ def campaign_from_manifest(manifest: dict) -> Campaign:
     ConfigError
         If the re-read campaign does not hash to the manifest's ``campaign_sha256``.
     """
-    from manipctl.description import robot_from_dict  # noqa: PLC0415
-    from manipctl.studies.campaign_spec import parse_campaign_text  # noqa: PLC0415
+    from manipctl.description import robot_from_dict
+    from manipctl.studies.campaign_spec import parse_campaign_text
 
     robot = robot_from_dict(manifest["campaign"]["robot_description"], source="manifest robot_description")
     c = parse_campaign_text(manifest["campaign_text"], source=manifest.get("campaign_file", "<manifest>"),
@@ -598,7 +640,7 @@ def read_results(folder: str | Path, *, allow_partial: bool = False):
         If the folder has no manifest, a chunk file is corrupt, or (unless ``allow_partial``) the
         campaign is not complete.
     """
-    import pyarrow as pa  # noqa: PLC0415
+    import pyarrow as pa
 
     folder = Path(folder)
     m = read_manifest(folder)
@@ -608,7 +650,7 @@ def read_results(folder: str | Path, *, allow_partial: bool = False):
                           "rerun the same `manipctl campaign` command to finish it")
     order = [d["name"] for d in m["campaign"]["designs"]]
     if not done:
-        import pandas as pd  # noqa: PLC0415
+        import pandas as pd
 
         return pd.DataFrame({c["name"]: [] for c in m["columns"]})
     tables = [store.read_chunk_table(folder, c) for c in done]
@@ -618,10 +660,23 @@ def read_results(folder: str | Path, *, allow_partial: bool = False):
 # ------------------------------------------------------------------------------------------------
 # the distributed run
 # ------------------------------------------------------------------------------------------------
+@contextlib.contextmanager
+def _sigint_ignored():
+    """Ignore SIGINT while child processes are started (main thread only; restored afterwards)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _connect(scheduler: str | None, workers: int | None, timeout_s: float):
     """(client, cluster or None, description). The caller closes both."""
     try:
-        from distributed import Client, LocalCluster  # noqa: PLC0415
+        from distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - a declared dependency
         raise ConfigError(f"campaigns need dask[distributed]: {exc}") from None
     if scheduler is not None:
@@ -636,8 +691,12 @@ def _connect(scheduler: str | None, workers: int | None, timeout_s: float):
     n = DEFAULT_WORKERS if workers is None else workers
     if not isinstance(n, int) or n < 1:
         raise ConfigError(f"--workers: must be an integer >= 1, got {workers!r}")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    # loopback only; the scheduler's HTTP server (dashboard / health) on a free port, not 8787. The worker
+    # processes are started with SIGINT ignored (inherited), so a Ctrl-C at the terminal, which reaches
+    # the whole process group, interrupts this process only: it then cancels the work and closes them.
+    with _sigint_ignored():
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     try:
         client = Client(cluster, set_as_default=False)
     except BaseException:
@@ -751,7 +810,7 @@ def run_campaign(campaign: Campaign | str | Path, out: str | Path, *, scheduler:
             if client is None:
                 client, cluster, run["cluster"] = _connect(scheduler, workers, connect_timeout_s)
             else:
-                run["cluster"] = f"client {getattr(client, 'scheduler', None) and client.scheduler.address}"
+                run["cluster"] = f"client of {_scheduler_address(client)}"
             store.write_manifest(folder, manifest)
             state["t0"] = time.perf_counter()
             failed = _drive(client, campaign, chunks, pending, folder, manifest, entries, run, state, report,
@@ -781,22 +840,26 @@ def run_campaign(campaign: Campaign | str | Path, out: str | Path, *, scheduler:
                            manifest=manifest)
 
 
-def _close(client, cluster) -> None:
+def _scheduler_address(client) -> str:
     try:
+        return str(client.scheduler.address)
+    except AttributeError:  # pragma: no cover - not a distributed.Client
+        return type(client).__name__
+
+
+def _close(client, cluster) -> None:
+    # closing must not mask the run's own outcome (an interrupt, an error): failures are ignored
+    with contextlib.suppress(Exception):
         client.close(timeout=10)
-    except Exception:  # noqa: BLE001 - closing must not mask the run's own outcome
-        pass
     if cluster is not None:
-        try:
+        with contextlib.suppress(Exception):
             cluster.close(timeout=10)
-        except Exception:  # noqa: BLE001
-            pass
 
 
 def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: dict, entries: dict, run: dict,
            state: dict, report, max_attempts: int) -> list[int]:
     """Submit designs and pending chunks, write results as they come; returns the chunks that failed."""
-    from distributed import as_completed  # noqa: PLC0415
+    from distributed import as_completed
 
     token = uuid.uuid4().hex[:10]
     by_id = {c.id: c for c in chunks}
@@ -875,10 +938,8 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
         rest = [f for f, _ in live.values()] + list(summaries.values()) + list(ctx_futs.values()) \
             + list(dec_futs.values())
         if rest:
-            try:
+            with contextlib.suppress(Exception):  # cancelling is best effort (the scheduler may be gone)
                 client.cancel(rest, force=True)
-            except Exception:  # noqa: BLE001 - cancelling is best effort
-                pass
     return failed
 
 
@@ -886,7 +947,10 @@ def _collect_summaries(summaries: dict, manifest: dict, wait: bool = False) -> N
     for name, f in list(summaries.items()):
         if f.status == "finished" or (wait and f.status == "pending"):
             try:
-                manifest["designs"][name].update(f.result(timeout=60))
+                summary = f.result(timeout=60)
             except Exception as exc:  # noqa: BLE001 - a summary is informative only
                 manifest["designs"][name]["summary_error"] = f"{type(exc).__name__}: {exc}"
+            else:
+                manifest["designs"][name].update(summary)
+                _emit_design_warnings(name, summary.get("warnings", ()))
             summaries.pop(name)

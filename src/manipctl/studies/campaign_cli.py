@@ -17,6 +17,7 @@ import argparse
 import json
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 
 from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError
@@ -30,9 +31,19 @@ def _positive_int(text: str) -> int:
     try:
         v = int(text)
     except ValueError:
-        raise ConfigError(f"--workers: expected an integer >= 1 (got {text!r})") from None
+        v = 0
     if v < 1:
-        raise ConfigError(f"--workers: expected an integer >= 1 (got {text!r})")
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1 (got {text!r})")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = -1.0
+    if not 0 < v < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number (got {text!r})")
     return v
 
 
@@ -40,9 +51,9 @@ def _tolerance(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise ConfigError(f"--tolerance: expected a positive number of rad (got {text!r})") from None
-    if not v > 0 or v == float("inf"):
-        raise ConfigError(f"--tolerance: expected a positive, finite number of rad (got {text!r})")
+        v = -1.0
+    if not 0 < v < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive, finite number of rad (got {text!r})")
     return v
 
 
@@ -62,6 +73,8 @@ def add_campaign_parsers(subparsers) -> None:
                                                           "(default: start a local cluster)")
     s.add_argument("--workers", type=_positive_int, metavar="N",
                    help="local cluster size: N processes x 1 thread (default 2)")
+    s.add_argument("--connect-timeout", type=_positive_float, default=30.0, metavar="S",
+                   help="seconds to wait for the scheduler at --scheduler (default 30)")
     s.add_argument("--restart", action="store_true", help="discard the results already in DIR")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--json", action="store_true", help="print the outcome as JSON")
@@ -85,9 +98,15 @@ class _Bar:
     """A rich progress bar fed by :class:`~manipctl.studies.campaign.CampaignProgress` reports."""
 
     def __init__(self, title: str):
-        from rich.console import Console  # noqa: PLC0415
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,  # noqa: PLC0415
-                                   TimeElapsedColumn, TimeRemainingColumn)
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self.console = Console(stderr=True, highlight=False)
         self.progress = Progress(
@@ -106,8 +125,8 @@ class _Bar:
         return self.progress.__exit__(*exc)
 
     def __call__(self, p) -> None:
-        fields = dict(diverged=p.diverged, failed=p.failed, remaining=p.remaining,
-                      rate=f"{p.rate:.1f} runs/s" if p.rate > 0 else "")
+        fields = {"diverged": p.diverged, "failed": p.failed, "remaining": p.remaining,
+                  "rate": f"{p.rate:.1f} runs/s" if p.rate > 0 else ""}
         if self.task is None:
             self.task = self.progress.add_task(self.title, total=p.total, completed=p.done, **fields)
         else:
@@ -118,7 +137,7 @@ class _Bar:
 
 def cmd_campaign(args) -> int:
     """``manipctl campaign FILE --out DIR [--scheduler ADDRESS] [--workers N]``."""
-    from manipctl.studies.campaign import load_campaign, run_campaign  # noqa: PLC0415
+    from manipctl.studies.campaign import load_campaign, run_campaign
 
     campaign = load_campaign(args.campaign_file)
     if args.scheduler is not None and args.workers is not None:
@@ -129,10 +148,10 @@ def cmd_campaign(args) -> int:
         if show:
             with _Bar(f"{campaign.name}") as bar:
                 outcome = run_campaign(campaign, args.out, scheduler=args.scheduler, workers=args.workers,
-                                       progress=bar, restart=args.restart)
+                                       progress=bar, restart=args.restart, connect_timeout_s=args.connect_timeout)
         else:
             outcome = run_campaign(campaign, args.out, scheduler=args.scheduler, workers=args.workers,
-                                   restart=args.restart)
+                                   restart=args.restart, connect_timeout_s=args.connect_timeout)
     except KeyboardInterrupt:
         sys.stderr.write(f"interrupted: finished chunks are kept in {args.out}; rerun the same command to resume\n")
         return EXIT_INTERRUPTED
@@ -159,15 +178,15 @@ def cmd_campaign(args) -> int:
 
 def cmd_campaign_report(args) -> int:
     """``manipctl campaign-report DIR``."""
-    from manipctl.report.campaign_report import DEFAULT_TOLERANCE, write_campaign_report  # noqa: PLC0415
+    from manipctl.report.campaign_report import DEFAULT_TOLERANCE, write_campaign_report
 
     tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
     rep = write_campaign_report(args.folder, tolerance=tol, replay=not args.no_replay, allow_partial=args.partial)
     if args.json:
         sys.stdout.write(rep.summary_json.read_text(encoding="utf-8"))
     else:
-        from rich.console import Console  # noqa: PLC0415
-        from rich.table import Table  # noqa: PLC0415
+        from rich.console import Console
+        from rich.table import Table
 
         con = Console(highlight=False, soft_wrap=True, width=None if sys.stdout.isatty() else 160)
         t = Table(title=f"campaign {rep.summary['campaign']} ({rep.summary['n_scenarios']} scenarios)")
@@ -189,7 +208,7 @@ def cmd_campaign_report(args) -> int:
 
 # ------------------------------------------------------------------------------------------------
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # noqa: D401
+    def error(self, message: str):
         raise ConfigError(f"{self.prog}: {message}")
 
 
@@ -207,7 +226,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = [a for a in argv if a != "--debug"]
     try:
         args = build_parser().parse_args(argv)
-        return int(args.func(args))
+        with warnings.catch_warnings(record=True) as caught:  # as manipctl.cli.main: one line per warning
+            warnings.simplefilter("always")
+            code = int(args.func(args))
+        for text in dict.fromkeys(str(w.message).splitlines()[0] for w in caught):
+            sys.stderr.write(f"warning: {text}\n")
+        return code
     except RobotFileError as exc:
         for prob in exc.problems:
             sys.stderr.write(f"error: {exc.source}: {prob}\n")

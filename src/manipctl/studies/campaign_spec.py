@@ -61,9 +61,25 @@ import yaml
 
 from manipctl.errors import ConfigError, RobotFileError
 
-__all__ = ["Campaign", "DesignEntry", "Distribution", "Axis", "ScenarioSpace", "MetricSpec", "load_campaign",
-           "campaign_from_dict", "parse_campaign_text", "SCALE_PARAMETERS", "METRIC_ALIASES", "DISTRIBUTIONS", "SIMULATION_FIELDS",
-           "DEFAULT_METRICS", "DEFAULT_CHUNK_SIZE", "DEFAULT_DESIGN_SAMPLES", "FORMAT"]
+__all__ = [
+    "DEFAULT_CHUNK_SIZE",
+    "DEFAULT_DESIGN_SAMPLES",
+    "DEFAULT_METRICS",
+    "DISTRIBUTIONS",
+    "FORMAT",
+    "METRIC_ALIASES",
+    "SCALE_PARAMETERS",
+    "SIMULATION_FIELDS",
+    "Axis",
+    "Campaign",
+    "DesignEntry",
+    "Distribution",
+    "MetricSpec",
+    "ScenarioSpace",
+    "campaign_from_dict",
+    "load_campaign",
+    "parse_campaign_text",
+]
 
 #: Format tag of campaign manifests (bumped when the layout changes).
 FORMAT = "manipctl-campaign/1"
@@ -90,7 +106,7 @@ SIMULATION_FIELDS = ("duration", "step", "control_period", "coordinator_period",
                      "noise_q", "noise_qd", "noise_qdd", "perturbation", "payload")
 
 DEFAULT_METRICS = ("max_e_q", "rms_e_q", "max_u", "status")
-DEFAULT_CHUNK_SIZE = 250
+DEFAULT_CHUNK_SIZE = 100
 DEFAULT_DESIGN_SAMPLES = 20000
 DEFAULT_MAX_RESAMPLE = 100
 
@@ -125,7 +141,7 @@ class _Loader(yaml.SafeLoader):
 
 _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+|[-+]?\.[0-9][0-9_]*[eE][-+]?[0-9]+)$""", re.X),
+    re.compile(r"""^(?:[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+|[-+]?\.[0-9][0-9_]*[eE][-+]?[0-9]+)$""", re.VERBOSE),
     list("-+0123456789."))
 
 
@@ -291,7 +307,7 @@ class ScenarioSpace:
             return n * (n - 1)
         return n
 
-    def draw(self, scenario_id: int, n: int) -> "Draw":
+    def draw(self, scenario_id: int, n: int) -> Draw:
         """The values of scenario ``scenario_id`` for an ``n``-joint robot.
 
         Raises
@@ -407,7 +423,7 @@ class DesignEntry:
 
     def design_options(self):
         """The :class:`~manipctl.design.DesignOptions` of this entry."""
-        from manipctl.design.options import DesignOptions  # noqa: PLC0415
+        from manipctl.design.options import DesignOptions
 
         return DesignOptions(controller=self.controller, **_as_option_values(self.options))
 
@@ -482,7 +498,7 @@ class Campaign:
 
     def to_dict(self) -> dict:
         """Canonical, JSON-ready description (the robot as its full description)."""
-        from manipctl.description import robot_to_dict  # noqa: PLC0415
+        from manipctl.description import robot_to_dict
 
         return {"name": self.name, "description": self.description, "robot": self.robot_ref,
                 "robot_description": robot_to_dict(self.robot),
@@ -498,7 +514,7 @@ class Campaign:
 
     def base_scenario(self):
         """The :class:`~manipctl.simulation.Scenario` of the ``simulation`` block."""
-        from manipctl.simulation.scenario import Scenario  # noqa: PLC0415
+        from manipctl.simulation.scenario import Scenario
 
         return Scenario.from_dict(copy.deepcopy(self.simulation))
 
@@ -536,6 +552,9 @@ def _show(v: Any) -> str:
     return t if len(t) <= 60 else t[:57] + "..."
 
 
+_ABSENT = object()
+
+
 def _is_number(v: Any) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))
 
@@ -552,7 +571,8 @@ def _unknown(pr: _Problems, path: str, data: dict, allowed) -> None:
 
 
 def _int_field(pr, path, v, lo, default=None):
-    if v is None:
+    """An integer >= lo; ``_ABSENT`` gives ``default`` (an explicit null is an error)."""
+    if v is _ABSENT:
         return default
     if not _is_int(v) or v < lo:
         pr.add(path, f"must be an integer >= {lo}, got {_show(v)}")
@@ -642,11 +662,11 @@ def _parse_space(pr: _Problems, data: Any, simulation: dict) -> ScenarioSpace | 
         pr.add("scenarios", f"must be a mapping, got {_show(data)}")
         return None
     _unknown(pr, "scenarios", data, _SPACE_KEYS)
-    samples = _int_field(pr, "scenarios.samples", data.get("samples"), 1, None)
-    seed = _int_field(pr, "scenarios.seed", data.get("seed"), 0, 0)
+    samples = _int_field(pr, "scenarios.samples", data.get("samples", _ABSENT), 1, None)
+    seed = _int_field(pr, "scenarios.seed", data.get("seed", _ABSENT), 0, 0)
     if seed is not None and seed >= 2**63:
         pr.add("scenarios.seed", "must be < 2^63")
-    max_resample = _int_field(pr, "scenarios.max_resample", data.get("max_resample"), 0, DEFAULT_MAX_RESAMPLE)
+    max_resample = _int_field(pr, "scenarios.max_resample", data.get("max_resample", _ABSENT), 0, DEFAULT_MAX_RESAMPLE)
     invalid = data.get("invalid", "resample")
     if invalid not in ("resample", "reject"):
         pr.add("scenarios.invalid", f"must be 'resample' or 'reject', got {_show(invalid)}")
@@ -710,7 +730,7 @@ def _parse_simulation(pr: _Problems, data: Any) -> dict | None:
         return None
     _unknown(pr, "simulation", data, SIMULATION_FIELDS)
     sim = {k: v for k, v in data.items() if k in SIMULATION_FIELDS}
-    from manipctl.simulation.scenario import Scenario  # noqa: PLC0415
+    from manipctl.simulation.scenario import Scenario
 
     try:
         Scenario.from_dict(copy.deepcopy(sim))
@@ -729,7 +749,7 @@ def _parse_simulation(pr: _Problems, data: Any) -> dict | None:
 
 
 def _parse_metrics(pr: _Problems, data: Any) -> tuple[MetricSpec, ...] | None:
-    from manipctl.results.metrics import METRIC_NAMES  # noqa: PLC0415
+    from manipctl.results.metrics import METRIC_NAMES
 
     if data is None:
         data = list(DEFAULT_METRICS)
@@ -756,7 +776,7 @@ def _parse_metrics(pr: _Problems, data: Any) -> tuple[MetricSpec, ...] | None:
 
 def _parse_designs(pr: _Problems, data: Any, default_samples: int, default_seed: int,
                    simulation: dict) -> tuple[DesignEntry, ...] | None:
-    from manipctl.design.options import CONTROLLERS, DesignOptions  # noqa: PLC0415
+    from manipctl.design.options import CONTROLLERS, DesignOptions
 
     if not isinstance(data, list) or not data:
         pr.add("designs", f"must be a non-empty list of designs, got {_show(data)}")
@@ -799,8 +819,8 @@ def _parse_designs(pr: _Problems, data: Any, default_samples: int, default_seed:
                 pr.add(f"{p}.payload_range", f"must be [lo, hi] kg with 0 <= lo <= hi, got {_show(pr_range)}")
             else:
                 payload_range = (float(pr_range[0]), float(pr_range[1]))
-        samples = _int_field(pr, f"{p}.samples", d.get("samples"), 100, default_samples)
-        seed = _int_field(pr, f"{p}.seed", d.get("seed"), 0, default_seed)
+        samples = _int_field(pr, f"{p}.samples", d.get("samples", _ABSENT), 100, default_samples)
+        seed = _int_field(pr, f"{p}.seed", d.get("seed", _ABSENT), 0, default_seed)
         if len(pr.lines) > n0:
             continue
         try:
@@ -860,9 +880,9 @@ def campaign_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path |
             pr.add("robot", f"must be a catalog name or a path, got {_show(robot_ref)}")
         else:
             robot = _load_robot(pr, robot_ref, base_dir)
-    design_samples = _int_field(pr, "design_samples", data.get("design_samples"), 100, DEFAULT_DESIGN_SAMPLES)
-    design_seed = _int_field(pr, "design_seed", data.get("design_seed"), 0, 0)
-    chunk_size = _int_field(pr, "chunk_size", data.get("chunk_size"), 1, DEFAULT_CHUNK_SIZE)
+    design_samples = _int_field(pr, "design_samples", data.get("design_samples", _ABSENT), 100, DEFAULT_DESIGN_SAMPLES)
+    design_seed = _int_field(pr, "design_seed", data.get("design_seed", _ABSENT), 0, 0)
+    chunk_size = _int_field(pr, "chunk_size", data.get("chunk_size", _ABSENT), 1, DEFAULT_CHUNK_SIZE)
     simulation = _parse_simulation(pr, data.get("simulation"))
     sim_for_checks = simulation if simulation is not None else {}
     space = _parse_space(pr, data["scenarios"], sim_for_checks) if "scenarios" in data else None
@@ -884,17 +904,17 @@ def _check_periods(pr: _Problems, space: ScenarioSpace, simulation: dict) -> Non
     ax = space.axis("control_period")
     if ax is None:
         return
-    from manipctl.simulation.scenario import Scenario  # noqa: PLC0415
+    from manipctl.simulation.scenario import Scenario
 
     for v in ax.dist.params:
         try:
             Scenario.from_dict(dict(copy.deepcopy(simulation), control_period=v))
         except ConfigError as exc:
-            pr.add(f"scenarios.control_period", f"value {v}: {str(exc).splitlines()[0]}")
+            pr.add("scenarios.control_period", f"value {v}: {str(exc).splitlines()[0]}")
 
 
 def _load_robot(pr: _Problems, ref: str, base_dir):
-    from manipctl.description import load_robot  # noqa: PLC0415
+    from manipctl.description import load_robot
 
     target: Any = ref
     looks_like_path = "/" in ref or "\\" in ref or ref.endswith((".yaml", ".yml"))

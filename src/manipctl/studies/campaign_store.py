@@ -28,9 +28,20 @@ from typing import Any
 from manipctl.errors import ConfigError
 from manipctl.results.store import atomic_write, atomic_write_json
 
-__all__ = ["MANIFEST", "CHUNK_DIR", "chunk_relpath", "sha256_bytes", "sha256_file", "write_chunk_bytes",
-           "verify_chunk", "read_manifest", "write_manifest", "remove_temp_files", "table_to_parquet_bytes",
-           "read_chunk_table"]
+__all__ = [
+    "CHUNK_DIR",
+    "MANIFEST",
+    "chunk_relpath",
+    "read_chunk_table",
+    "read_manifest",
+    "remove_temp_files",
+    "sha256_bytes",
+    "sha256_file",
+    "table_to_parquet_bytes",
+    "verify_chunk",
+    "write_chunk_bytes",
+    "write_manifest",
+]
 
 MANIFEST = "manifest.json"
 CHUNK_DIR = "chunks"
@@ -56,7 +67,7 @@ def sha256_file(path: str | Path) -> str:
 
 def table_to_parquet_bytes(table) -> bytes:
     """A pyarrow Table as Parquet bytes (deterministic: same table, same bytes)."""
-    import pyarrow.parquet as pq  # noqa: PLC0415
+    import pyarrow.parquet as pq
 
     buf = io.BytesIO()
     pq.write_table(table, buf, compression=_PARQUET_COMPRESSION)
@@ -102,7 +113,7 @@ def read_chunk_table(folder: str | Path, entry: dict):
     ConfigError
         If the file is missing or corrupt (rerun the campaign to recompute it).
     """
-    import pyarrow.parquet as pq  # noqa: PLC0415
+    import pyarrow.parquet as pq
 
     ok, reason = verify_chunk(folder, entry)
     if not ok:
@@ -126,7 +137,7 @@ def read_manifest(folder: str | Path) -> dict | None:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise ConfigError(f"{path}: unreadable campaign manifest ({exc}); use another --out folder or --restart")
-    from manipctl.studies.campaign_spec import FORMAT  # noqa: PLC0415
+    from manipctl.studies.campaign_spec import FORMAT
 
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ConfigError(f"{path}: not a campaign manifest of format {FORMAT!r}; use another --out folder")
