@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench install clean chromium
+.PHONY: demo test bench install clean clean-cache chromium
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH"; exit 2; }
@@ -16,8 +16,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/manipctl describe puma3
-	$(VENV)/bin/manipctl dynamics puma3 --q 0,0.5,-0.5 --qd 0.3,-0.2,0.1 --qdd 0.5,0.5,-0.5 --payload 10
+	$(VENV)/bin/manipctl reproduce --quick --out runs/demo
 
 chromium:
 	bash scripts/ensure-chromium.sh
@@ -28,6 +27,9 @@ test: $(STAMP) chromium
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
 	$(PY) benchmarks/run.py
+
+clean-cache:
+	$(PY) -m manipctl.dynamics.jitcache --clean
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

@@ -348,31 +348,18 @@ def cmd_eta_table(args) -> int:
     return EXIT_OK
 
 
-#: Structural-perturbation presets of spec §7.4 (interconnection matrices E; diagonal ignored).
-def perturbation_preset(name: str, n: int) -> np.ndarray:
-    off = ~np.eye(n, dtype=bool)
-    E = np.ones((n, n))
-    if name == "S0":
-        return E
-    if name == "S1":
-        return np.where(off, 0.5, 1.0)
-    if name == "S2":
-        return np.where(off, 0.0, 1.0)
-    if name == "S3":
-        E[0, 1:] = 0.0
-        E[1:, 0] = 0.0
-        return E
-    if name == "S4":
-        return np.where(off, 1.5, 1.0)
-    raise ConfigError(f"--perturbation: unknown preset {name!r} (S0..S4, a number, or rows 'a,b,c;d,e,f;...')")
-
-
 def parse_perturbation(text: str | None, n: int):
     if text is None:
         return None
     t = text.strip()
     if t.upper().startswith("S") and len(t) == 2:
-        return tuple(tuple(float(v) for v in row) for row in perturbation_preset(t.upper(), n))
+        from manipctl.studies.presets import perturbation_preset
+
+        try:
+            E = perturbation_preset(t.upper(), n)
+        except ConfigError as exc:
+            raise ConfigError(f"--{exc}") from None
+        return tuple(tuple(float(v) for v in row) for row in E)
     if ";" in t:
         rows = [parse_vector(r, "perturbation", n) for r in t.split(";")]
         if len(rows) != n:
@@ -499,6 +486,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_design_options(s)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_eta_table)
+
+    from manipctl.studies.campaign_cli import add_campaign_parsers
+    from manipctl.studies.study_cli import add_study_parsers
+
+    add_study_parsers(sub)
+    add_campaign_parsers(sub)
     return p
 
 

@@ -76,6 +76,9 @@ __all__ = [
     "torque_rate",
     # compiled kernels on flat arrays
     "dynamics_terms",
+    "borrow",
+    "borrow_tuple",
+    "data_ptr",
     "rnea_kernel",
     "crba_kernel",
     "rnea_directional_kernel",
@@ -125,6 +128,50 @@ def _borrow(typingctx, arr):
         ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
         ary.parent = cgutils.get_null_value(ary.parent.type)
         return ary._getvalue()
+
+    return sig, codegen
+
+
+#: Public name of :func:`_borrow` for other compiled modules (same contract: the caller keeps the owner
+#: alive for as long as the view is used; never return or store it).
+borrow = _borrow
+
+
+@intrinsic
+def borrow_tuple(typingctx, tup):
+    """:func:`borrow` applied to every array member of a (heterogeneous) tuple; other members pass."""
+    if not isinstance(tup, types.BaseTuple):
+        return None
+    sig = tup(tup)
+
+    def codegen(context, builder, signature, args):
+        ttype = signature.args[0]
+        val = args[0]
+        for k, ty in enumerate(ttype):
+            if isinstance(ty, types.Array):
+                item = builder.extract_value(val, k)
+                ary = cgutils.create_struct_proxy(ty)(context, builder, value=item)
+                ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+                ary.parent = cgutils.get_null_value(ary.parent.type)
+                val = builder.insert_value(val, ary._getvalue(), k)
+        return val
+
+    return sig, codegen
+
+
+@intrinsic
+def data_ptr(typingctx, arr):
+    """The data pointer of an array as ``CPointer(dtype)`` (no reference counting; for C callbacks).
+
+    Valid while the array's owner is alive and the array is not reallocated.
+    """
+    if not isinstance(arr, types.Array):
+        return None
+    sig = types.CPointer(arr.dtype)(arr)
+
+    def codegen(context, builder, signature, args):
+        ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
+        return ary.data
 
     return sig, codegen
 

@@ -21,6 +21,7 @@ from numba import njit, prange
 
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel
+from manipctl.dynamics.jitcache import keyed_all
 from manipctl.errors import ConfigError
 from manipctl.results.metrics import N_ACC, finalize, metrics_to_dict
 from manipctl.simulation.engine import (
@@ -33,7 +34,7 @@ from manipctl.simulation.engine import (
     prepare_run,
 )
 from manipctl.simulation.scenario import ParameterScale, Scenario
-from manipctl.trajectory import Trajectory, thesis_move
+from manipctl.trajectory import Trajectory, sample_grid, thesis_move
 
 __all__ = ["simulate_batch"]
 
@@ -42,21 +43,21 @@ _NV = len(LOG_VARS)
 
 @njit(cache=True, parallel=True, nogil=True, fastmath=False, error_model="numpy")
 def _batch_parallel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
-                    gl_weights, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS,
-                    dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
+                    gl_weights, dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
+                    seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
     n = dh.shape[0]
     for s in prange(plantS.shape[0]):
         log = np.zeros((1, _NV, n))
         clog = np.zeros((1, n))
         closed_loop(plantS[s], dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], ctickS[s], motS[s],
-                    ES[s], factored, gl_nodes, gl_weights, x0S[s], h, ratio, n_samples, cratio, vlimS[s], noiseS[s],
-                    quantS[s], delayS[s], seedS[s], derrS[s], dvelS[s], dcurS[s], xd, kind, ca_args, False, log,
-                    clog, accS[s], statusS[s], valueS[s])
+                    ES[s], factored, gl_nodes, gl_weights, dyn_accel, P1S[s], P2S[s], x0S[s], h, ratio, n_samples,
+                    cratio, vlimS[s], noiseS[s], quantS[s], delayS[s], seedS[s], derrS[s], dvelS[s], dcurS[s], xd,
+                    kind, ca_args, False, log, clog, accS[s], statusS[s], valueS[s])
 
 
 def _batch_serial(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
-                  gl_weights, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS,
-                  dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
+                  gl_weights, dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
+                  seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
     """Serial twin of :func:`_batch_parallel` (for tests): a Python loop over the same compiled
     :func:`closed_loop`, scenario by scenario (no extra compilation)."""
     n = dh.shape[0]
@@ -64,9 +65,13 @@ def _batch_serial(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS,
         log = np.zeros((1, _NV, n))
         clog = np.zeros((1, n))
         closed_loop(int(plantS[s]), dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], int(ctickS[s]),
-                    motS[s], ES[s], factored, gl_nodes, gl_weights, x0S[s], h, ratio, n_samples, cratio, vlimS[s],
-                    noiseS[s], quantS[s], bool(delayS[s]), int(seedS[s]), float(derrS[s]), float(dvelS[s]),
-                    float(dcurS[s]), xd, kind, ca_args, False, log, clog, accS[s], statusS[s], valueS[s])
+                    motS[s], ES[s], factored, gl_nodes, gl_weights, dyn_accel, P1S[s], P2S[s], x0S[s], h, ratio,
+                    n_samples, cratio, vlimS[s], noiseS[s], quantS[s], bool(delayS[s]), int(seedS[s]),
+                    float(derrS[s]), float(dvelS[s]), float(dcurS[s]), xd, kind, ca_args, False, log, clog, accS[s],
+                    statusS[s], valueS[s])
+
+
+keyed_all(globals())
 
 
 def _as_scenarios(scenarios, base_scenario: Scenario | None, parameter_scales) -> list[Scenario]:
@@ -96,7 +101,8 @@ def _as_scenarios(scenarios, base_scenario: Scenario | None, parameter_scales) -
 def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: DesignLike,
                    scenarios: Sequence[Scenario] | np.ndarray, trajectory: Trajectory | None = None,
                    parameter_scales: Sequence[ParameterScale | None] | None = None, *,
-                   base_scenario: Scenario | None = None, parallel: bool = True) -> list[dict]:
+                   base_scenario: Scenario | None = None, parallel: bool = True,
+                   dynamics: str = "auto") -> list[dict]:
     """Run many scenarios of one design in one compiled call and return their metrics.
 
     Parameters
@@ -111,6 +117,8 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
         Per-scenario plant scalings (replace the scenarios' own ``parameter_scale``).
     parallel : bool
         Use the ``prange`` kernel (default) or its serial twin; results are identical.
+    dynamics : {'auto', 'expanded', 'unrolled', 'recursive'}
+        Compiled plant dynamics (as :func:`manipctl.simulation.engine.simulate`).
 
     Returns
     -------
@@ -137,12 +145,16 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
             if a != b:
                 raise ConfigError(f"scenarios[{j}].{fld}: a batch shares one time grid; differs from scenarios[0]")
     ca = design.controller_arrays(r0.sample_times, r0.coordinator_times, traj)
-    preps = [prepare_run(model, design, sc, traj, controller_arrays=ca, resolved=rs) for sc, rs in zip(scs, resolved)]
-    S = len(preps)
+    xd = np.ascontiguousarray(sample_grid(traj, r0.ratio * r0.scenario.step, r0.n_samples), dtype=np.float64)
+    S = len(scs)
     n = model.n
-
-    pa = [p.plant_args for p in preps]
-    ra = [p.run_args for p in preps]
+    pa, ra, dyn = [], [], []
+    for sc, rs in zip(scs, resolved):  # keep only the small per-scenario arrays (xd and ca are shared)
+        prep = prepare_run(model, design, sc, traj, controller_arrays=ca, resolved=rs, dynamics=dynamics, xd=xd)
+        pa.append(prep.plant_args)
+        ra.append(prep.run_args)
+        dyn.append(prep.dyn_args)
+        del prep
     plantS = np.array([a[0] for a in pa], dtype=np.int64)
     dh = pa[0][1]
     grav = pa[0][5]
@@ -152,20 +164,24 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     motS = np.ascontiguousarray(np.stack([a[10] for a in pa]))
     ES = np.ascontiguousarray(np.stack([a[11] for a in pa]))
     factored, gl_nodes, gl_weights = pa[0][12], pa[0][13], pa[0][14]
+    dyn_accel = dyn[0][0]  # one geometry: parameter scalings change P only
+    P1S = np.ascontiguousarray(np.stack([d[1] for d in dyn]))
+    P2S = np.ascontiguousarray(np.stack([d[2] for d in dyn]))
+    del dyn
     x0S = np.ascontiguousarray(np.stack([a[0] for a in ra]))
     h, ratio, n_samples, cratio = ra[0][1], ra[0][2], ra[0][3], ra[0][4]
     vlimS, noiseS, quantS = (np.ascontiguousarray(np.stack([a[i] for a in ra])) for i in (5, 6, 7))
     delayS = np.array([a[8] for a in ra], dtype=np.bool_)
     seedS = np.array([a[9] for a in ra], dtype=np.int64)
     derrS, dvelS, dcurS = (np.array([a[i] for a in ra], dtype=float) for i in (10, 11, 12))
-    xd = preps[0].xd
+    del pa, ra
     accS = np.zeros((S, N_ACC, n))
     statusS = np.zeros((S, 4), dtype=np.int64)
     valueS = np.zeros((S, 1))
     kernel = _batch_parallel if parallel else _batch_serial
     kernel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes, gl_weights,
-           x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS, dvelS, dcurS, xd,
-           int(ca.kind), _normalised(ca.kernel_args()), accS, statusS, valueS)
+           dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS, dvelS,
+           dcurS, xd, int(ca.kind), _normalised(ca.kernel_args()), accS, statusS, valueS)
     tc = ratio * h
     rows = []
     joints = list(model.robot.joint_names)

@@ -36,15 +36,20 @@ from numba import njit
 
 from manipctl.design.runtime import (CENTRAL, HIER1, HIER2, KIND_NAMES, LINEAR, ROBUST, ControllerArrays,
                                      linear_arrays)
+from manipctl.dynamics.jitcache import keyed_all
 
 __all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "KIND_NAMES", "ControllerArrays",
-           "control_law", "coordinator_update", "control_law_reference", "coordinator_update_reference",
-           "linear_arrays"]
+           "control_law", "coordinator_update", "control_law_into", "coordinator_update_into",
+           "control_law_reference", "coordinator_update_reference", "linear_arrays"]
 
 _TINY = 1e-12
+_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
+# inlined at numba-IR level into the simulation loop (the same arithmetic, no call boundary)
+_JIT_INLINE = dict(_JIT, inline="always")
+
 
 # ----------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(**_JIT_INLINE)
 def _scaled_norms(sigma, xt, out):
     n = sigma.shape[0]
     for i in range(n):
@@ -55,7 +60,7 @@ def _scaled_norms(sigma, xt, out):
         out[i] = np.sqrt(acc)
 
 
-@njit(cache=True)
+@njit(**_JIT_INLINE)
 def _sat_term(rho, s, eps, gain, variant):
     """phi = -rho sat(mu/eps) and the flag |mu| > eps (1.0) for one joint."""
     if rho <= 0.0:
@@ -70,17 +75,25 @@ def _sat_term(rho, s, eps, gain, variant):
     return -rho * mu / eps, 0.0
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def coordinator_update(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                        coord_mode, layer_gain_c, kc, xt, x, u_prev, coord):
     """Upper level of HIER1 / HIER2 at coordinator sample ``kc``: fills ``coord`` (N,), held until the next."""
+    xi = np.empty(K.shape[0])
+    coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu,
+                            eps_c, coord_mode, layer_gain_c, kc, xt, x, u_prev, coord, xi)
+
+
+@njit(**_JIT_INLINE)
+def coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                            coord_mode, layer_gain_c, kc, xt, x, u_prev, coord, xi):
+    """:func:`coordinator_update` with the scratch vector ``xi`` (N,) supplied (no allocation)."""
     n = K.shape[0]
     if kind != 2 and kind != 3:
         for i in range(n):
             coord[i] = 0.0
         return
     kc = min(kc, r0c.shape[0] - 1)
-    xi = np.empty(n)
     _scaled_norms(sigma, xt, xi)
     for i in range(n):
         s = 0.0
@@ -102,10 +115,19 @@ def coordinator_update(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, vari
             coord[i] = phi
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def control_law(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                 coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags):
     """Control voltages at control sample ``k`` into ``u_out`` (N,); ``flags`` (N,) = 1 outside the layer."""
+    n = K.shape[0]
+    control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                     coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, np.empty(n), np.empty(n))
+
+
+@njit(**_JIT_INLINE)
+def control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                     coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, s, xi):
+    """:func:`control_law` with the scratch vectors ``s``, ``xi`` (N,) supplied (no allocation per sample)."""
     n = K.shape[0]
     k = min(k, r0.shape[0] - 1)
     for i in range(n):
@@ -116,7 +138,6 @@ def control_law(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc
         flags[i] = 0.0
     if kind == 0:
         return
-    s = np.empty(n)
     for i in range(n):
         acc = 0.0
         for m in range(3 * n):
@@ -154,7 +175,6 @@ def control_law(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc
                 u_out[i] += coord[i]
         return
     # ROBUST and the lower level of HIER2
-    xi = np.empty(n)
     _scaled_norms(sigma, xt, xi)
     for i in range(n):
         rho = r0[k, i]
@@ -165,6 +185,9 @@ def control_law(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc
         flags[i] = fl
         if kind == 3:
             u_out[i] += coord[i]
+
+
+keyed_all(globals())
 
 
 # ---- numpy references (for the tests that cross-check the compiled kernels) ---------------------

@@ -49,10 +49,14 @@ from manipctl.dynamics.params import rigid_body_params
 from manipctl.errors import ConfigError, SimulationError
 from manipctl.results.metrics import accumulate, new_accumulator
 from manipctl.results.simresult import SimResult, build_result
+from manipctl.dynamics.codegen import DynamicsKernels, dynamics_kernels
+from manipctl.dynamics.jitcache import keyed_all
+from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
+from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.simulation.controllers import (
     ControllerArrays,
-    control_law,
-    coordinator_update,
+    control_law_into,
+    coordinator_update_into,
 )
 from manipctl.simulation.plant import (
     MOT_KB,
@@ -65,6 +69,7 @@ from manipctl.simulation.plant import (
     motor_table,
     quantize,
     rk4_step,
+    rk4_step_a,
 )
 from manipctl.simulation.scenario import ResolvedScenario, Scenario
 from manipctl.trajectory import Trajectory, sample_grid, thesis_move
@@ -81,6 +86,7 @@ __all__ = [
 ]
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
+_JIT_INLINE = dict(_JIT, inline="always")
 
 #: Logged per-sample variables (axis 1 of the log array), in order.
 LOG_VARS: tuple[str, ...] = ("q", "qd", "qdd", "i_a", "q_meas", "qd_meas", "qdd_meas", "u", "u_cmd",
@@ -132,21 +138,28 @@ class DesignLike(Protocol):
 # ------------------------------------------------------------------------------------------------
 # the compiled loop
 # ------------------------------------------------------------------------------------------------
-@njit(**_JIT)
-def _control(kind, ca_args, k, xt, x, coord, u_out, flags):
-    # the controller's argument list is the design's business: pass its tuple on unchanged
-    control_law(kind, *ca_args, k, xt, x, coord, u_out, flags)
+# The controller's arguments are the tuple ControllerArrays.kernel_args() (unpacked here: numba's
+# IR inliner does not take *args, and an out-of-line call per sample costs ~100 ns of argument traffic).
+@njit(**_JIT_INLINE)
+def _control(kind, ca_args, k, xt, x, coord, u_out, flags, s, xi):
+    (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
+     layer_gain_c) = ca_args
+    control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                     coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, s, xi)
 
 
-@njit(**_JIT)
-def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord):
-    coordinator_update(kind, *ca_args, kc, xt, x, u_prev, coord)
+@njit(**_JIT_INLINE)
+def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord, xi):
+    (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
+     layer_gain_c) = ca_args
+    coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                            coord_mode, layer_gain_c, kc, xt, x, u_prev, coord, xi)
 
 
 @njit(**_JIT)
 def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot, E, factored,
-                gl_nodes, gl_weights, x0a, h, ratio, n_samples, cratio, vlim, noise, quant, delay, seed,
-                div_err, div_vel, div_cur, xd, kind, ca_args, do_log, log, clog, acc, status, value):
+                gl_nodes, gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant,
+                delay, seed, div_err, div_vel, div_cur, xd, kind, ca_args, do_log, log, clog, acc, status, value):
     """One closed-loop run (see the module docstring for the timing).
 
     Parameters (all float64 arrays C-contiguous unless noted)
@@ -161,6 +174,12 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         Motor table of :func:`manipctl.simulation.plant.motor_table`.
     factored : bool
         Model B gravity in the factored form (Psi0 q) instead of the additive gamma.
+    dyn_accel : numba cfunc
+        Model-A acceleration callback (:data:`manipctl.dynamics.codegen.ACCEL_SIG`) of the plant's
+        geometry (generated closed forms or the recursive kernels); the model-A path uses it for the
+        acceleration sensor and every RK4 stage.
+    P1, P2 : (n_params,)
+        Its parameter vectors before / after the payload change (:meth:`DynamicsKernels.pack`).
     x0a : (3N,)
         Initial model-A state (q, qd, i_a per joint).
     h : float
@@ -192,39 +211,72 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
     wm = mass.copy()
     wfm = fm.copy()
     wIo = Io.copy()
-    x = x0a.copy()
-    k1 = np.zeros(m3)
-    k2 = np.zeros(m3)
-    k3 = np.zeros(m3)
-    k4 = np.zeros(m3)
-    xrk = np.empty(m3)
-    q = np.empty(n)
-    qd = np.empty(n)
-    ia = np.empty(n)
-    qdd = np.empty(n)
-    M = np.empty((n, n))
+    vec = np.zeros((_N_VEC3, m3))  # per-run scratch (3N,) rows
+    vecn = np.zeros((_N_VECN, n))  # per-run scratch (N,) rows
+    M = np.zeros((n, n))
     L = np.zeros((n, n))
-    bias = np.empty(n)
     Psi = np.zeros((5, n, n))
     ws_nn = np.zeros((8, n, n))
     ws_nc = np.zeros((2, n, nc))
     ws_v = np.zeros((8, n))
-    qs = np.empty(n)
-    qds = np.empty(n)
-    ias = np.empty(n)
-    qdds = np.empty(n)
-    xm = np.empty(m3)
-    xe = np.empty(m3)
-    coord = np.zeros(n)
-    ucmd = np.zeros(n)
-    flags = np.zeros(n)
-    upend = np.empty(n)
-    uapp = np.empty(n)
-    uprev = np.empty(n)
-    sat = np.zeros(n)
-    eq = np.empty(n)
-    eqd = np.empty(n)
-    eqdd = np.empty(n)
+    # Everything below runs on borrowed views (no reference counting in the per-step path): the
+    # owners (arguments and the arrays above) stay alive until _closed_loop_body returns.
+    _closed_loop_body(
+        plant, borrow(dh), borrow(wm), borrow(wfm), borrow(wIo), borrow(grav), borrow(mass2), borrow(fm2),
+        borrow(Io2), change_tick, borrow(mot), borrow(E), factored, borrow(gl_nodes), borrow(gl_weights),
+        dyn_accel, borrow(P1), borrow(P2), borrow(x0a), h, ratio, n_samples, cratio, borrow(vlim), borrow(noise),
+        borrow(quant), delay, seed, div_err, div_vel, div_cur, borrow(xd), kind, borrow_tuple(ca_args), do_log,
+        borrow(log), borrow(clog), borrow(acc), borrow(status), borrow(value), borrow(vec), borrow(vecn),
+        borrow(M), borrow(L), borrow(Psi), borrow(ws_nn), borrow(ws_nc), borrow(ws_v))
+
+
+_N_VEC3 = 8
+_N_VECN = 21
+
+
+@njit(**_JIT)
+def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tick, mot, E, factored, gl_nodes,
+                      gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant, delay,
+                      seed, div_err, div_vel, div_cur, xd, kind, ca_args, do_log, log, clog, acc, status, value,
+                      vec, vecn, M, L, Psi, ws_nn, ws_nc, ws_v):
+    n = wm.shape[0]
+    x = vec[0]
+    k1 = vec[1]
+    k2 = vec[2]
+    k3 = vec[3]
+    k4 = vec[4]
+    xrk = vec[5]
+    xm = vec[6]
+    xe = vec[7]
+    q = vecn[0]
+    qd = vecn[1]
+    ia = vecn[2]
+    qdd = vecn[3]
+    bias = vecn[4]
+    qs = vecn[5]
+    qds = vecn[6]
+    ias = vecn[7]
+    qdds = vecn[8]
+    coord = vecn[9]
+    ucmd = vecn[10]
+    flags = vecn[11]
+    upend = vecn[12]
+    uapp = vecn[13]
+    uprev = vecn[14]
+    sat = vecn[15]
+    eq = vecn[16]
+    eqd = vecn[17]
+    eqdd = vecn[18]
+    cs = vecn[19]  # controller scratch
+    cxi = vecn[20]
+    for r in range(3 * n):
+        x[r] = x0a[r]
+    Pc = P1  # the dynamics callback's parameters of the current plant
+    # raw pointers for the C callback (fixed for the run; no reference counting per call)
+    p_mot = data_ptr(mot)
+    p_P = data_ptr(Pc)
+    p_x = data_ptr(x)
+    p_qdds = data_ptr(qdds)
     for r in range(4):
         status[r] = 0
     value[0] = 0.0
@@ -259,6 +311,8 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
                     wfm[i, a] = fm2[i, a]
                     for b in range(3):
                         wIo[i, a, b] = Io2[i, a, b]
+            Pc = P2
+            p_P = data_ptr(Pc)
             if plant == 1:
                 if not accel_a(dh, wm, wfm, wIo, grav, mot, q, qd, ia, M, bias, L, qdd):
                     status[0] = 5
@@ -275,7 +329,7 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
             if plant == 0:
                 for i in range(n):
                     ias[i] = x[3 * i + 2]
-                if not accel_a(dh, wm, wfm, wIo, grav, mot, qs, qds, ias, M, bias, L, qdds):
+                if not dyn_accel(p_P, p_mot, p_x, p_qdds):
                     status[0] = 5
                     status[1] = tick
                     return
@@ -310,12 +364,12 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
                 xe[3 * i + 1] = vqd - xd[k, 1, i]
                 xe[3 * i + 2] = vqdd - xd[k, 2, i]
             if cratio > 0 and k % cratio == 0:
-                _coordinator(kind, ca_args, kc, xe, xm, uprev, coord)
+                _coordinator(kind, ca_args, kc, xe, xm, uprev, coord, cxi)
                 if do_log:
                     for i in range(n):
                         clog[kc, i] = coord[i]
                 kc += 1
-            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags)
+            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags, cs, cxi)
             bad_u = False
             for i in range(n):
                 if delay:
@@ -373,8 +427,11 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
                 return
             if k == n_samples - 1:
                 break
-        ok = rk4_step(plant, dh, wm, wfm, wIo, grav, mot, E, factored, gl_nodes, gl_weights, x, uapp, h,
-                      k1_ready, k1, k2, k3, k4, xrk, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v)
+        if plant == 0:
+            ok = rk4_step_a(dyn_accel, p_P, mot, x, uapp, h, k1_ready, k1, k2, k3, k4, xrk, qdd)
+        else:
+            ok = rk4_step(plant, dh, wm, wfm, wIo, grav, mot, E, factored, gl_nodes, gl_weights, x, uapp, h,
+                          False, k1, k2, k3, k4, xrk, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v)
         if not ok:
             status[0] = 5
             status[1] = tick + 1
@@ -403,6 +460,9 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
                 return
 
 
+keyed_all(globals())
+
+
 # ------------------------------------------------------------------------------------------------
 # preparation (Python): unpack model, design, scenario and trajectory into flat arrays, once
 # ------------------------------------------------------------------------------------------------
@@ -424,11 +484,13 @@ class PreparedRun:
     xd: np.ndarray  # (n_s, 4, N)
     x0a: np.ndarray  # (3N,)
     plant_args: tuple  # plant .. gl_weights
-    run_args: tuple  # x0a .. xd  (after plant_args)
+    run_args: tuple  # x0a .. xd  (after dyn_args)
+    kernels: DynamicsKernels | None = None  # the plant's compiled dynamics (model-A hot path)
+    dyn_args: tuple = ()  # (accel callback, P1, P2)  (after plant_args)
 
     def kernel_args(self) -> tuple:
         ca = self.ca
-        return self.plant_args + self.run_args + (int(ca.kind), _normalised(ca.kernel_args()))
+        return self.plant_args + self.dyn_args + self.run_args + (int(ca.kind), _normalised(ca.kernel_args()))
 
 
 def _normalised(args) -> tuple:
@@ -467,13 +529,19 @@ def _ca_check(ca: ControllerArrays, n: int, n_s: int, n_c: int) -> None:
 
 def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
                 trajectory: Trajectory | None = None, controller_arrays: ControllerArrays | None = None,
-                resolved: ResolvedScenario | None = None) -> PreparedRun:
+                resolved: ResolvedScenario | None = None, dynamics: str = "auto",
+                xd: np.ndarray | None = None) -> PreparedRun:
     """Unpack one run into flat arrays (validating the combination of model, design and scenario).
+
+    ``dynamics`` selects the plant's compiled model-A dynamics (:func:`manipctl.dynamics.codegen.dynamics_kernels`:
+    ``'auto'``, ``'expanded'``, ``'unrolled'`` or ``'recursive'``); every choice simulates the same plant
+    (to round-off). ``xd`` (n_samples, 4, N), C-contiguous float64, is the desired trajectory on the run's
+    control samples if the caller already has it (batches share one; it is not copied).
 
     Raises
     ------
     ConfigError
-        Naming the scenario field or the design's arrays that do not fit.
+        Naming the scenario field or the design's arrays that do not fit, or an unknown ``dynamics``.
     """
     traj = thesis_move(model.n) if trajectory is None else trajectory
     if traj.n != model.n:
@@ -486,7 +554,8 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     plant_model = model if scenario.parameter_scale is None else build_model(rs.plant_robot, model.gravity_form)
     h = scenario.step
     tc = rs.ratio * h
-    xd = np.ascontiguousarray(sample_grid(traj, tc, rs.n_samples))
+    if xd is None:
+        xd = np.ascontiguousarray(sample_grid(traj, tc, rs.n_samples), dtype=np.float64)
     if controller_arrays is None:
         controller_arrays = design.controller_arrays(rs.sample_times, rs.coordinator_times, traj)
     _ca_check(controller_arrays, n, rs.n_samples, rs.n_coord)
@@ -495,7 +564,8 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     mot = motor_table(plant_model.motors)
     if rs.initial_state is None:
         q0 = xd[0, 0].copy()
-        x0a = plant_model.stack_state(q0, np.zeros(n), plant_model.equilibrium_current(q0, scenario.payload))
+        # the plant's static holding currents K_r^{-1} G(q0) (IntegratedModel.equilibrium_current), from p1
+        x0a = plant_model.stack_state(q0, np.zeros(n), recursive_gravity(p1, q0) / plant_model.motors.K_r)
     else:
         x0a = rs.initial_state.copy()
     plant = PLANT_A if rs.perturbation is None else PLANT_B
@@ -506,11 +576,16 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
                   np.array(p2.inertia_origin), int(rs.change_tick), mot, E, bool(factored), _GL_NODES, _GL_WEIGHTS)
     vlim = np.full(n, np.inf) if rs.voltage_limit is None else np.ascontiguousarray(rs.voltage_limit, float)
     quant = np.zeros(n) if rs.quantization is None else np.ascontiguousarray(rs.quantization, float)
-    run_args = (np.ascontiguousarray(x0a, float), float(h), int(rs.ratio), int(rs.n_samples), int(rs.cratio),
-                vlim, np.ascontiguousarray(rs.noise), quant, bool(scenario.delay), int(scenario.seed),
-                float(scenario.divergence_error), float(rs.divergence_velocity), float(rs.divergence_current), xd)
+    run_args = _normalised((np.ascontiguousarray(x0a, float), float(h), int(rs.ratio), int(rs.n_samples),
+                            int(rs.cratio), vlim, np.ascontiguousarray(rs.noise), quant, bool(scenario.delay),
+                            int(scenario.seed), float(scenario.divergence_error), float(rs.divergence_velocity),
+                            float(rs.divergence_current))) + (xd,)  # xd: shared, not copied
+    kern = dynamics_kernels(p1, dynamics)
+    P1 = kern.pack(p1)
+    P2 = kern.pack(p2) if rs.change_tick >= 0 else P1.copy()
     return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
-                       x0a=x0a, plant_args=_normalised(plant_args), run_args=_normalised(run_args))
+                       x0a=x0a, plant_args=_normalised(plant_args), run_args=run_args,
+                       kernels=kern, dyn_args=(kern.accel, P1, P2))
 
 
 def _divergence_text(status: np.ndarray, value: float, h: float, joints: tuple[str, ...], rs) -> tuple[str, float]:
@@ -534,7 +609,7 @@ def _divergence_text(status: np.ndarray, value: float, h: float, joints: tuple[s
 
 
 def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, scenario: Scenario,
-             trajectory: Trajectory | None = None) -> SimResult:
+             trajectory: Trajectory | None = None, *, dynamics: str = "auto") -> SimResult:
     """Simulate one closed-loop run (sampled-data loop, compiled; see the module docstring).
 
     Parameters
@@ -547,6 +622,10 @@ def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, 
     scenario : Scenario
     trajectory : Trajectory, optional
         Desired motion; default :func:`manipctl.trajectory.thesis_move`.
+    dynamics : {'auto', 'expanded', 'unrolled', 'recursive'}
+        Compiled plant dynamics of the model-A hot path (:func:`manipctl.dynamics.codegen.dynamics_kernels`;
+        ``'auto'``: closed forms generated for the robot's geometry, cached on disk). The choice changes
+        the speed, not the plant (the kernels agree to round-off).
 
     Returns
     -------
@@ -561,7 +640,7 @@ def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, 
         If the compiled loop itself fails.
     """
     model = as_model(model_or_robot)
-    prep = prepare_run(model, design, scenario, trajectory)
+    prep = prepare_run(model, design, scenario, trajectory, dynamics=dynamics)
     rs = prep.resolved
     n = model.n
     log = np.zeros((rs.n_samples, len(LOG_VARS), n))
@@ -616,6 +695,8 @@ def _run_attrs(rs: ResolvedScenario, prep: PreparedRun, design) -> dict[str, Any
         "ticks_per_sample": rs.ratio,
         "coordinator_period": (rs.cratio * rs.ratio * rs.scenario.step) if rs.cratio else 0.0,
         "plant": "model A" if rs.perturbation is None else "model B (factorised, perturbed)",
+        "dynamics_kernels": ("recursive" if rs.perturbation is not None or prep.kernels is None
+                             else prep.kernels.method),
         "payload": rs.scenario.payload,
         "delay": int(rs.scenario.delay),
         "trajectory": prep.trajectory.describe(),

@@ -2,9 +2,16 @@
 RK4 with a held input, the acceleration sensor, and a counter-based Gaussian noise source.
 
 Everything here is ``@njit(cache=True)``, fastmath off, and works on flat float64 arrays that the engine
-allocates once per run (no allocation in the per-step path, except the scratch buffer that
-:func:`manipctl.dynamics.recursive.rnea_directional_kernel` allocates per call, used only by the
-factorised model B of the perturbation study).
+allocates once per run (no allocation in the per-step path).
+
+Two model-A paths
+-----------------
+* :func:`rk4_step_a` -- the hot path of the engine: the joint acceleration comes from a compiled
+  dynamics callback ``accel(P, mot, x, qdd)`` of :mod:`manipctl.dynamics.codegen` (generated closed
+  forms for the robot's geometry, or the recursive kernels behind the same signature) with the
+  parameter vector ``P`` of the true plant;
+* :func:`accel_a`, :func:`rhs_a` and :func:`rk4_step` -- the same model on the recursive kernels of
+  :mod:`manipctl.dynamics.recursive` (the factorised model B always uses these).
 
 Flat data
 ---------
@@ -39,7 +46,8 @@ import math
 import numpy as np
 from numba import njit, uint64
 
-from manipctl.dynamics.recursive import dynamics_terms, rnea_directional_kernel
+from manipctl.dynamics.jitcache import keyed_all
+from manipctl.dynamics.recursive import data_ptr, dynamics_terms, rnea_directional_kernel
 
 __all__ = [
     "MOT_BR",
@@ -62,6 +70,7 @@ __all__ = [
     "rhs_a",
     "rhs_b_factorised",
     "rk4_step",
+    "rk4_step_a",
 ]
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
@@ -415,6 +424,57 @@ def rk4_step(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weigh
     return True
 
 
+@njit(**_JIT_INLINE)
+def _stage_a(accel, p_P, p_mot, mot, xs, u, k, qdd):
+    """Model-A right-hand side at ``xs`` into ``k`` (3N,) with the acceleration from ``accel``."""
+    n = qdd.shape[0]
+    if not accel(p_P, p_mot, data_ptr(xs), data_ptr(qdd)):
+        return False
+    for i in range(n):
+        k[3 * i] = xs[3 * i + 1]
+        k[3 * i + 1] = qdd[i]
+        k[3 * i + 2] = (u[i] - mot[MOT_RA, i] * xs[3 * i + 2] - mot[MOT_KB, i] * xs[3 * i + 1]) / mot[MOT_LA, i]
+    return True
+
+
+@njit(**_JIT_INLINE)
+def rk4_step_a(accel, p_P, mot, x, u, h, k1_ready, k1, k2, k3, k4, xt, qdd):
+    """One classical RK4 step of model A, ``x`` (3N,) advanced in place with ``u`` (N,) held.
+
+    ``accel`` is a dynamics callback (:data:`manipctl.dynamics.codegen.ACCEL_SIG`) and ``p_P`` the data
+    pointer of its parameter vector (:func:`manipctl.dynamics.recursive.data_ptr`); ``mot`` the (8, N)
+    motor table. With ``k1_ready`` the mechanical rows of ``k1``
+    already hold ``(qd, qdd)`` at ``x`` (the engine's acceleration sensor computed them). ``k1 .. k4``,
+    ``xt`` (3N,) and ``qdd`` (N,) are scratch. Returns False if H lost positive definiteness at a stage.
+    Same arithmetic as :func:`rk4_step` on :func:`rhs_a`.
+    """
+    n = qdd.shape[0]
+    m = x.shape[0]
+    hh = 0.5 * h
+    p_mot = data_ptr(mot)
+    if k1_ready:
+        for i in range(n):
+            k1[3 * i + 2] = (u[i] - mot[MOT_RA, i] * x[3 * i + 2] - mot[MOT_KB, i] * x[3 * i + 1]) / mot[MOT_LA, i]
+    elif not _stage_a(accel, p_P, p_mot, mot, x, u, k1, qdd):
+        return False
+    for r in range(m):
+        xt[r] = x[r] + hh * k1[r]
+    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k2, qdd):
+        return False
+    for r in range(m):
+        xt[r] = x[r] + hh * k2[r]
+    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k3, qdd):
+        return False
+    for r in range(m):
+        xt[r] = x[r] + h * k3[r]
+    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k4, qdd):
+        return False
+    h6 = h / 6.0
+    for r in range(m):
+        x[r] = x[r] + h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r])
+    return True
+
+
 # ------------------------------------------------------------------------------------------------
 # measurement noise: counter-based (stateless) standard normals
 # ------------------------------------------------------------------------------------------------
@@ -445,3 +505,6 @@ def gauss(seed, sample, channel):
 def quantize(v, res):
     """Encoder reading ``res * floor(v / res + 1/2)`` (res > 0)."""
     return res * math.floor(v / res + 0.5)
+
+
+keyed_all(globals())

@@ -1,0 +1,499 @@
+"""manipctl against its peers: one closed-loop run of puma3 and puma560, batches, compile and start-up.
+
+    .venv/bin/python benchmarks/run.py                 # what `make bench` runs; writes benchmarks/results.json
+    .venv/bin/python benchmarks/run.py --quick         # fewer repetitions, no cold-compile measurement
+
+The scenario (issue 6): a 5 s run, control period 1 ms, one RK4 step of 1 ms per sample, plant model A
+(links + reflected rotor inertia + viscous friction + armature circuit), payload 10 kg, the `local`
+decentralized robust controller (puma3: ``DesignOptions(controller="local", bounds="ratio",
+error_scaling=100.0, boundary_layer="sampled")``; puma560: ``"local"`` on the default 0.5 rad cycloidal
+move). What is timed (medians over repetitions in this one run):
+
+* ``manipctl_ms``: the compiled closed loop of :func:`manipctl.simulation.simulate` (its
+  ``SimResult.wall_time_s``: measurement, controller, ZOH, RK4, logging of every sample);
+  ``manipctl_simulate_ms`` is the whole ``simulate()`` call (flat-array preparation, the design's
+  schedules, the xarray result) and ``manipctl_recursive_ms`` the same loop on the general recursive
+  kernels instead of the generated closed forms;
+* ``pinocchio_loop_ms``: the same plant and the same control law (the design's arrays, sampled and
+  held, acceleration-sensor reading) in a Python RK4 loop over ``pin.aba`` (``model.armature = J_r``);
+* ``rtb_loop_ms``: the same with the Robotics Toolbox's ``accel`` (if it is installed);
+* ``mujoco_rollout_ms`` / ``mujoco_step_loop_ms``: MuJoCo has no motor states: the arm (same inertials,
+  ``armature = J_r``, ``damping = B_r``) under PD + gravity compensation (position and velocity actuators,
+  body ``gravcomp``), RK4 at 1 ms, in ``mujoco.rollout`` (C loop) and in an ``mj_step`` Python loop.
+
+Checks: the Pinocchio and toolbox loops must reproduce manipctl's joint trajectory (max |dq| over all
+samples <= 1e-9 rad: same plant, same law, only round-off differs), MuJoCo's must reproduce the same
+torque-level system integrated with Pinocchio (<= 1e-9 rad), and manipctl's 1 ms run must agree with a
+0.1 ms reference run of the same scenario to <= 1e-4 rad (``max_abs_dev_rad``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pickle
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import peers  # noqa: E402
+
+PAYLOAD = 10.0
+DURATION = 5.0
+STEP = 1e-3
+#: Peers simulate the same plant and law: only round-off separates the trajectories.
+AGREE_RAD = 1e-9
+#: The issue's accuracy requirement against the 0.1 ms reference.
+ACCURACY_RAD = 1e-4
+TARGETS = {"puma3": {"manipctl_ms": 3.0, "pinocchio": 50.0, "mujoco": 10.0},
+           "puma560": {"pinocchio": 10.0, "mujoco": 3.0}, "batch_per_s": 3000.0, "start_s": 2.0,
+           "batch_rss_mib": 2048.0}
+
+
+def _median_time(fn, reps: int) -> tuple[float, list[float], object]:
+    out = None
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)), ts, out
+
+
+def machine() -> str:
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = ""
+    try:
+        kb = int(next(ln for ln in Path("/proc/meminfo").read_text().splitlines() if ln.startswith("MemTotal")).split()[1])
+        mem = f", {kb / 2**20:.0f} GiB RAM"
+    except (OSError, StopIteration, ValueError):
+        pass
+    return f"{cpu}, {os.cpu_count()} cores{mem}, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def versions() -> dict:
+    import numba
+
+    out = {"numpy": np.__version__, "numba": numba.__version__}
+    for mod, name in (("pinocchio", "pinocchio"), ("mujoco", "mujoco"), ("roboticstoolbox", "roboticstoolbox")):
+        try:
+            m = __import__(mod)
+            out[name] = getattr(m, "__version__", "?")
+        except Exception:  # noqa: BLE001 - an optional peer
+            out[name] = None
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+def build_designs(log):
+    from manipctl.design import design_for_robot
+    from manipctl.design.api import default_trajectory
+    from manipctl.design.options import DesignOptions
+
+    t0 = time.perf_counter()
+    b3 = design_for_robot("puma3", DesignOptions(controller="local", bounds="ratio", error_scaling=100.0,
+                                                 boundary_layer="sampled"))
+    b3lin = design_for_robot("puma3", DesignOptions(controller="linear"), decomposition=b3.decomposition)
+    log(f"puma3 designs built in {time.perf_counter() - t0:.1f} s (local certificate holds: "
+        f"{b3.design.certificate.holds})")
+    t0 = time.perf_counter()
+    traj6 = default_trajectory(6)
+    try:
+        b6 = design_for_robot("puma560", "local", trajectory=traj6)
+        log(f"puma560 local design built in {time.perf_counter() - t0:.1f} s (certificate holds: "
+            f"{b6.design.certificate.holds})")
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        log(f"puma560 local design FAILED: {exc}")
+        b6 = None
+    return b3, b3lin, b6, traj6
+
+
+def case(name, bundle, design, traj, reps, log, with_rtb=True):
+    """Time manipctl and the peers on one robot; returns the results dict of the case."""
+    from manipctl.dynamics.params import rigid_body_params
+    from manipctl.dynamics.recursive import bias
+    from manipctl.simulation import Scenario, simulate
+    from manipctl.simulation.engine import prepare_run
+
+    model = bundle.model
+    n = model.n
+    sc = Scenario(payload=PAYLOAD, duration=DURATION, step=STEP, control_period=STEP)
+    res = {"n_joints": n, "controller": design.controller, "payload_kg": PAYLOAD, "duration_s": DURATION,
+           "step_s": STEP}
+    # ---- manipctl (warm up: compile or load the caches; not timed)
+    r = simulate(model, design, sc, traj)
+    if r.status != "ok":
+        log(f"{name}: manipctl run status {r.status}: {r.message}")
+    walls, totals = [], []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        r = simulate(model, design, sc, traj)
+        totals.append(time.perf_counter() - t0)
+        walls.append(r.wall_time_s)
+    res["manipctl_ms"] = 1e3 * float(np.median(walls))
+    res["manipctl_min_ms"] = 1e3 * float(np.min(walls))
+    res["manipctl_simulate_ms"] = 1e3 * float(np.median(totals))
+    prep = prepare_run(model, design, sc, traj)
+    res["dynamics_kernels"] = prep.kernels.method
+    res["dynamics_params"] = prep.kernels.n_params
+    q_m = np.asarray(r["q"])
+    simulate(model, design, sc, traj, dynamics="recursive")
+    rw = [simulate(model, design, sc, traj, dynamics="recursive").wall_time_s for _ in range(max(3, reps // 3))]
+    res["manipctl_recursive_ms"] = 1e3 * float(np.median(rw))
+    # ---- accuracy against the 0.1 ms reference of the same scenario
+    ref = simulate(model, design, sc.with_(step=STEP / 10), traj)
+    res["max_abs_dev_rad"] = float(np.abs(q_m - np.asarray(ref["q"])).max())
+    res["max_tracking_error_rad"] = float(np.abs(q_m - np.asarray(r.dataset["q_d"].values)).max())
+    # ---- peers on model A with the same law
+    p = rigid_body_params(prep.plant_model.robot, PAYLOAD)
+    mot = peers.motor_arrays(prep.plant_model)
+    law = peers.make_law(prep.ca)
+    ns = prep.resolved.n_samples
+    pm = peers.pinocchio_model(p, mot["Jr"])
+    t, _, (xf, Q) = _median_time(lambda: peers.pinocchio_model_a_loop(pm, mot, prep.x0a, prep.xd, law, STEP, ns),
+                                 max(3, reps // 4))
+    res["pinocchio_loop_ms"] = 1e3 * t
+    res["pinocchio_vs_manipctl_max_dq_rad"] = float(np.abs(Q - q_m).max())
+    t_law, _, _ = _median_time(lambda: [law(k, np.zeros(3 * n)) for k in range(ns - 1)], 3)
+    res["peer_law_share_ms"] = 1e3 * t_law
+    if with_rtb and versions().get("roboticstoolbox"):
+        try:
+            rob = peers.rtb_robot(p, prep.plant_model)
+            t, _, (xr, Qr) = _median_time(lambda: peers.rtb_model_a_loop(rob, mot, prep.x0a, prep.xd, law, STEP, ns), 2)
+            res["rtb_loop_ms"] = 1e3 * t
+            res["rtb_vs_manipctl_max_dq_rad"] = float(np.abs(Qr - q_m).max())
+        except Exception as exc:  # noqa: BLE001 - optional peer
+            log(f"{name}: Robotics Toolbox peer failed: {exc}")
+    # ---- MuJoCo: torque level (no motor states), PD + gravity compensation
+    try:
+        q0 = prep.xd[0, 0].copy()
+        M, _ = bias(p, q0, np.zeros(n))
+        H = np.diag(M) + mot["Jr"]
+        w = 20.0  # rad/s, critically damped on the diagonal inertia at q0
+        kp, kv = H * w * w, 2.0 * H * w
+        nst = ns - 1
+        ctrl = np.ascontiguousarray(np.concatenate([prep.xd[:nst, 0], prep.xd[:nst, 1]], axis=1))
+        mm, md, s0 = peers.mujoco_setup(peers.mjcf(p, mot["Jr"], mot["Br"], kp, kv, STEP), q0)
+        peers.mujoco_rollout(mm, md, s0, ctrl)
+        t, _, (Qm, _) = _median_time(lambda: peers.mujoco_rollout(mm, md, s0, ctrl), reps)
+        res["mujoco_rollout_ms"] = 1e3 * t
+        t, _, (Qs, _) = _median_time(lambda: peers.mujoco_step_loop(mm, md, s0, ctrl), max(3, reps // 3))
+        res["mujoco_step_loop_ms"] = 1e3 * t
+        Qp, _ = peers.pinocchio_torque_loop(pm, mot["Br"], kp, kv, q0, prep.xd[:nst, 0], prep.xd[:nst, 1], STEP)
+        res["mujoco_vs_pinocchio_torque_max_dq_rad"] = float(np.abs(Qm - Qp).max())
+        res["mujoco_step_vs_rollout_max_dq_rad"] = float(np.abs(Qs - Qm).max())
+        res["torque_level_max_tracking_error_rad"] = float(np.abs(Qp - prep.xd[1:, 0]).max())
+    except Exception as exc:  # noqa: BLE001 - optional peer
+        log(f"{name}: MuJoCo peer failed: {exc}")
+    for key in ("pinocchio_loop_ms", "rtb_loop_ms", "mujoco_rollout_ms", "mujoco_step_loop_ms"):
+        if key in res:
+            res[key.replace("_ms", "_ratio")] = res[key] / res["manipctl_ms"]
+    return res
+
+
+# ------------------------------------------------------------------------------------------------
+def batch_scenarios(model, n_scen: int, seed: int = 0):
+    from manipctl.simulation import ParameterScale, Scenario
+
+    rng = np.random.default_rng(seed)
+    base = Scenario(duration=DURATION, step=STEP, control_period=STEP)
+    pays = rng.uniform(0.0, 20.0, n_scen)
+    scales = rng.uniform(0.9, 1.1, (n_scen, model.n))
+    return [base.with_(payload=float(pays[s]), parameter_scale=ParameterScale(link_mass=tuple(scales[s])))
+            for s in range(n_scen)]
+
+
+def batch(bundle, design, n_scen, reps, log):
+    import numba
+
+    from manipctl.simulation import simulate_batch
+
+    model = bundle.model
+    scs = batch_scenarios(model, n_scen)
+    simulate_batch(model, design, scs[:4])  # warm-up (cache load)
+    out = {"n_scenarios": n_scen, "scenario": "puma3 local, 5 s at 1 ms, payload U(0, 20) kg x link-mass scale U(0.9, 1.1)"}
+    n_threads = numba.config.NUMBA_NUM_THREADS
+    for threads in (1, n_threads):
+        numba.set_num_threads(threads)
+        ts = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            rows = simulate_batch(model, design, scs)
+            ts.append(time.perf_counter() - t0)
+        t = float(np.median(ts))
+        key = "single_thread_scenarios_per_s" if threads == 1 else "scenarios_per_s"
+        out[key] = n_scen / t
+        out[f"seconds_{threads}_threads"] = t
+        out["threads"] = threads
+        bad = sum(r["status"] != "ok" for r in rows)
+        if bad:
+            log(f"batch: {bad} of {n_scen} scenarios diverged")
+    numba.set_num_threads(n_threads)
+    out["parallel_speedup"] = out["scenarios_per_s"] / out["single_thread_scenarios_per_s"]
+    return out
+
+
+_MEM_SCRIPT = r"""
+import pickle, resource, sys, time
+sys.path.insert(0, {here!r})
+import run
+from manipctl.simulation import simulate_batch
+model, design = pickle.load(open({path!r}, "rb"))
+scs = run.batch_scenarios(model, {n})
+t0 = time.perf_counter()
+rows = simulate_batch(model, design, scs)
+t = time.perf_counter() - t0
+ok = sum(r["status"] == "ok" for r in rows)
+print(len(rows), ok, t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+_START_SCRIPT = r"""
+import time
+t0 = time.perf_counter()
+import pickle
+from manipctl.simulation import Scenario, simulate
+t1 = time.perf_counter()
+model, design = pickle.load(open({path!r}, "rb"))
+r = simulate(model, design, Scenario(payload={payload}, duration={duration}, step={step}, control_period={step}))
+t2 = time.perf_counter()
+print(t1 - t0, t2 - t1, r.status)
+"""
+
+
+def _subprocess(code: str, env=None) -> tuple[float, str]:
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=False)
+    wall = time.perf_counter() - t0
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr.strip() else "subprocess failed")
+    return wall, out.stdout.strip().splitlines()[-1]
+
+
+def start_up(bundle, design, cold: bool, log) -> dict:
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "design.pkl")
+        with open(path, "wb") as fh:
+            pickle.dump((bundle.model, design), fh)
+        code = _START_SCRIPT.format(path=path, payload=PAYLOAD, duration=DURATION, step=STEP)
+        walls = []
+        for _ in range(3):
+            wall, line = _subprocess(code)
+            imp, first, status = line.split()
+            walls.append((wall, float(imp), float(first)))
+        walls.sort()
+        wall, imp, first = walls[1]
+        out.update({"second_process_total_s": wall, "second_process_import_s": imp,
+                    "second_process_first_simulate_s": first})
+        if cold:
+            env = dict(os.environ)
+            env["NUMBA_CACHE_DIR"] = os.path.join(tmp, "numba-cache")
+            env["MANIPCTL_CACHE_DIR"] = os.path.join(tmp, "manipctl-cache")
+            log("cold compile: a process with empty numba and codegen caches (takes a while) ...")
+            wall, line = _subprocess(code, env)
+            imp, first, status = line.split()
+            out.update({"cold_process_total_s": wall, "cold_first_simulate_s": float(first)})
+            wall, line = _subprocess(code, env)
+            imp, first, status = line.split()
+            out.update({"cold_then_warm_total_s": wall, "cold_then_warm_first_simulate_s": float(first)})
+    return out
+
+
+def memory(bundle, design, n_scen: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "design.pkl")
+        with open(path, "wb") as fh:
+            pickle.dump((bundle.model, design), fh)
+        wall, line = _subprocess(_MEM_SCRIPT.format(here=str(HERE), path=path, n=n_scen))
+    n_rows, ok, t, rss_kb = line.split()
+    return {"n_scenarios": int(n_rows), "ok": int(ok), "batch_seconds": float(t), "peak_rss_mib": int(rss_kb) / 1024.0}
+
+
+# ------------------------------------------------------------------------------------------------
+def table(results: dict) -> str:
+    rows = [("manipctl (compiled loop, generated kernels)", "manipctl_ms", None),
+            ("manipctl simulate() end to end", "manipctl_simulate_ms", None),
+            ("manipctl, recursive kernels", "manipctl_recursive_ms", None),
+            ("Pinocchio `aba`, Python RK4 loop", "pinocchio_loop_ms", "pinocchio_loop_ratio"),
+            ("Robotics Toolbox `accel`, Python RK4 loop", "rtb_loop_ms", "rtb_loop_ratio"),
+            ("MuJoCo `mj_step` RK4, Python loop (no motor states)", "mujoco_step_loop_ms", "mujoco_step_loop_ratio"),
+            ("MuJoCo `rollout`, C loop (no motor states)", "mujoco_rollout_ms", "mujoco_rollout_ratio")]
+    lines = ["| method | puma3 5 s run | x manipctl | puma560 5 s run | x manipctl |",
+             "| --- | ---: | ---: | ---: | ---: |"]
+    for label, key, rkey in rows:
+        cells = [label]
+        for robot in ("puma3", "puma560"):
+            r = results.get(robot) or {}
+            v = r.get(key)
+            cells.append("-" if v is None else f"{v:,.2f} ms" if v < 100 else f"{v:,.0f} ms")
+            rv = r.get(rkey) if rkey else None
+            cells.append("-" if rv is None else f"{rv:,.1f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def verdicts(res: dict) -> list[str]:
+    out = []
+    p3, p6, b = res.get("puma3", {}), res.get("puma560") or {}, res.get("batch", {})
+
+    def v(ok, text):
+        out.append(("MET     " if ok else "NOT MET ") + text)
+
+    T = TARGETS
+    if p3:
+        v(p3["manipctl_ms"] <= T["puma3"]["manipctl_ms"], f"puma3 run {p3['manipctl_ms']:.2f} ms <= 3 ms")
+        v(p3.get("pinocchio_loop_ratio", 0) >= 50, f"puma3 {p3.get('pinocchio_loop_ratio', 0):.0f}x Pinocchio loop >= 50x")
+        v(p3.get("mujoco_rollout_ratio", 0) >= 10, f"puma3 {p3.get('mujoco_rollout_ratio', 0):.1f}x MuJoCo rollout >= 10x")
+        v(p3["max_abs_dev_rad"] <= ACCURACY_RAD, f"puma3 accuracy {p3['max_abs_dev_rad']:.2e} rad <= 1e-4 rad vs 0.1 ms")
+    if p6:
+        v(p6.get("pinocchio_loop_ratio", 0) >= 10, f"puma560 {p6.get('pinocchio_loop_ratio', 0):.0f}x Pinocchio loop >= 10x")
+        v(p6.get("mujoco_rollout_ratio", 0) >= 3, f"puma560 {p6.get('mujoco_rollout_ratio', 0):.1f}x MuJoCo rollout >= 3x")
+        v(p6["max_abs_dev_rad"] <= ACCURACY_RAD, f"puma560 accuracy {p6['max_abs_dev_rad']:.2e} rad <= 1e-4 rad")
+    if b:
+        v(b["scenarios_per_s"] >= T["batch_per_s"], f"batch {b['scenarios_per_s']:,.0f} scenarios/s >= 3,000/s "
+          f"(single thread {b['single_thread_scenarios_per_s']:,.0f}/s, speed-up {b['parallel_speedup']:.2f})")
+    m = res.get("memory", {})
+    if m:
+        v(m["peak_rss_mib"] <= T["batch_rss_mib"], f"10,000-scenario batch peak RSS {m['peak_rss_mib']:.0f} MiB < 2 GiB")
+    s = res.get("startup", {})
+    if s:
+        v(s["second_process_total_s"] <= T["start_s"], f"second process: first simulation done {s['second_process_total_s']:.2f} s "
+          f"after launch (imports {s['second_process_import_s']:.2f} s, first simulate {s['second_process_first_simulate_s']:.2f} s)")
+    for robot, r in (("puma3", p3), ("puma560", p6)):
+        for key in ("pinocchio_vs_manipctl_max_dq_rad", "rtb_vs_manipctl_max_dq_rad", "mujoco_vs_pinocchio_torque_max_dq_rad"):
+            if key in r:
+                v(r[key] <= AGREE_RAD, f"{robot} same trajectory: {key} = {r[key]:.1e} rad <= {AGREE_RAD:g}")
+    return out
+
+
+_README = """## Performance
+
+`make bench` (`benchmarks/run.py`) builds the same arm in each available peer, checks that every peer
+simulates the same trajectory, times each over several repetitions in one run and writes
+`benchmarks/results.json`. Scenario: a 5 s run, 1 ms control period, one RK4 step of 1 ms per sample,
+plant model A (links, reflected rotor inertia, viscous friction and the armature circuit), payload
+10 kg, the `local` decentralized robust controller. Medians; "x manipctl" is the peer's time over
+manipctl's compiled loop.
+
+Machine: {machine}; {versions}.
+
+{table}
+
+* **Same trajectory.** The Pinocchio and Robotics Toolbox loops run manipctl's plant *and* its control
+  law (the design's arrays, sampled and held, with the acceleration-sensor reading): their joint
+  trajectories equal manipctl's to {agree_pin:.0e} rad (largest |dq| over all samples). MuJoCo has no
+  motor states: it runs the same arm (inertials, `armature = J_r`, `damping = B_r`) under PD + gravity
+  compensation (actuators and body `gravcomp`) and reproduces that torque-level system integrated with
+  Pinocchio to {agree_mj:.0e} rad. Of the Pinocchio loop's {pin3:.0f} ms, {law3:.0f} ms are the control law
+  in numpy.
+* **Accuracy.** manipctl's 1 ms run agrees with a 0.1 ms reference run of the same scenario to
+  {dev3:.1e} rad (puma3) and {dev6:.1e} rad (puma560), well inside the 1e-4 rad requirement.
+* **How.** The hot path is one compiled loop: measurement, controller, ZOH and RK4 run on borrowed
+  array views (no reference counting per step), and the plant's joint acceleration comes from a C
+  callback generated for the robot's geometry (`manipctl.dynamics.codegen`): sympy closed forms of
+  M(q) and the bias (puma3: the expanded regressor over {np3} grouped inertial parameters; puma560: the
+  unrolled Newton-Euler / composite-rigid-body recursion), with the inertial parameters as runtime
+  inputs, so payloads and parameter scalings reuse one compiled kernel. The general recursive kernels
+  remain the fallback and the reference (`simulate(..., dynamics="recursive")`:
+  {rec3:.1f} ms / {rec6:.1f} ms).
+* **Batches.** `simulate_batch` of {nb:,} puma3 scenarios (payload and link-mass scale sampled),
+  metrics only: {bps:,.0f} scenarios/s on {bthreads} threads, {bps1:,.0f}/s on one thread
+  (parallel speed-up {bsp:.2f}); 10,000 scenarios peak at {rss:.0f} MiB resident.
+* **Start-up.** numba's compiled code and the generated kernels are cached on disk. A new process
+  with a saved design has its first 5 s simulation done {st_total:.2f} s after launch ({st_imp:.2f} s of it
+  importing, {st_first:.2f} s the first `simulate`); with empty caches the first `simulate` compiles
+  for {cold}.
+"""
+
+
+def readme_section(res: dict) -> str:
+    p3, p6, b, m, s = res["puma3"], res.get("puma560") or {}, res["batch"], res["memory"], res["startup"]
+    v = res["versions"]
+    vers = ", ".join(f"{k} {val}" for k, val in v.items() if val)
+    cold = f"{s['cold_first_simulate_s']:.0f} s" if "cold_first_simulate_s" in s else "(not measured in this run)"
+    return _README.format(
+        machine=res["machine"], versions=vers, table=table(res),
+        agree_pin=max(p3.get("pinocchio_vs_manipctl_max_dq_rad", 0), p6.get("pinocchio_vs_manipctl_max_dq_rad", 0),
+                      p3.get("rtb_vs_manipctl_max_dq_rad", 0), p6.get("rtb_vs_manipctl_max_dq_rad", 0), 1e-16),
+        agree_mj=max(p3.get("mujoco_vs_pinocchio_torque_max_dq_rad", 0),
+                     p6.get("mujoco_vs_pinocchio_torque_max_dq_rad", 0), 1e-16),
+        pin3=p3.get("pinocchio_loop_ms", float("nan")), law3=p3.get("peer_law_share_ms", float("nan")),
+        dev3=p3["max_abs_dev_rad"], dev6=p6.get("max_abs_dev_rad", float("nan")),
+        rec3=p3["manipctl_recursive_ms"], rec6=p6.get("manipctl_recursive_ms", float("nan")),
+        np3=p3.get("dynamics_params", "?"), nb=b["n_scenarios"], bps=b["scenarios_per_s"], bthreads=b["threads"], bps1=b["single_thread_scenarios_per_s"],
+        bsp=b["parallel_speedup"], rss=m["peak_rss_mib"], st_total=s["second_process_total_s"],
+        st_imp=s["second_process_import_s"], st_first=s["second_process_first_simulate_s"], cold=cold)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions, no cold-compile measurement")
+    ap.add_argument("--reps", type=int, default=None, help="repetitions of the fast timings (default 21)")
+    ap.add_argument("--batch", type=int, default=1000, help="scenarios in the timed batch (default 1000)")
+    ap.add_argument("--memory-batch", type=int, default=10000, help="scenarios in the memory batch (default 10000)")
+    ap.add_argument("--no-cold", action="store_true", help="skip the cold-compile measurement")
+    ap.add_argument("--no-rtb", action="store_true", help="skip the Robotics Toolbox (slowest peer)")
+    ap.add_argument("--json", default=str(HERE / "results.json"), help="output file")
+    ap.add_argument("--readme", default=str(HERE / "README_SECTION.md"), help="README 'Performance' section")
+    args = ap.parse_args(argv)
+    reps = args.reps or (7 if args.quick else 21)
+
+    def log(msg):
+        sys.stdout.write(msg + "\n")
+        sys.stdout.flush()
+
+    results = {"machine": machine(), "versions": versions(),
+               "note": "medians over repetitions in one run; *_ratio = peer time / manipctl_ms"}
+    log(f"machine: {results['machine']}")
+    b3, b3lin, b6, traj6 = build_designs(log)
+    log("puma3 ...")
+    results["puma3"] = case("puma3", b3, b3.design, None, reps, log, with_rtb=not args.no_rtb)
+    lin = case("puma3-linear", b3lin, b3lin.design, None, max(5, reps // 3), log, with_rtb=False)
+    results["puma3_linear"] = {k: lin[k] for k in ("manipctl_ms", "manipctl_simulate_ms", "manipctl_recursive_ms",
+                                                   "max_abs_dev_rad", "pinocchio_loop_ms", "pinocchio_loop_ratio",
+                                                   "pinocchio_vs_manipctl_max_dq_rad") if k in lin}
+    if b6 is not None:
+        log("puma560 ...")
+        results["puma560"] = case("puma560", b6, b6.design, traj6, reps, log, with_rtb=not args.no_rtb)
+    else:
+        results["puma560"] = None
+    log("batch ...")
+    results["batch"] = batch(b3, b3.design, args.batch if not args.quick else min(args.batch, 400), 3, log)
+    log("memory (10,000 scenarios, metrics only) ...")
+    results["memory"] = memory(b3, b3.design, args.memory_batch if not args.quick else 2000)
+    log("start-up ...")
+    results["startup"] = start_up(b3, b3.design, cold=not (args.quick or args.no_cold), log=log)
+    results["targets"] = TARGETS
+    results["verdicts"] = verdicts(results)
+    Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+    Path(args.readme).write_text(readme_section(results))
+    log("")
+    log(table(results))
+    log("")
+    b = results["batch"]
+    log(f"batch of {b['n_scenarios']} puma3 scenarios: {b['scenarios_per_s']:,.0f}/s on {b['threads']} threads, "
+        f"{b['single_thread_scenarios_per_s']:,.0f}/s on one (speed-up {b['parallel_speedup']:.2f})")
+    for line in results["verdicts"]:
+        log(line)
+    log(f"wrote {args.json} and {args.readme}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1004 @@
+"""Generated closed-form link dynamics for one robot geometry: numba C callbacks, cached on disk.
+
+The hot path of the simulator needs two things from the rigid-body dynamics at every RK4 stage: the
+mass matrix M(q) and the bias ``coriolis + gravity``, and from them the model-A joint acceleration.
+The recursive kernels of :mod:`manipctl.dynamics.recursive` compute them for any arm; this module
+writes *straight-line* numba source for one robot geometry instead (no loops, exact zeros of the D-H
+table folded away, shared subexpressions computed once), compiles it as numba ``cfunc`` callbacks and
+keeps the source and the compiled code on disk.
+
+Parameters stay runtime inputs
+------------------------------
+Only the geometry is baked into the code: the D-H table, the gravity vector and N (the cache key,
+:func:`geometry_key`). The inertial parameters -- per link ``pi_i = (m, h_x, h_y, h_z, I_xx, I_xy,
+I_xz, I_yy, I_yz, I_zz)`` with ``h = m c`` and the inertia about the frame origin, i.e. exactly
+:class:`~manipctl.dynamics.params.RigidBodyParams` -- enter through a parameter vector ``P``. Since
+the dynamics are linear in them, ``P = A pi`` for a constant matrix A written by the generator, and
+any payload, parameter scaling or sampled plant reuses the same compiled code (:meth:`DynamicsKernels.pack`).
+
+Two generation methods
+----------------------
+``"expanded"`` (N <= 3 with axis-aligned twists and gravity, by default)
+    sympy expands M and the bias into polynomials in ``c_i = cos(q_i + offset_i)``, ``s_i`` and
+    ``qd_i`` (reduced with ``s_i^2 = 1 - c_i^2``), whose coefficients are linear forms in pi: the
+    distinct forms (up to sign) are the *grouped parameters* ``P = A pi`` (a regressor in closed form).
+    For puma3 this is ~120 multiplications over 32 grouped parameters, the trig and velocity monomials
+    shared by common-subexpression elimination.
+``"unrolled"`` (larger N)
+    The Newton-Euler bias pass and the composite-rigid-body mass matrix of
+    :mod:`~manipctl.dynamics.recursive`, traced symbolically with ``P = pi`` and the D-H constants
+    folded in (``cos alpha = 0``, ``a = 0`` ... remove their terms), then common-subexpression
+    eliminated. The expanded polynomial of a 6-joint arm would have ~7,000 terms; the unrolled
+    recursion stays linear in N.
+
+``"recursive"`` is the fallback and the reference: the same C signatures around the general kernels of
+:mod:`~manipctl.dynamics.recursive` (``P`` then packs the flat rigid-body arrays). The tests in
+``tests/perf_kernels`` check that the generated kernels equal the recursive ones to round-off.
+
+C signatures (all arrays float64, C order, passed as pointers)
+---------------------------------------------------------------
+``accel(P, mot, x, qdd) -> bool``
+    Model-A joint acceleration ``qdd = H^{-1} (K_r i_a - B_r qd - coriolis - G)`` at the model-A
+    state ``x = (q, qd, i_a per joint)`` (3N,), with ``H = M + diag(J_r)`` and ``mot`` the (8, N)
+    motor table of :func:`manipctl.simulation.plant.motor_table` (rows J_r, B_r, K_r, ...). False if
+    H is not positive definite (then ``qdd`` is not written).
+``terms(P, q, qd, M, bias)``
+    ``M`` (N, N) and ``bias = coriolis + gravity`` (N,).
+
+Numerics
+--------
+Only the joint angles the dynamics depend on get ``sin``/``cos`` (libm; puma3: q_2, q_3). Sums and
+products are printed as balanced binary trees (short dependency chains: the kernels are latency-bound
+inside RK4) and compiled with ``fastmath={'contract'}`` (fused multiply-add allowed; no reassociation,
+no finite-math assumptions), so results differ from the recursive kernels by round-off only
+(``tests/perf_kernels``: < 1e-14 relative at random states).
+
+Disk cache
+----------
+Source files ``manipctl_dyn_<method>_<key>.py`` live in :func:`cache_dir` (``$MANIPCTL_CACHE_DIR``,
+else ``$XDG_CACHE_HOME/manipctl/codegen``, else ``~/.cache/manipctl/codegen``; a temporary directory
+if none is writable); numba caches their compiled code beside them (``__pycache__``) or under
+``NUMBA_CACHE_DIR``. The key hashes the geometry, the method, :data:`CODEGEN_VERSION` and this
+module's own source, so editing the generator regenerates. Files are written atomically (temporary
+file, then rename), so concurrent processes are safe. ``MANIPCTL_CODEGEN=0`` makes ``"auto"`` choose
+the recursive kernels.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import math
+import os
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import carray, types
+
+from manipctl.dynamics.jitcache import keyed_cfunc
+from manipctl.dynamics.params import RigidBodyParams
+from manipctl.dynamics.recursive import dynamics_terms
+from manipctl.errors import ConfigError
+
+__all__ = [
+    "ACCEL_SIG",
+    "CODEGEN_VERSION",
+    "METHODS",
+    "N_INERTIAL",
+    "TERMS_SIG",
+    "DynamicsKernels",
+    "cache_dir",
+    "clear_cache",
+    "dynamics_kernels",
+    "generate_source",
+    "geometry_key",
+    "inertial_vector",
+]
+
+#: Bump when the generated code's contract changes (the key also hashes this file's source).
+CODEGEN_VERSION = 1
+#: Inertial parameters per link, in this order: m, h_x, h_y, h_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz.
+N_INERTIAL = 10
+METHODS = ("auto", "expanded", "unrolled", "recursive")
+#: Largest N for which ``"auto"`` expands into polynomials (above: unrolled recursion).
+EXPANDED_MAX_JOINTS = 3
+#: Largest N for which ``"auto"`` generates code at all (above: recursive kernels).
+GENERATED_MAX_JOINTS = 12
+
+_PTR = types.CPointer(types.float64)
+#: ``accel(P, mot, x, qdd) -> bool`` (see the module docstring).
+ACCEL_SIG = types.boolean(_PTR, _PTR, _PTR, _PTR)
+#: ``terms(P, q, qd, M, bias)``.
+TERMS_SIG = types.void(_PTR, _PTR, _PTR, _PTR, _PTR)
+_CFUNC_OPTIONS = dict(nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
+# D-H trig values this close to 0 or +-1 are taken as exact (alpha = +-pi/2 stored as a float)
+_SNAP = 1e-12
+
+
+# ------------------------------------------------------------------------------------------------
+# parameters
+# ------------------------------------------------------------------------------------------------
+def inertial_vector(params: RigidBodyParams) -> np.ndarray:
+    """The inertial parameters pi (10 N,) of ``params`` in :data:`N_INERTIAL` order (I symmetrised)."""
+    n = params.n
+    Io = np.asarray(params.inertia_origin, float)
+    out = np.empty((n, N_INERTIAL))
+    out[:, 0] = params.mass
+    out[:, 1:4] = params.first_moment
+    out[:, 4] = Io[:, 0, 0]
+    out[:, 5] = 0.5 * (Io[:, 0, 1] + Io[:, 1, 0])
+    out[:, 6] = 0.5 * (Io[:, 0, 2] + Io[:, 2, 0])
+    out[:, 7] = Io[:, 1, 1]
+    out[:, 8] = 0.5 * (Io[:, 1, 2] + Io[:, 2, 1])
+    out[:, 9] = Io[:, 2, 2]
+    return out.ravel()
+
+
+def _recursive_pack(params: RigidBodyParams) -> np.ndarray:
+    n = params.n
+    return np.ascontiguousarray(np.concatenate([
+        [float(n)], np.asarray(params.dh, float).ravel(), params.mass, np.asarray(params.first_moment).ravel(),
+        np.asarray(params.inertia_origin).ravel(), params.gravity]), dtype=np.float64)
+
+
+# ------------------------------------------------------------------------------------------------
+# the recursive fallback behind the same C signatures
+# ------------------------------------------------------------------------------------------------
+def _accel_recursive(P, mot, x, out):
+    n = int(P[0])
+    flat = carray(P, (4 + 17 * n,))
+    dh = np.ascontiguousarray(flat[1:1 + 4 * n]).reshape((n, 4))
+    o = 1 + 4 * n
+    mass = np.ascontiguousarray(flat[o:o + n])
+    o += n
+    fm = np.ascontiguousarray(flat[o:o + 3 * n]).reshape((n, 3))
+    o += 3 * n
+    Io = np.ascontiguousarray(flat[o:o + 9 * n]).reshape((n, 3, 3))
+    o += 9 * n
+    grav = np.ascontiguousarray(flat[o:o + 3])
+    mt = carray(mot, (8, n))
+    xs = carray(x, (3 * n,))
+    q = np.empty(n)
+    qd = np.empty(n)
+    for i in range(n):
+        q[i] = xs[3 * i]
+        qd[i] = xs[3 * i + 1]
+    M = np.empty((n, n))
+    b = np.empty(n)
+    dynamics_terms(dh, mass, fm, Io, grav, q, qd, M, b)
+    r = np.empty(n)
+    for i in range(n):
+        M[i, i] += mt[0, i]
+        r[i] = mt[2, i] * xs[3 * i + 2] - mt[1, i] * qd[i] - b[i]
+    # Cholesky with reciprocal diagonal (as manipctl.simulation.plant.chol_factor)
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        dinv = 1.0 / math.sqrt(s)
+        L[j, j] = dinv
+        for i in range(j + 1, n):
+            t = M[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t * dinv
+    for i in range(n):
+        t = r[i]
+        for k in range(i):
+            t -= L[i, k] * r[k]
+        r[i] = t * L[i, i]
+    for i in range(n - 1, -1, -1):
+        t = r[i]
+        for k in range(i + 1, n):
+            t -= L[k, i] * r[k]
+        r[i] = t * L[i, i]
+    res = carray(out, (n,))
+    for i in range(n):
+        res[i] = r[i]
+    return True
+
+
+def _terms_recursive(P, q, qd, M, bias):
+    n = int(P[0])
+    flat = carray(P, (4 + 17 * n,))
+    dh = np.ascontiguousarray(flat[1:1 + 4 * n]).reshape((n, 4))
+    o = 1 + 4 * n
+    mass = np.ascontiguousarray(flat[o:o + n])
+    o += n
+    fm = np.ascontiguousarray(flat[o:o + 3 * n]).reshape((n, 3))
+    o += 3 * n
+    Io = np.ascontiguousarray(flat[o:o + 9 * n]).reshape((n, 3, 3))
+    o += 9 * n
+    grav = np.ascontiguousarray(flat[o:o + 3])
+    qa = np.ascontiguousarray(carray(q, (n,)))
+    qda = np.ascontiguousarray(carray(qd, (n,)))
+    Ma = np.empty((n, n))
+    ba = np.empty(n)
+    dynamics_terms(dh, mass, fm, Io, grav, qa, qda, Ma, ba)
+    Mo = carray(M, (n, n))
+    bo = carray(bias, (n,))
+    for i in range(n):
+        bo[i] = ba[i]
+        for j in range(n):
+            Mo[i, j] = Ma[i, j]
+
+
+# ------------------------------------------------------------------------------------------------
+# the kernels object
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DynamicsKernels:
+    """Compiled dynamics of one robot geometry behind the C signatures of this module.
+
+    Attributes
+    ----------
+    method : {'expanded', 'unrolled', 'recursive'}
+    n : int
+        Number of joints N.
+    key : str
+        Geometry key (:func:`geometry_key`); ``""`` for the recursive kernels.
+    accel, terms
+        numba ``cfunc`` objects (:data:`ACCEL_SIG`, :data:`TERMS_SIG`); pass them to compiled code.
+    n_params : int
+        Length of the parameter vector P.
+    source_path : Path or None
+        The generated source file.
+    """
+
+    method: str
+    n: int
+    key: str
+    accel: Any
+    terms: Any
+    n_params: int
+    source_path: Path | None = None
+    p_matrix: np.ndarray | None = field(default=None, repr=False)  # (n_params, 10 N); None: P = pi
+    dh: np.ndarray | None = field(default=None, repr=False)
+    gravity: np.ndarray | None = field(default=None, repr=False)
+
+    def pack(self, params: RigidBodyParams) -> np.ndarray:
+        """The parameter vector P (n_params,) of ``params`` (their geometry must be this kernel's).
+
+        Raises
+        ------
+        ConfigError
+            If ``params`` has another number of joints, D-H table or gravity vector.
+        """
+        if params.n != self.n:
+            raise ConfigError(f"dynamics kernels are for {self.n} joints, the parameters have {params.n}")
+        if self.method == "recursive":
+            return _recursive_pack(params)
+        if not (np.array_equal(params.dh, self.dh) and np.array_equal(params.gravity, self.gravity)):
+            raise ConfigError("dynamics kernels were generated for another geometry (D-H table or gravity)")
+        pi = inertial_vector(params)
+        P = pi if self.p_matrix is None else self.p_matrix @ pi
+        return np.ascontiguousarray(P, dtype=np.float64)
+
+    # -- Python access (tests, debugging); the simulator calls the cfuncs from compiled code --------
+    def mass_and_bias(self, P: np.ndarray, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(M (N, N), coriolis + gravity (N,))`` at ``(q, qd)`` through the compiled ``terms``."""
+        n = self.n
+        P = np.ascontiguousarray(P, float)
+        q = np.ascontiguousarray(q, float).reshape(n)
+        qd = np.ascontiguousarray(qd, float).reshape(n)
+        M = np.zeros((n, n))
+        b = np.zeros(n)
+        self.terms.ctypes(*(_ptr(a) for a in (P, q, qd, M, b)))
+        return M, b
+
+    def acceleration(self, P: np.ndarray, mot: np.ndarray, x: np.ndarray) -> tuple[bool, np.ndarray]:
+        """``(ok, qdd (N,))`` of model A at state ``x`` (3N,) through the compiled ``accel``."""
+        n = self.n
+        P = np.ascontiguousarray(P, float)
+        mot = np.ascontiguousarray(mot, float).reshape(8, n)
+        x = np.ascontiguousarray(x, float).reshape(3 * n)
+        qdd = np.full(n, np.nan)
+        ok = bool(self.accel.ctypes(*(_ptr(a) for a in (P, mot, x, qdd))))
+        return ok, qdd
+
+
+def _ptr(a: np.ndarray):
+    import ctypes
+
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+_RECURSIVE: dict[int, DynamicsKernels] = {}
+_LOADED: dict[str, DynamicsKernels] = {}
+_LOCK = threading.Lock()
+
+
+_RECURSIVE_CFUNCS: list = []
+
+
+def _recursive_kernels(n: int) -> DynamicsKernels:
+    with _LOCK:
+        if not _RECURSIVE_CFUNCS:  # compiled (or loaded from numba's cache) on first use only
+            _RECURSIVE_CFUNCS.append(keyed_cfunc(ACCEL_SIG, **_CFUNC_OPTIONS)(_accel_recursive))
+            _RECURSIVE_CFUNCS.append(keyed_cfunc(TERMS_SIG, **_CFUNC_OPTIONS)(_terms_recursive))
+        if n not in _RECURSIVE:
+            _RECURSIVE[n] = DynamicsKernels(method="recursive", n=n, key="", accel=_RECURSIVE_CFUNCS[0],
+                                            terms=_RECURSIVE_CFUNCS[1], n_params=4 + 17 * n)
+        return _RECURSIVE[n]
+
+
+def _axis_aligned(dh: np.ndarray, gravity: np.ndarray) -> bool:
+    """Every D-H twist a multiple of pi/2 and gravity along a base axis (the expansion stays small)."""
+    def snapped(x):
+        return any(abs(x - v) < _SNAP for v in (0.0, 1.0, -1.0))
+
+    ok = all(snapped(math.cos(a)) and snapped(math.sin(a)) for a in np.asarray(dh, float)[:, 1])
+    return ok and int(np.count_nonzero(np.asarray(gravity, float))) <= 1
+
+
+def _auto_method(dh: np.ndarray, gravity: np.ndarray) -> str:
+    n = dh.shape[0]
+    if os.environ.get("MANIPCTL_CODEGEN", "1").strip().lower() in ("0", "false", "no", "off"):
+        return "recursive"
+    if n <= EXPANDED_MAX_JOINTS and _axis_aligned(dh, gravity):
+        return "expanded"
+    if n <= GENERATED_MAX_JOINTS:
+        return "unrolled"
+    return "recursive"
+
+
+def dynamics_kernels(params: RigidBodyParams, method: str = "auto") -> DynamicsKernels:
+    """The compiled dynamics for the geometry of ``params`` (generated and cached on first use).
+
+    Parameters
+    ----------
+    params : RigidBodyParams
+        Only the geometry (D-H table, gravity, N) selects the code; the inertial parameters are
+        runtime inputs (:meth:`DynamicsKernels.pack`).
+    method : {'auto', 'expanded', 'unrolled', 'recursive'}
+        ``'auto'``: expanded for N <= 3 when every D-H twist is a multiple of pi/2 and gravity lies
+        along a base axis (the PUMA-like case: the polynomial stays small; a general 3-joint geometry
+        expands to ~100 kB of source in ~45 s), unrolled up to N = 12, else recursive; recursive when
+        the environment sets ``MANIPCTL_CODEGEN=0``.
+
+    Returns
+    -------
+    DynamicsKernels
+
+    Raises
+    ------
+    ConfigError
+        For an unknown method.
+
+    Notes
+    -----
+    The first call for a new geometry runs sympy and numba (about 2-5 s for puma3); later calls in
+    the process are a dictionary lookup, and later processes import the cached source and load the
+    compiled code from numba's cache (tens of milliseconds).
+    """
+    if method not in METHODS:
+        raise ConfigError(f"dynamics method: must be one of {METHODS}, got {method!r}")
+    fast = (method, os.environ.get("MANIPCTL_CODEGEN", ""), params.dh.tobytes(), params.gravity.tobytes())
+    hit = _BY_GEOMETRY.get(fast)
+    if hit is not None:  # batches ask once per scenario: skip the key hashing
+        return hit
+    kern = _dynamics_kernels(params, method)
+    _BY_GEOMETRY[fast] = kern
+    return kern
+
+
+_BY_GEOMETRY: dict[tuple, DynamicsKernels] = {}
+
+
+def _dynamics_kernels(params: RigidBodyParams, method: str) -> DynamicsKernels:
+    n = params.n
+    if method == "auto":
+        method = _auto_method(np.asarray(params.dh, float), np.asarray(params.gravity, float))
+    if method == "recursive":
+        return _recursive_kernels(n)
+    dh = np.array(params.dh, dtype=float)
+    grav = np.array(params.gravity, dtype=float)
+    key = geometry_key(dh, grav, method)
+    with _LOCK:
+        if key in _LOADED:
+            return _LOADED[key]
+        path = cache_dir() / f"manipctl_dyn_{method}_{key}.py"
+        if not path.exists():
+            _write_atomic(path, generate_source(dh, grav, method, key))
+        module = _import_generated(path)
+        pm = None if module.P_MATRIX is None else np.array(module.P_MATRIX, dtype=float)
+        kern = DynamicsKernels(method=method, n=n, key=key, accel=module.accel, terms=module.terms,
+                               n_params=int(module.N_PARAMS), source_path=path, p_matrix=pm, dh=dh, gravity=grav)
+        _LOADED[key] = kern
+        return kern
+
+
+def geometry_key(dh: np.ndarray, gravity: np.ndarray, method: str) -> str:
+    """Hex key (24 chars) of the generated code for a geometry: D-H table, gravity, method, generator."""
+    h = hashlib.sha256()
+    h.update(f"v{CODEGEN_VERSION}|{method}|".encode())
+    h.update(np.ascontiguousarray(dh, dtype="<f8").tobytes())
+    h.update(np.ascontiguousarray(gravity, dtype="<f8").tobytes())
+    h.update(_GENERATOR_HASH.encode())
+    return h.hexdigest()[:24]
+
+
+def _generator_hash() -> str:
+    try:
+        return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    except OSError:  # pragma: no cover
+        return "unknown"
+
+
+_GENERATOR_HASH = _generator_hash()
+
+
+def cache_dir() -> Path:
+    """Directory of the generated sources (created if needed; see the module docstring)."""
+    env = os.environ.get("MANIPCTL_CACHE_DIR")
+    if env:
+        candidates = [Path(env) / "codegen"]
+    else:
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        base = Path(xdg) if xdg else Path.home() / ".cache"
+        candidates = [base / "manipctl" / "codegen"]
+    candidates.append(Path(tempfile.gettempdir()) / f"manipctl-{_uid()}" / "codegen")
+    for c in candidates:
+        try:
+            c.mkdir(parents=True, exist_ok=True)
+            if os.access(c, os.W_OK):
+                return c
+        except OSError:
+            continue
+    raise ConfigError("no writable directory for generated kernels (set MANIPCTL_CACHE_DIR)")
+
+
+def _uid() -> str:
+    try:
+        return str(os.getuid())
+    except AttributeError:  # pragma: no cover - Windows
+        return "user"
+
+
+def clear_cache() -> int:
+    """Delete the generated sources and their numba cache files; returns how many files were removed."""
+    d = cache_dir()
+    count = 0
+    for pattern in ("manipctl_dyn_*.py", "__pycache__/manipctl_dyn_*"):
+        for p in d.glob(pattern):
+            try:
+                p.unlink()
+                count += 1
+            except OSError:  # pragma: no cover
+                pass
+    with _LOCK:
+        _LOADED.clear()
+        _BY_GEOMETRY.clear()
+    return count
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _import_generated(path: Path):
+    name = path.stem
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        sys.modules.pop(name, None)
+        raise
+    return module
+
+
+# ------------------------------------------------------------------------------------------------
+# symbolic derivation (sympy, imported only when a new geometry is generated)
+# ------------------------------------------------------------------------------------------------
+def _vec_ops(sp):
+    def cross(u, v):
+        return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+
+    def add(*vs):
+        return tuple(sp.Add(*x) for x in zip(*vs))
+
+    def scale(k, u):
+        return tuple(k * x for x in u)
+
+    return cross, add, scale
+
+
+def _symbolic_dynamics(sp, geo, c, s, qd, pis, grav):
+    """M (dict (i, j) -> expr, i <= j) and bias (list) of the recursions of manipctl.dynamics.recursive.
+
+    ``geo[i] = (a, ca, sa, d)`` (sympy numbers or symbols), ``pis[i]`` the 10 inertial symbols of link i,
+    ``grav`` the base-frame gravity (3 sympy numbers).
+    """
+    cross, add, scale = _vec_ops(sp)
+    n = len(geo)
+
+    def rot_t(i, v):
+        C, S = c[i], s[i]
+        _, ca, sa, _ = geo[i]
+        wx = C * v[0] + S * v[1]
+        wy = -S * v[0] + C * v[1]
+        return (wx, ca * wy + sa * v[2], -sa * wy + ca * v[2])
+
+    def rot(i, v):
+        C, S = c[i], s[i]
+        _, ca, sa, _ = geo[i]
+        wy = ca * v[1] - sa * v[2]
+        wz = sa * v[1] + ca * v[2]
+        return (C * v[0] - S * wy, S * v[0] + C * wy, wz)
+
+    def inertia(i):
+        _, _, _, _, xx, xy, xz, yy, yz, zz = pis[i]
+        return ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
+
+    def matvec(I, v):
+        return tuple(I[r][0] * v[0] + I[r][1] * v[1] + I[r][2] * v[2] for r in range(3))
+
+    def pstar(i):
+        a, ca, sa, d = geo[i]
+        return (a, sa * d, ca * d)
+
+    # ---- bias: RNEA with qdd = 0 and gravity entered as the base acceleration -g
+    w = (0, 0, 0)
+    wd = (0, 0, 0)
+    vd = tuple(-gk for gk in grav)
+    FN = []
+    for i in range(n):
+        b = (wd[0] + w[1] * qd[i], wd[1] - w[0] * qd[i], wd[2])
+        w = rot_t(i, (w[0], w[1], w[2] + qd[i]))
+        wd = rot_t(i, b)
+        p = pstar(i)
+        vd = add(rot_t(i, vd), cross(wd, p), cross(w, cross(w, p)))
+        h = pis[i][1:4]
+        I = inertia(i)
+        F = add(scale(pis[i][0], vd), cross(wd, h), cross(w, cross(w, h)))
+        Nm = add(matvec(I, wd), cross(w, matvec(I, w)), cross(h, vd))
+        FN.append((F, Nm))
+    f = (0, 0, 0)
+    nn = (0, 0, 0)
+    bias = [None] * n
+    for i in range(n - 1, -1, -1):
+        F, Nm = FN[i]
+        p = pstar(i)
+        f = add(F, f)
+        m = add(Nm, nn)
+        nn = rot(i, add(m, cross(p, f)))
+        f = rot(i, f)
+        bias[i] = nn[2]
+
+    # ---- mass matrix: composite rigid bodies (as recursive._crba_core)
+    M = {}
+    cm = 0
+    ch = (0, 0, 0)
+    cxx = cyy = czz = cxy = cxz = cyz = 0
+    for i in range(n - 1, -1, -1):
+        C, S = c[i], s[i]
+        a, ca, sa, d = geo[i]
+        mpar, hx, hy, hz, Ixx0, Ixy0, Ixz0, Iyy0, Iyz0, Izz0 = pis[i]
+        m = cm + mpar
+        h = (ch[0] + hx, ch[1] + hy, ch[2] + hz)
+        Ixx, Iyy, Izz = cxx + Ixx0, cyy + Iyy0, czz + Izz0
+        Ixy, Ixz, Iyz = cxy + Ixy0, cxz + Ixz0, cyz + Iyz0
+        r0 = (C, -S * ca, S * sa)
+        r1 = (S, C * ca, -C * sa)
+        r2 = (0, sa, ca)
+
+        def col(r, Ixx=Ixx, Ixy=Ixy, Ixz=Ixz, Iyy=Iyy, Iyz=Iyz, Izz=Izz):
+            return (Ixx * r[0] + Ixy * r[1] + Ixz * r[2], Ixy * r[0] + Iyy * r[1] + Iyz * r[2],
+                    Ixz * r[0] + Iyz * r[1] + Izz * r[2])
+
+        t0, t1, t2 = col(r0), col(r1), col(r2)
+
+        def dot(u, v):
+            return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+        Rxx, Ryy, Rzz = dot(r0, t0), dot(r1, t1), dot(r2, t2)
+        Rxy, Rxz, Ryz = dot(r0, t1), dot(r0, t2), dot(r1, t2)
+        hR = rot(i, h)
+        p = (a * C, a * S, d)
+        pp = dot(p, p)
+        ph2 = 2 * dot(p, hR)
+        cxx = Rxx + m * (pp - p[0] * p[0]) + ph2 - 2 * p[0] * hR[0]
+        cyy = Ryy + m * (pp - p[1] * p[1]) + ph2 - 2 * p[1] * hR[1]
+        czz = Rzz + m * (pp - p[2] * p[2]) + ph2 - 2 * p[2] * hR[2]
+        cxy = Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1]
+        cxz = Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2]
+        cyz = Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2]
+        ch = (hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2])
+        cm = m
+        M[(i, i)] = czz
+        fv = (-ch[1], ch[0], 0)
+        nv = (cxz, cyz, czz)
+        for j in range(i - 1, -1, -1):
+            aj, _, _, dj = geo[j]
+            pj = (aj * c[j], aj * s[j], dj)
+            fv = rot(j, fv)
+            nv = add(rot(j, nv), cross(pj, fv))
+            M[(j, i)] = nv[2]
+    return M, bias
+
+
+def _number(sp, x: float):
+    for v in (0.0, 1.0, -1.0):
+        if abs(x - v) < _SNAP:
+            return sp.Integer(int(v))
+    return sp.Float(float(x), 53)
+
+
+def _expanded_model(sp, dh, grav):
+    """Outputs as ``{name: {monomial: coefficient vector over pi}}`` and the generator symbols."""
+    n = dh.shape[0]
+    c = sp.symbols(f"c0:{n}")
+    s = sp.symbols(f"s0:{n}")
+    qd = sp.symbols(f"qd0:{n}")
+    gens = list(c) + list(s) + list(qd)
+    pis = [sp.symbols(f"m{i} hx{i} hy{i} hz{i} Ixx{i} Ixy{i} Ixz{i} Iyy{i} Iyz{i} Izz{i}") for i in range(n)]
+    pi_flat = [x for row in pis for x in row]
+    # geometry as symbols where nonzero (exact cancellation), trig of alpha snapped or symbolic
+    geo, geo_vals = [], {}
+    for i in range(n):
+        a, alpha, d, _ = (float(v) for v in dh[i])
+        syms = []
+        for nm, val in (("a", a), ("ca", math.cos(alpha)), ("sa", math.sin(alpha)), ("d", d)):
+            num = _number(sp, val)
+            if num in (0, 1, -1):
+                syms.append(num)
+            else:
+                sym = sp.Symbol(f"{nm}{i}")
+                geo_vals[sym] = float(val)
+                syms.append(sym)
+        geo.append(tuple(syms))
+    gsyms = []
+    for k in range(3):
+        num = _number(sp, float(grav[k]))
+        if num in (0, 1, -1):
+            gsyms.append(num)
+        else:
+            sym = sp.Symbol(f"g{k}")
+            geo_vals[sym] = float(grav[k])
+            gsyms.append(sym)
+    M, bias = _symbolic_dynamics(sp, geo, c, s, qd, pis, gsyms)
+    outputs = {}
+    for (i, j), e in M.items():
+        outputs[("M", i, j)] = e
+    for i, e in enumerate(bias):
+        outputs[("b", i)] = e
+    pi_index = {sym: k for k, sym in enumerate(pi_flat)}
+    geo_syms = sorted(geo_vals, key=str)
+    result = {}
+    for name, e in outputs.items():
+        poly = sp.Poly(sp.expand(e), *gens)
+        acc: dict[tuple, np.ndarray] = {}
+        for mon, coef in poly.terms():
+            if coef == 0:
+                continue
+            vec = np.zeros(len(pi_flat))
+            for term, val in sp.expand(coef).as_coefficients_dict().items():
+                # term = pi_k * (monomial in geometry symbols)
+                pk = [f for f in term.as_ordered_factors() if f in pi_index]
+                if len(pk) != 1:
+                    raise RuntimeError(f"codegen: coefficient not linear in the inertial parameters: {term}")
+                geo_part = term / pk[0]
+                gval = float(geo_part.subs(geo_vals)) if geo_syms else float(geo_part)
+                vec[pi_index[pk[0]]] += float(val) * gval
+            _reduce_into(acc, list(mon), vec, n)
+        result[name] = {m: v for m, v in acc.items() if np.any(v != 0.0)}
+    return result, c, s, qd
+
+
+def _reduce_into(acc, mon, vec, n):
+    """Add ``vec * monomial`` to ``acc`` with ``s_i^2 -> 1 - c_i^2`` applied until no s_i^2 remains."""
+    stack = [(mon, vec)]
+    while stack:
+        m, v = stack.pop()
+        k = next((i for i in range(n) if m[n + i] >= 2), None)
+        if k is None:
+            key = tuple(m)
+            acc[key] = acc[key] + v if key in acc else v.copy()
+            continue
+        m1 = list(m)
+        m1[n + k] -= 2
+        stack.append((m1, v))
+        m2 = list(m1)
+        m2[k] += 2
+        stack.append((m2, -v))
+
+
+def _monomial(sp, gens, mon):
+    out = sp.Integer(1)
+    for g, e in zip(gens, mon):
+        if e:
+            out = out * g ** e
+    return out
+
+
+def _generate_expanded(sp, dh, grav):
+    n = dh.shape[0]
+    model, c, s, qd = _expanded_model(sp, dh, grav)
+    gens = list(c) + list(s) + list(qd)
+    forms: dict[tuple, int] = {}
+    rows: list[np.ndarray] = []
+    Psym = []
+    exprs = {}
+    for name, terms in model.items():
+        # group by velocity monomial, then trig monomial: sum_v v * (sum_t P_k t)
+        by_vel: dict[tuple, Any] = {}
+        for mon, vec in terms.items():
+            nz = np.flatnonzero(vec)
+            first = vec[nz[0]]
+            sign = 1.0 if first > 0 else -1.0
+            key = tuple((int(k), float(sign * vec[k])) for k in nz)
+            if key not in forms:
+                forms[key] = len(rows)
+                rows.append(sign * vec)
+                Psym.append(sp.Symbol(f"P{len(rows) - 1}"))
+            k = forms[key]
+            vel = mon[2 * n:]
+            trig = _monomial(sp, gens[:2 * n], mon[:2 * n])
+            by_vel.setdefault(vel, []).append((-Psym[k] if sign < 0 else Psym[k]) * trig)
+        e = sp.Integer(0)
+        for vel, parts in by_vel.items():
+            e = e + _monomial(sp, gens[2 * n:], vel) * sp.Add(*parts)
+        exprs[name] = e
+    A = np.array(rows) if rows else np.zeros((0, N_INERTIAL * n))
+    return exprs, A, Psym, c, s, qd
+
+
+def _generate_unrolled(sp, dh, grav):
+    n = dh.shape[0]
+    c = sp.symbols(f"c0:{n}")
+    s = sp.symbols(f"s0:{n}")
+    qd = sp.symbols(f"qd0:{n}")
+    Psym = [sp.Symbol(f"P{k}") for k in range(N_INERTIAL * n)]
+    pis = [tuple(Psym[N_INERTIAL * i:N_INERTIAL * (i + 1)]) for i in range(n)]
+    geo = []
+    for i in range(n):
+        a, alpha, d, _ = (float(v) for v in dh[i])
+        geo.append((_number(sp, a), _number(sp, math.cos(alpha)), _number(sp, math.sin(alpha)), _number(sp, d)))
+    gsyms = [_number(sp, float(g)) for g in grav]
+    M, bias = _symbolic_dynamics(sp, geo, c, s, qd, pis, gsyms)
+    exprs = {}
+    for (i, j), e in M.items():
+        exprs[("M", i, j)] = e
+    for i, e in enumerate(bias):
+        exprs[("b", i)] = e
+    return exprs, None, Psym, c, s, qd
+
+
+# ------------------------------------------------------------------------------------------------
+# source emission
+# ------------------------------------------------------------------------------------------------
+def _fmt_number(x: float) -> str:
+    r = repr(float(x))
+    return f"({r})" if r.startswith("-") else r
+
+
+def _balanced(items: list[str], op: str) -> str:
+    """``items`` joined by ``op`` as a balanced binary tree: sums and products of k terms then have a
+    dependency depth of log2(k) operations instead of k (the evaluation order is fixed by the
+    parentheses, so the result is deterministic)."""
+    if len(items) == 1:
+        return items[0]
+    mid = (len(items) + 1) // 2
+    return f"({_balanced(items[:mid], op)}{op}{_balanced(items[mid:], op)})"
+
+
+class _Printer:
+    """Minimal printer to Python source with exact float literals and products for integer powers."""
+
+    def __init__(self, sp):
+        self.sp = sp
+
+    def __call__(self, e) -> str:
+        sp = self.sp
+        if isinstance(e, sp.Symbol):
+            return e.name
+        if e.is_Number:
+            return _fmt_number(float(e))
+        if isinstance(e, sp.Add):
+            return _balanced([self(a) for a in e.args], " + ")
+        if isinstance(e, sp.Mul):
+            coeff, rest = e.as_coeff_Mul()
+            body = _balanced([self(a) for a in sp.Mul.make_args(rest)], "*")
+            if coeff == 1:
+                return body
+            if coeff == -1:
+                return f"(-{body})"
+            return f"{_fmt_number(float(coeff))}*{body}"
+        if isinstance(e, sp.Pow):
+            base, ex = e.args
+            if ex.is_Integer and int(ex) > 0:
+                b = self(base)
+                return "(" + "*".join([b] * int(ex)) + ")"
+        raise RuntimeError(f"codegen: cannot print {e!r}")
+
+
+_SINCOS_SOURCE = '''
+@njit(inline="always", nogil=True, error_model="numpy", boundscheck=False)
+def _sincos(x):
+    # libm's sin and cos (glibc: < 1 ulp); the two calls are independent and overlap (measured latency
+    # ~17 ns for the pair, no slower than a hand-written reduction + Estrin polynomial here)
+    return math.sin(x), math.cos(x)
+'''
+
+
+def _solve_lines(n: int) -> list[str]:
+    """Straight-line SPD solve of H x = r (names H{i}_{j} with i <= j, r{i}) into out[i]; returns False
+    if H is not positive definite. N <= 3: adjugate (one division); larger: LDL^T."""
+    H = lambda i, j: f"H{min(i, j)}_{max(i, j)}"  # noqa: E731
+    L = []
+    if n == 1:
+        L += ["if not H0_0 > 0.0:", "    return False", "out[0] = r0 / H0_0"]
+    elif n == 2:
+        L += ["det = H0_0 * H1_1 - H0_1 * H0_1",
+              "if not (H0_0 > 0.0 and det > 0.0):", "    return False",
+              "inv = 1.0 / det",
+              "out[0] = (H1_1 * r0 - H0_1 * r1) * inv",
+              "out[1] = (H0_0 * r1 - H0_1 * r0) * inv"]
+    elif n == 3:
+        L += ["A00 = H1_1 * H2_2 - H1_2 * H1_2",
+              "A01 = H0_2 * H1_2 - H0_1 * H2_2",
+              "A02 = H0_1 * H1_2 - H0_2 * H1_1",
+              "A11 = H0_0 * H2_2 - H0_2 * H0_2",
+              "A12 = H0_1 * H0_2 - H0_0 * H1_2",
+              "A22 = H0_0 * H1_1 - H0_1 * H0_1",
+              "det = H0_0 * A00 + H0_1 * A01 + H0_2 * A02",
+              "if not (H0_0 > 0.0 and A22 > 0.0 and det > 0.0):", "    return False",
+              "inv = 1.0 / det",
+              "out[0] = (A00 * r0 + A01 * r1 + A02 * r2) * inv",
+              "out[1] = (A01 * r0 + A11 * r1 + A12 * r2) * inv",
+              "out[2] = (A02 * r0 + A12 * r1 + A22 * r2) * inv"]
+    else:
+        # LDL^T: W_jk = L_jk d_k; d_j = H_jj - sum_k W_jk L_jk; L_ji = (H_ji - sum_k W_jk L_ik) / d_i
+        for j in range(n):
+            for i in range(j):
+                terms = " - ".join([H(j, i)] + [f"W{j}_{k} * L{i}_{k}" for k in range(i)])
+                L.append(f"W{j}_{i} = {terms}")
+                L.append(f"L{j}_{i} = W{j}_{i} * e{i}")
+            terms = " - ".join([H(j, j)] + [f"W{j}_{k} * L{j}_{k}" for k in range(j)])
+            L.append(f"d{j} = {terms}")
+            L.append(f"if not d{j} > 0.0:")
+            L.append("    return False")
+            L.append(f"e{j} = 1.0 / d{j}")
+        for i in range(n):
+            terms = " - ".join([f"r{i}"] + [f"L{i}_{k} * y{k}" for k in range(i)])
+            L.append(f"y{i} = {terms}")
+        for i in range(n - 1, -1, -1):
+            terms = " - ".join([f"y{i} * e{i}"] + [f"L{k}_{i} * z{k}" for k in range(i + 1, n)])
+            L.append(f"z{i} = {terms}")
+        for i in range(n):
+            L.append(f"out[{i}] = z{i}")
+    return L
+
+
+def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str = "") -> str:
+    """Python/numba source of the kernels for one geometry (see the module docstring).
+
+    Parameters
+    ----------
+    dh : ndarray, shape (N, 4)
+        D-H table (a, alpha, d, offset).
+    gravity : ndarray, shape (3,)
+        Base-frame gravity, m/s^2.
+    method : {'expanded', 'unrolled'}
+    key : str
+        Recorded in the header.
+    """
+    import sympy as sp
+
+    dh = np.asarray(dh, float)
+    n = dh.shape[0]
+    if method == "expanded":
+        exprs, A, Psym, c, s, qd = _generate_expanded(sp, dh, gravity)
+    elif method == "unrolled":
+        exprs, A, Psym, c, s, qd = _generate_unrolled(sp, dh, gravity)
+    else:
+        raise ConfigError(f"generate_source: method must be 'expanded' or 'unrolled', got {method!r}")
+    names = list(exprs)
+    reps, reduced = sp.cse([exprs[k] for k in names], symbols=sp.numbered_symbols("t"), optimizations=None)
+    pr = _Printer(sp)
+    free = set()
+    for _, e in reps:
+        free |= e.free_symbols
+    for e in reduced:
+        free |= e.free_symbols
+    used_trig = [i for i in range(n) if c[i] in free or s[i] in free]
+    used_qd = [i for i in range(n) if qd[i] in free]
+    used_P = [k for k, sym in enumerate(Psym) if sym in free]
+    body = []
+    for k in used_P:
+        body.append(f"P{k} = P[{k}]")
+    for sym, e in reps:
+        body.append(f"{sym.name} = {pr(e)}")
+    out_expr = {}
+    for nm, e in zip(names, reduced):
+        out_expr[nm] = pr(e) if e != 0 else "0.0"
+
+    def angle(src, i):
+        off = float(dh[i, 3])
+        return f"{src}" if off == 0.0 else f"{src} + {_fmt_number(off)}"
+
+    n_params = len(Psym) if A is None else A.shape[0]
+    lines = []
+    lines.append('"""Generated by manipctl.dynamics.codegen -- do not edit (regenerated when the generator changes).')
+    lines.append("")
+    lines.append(f"method {method}, N = {n}, key {key}, codegen version {CODEGEN_VERSION}")
+    lines.append("D-H table (a, alpha, d, offset): " + repr([[float(v) for v in row] for row in dh]))
+    lines.append("gravity: " + repr([float(v) for v in gravity]))
+    lines.append(f"P = A pi with A = P_MATRIX ({n_params} x {N_INERTIAL * n})" if A is not None else
+                 "P = pi (the 10 N inertial parameters)")
+    lines.append('"""')
+    lines.append("import math")
+    lines.append("")
+    lines.append("from numba import cfunc, njit, types")
+    lines.append("")
+    lines.append(f"N = {n}")
+    lines.append(f"N_PARAMS = {n_params}")
+    if A is None:
+        lines.append("P_MATRIX = None")
+    else:
+        lines.append("P_MATRIX = [")
+        for row in A:
+            lines.append("    [" + ", ".join(repr(float(v)) for v in row) + "],")
+        lines.append("]")
+    lines.append("_PTR = types.CPointer(types.float64)")
+    lines.append('_OPT = dict(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy", boundscheck=False)')
+    lines.append(_SINCOS_SOURCE)
+    # ---- terms
+    lines.append("")
+    lines.append("@cfunc(types.void(_PTR, _PTR, _PTR, _PTR, _PTR), **_OPT)")
+    lines.append("def terms(P, q, qd, M, bias):")
+    ind = "    "
+    for i in used_trig:
+        lines.append(f"{ind}s{i}, c{i} = _sincos({angle(f'q[{i}]', i)})")
+    for i in used_qd:
+        lines.append(f"{ind}qd{i} = qd[{i}]")
+    lines += [ind + b for b in body]
+    for i in range(n):
+        for j in range(i, n):
+            lines.append(f"{ind}M[{i * n + j}] = {out_expr[('M', i, j)]}")
+            if i != j:
+                lines.append(f"{ind}M[{j * n + i}] = M[{i * n + j}]")
+    for i in range(n):
+        lines.append(f"{ind}bias[{i}] = {out_expr[('b', i)]}")
+    # ---- accel
+    lines.append("")
+    lines.append("")
+    lines.append("@cfunc(types.boolean(_PTR, _PTR, _PTR, _PTR), **_OPT)")
+    lines.append("def accel(P, mot, x, out):")
+    for i in used_trig:
+        lines.append(f"{ind}s{i}, c{i} = _sincos({angle(f'x[{3 * i}]', i)})")
+    for i in range(n):
+        lines.append(f"{ind}qd{i} = x[{3 * i + 1}]")
+    lines += [ind + b for b in body]
+    for i in range(n):
+        for j in range(i, n):
+            e = out_expr[("M", i, j)]
+            lines.append(f"{ind}H{i}_{j} = {e} + mot[{i}]" if i == j else f"{ind}H{i}_{j} = {e}")
+    for i in range(n):
+        lines.append(f"{ind}r{i} = mot[{2 * n + i}] * x[{3 * i + 2}] - mot[{n + i}] * qd{i} - {out_expr[('b', i)]}")
+    lines += [ind + ln for ln in _solve_lines(n)]
+    lines.append(f"{ind}return True")
+    lines.append("")
+    return "\n".join(lines)

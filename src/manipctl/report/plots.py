@@ -1,0 +1,489 @@
+"""Figures of the case studies (matplotlib, Agg backend, imported lazily; nothing is ever shown).
+
+One PNG per figure spec of a study (:class:`manipctl.studies.spec.FigureSpec`), named after the thesis
+figure it reproduces (``fig4_05_linear_error_0kg.png``). Every figure is meant to be read without the
+report's text: its title says the thesis figure, the quantity, the robot, the controller(s) and the
+load(s); axes carry units (errors in mrad, inputs in V); each line is in the legend; a dotted line
+marks the end of the move (the hold that follows shows the steady-state error) and dashed grey lines
+the supply limit on voltage plots.
+
+Kinds
+-----
+``timeseries``  one panel per joint, one line per selected run (``e_q``, ``e_qd``, ``e_qdd``, ``u``, ...)
+``response``    as ``timeseries`` for ``q``/``qd``/``qdd`` with the desired motion dashed in black
+``trajectory``  the desired ``q_d``/``qd_d``/``qdd_d`` of a trajectory case, all joints in one panel
+``trend``       metrics against the varied parameter (one panel per metric, one line per joint)
+``bar``         metrics of the selected runs, grouped by joint (one panel per metric)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["DPI", "METRIC_LABELS", "VARIABLES", "figure_title", "render_figure"]
+
+#: Characters per title line before it wraps.
+_TITLE_WIDTH = 100
+#: Resolution of the PNGs (dots per inch); the figures are 8 in wide -> 880 px.
+DPI = 110
+
+#: variable -> (quantity, scale from SI, unit)
+VARIABLES: dict[str, tuple[str, float, str]] = {
+    "e_q": ("position tracking error q − q_d", 1e3, "mrad"),
+    "e_qd": ("velocity tracking error q̇ − q̇_d", 1e3, "mrad/s"),
+    "e_qdd": ("acceleration tracking error q̈ − q̈_d", 1.0, "rad/s²"),
+    "u": ("control input (armature voltage)", 1.0, "V"),
+    "q": ("position response", 1.0, "rad"),
+    "qd": ("velocity response", 1.0, "rad/s"),
+    "qdd": ("acceleration response", 1.0, "rad/s²"),
+    "i_a": ("armature current", 1.0, "A"),
+    "coord": ("coordinator correction (held between samples)", 1.0, "V"),
+    "q_d": ("desired joint position", 1.0, "rad"),
+    "qd_d": ("desired joint velocity", 1.0, "rad/s"),
+    "qdd_d": ("desired joint acceleration", 1.0, "rad/s²"),
+}
+_DESIRED = {"q": "q_d", "qd": "qd_d", "qdd": "qdd_d"}
+_SHORT = {"e_q": "position error", "e_qd": "velocity error", "e_qdd": "accel. error", "u": "voltage u",
+          "q": "position", "qd": "velocity", "qdd": "acceleration", "i_a": "current", "coord": "coordinator u_U"}
+
+#: metric -> (axis label, scale from SI, unit)
+METRIC_LABELS: dict[str, tuple[str, float, str]] = {
+    "max_e_q": ("max |position error|", 1e3, "mrad"),
+    "rms_e_q": ("RMS position error", 1e3, "mrad"),
+    "final_e_q": ("final position error", 1e3, "mrad"),
+    "max_e_qd": ("max |velocity error|", 1e3, "mrad/s"),
+    "rms_e_qd": ("RMS velocity error", 1e3, "mrad/s"),
+    "final_e_qd": ("final velocity error", 1e3, "mrad/s"),
+    "max_e_qdd": ("max |acceleration error|", 1.0, "rad/s²"),
+    "rms_e_qdd": ("RMS acceleration error", 1.0, "rad/s²"),
+    "max_u": ("max |u|", 1.0, "V"),
+    "rms_u": ("RMS u", 1.0, "V"),
+    "tv_u_per_s": ("total variation of u per second", 1.0, "V/s"),
+    "frac_saturated": ("fraction of samples saturated", 1.0, "-"),
+    "time_outside": ("time outside the boundary layer", 1.0, "s"),
+    "layer_exits": ("boundary-layer exits", 1.0, "-"),
+    "peak_qd": ("peak |desired velocity|", 1.0, "rad/s"),
+    "peak_qdd": ("peak |desired acceleration|", 1.0, "rad/s²"),
+}
+
+_VARIED_NAME = {"eps_scale": "ε", "eps": "ε", "q_scale": "Q_i", "coordinator_period_s": "T_c",
+                "perturbation": "interconnection matrix E"}
+
+_PARAM_AXIS = {
+    "eps_scale": "boundary layer ε as a multiple of the thesis set (0.25, 0.2, 0.54)",
+    "q_scale": "weighting q in Q_i = q·I_3",
+    "coordinator_period_s": "coordinator period T_c [s]",
+    "payload": "true payload [kg]",
+}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _style() -> dict:
+    return {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8,
+            "figure.titlesize": 10.5, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.3,
+            "savefig.facecolor": "white", "figure.facecolor": "white"}
+
+
+# ------------------------------------------------------------------------------------------------
+# labels and titles
+# ------------------------------------------------------------------------------------------------
+def _fmt_list(vals: Sequence[float], unit: str) -> str:
+    return " / ".join(f"{v:g}" for v in vals) + f" {unit}"
+
+
+def _common(records: Sequence[Any]) -> dict:
+    """What the records share (goes into the title) and what tells them apart (goes into the legend)."""
+    from manipctl.studies.runner import param_text
+
+    robots = list(dict.fromkeys(r.robot_name for r in records))
+    cases = list(dict.fromkeys(r.case for r in records))
+    labels = {r.case: r.planned.case_label for r in records}
+    payloads = list(dict.fromkeys(r.params["payload"] for r in records if "payload" in r.params))
+    vary_keys = [k for k in dict.fromkeys(k for r in records for k in r.params) if k != "payload"]
+    _missing = object()
+    vary = {k: list(dict.fromkeys(_key(r.params.get(k, _missing)) for r in records)) for k in vary_keys}
+    common_vary = {k: v[0] for k, v in vary.items() if len(v) == 1}
+    differing = [k for k, v in vary.items() if len(v) > 1]
+    vls = list(dict.fromkeys(_key(r.planned.scenario.voltage_limit) for r in records
+                             if r.planned.scenario is not None))
+    ranges = list(dict.fromkeys(_range_text(r) for r in records if r.kind != "trajectory"))
+    texts = list(dict.fromkeys(r.design_text for r in records if r.design_text))
+    return {"robots": robots, "cases": cases, "labels": labels, "payloads": payloads, "common_vary": common_vary,
+            "differing": differing, "voltage_limits": vls, "ranges": ranges, "design_texts": texts,
+            "param_text": param_text, "distinct_labels": list(dict.fromkeys(labels[c] for c in cases))}
+
+
+def _key(v: Any) -> Any:
+    if isinstance(v, list):
+        return tuple(_key(x) for x in v)
+    return v
+
+
+def _range_text(r) -> str:
+    pr = r.planned.payload_range
+    if pr is None:
+        try:
+            from manipctl.description import load_robot
+
+            pr = load_robot(r.planned.robot_ref).payload.mass_range
+        except Exception:  # noqa: BLE001 - a label only
+            return ""
+    return f"designed for {pr[0]:g}–{pr[1]:g} kg"
+
+
+def _legend_label(r, common: dict) -> str:
+    parts = []
+    if len(common["robots"]) > 1:
+        parts.append(r.robot_name)
+    if len(common["distinct_labels"]) > 1:
+        parts.append(r.planned.case_label)
+    if len(common["payloads"]) > 1 and "payload" in r.params:
+        parts.append(f"{r.params['payload']:g} kg")
+    for k in common["differing"]:
+        if k in r.params:
+            parts.append(common["param_text"](k, r.params[k]))
+    text = ", ".join(parts) if parts else r.planned.case_label
+    if r.kind == "simulation" and r.status != "ok":
+        t = r.result.diverged_at if r.result is not None else None
+        text += " — DIVERGED" + (f" at t = {t:.3g} s" if t is not None else "")
+    return text
+
+
+def figure_title(spec, records: Sequence[Any], joint_text: str = "") -> str:
+    """Title of a figure: the thesis figure and quantity, then robot, controller(s), load(s), supply."""
+    common = _common(records)
+    if spec.title:
+        head = spec.title
+    else:
+        what = VARIABLES.get(spec.variable or "", ("", 1, ""))[0] if spec.kind in ("timeseries", "response",
+                                                                                  "trajectory") else \
+            ", ".join(METRIC_LABELS.get(m, (m, 1, ""))[0] for m in spec.metrics)
+        if spec.kind == "trend":
+            what += f" vs {_PARAM_AXIS.get(spec.x, spec.x).split(' [')[0].split(' as a')[0]}"
+        head = what[:1].upper() + what[1:]
+    fig = f"Fig. {spec.thesis} analogue: " if spec.thesis else ""
+    line1 = fig + head + (f" — {joint_text}" if joint_text else "")
+    parts2 = [" / ".join(common["robots"])]
+    if common["ranges"] and spec.kind != "trajectory":
+        parts2[0] += f" ({common['ranges'][0]})" if len(common["ranges"]) == 1 else ""
+    if spec.kind == "trajectory":
+        r = records[0]
+        parts2.append(_trajectory_text(r.trajectory))
+    elif len(common["distinct_labels"]) == 1:
+        lab = common["distinct_labels"][0]
+        dt = common["design_texts"]
+        parts2.append(lab + (f" [{dt[0]}]" if len(dt) == 1 and dt[0] and dt[0] not in lab else ""))
+    elif len(common["distinct_labels"]) == 2:
+        texts = {}
+        for r in records:
+            texts.setdefault(r.planned.case_label, set()).add(r.design_text)
+        parts2.append(" vs ".join(lab + (f" [{next(iter(texts[lab]))}]" if len(texts[lab]) == 1 and next(iter(texts[lab]))
+                                         and next(iter(texts[lab])) not in lab else "")
+                                  for lab in common["distinct_labels"]))
+    elif len(common["distinct_labels"]) == 3:
+        parts2.append(" vs ".join(common["distinct_labels"]))
+    else:
+        parts2.append(f"{len(common['distinct_labels'])} controllers (see legend)")
+    parts3 = []
+    if common["payloads"]:
+        parts3.append("payload " + _fmt_list(common["payloads"], "kg"))
+    for k, v in common["common_vary"].items():
+        parts3.append(common["param_text"](k, v))
+    for k in common["differing"]:
+        present = {_key(r.params[k]) for r in records if k in r.params}
+        if len(present) > 1:
+            parts3.append(f"{_VARIED_NAME.get(k, k)} varied")
+    vl = [v for v in common["voltage_limits"]]
+    if len(vl) == 1 and spec.kind != "trajectory":
+        parts3.append("no supply limit" if vl[0] is None else f"±{vl[0]:g} V supply" if isinstance(vl[0], float)
+                      else "supply limit per joint")
+    if spec.variable == "e_q" and records and all(r.certificate.get("holds") for r in records):
+        etas = sorted({round(float(r.certificate["eta"]), 12) for r in records
+                       if r.certificate.get("eta") is not None and math.isfinite(r.certificate["eta"])})
+        if etas:
+            parts3.append("certified radius η = " + " / ".join(f"{e * 1e3:.3g}" for e in etas) + " mrad")
+    parts3 = list(dict.fromkeys(parts3))
+    lines = [line1, " · ".join(p for p in parts2 if p)]
+    if parts3:
+        lines.append(" · ".join(parts3))
+    import textwrap
+
+    return "\n".join(w for line in lines
+                     for w in textwrap.wrap(line, _TITLE_WIDTH, subsequent_indent="   ", break_on_hyphens=False))
+
+
+def _trajectory_text(traj) -> str:
+    try:
+        d = traj.to_config()
+    except Exception:  # noqa: BLE001
+        return ""
+    if "tau" in d:
+        delta = ", ".join(f"{x:g}" for x in d["delta"])
+        return f"{d['profile']} move, τ = {d['tau']:g} s, Δ = ({delta}) rad from q0 = ({', '.join(f'{x:g}' for x in d['q0'])})"
+    return f"{d['profile']} through {len(d['points'])} points"
+
+
+# ------------------------------------------------------------------------------------------------
+# drawing
+# ------------------------------------------------------------------------------------------------
+def _joint_indices(spec, joints: Sequence[str]) -> list[int]:
+    if spec.joints is None:
+        return list(range(len(joints)))
+    return [list(joints).index(j) for j in spec.joints if j in joints]
+
+
+def _end_of_move(ax, records) -> None:
+    taus = {float(r.trajectory.duration) for r in records if r.trajectory is not None}
+    for k, tau in enumerate(sorted(taus)):
+        ax.axvline(tau, color="0.35", linestyle=":", linewidth=1.0, label="end of move" if k == 0 else None)
+
+
+def _voltage_limits(ax, records, j: int) -> bool:
+    lims = set()
+    for r in records:
+        sc = r.planned.scenario
+        if sc is None or sc.voltage_limit is None:
+            continue
+        v = sc.voltage_limit
+        lims.add(float(v[j]) if isinstance(v, tuple) else float(v))
+    for k, v in enumerate(sorted(lims)):
+        ax.axhline(v, color="0.5", linestyle="--", linewidth=0.8, label="supply limit" if k == 0 else None)
+        ax.axhline(-v, color="0.5", linestyle="--", linewidth=0.8)
+    return bool(lims)
+
+
+#: Line styles, one per line (with the colour): identical runs drawn on top of each other stay visible.
+_STYLES = ("-", (0, (5, 2)), "-.", (0, (1, 1.5)), (0, (8, 2, 2, 2)), (0, (3, 1, 1, 1, 1, 1)))
+
+
+def _timeseries(spec, records, plt):
+    var = spec.variable
+    name, scale, unit = VARIABLES[var]
+    joints = records[0].joints
+    idx = _joint_indices(spec, joints)
+    n = len(idx)
+    fig, axes = plt.subplots(n, 1, figsize=(8.0, 1.0 + 2.25 * n if n > 1 else 4.3), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    common = _common(records)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    limited_any = False
+    marked = False
+    horizon = max(float(r.planned.scenario.duration) for r in records)
+    for a, j in enumerate(idx):
+        ax = axes[a]
+        if spec.kind == "response":
+            r0 = records[0]
+            ds = r0.result.dataset
+            ax.plot(ds["time"].values, ds[_DESIRED[var]].values[:, j] * scale, color="black", linestyle="--",
+                    linewidth=1.0, label="desired", zorder=5)
+        for k, r in enumerate(records):
+            ds = r.result.dataset
+            if var == "coord":
+                t, y = ds["coord_time"].values, ds["coord"].values[:, j]
+                if len(t) == 0:
+                    continue
+                ax.step(t, y * scale, where="post", color=colors[k % len(colors)],
+                        linestyle=_STYLES[k % len(_STYLES)], label=_legend_label(r, common))
+            else:
+                t, y = ds["time"].values, ds[var].values[:, j] * scale
+                ax.plot(t, y, color=colors[k % len(colors)], linestyle=_STYLES[k % len(_STYLES)],
+                        label=_legend_label(r, common))
+                if r.status != "ok" and len(t):
+                    ax.plot([t[-1]], [y[-1]], marker="X", markersize=9, color=colors[k % len(colors)],
+                            markeredgecolor="black", linestyle="none",
+                            label="run stopped (diverged)" if not marked else None)
+                    marked = True
+        _end_of_move(ax, records)
+        if var in ("u", "coord"):
+            limited = _voltage_limits(ax, records, j) if var == "u" else False
+            limited_any = limited_any or limited
+            if limited:
+                peak = max(float(np.nanmax(np.abs(r.result.dataset["u"].values[:, j]))) for r in records)
+                lim = max(float(r.planned.scenario.voltage_limit if not isinstance(r.planned.scenario.voltage_limit,
+                                                                                   tuple)
+                                else r.planned.scenario.voltage_limit[j]) for r in records
+                          if r.planned.scenario.voltage_limit is not None)
+                if peak < 0.6 * lim:
+                    ax.set_ylim(-1.15 * max(peak, 1e-9) - 0.5, 1.15 * max(peak, 1e-9) + 0.5)
+                else:
+                    ax.set_ylim(-1.1 * lim, 1.1 * lim)
+        ax.set_ylabel(f"{_SHORT[var]} [{unit}]")
+        ax.set_title(f"joint {j + 1}: {joints[j]}", loc="left", fontsize=9, pad=3)
+        if var.startswith("e_"):
+            ax.axhline(0.0, color="0.6", linewidth=0.6)
+    axes[-1].set_xlabel("time t [s]")
+    axes[-1].set_xlim(-0.02 * horizon, 1.02 * horizon)
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    ncol = 1 if len(labels) <= 4 else 2
+    axes[0].legend(handles, labels, loc="best", ncol=ncol, framealpha=0.9)
+    joint_text = "" if n > 1 else f"joint {idx[0] + 1} ({joints[idx[0]]})"
+    fig.suptitle(figure_title(spec, records, joint_text), x=0.01, ha="left")
+    return fig
+
+
+def _trajectory_fig(spec, records, plt):
+    var = spec.variable
+    name, scale, unit = VARIABLES[var]
+    r = records[0]
+    traj = r.trajectory
+    horizon = r.planned.params.get("_horizon", None)
+    t_end = max(float(traj.duration) * 1.5, float(traj.duration) + 1.0) if horizon is None else horizon
+    t = np.linspace(0.0, t_end, 3001)
+    s = traj.evaluate(t)
+    y = {"q_d": s.q, "qd_d": s.qd, "qdd_d": s.qdd}[var]
+    fig, ax = plt.subplots(1, 1, figsize=(8.0, 4.4))
+    for j, jn in enumerate(r.joints):
+        ax.plot(t, y[:, j] * scale, label=f"joint {j + 1}: {jn}")
+    _end_of_move(ax, records)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(f"{name} [{unit}]")
+    ax.legend(loc="best", framealpha=0.9)
+    fig.suptitle(figure_title(spec, records), x=0.01, ha="left")
+    return fig
+
+
+def _param_value(v: Any) -> float:
+    if isinstance(v, (list, tuple)):
+        return float(v[0]) if len(v) == 1 else float(np.sum(v))
+    return float(v)
+
+
+def _trend(spec, records, plt):
+    metrics = spec.metrics
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics) + 0.4, 4.4), squeeze=False)
+    axes = axes[0]
+    joints = records[0].joints
+    cases = list(dict.fromkeys(r.case for r in records))
+    labels = {r.case: r.planned.case_label for r in records}
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for a, m in enumerate(metrics):
+        ax = axes[a]
+        mlab, scale, unit = METRIC_LABELS.get(m, (m, 1.0, ""))
+        for c_i, c in enumerate(cases):
+            rs = sorted((r for r in records if r.case == c), key=lambda r: _param_value(r.params[spec.x]))
+            x = [_param_value(r.params[spec.x]) for r in rs]
+            for j, jn in enumerate(joints):
+                y = [(r.metrics.get(m) or [None] * len(joints))[j] for r in rs]
+                y = [np.nan if v is None else abs(v) * scale for v in y]
+                lab = f"{jn}" + (f" — {labels[c]}" if len(cases) > 1 else "")
+                ax.plot(x, y, marker="os^"[c_i % 3], color=colors[j % len(colors)],
+                        linestyle=_STYLES[c_i % len(_STYLES)], label=lab)
+        if spec.log_x:
+            ax.set_xscale("log")
+        if spec.log_y:
+            ax.set_yscale("log")
+        ax.set_xlabel(_PARAM_AXIS.get(spec.x, spec.x), fontsize=8)
+        ax.set_ylabel(f"{mlab} [{unit}]")
+    handles, labels = axes[0].get_legend_handles_labels()
+    ncol = 3 if len(labels) % 3 == 0 else min(len(labels), 4)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, framealpha=0.9)
+    fig.suptitle(figure_title(spec, records), x=0.01, ha="left")
+    rows = math.ceil(len(labels) / ncol)
+    fig.set_size_inches(fig.get_size_inches()[0], fig.get_size_inches()[1] + 0.22 * rows)
+    fig._manipctl_rect = (0.015, 0.04 + 0.055 * rows, 1, 1)
+    return fig
+
+
+def _bar(spec, records, plt):
+    metrics = spec.metrics
+    fig, axes = plt.subplots(1, len(metrics), figsize=(max(8.0, 4.6 * len(metrics)), 4.6), squeeze=False)
+    axes = axes[0]
+    joints = records[0].joints
+    common = _common(records)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    width = 0.8 / max(len(records), 1)
+    for a, m in enumerate(metrics):
+        ax = axes[a]
+        mlab, scale, unit = METRIC_LABELS.get(m, (m, 1.0, ""))
+        for k, r in enumerate(records):
+            vals = [(np.nan if v is None else abs(v) * scale) for v in (r.metrics.get(m) or [None] * len(joints))]
+            x = np.arange(len(joints)) + (k - (len(records) - 1) / 2) * width
+            ax.bar(x, vals, width=width * 0.95, color=colors[k % len(colors)], label=_legend_label(r, common))
+        ax.set_xticks(np.arange(len(joints)), [f"joint {j + 1}: {jn}" for j, jn in enumerate(joints)])
+        if spec.log_y:
+            ax.set_yscale("log")
+        ax.set_ylabel(f"{mlab} [{unit}]")
+    axes[0].legend(loc="best", framealpha=0.9)
+    fig.suptitle(figure_title(spec, records), x=0.01, ha="left")
+    return fig
+
+
+def render_figure(spec, records: Sequence[Any], path: str | Path) -> dict:
+    """Draw ``spec`` from ``records`` (already selected) into the PNG ``path``.
+
+    Returns
+    -------
+    dict
+        ``file`` (name), ``path``, ``thesis``, ``title`` and ``caption`` (for the report).
+    """
+    plt = _plt()
+    import matplotlib
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with matplotlib.rc_context(_style()):
+        if spec.kind in ("timeseries", "response"):
+            fig = _timeseries(spec, records, plt)
+        elif spec.kind == "trajectory":
+            fig = _trajectory_fig(spec, records, plt)
+        elif spec.kind == "trend":
+            fig = _trend(spec, records, plt)
+        else:
+            fig = _bar(spec, records, plt)
+        fig.tight_layout(rect=getattr(fig, "_manipctl_rect", (0.015, 0, 1, 1)))
+        tmp = path.with_name(f".{path.name}.tmp.png")
+        fig.savefig(tmp, dpi=DPI, metadata={"Software": None})
+        plt.close(fig)
+    tmp.replace(path)
+    return {"file": path.name, "path": str(path), "thesis": spec.thesis, "title": figure_title(spec, records),
+            "caption": spec.caption or _auto_caption(spec, records)}
+
+
+def _auto_caption(spec, records) -> str:
+    common = _common(records)
+    bits = []
+    if spec.kind in ("timeseries", "response"):
+        name = VARIABLES[spec.variable][0]
+        bits.append(f"{name[:1].upper() + name[1:]} of each joint, one line per run")
+        if spec.kind == "response":
+            bits[-1] += " (desired motion dashed)"
+    elif spec.kind == "trajectory":
+        bits.append(VARIABLES[spec.variable][0][:1].upper() + VARIABLES[spec.variable][0][1:] + " of every joint")
+    elif spec.kind == "trend":
+        bits.append("Metrics against the varied parameter, one line per joint")
+    else:
+        bits.append("Metrics of the runs, grouped by joint")
+    if records and records[0].kind == "simulation":
+        bits.append("Designs made once for the design range and never told the true payload")
+    texts = common["design_texts"]
+    if texts:
+        per_case = {}
+        for r in records:
+            per_case.setdefault(r.planned.case_label, r.design_text)
+        bits.append("; ".join(f"{k}: {v}" for k, v in per_case.items() if v))
+    div = [r for r in records if r.kind == "simulation" and r.status != "ok"]
+    for r in div:
+        bits.append(f"{r.label}: {r.message}")
+    return ". ".join(b for b in bits if b) + "."
+
+
+def _finite(x: float) -> bool:
+    return x is not None and math.isfinite(x)

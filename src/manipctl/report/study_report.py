@@ -1,0 +1,611 @@
+"""Reports of the case studies: figures, metrics (CSV + Markdown), tables, verdicts, report.md and report.html.
+
+Output folder layout (docs/reproduce.md)::
+
+    DIR/figures/*.png            one PNG per figure spec (thesis figure numbers in the names)
+    DIR/runs/<run>/              one run folder per simulated run (manifest.json, metrics.json[, timeseries.nc])
+    DIR/metrics.csv, metrics.md  every run (SI units in the CSV; mrad / V in the Markdown)
+    DIR/<table>.md, <table>.csv  the studies' tables (table5_1, table5_2: eta per eps set and per Q)
+    DIR/verdicts.json            every claim with its verdict, deciding number and checked items
+    DIR/report.md, report.html   per study: figures, metrics, certificates, claims and verdicts;
+                                 a verdict table on top. The HTML embeds every figure as a data: URI
+                                 (self-contained, no network) and reports, once loaded, how many of
+                                 its figures decoded (element ``#figure-check``).
+
+Every file is written atomically (:func:`manipctl.results.store.atomic_write_text`).
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from manipctl.results.store import atomic_write_json, atomic_write_text
+
+__all__ = [
+    "figure_jobs",
+    "metrics_rows",
+    "render_study_figures",
+    "table_rows",
+    "verdict_table_text",
+    "write_all",
+    "write_metrics",
+    "write_report_html",
+    "write_report_md",
+    "write_tables",
+    "write_verdicts",
+]
+
+_JOINT_METRICS = ("max_e_q", "rms_e_q", "final_e_q", "max_e_qd", "max_e_qdd", "max_u", "rms_u", "tv_u_per_s",
+                  "frac_saturated", "time_outside", "layer_exits")
+
+
+# ------------------------------------------------------------------------------------------------
+# figures
+# ------------------------------------------------------------------------------------------------
+def figure_jobs(result, fig_dir: str | Path) -> list[tuple[Any, list[Any], str]]:
+    """The figures of a study result as picklable jobs ``(spec, records, png_path)`` for
+    :func:`manipctl.report.plots.render_figure` (quick mode skips figures marked ``quick: false``)."""
+    from manipctl.studies.rules import select
+
+    out = []
+    for spec in result.study.figures:
+        if result.quick and not spec.quick:
+            continue
+        out.append((spec, select(result.records, spec.select), str(Path(fig_dir) / f"{spec.file}.png")))
+    return out
+
+
+def render_study_figures(result, fig_dir: str | Path, *, on_figure: Callable[[str], None] | None = None) -> list[dict]:
+    """Render every figure of a study result into ``fig_dir`` (in this process); returns their descriptions."""
+    from manipctl.report.plots import render_figure
+
+    out = []
+    for spec, recs, path in figure_jobs(result, fig_dir):
+        info = render_figure(spec, recs, path)
+        info["study"] = result.study.id
+        out.append(info)
+        if on_figure is not None:
+            on_figure(info["file"])
+    result.figures = out
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# formatting helpers
+# ------------------------------------------------------------------------------------------------
+def _f(v: Any, digits: int = 4) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float)):
+        x = float(v)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "∞" if x > 0 else "−∞"
+        return f"{x:.{digits}g}"
+    return str(v)
+
+
+def _joined(vals: Sequence[Any] | None, scale: float = 1.0, digits: int = 4, absolute: bool = False) -> str:
+    if not vals:
+        return "–"
+    out = []
+    for v in vals:
+        if v is None:
+            out.append("–")
+        else:
+            x = abs(v) if absolute else v
+            out.append(_f(x * scale, digits))
+    return " / ".join(out)
+
+
+def _eta_text(eta: Any) -> str:
+    if eta is None:
+        return "–"
+    if math.isinf(eta):
+        return "∞ (no finite ball)"
+    return f"{eta * 1e3:.4g} mrad" if eta < 1.0 else f"{eta:.4g} rad"
+
+
+def _verdict_word(holds: bool) -> str:
+    return "HOLDS" if holds else "DOES NOT HOLD"
+
+
+def _agree_text(c) -> str:
+    a = c.agrees
+    return "–" if a is None else ("yes" if a else "NO")
+
+
+def _expect_text(c) -> str:
+    return {"holds": "holds", "fails": "does not hold", "none": "–"}[c.claim.expect]
+
+
+_DISPLAY = {"rad": (1e3, " mrad"), "rad/s": (1e3, " mrad/s"), "rad/s^2": (1.0, " rad/s²"), "V": (1.0, " V"),
+            "V/s": (1.0, " V/s"), "s": (1.0, " s"), "": (1.0, "")}
+
+
+def _with_unit(v: Any, unit: str) -> str:
+    scale, suffix = _DISPLAY.get(unit, (1.0, f" {unit}"))
+    if v is None or isinstance(v, bool) or not isinstance(v, (int, float)):
+        return _f(v)
+    return _f(v * scale) + suffix
+
+
+def _decisive_text(c) -> str:
+    v = c.verdict
+    d = v.decisive
+    if d is None:
+        return v.summary
+    if v.quantity in ("run status", "certificate"):
+        return v.summary
+    rel = ""
+    if v.op is not None and v.threshold is not None:
+        rel = f"; needs {v.op} {_with_unit(v.threshold, v.unit)}"
+    where = f" ({d.where}{rel})" if d.where else (f" ({rel[2:]})" if rel else "")
+    return f"{v.quantity} = {_with_unit(d.value, v.unit)}{where}"
+
+
+# ------------------------------------------------------------------------------------------------
+# metrics
+# ------------------------------------------------------------------------------------------------
+def metrics_rows(results: Sequence[Any]) -> list[dict]:
+    """One flat row per simulated record of every study (SI units; ``metric[joint]`` columns)."""
+    rows = []
+    for res in results:
+        for r in res.records:
+            if r.kind != "simulation":
+                continue
+            p = r.planned
+            c = r.certificate
+            row = {"study": res.study.id, "study_name": res.study.slug, "case": r.case, "label": r.label,
+                   "robot": r.robot_name, "controller": r.controller, "design": r.design_text,
+                   "payload_kg": p.params.get("payload"),
+                   "varied": "; ".join(f"{k}={v}" for k, v in p.params.items() if k != "payload"),
+                   "status": r.status, "message": r.message, "run_folder": r.run_folder or "",
+                   "certificate": c.get("name"), "test_matrix_min_eig": c.get("test_matrix_min_eig"),
+                   "eta_rad": c.get("eta"), "certificate_holds": c.get("holds"),
+                   "input_gain_kappa": c.get("input_gain_kappa")}
+            for m in _JOINT_METRICS:
+                for j, v in zip(r.joints, r.metrics.get(m) or []):
+                    row[f"{m}[{j}]"] = v
+            rows.append(row)
+    return rows
+
+
+def _csv_text(rows: Sequence[dict]) -> str:
+    cols: list[str] = []
+    for r in rows:
+        for k in r:
+            if k not in cols:
+                cols.append(k)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if v is None else (repr(v) if isinstance(v, float) else v)) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _md_escape(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    out = ["| " + " | ".join(_md_escape(h) for h in header) + " |",
+           "|" + "|".join("---" for _ in header) + "|"]
+    for r in rows:
+        out.append("| " + " | ".join(_md_escape(c) for c in r) + " |")
+    return "\n".join(out)
+
+
+_METRIC_HEADER = ("run", "status", "max |e_q| [mrad]", "RMS e_q [mrad]", "final e_q [mrad]", "max |e_qd| [mrad/s]",
+                  "max |e_qdd| [rad/s²]", "max |u| [V]", "TV(u) [V/s]", "saturated [%]", "layer exits")
+
+
+def _metric_cells(r) -> list[str]:
+    m = r.metrics
+    status = r.status if r.status == "ok" else f"{r.status}: {r.message}"
+    return [r.label, status, _joined(m.get("max_e_q"), 1e3), _joined(m.get("rms_e_q"), 1e3),
+            _joined(m.get("final_e_q"), 1e3), _joined(m.get("max_e_qd"), 1e3), _joined(m.get("max_e_qdd")),
+            _joined(m.get("max_u")), _joined(m.get("tv_u_per_s")), _joined(m.get("frac_saturated"), 100, 3),
+            _joined(m.get("layer_exits"), 1, 4)]
+
+
+def _study_metric_rows(res) -> list[list[str]]:
+    return [_metric_cells(r) for r in res.records if r.kind == "simulation"]
+
+
+def write_metrics(results: Sequence[Any], out_dir: str | Path) -> None:
+    """``metrics.csv`` (every run, SI) and ``metrics.md`` (per study, errors in mrad)."""
+    out_dir = Path(out_dir)
+    atomic_write_text(out_dir / "metrics.csv", _csv_text(metrics_rows(results)))
+    parts = ["# Metrics of every run", "",
+             "Per joint values are listed joint 1 / joint 2 / joint 3. Errors are true (not measured) "
+             "tracking errors over the control samples; TV(u) is the total variation of the applied voltage "
+             "per second (a chattering measure). SI values are in metrics.csv.", ""]
+    for res in results:
+        rows = _study_metric_rows(res)
+        if not rows:
+            continue
+        parts += [f"## Study {res.study.id}: {res.study.title}", "", _md_table(_METRIC_HEADER, rows), ""]
+    atomic_write_text(out_dir / "metrics.md", "\n".join(parts) + "\n")
+
+
+# ------------------------------------------------------------------------------------------------
+# tables (Table 5-1 / 5-2 analogues)
+# ------------------------------------------------------------------------------------------------
+def _value_of(r, name: str) -> Any:
+    if name.startswith("cert."):
+        return r.certificate.get(name[5:])
+    vals = r.metrics.get(name)
+    if not vals:
+        return None
+    return max(abs(v) for v in vals if v is not None)
+
+
+def _row_key(r, rows: str) -> Any:
+    if rows == "case_label":
+        return r.planned.case_label
+    return r.params.get(rows)
+
+
+def table_rows(res, table) -> tuple[list[str], list[list[Any]]]:
+    """(header, rows of raw values) of a study's table: one row per value of ``table.rows`` (a parameter,
+    or ``case_label``: one row per case label)."""
+    from manipctl.studies.rules import param_equal, select
+    from manipctl.studies.runner import param_text
+
+    keys: list[Any] = []
+    for col in table.columns:
+        for r in select(res.records, col.select):
+            v = _row_key(r, table.rows)
+            if not any(param_equal(v, k) for k in keys):
+                keys.append(v)
+    header = ["controller" if table.rows == "case_label" else table.rows]
+    for col in table.columns:
+        for name in col.values:
+            header.append(f"{col.label}: {_value_label(name)}")
+    rows = []
+    for k in keys:
+        row: list[Any] = [k if table.rows == "case_label" else param_text(table.rows, k)]
+        for col in table.columns:
+            recs = [r for r in select(res.records, col.select) if param_equal(_row_key(r, table.rows), k)]
+            for name in col.values:
+                row.append(_value_of(recs[0], name) if recs else None)
+        rows.append(row)
+    return header, rows
+
+
+def _value_label(name: str) -> str:
+    return {"cert.eta": "eta", "cert.test_matrix_min_eig": "λ_min(W)", "cert.holds": "holds",
+            "cert.effective_min_eig": "effective λ_min", "cert.input_gain_kappa": "kappa",
+            "max_e_q": "max |e_q| (worst joint)"}.get(name, name)
+
+
+def _cell(name_header: str, v: Any) -> str:
+    if "eta" in name_header and isinstance(v, float):
+        return _eta_text(v)
+    if "max |e_q|" in name_header and isinstance(v, float):
+        return f"{v * 1e3:.4g} mrad"
+    return _f(v)
+
+
+def write_tables(results: Sequence[Any], out_dir: str | Path) -> list[dict]:
+    """Write every study table as ``<name>.md`` and ``<name>.csv``; returns their descriptions."""
+    out = []
+    for res in results:
+        for t in res.study.tables:
+            header, rows = table_rows(res, t)
+            md = [f"# {t.title}", "", f"Study {res.study.id} ({res.study.title}).", ""]
+            md.append(_md_table(header, [[row[0]] + [_cell(h, v) for h, v in zip(header[1:], row[1:])] for row in rows]))
+            if t.note:
+                md += ["", t.note]
+            atomic_write_text(Path(out_dir) / f"{t.name}.md", "\n".join(md) + "\n")
+            csv_rows = [dict(zip(header, [row[0]] + list(row[1:]))) for row in rows]
+            atomic_write_text(Path(out_dir) / f"{t.name}.csv", _csv_text(csv_rows))
+            out.append({"study": res.study.id, "name": t.name, "title": t.title, "header": header, "rows": rows,
+                        "note": t.note})
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# verdicts
+# ------------------------------------------------------------------------------------------------
+def write_verdicts(results: Sequence[Any], out_dir: str | Path, meta: dict | None = None) -> dict:
+    """``verdicts.json``: every claim with its verdict (and a summary)."""
+    claims = [c.to_dict() | {"study_title": res.study.title} for res in results for c in res.claims]
+    n_hold = sum(1 for c in claims if c["holds"])
+    agree = [c["agrees_with_expectation"] for c in claims if c["agrees_with_expectation"] is not None]
+    doc = {"meta": meta or {}, "summary": {"claims": len(claims), "hold": n_hold, "do_not_hold": len(claims) - n_hold,
+                                           "with_expectation": len(agree), "agree": sum(agree),
+                                           "disagree": len(agree) - sum(agree)},
+           "claims": claims}
+    atomic_write_json(Path(out_dir) / "verdicts.json", doc)
+    return doc
+
+
+def verdict_table_text(results: Sequence[Any], width: int = 60) -> list[tuple[str, ...]]:
+    """Rows (study, claim, verdict, deciding number, expected, agrees) for terminals and READMEs."""
+    rows = []
+    for res in results:
+        for c in res.claims:
+            text = c.claim.text if len(c.claim.text) <= width else c.claim.text[: width - 1] + "…"
+            rows.append((f"{res.study.id}", f"{c.claim.id}: {text}", _verdict_word(c.holds), _decisive_text(c),
+                         _expect_text(c), _agree_text(c)))
+    return rows
+
+
+# ------------------------------------------------------------------------------------------------
+# per-study content shared by the Markdown and HTML reports
+# ------------------------------------------------------------------------------------------------
+def _designs(res) -> list[tuple[Any, list[Any]]]:
+    """Unique designs of a study (records grouped by design key), in order."""
+    groups: dict[str, list[Any]] = {}
+    for r in res.records:
+        if r.kind == "trajectory":
+            continue
+        groups.setdefault(r.planned.design_key, []).append(r)
+    return [(v[0], v) for v in groups.values()]
+
+
+_CERT_HEADER = ("design", "controller and options", "test matrix", "λ_min(W)", "effective λ_min", "eta (certified radius)",
+                "certificate holds", "notes")
+
+
+def _design_label(r) -> str:
+    from manipctl.studies.runner import param_text
+    from manipctl.studies.spec import _scenario_fields
+
+    scen = set(_scenario_fields())
+    parts = [r.planned.case_label] + ([] if r.robot_name in r.planned.case_label else [r.robot_name])
+    for k, v in r.params.items():
+        if k != "payload" and k not in scen:
+            parts.append(param_text(k, v))
+    return ", ".join(parts)
+
+
+def _cert_cells(r) -> list[str]:
+    c = r.certificate
+    holds = c.get("holds")
+    hold_text = "none (no robust certificate)" if holds is None else ("yes" if holds else "no")
+    notes = list(c.get("notes") or [])
+    if c.get("input_gain_kappa") is not None:
+        notes = [f"input-gain uncertainty kappa = {c['input_gain_kappa']:.4g} (must be < 1)"] + \
+                [n for n in notes if not n.startswith("input-gain")]
+    return [_design_label(r), f"{r.controller}: {r.design_text}", c.get("name") or "–", _f(c.get("test_matrix_min_eig")),
+            _f(c.get("effective_min_eig")), _eta_text(c.get("eta")), hold_text, "; ".join(notes) or "–"]
+
+
+# ------------------------------------------------------------------------------------------------
+# Markdown
+# ------------------------------------------------------------------------------------------------
+_HOW_TO_READ = (
+    "Each case study of the thesis (spec §9.2) is simulated on a real arm model (`puma3`: the first three "
+    "links of the PUMA 560 with motors and gears; `puma3-hd`: heavy-drive variant, spec §13.5). Controllers "
+    "are designed once for the design payload range and are never told the true payload. Every claim of the "
+    "thesis (and every expectation of the simulation issue and of spec §13) is decided by a rule computed from "
+    "the metrics in this report; the verdict says whether it **holds** and gives the number that decides it "
+    "(the worst case over every run and joint the rule checks). *Expected* is what the simulation issue's "
+    "behaviour section or spec §13 (an independent prototype) predicts; *agrees* compares it with the verdict "
+    "(– where nothing was predicted). A claim that does not hold is reported with its numbers. Certificates "
+    "are the thesis's sufficient conditions: λ_min(W) > 0 for the test matrix and a finite certified radius "
+    "eta (in scaled error coordinates; it bounds every joint's position error). Errors are in mrad, inputs in V.")
+
+
+def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequence[dict], meta: dict) -> Path:
+    """``report.md`` with relative links to ``figures/*.png``."""
+    L: list[str] = [f"# {meta.get('title', 'manipctl case studies')}", ""]
+    L += [f"manipctl {meta.get('version', '')} · mode: {meta.get('mode', '')} · {meta.get('n_runs', 0)} runs · "
+          f"wall time {meta.get('wall_time_s', 0):.0f} s", "", "## How to read this report", "", _HOW_TO_READ, ""]
+    L += ["## Verdicts", ""]
+    L.append(_md_table(("study", "claim", "verdict", "deciding number", "expected", "agrees"),
+                       verdict_table_text(results, width=200)))
+    L.append("")
+    if tables:
+        L += ["## Tables", ""]
+        for t in tables:
+            L += [f"### {t['title']}", "",
+                  _md_table(t["header"], [[row[0]] + [_cell(h, v) for h, v in zip(t["header"][1:], row[1:])]
+                                          for row in t["rows"]]), ""]
+            if t["note"]:
+                L += [t["note"], ""]
+    for res in results:
+        s = res.study
+        L += [f"## Study {s.id}: {s.title}", ""]
+        ref = ", ".join(x for x in (f"thesis §{s.section}" if s.section else "",
+                                    f"Figs {s.figure_numbers}" if s.figure_numbers else "") if x)
+        if ref:
+            L += [f"*{ref}*", ""]
+        if s.summary:
+            L += [s.summary.strip(), ""]
+        L += ["### Claims", ""]
+        L.append(_md_table(("claim", "verdict", "deciding number", "rule", "expected", "agrees"),
+                           [(f"{c.claim.id}: {c.claim.text}" + (f" — {c.claim.note}" if c.claim.note else ""),
+                             _verdict_word(c.holds), _decisive_text(c), c.verdict.rule_text, _expect_text(c),
+                             _agree_text(c)) for c in res.claims]))
+        L += ["", "### Certificates", ""]
+        L.append(_md_table(_CERT_HEADER, [_cert_cells(r) for r, _ in _designs(res)]))
+        L.append("")
+        if res.figures:
+            L += ["### Figures", ""]
+            for fi in res.figures:
+                L += [f"![{fi['file']}](figures/{fi['file']})", "", f"*{fi['caption']}*", ""]
+        rows = _study_metric_rows(res)
+        if rows:
+            L += ["### Metrics", "", _md_table(_METRIC_HEADER, rows), ""]
+        notes = list(s.notes) + list(res.notes)
+        if notes:
+            L += ["### Notes", ""] + [f"- {n}" for n in notes] + [""]
+    path = Path(out_dir) / "report.md"
+    atomic_write_text(path, "\n".join(L) + "\n")
+    return path
+
+
+# ------------------------------------------------------------------------------------------------
+# HTML
+# ------------------------------------------------------------------------------------------------
+_CSS = """
+body{font-family:-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:0 auto;max-width:1200px;padding:0 1.2em 3em;
+color:#1b1b1b;line-height:1.45}
+h1{margin-top:1em}h2{border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:2.2em}
+table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.86em;width:100%}
+th,td{border:1px solid #ccc;padding:.25em .45em;vertical-align:top;text-align:left}
+th{background:#f1f1f1}
+td.holds{background:#dff3df;font-weight:bold;white-space:nowrap}td.fails{background:#f9dada;font-weight:bold;white-space:nowrap}
+td.agree{color:#1c6b1c}td.disagree{color:#a00;font-weight:bold}
+figure{margin:1em 0 1.6em}figure img{max-width:100%;border:1px solid #ddd}
+figcaption{font-size:.88em;color:#333;margin-top:.3em}
+.meta{color:#555}.ref{color:#555;font-style:italic}.small{font-size:.85em;color:#555}
+nav ol{columns:2;font-size:.92em}
+code{background:#f4f4f4;padding:0 .2em}
+"""
+
+_CHECK_JS = """
+<script>
+window.addEventListener('load', function () {
+  var imgs = document.querySelectorAll('img.figure');
+  var ok = 0, bad = [];
+  imgs.forEach(function (im) { if (im.complete && im.naturalWidth > 0) { ok++; } else { bad.push(im.alt); } });
+  var el = document.getElementById('figure-check');
+  el.setAttribute('data-total', imgs.length);
+  el.setAttribute('data-loaded', ok);
+  el.setAttribute('data-failed', bad.join(','));
+  el.textContent = ok + ' of ' + imgs.length + ' figures loaded' + (bad.length ? ' (failed: ' + bad.join(', ') + ')' : '');
+});
+</script>
+"""
+
+
+def _h(text: Any) -> str:
+    return html.escape(str(text))
+
+
+def _inline_md(text: str) -> str:
+    """Escape ``text`` and turn its **bold**, *italic* and `code` spans into HTML."""
+    import re
+
+    t = _h(text)
+    t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
+    t = re.sub(r"\*(.+?)\*", r"<i>\1</i>", t)
+    return re.sub(r"`(.+?)`", r"<code>\1</code>", t)
+
+
+def _html_table(header: Sequence[str], rows: Sequence[Sequence[str]], classes: Sequence[Sequence[str]] | None = None,
+                table_id: str | None = None) -> str:
+    out = [f'<table{f" id={chr(34)}{table_id}{chr(34)}" if table_id else ""}>',
+           "<thead><tr>" + "".join(f"<th>{_h(c)}</th>" for c in header) + "</tr></thead><tbody>"]
+    for k, r in enumerate(rows):
+        cls = classes[k] if classes else [""] * len(r)
+        out.append("<tr>" + "".join(f'<td class="{c}">{_h(v)}</td>' if c else f"<td>{_h(v)}</td>"
+                                    for v, c in zip(r, cls)) + "</tr>")
+    out.append("</tbody></table>")
+    return "\n".join(out)
+
+
+def _claim_classes(c, n_cols: int, verdict_col: int, agree_col: int) -> list[str]:
+    cls = [""] * n_cols
+    cls[verdict_col] = "holds" if c.holds else "fails"
+    a = c.agrees
+    cls[agree_col] = "" if a is None else ("agree" if a else "disagree")
+    return cls
+
+
+def _img_tag(path: Path, alt: str) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f'<img class="figure" alt="{_h(alt)}" src="data:image/png;base64,{data}">'
+
+
+def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Sequence[dict], meta: dict) -> Path:
+    """``report.html``: self-contained (figures embedded as data: URIs), no network fetches."""
+    out_dir = Path(out_dir)
+    H: list[str] = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+                    f"<title>{_h(meta.get('title', 'manipctl case studies'))}</title>",
+                    f"<style>{_CSS}</style></head><body>"]
+    H.append(f"<h1>{_h(meta.get('title', 'manipctl case studies'))}</h1>")
+    H.append(f'<p class="meta">manipctl {_h(meta.get("version", ""))} · mode: {_h(meta.get("mode", ""))} · '
+             f'{meta.get("n_runs", 0)} runs · {meta.get("n_figures", 0)} figures · wall time '
+             f'{meta.get("wall_time_s", 0):.0f} s · command: <code>{_h(meta.get("command", ""))}</code></p>')
+    H.append(f"<h2>How to read this report</h2><p>{_inline_md(_HOW_TO_READ)}</p>")
+    n = sum(len(r.claims) for r in results)
+    n_hold = sum(c.holds for r in results for c in r.claims)
+    agree = [c.agrees for r in results for c in r.claims if c.agrees is not None]
+    H.append(f'<h2 id="verdicts">Verdicts</h2><p>{n_hold} of {n} claims hold; {sum(agree)} of {len(agree)} '
+             f'verdicts with a stated expectation agree with it.</p>')
+    rows, classes = [], []
+    for res in results:
+        for c in res.claims:
+            rows.append((f"{res.study.id}", f"{c.claim.id}: {c.claim.text}", _verdict_word(c.holds),
+                         _decisive_text(c), _expect_text(c), _agree_text(c)))
+            classes.append(_claim_classes(c, 6, 2, 5))
+    H.append(_html_table(("study", "claim", "verdict", "deciding number", "expected", "agrees"), rows, classes,
+                         table_id="verdict-table"))
+    H.append("<nav><h2>Case studies</h2><ol>" + "".join(
+        f'<li><a href="#{res.study.slug}">Study {res.study.id}: {_h(res.study.title)}</a></li>' for res in results)
+        + "</ol></nav>")
+    if tables:
+        H.append("<h2>Tables</h2>")
+        for t in tables:
+            H.append(f"<h3>{_h(t['title'])}</h3>")
+            H.append(_html_table(t["header"], [[row[0]] + [_cell(h, v) for h, v in zip(t["header"][1:], row[1:])]
+                                               for row in t["rows"]]))
+            if t["note"]:
+                H.append(f'<p class="small">{_h(t["note"])}</p>')
+    for res in results:
+        s = res.study
+        H.append(f'<h2 id="{s.slug}">Study {s.id}: {_h(s.title)}</h2>')
+        ref = ", ".join(x for x in (f"thesis §{s.section}" if s.section else "",
+                                    f"Figs {s.figure_numbers}" if s.figure_numbers else "") if x)
+        if ref:
+            H.append(f'<p class="ref">{_h(ref)}</p>')
+        if s.summary:
+            H.append(f"<p>{_h(s.summary.strip())}</p>")
+        H.append("<h3>Claims</h3>")
+        rows = [(f"{c.claim.id}: {c.claim.text}" + (f" — {c.claim.note}" if c.claim.note else ""),
+                 _verdict_word(c.holds), _decisive_text(c), c.verdict.rule_text, _expect_text(c), _agree_text(c))
+                for c in res.claims]
+        H.append(_html_table(("claim", "verdict", "deciding number", "rule", "expected", "agrees"), rows,
+                             [_claim_classes(c, 6, 1, 5) for c in res.claims]))
+        H.append("<h3>Certificates</h3>")
+        H.append(_html_table(_CERT_HEADER, [_cert_cells(r) for r, _ in _designs(res)]))
+        if res.figures:
+            H.append("<h3>Figures</h3>")
+            for fi in res.figures:
+                H.append(f"<figure>{_img_tag(Path(fi['path']), fi['file'])}"
+                         f"<figcaption><b>{_h(fi['file'])}</b>: {_h(fi['caption'])}</figcaption></figure>")
+        mrows = _study_metric_rows(res)
+        if mrows:
+            H.append("<h3>Metrics</h3>")
+            H.append('<p class="small">Per-joint values: joint 1 / joint 2 / joint 3.</p>')
+            H.append(_html_table(_METRIC_HEADER, mrows))
+        notes = list(s.notes) + list(res.notes)
+        if notes:
+            H.append("<h3>Notes</h3><ul>" + "".join(f"<li>{_h(x)}</li>" for x in notes) + "</ul>")
+    H.append('<hr><p class="small" id="figure-check" data-total="" data-loaded="">figure check runs when the page '
+             'has loaded</p>')
+    H.append(_CHECK_JS)
+    H.append("</body></html>")
+    path = out_dir / "report.html"
+    atomic_write_text(path, "\n".join(H) + "\n")
+    return path
+
+
+def write_all(results: Sequence[Any], out_dir: str | Path, meta: dict) -> dict:
+    """Metrics, tables, verdicts and both reports (figures must have been rendered). Returns the paths."""
+    out_dir = Path(out_dir)
+    write_metrics(results, out_dir)
+    tables = write_tables(results, out_dir)
+    meta = dict(meta)
+    meta.setdefault("n_figures", sum(len(r.figures) for r in results))
+    verdicts = write_verdicts(results, out_dir, meta)
+    md = write_report_md(results, out_dir, tables, meta)
+    ht = write_report_html(results, out_dir, tables, meta)
+    return {"report_html": str(ht), "report_md": str(md), "verdicts": verdicts, "tables": [t["name"] for t in tables]}

@@ -1,0 +1,287 @@
+"""Run studies end to end and write their report: ``reproduce`` (the thesis's 17 case studies) and
+``run_study_file`` (a user's study file).
+
+Both write the output folder described in :mod:`manipctl.report.study_report` (figures, run folders,
+metrics, tables, verdicts, report.md, report.html). Every study is planned and checked before the
+first run (a bad study file fails fast with a :class:`~manipctl.errors.ConfigError`); designs and
+runs shared between studies are computed once.
+
+Quick mode (``quick=True``) runs fewer loads (each study's ``quick.loads``; where a case lists three
+loads it keeps those the study's verdicts need) with the larger RK4 step ``quick.step`` and, by
+default, run folders without the time series (``manifest.json`` and ``metrics.json`` only; set
+``store_timeseries=True`` to keep ``timeseries.nc``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from manipctl.errors import ConfigError
+from manipctl.studies.runner import (
+    DEFAULT_SAMPLES,
+    DEFAULT_SEED,
+    ProgressEvent,
+    Record,
+    Runner,
+    StudyResult,
+)
+from manipctl.studies.spec import Study, load_study, load_thesis_studies
+
+__all__ = ["TITLE", "ReproduceResult", "parse_only", "reproduce", "run_studies", "run_study_file"]
+
+TITLE = "manipctl: the case studies of Osman (1991), reproduced on a PUMA-560 arm model"
+
+
+@dataclass(frozen=True)
+class ReproduceResult:
+    """What a reproduce / study run produced: the study results and the written files."""
+
+    results: tuple[StudyResult, ...]
+    out_dir: str
+    report_html: str
+    report_md: str
+    verdicts: dict
+    wall_time_s: float
+    timings: dict
+
+    @property
+    def claims(self) -> list:
+        return [c for r in self.results for c in r.claims]
+
+    @property
+    def all_agree(self) -> bool:
+        """True when no verdict contradicts its stated expectation."""
+        return all(c.agrees is not False for c in self.claims)
+
+
+def parse_only(text: str | None) -> tuple[int, ...] | None:
+    """Parse ``--only 2,4,16`` (study ids); ConfigError naming the option on bad input."""
+    if text is None:
+        return None
+    out = []
+    for tok in str(text).split(","):
+        tok = tok.strip()
+        if not tok:
+            continue
+        try:
+            out.append(int(tok))
+        except ValueError:
+            raise ConfigError(f"--only: expected comma-separated study numbers, e.g. 2,4,16 (got {text!r})") from None
+    if not out:
+        raise ConfigError(f"--only: expected comma-separated study numbers, e.g. 2,4,16 (got {text!r})")
+    return tuple(out)
+
+
+def _light_run_folder(record: Record, folder: Path) -> None:
+    """A run folder without the time series: metrics.json and manifest.json (same keys as write_run's)."""
+    from manipctl import __version__
+    from manipctl.results.store import MANIFEST, METRICS, atomic_write_json
+
+    res = record.result
+    atomic_write_json(folder / METRICS, record.metrics)
+    atomic_write_json(folder / MANIFEST, {
+        "package": "manipctl", "version": __version__, "status": res.status, "message": res.message,
+        "diverged_at": res.diverged_at, "cause_code": res.cause_code, "seed": res.seed, "robot": res.robot,
+        "design": res.design, "scenario": res.scenario, "wall_time_s": res.wall_time_s, "files": [METRICS],
+        "timeseries": "not stored (quick mode; run without --quick, or with --timeseries, to keep timeseries.nc)"})
+
+
+def _warm_up() -> None:
+    """Import the plotting stack in a figure worker."""
+    import manipctl.report.plots
+
+    manipctl.report.plots._plt()
+
+
+class _Inline:
+    """A finished 'future' (figures drawn in this process)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def done(self) -> bool:
+        return True
+
+    def result(self):
+        return self.value
+
+
+class _FigurePool:
+    """Draws figures in ``n`` spawned worker processes (or inline for n = 0), results in submission order."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.ex = None
+
+    def __enter__(self):
+        if self.n > 0:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            # fork where available (no re-import of the caller's __main__, which spawn needs guarded), and
+            # fork early: the workers start before this process runs any numba or BLAS threads
+            methods = multiprocessing.get_all_start_methods()
+            ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+            self.ex = ProcessPoolExecutor(max_workers=self.n, mp_context=ctx)
+            for f in [self.ex.submit(_warm_up) for _ in range(self.n)]:
+                f.result()
+        return self
+
+    def submit(self, job):
+        from manipctl.report.plots import render_figure
+
+        if self.ex is None:
+            return _Inline(render_figure(*job))
+        return self.ex.submit(render_figure, *job)
+
+    def __exit__(self, *exc):
+        if self.ex is not None:
+            self.ex.shutdown(wait=True, cancel_futures=exc[0] is not None)
+        return False
+
+
+def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: bool = False,
+                store_timeseries: bool | None = None, progress: Callable[[ProgressEvent], None] | None = None,
+                workers: int = 1, figure_workers: int | None = None, samples: int = DEFAULT_SAMPLES,
+                seed: int = DEFAULT_SEED, title: str = TITLE, command: str = "") -> ReproduceResult:
+    """Run ``studies`` and write their report into ``out_dir``.
+
+    Parameters
+    ----------
+    studies : sequence of Study
+    out_dir : path
+        Created if missing; existing files of the same names are replaced.
+    quick : bool
+        Fewer loads and the larger step of each study's ``quick`` settings.
+    store_timeseries : bool, optional
+        Keep ``timeseries.nc`` in the run folders (default: yes in full mode, no in quick mode).
+    progress : callable, optional
+        ``progress(ProgressEvent)`` for every design, run, figure and report step.
+    workers : int
+        Worker processes for the simulations (results do not depend on it).
+    figure_workers : int, optional
+        Processes that draw the figures while the next studies run (default: min(2, CPUs); 0: draw
+        them in this process). The PNGs do not depend on it.
+    samples, seed : int
+        Region samples and seed of every decomposition.
+
+    Returns
+    -------
+    ReproduceResult
+
+    Raises
+    ------
+    ConfigError
+        If a study cannot be planned (bad case, a claim or figure that selects nothing).
+    """
+    from manipctl.report.study_report import figure_jobs, write_all
+    from manipctl.results.store import write_run
+
+    if not studies:
+        raise ConfigError("no studies to run")
+    if figure_workers is None:
+        figure_workers = min(2, os.cpu_count() or 1)
+    if not isinstance(figure_workers, int) or figure_workers < 0:
+        raise ConfigError(f"figure_workers: must be an integer >= 0 (got {figure_workers!r})")
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    fig_dir, run_dir = out / "figures", out / "runs"
+    keep_ts = (not quick) if store_timeseries is None else bool(store_timeseries)
+    runner = Runner(samples=samples, seed=seed, workers=workers, progress=progress)
+    runner._emit("plan", f"planning {len(studies)} studies")
+    plans = [(s, runner.plan(s, quick)) for s in studies]
+    keys = {p.run_key for _, planned in plans for p in planned if p.run_key is not None}
+    n_figs = sum(1 for s in studies for f in s.figures if not quick or f.quick)
+    runner.total = len(keys) + n_figs + 1
+    out.mkdir(parents=True, exist_ok=True)
+
+    used: dict[str, str] = {}
+
+    def on_run(record: Record) -> None:
+        name = record.planned.folder_name
+        if used.get(name, record.planned.run_key) != record.planned.run_key:  # two runs with one readable name
+            name = f"{name}-{record.planned.run_key[:8]}"
+        used[name] = record.planned.run_key
+        folder = run_dir / name
+        if keep_ts:
+            write_run(record.result, folder)
+        else:
+            folder.mkdir(parents=True, exist_ok=True)
+            _light_run_folder(record, folder)
+        record.run_folder = os.path.relpath(folder, out)
+
+    results = []
+    pending: list[tuple[StudyResult, Any]] = []
+    t_fig = 0.0
+    with _FigurePool(figure_workers) as pool:
+        def collect(block: bool) -> None:
+            while pending and (block or pending[0][1].done()):
+                res, fut = pending.pop(0)
+                info = fut.result()
+                info["study"] = res.study.id
+                res.figures.append(info)
+                runner._emit("figure", info["file"], res.study.id, advance=1)
+
+        for s, planned in plans:
+            res = runner.run(s, quick, planned, on_run=on_run)
+            tf = time.perf_counter()
+            res.figures = []
+            for job in figure_jobs(res, fig_dir):
+                pending.append((res, pool.submit(job)))
+            collect(block=False)
+            t_fig += time.perf_counter() - tf
+            results.append(res)
+        tf = time.perf_counter()
+        collect(block=True)
+        t_fig += time.perf_counter() - tf
+    runner._emit("report", "writing the report")
+    wall = time.perf_counter() - t0
+    n_runs = len(keys)
+    from manipctl import __version__
+
+    meta = {"title": title, "version": __version__, "mode": "quick" if quick else "full", "n_runs": n_runs,
+            "studies": [s.id for s in studies], "wall_time_s": wall, "command": command,
+            "timeseries_stored": keep_ts}
+    paths = write_all(results, out, meta)
+    runner._emit("report", "report written", advance=1)
+    timings = dict(runner.timings, figures_wait=t_fig, total=time.perf_counter() - t0)
+    return ReproduceResult(results=tuple(results), out_dir=str(out), report_html=paths["report_html"],
+                           report_md=paths["report_md"], verdicts=paths["verdicts"],
+                           wall_time_s=time.perf_counter() - t0, timings=timings)
+
+
+def reproduce(out_dir: str | os.PathLike, *, quick: bool = False, only: Sequence[int] | None = None,
+              store_timeseries: bool | None = None, progress: Callable[[ProgressEvent], None] | None = None,
+              workers: int = 1, figure_workers: int | None = None, command: str = "") -> ReproduceResult:
+    """Run the thesis's case studies (all 17, or the ids in ``only``) and write the report.
+
+    Raises
+    ------
+    ConfigError
+        If ``only`` names a study that does not exist.
+    """
+    studies = load_thesis_studies()
+    if only is not None:
+        ids = {s.id for s in studies}
+        bad = [i for i in only if i not in ids]
+        if bad:
+            raise ConfigError(f"--only: no case study {', '.join(map(str, bad))} (the studies are "
+                              f"{min(ids)}..{max(ids)})")
+        studies = [s for s in studies if s.id in set(only)]
+    return run_studies(studies, out_dir, quick=quick, store_timeseries=store_timeseries, progress=progress,
+                       workers=workers, figure_workers=figure_workers, command=command)
+
+
+def run_study_file(path: str | os.PathLike, out_dir: str | os.PathLike, *, quick: bool = False,
+                   store_timeseries: bool | None = None, progress: Callable[[ProgressEvent], None] | None = None,
+                   workers: int = 1, figure_workers: int | None = None, command: str = "") -> ReproduceResult:
+    """Run one study file (the same runner and report as :func:`reproduce`)."""
+    study = load_study(path)
+    return run_studies([study], out_dir, quick=quick, store_timeseries=store_timeseries, progress=progress,
+                       workers=workers, figure_workers=figure_workers,
+                       title=f"manipctl study {study.id}: {study.title}", command=command)

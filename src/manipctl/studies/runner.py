@@ -1,0 +1,710 @@
+"""The study runner: plan a study's runs, build each design once, simulate each run once, decide the claims.
+
+Pipeline (design.md §1) for one study::
+
+    Study --plan_study--> PlannedRun, ...          (parameters, DesignOptions, Scenario; nothing computed)
+          --Runner.execute--> Record, ...          (design + certificate, SimResult + metrics)
+          --decide_claims--> ClaimResult, ...      (the verdicts of the study's claims)
+
+:class:`Runner` caches, for the lifetime of one runner, the robot models, one decomposition per
+(robot, design payload range, trajectory), one design per (decomposition, options) and one result
+per (design, scenario): a run shared by several studies (the linear baseline, ...) is simulated
+once. Everything is deterministic: the decomposition is seeded, the plant and controllers are
+deterministic, and runs are executed in plan order (serially, or over worker processes with the
+results put back in plan order; the results are the same bits either way).
+
+The library never prints: progress goes to an optional callback ``progress(ProgressEvent)``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from manipctl.errors import ConfigError, RobotFileError
+from manipctl.studies.presets import perturbation_description, perturbation_preset
+from manipctl.studies.rules import (
+    Verdict,
+    check_rule,
+    evaluate_rule,
+    param_equal,
+    select,
+)
+from manipctl.studies.spec import Case, Claim, Study
+
+__all__ = [
+    "DEFAULT_SAMPLES",
+    "DEFAULT_SEED",
+    "ClaimResult",
+    "PlannedRun",
+    "ProgressEvent",
+    "Record",
+    "Runner",
+    "StudyResult",
+    "check_plan",
+    "decide_claims",
+    "options_text",
+    "param_text",
+    "plan_study",
+]
+
+#: Region samples and seed of every decomposition (the library's defaults; spec §13: about 2e4 points).
+DEFAULT_SAMPLES = 20000
+DEFAULT_SEED = 0
+#: Grid step of the trajectory metrics, s.
+TRAJECTORY_GRID_STEP = 1e-4
+
+
+# ------------------------------------------------------------------------------------------------
+# planning
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlannedRun:
+    """One record to produce: a case at one load and one value of its varied parameter.
+
+    ``options`` is None for a trajectory case; ``scenario`` is None unless the case simulates.
+    ``design_key`` / ``run_key`` identify the design and the run across studies (sha1 of their inputs).
+    """
+
+    study_id: int
+    study_slug: str
+    case: str
+    kind: str
+    label: str
+    case_label: str
+    params: dict
+    robot_ref: str
+    payload_range: tuple[float, float] | None
+    trajectory: dict | None
+    options: Any
+    scenario: Any
+    design_key: str | None
+    run_key: str | None
+    folder_name: str | None
+
+
+def _resolve_robot_ref(ref: str, base_dir: str | None) -> str:
+    from manipctl.description.loader import _looks_like_path
+
+    if _looks_like_path(ref):
+        p = Path(ref)
+        if not p.is_absolute() and base_dir is not None:
+            p = Path(base_dir) / p
+        return str(p.resolve())
+    return ref
+
+
+def _hash(obj: Any) -> str:
+    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=_json_default).encode()).hexdigest()
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(type(o).__name__)
+
+
+def _slugify(text: str) -> str:
+    out = []
+    for ch in text:
+        out.append(ch if ch.isalnum() or ch in "-." else "-")
+    s = "".join(out)
+    while "--" in s:
+        s = s.replace("--", "-")
+    return s.strip("-.")[:80] or "run"
+
+
+def param_text(key: str, value: Any) -> str:
+    """How a varied parameter value reads in labels and legends (``eps x 0.01``, ``T_c = 0.05 s``, ...)."""
+    if key == "payload":
+        return f"{value:g} kg"
+    if key == "eps_scale":
+        return f"ε × {value:g}"
+    if key == "eps":
+        return "ε = (" + ", ".join(f"{v:g}" for v in value) + ")"
+    if key == "q_scale":
+        v = value[0] if isinstance(value, (list, tuple)) and len(value) == 1 else value
+        return f"Q = {v:g}·I" if isinstance(v, (int, float)) else f"Q = {v}"
+    if key in ("coordinator_period_s", "coordinator_period"):
+        return f"T_c = {value:g} s"
+    if key == "perturbation":
+        if isinstance(value, str):
+            return f"{value.upper()}: {perturbation_description(value)}"
+        return f"E = {value}"
+    if key == "error_scaling":
+        return "unscaled" if value is None else f"ω_c = {value:g} rad/s"
+    if key == "voltage_limit":
+        return "no supply limit" if value is None else f"±{value:g} V"
+    if key == "feedforward":
+        return "with feed-forward" if value else "no feed-forward"
+    if isinstance(value, float):
+        return f"{key} = {value:g}"
+    return f"{key} = {value}"
+
+
+def options_text(opts: Any) -> str:
+    """A compact description of the design options that matter for reading a figure."""
+    if opts is None:
+        return ""
+    parts = []
+    if opts.controller in ("linear", "pd"):
+        parts.append("poles " + "/".join(f"{p:g}" for p in opts.poles))
+        if opts.feedforward:
+            parts.append("feed-forward")
+        return ", ".join(parts)
+    parts.append(f"{opts.bounds} bounds")
+    parts.append("unscaled" if opts.error_scaling is None else f"ω_c = {opts.error_scaling:g}")
+    if opts.boundary_layer == "sampled":
+        parts.append("sampled layer")
+    else:
+        eps = "thesis ε" if opts.eps is None else "ε = (" + ", ".join(f"{e:.3g}" for e in opts.eps) + ")"
+        parts.append(f"constant {eps}")
+    if any(q != 1.0 for q in opts.q_scale):
+        parts.append("Q = " + "/".join(f"{q:g}" for q in opts.q_scale) + "·I")
+    if opts.feedforward:
+        parts.append("feed-forward")
+    if opts.is_hierarchical:
+        parts.append(f"T_c = {opts.coordinator_period:g} s")
+    return ", ".join(parts)
+
+
+def _loads_for(case: Case, study: Study, quick: bool) -> tuple[float, ...]:
+    if not quick or study.quick.loads is None:
+        return case.loads
+    kept = tuple(x for x in case.loads if any(param_equal(x, q) for q in study.quick.loads))
+    return kept or case.loads
+
+
+class _RobotCache:
+    def __init__(self):
+        self.robots: dict[str, Any] = {}
+
+    def robot(self, ref: str):
+        if ref not in self.robots:
+            from manipctl.description import load_robot
+
+            self.robots[ref] = load_robot(ref)
+        return self.robots[ref]
+
+
+def _trajectory(config: dict | None, n: int):
+    from manipctl.design.api import default_trajectory
+    from manipctl.trajectory import from_config
+
+    return default_trajectory(n) if config is None else from_config(config)
+
+
+def plan_study(study: Study, quick: bool = False, *, robots: _RobotCache | None = None,
+               samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED) -> list[PlannedRun]:
+    """Expand a study into its planned records (cases x varied values x loads), in file order.
+
+    Raises
+    ------
+    ConfigError
+        If a case does not fit its robot (e.g. an eps vector of the wrong length) or a varied value
+        cannot make a valid design or scenario; the message names the study file and the case.
+    """
+    from manipctl.design.options import DesignOptions, default_eps
+    from manipctl.simulation.scenario import Scenario
+
+    robots = robots or _RobotCache()
+    horizon = study.quick.horizon if (quick and study.quick.horizon) else study.horizon
+    step = study.quick.step if (quick and study.quick.step) else study.step
+    out: list[PlannedRun] = []
+    for case in study.cases:
+        if quick and not case.quick:
+            continue
+        where = f"{study.source}: cases.{case.name}"
+        ref = _resolve_robot_ref(case.robot or study.robot, study.base_dir)
+        try:
+            robot = robots.robot(ref)
+        except RobotFileError as exc:
+            raise ConfigError(f"{where}: robot {ref!r}: " + "; ".join(exc.problems)) from None
+        n = robot.n
+        pr = case.payload_range or study.payload_range
+        traj_cfg = None if study.trajectory is None else dict(study.trajectory)
+        try:
+            _trajectory(traj_cfg, n)
+        except ConfigError as exc:
+            raise ConfigError(f"{study.source}: trajectory: {exc}") from None
+        values = [None] if case.vary is None else list(case.vary[1])
+        loads = _loads_for(case, study, quick) if case.kind == "simulation" else (None,)
+        for v in values:
+            opts = None
+            if case.kind != "trajectory":
+                kw = {k: (tuple(x) if isinstance(x, list) else x) for k, x in case.options.items()}
+                if case.vary is not None and case.vary_target == "design":
+                    key = case.vary[0]
+                    if key == "eps_scale":
+                        base = kw.get("eps") or default_eps(n)
+                        base = tuple(base) * n if len(base) == 1 else tuple(base)
+                        kw["eps"] = tuple(float(v) * e for e in base)
+                    else:
+                        kw[key] = tuple(v) if isinstance(v, (list, tuple)) else v
+                try:
+                    opts = DesignOptions(controller=case.controller, **kw)
+                    opts.eps_for(n)
+                    opts.q_for(n)
+                    opts.beta_for(n)
+                except ConfigError as exc:
+                    raise ConfigError(f"{where}: {exc}") from None
+            design_key = None if opts is None else _hash(
+                {"robot": robot.origin, "payload_range": pr, "trajectory": traj_cfg, "options": opts.to_dict(),
+                 "samples": samples, "seed": seed})
+            for load in loads:
+                params: dict[str, Any] = {}
+                if case.kind == "simulation":
+                    params["payload"] = float(load)
+                if case.vary is not None:
+                    params[case.vary[0]] = v
+                scenario = None
+                run_key = None
+                folder = None
+                if case.kind == "simulation":
+                    sc = dict(study.scenario)
+                    sc.update(case.scenario)
+                    if case.vary is not None and case.vary_target == "scenario":
+                        sc[case.vary[0]] = v
+                    if isinstance(sc.get("perturbation"), str):
+                        sc["perturbation"] = tuple(tuple(float(x) for x in row)
+                                                   for row in perturbation_preset(sc["perturbation"], n))
+                    try:
+                        scenario = Scenario.from_dict({**{k: (list(x) if isinstance(x, tuple) else x)
+                                                          for k, x in sc.items()},
+                                                       "payload": float(load), "duration": float(horizon),
+                                                       "step": float(step),
+                                                       "control_period": float(study.control_period)})
+                    except ConfigError as exc:
+                        raise ConfigError(f"{where}.scenario: {exc}") from None
+                    run_key = _hash({"design": design_key, "scenario": scenario.to_dict()})
+                label = _record_label(case, params)
+                if case.kind == "simulation":
+                    folder = _slugify(f"{study.slug}_{case.name}_" + "_".join(
+                        param_text(k, x) for k, x in params.items()))
+                out.append(PlannedRun(study_id=study.id, study_slug=study.slug, case=case.name, kind=case.kind,
+                                      label=label, case_label=case.label, params=params, robot_ref=ref,
+                                      payload_range=pr, trajectory=traj_cfg, options=opts, scenario=scenario,
+                                      design_key=design_key, run_key=run_key, folder_name=folder))
+    return out
+
+
+def _record_label(case: Case, params: dict) -> str:
+    parts = [case.label]
+    for k, v in params.items():
+        parts.append(param_text(k, v))
+    return ", ".join(parts)
+
+
+def check_plan(study: Study, planned: Sequence[PlannedRun]) -> list[str]:
+    """Problems that would make a claim, figure or table of ``study`` impossible on ``planned``."""
+    recs = [_StubRecord(p) for p in planned]
+    out = []
+    for c in study.claims:
+        for prob in check_rule(c.rule, recs):
+            out.append(f"claims[{c.id}]: {prob}")
+    for f in study.figures:
+        sel = select(recs, f.select)
+        if not sel:
+            out.append(f"figures[{f.file}]: select matches no run ({f.select.describe()})")
+            continue
+        if f.kind in ("timeseries", "response", "trend", "bar") and any(r.kind != "simulation" for r in sel):
+            out.append(f"figures[{f.file}]: a '{f.kind}' figure needs simulation runs only")
+        if f.kind == "trajectory" and any(r.kind != "trajectory" for r in sel):
+            out.append(f"figures[{f.file}]: a trajectory figure needs a trajectory case")
+        if f.kind == "trend" and any(f.x not in r.params for r in sel):
+            out.append(f"figures[{f.file}]: some selected runs have no parameter '{f.x}'")
+    for t in study.tables:
+        for col in t.columns:
+            sel = select(recs, col.select)
+            if not sel:
+                out.append(f"tables[{t.name}].{col.label}: select matches no record")
+            elif t.rows != "case_label" and any(t.rows not in r.params for r in sel):
+                out.append(f"tables[{t.name}].{col.label}: some selected records have no parameter '{t.rows}'")
+    return [f"{study.source}: {p}" for p in out]
+
+
+@dataclass
+class _StubRecord:
+    planned: PlannedRun
+
+    @property
+    def case(self):
+        return self.planned.case
+
+    @property
+    def kind(self):
+        return self.planned.kind
+
+    @property
+    def label(self):
+        return self.planned.label
+
+    @property
+    def params(self):
+        return self.planned.params
+
+
+# ------------------------------------------------------------------------------------------------
+# records and results
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class Record:
+    """One produced record: the planned run, its design's certificate and (for a simulation) the run.
+
+    ``metrics`` are per-joint lists in SI units (:func:`manipctl.results.metrics.compute_metrics`, or
+    the trajectory metrics of :data:`manipctl.studies.spec.TRAJECTORY_METRICS`); ``certificate`` holds
+    the certificate's scalar fields (``eta`` in rad, ``holds`` None for the linear baseline).
+    """
+
+    planned: PlannedRun
+    robot_name: str
+    joints: tuple[str, ...]
+    status: str
+    message: str
+    metrics: dict
+    certificate: dict
+    design_text: str
+    result: Any = None
+    trajectory: Any = None
+    run_folder: str | None = None
+    wall_time_s: float = math.nan
+
+    # RecordLike
+    @property
+    def case(self) -> str:
+        return self.planned.case
+
+    @property
+    def kind(self) -> str:
+        return self.planned.kind
+
+    @property
+    def label(self) -> str:
+        return self.planned.label
+
+    @property
+    def params(self) -> dict:
+        return self.planned.params
+
+    @property
+    def controller(self) -> str | None:
+        return None if self.planned.options is None else self.planned.options.controller
+
+    @property
+    def design_key(self) -> str | None:
+        return self.planned.design_key
+
+
+@dataclass(frozen=True)
+class ClaimResult:
+    """A claim with its verdict and whether that agrees with the stated expectation (None: no expectation)."""
+
+    study_id: int
+    claim: Claim
+    verdict: Verdict
+
+    @property
+    def holds(self) -> bool:
+        return self.verdict.holds
+
+    @property
+    def agrees(self) -> bool | None:
+        if self.claim.expect == "none":
+            return None
+        return self.verdict.holds == (self.claim.expect == "holds")
+
+    def to_dict(self) -> dict:
+        return {"study": self.study_id, "id": self.claim.id, "claim": self.claim.text, "source": self.claim.source,
+                "expect": self.claim.expect, "holds": self.holds, "agrees_with_expectation": self.agrees,
+                "note": self.claim.note, **{k: v for k, v in self.verdict.to_dict().items() if k != "holds"}}
+
+
+@dataclass
+class StudyResult:
+    """Everything a study produced: its records, the claims' verdicts, notes (warnings) and timings."""
+
+    study: Study
+    quick: bool
+    records: list[Record]
+    claims: list[ClaimResult]
+    notes: list[str] = field(default_factory=list)
+    figures: list[dict] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+    @property
+    def holds(self) -> bool:
+        return all(c.holds for c in self.claims)
+
+
+def decide_claims(study: Study, records: Sequence[Record]) -> list[ClaimResult]:
+    """Evaluate every claim of ``study`` on its records."""
+    return [ClaimResult(study.id, c, evaluate_rule(c.rule, records)) for c in study.claims]
+
+
+@dataclass(frozen=True)
+class ProgressEvent:
+    """A progress report: ``phase`` ('plan', 'design', 'run', 'figure', 'report', 'study'), work units
+    ``done`` of ``total`` (over the whole job), and a short ``text``."""
+
+    phase: str
+    done: int
+    total: int
+    text: str
+    study_id: int | None = None
+
+
+# ------------------------------------------------------------------------------------------------
+# execution
+# ------------------------------------------------------------------------------------------------
+def _cert_dict(cert) -> dict:
+    def f(v):
+        return None if v is None else float(v)
+
+    return {"name": cert.name, "test_matrix_min_eig": f(cert.test_matrix_min_eig),
+            "effective_min_eig": f(cert.effective_min_eig), "eta": f(cert.eta), "eta_original": f(cert.eta_original),
+            "holds": cert.holds, "comparison_m_matrix": cert.comparison_m_matrix, "rho_system_ok": cert.rho_system_ok,
+            "input_gain_kappa": f(cert.input_gain_kappa), "kappa": f(cert.kappa), "R": f(cert.R),
+            "spectral_radius": f(cert.spectral_radius), "notes": list(cert.notes)}
+
+
+def trajectory_metrics(traj, horizon: float, step: float = TRAJECTORY_GRID_STEP) -> dict:
+    """The per-joint metrics of :data:`~manipctl.studies.spec.TRAJECTORY_METRICS` on a grid of ``step``."""
+    n_t = int(round(horizon / step)) + 1
+    t = np.arange(n_t) * step
+    s = traj.evaluate(t)
+    out = {}
+    for name, x in (("peak_qd", s.qd), ("peak_qdd", s.qdd), ("peak_qddd", s.qddd)):
+        out[name] = np.max(np.abs(x), axis=0).tolist()
+    for name, x, xd in (("continuity_q", s.q, s.qd), ("continuity_qd", s.qd, s.qdd), ("continuity_qdd", s.qdd, s.qddd)):
+        jump = np.max(np.abs(np.diff(x, axis=0)), axis=0)
+        scale = step * np.max(np.abs(xd), axis=0)
+        out[name] = np.where(scale > 0, jump / np.where(scale > 0, scale, 1.0), np.where(jump > 0, np.inf, 0.0)).tolist()
+    out["final_qd"] = np.abs(s.qd[-1]).tolist()
+    out["final_qdd"] = np.abs(s.qdd[-1]).tolist()
+    out["travel"] = np.abs(s.q[-1] - s.q[0]).tolist()
+    return out
+
+
+class Runner:
+    """Executes planned runs with caches shared across studies (see the module docstring).
+
+    Parameters
+    ----------
+    samples, seed : int
+        Region samples and seed of every decomposition.
+    workers : int
+        Worker processes for the simulations (1: in this process). Results are put back in plan order,
+        so they do not depend on it.
+    progress : callable, optional
+        ``progress(ProgressEvent)``.
+    """
+
+    def __init__(self, *, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, workers: int = 1,
+                 progress: Callable[[ProgressEvent], None] | None = None):
+        if not isinstance(workers, int) or workers < 1:
+            raise ConfigError(f"workers: must be an integer >= 1 (got {workers!r})")
+        self.samples, self.seed, self.workers = samples, seed, workers
+        self.progress = progress
+        self.robots = _RobotCache()
+        self._models: dict[str, Any] = {}
+        self._decomps: dict[tuple, Any] = {}
+        self._designs: dict[str, Any] = {}
+        self._design_warnings: dict[str, list[str]] = {}
+        self._results: dict[str, Any] = {}
+        self._folders: dict[str, str] = {}
+        self.warnings: dict[str, set[str]] = {}
+        self.done = 0
+        self.total = 0
+        self.timings = {"decompose": 0.0, "design": 0.0, "simulate": 0.0}
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _emit(self, phase: str, text: str, study_id: int | None = None, advance: int = 0) -> None:
+        self.done += advance
+        if self.progress is not None:
+            self.progress(ProgressEvent(phase, self.done, max(self.total, self.done), text, study_id))
+
+    def plan(self, study: Study, quick: bool = False) -> list[PlannedRun]:
+        """Plan ``study`` and check that its claims, figures and tables can be evaluated (ConfigError if not)."""
+        planned = plan_study(study, quick, robots=self.robots, samples=self.samples, seed=self.seed)
+        problems = check_plan(study, planned)
+        if problems:
+            raise ConfigError("\n".join(problems))
+        return planned
+
+    def pending_runs(self, planned: Sequence[PlannedRun]) -> int:
+        """Simulations of ``planned`` not yet in the cache (distinct run keys)."""
+        keys = {p.run_key for p in planned if p.run_key is not None}
+        return len(keys - set(self._results))
+
+    def model(self, ref: str):
+        if ref not in self._models:
+            from manipctl.dynamics.integrated import build_model
+
+            self._models[ref] = build_model(self.robots.robot(ref))
+        return self._models[ref]
+
+    def decomposition(self, ref: str, payload_range, traj_cfg):
+        key = (ref, None if payload_range is None else tuple(payload_range), json.dumps(traj_cfg, sort_keys=True))
+        if key not in self._decomps:
+            from manipctl.decomposition import decompose, region_from_trajectory
+
+            robot = self.robots.robot(ref)
+            traj = _trajectory(traj_cfg, robot.n)
+            t0 = time.perf_counter()
+            region = region_from_trajectory(robot, traj, payload_range=payload_range)
+            self._decomps[key] = decompose(self.model(ref), region, samples=self.samples, seed=self.seed,
+                                           polish=True, trajectory=traj)
+            self.timings["decompose"] += time.perf_counter() - t0
+        return self._decomps[key]
+
+    def design(self, p: PlannedRun, study_slug: str):
+        if p.design_key not in self._designs:
+            from manipctl.design import design
+
+            dec = self.decomposition(p.robot_ref, p.payload_range, p.trajectory)
+            traj = _trajectory(p.trajectory, dec.n)
+            t0 = time.perf_counter()
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                d = design(dec, p.options, traj)
+            self._design_warnings[p.design_key] = [f"{w.category.__name__}: {w.message}" for w in caught]
+            self.timings["design"] += time.perf_counter() - t0
+            self._designs[p.design_key] = d
+        for msg in self._design_warnings.get(p.design_key, ()):
+            self.warnings.setdefault(study_slug, set()).add(msg)
+        return self._designs[p.design_key]
+
+    def _note(self, study_slug: str, caught) -> None:
+        for w in caught:
+            self.warnings.setdefault(study_slug, set()).add(f"{w.category.__name__}: {w.message}")
+
+    # -- execution -----------------------------------------------------------------------------
+    def execute(self, study: Study, planned: Sequence[PlannedRun],
+                on_run: Callable[[Record], None] | None = None) -> list[Record]:
+        """Produce the records of ``planned`` (designs and runs come from the caches when present).
+
+        ``on_run(record)`` is called once for each simulation that was newly run (e.g. to write its
+        run folder); ``record.run_folder`` is then reused by later studies that share the run.
+        """
+        from manipctl.results.metrics import compute_metrics
+        from manipctl.simulation import simulate
+
+        todo = []
+        for p in planned:
+            if p.kind != "trajectory":
+                self._emit("design", f"study {study.id}: design {p.case_label}", study.id)
+                self.design(p, study.slug)
+            if p.run_key is not None and p.run_key not in self._results and p.run_key not in {q.run_key for q in todo}:
+                todo.append(p)
+        fresh: dict[str, Any] = {}
+        if self.workers > 1 and len(todo) > 1:
+            fresh = self._simulate_parallel(study, todo)
+        for p in todo:
+            if p.run_key in fresh:
+                res, wall = fresh[p.run_key]
+            else:
+                model = self.model(p.robot_ref)
+                d = self._designs[p.design_key]
+                t0 = time.perf_counter()
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    res = simulate(model, d, p.scenario, d.trajectory)
+                self._note(study.slug, caught)
+                wall = time.perf_counter() - t0
+            self.timings["simulate"] += wall
+            self._results[p.run_key] = (res, compute_metrics(res), wall)
+            self._emit("run", f"study {study.id}: {p.label}", study.id, advance=1)
+        records = []
+        new_keys = {p.run_key for p in todo}
+        for p in planned:
+            records.append(self._record(p, study))
+        if on_run is not None:
+            written = set()
+            for r in records:
+                k = r.planned.run_key
+                if k in new_keys and k not in written:
+                    written.add(k)
+                    on_run(r)
+                    if r.run_folder is not None:
+                        self._folders[k] = r.run_folder
+        for r in records:
+            if r.run_folder is None and r.planned.run_key in self._folders:
+                r.run_folder = self._folders[r.planned.run_key]
+        return records
+
+    def _record(self, p: PlannedRun, study: Study) -> Record:
+        robot = self.robots.robot(p.robot_ref)
+        joints = tuple(robot.joint_names)
+        if p.kind == "trajectory":
+            traj = _trajectory(p.trajectory, robot.n)
+            return Record(planned=p, robot_name=robot.name, joints=joints, status="ok", message="",
+                          metrics=trajectory_metrics(traj, study.horizon), certificate={}, design_text="",
+                          trajectory=traj)
+        d = self._designs[p.design_key]
+        cert = _cert_dict(d.certificate)
+        text = options_text(p.options)
+        if p.kind == "design":
+            return Record(planned=p, robot_name=robot.name, joints=joints, status="ok", message="", metrics={},
+                          certificate=cert, design_text=text, trajectory=d.trajectory)
+        res, metrics, wall = self._results[p.run_key]
+        return Record(planned=p, robot_name=robot.name, joints=joints, status=res.status, message=res.message,
+                      metrics=metrics, certificate=cert, design_text=text, result=res, trajectory=d.trajectory,
+                      run_folder=self._folders.get(p.run_key), wall_time_s=wall)
+
+    def _simulate_parallel(self, study: Study, todo: Sequence[PlannedRun]) -> dict[str, Any]:
+        from concurrent.futures import ProcessPoolExecutor
+
+        jobs = []
+        for p in todo:
+            d = self._designs[p.design_key]
+            jobs.append((p.run_key, p.robot_ref, d, p.scenario))
+        out = {}
+        with ProcessPoolExecutor(max_workers=self.workers) as ex:
+            for key, res, wall, caught in ex.map(_simulate_job, jobs):
+                out[key] = (res, wall)
+                for msg in caught:
+                    self.warnings.setdefault(study.slug, set()).add(msg)
+        return out
+
+    def run(self, study: Study, quick: bool = False, planned: Sequence[PlannedRun] | None = None,
+            on_run: Callable[[Record], None] | None = None) -> StudyResult:
+        """Plan (unless given), execute and decide one study."""
+        t0 = time.perf_counter()
+        planned = self.plan(study, quick) if planned is None else planned
+        records = self.execute(study, planned, on_run=on_run)
+        claims = decide_claims(study, records)
+        notes = sorted(self.warnings.get(study.slug, set()))
+        self._emit("study", f"study {study.id} decided", study.id)
+        return StudyResult(study=study, quick=quick, records=records, claims=claims, notes=notes,
+                           wall_time_s=time.perf_counter() - t0)
+
+
+_WORKER_MODELS: dict[str, Any] = {}
+
+
+def _simulate_job(job):  # pragma: no cover - runs in a worker process
+    from manipctl.description import load_robot
+    from manipctl.dynamics.integrated import build_model
+    from manipctl.simulation import simulate
+
+    key, ref, d, scenario = job
+    if ref not in _WORKER_MODELS:
+        _WORKER_MODELS[ref] = build_model(load_robot(ref))
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = simulate(_WORKER_MODELS[ref], d, scenario, d.trajectory)
+    return key, res, time.perf_counter() - t0, [f"{w.category.__name__}: {w.message}" for w in caught]

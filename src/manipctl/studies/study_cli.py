@@ -1,0 +1,157 @@
+"""Command-line layer of the case studies: ``manipctl study FILE.yaml --out DIR`` and
+``manipctl reproduce [--quick] [--only N,..] --out DIR``.
+
+Thin: parse, call :func:`manipctl.studies.reproduce.run_study_file` / :func:`~manipctl.studies.reproduce.reproduce`,
+draw a rich progress bar from the library's progress callback, print the verdict table and the report's
+path. Bad input raises :class:`~manipctl.errors.ConfigError` (the CLI maps it to exit code 2).
+
+Exit codes: 0 when every verdict agrees with its stated expectation (a claim the thesis makes that the
+simulation issue or spec §13 expects to fail, and that fails, agrees); 1 when some verdict contradicts its
+expectation (the report is written all the same).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from manipctl.errors import ConfigError
+
+__all__ = ["add_study_parsers", "cmd_reproduce", "cmd_study", "print_summary"]
+
+EXIT_OK, EXIT_ANSWER_NO = 0, 1
+
+
+def add_study_parsers(subparsers: Any) -> None:
+    """Register the ``study`` and ``reproduce`` sub-commands on an argparse ``subparsers`` object."""
+    s = subparsers.add_parser("study", help="run a case-study YAML file and write its report")
+    s.add_argument("file", help="study YAML file (format: docs/reproduce.md)")
+    s.add_argument("--out", required=True, help="output folder (figures/, runs/, metrics, report.html, ...)")
+    s.add_argument("--quick", action="store_true", help="the study's quick settings (fewer loads, larger step)")
+    s.add_argument("--timeseries", action="store_true",
+                   help="keep timeseries.nc in the run folders also in quick mode")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_study)
+
+    s = subparsers.add_parser("reproduce", help="reproduce the thesis's 17 case studies: figures, tables, verdicts")
+    s.add_argument("--out", required=True, help="output folder")
+    s.add_argument("--quick", action="store_true",
+                   help="fewer loads and the larger RK4 step (under 3 minutes on 2 cores)")
+    s.add_argument("--only", help="comma-separated study numbers, e.g. 2,4,16 (default: all 17)")
+    s.add_argument("--timeseries", action="store_true",
+                   help="keep timeseries.nc in the run folders also in quick mode")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_reproduce)
+
+
+def _console():
+    from rich.console import Console
+
+    width = None if sys.stdout.isatty() else 160
+    return Console(highlight=False, soft_wrap=False, width=width)
+
+
+class _Bar:
+    """A rich progress bar fed by the library's ProgressEvent callback."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.progress = None
+        self.task = None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+            )
+
+            self.progress = Progress(TextColumn("[bold]{task.fields[phase]:>7}"), BarColumn(), MofNCompleteColumn(),
+                                     TimeElapsedColumn(), TextColumn("{task.description}"),
+                                     console=_console(), transient=False)
+            self.progress.__enter__()
+            self.task = self.progress.add_task("planning", total=None, phase="plan")
+        return self
+
+    def __call__(self, event) -> None:
+        if self.progress is None:
+            return
+        text = event.text if len(event.text) <= 70 else event.text[:69] + "…"
+        self.progress.update(self.task, completed=event.done, total=event.total or None, description=text,
+                             phase=event.phase)
+
+    def __exit__(self, *exc):
+        if self.progress is not None:
+            self.progress.__exit__(*exc)
+        return False
+
+
+def print_summary(result) -> None:
+    """Print the verdict table, the counts and the report's path."""
+    from rich.table import Table
+
+    from manipctl.report.study_report import verdict_table_text
+
+    con = _console()
+    t = Table(title="verdicts (the number that decides each claim; expected = simulation issue / spec §13)",
+              show_lines=False)
+    for col in ("study", "claim", "verdict", "deciding number", "expected", "agrees"):
+        t.add_column(col, overflow="fold")
+    for row in verdict_table_text(result.results, width=70):
+        style = "green" if row[2] == "HOLDS" else "red"
+        agree = row[5]
+        t.add_row(row[0], row[1], f"[{style}]{row[2]}[/{style}]", row[3], row[4],
+                  f"[red]{agree}[/red]" if agree == "NO" else agree)
+    con.print(t)
+    claims = result.claims
+    n_hold = sum(c.holds for c in claims)
+    with_exp = [c for c in claims if c.agrees is not None]
+    disagree = [c for c in with_exp if not c.agrees]
+    con.print(f"{n_hold} of {len(claims)} claims hold; {len(with_exp) - len(disagree)} of {len(with_exp)} verdicts "
+              f"with a stated expectation agree with it.")
+    for c in disagree:
+        con.print(f"[red]unexpected[/red]: study {c.study_id} claim {c.claim.id}: {c.verdict.summary}")
+    con.print(f"wall time {result.wall_time_s:.0f} s")
+    con.print(f"report: {result.report_html}")
+
+
+def _command(args, name: str) -> str:
+    parts = ["manipctl", name]
+    if getattr(args, "file", None):
+        parts.append(str(args.file))
+    if args.quick:
+        parts.append("--quick")
+    if getattr(args, "only", None):
+        parts += ["--only", args.only]
+    parts += ["--out", str(args.out)]
+    return " ".join(parts)
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    """``manipctl study FILE.yaml --out DIR``: returns the exit code."""
+    from manipctl.studies.reproduce import run_study_file
+
+    with _Bar(not args.no_progress) as bar:
+        result = run_study_file(args.file, args.out, quick=args.quick,
+                                store_timeseries=True if args.timeseries else None, progress=bar,
+                                command=_command(args, "study"))
+    print_summary(result)
+    return EXIT_OK if result.all_agree else EXIT_ANSWER_NO
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``manipctl reproduce [--quick] [--only N,..] --out DIR``: returns the exit code."""
+    from manipctl.studies.reproduce import parse_only, reproduce
+
+    only = parse_only(args.only)
+    if not str(args.out).strip():
+        raise ConfigError("--out: an output folder is required")
+    with _Bar(not args.no_progress) as bar:
+        result = reproduce(args.out, quick=args.quick, only=only, store_timeseries=True if args.timeseries else None,
+                           progress=bar, command=_command(args, "reproduce"))
+    print_summary(result)
+    return EXIT_OK if result.all_agree else EXIT_ANSWER_NO

@@ -1,0 +1,45 @@
+# Case study 12 of spec §9.2: hierarchical control, method 1 (Ch. 6), at 10 kg.
+id: 12
+name: hier1_10kg
+title: Hierarchical control, method 1, at 10 kg
+thesis: {section: "6.5.1", figures: "6.5-6.9"}
+summary: >
+  Method 1 (spec §7.1): linear local controllers u = -K_i x~_i at the control rate and a coordinator that, every
+  T_c = 0.01 s, evaluates the bound rho_U1i of ALL the lumped uncertainty of each subsystem and sends the held
+  correction -rho sat(mu/eps). §13.3 options (ratio bounds, omega_c = 100, sampling-aware layer) with the
+  feed-forward, 10 kg.
+robot: puma3
+payload_range: [0, 20]
+horizon: 3.0
+step: 1.0e-4
+control_period: 1.0e-3
+scenario: {voltage_limit: 40}
+quick: {step: 2.0e-4, horizon: 2.5}
+cases:
+  hier1: {controller: hier1, preset: documented, options: {feedforward: true, coordinator_period_s: 0.01},
+          label: "hierarchical M1 + ff", loads: [10]}
+  linear: {controller: linear, label: linear baseline, loads: [10]}
+figures:
+  - {file: fig6_05_hier1_position_response_10kg, thesis: "6.5", kind: response, variable: q, select: {case: hier1}}
+  - {file: fig6_06_hier1_error_10kg, thesis: "6.6", kind: timeseries, variable: e_q, select: {case: hier1}}
+  - {file: fig6_07_hier1_velocity_response_10kg, thesis: "6.7", kind: response, variable: qd, select: {case: hier1}}
+  - {file: fig6_08_hier1_acceleration_response_10kg, thesis: "6.8", kind: response, variable: qdd, select: {case: hier1}}
+  - {file: fig6_09_hier1_input_10kg, thesis: "6.9", kind: timeseries, variable: u, select: {case: hier1}}
+  - {file: fig6_09b_hier1_coordinator_10kg, kind: timeseries, variable: coord, select: {case: hier1},
+     caption: "The coordinator's correction u_U1, held between its samples (T_c = 0.01 s)."}
+claims:
+  - id: 12a
+    text: "Satisfactory tracking: max position error at most half the linear baseline's on every joint."
+    source: thesis [S-abs]; threshold [C]
+    expect: none
+    rule: {type: ratio, num: {case: hier1}, den: {case: linear}, value: max_e_q, op: "<=", threshold: 0.5}
+  - id: 12b
+    text: "Smooth inputs: total variation of u at most 50 V/s."
+    source: simulation issue (threshold)
+    expect: none
+    rule: {type: bound, select: {case: hier1}, value: tv_u_per_s, op: "<=", threshold: 50.0}
+  - id: 12c
+    text: "The method-1 design is certified on puma3 0-20 kg (continuous-time radius eta_H1 finite)."
+    source: thesis §6.3 (no formal guarantee with sampling)
+    expect: none
+    rule: {type: certificate, select: {case: hier1}, require: [{field: holds, op: "==", value: true}]}

@@ -1,0 +1,88 @@
+# Case study 17 of spec §9.2: all methods side by side.
+id: 17
+name: ranking
+title: All methods compared (ranking)
+thesis: {section: "6.5.6", figures: "6.49-6.51"}
+summary: >
+  Local, global, hierarchical M1 and M2 and centralized (all with the §13.3 options and the feed-forward;
+  T_c = 0.01 s) on puma3 at 10 and 20 kg, and on the heavy-drive puma3-hd at 0 and 2.5 kg, where every design
+  has a certificate, so the simulated error can be checked against the certified radius eta.
+robot: puma3
+payload_range: [0, 20]
+horizon: 3.0
+step: 1.0e-4
+control_period: 1.0e-3
+scenario: {voltage_limit: 40}
+quick: {loads: [20, 2.5], step: 2.0e-4, horizon: 2.5}
+cases:
+  local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, loads: [10, 20]}
+  global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff, loads: [10, 20]}
+  hier1: {controller: hier1, preset: documented, options: {feedforward: true}, label: hierarchical M1 + ff, loads: [10, 20]}
+  hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff, loads: [10, 20]}
+  central: {controller: centralized, preset: documented, options: {feedforward: true}, label: centralized + ff,
+            loads: [10, 20]}
+  linear: {controller: linear, label: linear baseline, loads: [10, 20]}
+  hd_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, robot: puma3-hd,
+             payload_range: [0, 2.5], loads: [0, 2.5]}
+  hd_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff, robot: puma3-hd,
+              payload_range: [0, 2.5], loads: [0, 2.5]}
+  hd_hier1: {controller: hier1, preset: documented, options: {feedforward: true}, label: hierarchical M1 + ff,
+             robot: puma3-hd, payload_range: [0, 2.5], loads: [0, 2.5]}
+  hd_hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
+             robot: puma3-hd, payload_range: [0, 2.5], loads: [0, 2.5]}
+  hd_central: {controller: centralized, preset: documented, options: {feedforward: true}, label: centralized + ff,
+               robot: puma3-hd, payload_range: [0, 2.5], loads: [0, 2.5]}
+  hd_linear: {controller: linear, label: linear baseline, robot: puma3-hd, payload_range: [0, 2.5], loads: [0, 2.5]}
+tables:
+  - name: ranking
+    title: "Ranking of the methods: worst-joint max position error"
+    rows: case_label
+    columns:
+      - {label: "puma3, 20 kg", select: {case: [local, global, hier1, hier2, central, linear], payload: 20},
+         values: [max_e_q]}
+      - {label: "puma3-hd, 2.5 kg", select: {case: [hd_local, hd_global, hd_hier1, hd_hier2, hd_central, hd_linear],
+                                             payload: 2.5}, values: [max_e_q, cert.eta]}
+figures:
+  - {file: fig6_49_methods_error_joint1_20kg, thesis: "6.49", kind: timeseries, variable: e_q,
+     select: {case: [local, global, hier1, hier2, central], payload: 20}, joints: [waist]}
+  - {file: fig6_50_methods_error_joint2_20kg, thesis: "6.50", kind: timeseries, variable: e_q,
+     select: {case: [local, global, hier1, hier2, central], payload: 20}, joints: [shoulder]}
+  - {file: fig6_51_methods_error_joint3_20kg, thesis: "6.51", kind: timeseries, variable: e_q,
+     select: {case: [local, global, hier1, hier2, central], payload: 20}, joints: [elbow]}
+  - {file: fig6_51b_methods_max_error_puma3_20kg, kind: bar, metrics: [max_e_q],
+     select: {case: [linear, local, global, hier1, hier2, central], payload: 20}, log_y: true,
+     caption: "Max position error per joint of every method, puma3 at 20 kg (log scale)."}
+  - {file: fig6_51c_methods_max_error_puma3hd, kind: bar, metrics: [max_e_q],
+     select: {case: [hd_linear, hd_local, hd_global, hd_hier1, hd_hier2, hd_central], payload: 2.5}, log_y: true,
+     caption: "The same on puma3-hd at 2.5 kg, where every robust design is certified."}
+claims:
+  - id: 17a
+    text: Method 2 tracks better than method 1 (smaller max error on every joint and load).
+    source: thesis [R]
+    expect: none
+    rule: {type: ratio, pairs: [[hier2, hier1], [hd_hier2, hd_hier1]], value: max_e_q, op: "<", threshold: 1.0}
+  - id: 17b
+    text: Every robust method beats the linear baseline by at least a factor 2 on every joint (puma3 and puma3-hd).
+    source: thesis [S-abs]; threshold [C]
+    expect: none
+    rule: {type: ratio, pairs: [[local, linear], [global, linear], [hier1, linear], [hier2, linear], [central, linear],
+                                [hd_local, hd_linear], [hd_global, hd_linear], [hd_hier1, hd_linear],
+                                [hd_hier2, hd_linear], [hd_central, hd_linear]],
+           value: max_e_q, op: "<=", threshold: 0.5}
+  - id: 17c
+    text: On puma3-hd every robust design is certified (its sufficient condition holds).
+    source: spec §13.5
+    expect: holds
+    rule: {type: certificate, select: {case: [hd_local, hd_global, hd_hier1, hd_hier2, hd_central]},
+           require: [{field: holds, op: "==", value: true}]}
+  - id: 17d
+    text: On puma3-hd the simulated max error stays inside the certified ball eta of each design.
+    source: simulation issue (behaviour)
+    expect: holds
+    rule: {type: inside_eta, select: {case: [hd_local, hd_global, hd_hier1, hd_hier2, hd_central]}}
+  - id: 17e
+    text: The decentralized laws (local, global) stay within 3 x the centralized law's error on puma3-hd too.
+    source: simulation issue (behaviour, on puma3)
+    expect: none
+    rule: {type: ratio, pairs: [[hd_local, hd_central], [hd_global, hd_central]], value: max_e_q, op: "<=",
+           threshold: 3.0}

@@ -1,0 +1,146 @@
+"""One end-to-end ``reproduce --quick --only 1,3,9,16`` run: files, verdicts against metrics, and the HTML
+report rendered in headless Chromium with every figure loaded and the verdict table present."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from manipctl.studies.spec import load_thesis_studies
+from manipctl.studies.study_cli import add_study_parsers, cmd_reproduce
+
+ONLY = (1, 3, 9, 16)
+CHROMIUM = "/usr/bin/chromium"
+#: Chromium's own start-up plus decoding ~40 embedded PNGs takes 1-3 s here; generous for a loaded machine.
+CHROMIUM_TIMEOUT_S = 180
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync")
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    p = argparse.ArgumentParser(prog="manipctl")
+    add_study_parsers(p.add_subparsers(dest="command", required=True))
+    args = p.parse_args(["reproduce", "--quick", "--only", ",".join(map(str, ONLY)), "--out", str(out),
+                         "--no-progress"])
+    rc = cmd_reproduce(args)
+    return rc, out
+
+
+def _studies():
+    return {s.id: s for s in load_thesis_studies() if s.id in ONLY}
+
+
+def test_exit_code_and_every_file(demo):
+    rc, out = demo
+    assert rc == 0  # every verdict of these studies agrees with its stated expectation
+    expected_figs = {f"{f.file}.png" for s in _studies().values() for f in s.figures if f.quick}
+    assert {p.name for p in (out / "figures").iterdir()} == expected_figs
+    for name in ("report.html", "report.md", "metrics.csv", "metrics.md", "verdicts.json", "table5_1.md",
+                 "table5_1.csv"):
+        assert (out / name).is_file(), name
+    runs = list((out / "runs").iterdir())
+    assert len(runs) == 4 + 9 + 6  # study 3: 4 runs, 9: 9 runs (design-only cases have none), 16: 6 runs
+    for r in runs:  # quick mode: metrics and manifest only
+        assert {p.name for p in r.iterdir()} == {"manifest.json", "metrics.json"}
+        man = json.loads((r / "manifest.json").read_text(encoding="utf-8"))
+        assert man["scenario"]["step"] == 2e-4 and man["scenario"]["duration"] == 2.5  # quick horizon
+
+
+def test_verdicts_match_the_metrics_in_the_same_report(demo):
+    _, out = demo
+    rows = list(csv.DictReader((out / "metrics.csv").open(encoding="utf-8")))
+    verdicts = {c["id"]: c for c in json.loads((out / "verdicts.json").read_text(encoding="utf-8"))["claims"]}
+    assert set(verdicts) == {c.id for s in _studies().values() for c in s.claims}
+
+    def err(case, tc):
+        r = next(r for r in rows if r["study"] == "16" and r["case"] == case and f"coordinator_period_s={tc}"
+                 in r["varied"])
+        return [float(r[f"max_e_q[{j}]"]) for j in ("waist", "shoulder", "elbow")]
+
+    ratios = [a / b for a, b in zip(err("hier1", 0.1), err("hier1", 0.01))]
+    v = verdicts["16a"]
+    assert v["holds"] is (min(ratios) >= 1.5) and v["decisive"]["value"] == pytest.approx(min(ratios), rel=1e-12)
+    ratios2 = [a / b for a, b in zip(err("hier2", 0.1), err("hier2", 0.01))]
+    assert verdicts["16b"]["decisive"]["value"] == pytest.approx(max(ratios2), rel=1e-12)
+    # the literal local law diverges at 10 kg and its verdict says so
+    lit = [r for r in rows if r["study"] == "3" and r["case"].startswith("literal")]
+    assert lit and all(r["status"] == "diverged" for r in lit)
+    assert verdicts["3f"]["holds"] is False and verdicts["3f"]["agrees_with_expectation"] is True
+    assert verdicts["3e"]["holds"] is False  # negative test-matrix eigenvalue, M-matrix tests fail
+
+
+def test_table_5_1_lists_every_eps_set(demo):
+    _, out = demo
+    rows = list(csv.DictReader((out / "table5_1.csv").open(encoding="utf-8")))
+    assert len(rows) == 5
+    hd = [float(r["puma3-hd 0-2.5 kg, §13.3 bounds: eta"]) for r in rows]
+    assert all(0 < x < 100 for x in hd)
+    assert all(r["puma3 0-20 kg, §13.3 bounds: holds"] == "False" for r in rows)
+
+
+def _chromium_dom(html: Path, tmp: Path) -> str:
+    if not Path(CHROMIUM).is_file():
+        pytest.fail(f"{CHROMIUM} is missing: install Debian's chromium (make chromium / apt-get install chromium) "
+                    "to run the report rendering test")
+    profile = tmp / "chromium-profile"
+    if profile.exists():
+        shutil.rmtree(profile)
+    proc = subprocess.run([CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--virtual-time-budget=15000",
+                           "--dump-dom", html.resolve().as_uri()], capture_output=True, text=True,
+                          timeout=CHROMIUM_TIMEOUT_S, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+def _figure_check(dom: str) -> dict:
+    m = re.search(r'<p[^>]*id="figure-check"[^>]*>', dom)
+    assert m, "the page's figure check did not run"
+    return dict(re.findall(r'data-(\w+)="([^"]*)"', m.group(0)))
+
+
+def test_report_renders_in_chromium_with_every_figure_and_the_verdict_table(demo, tmp_path):
+    _, out = demo
+    dom = _chromium_dom(out / "report.html", tmp_path)
+    check = _figure_check(dom)
+    n_png = len(list((out / "figures").iterdir()))
+    assert int(check["total"]) == n_png > 0
+    assert int(check["loaded"]) == n_png, check
+    assert check["failed"] == ""
+    table = re.search(r'<table id="verdict-table">(.*?)</table>', dom, re.DOTALL)
+    assert table, "verdict table missing"
+    n_claims = sum(len(s.claims) for s in _studies().values())
+    assert table.group(1).count("<tr>") == n_claims + 1  # header + one row per claim
+    assert "HOLDS" in table.group(1) and "DOES NOT HOLD" in table.group(1)
+
+
+def test_the_figure_check_catches_a_broken_image(demo, tmp_path):
+    _, out = demo
+    html = (out / "report.html").read_text(encoding="utf-8")
+    broken = re.sub(r'(alt="fig4_02_desired_position.png" src="data:image/png;base64,)[A-Za-z0-9+/]{40}',
+                    r"\1" + "A" * 40, html, count=1)
+    assert broken != html
+    page = tmp_path / "broken.html"
+    page.write_text(broken, encoding="utf-8")
+    check = _figure_check(_chromium_dom(page, tmp_path))
+    assert int(check["loaded"]) == int(check["total"]) - 1
+    assert check["failed"] == "fig4_02_desired_position.png"
+
+
+def test_cli_main_maps_bad_input_to_exit_2_when_wired(tmp_path, capsys):
+    from manipctl import cli
+
+    try:
+        cli.build_parser().parse_args(["reproduce", "--out", str(tmp_path)])
+    except Exception:  # noqa: BLE001 - not wired into manipctl.cli yet
+        pytest.skip("manipctl.cli does not register 'reproduce' yet (the lead wires add_study_parsers)")
+    assert cli.main(["reproduce", "--only", "2,x", "--out", str(tmp_path)]) == 2
+    assert "--only" in capsys.readouterr().err
