@@ -19,18 +19,17 @@ from __future__ import annotations
 
 import importlib.resources
 import os
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
 from manipctl.description.schema import RobotSpec, validate_robot_data
 from manipctl.errors import RobotFileError
+from manipctl.yamlio import YamlSyntaxError, parse_strict_yaml
 
 __all__ = ["CatalogEntry", "load_robot", "list_robots", "robot_from_dict", "robot_to_dict"]
 
@@ -40,51 +39,11 @@ _SUFFIXES = (".yaml", ".yml")
 
 
 # -- YAML --------------------------------------------------------------------------------------
-class _StrictYamlLoader(yaml.SafeLoader):
-    """Safe loader with YAML 1.2 exponent floats and duplicate-key detection."""
-
-    def __init__(self, stream: str):
-        super().__init__(stream)
-        self.duplicate_keys: list[str] = []
-
-    def construct_mapping(self, node, deep=False):
-        if isinstance(node, yaml.MappingNode):
-            first_line: dict[str, int] = {}
-            for key_node, _ in node.value:
-                if not isinstance(key_node, yaml.ScalarNode) or key_node.tag.endswith(":merge"):
-                    continue
-                line = key_node.start_mark.line + 1
-                if key_node.value in first_line:
-                    self.duplicate_keys.append(
-                        f"line {line}: duplicate key {key_node.value!r} "
-                        f"(first given on line {first_line[key_node.value]})")
-                else:
-                    first_line[key_node.value] = line
-        return super().construct_mapping(node, deep=deep)
-
-
-_StrictYamlLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+
-                   |[-+]?\.[0-9][0-9_]*[eE][-+]?[0-9]+)$""", re.X),
-    list("-+0123456789."),
-)
-
-
 def _parse_yaml(text: str, source: str) -> tuple[Any, list[str]]:
-    loader = _StrictYamlLoader(text)
     try:
-        data = loader.get_single_data()
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        what = exc.problem or exc.context or "syntax error"
-        raise RobotFileError(source, [f"not valid YAML: {what}{where}"]) from None
-    except yaml.YAMLError as exc:
-        raise RobotFileError(source, [f"not valid YAML: {' '.join(str(exc).split())}"]) from None
-    finally:
-        loader.dispose()
-    return data, loader.duplicate_keys
+        return parse_strict_yaml(text)
+    except YamlSyntaxError as exc:
+        raise RobotFileError(source, [str(exc)]) from None
 
 
 # -- conversion --------------------------------------------------------------------------------

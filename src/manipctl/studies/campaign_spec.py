@@ -57,9 +57,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from manipctl.errors import ConfigError, RobotFileError
+from manipctl.yamlio import YamlSyntaxError, parse_strict_yaml
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
@@ -122,42 +122,13 @@ _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 # ------------------------------------------------------------------------------------------------
 # YAML (YAML 1.2 exponent floats such as 1e-3, duplicate keys are errors)
 # ------------------------------------------------------------------------------------------------
-class _Loader(yaml.SafeLoader):
-    def __init__(self, stream):
-        super().__init__(stream)
-        self.duplicates: list[str] = []
-
-    def construct_mapping(self, node, deep=False):
-        seen: dict[Any, int] = {}
-        for key_node, _ in node.value:
-            if isinstance(key_node, yaml.ScalarNode):
-                line = key_node.start_mark.line + 1
-                if key_node.value in seen:
-                    self.duplicates.append(f"line {line}: duplicate key {key_node.value!r} "
-                                           f"(first given on line {seen[key_node.value]})")
-                seen.setdefault(key_node.value, line)
-        return super().construct_mapping(node, deep=deep)
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+|[-+]?\.[0-9][0-9_]*[eE][-+]?[0-9]+)$""", re.VERBOSE),
-    list("-+0123456789."))
-
-
 def _parse_yaml(text: str, source: str) -> Any:
-    loader = _Loader(text)
     try:
-        data = loader.get_single_data()
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{source}: not valid YAML{where}: {problem}") from None
-    finally:
-        loader.dispose()
-    if loader.duplicates:
-        raise ConfigError("\n".join(f"{source}: {d}" for d in loader.duplicates))
+        data, duplicates = parse_strict_yaml(text)
+    except YamlSyntaxError as exc:
+        raise ConfigError(f"{source}: not valid YAML{exc.where}: {exc.what}") from None
+    if duplicates:
+        raise ConfigError("\n".join(f"{source}: {d}" for d in duplicates))
     return data
 
 

@@ -46,9 +46,9 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from manipctl.errors import ConfigError
+from manipctl.yamlio import YamlSyntaxError, parse_strict_yaml
 from manipctl.studies.presets import OPTION_PRESETS, PERTURBATION_PRESETS
 from manipctl.studies.rules import Rule, Selection, parse_rule, parse_selection
 
@@ -104,42 +104,13 @@ _SCENARIO_EXCLUDE = ("payload", "duration", "name", "step", "control_period")
 # ------------------------------------------------------------------------------------------------
 # YAML with YAML 1.2 exponent floats and duplicate-key detection
 # ------------------------------------------------------------------------------------------------
-class _Loader(yaml.SafeLoader):
-    def __init__(self, stream):
-        super().__init__(stream)
-        self.duplicates: list[str] = []
-
-    def construct_mapping(self, node, deep=False):
-        seen: dict[Any, int] = {}
-        for key_node, _ in node.value:
-            if isinstance(key_node, yaml.ScalarNode):
-                line = key_node.start_mark.line + 1
-                if key_node.value in seen:
-                    self.duplicates.append(f"line {line}: duplicate key {key_node.value!r} "
-                                           f"(first given on line {seen[key_node.value]})")
-                seen.setdefault(key_node.value, line)
-        return super().construct_mapping(node, deep=deep)
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+|[-+]?\.[0-9][0-9_]*[eE][-+]?[0-9]+)$""", re.VERBOSE),
-    list("-+0123456789."))
-
-
 def _parse_yaml(text: str, source: str) -> Any:
-    loader = _Loader(text)
     try:
-        data = loader.get_single_data()
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{source}: not valid YAML{where}: {problem}") from None
-    finally:
-        loader.dispose()
-    if loader.duplicates:
-        raise ConfigError("\n".join(f"{source}: {d}" for d in loader.duplicates))
+        data, duplicates = parse_strict_yaml(text)
+    except YamlSyntaxError as exc:
+        raise ConfigError(f"{source}: not valid YAML{exc.where}: {exc.what}") from None
+    if duplicates:
+        raise ConfigError("\n".join(f"{source}: {d}" for d in duplicates))
     return data
 
 
