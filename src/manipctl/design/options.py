@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 
 from manipctl.design.linear import DEFAULT_POLES
 from manipctl.errors import ConfigError
@@ -108,7 +108,6 @@ class DesignOptions:
     coordinator_sends: str = "correction"
     lyapunov_q: tuple[float, ...] | None = None
     central_nominal: str = "minimax"
-    extra: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -180,7 +179,6 @@ class DesignOptions:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d.pop("extra", None)
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
