@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-__all__ = ["StrictYamlLoader", "YamlSyntaxError", "parse_strict_yaml"]
+__all__ = ["StrictYamlLoader", "YamlSyntaxError", "parse_strict_yaml", "parse_config_yaml"]
 
 
 class StrictYamlLoader(yaml.SafeLoader):
@@ -67,3 +67,17 @@ def parse_strict_yaml(text: str) -> tuple[Any, list[str]]:
     finally:
         loader.dispose()
     return data, loader.duplicate_keys
+
+
+def parse_config_yaml(text: str, source: str) -> Any:
+    """Parse a study or campaign file: :class:`~manipctl.errors.ConfigError` naming ``source`` on invalid YAML
+    or duplicate keys (one line per duplicate)."""
+    from manipctl.errors import ConfigError
+
+    try:
+        data, duplicates = parse_strict_yaml(text)
+    except YamlSyntaxError as exc:
+        raise ConfigError(f"{source}: not valid YAML{exc.where}: {exc.what}") from None
+    if duplicates:
+        raise ConfigError("\n".join(f"{source}: {d}" for d in duplicates))
+    return data

@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from manipctl.errors import ConfigError, RobotFileError
-from manipctl.yamlio import YamlSyntaxError, parse_strict_yaml
+from manipctl.yamlio import parse_config_yaml
 
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
@@ -122,14 +122,7 @@ _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 # ------------------------------------------------------------------------------------------------
 # YAML (YAML 1.2 exponent floats such as 1e-3, duplicate keys are errors)
 # ------------------------------------------------------------------------------------------------
-def _parse_yaml(text: str, source: str) -> Any:
-    try:
-        data, duplicates = parse_strict_yaml(text)
-    except YamlSyntaxError as exc:
-        raise ConfigError(f"{source}: not valid YAML{exc.where}: {exc.what}") from None
-    if duplicates:
-        raise ConfigError("\n".join(f"{source}: {d}" for d in duplicates))
-    return data
+_parse_yaml = parse_config_yaml
 
 
 # ------------------------------------------------------------------------------------------------

@@ -48,7 +48,7 @@ from typing import Any
 
 
 from manipctl.errors import ConfigError
-from manipctl.yamlio import YamlSyntaxError, parse_strict_yaml
+from manipctl.yamlio import parse_config_yaml
 from manipctl.studies.presets import OPTION_PRESETS, PERTURBATION_PRESETS
 from manipctl.studies.rules import Rule, Selection, parse_rule, parse_selection
 
@@ -104,14 +104,7 @@ _SCENARIO_EXCLUDE = ("payload", "duration", "name", "step", "control_period")
 # ------------------------------------------------------------------------------------------------
 # YAML with YAML 1.2 exponent floats and duplicate-key detection
 # ------------------------------------------------------------------------------------------------
-def _parse_yaml(text: str, source: str) -> Any:
-    try:
-        data, duplicates = parse_strict_yaml(text)
-    except YamlSyntaxError as exc:
-        raise ConfigError(f"{source}: not valid YAML{exc.where}: {exc.what}") from None
-    if duplicates:
-        raise ConfigError("\n".join(f"{source}: {d}" for d in duplicates))
-    return data
+_parse_yaml = parse_config_yaml
 
 
 # ------------------------------------------------------------------------------------------------
