@@ -45,9 +45,13 @@ Conventions
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
+import pickle
+import threading
 import warnings
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -110,6 +114,11 @@ _CONFIG_KEYS = frozenset({"profile", "q0", "delta", "tau", "points", "durations"
 # tau = 2 s.
 _THESIS_DELTA = (1.0, 0.8, -0.8)
 _THESIS_TAU = 2.0
+
+
+#: Memo of :meth:`Trajectory.describe` (a frozen trajectory describes itself once): pickled descriptions.
+_DESCRIBE_MEMO: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_DESCRIBE_LOCK = threading.Lock()
 
 
 class TrajectoryWarning(UserWarning):
@@ -556,8 +565,22 @@ class Trajectory:
 
         The keys of :meth:`to_config` (``profile`` and either ``q0``, ``delta``, ``tau`` or
         ``points``, ``durations``) plus ``n``, ``duration``, ``n_segments``,
-        ``jerk_continuous``, ``jerk_discontinuities`` and ``envelope`` (lists of floats).
+        ``jerk_continuous``, ``jerk_discontinuities`` and ``envelope`` (lists of floats). Every call
+        returns a new dict; the description of a (frozen) trajectory is computed once.
         """
+        if type(self) is not Trajectory:
+            return self._describe()
+        with _DESCRIBE_LOCK:
+            blob = _DESCRIBE_MEMO.get(self)
+        if blob is None:
+            d = self._describe()
+            blob = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+            with _DESCRIBE_LOCK:
+                _DESCRIBE_MEMO[self] = blob
+            return d
+        return pickle.loads(blob)
+
+    def _describe(self) -> dict[str, Any]:
         d = self.to_config()
         d.update(
             n=self.n,
@@ -688,7 +711,18 @@ def thesis_move(n: int = 3, profile: str = "cycloidal") -> Trajectory:
     ------
     ConfigError
         If ``n != 3`` or ``profile`` is not a rest-to-rest profile.
+
+    Notes
+    -----
+    The trajectory is frozen, so the same arguments give the same object.
     """
+    if type(n) is int and type(profile) is str:
+        return _thesis_move(n, profile)  # frozen: one object per (n, profile)
+    return _thesis_move.__wrapped__(n, profile)
+
+
+@functools.lru_cache(maxsize=8)
+def _thesis_move(n, profile) -> Trajectory:
     if not isinstance(n, numbers.Integral) or isinstance(n, bool) or n != len(_THESIS_DELTA):
         raise _fail("n", "the spec's default move (section 8) is defined for n = 3 joints", n)
     prof = _profile(profile, REST_TO_REST_PROFILES)

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from manipctl.report.campaign_report import campaign_statistics, write_campaign_report
+from manipctl.report.campaign_report import REPLAY_RTOL, campaign_statistics, write_campaign_report
 from manipctl.results.store import read_run
 from manipctl.studies import campaign_cli
 from manipctl.studies.campaign import (
@@ -115,9 +115,10 @@ def test_report_html_is_self_contained_and_worst_cases_replay(reported):
         row = table[(table["design"] == name) & (table["scenario"] == w["scenario"])].iloc[0]
         assert run.status == row["status"]
         m = run.metrics()
-        # the full, logged replay reproduces the batch's metrics bit for bit
-        assert m["max_e_q"] == [row[f"max_abs_error[{j}]"] for j in c.joint_names]
-        assert m["max_u"] == [row[f"max_abs_voltage[{j}]"] for j in c.joint_names]
+        # the full, logged replay (a single run) reproduces the lane batch's metrics to round-off
+        # (REPLAY_RTOL; tests/simulation/test_lanes.py shows why not bit for bit)
+        np.testing.assert_allclose(m["max_e_q"], [row[f"max_abs_error[{j}]"] for j in c.joint_names], rtol=REPLAY_RTOL)
+        np.testing.assert_allclose(m["max_u"], [row[f"max_abs_voltage[{j}]"] for j in c.joint_names], rtol=REPLAY_RTOL)
         assert run.scenario["payload"] == row["payload"]
 
 

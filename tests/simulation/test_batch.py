@@ -1,4 +1,6 @@
-"""Batches: one compiled call over scenarios; identical (bit for bit) to single runs, serial or parallel."""
+"""Batches: one compiled call over scenarios. The one-scenario-per-thread path (``lanes=False``, and any
+batch with a model-B plant) equals single runs bit for bit, serial or parallel; the lane path (the
+default for model-A batches) equals them to round-off (tests/simulation/test_lanes.py, LANE_RTOL)."""
 
 from __future__ import annotations
 
@@ -22,14 +24,25 @@ def scenarios():
     ]
 
 
+LANE_RTOL = 1e-9  # lane path vs single runs: round-off only (see tests/simulation/test_lanes.py)
+
+
 def _same(row, single):
     for name in METRIC_NAMES:
         assert row[name] == single[name], name  # exact equality of the floats (None for non-finite)
     assert row["status"] == single["status"] and row["n_samples"] == single["n_samples"]
 
 
+def _close(row, single):
+    for name in METRIC_NAMES:
+        a = np.array(row[name] if isinstance(row[name], list) else [row[name]], dtype=float)
+        b = np.array(single[name] if isinstance(single[name], list) else [single[name]], dtype=float)
+        np.testing.assert_allclose(a, b, rtol=LANE_RTOL, atol=1e-12, equal_nan=True, err_msg=name)
+    assert row["status"] == single["status"] and row["n_samples"] == single["n_samples"]
+
+
 def test_batch_metrics_equal_single_runs_bit_for_bit(puma3, puma_design, scenarios):
-    rows = simulate_batch(puma3, puma_design, scenarios)
+    rows = simulate_batch(puma3, puma_design, scenarios)  # a model-B scenario: the per-scenario path
     assert [r["index"] for r in rows] == list(range(len(scenarios)))
     for row, sc in zip(rows, scenarios):
         single = simulate(puma3, puma_design, sc)
@@ -40,6 +53,10 @@ def test_batch_metrics_equal_single_runs_bit_for_bit(puma3, puma_design, scenari
         _same(a, b)
     # and the scenarios really differ
     assert len({r["max_e_q"][1] for r in rows}) == len(rows)
+    # the same model-A scenarios in lanes: round-off close to the single runs
+    lanes = simulate_batch(puma3, puma_design, [sc for sc in scenarios if sc.perturbation is None], lanes=True)
+    for row, single in zip(lanes, [r for r, sc in zip(rows, scenarios) if sc.perturbation is None]):
+        _close(row, single)
 
 
 def test_batch_of_payloads_and_parameter_scales(puma3, puma_design):
@@ -47,15 +64,16 @@ def test_batch_of_payloads_and_parameter_scales(puma3, puma_design):
     rows = simulate_batch(puma3, puma_design, np.array([0.0, 10.0, 20.0]), base_scenario=base)
     assert [r["payload"] for r in rows] == [0.0, 10.0, 20.0]
     single = compute_metrics(simulate(puma3, puma_design, base.with_(payload=10.0)))
-    _same(rows[1], single)
+    _close(rows[1], single)
+    _same(simulate_batch(puma3, puma_design, np.array([10.0]), base_scenario=base, lanes=False)[0], single)
     # joint-2 error grows with the load (gravity), as the baseline should show
     e2 = [r["max_e_q"][1] for r in rows]
     assert e2[0] < e2[1] < e2[2]
     scales = [None, ParameterScale(link_mass=(1.0, 1.5, 1.0)), ParameterScale(motor_constant=0.8)]
     rows_s = simulate_batch(puma3, puma_design, [base.with_(payload=10.0)] * 3, parameter_scales=scales)
-    _same(rows_s[0], single)
+    _close(rows_s[0], single)
     for r, ps in zip(rows_s[1:], scales[1:]):
-        _same(r, compute_metrics(simulate(puma3, puma_design, base.with_(payload=10.0, parameter_scale=ps))))
+        _close(r, compute_metrics(simulate(puma3, puma_design, base.with_(payload=10.0, parameter_scale=ps))))
         assert r["max_e_q"] != rows_s[0]["max_e_q"]
     table = metrics_table(rows)
     assert len(table) == 3 and "max_e_q[shoulder]" in list(table.columns)
@@ -68,7 +86,7 @@ def test_batch_reports_divergence_per_scenario(puma3, puma_design):
     for r, s in zip(rows, singles):
         assert r["status"] == "diverged" == s.status
         assert r["message"] == s.message and r["diverged_at"] == s.diverged_at
-        _same(r, compute_metrics(s))
+        _close(r, compute_metrics(s))
 
 
 def test_batch_needs_one_time_grid(puma3, puma_design):

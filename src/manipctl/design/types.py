@@ -2,14 +2,24 @@
 
 from __future__ import annotations
 
+import pickle
+import threading
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from manipctl.design.options import DesignOptions
 from manipctl.design.runtime import KIND_NAMES, ControllerArrays
+from manipctl.trajectory import Trajectory
 
 __all__ = ["SubsystemDesign", "Certificate", "ControllerDesign"]
+
+#: Memo of :meth:`ControllerDesign.to_dict`: id(design) -> (weak reference, key, pickled description);
+#: entries of designs that are gone are dropped when a new one is stored (at most _TO_DICT_ENTRIES).
+_TO_DICT_CACHE: dict[int, tuple] = {}
+_TO_DICT_LOCK = threading.Lock()
+_TO_DICT_ENTRIES = 256
 
 
 def _ro(a):
@@ -22,6 +32,8 @@ def _ro(a):
 
 def _jsonable(v):
     if isinstance(v, np.ndarray):
+        if v.ndim and (v.dtype.kind in "iub" or (v.dtype.kind == "f" and np.isfinite(v).all())):
+            return v.tolist()  # plain ints / bools / finite floats: what the element-wise path gives
         return [_jsonable(x) for x in v.tolist()] if v.ndim else _jsonable(float(v))
     if isinstance(v, (list, tuple)):
         return [_jsonable(x) for x in v]
@@ -209,7 +221,43 @@ class ControllerDesign:
             coord_mode=1 if self.options.coordinator_sends == "rho" else 0, layer_gain_c=self.layer_gain_c)
 
     def to_dict(self) -> dict:
-        """JSON-serialisable description (options, per-joint data, certificate)."""
+        """JSON-serialisable description (options, per-joint data, certificate).
+
+        Every call returns a new dict (changing it changes nothing else). The description is memoised per
+        design: everything it reads is frozen (read-only arrays, frozen parts, a :class:`Trajectory`)
+        except the mappings ``decomposition_summary`` and ``extra``, whose content is part of the memo's
+        key, so a changed mapping is described afresh.
+        """
+        key = self._to_dict_key()
+        if key is not None:
+            with _TO_DICT_LOCK:
+                hit = _TO_DICT_CACHE.get(id(self))
+            if hit is not None and hit[0]() is self and hit[1] == key:
+                return pickle.loads(hit[2])
+        d = self._describe()
+        if key is not None:
+            try:
+                blob = pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+            except Exception:  # noqa: BLE001 - an unpicklable extra: no memo
+                return d
+            with _TO_DICT_LOCK:
+                for k in [k for k, v in _TO_DICT_CACHE.items() if v[0]() is None]:
+                    del _TO_DICT_CACHE[k]
+                while len(_TO_DICT_CACHE) >= _TO_DICT_ENTRIES:
+                    del _TO_DICT_CACHE[next(iter(_TO_DICT_CACHE))]
+                _TO_DICT_CACHE[id(self)] = (weakref.ref(self), key, blob)
+        return d
+
+    def _to_dict_key(self) -> bytes | None:
+        """Memo key of :meth:`to_dict`: the content of the design's mutable mappings (None: no memo)."""
+        if self.trajectory is not None and type(self.trajectory) is not Trajectory:
+            return None
+        try:
+            return pickle.dumps((self.decomposition_summary, self.extra), protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # noqa: BLE001 - unpicklable content: no memo
+            return None
+
+    def _describe(self) -> dict:
         c = self.certificate
         return _jsonable({
             "controller": self.controller, "kernel": KIND_NAMES.get(self.kind), "robot": self.robot_name,

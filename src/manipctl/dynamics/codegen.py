@@ -44,14 +44,25 @@ C signatures (all arrays float64, C order, passed as pointers)
     H is not positive definite (then ``qdd`` is not written).
 ``terms(P, q, qd, M, bias)``
     ``M`` (N, N) and ``bias = coriolis + gravity`` (N,).
+``accel_lanes(P, mot, X, QDD, BAD)`` (generated methods only)
+    ``accel`` for :data:`LANES` scenarios at once, in lane-minor layout: row r of lane l is element
+    ``r * LANES + l`` of ``P`` (n_params rows), ``mot`` (8 N rows: row ``a * N + i`` is ``mot[a, i]``),
+    ``X`` (3N rows) and ``QDD`` (N rows); ``BAD[l]`` = 1.0 where H is not positive definite (that lane's
+    ``QDD`` is then meaningless), else 0.0. The body is the same straight-line code as ``accel`` in a
+    loop over lanes without branches, which LLVM vectorises (AVX2/AVX-512). The batch simulator (:mod:`manipctl.simulation.lanes`) advances
+    blocks of LANES scenarios with it.
 
 Numerics
 --------
-Only the joint angles the dynamics depend on get ``sin``/``cos`` (libm; puma3: q_2, q_3). Sums and
+Only the joint angles the dynamics depend on get ``sin``/``cos`` (libm in the scalar kernels; in the
+lane kernel a branch-free Cody-Waite + Taylor kernel, within a few ulp of libm, so that its loop
+vectorises; puma3: q_2, q_3). Sums and
 products are printed as balanced binary trees (short dependency chains: the kernels are latency-bound
 inside RK4) and compiled with ``fastmath={'contract'}`` (fused multiply-add allowed; no reassociation,
 no finite-math assumptions), so results differ from the recursive kernels by round-off only
-(``tests/perf_kernels``: < 1e-14 relative at random states).
+(``tests/perf_kernels``: < 1e-14 relative at random states). ``accel`` and ``accel_lanes`` agree to
+round-off, not bit for bit (libm vs the lane sine, and LLVM forms FMAs differently in scalar and vector
+code); every lane of ``accel_lanes`` computes the same bits as any other lane would.
 
 Disk cache
 ----------
@@ -88,6 +99,8 @@ from manipctl.errors import ConfigError
 __all__ = [
     "ACCEL_SIG",
     "CODEGEN_VERSION",
+    "LANES",
+    "LANES_SIG",
     "METHODS",
     "N_INERTIAL",
     "TERMS_SIG",
@@ -101,7 +114,10 @@ __all__ = [
 ]
 
 #: Bump when the generated code's contract changes (the key also hashes this file's source).
-CODEGEN_VERSION = 1
+CODEGEN_VERSION = 2
+#: Scenarios per lane block of :data:`LANES_SIG` kernels (two AVX2 vectors of 4 doubles, unrolled twice:
+#: LLVM's loop vectoriser needs the constant trip count and the constant row strides).
+LANES = 64
 #: Inertial parameters per link, in this order: m, h_x, h_y, h_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz.
 N_INERTIAL = 10
 METHODS = ("auto", "expanded", "unrolled", "recursive")
@@ -115,6 +131,8 @@ _PTR = types.CPointer(types.float64)
 ACCEL_SIG = types.boolean(_PTR, _PTR, _PTR, _PTR)
 #: ``terms(P, q, qd, M, bias)``.
 TERMS_SIG = types.void(_PTR, _PTR, _PTR, _PTR, _PTR)
+#: ``accel_lanes(P, mot, X, QDD, BAD)`` (see the module docstring).
+LANES_SIG = types.void(_PTR, _PTR, _PTR, _PTR, _PTR)
 _CFUNC_OPTIONS = dict(nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
 # D-H trig values this close to 0 or +-1 are taken as exact (alpha = +-pi/2 stored as a float)
 _SNAP = 1e-12
@@ -247,6 +265,9 @@ class DynamicsKernels:
         Geometry key (:func:`geometry_key`); ``""`` for the recursive kernels.
     accel, terms
         numba ``cfunc`` objects (:data:`ACCEL_SIG`, :data:`TERMS_SIG`); pass them to compiled code.
+    accel_lanes
+        ``cfunc`` (:data:`LANES_SIG`) computing ``accel`` for :data:`LANES` scenarios at once (generated
+        methods only; ``None`` for ``'recursive'``).
     n_params : int
         Length of the parameter vector P.
     source_path : Path or None
@@ -260,6 +281,7 @@ class DynamicsKernels:
     terms: Any
     n_params: int
     source_path: Path | None = None
+    accel_lanes: Any = None  # LANES_SIG cfunc of the generated methods; None for the recursive kernels
     p_matrix: np.ndarray | None = field(default=None, repr=False)  # (n_params, 10 N); None: P = pi
     dh: np.ndarray | None = field(default=None, repr=False)
     gravity: np.ndarray | None = field(default=None, repr=False)
@@ -303,6 +325,22 @@ class DynamicsKernels:
         qdd = np.full(n, np.nan)
         ok = bool(self.accel.ctypes(*(_ptr(a) for a in (P, mot, x, qdd))))
         return ok, qdd
+
+    def acceleration_lanes(self, P: np.ndarray, mot: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(ok (LANES,), qdd (LANES, N))`` through ``accel_lanes`` for ``LANES`` scenarios at once.
+
+        ``P`` (LANES, n_params), ``mot`` (LANES, 8, N) and ``x`` (LANES, 3N) hold one scenario per row;
+        they are transposed here into the kernel's lane-minor layout (row r of lane l at ``r * LANES + l``).
+        """
+        if self.accel_lanes is None:
+            raise ConfigError(f"the {self.method!r} dynamics kernels have no lane kernel")
+        n = self.n
+        lane = lambda a, m: np.ascontiguousarray(np.asarray(a, float).reshape(LANES, m).T).ravel()  # noqa: E731
+        Pl, ml, xl = lane(P, self.n_params), lane(mot, 8 * n), lane(x, 3 * n)
+        qdd = np.full(n * LANES, np.nan)
+        bad = np.full(LANES, np.nan)
+        self.accel_lanes.ctypes(*(_ptr(a) for a in (Pl, ml, xl, qdd, bad)))
+        return bad == 0.0, qdd.reshape(n, LANES).T.copy()
 
 
 def _ptr(a: np.ndarray):
@@ -411,7 +449,8 @@ def _dynamics_kernels(params: RigidBodyParams, method: str) -> DynamicsKernels:
         module = _import_generated(path)
         pm = None if module.P_MATRIX is None else np.array(module.P_MATRIX, dtype=float)
         kern = DynamicsKernels(method=method, n=n, key=key, accel=module.accel, terms=module.terms,
-                               n_params=int(module.N_PARAMS), source_path=path, p_matrix=pm, dh=dh, gravity=grav)
+                               n_params=int(module.N_PARAMS), source_path=path, accel_lanes=module.accel_lanes,
+                               p_matrix=pm, dh=dh, gravity=grav)
         _LOADED[key] = kern
         return kern
 
@@ -834,28 +873,93 @@ class _Printer:
         raise RuntimeError(f"codegen: cannot print {e!r}")
 
 
-_SINCOS_SOURCE = '''
+def _sincos_source() -> str:
+    """Source of ``_sincos(x)`` (libm, for the scalar kernels) and ``_sincos_lanes(x)``: ``(sin x, cos x)``
+    branch-free, so that LLVM vectorises the lane kernel's loop.
+
+    numba's pip builds have no vector math library (SVML needs a patched LLVM), so a loop over scenarios
+    that calls libm's sin/cos stays scalar. This kernel is the textbook construction instead: Cody-Waite
+    reduction ``r = x - k pi/2`` with pi/2 split into three parts (C1, C2 with 33 significant bits, so
+    ``k C1`` and ``k C2`` are exact for |k| < 2^20; C3 the rounded rest; the constants are computed here
+    from sympy's pi at 60 digits), Taylor polynomials of sin and cos on |r| <= pi/4 (degrees 17 and 18: the
+    remainder (pi/4)^19/19! < 1e-19 is far below one ulp), and the quadrant k mod 4 applied by selects.
+    ``tests/perf_kernels`` checks it against libm (within a few ulp on |x| <= 1e4).
+    """
+    import sympy as sp
+
+    half_pi = sp.pi / 2
+
+    def head(v, bits=33):
+        m, e = math.frexp(float(v))
+        return math.ldexp(math.floor(m * 2.0 ** bits), e - bits)
+
+    c1 = head(half_pi)
+    c2 = head(half_pi.evalf(60) - sp.Float(c1, 60))
+    c3 = float((half_pi - sp.Float(c1, 60) - sp.Float(c2, 60)).evalf(60))
+    two_over_pi = float((2 / sp.pi).evalf(60))
+    sin_c = [float(sp.Rational((-1) ** j, sp.factorial(2 * j + 1))) for j in range(1, 9)]
+    cos_c = [float(sp.Rational((-1) ** j, sp.factorial(2 * j))) for j in range(2, 10)]
+
+    def horner(cs):
+        out = repr(cs[-1])
+        for c in reversed(cs[:-1]):
+            out = f"({c!r} + z * {out})"
+        return out
+
+    return f'''
 @njit(inline="always", nogil=True, error_model="numpy", boundscheck=False)
 def _sincos(x):
-    # libm's sin and cos (glibc: < 1 ulp); the two calls are independent and overlap (measured latency
-    # ~17 ns for the pair, no slower than a hand-written reduction + Estrin polynomial here)
+    # libm's sin and cos (glibc: < 1 ulp): the fastest for one scenario (the two calls overlap)
     return math.sin(x), math.cos(x)
+
+
+@njit(inline="always", nogil=True, fastmath={{"contract"}}, error_model="numpy", boundscheck=False)
+def _sincos_lanes(x):
+    # Cody-Waite reduction by pi/2 = {c1!r} + {c2!r} + {c3!r}; Taylor on |r| <= pi/4
+    k = math.floor(x * {two_over_pi!r} + 0.5)
+    r = ((x - k * {c1!r}) - k * {c2!r}) - k * {c3!r}
+    z = r * r
+    sp = r + (r * z) * {horner(sin_c)}
+    cp = (1.0 - 0.5 * z) + (z * z) * {horner(cos_c)}
+    m4 = k - 4.0 * math.floor(0.25 * k)
+    odd = (m4 == 1.0) | (m4 == 3.0)
+    s = cp if odd else sp
+    c = sp if odd else cp
+    s = -s if m4 >= 2.0 else s
+    c = -c if ((m4 == 1.0) | (m4 == 2.0)) else c
+    return s, c
 '''
 
 
-def _solve_lines(n: int) -> list[str]:
-    """Straight-line SPD solve of H x = r (names H{i}_{j} with i <= j, r{i}) into out[i]; returns False
-    if H is not positive definite. N <= 3: adjugate (one division); larger: LDL^T."""
+def _solve_lines(n: int, lanes: bool = False) -> list[str]:
+    """Straight-line SPD solve of H x = r (names H{i}_{j} with i <= j, r{i}); N <= 3: adjugate (one
+    division), larger: LDL^T.
+
+    Scalar form: writes ``out[i]`` and returns False early if H is not positive definite. Lane form
+    (``lanes``): no branch (so the loop over lanes vectorises) -- the positivity tests are and-ed into the
+    boolean ``ok`` and the solution is written to ``QDD[i * LANES + l]`` whatever ``ok`` says.
+    """
     H = lambda i, j: f"H{min(i, j)}_{max(i, j)}"  # noqa: E731
     L = []
+    if lanes:
+        L.append("ok = True")
+
+    def guard(*conds):
+        if lanes:
+            return ["ok = ok & " + " & ".join(f"({c})" for c in conds)]
+        return [f"if not ({' and '.join(conds)}):", "    return False"]
+
+    def store(i, expr):
+        return f"QDD[{i} * LANES + l] = {expr}" if lanes else f"out[{i}] = {expr}"
+
     if n == 1:
-        L += ["if not H0_0 > 0.0:", "    return False", "out[0] = r0 / H0_0"]
+        L += guard("H0_0 > 0.0") + [store(0, "r0 / H0_0")]
     elif n == 2:
-        L += ["det = H0_0 * H1_1 - H0_1 * H0_1",
-              "if not (H0_0 > 0.0 and det > 0.0):", "    return False",
-              "inv = 1.0 / det",
-              "out[0] = (H1_1 * r0 - H0_1 * r1) * inv",
-              "out[1] = (H0_0 * r1 - H0_1 * r0) * inv"]
+        L += ["det = H0_0 * H1_1 - H0_1 * H0_1"]
+        L += guard("H0_0 > 0.0", "det > 0.0")
+        L += ["inv = 1.0 / det",
+              store(0, "(H1_1 * r0 - H0_1 * r1) * inv"),
+              store(1, "(H0_0 * r1 - H0_1 * r0) * inv")]
     elif n == 3:
         L += ["A00 = H1_1 * H2_2 - H1_2 * H1_2",
               "A01 = H0_2 * H1_2 - H0_1 * H2_2",
@@ -863,12 +967,12 @@ def _solve_lines(n: int) -> list[str]:
               "A11 = H0_0 * H2_2 - H0_2 * H0_2",
               "A12 = H0_1 * H0_2 - H0_0 * H1_2",
               "A22 = H0_0 * H1_1 - H0_1 * H0_1",
-              "det = H0_0 * A00 + H0_1 * A01 + H0_2 * A02",
-              "if not (H0_0 > 0.0 and A22 > 0.0 and det > 0.0):", "    return False",
-              "inv = 1.0 / det",
-              "out[0] = (A00 * r0 + A01 * r1 + A02 * r2) * inv",
-              "out[1] = (A01 * r0 + A11 * r1 + A12 * r2) * inv",
-              "out[2] = (A02 * r0 + A12 * r1 + A22 * r2) * inv"]
+              "det = H0_0 * A00 + H0_1 * A01 + H0_2 * A02"]
+        L += guard("H0_0 > 0.0", "A22 > 0.0", "det > 0.0")
+        L += ["inv = 1.0 / det",
+              store(0, "(A00 * r0 + A01 * r1 + A02 * r2) * inv"),
+              store(1, "(A01 * r0 + A11 * r1 + A12 * r2) * inv"),
+              store(2, "(A02 * r0 + A12 * r1 + A22 * r2) * inv")]
     else:
         # LDL^T: W_jk = L_jk d_k; d_j = H_jj - sum_k W_jk L_jk; L_ji = (H_ji - sum_k W_jk L_ik) / d_i
         for j in range(n):
@@ -878,8 +982,7 @@ def _solve_lines(n: int) -> list[str]:
                 L.append(f"L{j}_{i} = W{j}_{i} * e{i}")
             terms = " - ".join([H(j, j)] + [f"W{j}_{k} * L{j}_{k}" for k in range(j)])
             L.append(f"d{j} = {terms}")
-            L.append(f"if not d{j} > 0.0:")
-            L.append("    return False")
+            L += guard(f"d{j} > 0.0")
             L.append(f"e{j} = 1.0 / d{j}")
         for i in range(n):
             terms = " - ".join([f"r{i}"] + [f"L{i}_{k} * y{k}" for k in range(i)])
@@ -888,7 +991,9 @@ def _solve_lines(n: int) -> list[str]:
             terms = " - ".join([f"y{i} * e{i}"] + [f"L{k}_{i} * z{k}" for k in range(i + 1, n)])
             L.append(f"z{i} = {terms}")
         for i in range(n):
-            L.append(f"out[{i}] = z{i}")
+            L.append(store(i, f"z{i}"))
+    if lanes:
+        L.append("BAD[l] = 0.0 if ok else 1.0")
     return L
 
 
@@ -951,9 +1056,10 @@ def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str =
     lines.append('"""')
     lines.append("import math")
     lines.append("")
-    lines.append("from numba import cfunc, njit, types")
+    lines.append("from numba import carray, cfunc, njit, types")
     lines.append("")
     lines.append(f"N = {n}")
+    lines.append(f"LANES = {LANES}")
     lines.append(f"N_PARAMS = {n_params}")
     if A is None:
         lines.append("P_MATRIX = None")
@@ -964,7 +1070,7 @@ def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str =
         lines.append("]")
     lines.append("_PTR = types.CPointer(types.float64)")
     lines.append('_OPT = dict(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy", boundscheck=False)')
-    lines.append(_SINCOS_SOURCE)
+    lines.append(_sincos_source())
     # ---- terms
     lines.append("")
     lines.append("@cfunc(types.void(_PTR, _PTR, _PTR, _PTR, _PTR), **_OPT)")
@@ -982,23 +1088,48 @@ def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str =
                 lines.append(f"{ind}M[{j * n + i}] = M[{i * n + j}]")
     for i in range(n):
         lines.append(f"{ind}bias[{i}] = {out_expr[('b', i)]}")
-    # ---- accel
+    # ---- accel (scalar) and accel_lanes (LANES scenarios, lane-minor arrays) from one template
+    def accel_body(lanes: bool) -> list[str]:
+        if lanes:
+            x = lambda k: f"X[{k} * LANES + l]"  # noqa: E731
+            mt = lambda k: f"mot[{k} * LANES + l]"  # noqa: E731
+            pp = lambda k: f"P[{k} * LANES + l]"  # noqa: E731
+        else:
+            x = lambda k: f"x[{k}]"  # noqa: E731
+            mt = lambda k: f"mot[{k}]"  # noqa: E731
+            pp = lambda k: f"P[{k}]"  # noqa: E731
+        out = []
+        for i in used_trig:
+            out.append(f"s{i}, c{i} = {'_sincos_lanes' if lanes else '_sincos'}({angle(x(3 * i), i)})")
+        for i in range(n):
+            out.append(f"qd{i} = {x(3 * i + 1)}")
+        for k in used_P:
+            out.append(f"P{k} = {pp(k)}")
+        out += [f"{sym.name} = {pr(e)}" for sym, e in reps]
+        for i in range(n):
+            for j in range(i, n):
+                e = out_expr[("M", i, j)]
+                out.append(f"H{i}_{j} = {e} + {mt(i)}" if i == j else f"H{i}_{j} = {e}")
+        for i in range(n):
+            out.append(f"r{i} = {mt(2 * n + i)} * {x(3 * i + 2)} - {mt(n + i)} * qd{i} - {out_expr[('b', i)]}")
+        return out + _solve_lines(n, lanes)
+
     lines.append("")
     lines.append("")
     lines.append("@cfunc(types.boolean(_PTR, _PTR, _PTR, _PTR), **_OPT)")
     lines.append("def accel(P, mot, x, out):")
-    for i in used_trig:
-        lines.append(f"{ind}s{i}, c{i} = _sincos({angle(f'x[{3 * i}]', i)})")
-    for i in range(n):
-        lines.append(f"{ind}qd{i} = x[{3 * i + 1}]")
-    lines += [ind + b for b in body]
-    for i in range(n):
-        for j in range(i, n):
-            e = out_expr[("M", i, j)]
-            lines.append(f"{ind}H{i}_{j} = {e} + mot[{i}]" if i == j else f"{ind}H{i}_{j} = {e}")
-    for i in range(n):
-        lines.append(f"{ind}r{i} = mot[{2 * n + i}] * x[{3 * i + 2}] - mot[{n + i}] * qd{i} - {out_expr[('b', i)]}")
-    lines += [ind + ln for ln in _solve_lines(n)]
+    lines += [ind + ln for ln in accel_body(False)]
     lines.append(f"{ind}return True")
+    lines.append("")
+    lines.append("")
+    lines.append("@cfunc(types.void(_PTR, _PTR, _PTR, _PTR, _PTR), **_OPT)")
+    lines.append("def accel_lanes(Pp, motp, Xp, QDDp, BADp):")
+    lines.append(f"{ind}P = carray(Pp, (N_PARAMS * LANES,))")
+    lines.append(f"{ind}mot = carray(motp, (8 * N * LANES,))")
+    lines.append(f"{ind}X = carray(Xp, (3 * N * LANES,))")
+    lines.append(f"{ind}QDD = carray(QDDp, (N * LANES,))")
+    lines.append(f"{ind}BAD = carray(BADp, (LANES,))")
+    lines.append(f"{ind}for l in range(LANES):")
+    lines += [ind + ind + ln for ln in accel_body(True)]
     lines.append("")
     return "\n".join(lines)

@@ -35,6 +35,7 @@ HOT_PATH_SOURCES: tuple[str, ...] = (
     "simulation/controllers.py",
     "simulation/engine.py",
     "simulation/batch.py",
+    "simulation/lanes.py",
     "results/metrics.py",
 )
 

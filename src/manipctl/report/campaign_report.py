@@ -50,6 +50,9 @@ __all__ = [
     "write_campaign_report",
 ]
 
+#: Relative tolerance of the worst-case replay (a single run) against the campaign table (lane batches).
+REPLAY_RTOL = 1e-9
+
 #: Default tolerance of ``fraction_within_tolerance``, rad (10 mrad, 0.57 deg: a quarter of the linear
 #: baseline's worst error at 20 kg in the spec, well above the robust designs' errors).
 DEFAULT_TOLERANCE = 0.01
@@ -333,7 +336,7 @@ def _html(summary: dict, manifest: dict, figures: dict, replays: dict) -> str:
             parts.append(f"<h3>{e(name)}: scenario {w['scenario']} ({e(w['status'])})</h3>"
                          f"<p>{e(vals)}</p><p>run folder: <code>{e(info['folder'])}</code>; replayed max error "
                          f"{_num(info['max_error'], 1e3)} mrad, table {_num(w['max_error'], 1e3)} mrad "
-                         f"({'identical' if info['matches_table'] else 'DIFFERENT'})"
+                         f"({'agrees to round-off' if info['matches_table'] else 'DIFFERENT'})"
                          + (f"; {e(info['message'])}" if info.get("message") else "") + "</p>")
             if info.get("figure"):
                 parts.append(_img(Path(info["figure"])))
@@ -398,8 +401,10 @@ def write_campaign_report(folder: str | Path, *, tolerance: float = DEFAULT_TOLE
             row = table[(table["design"] == name) & (table["scenario"] == w["scenario"])].iloc[0]
             per_joint = [row[f"{metric}[{j}]"] for j in m["joints"]]
             replay_vals = [np.nan if v is None else v for v in m["max_e_q"]]
-            matches = bool(np.array_equal(np.asarray(per_joint, float), np.asarray(replay_vals, float),
-                                          equal_nan=True)) and result.status == w["status"]
+            # the table comes from lane-blocked batches, the replay from a single run: the same closed loop,
+            # equal to round-off (manipctl.simulation.lanes; tests/simulation/test_lanes.py)
+            matches = bool(np.allclose(np.asarray(per_joint, float), np.asarray(replay_vals, float),
+                                       rtol=REPLAY_RTOL, atol=1e-12, equal_nan=True)) and result.status == w["status"]
             fig = _fig_replay(result, f"{name}: worst case, scenario {w['scenario']} ({result.status})",
                               fdir / f"worst_{name}.png")
             replays[name] = {"folder": str(run_dir), "status": result.status, "message": result.message,

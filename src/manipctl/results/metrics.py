@@ -124,6 +124,14 @@ def compute_metrics(result) -> dict:
         ``{"joints": [...], "units": {...}, "status": str, "n_samples": int,
         name: [per-joint values] for name in METRIC_NAMES}``.
     """
+    from manipctl.results.simresult import SimResult
+
+    if isinstance(result, SimResult):  # its arrays directly: no Dataset needs to be assembled
+        r = result
+        acc = _accumulate_arrays(r["q"] - r["q_d"], r["qd"] - r["qd_d"], r["qdd"] - r["qdd_d"], r["u"],
+                                 r["outside_layer"], r["saturated"])
+        tc = float(r._attr("control_period"))
+        return metrics_to_dict(finalize(acc, tc), r.joints, r.status, int(r["q"].shape[0]))
     ds = result.dataset
     acc = accumulate_dataset(ds)
     tc = float(ds.attrs["control_period"])
@@ -132,12 +140,19 @@ def compute_metrics(result) -> dict:
 
 def accumulate_dataset(ds) -> np.ndarray:
     """Run :func:`accumulate` over a run's time series (xarray Dataset with the SimResult layout)."""
-    eq = np.ascontiguousarray((ds["q"] - ds["q_d"]).values)
-    eqd = np.ascontiguousarray((ds["qd"] - ds["qd_d"]).values)
-    eqdd = np.ascontiguousarray((ds["qdd"] - ds["qdd_d"]).values)
-    u = np.ascontiguousarray(ds["u"].values, dtype=float)
-    fl = np.ascontiguousarray(ds["outside_layer"].values, dtype=float)
-    sat = np.ascontiguousarray(ds["saturated"].values, dtype=float)
+    return _accumulate_arrays((ds["q"] - ds["q_d"]).values, (ds["qd"] - ds["qd_d"]).values,
+                              (ds["qdd"] - ds["qdd_d"]).values, ds["u"].values, ds["outside_layer"].values,
+                              ds["saturated"].values)
+
+
+def _accumulate_arrays(eq, eqd, eqdd, u, fl, sat) -> np.ndarray:
+    """:func:`accumulate` over (n_t, N) arrays of the errors, the voltage and the two flags."""
+    eq = np.ascontiguousarray(eq)
+    eqd = np.ascontiguousarray(eqd)
+    eqdd = np.ascontiguousarray(eqdd)
+    u = np.ascontiguousarray(u, dtype=float)
+    fl = np.ascontiguousarray(fl, dtype=float)
+    sat = np.ascontiguousarray(sat, dtype=float)
     acc = new_accumulator(eq.shape[1])
     _accumulate_series(acc, eq, eqd, eqdd, u, fl, sat)
     return acc

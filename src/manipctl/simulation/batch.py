@@ -1,4 +1,9 @@
-"""Batches of scenarios in ONE compiled call (numba ``prange`` over scenarios), metrics on the fly.
+"""Batches of scenarios in ONE compiled call (numba ``prange``), metrics on the fly.
+
+Model-A batches with generated dynamics run in lane blocks (:mod:`manipctl.simulation.lanes`: the plant
+vectorised across :data:`~manipctl.simulation.lanes.LANES` scenarios); the others (structural
+perturbation: model B; recursive kernels) run one scenario per thread through the single run's
+:func:`~manipctl.simulation.engine.closed_loop`.
 
 No time series are kept: each scenario runs :func:`manipctl.simulation.engine.closed_loop` with logging
 off, and only its metric accumulator (:mod:`manipctl.results.metrics`), status and divergence data are
@@ -33,6 +38,8 @@ from manipctl.simulation.engine import (
     closed_loop,
     prepare_run,
 )
+from manipctl.simulation.lanes import run_blocks
+from manipctl.simulation.plant import PLANT_A
 from manipctl.simulation.scenario import ParameterScale, Scenario
 from manipctl.trajectory import Trajectory, sample_grid, thesis_move
 
@@ -102,7 +109,7 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
                    scenarios: Sequence[Scenario] | np.ndarray, trajectory: Trajectory | None = None,
                    parameter_scales: Sequence[ParameterScale | None] | None = None, *,
                    base_scenario: Scenario | None = None, parallel: bool = True,
-                   dynamics: str = "auto") -> list[dict]:
+                   dynamics: str = "auto", lanes: bool | None = None) -> list[dict]:
     """Run many scenarios of one design in one compiled call and return their metrics.
 
     Parameters
@@ -119,6 +126,11 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
         Use the ``prange`` kernel (default) or its serial twin; results are identical.
     dynamics : {'auto', 'expanded', 'unrolled', 'recursive'}
         Compiled plant dynamics (as :func:`manipctl.simulation.engine.simulate`).
+    lanes : bool, optional
+        Run blocks of :data:`manipctl.simulation.lanes.LANES` scenarios with the plant vectorised across
+        them (:mod:`manipctl.simulation.lanes`), or one scenario per thread (False). Default: lanes
+        whenever possible (model-A plants, i.e. no structural perturbation, with generated dynamics
+        kernels). The metrics are the same bits either way (and equal to the single runs').
 
     Returns
     -------
@@ -130,8 +142,9 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     Raises
     ------
     ConfigError
-        If the scenarios do not share step, control period, coordinator period and duration, or a
-        scenario does not fit the robot or design.
+        If the scenarios do not share step, control period, coordinator period and duration, a
+        scenario does not fit the robot or design, or ``lanes=True`` is asked of a batch that cannot
+        run in lanes.
     """
     model = as_model(model_or_robot)
     scs = _as_scenarios(scenarios, base_scenario, parameter_scales)
@@ -149,12 +162,20 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     S = len(scs)
     n = model.n
     pa, ra, dyn = [], [], []
+    kerns = set()
     for sc, rs in zip(scs, resolved):  # keep only the small per-scenario arrays (xd and ca are shared)
         prep = prepare_run(model, design, sc, traj, controller_arrays=ca, resolved=rs, dynamics=dynamics, xd=xd)
         pa.append(prep.plant_args)
         ra.append(prep.run_args)
         dyn.append(prep.dyn_args)
+        kerns.add(id(prep.kernels))
+        kern = prep.kernels
         del prep
+    lane_ok = (len(kerns) == 1 and kern.accel_lanes is not None and all(a[0] == PLANT_A for a in pa))
+    if lanes and not lane_ok:
+        raise ConfigError("lanes: this batch cannot run in lanes (it needs model-A plants -- no structural "
+                          "perturbation -- and generated dynamics kernels; dynamics='recursive' has none)")
+    use_lanes = lane_ok if lanes is None else bool(lanes)
     plantS = np.array([a[0] for a in pa], dtype=np.int64)
     dh = pa[0][1]
     grav = pa[0][5]
@@ -178,10 +199,15 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     accS = np.zeros((S, N_ACC, n))
     statusS = np.zeros((S, 4), dtype=np.int64)
     valueS = np.zeros((S, 1))
-    kernel = _batch_parallel if parallel else _batch_serial
-    kernel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes, gl_weights,
-           dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS, derrS, dvelS,
-           dcurS, xd, int(ca.kind), _normalised(ca.kernel_args()), accS, statusS, valueS)
+    if use_lanes:
+        run_blocks(kern.accel_lanes, P1S, P2S, ctickS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
+                   delayS, seedS, derrS, dvelS, dcurS, xd, int(ca.kind), _normalised(ca.kernel_args()), accS, statusS,
+                   valueS, parallel=parallel)
+    else:
+        kernel = _batch_parallel if parallel else _batch_serial
+        kernel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
+               gl_weights, dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS,
+               derrS, dvelS, dcurS, xd, int(ca.kind), _normalised(ca.kernel_args()), accS, statusS, valueS)
     tc = ratio * h
     rows = []
     joints = list(model.robot.joint_names)

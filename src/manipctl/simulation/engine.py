@@ -156,6 +156,127 @@ def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord, xi):
                             coord_mode, layer_gain_c, kc, xt, x, u_prev, coord, xi)
 
 
+@njit(**_JIT_INLINE)
+def sample_update(k, tick, truth, xd, scen, control, held, outs, scratch, logs):
+    """Everything the loop does at control sample ``k`` once the true state is known (steps 2-7 of the
+    module docstring, then logging, the metric accumulator and the divergence tests).
+
+    The arguments come in tuples (a call with more than 30 arguments compiles to ``CALL_FUNCTION_EX``,
+    which numba's inliner refuses):
+
+    * ``truth = (qs, qds, qdds, ias)``: the true state (N,) at tick ``tick``;
+    * ``scen = (noise, quant, seed, delay, vlim, div_err, div_cur, plant)``: the scenario's sensors,
+      saturation and divergence limits (as :func:`closed_loop`);
+    * ``control = (cratio, kind, ca_args)``;
+    * ``held = (coord, upend, uprev, uapp)``: state held across samples, one set per scenario -- the
+      coordinator's output, the delayed command, the voltages applied on the last interval, and (out)
+      the voltage to apply on [t_k, t_{k+1});
+    * ``outs = (acc, status, value)``: the metric accumulator and the status of the run;
+    * ``scratch = (xm, xe, eq, eqd, eqdd, ucmd, flags, sat, cs, cxi)``;
+    * ``logs = (do_log, log, clog)``.
+
+    Returns True if the run stops here (``status`` says why). Shared, inlined, by the single-run loop and
+    the lane-blocked batch loop (:mod:`manipctl.simulation.lanes`), so both compute the same bits.
+    """
+    qs, qds, qdds, ias = truth
+    noise, quant, seed, delay, vlim, div_err, div_cur, plant = scen
+    cratio, kind, ca_args = control
+    coord, upend, uprev, uapp = held
+    acc, status, value = outs
+    xm, xe, eq, eqd, eqdd, ucmd, flags, sat, cs, cxi = scratch
+    do_log, log, clog = logs
+    n = qs.shape[0]
+    (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
+     layer_gain_c) = ca_args
+    # true errors and the measurement
+    for i in range(n):
+        eq[i] = qs[i] - xd[k, 0, i]
+        eqd[i] = qds[i] - xd[k, 1, i]
+        eqdd[i] = qdds[i] - xd[k, 2, i]
+        vq = qs[i]
+        if noise[0, i] > 0.0:
+            vq = vq + noise[0, i] * gauss(seed, k, i)
+        if quant[i] > 0.0:
+            vq = quantize(vq, quant[i])
+        vqd = qds[i]
+        if noise[1, i] > 0.0:
+            vqd = vqd + noise[1, i] * gauss(seed, k, n + i)
+        vqdd = qdds[i]
+        if noise[2, i] > 0.0:
+            vqdd = vqdd + noise[2, i] * gauss(seed, k, 2 * n + i)
+        xm[3 * i] = vq
+        xm[3 * i + 1] = vqd
+        xm[3 * i + 2] = vqdd
+        xe[3 * i] = vq - xd[k, 0, i]
+        xe[3 * i + 1] = vqd - xd[k, 1, i]
+        xe[3 * i + 2] = vqdd - xd[k, 2, i]
+    if cratio > 0 and k % cratio == 0:
+        kc = k // cratio
+        coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu,
+                                eps_c, coord_mode, layer_gain_c, kc, xe, xm, uprev, coord, cxi)
+        if do_log:
+            for i in range(n):
+                clog[kc, i] = coord[i]
+    control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
+                     coord_mode, layer_gain_c, k, xe, xm, coord, ucmd, flags, cs, cxi)
+    bad_u = False
+    for i in range(n):
+        if delay:
+            v = upend[i]
+            upend[i] = ucmd[i]
+        else:
+            v = ucmd[i]
+        if v > vlim[i]:
+            uapp[i] = vlim[i]
+            sat[i] = 1.0
+        elif v < -vlim[i]:
+            uapp[i] = -vlim[i]
+            sat[i] = 1.0
+        else:
+            uapp[i] = v
+            sat[i] = 0.0
+        if not np.isfinite(v):
+            bad_u = True
+        uprev[i] = uapp[i]
+    if do_log:
+        for i in range(n):
+            log[k, 0, i] = qs[i]
+            log[k, 1, i] = qds[i]
+            log[k, 2, i] = qdds[i]
+            log[k, 3, i] = ias[i]
+            log[k, 4, i] = xm[3 * i]
+            log[k, 5, i] = xm[3 * i + 1]
+            log[k, 6, i] = xm[3 * i + 2]
+            log[k, 7, i] = uapp[i]
+            log[k, 8, i] = ucmd[i]
+            log[k, 9, i] = flags[i]
+            log[k, 10, i] = sat[i]
+    accumulate(acc, k, eq, eqd, eqdd, uapp, flags, sat)
+    status[3] = k + 1
+    for i in range(n):
+        if not abs(eq[i]) <= div_err:
+            status[0] = 2 if np.isfinite(eq[i]) else 1
+            status[1] = tick
+            status[2] = i
+            value[0] = eq[i]
+            return True
+        if plant == 1 and not abs(ias[i]) <= div_cur:
+            status[0] = 4
+            status[1] = tick
+            status[2] = i
+            value[0] = ias[i]
+            return True
+    if bad_u:
+        for i in range(n):
+            if not np.isfinite(uapp[i]):
+                status[2] = i
+                value[0] = uapp[i]
+        status[0] = 6
+        status[1] = tick
+        return True
+    return False
+
+
 @njit(**_JIT)
 def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot, E, factored,
                 gl_nodes, gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant,
@@ -296,7 +417,6 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
         for i in range(n):
             x[3 * i + 2] = qdd[i]
     n_ticks = ratio * (n_samples - 1)
-    kc = 0
     for tick in range(n_ticks + 1):
         if tick == change_tick:
             if plant == 1:  # keep the current continuous: qdd jumps with the mass
@@ -341,89 +461,10 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                 for i in range(n):
                     qdds[i] = x[3 * i + 2]
                 current_from_accel(dh, wm, wfm, wIo, grav, mot, qs, qds, qdds, M, bias, ias)
-            # true errors and the measurement
-            for i in range(n):
-                eq[i] = qs[i] - xd[k, 0, i]
-                eqd[i] = qds[i] - xd[k, 1, i]
-                eqdd[i] = qdds[i] - xd[k, 2, i]
-                vq = qs[i]
-                if noise[0, i] > 0.0:
-                    vq = vq + noise[0, i] * gauss(seed, k, i)
-                if quant[i] > 0.0:
-                    vq = quantize(vq, quant[i])
-                vqd = qds[i]
-                if noise[1, i] > 0.0:
-                    vqd = vqd + noise[1, i] * gauss(seed, k, n + i)
-                vqdd = qdds[i]
-                if noise[2, i] > 0.0:
-                    vqdd = vqdd + noise[2, i] * gauss(seed, k, 2 * n + i)
-                xm[3 * i] = vq
-                xm[3 * i + 1] = vqd
-                xm[3 * i + 2] = vqdd
-                xe[3 * i] = vq - xd[k, 0, i]
-                xe[3 * i + 1] = vqd - xd[k, 1, i]
-                xe[3 * i + 2] = vqdd - xd[k, 2, i]
-            if cratio > 0 and k % cratio == 0:
-                _coordinator(kind, ca_args, kc, xe, xm, uprev, coord, cxi)
-                if do_log:
-                    for i in range(n):
-                        clog[kc, i] = coord[i]
-                kc += 1
-            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags, cs, cxi)
-            bad_u = False
-            for i in range(n):
-                if delay:
-                    v = upend[i]
-                    upend[i] = ucmd[i]
-                else:
-                    v = ucmd[i]
-                if v > vlim[i]:
-                    uapp[i] = vlim[i]
-                    sat[i] = 1.0
-                elif v < -vlim[i]:
-                    uapp[i] = -vlim[i]
-                    sat[i] = 1.0
-                else:
-                    uapp[i] = v
-                    sat[i] = 0.0
-                if not np.isfinite(v):
-                    bad_u = True
-                uprev[i] = uapp[i]
-            if do_log:
-                for i in range(n):
-                    log[k, 0, i] = qs[i]
-                    log[k, 1, i] = qds[i]
-                    log[k, 2, i] = qdds[i]
-                    log[k, 3, i] = ias[i]
-                    log[k, 4, i] = xm[3 * i]
-                    log[k, 5, i] = xm[3 * i + 1]
-                    log[k, 6, i] = xm[3 * i + 2]
-                    log[k, 7, i] = uapp[i]
-                    log[k, 8, i] = ucmd[i]
-                    log[k, 9, i] = flags[i]
-                    log[k, 10, i] = sat[i]
-            accumulate(acc, k, eq, eqd, eqdd, uapp, flags, sat)
-            status[3] = k + 1
-            for i in range(n):
-                if not abs(eq[i]) <= div_err:
-                    status[0] = 2 if np.isfinite(eq[i]) else 1
-                    status[1] = tick
-                    status[2] = i
-                    value[0] = eq[i]
-                    return
-                if plant == 1 and not abs(ias[i]) <= div_cur:
-                    status[0] = 4
-                    status[1] = tick
-                    status[2] = i
-                    value[0] = ias[i]
-                    return
-            if bad_u:
-                for i in range(n):
-                    if not np.isfinite(uapp[i]):
-                        status[2] = i
-                        value[0] = uapp[i]
-                status[0] = 6
-                status[1] = tick
+            if sample_update(k, tick, (qs, qds, qdds, ias), xd,
+                             (noise, quant, seed, delay, vlim, div_err, div_cur, plant), (cratio, kind, ca_args),
+                             (coord, upend, uprev, uapp), (acc, status, value),
+                             (xm, xe, eq, eqd, eqdd, ucmd, flags, sat, cs, cxi), (do_log, log, clog)):
                 return
             if k == n_samples - 1:
                 break
@@ -536,7 +577,9 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     ``dynamics`` selects the plant's compiled model-A dynamics (:func:`manipctl.dynamics.codegen.dynamics_kernels`:
     ``'auto'``, ``'expanded'``, ``'unrolled'`` or ``'recursive'``); every choice simulates the same plant
     (to round-off). ``xd`` (n_samples, 4, N), C-contiguous float64, is the desired trajectory on the run's
-    control samples if the caller already has it (batches share one; it is not copied).
+    control samples if the caller already has it (batches share one; it is not copied). Without ``xd`` and
+    ``controller_arrays``, both are memoised per frozen design, trajectory and time grid
+    (:mod:`manipctl.simulation.runcache`): a repeated run gets copies of the same arrays.
 
     Raises
     ------
@@ -554,13 +597,26 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     plant_model = model if scenario.parameter_scale is None else build_model(rs.plant_robot, model.gravity_form)
     h = scenario.step
     tc = rs.ratio * h
+    from manipctl.simulation import runcache
+
+    key = None
+    if xd is None and controller_arrays is None:
+        # the run-invariant inputs, memoised per (frozen design, trajectory, grid): fresh copies either way
+        key = runcache.run_key(design, traj, rs.n_samples, rs.ratio, h, rs.cratio)
+        hit = None if key is None else runcache.lookup(design, key)
+        if hit is not None:
+            xd, controller_arrays = hit
     if xd is None:
         xd = np.ascontiguousarray(sample_grid(traj, tc, rs.n_samples), dtype=np.float64)
     if controller_arrays is None:
         controller_arrays = design.controller_arrays(rs.sample_times, rs.coordinator_times, traj)
-    _ca_check(controller_arrays, n, rs.n_samples, rs.n_coord)
-    p1 = rigid_body_params(rs.plant_robot, scenario.payload)
-    p2 = rigid_body_params(rs.plant_robot, rs.new_mass) if rs.change_tick >= 0 else p1
+        _ca_check(controller_arrays, n, rs.n_samples, rs.n_coord)
+        if key is not None:
+            runcache.store(design, key, xd, controller_arrays)
+    else:
+        _ca_check(controller_arrays, n, rs.n_samples, rs.n_coord)
+    p1 = runcache.rigid_params(rs.plant_robot, scenario.payload)  # frozen; memoised per (robot, payload)
+    p2 = runcache.rigid_params(rs.plant_robot, rs.new_mass) if rs.change_tick >= 0 else p1
     mot = motor_table(plant_model.motors)
     if rs.initial_state is None:
         q0 = xd[0, 0].copy()
@@ -668,7 +724,7 @@ def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, 
         coord_times=rs.coordinator_times[:n_cvalid], coord=clog[:n_cvalid],
         scenario=scenario.to_dict(), design=_design_dict(design), robot=_robot_dict(model.robot),
         seed=scenario.seed, wall_time_s=wall,
-        attrs=_run_attrs(rs, prep, design))
+        attrs=_run_attrs(rs, prep, design), owned=True)  # log and xd are this run's own: no copies here
 
 
 def _design_dict(design) -> dict:

@@ -1,0 +1,171 @@
+"""Lane-blocked batches (manipctl.simulation.lanes): the plant vectorised across LANES scenarios.
+
+The lane path must simulate the same closed loops as the one-scenario-per-thread path (which equals
+single runs bit for bit, tests/simulation/test_batch.py): statuses, divergence ticks and sample counts
+exactly, metrics to round-off. Round-off only, because the lane kernel evaluates sin/cos with its own
+branch-free kernel (within a few ulp of libm) and LLVM forms fused multiply-adds differently in vector
+code: ~1e-16 relative per dynamics call. LANE_RTOL bounds what the closed loop makes of that over a
+run (measured: below 1e-11 on these scenarios).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from simulation_support import LinearDesign
+
+from manipctl.design import design
+from manipctl.design.options import DesignOptions
+from manipctl.dynamics.codegen import LANES, dynamics_kernels
+from manipctl.dynamics.params import rigid_body_params
+from manipctl.errors import ConfigError
+from manipctl.results.metrics import METRIC_NAMES
+from manipctl.simulation import ParameterScale, Scenario, simulate_batch
+from manipctl.simulation.plant import motor_table
+from manipctl.trajectory import thesis_move
+
+LANE_RTOL = 1e-9
+LANE_ATOL = 1e-12  # metrics that are ~0 (e.g. final errors): absolute floor
+
+
+def _values(row):
+    out = []
+    for name in METRIC_NAMES:
+        v = row[name]
+        out.append([np.nan if x is None else x for x in (v if isinstance(v, list) else [v])])
+    return np.array(out, dtype=float)
+
+
+def _assert_close(a, b):
+    assert a["status"] == b["status"], (a["message"], b["message"])
+    assert a["n_samples"] == b["n_samples"] and a["diverged_at"] == b["diverged_at"]
+    np.testing.assert_allclose(_values(a), _values(b), rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True)
+
+
+def _assert_same(a, b):
+    assert a["status"] == b["status"] and a["n_samples"] == b["n_samples"] and a["message"] == b["message"]
+    np.testing.assert_array_equal(_values(a), _values(b))
+
+
+@pytest.fixture(scope="module")
+def designs(puma3_decomposition):
+    """One design of every kind the simulator knows (vector path: linear, local, global; per-lane
+    scalar path: hier1, hier2, centralized)."""
+    traj = thesis_move(3)
+    base = dict(bounds="ratio", error_scaling=100.0, boundary_layer="sampled")
+    out = {}
+    for kind, opts in (("linear", {}), ("local", base), ("global", base), ("hier1", base), ("hier2", base),
+                       ("centralized", {})):
+        out[kind] = design(puma3_decomposition[1], DesignOptions(controller=kind, **opts), traj)
+    return out
+
+
+def _scenarios(duration=0.6):
+    rng = np.random.default_rng(11)
+    scs = []
+    for j in range(2 * LANES + 5):  # two full blocks and a padded one
+        scs.append(Scenario(payload=float(rng.uniform(0, 20)), duration=duration,
+                            parameter_scale=ParameterScale(link_mass=tuple(rng.uniform(0.9, 1.1, 3)),
+                                                           resistance=float(rng.uniform(0.95, 1.05)))))
+    # the sensor and actuator features, each in some lanes
+    scs[1] = scs[1].with_(noise_q=1e-4, noise_qd=1e-3, noise_qdd=0.05, seed=3)
+    scs[2] = scs[2].with_(quantization=2e-5)
+    scs[3] = scs[3].with_(delay=True)
+    scs[4] = scs[4].with_(voltage_limit=8.0)
+    scs[5] = scs[5].with_(payload_change=(0.3, 19.0))
+    scs[LANES + 2] = scs[LANES + 2].with_(payload_change=(0.1, 0.0), noise_q=5e-5, seed=9)
+    return scs
+
+
+@pytest.mark.parametrize("kind", ["linear", "local", "global", "hier1", "hier2", "centralized"])
+def test_lanes_equal_the_per_scenario_path(puma3, designs, kind):
+    scs = _scenarios()
+    lanes = simulate_batch(puma3, designs[kind], scs, lanes=True)
+    ref = simulate_batch(puma3, designs[kind], scs, lanes=False)
+    assert len(lanes) == len(scs)
+    for a, b in zip(lanes, ref):
+        _assert_close(a, b)
+    # the features really act in their lanes: saturation at 8 V, and nowhere without a limit
+    assert max(lanes[4]["frac_saturated"]) > 0.0
+    assert max(lanes[0]["frac_saturated"]) == 0.0
+
+
+def test_lanes_with_substeps_and_divergence(puma3, designs, puma_design):
+    """ratio > 1 (0.1 ms steps, 1 ms control), and runs that diverge at different ticks in one block."""
+    scs = [Scenario(payload=p, duration=0.4, step=1e-4, control_period=1e-3) for p in (0.0, 7.0, 20.0)]
+    for a, b in zip(simulate_batch(puma3, designs["local"], scs, lanes=True),
+                    simulate_batch(puma3, designs["local"], scs, lanes=False)):
+        _assert_close(a, b)
+    bad = LinearDesign(K_blocks=-0.3 * puma_design.K_blocks)
+    scs = [Scenario(payload=p, duration=1.0, divergence_error=e) for p, e in ((0.0, 1.0), (20.0, 0.5), (5.0, 0.2))]
+    rows = simulate_batch(puma3, bad, scs, lanes=True)
+    ref = simulate_batch(puma3, bad, scs, lanes=False)
+    assert all(r["status"] == "diverged" for r in rows)
+    assert len({r["diverged_at"] for r in rows}) == 3
+    for a, b in zip(rows, ref):
+        _assert_close(a, b)
+        assert a["message"] == b["message"]
+
+
+def test_a_scenario_gets_the_same_bits_in_any_lane_block_or_thread_count(puma3, designs):
+    scs = _scenarios(duration=0.3)
+    rows = simulate_batch(puma3, designs["local"], scs, lanes=True)
+    perm = np.random.default_rng(5).permutation(len(scs))
+    shuffled = simulate_batch(puma3, designs["local"], [scs[j] for j in perm], lanes=True)
+    for j, row in zip(perm, shuffled):
+        _assert_same(row, rows[j])
+    serial = simulate_batch(puma3, designs["local"], scs, lanes=True, parallel=False)
+    for a, b in zip(rows, serial):
+        _assert_same(a, b)
+    alone = simulate_batch(puma3, designs["local"], scs[7:8], lanes=True)  # a block of padding
+    _assert_same(alone[0], rows[7])
+
+
+def test_lanes_refused_where_they_cannot_run(puma3, designs):
+    with pytest.raises(ConfigError, match="lanes"):
+        simulate_batch(puma3, designs["local"], [Scenario(duration=0.1, perturbation=0.5)], lanes=True)
+    with pytest.raises(ConfigError, match="lanes"):
+        simulate_batch(puma3, designs["local"], [Scenario(duration=0.1)], lanes=True, dynamics="recursive")
+    # the default picks the per-scenario path for them, and both agree with lanes=False
+    rows = simulate_batch(puma3, designs["local"], [Scenario(duration=0.1, perturbation=0.5)])
+    _assert_same(rows[0], simulate_batch(puma3, designs["local"], [Scenario(duration=0.1, perturbation=0.5)],
+                                         lanes=False)[0])
+
+
+def test_accel_lanes_matches_the_scalar_kernel(puma3):
+    params = rigid_body_params(puma3.robot, 7.0)
+    kern = dynamics_kernels(params)
+    rng = np.random.default_rng(2)
+    P = np.tile(kern.pack(params), (LANES, 1)) * rng.uniform(0.9, 1.1, (LANES, 1))
+    mot = np.tile(motor_table(puma3.motors).ravel(), (LANES, 1))
+    x = rng.uniform(-3.0, 3.0, (LANES, 9))
+    ok, qdd = kern.acceleration_lanes(P, mot, x)
+    assert ok.all()
+    for l in range(LANES):
+        ok1, ref = kern.acceleration(P[l], mot[l].reshape(8, 3), x[l])
+        assert ok1
+        np.testing.assert_allclose(qdd[l], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    # a lane whose H is not positive definite is flagged, the others are not disturbed
+    mot_bad = mot.copy()
+    mot_bad[3, 0] = -1e3  # J_r of joint 1 (row 0 of the table) hugely negative in lane 3
+    ok2, qdd2 = kern.acceleration_lanes(P, mot_bad, x)
+    assert not ok2[3] and ok2[np.arange(LANES) != 3].all()
+    np.testing.assert_array_equal(np.delete(qdd2, 3, axis=0), np.delete(qdd, 3, axis=0))
+
+
+def test_lane_sine_is_within_a_few_ulp_of_libm(puma3):
+    """The branch-free sin/cos of the lane kernel (Cody-Waite reduction + Taylor polynomials)."""
+    import sys
+
+    kern = dynamics_kernels(rigid_body_params(puma3.robot, 0.0))
+    sincos = sys.modules[kern.source_path.stem]._sincos_lanes
+    rng = np.random.default_rng(0)
+    xs = np.concatenate([rng.uniform(-1e4, 1e4, 4000), rng.uniform(-4, 4, 4000), [0.0, math.pi / 4, -math.pi / 2]])
+    s = np.array([sincos(float(v))[0] for v in xs])
+    c = np.array([sincos(float(v))[1] for v in xs])
+    # absolute error against libm in units of 2^-52 (the ulp of 1): reduction error grows with |x| / 2^20
+    assert np.max(np.abs(s - np.sin(xs))) <= 4 * 2.0 ** -52
+    assert np.max(np.abs(c - np.cos(xs))) <= 4 * 2.0 ** -52
+    assert sincos(0.0) == (0.0, 1.0)
