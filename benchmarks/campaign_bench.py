@@ -58,7 +58,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=3.0)
     ap.add_argument("--step", type=float, default=None, help="RK4 step, s (default: the Scenario default, 1e-4)")
     ap.add_argument("--design-samples", type=int, default=20000)
-    ap.add_argument("--chunk-size", type=int, default=100)
+    ap.add_argument("--chunk-size", type=int, default=128)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--skip-direct", action="store_true")
     ap.add_argument("--json", help="also write the result here")

@@ -51,8 +51,8 @@ def _assert_same(a, b):
 
 @pytest.fixture(scope="module")
 def designs(puma3_decomposition):
-    """One design of every kind the simulator knows (vector path: linear, local, global; per-lane
-    scalar path: hier1, hier2, centralized)."""
+    """One design of every kind the simulator knows (lane form: linear, local, global; the others run
+    one scenario per thread)."""
     traj = thesis_move(3)
     base = dict(bounds="ratio", error_scaling=100.0, boundary_layer="sampled")
     out = {}
@@ -79,7 +79,7 @@ def _scenarios(duration=0.6):
     return scs
 
 
-@pytest.mark.parametrize("kind", ["linear", "local", "global", "hier1", "hier2", "centralized"])
+@pytest.mark.parametrize("kind", ["linear", "local", "global"])
 def test_lanes_equal_the_per_scenario_path(puma3, designs, kind):
     scs = _scenarios()
     lanes = simulate_batch(puma3, designs[kind], scs, lanes=True)
@@ -121,6 +121,16 @@ def test_a_scenario_gets_the_same_bits_in_any_lane_block_or_thread_count(puma3, 
         _assert_same(a, b)
     alone = simulate_batch(puma3, designs["local"], scs[7:8], lanes=True)  # a block of padding
     _assert_same(alone[0], rows[7])
+
+
+@pytest.mark.parametrize("kind", ["hier1", "hier2", "centralized"])
+def test_laws_without_a_lane_form_run_per_scenario(puma3, designs, kind):
+    scs = _scenarios(duration=0.3)[:5]
+    with pytest.raises(ConfigError, match="lanes"):
+        simulate_batch(puma3, designs[kind], scs, lanes=True)
+    rows = simulate_batch(puma3, designs[kind], scs)  # the default falls back to the per-scenario path
+    for a, b in zip(rows, simulate_batch(puma3, designs[kind], scs, lanes=False)):
+        _assert_same(a, b)
 
 
 def test_lanes_refused_where_they_cannot_run(puma3, designs):

@@ -165,7 +165,8 @@ def replay_scenario(campaign, design_name: str, scenario_id: int, context=None):
     """Re-run one scenario of a campaign as a full (logged) simulation.
 
     The design is rebuilt exactly as the campaign built it (same decomposition samples and seed), so
-    the replay's metrics equal the table's row.
+    the replay's metrics equal the table's row to round-off (the table comes from lane-blocked batches,
+    the replay is a single run; :data:`REPLAY_RTOL`).
 
     Returns
     -------

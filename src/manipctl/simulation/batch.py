@@ -1,16 +1,20 @@
 """Batches of scenarios in ONE compiled call (numba ``prange``), metrics on the fly.
 
-Model-A batches with generated dynamics run in lane blocks (:mod:`manipctl.simulation.lanes`: the plant
-vectorised across :data:`~manipctl.simulation.lanes.LANES` scenarios); the others (structural
-perturbation: model B; recursive kernels) run one scenario per thread through the single run's
-:func:`~manipctl.simulation.engine.closed_loop`.
+Batches of the linear and robust laws on model-A plants with generated dynamics run in lane blocks
+(:mod:`manipctl.simulation.lanes`: plant and sample phase vectorised across
+:data:`~manipctl.simulation.lanes.LANES` scenarios); the others (hierarchical and centralized laws,
+structural perturbation: model B, recursive kernels) run one scenario per thread through the single
+run's :func:`~manipctl.simulation.engine.closed_loop`.
 
-No time series are kept: each scenario runs :func:`manipctl.simulation.engine.closed_loop` with logging
-off, and only its metric accumulator (:mod:`manipctl.results.metrics`), status and divergence data are
-stored, so memory is O(n_scenarios) beyond the inputs shared by all scenarios (the desired trajectory
-and the design's schedules on the common sample grid). Every scenario's computation is exactly the
-single run's (same kernel, same inputs, noise keyed by seed and sample), so a batch's metrics equal the
-single runs' metrics bit for bit, serial or parallel.
+No time series are kept: only each scenario's metric accumulator (:mod:`manipctl.results.metrics`),
+status and divergence data are stored, so memory is O(n_scenarios) beyond the inputs shared by all
+scenarios (the desired trajectory and the design's schedules on the common sample grid).
+
+Bits: on the one-scenario-per-thread path every scenario's computation is exactly the single run's
+(same kernel, same inputs, noise keyed by seed and sample), so its metrics equal the single runs' bit
+for bit. The lane path runs the same closed loop with a vectorised sine and vector FMAs: equal to the
+single runs to round-off (tests/simulation/test_lanes.py), and a scenario's lane result does not depend
+on its lane, block, batch or thread count. Either way serial and parallel give the same bits.
 
 All scenarios of a batch share the design and the time grid: the same step, control period,
 coordinator period and duration (a ConfigError says which field differs).
@@ -38,7 +42,7 @@ from manipctl.simulation.engine import (
     closed_loop,
     prepare_run,
 )
-from manipctl.simulation.lanes import run_blocks
+from manipctl.simulation.lanes import LANE_KINDS, run_blocks
 from manipctl.simulation.plant import PLANT_A
 from manipctl.simulation.scenario import ParameterScale, Scenario
 from manipctl.trajectory import Trajectory, sample_grid, thesis_move
@@ -129,8 +133,9 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     lanes : bool, optional
         Run blocks of :data:`manipctl.simulation.lanes.LANES` scenarios with the plant vectorised across
         them (:mod:`manipctl.simulation.lanes`), or one scenario per thread (False). Default: lanes
-        whenever possible (model-A plants, i.e. no structural perturbation, with generated dynamics
-        kernels). The metrics are the same bits either way (and equal to the single runs').
+        whenever possible (linear and robust laws on model-A plants, i.e. no structural perturbation,
+        with generated dynamics kernels). Lane metrics equal the single runs' to round-off, the
+        per-scenario path's bit for bit.
 
     Returns
     -------
@@ -171,10 +176,12 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
         kerns.add(id(prep.kernels))
         kern = prep.kernels
         del prep
-    lane_ok = (len(kerns) == 1 and kern.accel_lanes is not None and all(a[0] == PLANT_A for a in pa))
+    lane_ok = (len(kerns) == 1 and kern.accel_lanes is not None and all(a[0] == PLANT_A for a in pa)
+               and int(ca.kind) in LANE_KINDS)
     if lanes and not lane_ok:
-        raise ConfigError("lanes: this batch cannot run in lanes (it needs model-A plants -- no structural "
-                          "perturbation -- and generated dynamics kernels; dynamics='recursive' has none)")
+        raise ConfigError("lanes: this batch cannot run in lanes (it needs a linear or robust (local/global) law, "
+                          "model-A plants -- no structural perturbation -- and generated dynamics kernels; "
+                          "dynamics='recursive' has none)")
     use_lanes = lane_ok if lanes is None else bool(lanes)
     plantS = np.array([a[0] for a in pa], dtype=np.int64)
     dh = pa[0][1]

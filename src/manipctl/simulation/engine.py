@@ -45,7 +45,6 @@ from numba import njit
 from manipctl.description import load_robot
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel, build_model
-from manipctl.dynamics.params import rigid_body_params
 from manipctl.errors import ConfigError, SimulationError
 from manipctl.results.metrics import accumulate, new_accumulator
 from manipctl.results.simresult import SimResult, build_result
@@ -154,127 +153,6 @@ def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord, xi):
      layer_gain_c) = ca_args
     coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                             coord_mode, layer_gain_c, kc, xt, x, u_prev, coord, xi)
-
-
-@njit(**_JIT_INLINE)
-def sample_update(k, tick, truth, xd, scen, control, held, outs, scratch, logs):
-    """Everything the loop does at control sample ``k`` once the true state is known (steps 2-7 of the
-    module docstring, then logging, the metric accumulator and the divergence tests).
-
-    The arguments come in tuples (a call with more than 30 arguments compiles to ``CALL_FUNCTION_EX``,
-    which numba's inliner refuses):
-
-    * ``truth = (qs, qds, qdds, ias)``: the true state (N,) at tick ``tick``;
-    * ``scen = (noise, quant, seed, delay, vlim, div_err, div_cur, plant)``: the scenario's sensors,
-      saturation and divergence limits (as :func:`closed_loop`);
-    * ``control = (cratio, kind, ca_args)``;
-    * ``held = (coord, upend, uprev, uapp)``: state held across samples, one set per scenario -- the
-      coordinator's output, the delayed command, the voltages applied on the last interval, and (out)
-      the voltage to apply on [t_k, t_{k+1});
-    * ``outs = (acc, status, value)``: the metric accumulator and the status of the run;
-    * ``scratch = (xm, xe, eq, eqd, eqdd, ucmd, flags, sat, cs, cxi)``;
-    * ``logs = (do_log, log, clog)``.
-
-    Returns True if the run stops here (``status`` says why). Shared, inlined, by the single-run loop and
-    the lane-blocked batch loop (:mod:`manipctl.simulation.lanes`), so both compute the same bits.
-    """
-    qs, qds, qdds, ias = truth
-    noise, quant, seed, delay, vlim, div_err, div_cur, plant = scen
-    cratio, kind, ca_args = control
-    coord, upend, uprev, uapp = held
-    acc, status, value = outs
-    xm, xe, eq, eqd, eqdd, ucmd, flags, sat, cs, cxi = scratch
-    do_log, log, clog = logs
-    n = qs.shape[0]
-    (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
-     layer_gain_c) = ca_args
-    # true errors and the measurement
-    for i in range(n):
-        eq[i] = qs[i] - xd[k, 0, i]
-        eqd[i] = qds[i] - xd[k, 1, i]
-        eqdd[i] = qdds[i] - xd[k, 2, i]
-        vq = qs[i]
-        if noise[0, i] > 0.0:
-            vq = vq + noise[0, i] * gauss(seed, k, i)
-        if quant[i] > 0.0:
-            vq = quantize(vq, quant[i])
-        vqd = qds[i]
-        if noise[1, i] > 0.0:
-            vqd = vqd + noise[1, i] * gauss(seed, k, n + i)
-        vqdd = qdds[i]
-        if noise[2, i] > 0.0:
-            vqdd = vqdd + noise[2, i] * gauss(seed, k, 2 * n + i)
-        xm[3 * i] = vq
-        xm[3 * i + 1] = vqd
-        xm[3 * i + 2] = vqdd
-        xe[3 * i] = vq - xd[k, 0, i]
-        xe[3 * i + 1] = vqd - xd[k, 1, i]
-        xe[3 * i + 2] = vqdd - xd[k, 2, i]
-    if cratio > 0 and k % cratio == 0:
-        kc = k // cratio
-        coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu,
-                                eps_c, coord_mode, layer_gain_c, kc, xe, xm, uprev, coord, cxi)
-        if do_log:
-            for i in range(n):
-                clog[kc, i] = coord[i]
-    control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
-                     coord_mode, layer_gain_c, k, xe, xm, coord, ucmd, flags, cs, cxi)
-    bad_u = False
-    for i in range(n):
-        if delay:
-            v = upend[i]
-            upend[i] = ucmd[i]
-        else:
-            v = ucmd[i]
-        if v > vlim[i]:
-            uapp[i] = vlim[i]
-            sat[i] = 1.0
-        elif v < -vlim[i]:
-            uapp[i] = -vlim[i]
-            sat[i] = 1.0
-        else:
-            uapp[i] = v
-            sat[i] = 0.0
-        if not np.isfinite(v):
-            bad_u = True
-        uprev[i] = uapp[i]
-    if do_log:
-        for i in range(n):
-            log[k, 0, i] = qs[i]
-            log[k, 1, i] = qds[i]
-            log[k, 2, i] = qdds[i]
-            log[k, 3, i] = ias[i]
-            log[k, 4, i] = xm[3 * i]
-            log[k, 5, i] = xm[3 * i + 1]
-            log[k, 6, i] = xm[3 * i + 2]
-            log[k, 7, i] = uapp[i]
-            log[k, 8, i] = ucmd[i]
-            log[k, 9, i] = flags[i]
-            log[k, 10, i] = sat[i]
-    accumulate(acc, k, eq, eqd, eqdd, uapp, flags, sat)
-    status[3] = k + 1
-    for i in range(n):
-        if not abs(eq[i]) <= div_err:
-            status[0] = 2 if np.isfinite(eq[i]) else 1
-            status[1] = tick
-            status[2] = i
-            value[0] = eq[i]
-            return True
-        if plant == 1 and not abs(ias[i]) <= div_cur:
-            status[0] = 4
-            status[1] = tick
-            status[2] = i
-            value[0] = ias[i]
-            return True
-    if bad_u:
-        for i in range(n):
-            if not np.isfinite(uapp[i]):
-                status[2] = i
-                value[0] = uapp[i]
-        status[0] = 6
-        status[1] = tick
-        return True
-    return False
 
 
 @njit(**_JIT)
@@ -417,6 +295,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
         for i in range(n):
             x[3 * i + 2] = qdd[i]
     n_ticks = ratio * (n_samples - 1)
+    kc = 0
     for tick in range(n_ticks + 1):
         if tick == change_tick:
             if plant == 1:  # keep the current continuous: qdd jumps with the mass
@@ -461,10 +340,89 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                 for i in range(n):
                     qdds[i] = x[3 * i + 2]
                 current_from_accel(dh, wm, wfm, wIo, grav, mot, qs, qds, qdds, M, bias, ias)
-            if sample_update(k, tick, (qs, qds, qdds, ias), xd,
-                             (noise, quant, seed, delay, vlim, div_err, div_cur, plant), (cratio, kind, ca_args),
-                             (coord, upend, uprev, uapp), (acc, status, value),
-                             (xm, xe, eq, eqd, eqdd, ucmd, flags, sat, cs, cxi), (do_log, log, clog)):
+            # true errors and the measurement
+            for i in range(n):
+                eq[i] = qs[i] - xd[k, 0, i]
+                eqd[i] = qds[i] - xd[k, 1, i]
+                eqdd[i] = qdds[i] - xd[k, 2, i]
+                vq = qs[i]
+                if noise[0, i] > 0.0:
+                    vq = vq + noise[0, i] * gauss(seed, k, i)
+                if quant[i] > 0.0:
+                    vq = quantize(vq, quant[i])
+                vqd = qds[i]
+                if noise[1, i] > 0.0:
+                    vqd = vqd + noise[1, i] * gauss(seed, k, n + i)
+                vqdd = qdds[i]
+                if noise[2, i] > 0.0:
+                    vqdd = vqdd + noise[2, i] * gauss(seed, k, 2 * n + i)
+                xm[3 * i] = vq
+                xm[3 * i + 1] = vqd
+                xm[3 * i + 2] = vqdd
+                xe[3 * i] = vq - xd[k, 0, i]
+                xe[3 * i + 1] = vqd - xd[k, 1, i]
+                xe[3 * i + 2] = vqdd - xd[k, 2, i]
+            if cratio > 0 and k % cratio == 0:
+                _coordinator(kind, ca_args, kc, xe, xm, uprev, coord, cxi)
+                if do_log:
+                    for i in range(n):
+                        clog[kc, i] = coord[i]
+                kc += 1
+            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags, cs, cxi)
+            bad_u = False
+            for i in range(n):
+                if delay:
+                    v = upend[i]
+                    upend[i] = ucmd[i]
+                else:
+                    v = ucmd[i]
+                if v > vlim[i]:
+                    uapp[i] = vlim[i]
+                    sat[i] = 1.0
+                elif v < -vlim[i]:
+                    uapp[i] = -vlim[i]
+                    sat[i] = 1.0
+                else:
+                    uapp[i] = v
+                    sat[i] = 0.0
+                if not np.isfinite(v):
+                    bad_u = True
+                uprev[i] = uapp[i]
+            if do_log:
+                for i in range(n):
+                    log[k, 0, i] = qs[i]
+                    log[k, 1, i] = qds[i]
+                    log[k, 2, i] = qdds[i]
+                    log[k, 3, i] = ias[i]
+                    log[k, 4, i] = xm[3 * i]
+                    log[k, 5, i] = xm[3 * i + 1]
+                    log[k, 6, i] = xm[3 * i + 2]
+                    log[k, 7, i] = uapp[i]
+                    log[k, 8, i] = ucmd[i]
+                    log[k, 9, i] = flags[i]
+                    log[k, 10, i] = sat[i]
+            accumulate(acc, k, eq, eqd, eqdd, uapp, flags, sat)
+            status[3] = k + 1
+            for i in range(n):
+                if not abs(eq[i]) <= div_err:
+                    status[0] = 2 if np.isfinite(eq[i]) else 1
+                    status[1] = tick
+                    status[2] = i
+                    value[0] = eq[i]
+                    return
+                if plant == 1 and not abs(ias[i]) <= div_cur:
+                    status[0] = 4
+                    status[1] = tick
+                    status[2] = i
+                    value[0] = ias[i]
+                    return
+            if bad_u:
+                for i in range(n):
+                    if not np.isfinite(uapp[i]):
+                        status[2] = i
+                        value[0] = uapp[i]
+                status[0] = 6
+                status[1] = tick
                 return
             if k == n_samples - 1:
                 break

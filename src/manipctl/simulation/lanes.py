@@ -17,9 +17,12 @@ the parameter vector ``P`` of the generated dynamics (n_params rows) and the mot
 Per sample
 ----------
 1. the acceleration sensor for all lanes at once (``accel_lanes`` at ``X``; also RK4's first stage);
-2. for each live lane, :func:`manipctl.simulation.engine.sample_update` -- the same inlined code as the
-   single run: measurement, coordinator, control law, delay, saturation, metrics, divergence tests;
-3. RK4 of all lanes with the voltages held (stages 2-4 vectorised; at ticks between samples all four).
+2. the single run's sample phase (:func:`manipctl.simulation.engine.closed_loop`: measurement with noise
+   and quantisation, the control law, delay, saturation, the metric accumulator) statement by
+   statement in lane form, each statement a loop over the lanes, then its divergence tests (flagged in
+   vector form; the per-lane details only for a flagged lane);
+3. RK4 of all lanes with the voltages held (stages 2-4 vectorised; at ticks between samples all four),
+   then the post-step tests (again flagged in vector form).
 
 A lane whose run stops (diverged, or H not positive definite) keeps its status and metrics and is
 reset to its initial state so that its arithmetic stays harmless; a block ends when its last sample is
@@ -27,8 +30,15 @@ reached or no lane is live. Lanes beyond the end of the batch are padding (copie
 scenario, never reported). Scenarios are independent lanes: a scenario's result does not depend on
 which block or lane it runs in, nor on the number of threads.
 
-Scope: model-A plants with generated kernels (``expanded`` / ``unrolled``); other batches (model B for
-structural perturbations, recursive kernels) run one scenario per thread (:mod:`manipctl.simulation.batch`).
+Scope: model-A plants with generated kernels (``expanded`` / ``unrolled``) and the laws whose sample
+phase exists in lane form -- LINEAR and ROBUST (independent-joint, local and global). Other batches
+(hierarchical and centralized laws, model B for structural perturbations, recursive kernels) run one
+scenario per thread (:mod:`manipctl.simulation.batch`).
+
+Bits: each lane computes the single run's arithmetic except for the sine (a branch-free kernel in
+``accel_lanes``) and LLVM's placement of fused multiply-adds in vector code, so lane results equal
+single runs to round-off (``tests/simulation/test_lanes.py``); a scenario's result is the same in any
+lane, block, batch and thread count.
 """
 
 from __future__ import annotations
@@ -41,14 +51,17 @@ from numba import njit, prange
 from manipctl.dynamics.codegen import LANES
 from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
-from manipctl.simulation.engine import sample_update
+from manipctl.errors import ConfigError
 from manipctl.results.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD, A_MAXEQDD,
                                       A_MAXU, A_N, A_NEXIT, A_NOUT, A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV,
                                       N_ACC)
 from manipctl.simulation.controllers import _TINY
 from manipctl.simulation.plant import MOT_KB, MOT_LA, MOT_RA, gauss
 
-__all__ = ["LANES", "run_blocks"]
+__all__ = ["LANES", "LANE_KINDS", "run_blocks"]
+
+#: Controller kinds whose sample phase runs in lane form (manipctl.design.runtime: LINEAR, ROBUST).
+LANE_KINDS = (0, 1)
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
 _JIT_INLINE = dict(_JIT, inline="always")
@@ -105,7 +118,7 @@ def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT
 
 
 # ------------------------------------------------------------------------------------------------
-# the sample phase in lane form (LINEAR and ROBUST laws): the arithmetic of engine.sample_update,
+# the sample phase in lane form (LINEAR and ROBUST laws): the arithmetic of engine._closed_loop_body,
 # controllers.control_law_into and metrics.accumulate, statement by statement, with every statement a
 # loop over the lanes. Each loop writes one array (LLVM's vectoriser gives up on loops that would need
 # many run-time alias checks). tests/simulation/test_lanes.py checks the bits against single runs.
@@ -232,7 +245,7 @@ def _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, vari
 
 @njit(**_JIT)
 def _apply_lanes(nl, n, UC, DELAY, UPEND, VLIM, V, U, SATF, UPREV):
-    """Delay and saturation (engine.sample_update): V the voltage before clipping, U the applied one."""
+    """Delay and saturation (as engine._closed_loop_body): V the voltage before clipping, U the applied one."""
     for i in range(n):
         ri = i * LANES
         for l in range(nl):
@@ -327,24 +340,23 @@ def _stop_lane(l, live, X, U, x0L, u0L, n):
 
 
 @njit(**_JIT_INLINE)
-def _retire(l, s, vec, nvalid, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS):
-    """Lane l's run is over after ``nvalid`` samples: copy its lane-form accumulator and sample count out
-    (vector path; sample_update keeps them itself), reset its plant."""
-    if vec:
-        for a in range(N_ACC):
-            for i in range(n):
-                accS[s, a, i] = ACC[(a * n + i) * LANES + l]
+def _retire(l, s, nvalid, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS):
+    """Lane l's run is over after ``nvalid`` samples: copy its accumulator and sample count out, reset
+    its plant."""
+    for a in range(N_ACC):
         for i in range(n):
-            accS[s, A_LASTFLAG, i] = LASTF[i * LANES + l]
-            accS[s, A_LASTU, i] = LASTU[i * LANES + l]
-        statusS[s, 3] = nvalid
+            accS[s, a, i] = ACC[(a * n + i) * LANES + l]
+    for i in range(n):
+        accS[s, A_LASTFLAG, i] = LASTF[i * LANES + l]
+        accS[s, A_LASTU, i] = LASTU[i * LANES + l]
+    statusS[s, 3] = nvalid
     _stop_lane(l, live, X, U, x0L, u0L, n)
 
 
 @njit(**_JIT)
 def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS,
                 quantS, delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS,
-                P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, heldL, vecn, vec3, live, sidx):
+                P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, live, sidx):
     n = x0S.shape[1] // 3
     n_par = PS1.shape[1]
     # separate allocations (rows of one 2D array would look like possible overlaps to LLVM)
@@ -356,8 +368,6 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
     # that the lane arrays do not overlap); a run-time count keeps them loops, vectorised with a
     # run-time overlap check
     nl = live.shape[0]
-    # LINEAR and ROBUST laws run in lane form; the others through sample_update lane by lane
-    vec = kind == 0 or kind == 1
     (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
      layer_gain_c) = ca_args
     # ---- fill the lanes (padding lanes copy the block's first scenario and are never live)
@@ -385,10 +395,6 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
             UPREV[i * LANES + l] = u0
             QUANT[i * LANES + l] = quantS[src, i]
             VLIM[i * LANES + l] = vlimS[src, i]
-            heldL[l, 0, i] = 0.0  # coord
-            heldL[l, 1, i] = u0  # upend
-            heldL[l, 2, i] = u0  # uprev
-            heldL[l, 3, i] = u0  # uapp
             for c in range(3):
                 NOISE[(c * n + i) * LANES + l] = noiseS[src, c, i]
                 NZ[(c * n + i) * LANES + l] = 0.0
@@ -404,20 +410,6 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
     pmot = data_ptr(mot)
     pQDD = data_ptr(QDD)
     pBAD = data_ptr(BAD)
-    qs = vecn[0]
-    qds = vecn[1]
-    qdds = vecn[2]
-    ias = vecn[3]
-    eq = vecn[4]
-    eqd = vecn[5]
-    eqdd = vecn[6]
-    ucmd = vecn[7]
-    flags = vecn[8]
-    sat = vecn[9]
-    cs = vecn[10]
-    cxi = vecn[11]
-    xm = vec3[0]
-    xe = vec3[1]
     n_ticks = ratio * (n_samples - 1)
     n_live = 0
     next_change = n_ticks + 1  # the earliest payload change still to come in this block
@@ -430,8 +422,6 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
         DERR[l] = derrS[sidx[l]]
         DVEL[l] = dvelS[sidx[l]]
         DCUR[l] = dcurS[sidx[l]]
-    control = (cratio, kind, ca_args)
-    logs = (False, xd, xd[0])  # no time series in a batch (dummies of the right kinds)
     k = 0
     for tick in range(n_ticks + 1):
         if tick == next_change:
@@ -462,87 +452,64 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                         s = sidx[l]
                         statusS[s, 0] = 5
                         statusS[s, 1] = tick
-                        _retire(l, s, vec, k, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
+                        _retire(l, s, k, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
                         n_live -= 1
-            if vec:
-                if has_noise:
-                    for l in range(LANES):
-                        if live[l]:
-                            seed = seedS[sidx[l]]
-                            for c in range(3):
-                                for i in range(n):
-                                    rn = (c * n + i) * LANES + l
-                                    if NOISE[rn] > 0.0:
-                                        NZ[rn] = NOISE[rn] * gauss(seed, k, c * n + i)
-                _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, QUANT, EQ, EQD, EQDD, XM, XE)
-                _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, k, n, XE, UC, FL, SS,
-                               XI, RHO, MU, EPSL)
-                _apply_lanes(nl, n, UC, DELAY, UPEND, VLIM, V, U, SATF, UPREV)
-                _accumulate_lanes(nl, ACC, LASTF, LASTU, k, n, EQ, EQD, EQDD, U, FL, SATF)
-                # the divergence tests of sample_update: flag the lanes in vector form, look closer if any
-                for l in range(nl):
-                    TR[l] = 0.0
-                for i in range(n):
-                    for l in range(nl):
-                        TR[l] += 0.0 if abs(EQ[i * LANES + l]) <= DERR[l] else 1.0
-                    for l in range(nl):
-                        TR[l] += 0.0 if abs(V[i * LANES + l]) < np.inf else 1.0
-                tot = 0.0
+            if has_noise:
                 for l in range(LANES):
-                    tot += TR[l]
-                if tot != 0.0:
-                    for l in range(LANES):
-                        if not live[l] or TR[l] == 0.0:
-                            continue
-                        s = sidx[l]
-                        stop = False
-                        for i in range(n):
-                            e = EQ[i * LANES + l]
-                            if not abs(e) <= derrS[s]:
-                                statusS[s, 0] = 2 if np.isfinite(e) else 1
-                                statusS[s, 1] = tick
-                                statusS[s, 2] = i
-                                valueS[s, 0] = e
-                                stop = True
-                                break
-                        if not stop:
-                            bad_u = False
+                    if live[l]:
+                        seed = seedS[sidx[l]]
+                        for c in range(3):
                             for i in range(n):
-                                if not np.isfinite(V[i * LANES + l]):
-                                    bad_u = True
-                            if bad_u:
-                                for i in range(n):
-                                    if not np.isfinite(U[i * LANES + l]):
-                                        statusS[s, 2] = i
-                                        valueS[s, 0] = U[i * LANES + l]
-                                statusS[s, 0] = 6
-                                statusS[s, 1] = tick
-                                stop = True
-                        if stop:
-                            _retire(l, s, vec, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
-                            n_live -= 1
-            else:
+                                rn = (c * n + i) * LANES + l
+                                if NOISE[rn] > 0.0:
+                                    NZ[rn] = NOISE[rn] * gauss(seed, k, c * n + i)
+            _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, QUANT, EQ, EQD, EQDD, XM, XE)
+            _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, k, n, XE, UC, FL, SS,
+                           XI, RHO, MU, EPSL)
+            _apply_lanes(nl, n, UC, DELAY, UPEND, VLIM, V, U, SATF, UPREV)
+            _accumulate_lanes(nl, ACC, LASTF, LASTU, k, n, EQ, EQD, EQDD, U, FL, SATF)
+            # the single run's divergence tests: flag the lanes in vector form, look closer if any
+            for l in range(nl):
+                TR[l] = 0.0
+            for i in range(n):
+                for l in range(nl):
+                    TR[l] += 0.0 if abs(EQ[i * LANES + l]) <= DERR[l] else 1.0
+                for l in range(nl):
+                    TR[l] += 0.0 if abs(V[i * LANES + l]) < np.inf else 1.0
+            tot = 0.0
+            for l in range(LANES):
+                tot += TR[l]
+            if tot != 0.0:
                 for l in range(LANES):
-                    if not live[l]:
+                    if not live[l] or TR[l] == 0.0:
                         continue
                     s = sidx[l]
+                    stop = False
                     for i in range(n):
-                        qs[i] = X[3 * i * LANES + l]
-                        qds[i] = X[(3 * i + 1) * LANES + l]
-                        ias[i] = X[(3 * i + 2) * LANES + l]
-                        qdds[i] = QDD[i * LANES + l]
-                    held = heldL[l]
-                    uapp = held[3]
-                    stop = sample_update(k, tick, (qs, qds, qdds, ias), xd,
-                                         (noiseS[s], quantS[s], seedS[s], delayS[s], vlimS[s], derrS[s], dcurS[s], 0),
-                                         control, (held[0], held[1], held[2], uapp), (accS[s], statusS[s], valueS[s]),
-                                         (xm, xe, eq, eqd, eqdd, ucmd, flags, sat, cs, cxi), logs)
+                        e = EQ[i * LANES + l]
+                        if not abs(e) <= derrS[s]:
+                            statusS[s, 0] = 2 if np.isfinite(e) else 1
+                            statusS[s, 1] = tick
+                            statusS[s, 2] = i
+                            valueS[s, 0] = e
+                            stop = True
+                            break
+                    if not stop:
+                        bad_u = False
+                        for i in range(n):
+                            if not np.isfinite(V[i * LANES + l]):
+                                bad_u = True
+                        if bad_u:
+                            for i in range(n):
+                                if not np.isfinite(U[i * LANES + l]):
+                                    statusS[s, 2] = i
+                                    valueS[s, 0] = U[i * LANES + l]
+                            statusS[s, 0] = 6
+                            statusS[s, 1] = tick
+                            stop = True
                     if stop:
-                        _retire(l, s, vec, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
+                        _retire(l, s, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
                         n_live -= 1
-                        continue
-                    for i in range(n):
-                        U[i * LANES + l] = uapp[i]
             if k == n_samples - 1 or n_live == 0:
                 break
         for l in range(LANES):
@@ -599,13 +566,13 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                             stop = True
                             break
                 if stop:
-                    _retire(l, s, vec, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
+                    _retire(l, s, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
                     n_live -= 1
         if n_live == 0:
             break
     for l in range(LANES):  # lanes that reached the end
         if live[l]:
-            _retire(l, sidx[l], vec, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
+            _retire(l, sidx[l], k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
 
 
 @njit(**_JIT)
@@ -632,16 +599,13 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
     DELAY = np.zeros(LANES)
     x0L = np.zeros((LANES, 3 * n))
     u0L = np.zeros((LANES, n))
-    heldL = np.zeros((LANES, 4, n))
-    vecn = np.zeros((12, n))
-    vec3 = np.zeros((2, 3 * n))
     live = np.zeros(LANES, dtype=np.bool_)
     sidx = np.zeros(LANES, dtype=np.int64)
     _block_body(b * LANES, S, accel, borrow(PS1), borrow(PS2), borrow(changeS), borrow(motS), borrow(x0S), h, ratio,
                 n_samples, cratio, borrow(vlimS), borrow(noiseS), borrow(quantS), borrow(delayS), borrow(seedS),
                 borrow(derrS), borrow(dvelS), borrow(dcurS), borrow(xd), kind, borrow_tuple(ca_args), borrow(accS),
                 borrow(statusS), borrow(valueS), borrow(P), borrow(mot), borrow_tuple(A3), borrow_tuple(AN), borrow_tuple(AL),
-                borrow(NOISE), borrow(NZ), borrow(ACC), borrow(BAD), borrow(BADACC), borrow(DELAY), borrow(x0L), borrow(u0L), borrow(heldL), borrow(vecn), borrow(vec3),
+                borrow(NOISE), borrow(NZ), borrow(ACC), borrow(BAD), borrow(BADACC), borrow(DELAY), borrow(x0L), borrow(u0L),
                 borrow(live), borrow(sidx))
 
 
@@ -687,9 +651,16 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
         Desired trajectory at the control samples; ``kind``, ``ca_args`` the shared controller.
     accS : (S, N_ACC, N), statusS : (S, 4) int64, valueS : (S, 1)
         Outputs, as for S single runs.
+
+    Raises
+    ------
+    ConfigError
+        If ``kind`` is not in :data:`LANE_KINDS`.
     parallel : bool
         Blocks over numba's threads (``prange``) or one after the other; the results are identical.
     """
+    if int(kind) not in LANE_KINDS:
+        raise ConfigError(f"lanes: controller kind {kind} has no lane form (only {LANE_KINDS}: linear, robust)")
     S = PS1.shape[0]
     n_blocks = (S + LANES - 1) // LANES
     kernel = _blocks_parallel if parallel else _blocks_serial

@@ -106,7 +106,9 @@ SIMULATION_FIELDS = ("duration", "step", "control_period", "coordinator_period",
                      "noise_q", "noise_qd", "noise_qdd", "perturbation", "payload")
 
 DEFAULT_METRICS = ("max_e_q", "rms_e_q", "max_u", "status")
-DEFAULT_CHUNK_SIZE = 100
+#: Scenarios per chunk by default: two lane blocks (manipctl.simulation.lanes runs model-A batches in blocks of
+#: manipctl.dynamics.codegen.LANES = 64 scenarios; a chunk that is not a multiple of 64 pads its last block).
+DEFAULT_CHUNK_SIZE = 128
 DEFAULT_DESIGN_SAMPLES = 20000
 DEFAULT_MAX_RESAMPLE = 100
 
