@@ -25,11 +25,42 @@ spec, and raise :class:`manipctl.errors.DesignError` on input they cannot proces
 
 from __future__ import annotations
 
-from manipctl.design import certificate, linear, lyapunov, robust
-from manipctl.design.api import DesignBundle, default_trajectory, design, design_for_robot
-from manipctl.design.options import CONTROLLERS, THESIS_EPS, THESIS_EPS_SETS, DesignOptions
-from manipctl.design.types import Certificate, ControllerDesign, SubsystemDesign
+import importlib
+from typing import TYPE_CHECKING
+
+# Names are loaded on first use (PEP 562): the simulator imports only ``manipctl.design.runtime``, and
+# importing this package eagerly would pull in scipy.signal / scipy.stats (~0.6 s) for every run.
+_LAZY = {
+    "certificate": "manipctl.design.certificate", "linear": "manipctl.design.linear",
+    "lyapunov": "manipctl.design.lyapunov", "robust": "manipctl.design.robust",
+    "DesignBundle": "manipctl.design.api", "default_trajectory": "manipctl.design.api",
+    "design": "manipctl.design.api", "design_for_robot": "manipctl.design.api",
+    "CONTROLLERS": "manipctl.design.options", "THESIS_EPS": "manipctl.design.options",
+    "THESIS_EPS_SETS": "manipctl.design.options", "DesignOptions": "manipctl.design.options",
+    "Certificate": "manipctl.design.types", "ControllerDesign": "manipctl.design.types",
+    "SubsystemDesign": "manipctl.design.types",
+}
 
 __all__ = ["certificate", "linear", "lyapunov", "robust", "design", "design_for_robot", "DesignBundle",
            "DesignOptions", "ControllerDesign", "Certificate", "SubsystemDesign", "CONTROLLERS", "THESIS_EPS",
            "THESIS_EPS_SETS", "default_trajectory"]
+
+if TYPE_CHECKING:  # pragma: no cover
+    from manipctl.design import certificate, linear, lyapunov, robust  # noqa: F401
+    from manipctl.design.api import DesignBundle, default_trajectory, design, design_for_robot  # noqa: F401
+    from manipctl.design.options import CONTROLLERS, THESIS_EPS, THESIS_EPS_SETS, DesignOptions  # noqa: F401
+    from manipctl.design.types import Certificate, ControllerDesign, SubsystemDesign  # noqa: F401
+
+
+def __getattr__(name: str):
+    target = _LAZY.get(name)
+    if target is None:
+        raise AttributeError(f"module 'manipctl.design' has no attribute {name!r}")
+    module = importlib.import_module(target)
+    value = module if target.rsplit(".", 1)[1] == name else getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

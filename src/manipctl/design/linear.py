@@ -19,7 +19,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 import scipy.linalg
 import scipy.optimize
-import scipy.signal
 
 from manipctl.design.lyapunov import check_spd
 from manipctl.errors import DesignError
@@ -269,6 +268,8 @@ def place_gain(A: ArrayLike, B: ArrayLike, poles: Sequence[complex]) -> np.ndarr
         raise DesignError(f"need {A.shape[0]} poles, got {p.size}")
     _check_conjugate_closed(p)
     try:
+        import scipy.signal  # imported here: ~0.3 s that a simulation never needs
+
         res = scipy.signal.place_poles(A, B, p)
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise DesignError(f"pole placement failed: {exc}") from exc
