@@ -31,6 +31,7 @@ HOT_PATH_SOURCES: tuple[str, ...] = (
     "dynamics/jitcache.py",
     "dynamics/recursive.py",
     "dynamics/codegen.py",
+    "dynamics/modelb.py",
     "simulation/plant.py",
     "simulation/controllers.py",
     "simulation/engine.py",

@@ -16,26 +16,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.recursive import (_coriolis_factor_dot_kernel, _coriolis_factor_kernel,
                                          _gravity_jacobian_kernel, _mass_matrix_dot_kernel, crba_kernel,
-                                         rnea_kernel)
+                                         factor_times_velocity, rnea_kernel)
 
 __all__ = ["coefficients_batch"]
-
-
-@njit(cache=True)
-def _dv(D, v, out):
-    """out = D V(v): out[i, j] = sum_{k <= j} D[i, col(k, j)] v_k (spec §1.4 column order)."""
-    n = v.shape[0]
-    for i in range(n):
-        for j in range(n):
-            out[i, j] = 0.0
-    col = 0
-    for k in range(n):
-        for m in range(k, n):
-            for i in range(n):
-                out[i, m] += D[i, col] * v[k]
-            col += 1
 
 
 @njit(cache=True, parallel=True)
@@ -76,11 +62,11 @@ def _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z,
         G = np.empty(n)
         rnea_kernel(dh, mass, fm, Io, grav, q, z, z, True, G)
         Dbar = np.empty((n, n))
-        _dv(D, qd, Dbar)
+        factor_times_velocity(D, qd, Dbar)
         DdV = np.empty((n, n))
-        _dv(Dd, qd, DdV)
+        factor_times_velocity(Dd, qd, DdV)
         DVa = np.empty((n, n))
-        _dv(D, qdd, DVa)
+        factor_times_velocity(D, qdd, DVa)
         H = M.copy()
         for i in range(n):
             H[i, i] += Jr[i]
@@ -104,6 +90,9 @@ def _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z,
                 Bth[s, i, j] = Hinv[i, j] * Ku[j]
                 acc -= Hinv[i, j] * RL[j] * G[j]
             gam[s, i] = acc
+
+
+keyed_all(globals())  # cached with the hot-path source hash: they call manipctl.dynamics.recursive
 
 
 def coefficients_batch(model, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -82,6 +82,7 @@ __all__ = [
     "rnea_kernel",
     "crba_kernel",
     "rnea_directional_kernel",
+    "factor_times_velocity",
     "MAX_STACK_JOINTS",
 ]
 
@@ -174,6 +175,23 @@ def data_ptr(typingctx, arr):
         return ary.data
 
     return sig, codegen
+
+
+@njit(**_JIT)
+def factor_times_velocity(D, v, out):
+    """``out = D V(v)`` (N, N) for a Coriolis factor ``D`` (N, N(N+1)/2) in the column order of
+    :func:`coriolis_factor` (pairs (k, m), k <= m, row-major): ``out[i, m] = sum_{k <= m} D[i, col(k, m)] v_k``,
+    so that ``coriolis(q, qd) = D(q) V(qd) qd`` (spec §1.4)."""
+    n = out.shape[0]
+    for i in range(n):
+        for m in range(n):
+            out[i, m] = 0.0
+    col = 0
+    for k in range(n):
+        for m in range(k, n):
+            for i in range(n):
+                out[i, m] += D[i, col] * v[k]
+            col += 1
 
 
 # ------------------------------------------------------------------------------------------------

@@ -1,8 +1,10 @@
 """Per-joint run metrics (spec §9.2), computed by ONE running accumulator.
 
-The same compiled :func:`accumulate` is called by the simulation loop of a batch (on the fly, no time
-series kept) and by :func:`compute_metrics` over a stored run's time series, so a batch's metrics equal
-single runs' metrics bit for bit.
+The same compiled :func:`accumulate` is called by the simulation loop (on the fly, no time series kept in
+a batch) and by :func:`compute_metrics` over a stored run's time series, so a batch run one scenario per
+thread has the single runs' metrics bit for bit. The lane-blocked batches
+(:mod:`manipctl.simulation.lanes`) carry a lane-form twin of it, statement for statement the same
+arithmetic (their metrics differ from single runs by the plant's round-off only).
 
 Conventions
 -----------

@@ -47,7 +47,7 @@ import numpy as np
 from numba import njit, uint64
 
 from manipctl.dynamics.jitcache import keyed_all
-from manipctl.dynamics.recursive import data_ptr, dynamics_terms, rnea_directional_kernel
+from manipctl.dynamics.recursive import data_ptr, dynamics_terms, factor_times_velocity, rnea_directional_kernel
 
 __all__ = [
     "MOT_BR",
@@ -191,21 +191,6 @@ def rhs_a(dh, mass, fm, Io, grav, mot, x, u, out, q, qd, ia, qdd, M, bias, L, me
 # model B, factorised (structural perturbation, spec §7.4)
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT)
-def _dv(D, v, out):
-    """``out = D V(v)`` (N, N) for a Coriolis factor D (N, N(N+1)/2), pairs (k, m), k <= m, row-major."""
-    n = out.shape[0]
-    for i in range(n):
-        for m in range(n):
-            out[i, m] = 0.0
-    col = 0
-    for k in range(n):
-        for m in range(k, n):
-            for i in range(n):
-                out[i, m] += D[i, col] * v[k]
-            col += 1
-
-
-@njit(**_JIT)
 def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes, gl_weights,
                      Psi0, Psi1, Psi2, Bth, gamma, ws_nn, ws_nc, ws_v):
     """Psi0, Psi1, Psi2, B_theta (N, N) and gamma (N,) of model B at ``(q, qd, qdd)`` (spec §2.4).
@@ -302,9 +287,9 @@ def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes
                 for i in range(n):
                     Gb[i, j] += gl_weights[s] * dtau[i]
                 e1[j] = 0.0
-    _dv(D, qd, Dbar)
-    _dv(Dd, qd, DdV)
-    _dv(D, qdd, DVa)
+    factor_times_velocity(D, qd, Dbar)
+    factor_times_velocity(Dd, qd, DdV)
+    factor_times_velocity(D, qdd, DVa)
     # X2 = diag(B_r + R_L J_r) + R_L M + Mdot + D V(qd)   -> Psi2 = -H^{-1} X2
     # X1 = diag(R_L B_r + K_E) + R_L Dbar + Ddot V(qd) + D V(qdd) + G_q   -> Psi1 = -H^{-1} X1
     for i in range(n):
