@@ -18,10 +18,10 @@ import numpy as np
 
 from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError
 
-EXIT_OK, EXIT_ANSWER_NO, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_OK, EXIT_ANSWER_NO, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
-class _Parser(argparse.ArgumentParser):
+class CLIParser(argparse.ArgumentParser):
     """argparse that raises ConfigError instead of exiting, so all bad input maps to exit 2."""
 
     def error(self, message: str):  # noqa: D401
@@ -436,9 +436,9 @@ def cmd_simulate(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="manipctl", description="Decentralized and hierarchical robust control of robot manipulators.")
+    p = CLIParser(prog="manipctl", description="Decentralized and hierarchical robust control of robot manipulators.")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors (accepted anywhere)")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=CLIParser)
 
     s = sub.add_parser("robots", help="list the robot catalog")
     s.add_argument("--json", action="store_true")
@@ -495,13 +495,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``manipctl`` command; returns the exit code."""
+def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv`` with ``parser`` and run the chosen command's ``func``; returns the exit code.
+
+    The one error mapping of every manipctl command line (``manipctl``, and the standalone
+    ``python -m manipctl.studies.campaign_cli``): bad input (robot file, option, design that cannot be
+    built) -> one ``error:`` line per problem and exit 2; other manipctl errors and anything unexpected
+    -> exit 3; Ctrl-C -> 130; warnings printed once each as ``warning:`` lines. ``--debug`` anywhere
+    in ``argv`` adds the traceback. Never raises.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     try:
-        args = build_parser().parse_args(argv)
+        args = parser.parse_args(argv)
         func: Callable = args.func
         import warnings
 
@@ -518,28 +525,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RobotFileError as exc:
         for prob in exc.problems:
             sys.stderr.write(f"error: {exc.source}: {prob}\n")
-        if debug:
-            traceback.print_exc()
-        return EXIT_BAD_INPUT
+        code = EXIT_BAD_INPUT
     except (ConfigError, DesignError) as exc:
         for line in str(exc).splitlines() or [type(exc).__name__]:
             sys.stderr.write(f"error: {line}\n")
-        if debug:
-            traceback.print_exc()
-        return EXIT_BAD_INPUT
+        code = EXIT_BAD_INPUT
     except ManipctlError as exc:
         sys.stderr.write(f"error: {exc}\n")
-        if debug:
-            traceback.print_exc()
-        return EXIT_INTERNAL
+        code = EXIT_INTERNAL
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - the CLI's last line of defence
         sys.stderr.write(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)\n")
-        if debug:
-            traceback.print_exc()
-        return EXIT_INTERNAL
+        code = EXIT_INTERNAL
+    if debug:
+        traceback.print_exc()
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``manipctl`` command; returns the exit code."""
+    return run(build_parser(), argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -16,15 +16,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import traceback
-import warnings
 from collections.abc import Sequence
 
-from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError
+from manipctl.cli import EXIT_ANSWER_NO, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, CLIParser, run
+from manipctl.errors import ConfigError
 
 __all__ = ["add_campaign_parsers", "cmd_campaign", "cmd_campaign_report", "main"]
 
-EXIT_OK, EXIT_ANSWER_NO, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 def _positive_int(text: str) -> int:
@@ -207,51 +205,16 @@ def cmd_campaign_report(args) -> int:
 
 
 # ------------------------------------------------------------------------------------------------
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        raise ConfigError(f"{self.prog}: {message}")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="manipctl", description="manipctl campaigns")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = CLIParser(prog="manipctl", description="manipctl campaigns")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=CLIParser)
     add_campaign_parsers(sub)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``campaign`` / ``campaign-report`` from ``argv``; returns the exit code (never raises)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv
-    argv = [a for a in argv if a != "--debug"]
-    try:
-        args = build_parser().parse_args(argv)
-        with warnings.catch_warnings(record=True) as caught:  # as manipctl.cli.main: one line per warning
-            warnings.simplefilter("always")
-            code = int(args.func(args))
-        for text in dict.fromkeys(str(w.message).splitlines()[0] for w in caught):
-            sys.stderr.write(f"warning: {text}\n")
-        return code
-    except RobotFileError as exc:
-        for prob in exc.problems:
-            sys.stderr.write(f"error: {exc.source}: {prob}\n")
-        code = EXIT_BAD_INPUT
-    except (ConfigError, DesignError) as exc:
-        for line in str(exc).splitlines() or [type(exc).__name__]:
-            sys.stderr.write(f"error: {line}\n")
-        code = EXIT_BAD_INPUT
-    except ManipctlError as exc:
-        sys.stderr.write(f"error: {exc}\n")
-        code = EXIT_INTERNAL
-    except KeyboardInterrupt:
-        sys.stderr.write("interrupted\n")
-        return EXIT_INTERRUPTED
-    except Exception as exc:  # noqa: BLE001 - the CLI's last line of defence
-        sys.stderr.write(f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)\n")
-        code = EXIT_INTERNAL
-    if debug:
-        traceback.print_exc()
-    return code
+    return run(build_parser(), argv)
 
 
 if __name__ == "__main__":  # pragma: no cover
