@@ -89,11 +89,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numba import carray, types
+from numba import carray, njit, types
 
 from manipctl.dynamics.jitcache import keyed_cfunc
 from manipctl.dynamics.params import RigidBodyParams
-from manipctl.dynamics.recursive import dynamics_terms
+from manipctl.dynamics.recursive import chol_factor, chol_solve, dynamics_terms
 from manipctl.errors import ConfigError
 
 __all__ = [
@@ -167,7 +167,9 @@ def _recursive_pack(params: RigidBodyParams) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------
 # the recursive fallback behind the same C signatures
 # ------------------------------------------------------------------------------------------------
-def _accel_recursive(P, mot, x, out):
+@njit(inline="always", nogil=True, error_model="numpy", boundscheck=False)
+def _unpack_recursive(P):
+    """The flat rigid-body arrays packed by :func:`_recursive_pack`: ``(n, dh, mass, fm, Io, grav)``."""
     n = int(P[0])
     flat = carray(P, (4 + 17 * n,))
     dh = np.ascontiguousarray(flat[1:1 + 4 * n]).reshape((n, 4))
@@ -179,6 +181,11 @@ def _accel_recursive(P, mot, x, out):
     Io = np.ascontiguousarray(flat[o:o + 9 * n]).reshape((n, 3, 3))
     o += 9 * n
     grav = np.ascontiguousarray(flat[o:o + 3])
+    return n, dh, mass, fm, Io, grav
+
+
+def _accel_recursive(P, mot, x, out):
+    n, dh, mass, fm, Io, grav = _unpack_recursive(P)
     mt = carray(mot, (8, n))
     xs = carray(x, (3 * n,))
     q = np.empty(n)
@@ -193,31 +200,10 @@ def _accel_recursive(P, mot, x, out):
     for i in range(n):
         M[i, i] += mt[0, i]
         r[i] = mt[2, i] * xs[3 * i + 2] - mt[1, i] * qd[i] - b[i]
-    # Cholesky with reciprocal diagonal (as manipctl.simulation.plant.chol_factor)
     L = np.zeros((n, n))
-    for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False
-        dinv = 1.0 / math.sqrt(s)
-        L[j, j] = dinv
-        for i in range(j + 1, n):
-            t = M[i, j]
-            for k in range(j):
-                t -= L[i, k] * L[j, k]
-            L[i, j] = t * dinv
-    for i in range(n):
-        t = r[i]
-        for k in range(i):
-            t -= L[i, k] * r[k]
-        r[i] = t * L[i, i]
-    for i in range(n - 1, -1, -1):
-        t = r[i]
-        for k in range(i + 1, n):
-            t -= L[k, i] * r[k]
-        r[i] = t * L[i, i]
+    if not chol_factor(M, L):
+        return False
+    chol_solve(L, r, r)
     res = carray(out, (n,))
     for i in range(n):
         res[i] = r[i]
@@ -225,17 +211,7 @@ def _accel_recursive(P, mot, x, out):
 
 
 def _terms_recursive(P, q, qd, M, bias):
-    n = int(P[0])
-    flat = carray(P, (4 + 17 * n,))
-    dh = np.ascontiguousarray(flat[1:1 + 4 * n]).reshape((n, 4))
-    o = 1 + 4 * n
-    mass = np.ascontiguousarray(flat[o:o + n])
-    o += n
-    fm = np.ascontiguousarray(flat[o:o + 3 * n]).reshape((n, 3))
-    o += 3 * n
-    Io = np.ascontiguousarray(flat[o:o + 9 * n]).reshape((n, 3, 3))
-    o += 9 * n
-    grav = np.ascontiguousarray(flat[o:o + 3])
+    n, dh, mass, fm, Io, grav = _unpack_recursive(P)
     qa = np.ascontiguousarray(carray(q, (n,)))
     qda = np.ascontiguousarray(carray(qd, (n,)))
     Ma = np.empty((n, n))

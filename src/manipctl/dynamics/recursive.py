@@ -83,6 +83,8 @@ __all__ = [
     "crba_kernel",
     "rnea_directional_kernel",
     "factor_times_velocity",
+    "chol_factor",
+    "chol_solve",
     "MAX_STACK_JOINTS",
 ]
 
@@ -175,6 +177,47 @@ def data_ptr(typingctx, arr):
         return ary.data
 
     return sig, codegen
+
+
+# ------------------------------------------------------------------------------------------------
+# small dense linear algebra (Cholesky of the SPD total inertia H)
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT_INLINE)
+def chol_factor(A, L):
+    """Cholesky factor of the SPD (n, n) ``A`` into ``L`` (lower part), with the *reciprocals* of the
+    diagonal stored on L's diagonal (so the solves multiply instead of divide). Returns False if ``A``
+    is not positive definite."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        dinv = 1.0 / math.sqrt(s)
+        L[j, j] = dinv
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t * dinv
+    return True
+
+
+@njit(**_JIT_INLINE)
+def chol_solve(L, b, x):
+    """Solve ``A x = b`` with ``L`` from :func:`chol_factor` (vectors (n,)); ``x`` may be ``b``."""
+    n = L.shape[0]
+    for i in range(n):
+        t = b[i]
+        for k in range(i):
+            t -= L[i, k] * x[k]
+        x[i] = t * L[i, i]
+    for i in range(n - 1, -1, -1):
+        t = x[i]
+        for k in range(i + 1, n):
+            t -= L[k, i] * x[k]
+        x[i] = t * L[i, i]
 
 
 @njit(**_JIT)

@@ -68,18 +68,34 @@ _JIT_INLINE = dict(_JIT, inline="always")
 
 
 @njit(**_JIT_INLINE)
-def _stage(accel, pP, pmot, pQDD, pBAD, mot, XS, U, K, QDD, BAD, BADACC, n):
-    """Model-A right-hand side of every lane at ``XS`` into ``K`` (3N rows); BADACC += BAD."""
-    accel(pP, pmot, data_ptr(XS), pQDD, pBAD)
+def _mechanical_rates(n, XS, QDD, K):
+    """The q and qd rows of the right-hand side of every lane: ``(qd, qdd)`` from ``XS`` and ``QDD``."""
+    for i in range(n):
+        for l in range(LANES):
+            K[3 * i * LANES + l] = XS[(3 * i + 1) * LANES + l]
+        for l in range(LANES):
+            K[(3 * i + 1) * LANES + l] = QDD[i * LANES + l]
+
+
+@njit(**_JIT_INLINE)
+def _current_rates(n, mot, XS, U, K):
+    """Armature rows of the model-A right-hand side of every lane at ``XS`` into ``K``:
+    ``(u - R_a i_a - K_b n qd) / L_a`` (the arithmetic of :func:`manipctl.simulation.plant.rk4_step_a`)."""
     for i in range(n):
         r_ra = (MOT_RA * n + i) * LANES
         r_kb = (MOT_KB * n + i) * LANES
         r_la = (MOT_LA * n + i) * LANES
         for l in range(LANES):
-            K[3 * i * LANES + l] = XS[(3 * i + 1) * LANES + l]
-            K[(3 * i + 1) * LANES + l] = QDD[i * LANES + l]
             K[(3 * i + 2) * LANES + l] = ((U[i * LANES + l] - mot[r_ra + l] * XS[(3 * i + 2) * LANES + l])
                                           - mot[r_kb + l] * XS[(3 * i + 1) * LANES + l]) / mot[r_la + l]
+
+
+@njit(**_JIT_INLINE)
+def _stage(accel, pP, pmot, pQDD, pBAD, mot, XS, U, K, QDD, BAD, BADACC, n):
+    """Model-A right-hand side of every lane at ``XS`` into ``K`` (3N rows); BADACC += BAD."""
+    accel(pP, pmot, data_ptr(XS), pQDD, pBAD)
+    _mechanical_rates(n, XS, QDD, K)
+    _current_rates(n, mot, XS, U, K)
     for l in range(LANES):
         BADACC[l] += BAD[l]
 
@@ -94,13 +110,7 @@ def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT
     m = 3 * n * LANES
     hh = 0.5 * h
     if k1_ready:
-        for i in range(n):
-            r_ra = (MOT_RA * n + i) * LANES
-            r_kb = (MOT_KB * n + i) * LANES
-            r_la = (MOT_LA * n + i) * LANES
-            for l in range(LANES):
-                K1[(3 * i + 2) * LANES + l] = ((U[i * LANES + l] - mot[r_ra + l] * X[(3 * i + 2) * LANES + l])
-                                               - mot[r_kb + l] * X[(3 * i + 1) * LANES + l]) / mot[r_la + l]
+        _current_rates(n, mot, X, U, K1)
     else:
         _stage(accel, pP, pmot, pQDD, pBAD, mot, X, U, K1, QDD, BAD, BADACC, n)
     for r in range(m):
@@ -264,6 +274,16 @@ def _apply_lanes(nl, n, UC, DELAY, UPEND, VLIM, V, U, SATF, UPREV):
             UPREV[ri + l] = U[ri + l]
 
 
+@njit(**_JIT_INLINE)
+def _max_and_squares(nl, ACC, rmax, rss, Y, ri):
+    """ACC rows ``rmax`` / ``rss``: running max of |y| and sum of y^2 (as metrics.accumulate), y = Y[ri + l]."""
+    for l in range(nl):
+        v = abs(Y[ri + l])
+        ACC[rmax + l] = v if v > ACC[rmax + l] else ACC[rmax + l]
+    for l in range(nl):
+        ACC[rss + l] += Y[ri + l] * Y[ri + l]
+
+
 @njit(**_JIT)
 def _accumulate_lanes(nl, ACC, LASTF, LASTU, k, n, EQ, EQD, EQDD, U, FL, SATF):
     """:func:`manipctl.results.metrics.accumulate` for every lane; ACC row ``a * N + i`` = acc[a, i], except
@@ -272,34 +292,10 @@ def _accumulate_lanes(nl, ACC, LASTF, LASTU, k, n, EQ, EQD, EQDD, U, FL, SATF):
     for i in range(n):
         ri = i * LANES
 
-        r = (A_MAXEQ * n + i) * LANES
-        for l in range(nl):
-            v = abs(EQ[ri + l])
-            ACC[r + l] = v if v > ACC[r + l] else ACC[r + l]
-        r = (A_SSEQ * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] += EQ[ri + l] * EQ[ri + l]
-        r = (A_MAXEQD * n + i) * LANES
-        for l in range(nl):
-            v = abs(EQD[ri + l])
-            ACC[r + l] = v if v > ACC[r + l] else ACC[r + l]
-        r = (A_SSEQD * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] += EQD[ri + l] * EQD[ri + l]
-        r = (A_MAXEQDD * n + i) * LANES
-        for l in range(nl):
-            v = abs(EQDD[ri + l])
-            ACC[r + l] = v if v > ACC[r + l] else ACC[r + l]
-        r = (A_SSEQDD * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] += EQDD[ri + l] * EQDD[ri + l]
-        r = (A_MAXU * n + i) * LANES
-        for l in range(nl):
-            v = abs(U[ri + l])
-            ACC[r + l] = v if v > ACC[r + l] else ACC[r + l]
-        r = (A_SSU * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] += U[ri + l] * U[ri + l]
+        _max_and_squares(nl, ACC, (A_MAXEQ * n + i) * LANES, (A_SSEQ * n + i) * LANES, EQ, ri)
+        _max_and_squares(nl, ACC, (A_MAXEQD * n + i) * LANES, (A_SSEQD * n + i) * LANES, EQD, ri)
+        _max_and_squares(nl, ACC, (A_MAXEQDD * n + i) * LANES, (A_SSEQDD * n + i) * LANES, EQDD, ri)
+        _max_and_squares(nl, ACC, (A_MAXU * n + i) * LANES, (A_SSU * n + i) * LANES, U, ri)
         r = (A_NSAT * n + i) * LANES
         for l in range(nl):
             ACC[r + l] = ACC[r + l] + 1.0 if SATF[ri + l] != 0.0 else ACC[r + l]
@@ -437,11 +433,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
         if tick % ratio == 0:
             k = tick // ratio
             accel(pP, pmot, data_ptr(X), pQDD, pBAD)
-            for i in range(n):
-                for l in range(LANES):
-                    K1[3 * i * LANES + l] = X[(3 * i + 1) * LANES + l]
-                for l in range(LANES):
-                    K1[(3 * i + 1) * LANES + l] = QDD[i * LANES + l]
+            _mechanical_rates(n, X, QDD, K1)
             k1_ready = True
             tot = 0.0
             for l in range(LANES):

@@ -47,7 +47,8 @@ import numpy as np
 from numba import njit, uint64
 
 from manipctl.dynamics.jitcache import keyed_all
-from manipctl.dynamics.recursive import data_ptr, dynamics_terms, factor_times_velocity, rnea_directional_kernel
+from manipctl.dynamics.recursive import (chol_factor, chol_solve, data_ptr, dynamics_terms, factor_times_velocity,
+                                         rnea_directional_kernel)
 
 __all__ = [
     "MOT_BR",
@@ -87,47 +88,6 @@ def motor_table(motors) -> np.ndarray:
     return np.ascontiguousarray(np.stack([
         motors.J_r, motors.B_r, motors.K_r, motors.resistance, motors.inductance,
         motors.back_emf_joint, motors.K_E, motors.K_u]), dtype=np.float64)
-
-
-# ------------------------------------------------------------------------------------------------
-# small dense linear algebra (Cholesky of the SPD total inertia H)
-# ------------------------------------------------------------------------------------------------
-@njit(**_JIT_INLINE)
-def chol_factor(A, L):
-    """Cholesky factor of the SPD (n, n) ``A`` into ``L`` (lower part), with the *reciprocals* of the
-    diagonal stored on L's diagonal (so the solves multiply instead of divide). Returns False if ``A``
-    is not positive definite."""
-    n = A.shape[0]
-    for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False
-        dinv = 1.0 / math.sqrt(s)
-        L[j, j] = dinv
-        for i in range(j + 1, n):
-            t = A[i, j]
-            for k in range(j):
-                t -= L[i, k] * L[j, k]
-            L[i, j] = t * dinv
-    return True
-
-
-@njit(**_JIT_INLINE)
-def chol_solve(L, b, x):
-    """Solve ``A x = b`` with ``L`` from :func:`chol_factor` (vectors (n,)); ``x`` may be ``b``."""
-    n = L.shape[0]
-    for i in range(n):
-        t = b[i]
-        for k in range(i):
-            t -= L[i, k] * x[k]
-        x[i] = t * L[i, i]
-    for i in range(n - 1, -1, -1):
-        t = x[i]
-        for k in range(i + 1, n):
-            t -= L[k, i] * x[k]
-        x[i] = t * L[i, i]
 
 
 # ------------------------------------------------------------------------------------------------
