@@ -229,7 +229,10 @@ def batch(bundle, design, n_scen, reps, log):
     model = bundle.model
     scs = batch_scenarios(model, n_scen)
     simulate_batch(model, design, scs[:4])  # warm-up (cache load)
-    out = {"n_scenarios": n_scen, "scenario": "puma3 local, 5 s at 1 ms, payload U(0, 20) kg x link-mass scale U(0.9, 1.1)"}
+    from manipctl import simd
+
+    out = {"n_scenarios": n_scen, "scenario": "puma3 local, 5 s at 1 ms, payload U(0, 20) kg x link-mass scale U(0.9, 1.1)",
+           "vector_width_bits": simd.vector_width(), "vector_width": simd.status()}
     n_threads = numba.config.NUMBA_NUM_THREADS
     for threads in (1, n_threads):
         numba.set_num_threads(threads)
@@ -443,6 +446,7 @@ Machine: {machine}; {versions}.
   linear / robust sample phase vectorised across scenarios), {lsp:.2f} x the one-scenario-per-thread
   path ({pps:,.0f}/s) in the same run. Of each scenario's {bper:.3f} ms (all threads), {prep:.3f} ms is
   the Python preparation (scenario resolution, the scaled plant's parameters), the rest compiled.
+  Vector width: {vw} (`manipctl.simd`; `MANIPCTL_SIMD=256` keeps LLVM's default).
 * **Start-up.** numba's compiled code and the generated kernels are cached on disk. A new process
   with a saved design has its first 5 s simulation done {st_total:.2f} s after launch ({st_imp:.2f} s of it
   importing, {st_first:.2f} s the first `simulate`); with empty caches the first `simulate` compiles
@@ -466,7 +470,7 @@ def readme_section(res: dict) -> str:
         rec3=p3["manipctl_recursive_ms"], rec6=p6.get("manipctl_recursive_ms", float("nan")),
         np3=p3.get("dynamics_params", "?"), nb=b["n_scenarios"], bps=b["scenarios_per_s"], bthreads=b["threads"], bps1=b["single_thread_scenarios_per_s"],
         bsp=b["parallel_speedup"], rss=m["peak_rss_mib"], lsp=b["lanes_speedup"],
-        pps=b["per_scenario_path_scenarios_per_s"], bper=1e3 / b["scenarios_per_s"], prep=b["prep_ms_per_scenario"], st_total=s["second_process_total_s"],
+        pps=b["per_scenario_path_scenarios_per_s"], vw=b.get("vector_width", "?"), bper=1e3 / b["scenarios_per_s"], prep=b["prep_ms_per_scenario"], st_total=s["second_process_total_s"],
         st_imp=s["second_process_import_s"], st_first=s["second_process_first_simulate_s"], cold=cold)
 
 

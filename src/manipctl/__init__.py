@@ -7,7 +7,10 @@ robot file -> Robot -> IntegratedModel -> Decomposition -> ControllerDesign + Ce
 
 from __future__ import annotations
 
+from manipctl import simd as _simd
 from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError, SimulationError
+
+_simd.configure()  # before any kernel is decorated: 512-bit vectors on AVX-512 CPUs (manipctl.simd)
 
 __version__ = "0.1.0"
 
@@ -42,7 +45,7 @@ _LAZY = {
 
 
 def __getattr__(name: str):
-    """Lazy access to the public API (importing manipctl stays cheap and side-effect free)."""
+    """Lazy access to the public API (importing manipctl stays cheap: no numba, no scipy)."""
     if name in _LAZY:
         import importlib
 

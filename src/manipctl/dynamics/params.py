@@ -22,8 +22,8 @@ from manipctl.description.robot import Robot
 from manipctl.dynamics.kinematics import check_dh
 from manipctl.errors import ConfigError
 
-__all__ = ["RigidBodyParams", "rigid_body_params", "rigid_body_params_from_arrays",
-           "inertia_about_origin"]
+__all__ = ["RigidBodyParams", "inertia_about_origin", "rigid_body_arrays", "rigid_body_params",
+           "rigid_body_params_from_arrays"]
 
 
 def _frozen(x, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -83,25 +83,76 @@ class RigidBodyParams:
         return np.where(m > 0.0, self.first_moment / safe, 0.0)
 
 
-def inertia_about_origin(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:
+def inertia_about_origin(mass, com: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:
     """Parallel-axis theorem: inertia about the frame origin from the one about the COM.
 
     Parameters
     ----------
-    mass : float
-        kg.
+    mass : float or ndarray, shape (...)
+        kg (an array: one body per entry, all with the same COM).
     com : ndarray, shape (3,)
         COM in the frame, m.
-    inertia_com : ndarray, shape (3, 3)
+    inertia_com : ndarray, shape (3, 3) or (..., 3, 3)
         Inertia about the COM, frame axes, kg m^2.
 
     Returns
     -------
-    ndarray, shape (3, 3)
-        ``I_c + m (|c|^2 I_3 - c c^T)``, kg m^2.
+    ndarray, shape (3, 3) or (..., 3, 3)
+        ``I_c + m (|c|^2 I_3 - c c^T)``, kg m^2 (elementwise in ``mass``: entry by entry the scalar result).
     """
     c = np.asarray(com, dtype=float)
-    return np.asarray(inertia_com, dtype=float) + mass * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+    m = np.asarray(mass, dtype=float)[..., None, None]
+    return np.asarray(inertia_com, dtype=float) + m * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+
+
+def rigid_body_arrays(mass: np.ndarray, com: np.ndarray, inertia_com: np.ndarray, payload_mass=0.0,
+                      payload_com: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mass, first moment and inertia about the frame origin of every link, payload added (unvalidated).
+
+    The arithmetic of :func:`rigid_body_params_from_arrays`, for one arm or a stack of arms sharing the
+    COM positions (a batch of parameter-scaled plants): every operation is elementwise over the leading
+    axes, so a stacked row equals the one arm's arrays bit for bit.
+
+    Parameters
+    ----------
+    mass : ndarray, shape (..., N)
+        kg.
+    com : ndarray, shape (N, 3)
+        COM of link i in frame i, m.
+    inertia_com : ndarray, shape (..., N, 3, 3)
+        Inertia about the COM, frame-i axes, kg m^2 (symmetrised here).
+    payload_mass : float or ndarray, shape (...)
+        Point mass m_L >= 0 added to the last link where it is not 0, kg.
+    payload_com : ndarray, shape (3,), optional
+        Its position r_L in the last frame, m (required if some ``payload_mass != 0``).
+
+    Returns
+    -------
+    mass (..., N), first_moment (..., N, 3), inertia_origin (..., N, 3, 3)
+        New arrays, kg, kg m, kg m^2.
+    """
+    mass = np.asarray(mass, dtype=float)
+    com = np.asarray(com, dtype=float)
+    inertia_com = np.asarray(inertia_com, dtype=float)
+    inertia_com = 0.5 * (inertia_com + np.swapaxes(inertia_com, -1, -2))
+    first = mass[..., None] * com
+    inertia = np.empty(inertia_com.shape)
+    for i in range(com.shape[0]):
+        inertia[..., i, :, :] = inertia_about_origin(mass[..., i], com[i], inertia_com[..., i, :, :])
+    pm = np.asarray(payload_mass, dtype=float)
+    add = pm != 0.0
+    mass = mass.copy()
+    if np.any(add):
+        if payload_com is None:
+            raise ConfigError("payload_com is required when payload_mass != 0")
+        r = np.array(payload_com, dtype=float).reshape(3)
+        # spec §1.2: J_N(xi) = J_N + m_L [r_L; 1][r_L; 1]^T, i.e. additive mass, first moment and
+        # second moment; the point mass has no inertia about its own centre.
+        mass[..., -1] = np.where(add, mass[..., -1] + pm, mass[..., -1])
+        first[..., -1, :] = np.where(add[..., None], first[..., -1, :] + pm[..., None] * r, first[..., -1, :])
+        inertia[..., -1, :, :] = np.where(add[..., None, None], inertia[..., -1, :, :]
+                                          + inertia_about_origin(pm, r, np.zeros((3, 3))), inertia[..., -1, :, :])
+    return mass, first, inertia
 
 
 def rigid_body_params_from_arrays(
@@ -141,22 +192,10 @@ def rigid_body_params_from_arrays(
     mass = np.array(mass, dtype=float).reshape(n)
     com = np.array(com, dtype=float).reshape(n, 3)
     inertia_com = np.array(inertia_com, dtype=float).reshape(n, 3, 3)
-    inertia_com = 0.5 * (inertia_com + np.transpose(inertia_com, (0, 2, 1)))
     payload_mass = float(payload_mass)
     if not np.isfinite(payload_mass) or payload_mass < 0.0:
         raise ConfigError(f"payload mass must be finite and >= 0 kg, got {payload_mass!r}")
-    first = mass[:, None] * com
-    inertia = np.stack([inertia_about_origin(mass[i], com[i], inertia_com[i]) for i in range(n)])
-    if payload_mass != 0.0:
-        if payload_com is None:
-            raise ConfigError("payload_com is required when payload_mass != 0")
-        r = np.array(payload_com, dtype=float).reshape(3)
-        # spec §1.2: J_N(xi) = J_N + m_L [r_L; 1][r_L; 1]^T, i.e. additive mass, first moment and
-        # second moment; the point mass has no inertia about its own centre.
-        mass = mass.copy()
-        mass[-1] += payload_mass
-        first[-1] += payload_mass * r
-        inertia[-1] += inertia_about_origin(payload_mass, r, np.zeros((3, 3)))
+    mass, first, inertia = rigid_body_arrays(mass, com, inertia_com, payload_mass, payload_com)
     return RigidBodyParams(dh=dh, mass=mass, first_moment=first, inertia_origin=inertia,
                            gravity=np.asarray(gravity, dtype=float))
 

@@ -47,6 +47,7 @@ __all__ = [
     "finalize",
     "metrics_table",
     "metrics_to_dict",
+    "metrics_to_dicts",
     "new_accumulator",
 ]
 
@@ -104,16 +105,21 @@ def accumulate(acc, k, eq, eqd, eqdd, u, flags, sat):
 
 
 def finalize(acc: np.ndarray, control_period: float) -> np.ndarray:
-    """Metrics from an accumulator: array (len(METRIC_NAMES), N) in the order of :data:`METRIC_NAMES`."""
+    """Metrics from an accumulator: array (len(METRIC_NAMES), N) in the order of :data:`METRIC_NAMES`.
+
+    ``acc`` may be a stack of accumulators, (..., N_ACC, N) -> (..., len(METRIC_NAMES), N) (a batch's
+    (S, N_ACC, N)): the arithmetic is elementwise, so each row equals its own accumulator's result.
+    """
     acc = np.asarray(acc, dtype=float)
-    n = acc[A_N]
+    n = acc[..., A_N, :]
     safe = np.where(n > 0, n, 1.0)
     span = np.where(n > 1, (n - 1.0) * control_period, np.inf)
     out = np.stack([
-        acc[A_MAXEQ], np.sqrt(acc[A_SSEQ] / safe), acc[A_MAXEQD], np.sqrt(acc[A_SSEQD] / safe),
-        acc[A_MAXEQDD], np.sqrt(acc[A_SSEQDD] / safe), acc[A_FINALEQ], acc[A_FINALEQD],
-        acc[A_MAXU], np.sqrt(acc[A_SSU] / safe), acc[A_NSAT] / safe, acc[A_NOUT] * control_period,
-        acc[A_NEXIT], acc[A_TV] / span])
+        acc[..., A_MAXEQ, :], np.sqrt(acc[..., A_SSEQ, :] / safe), acc[..., A_MAXEQD, :],
+        np.sqrt(acc[..., A_SSEQD, :] / safe), acc[..., A_MAXEQDD, :], np.sqrt(acc[..., A_SSEQDD, :] / safe),
+        acc[..., A_FINALEQ, :], acc[..., A_FINALEQD, :], acc[..., A_MAXU, :], np.sqrt(acc[..., A_SSU, :] / safe),
+        acc[..., A_NSAT, :] / safe, acc[..., A_NOUT, :] * control_period, acc[..., A_NEXIT, :],
+        acc[..., A_TV, :] / span], axis=-2)
     return out
 
 
@@ -168,10 +174,24 @@ def _accumulate_series(acc, eq, eqd, eqdd, u, fl, sat):
 
 def metrics_to_dict(values: np.ndarray, joints: list[str], status: str, n_samples: int) -> dict:
     """Pack a (len(METRIC_NAMES), N) array as the JSON-ready dict of :func:`compute_metrics`."""
-    out: dict = {"joints": [str(j) for j in joints], "units": dict(METRIC_UNITS), "status": status,
-                 "n_samples": int(n_samples)}
-    for name, row in zip(METRIC_NAMES, values):
-        out[name] = [float(v) if math.isfinite(v) else None for v in row]
+    return metrics_to_dicts(np.asarray(values, dtype=float)[None], joints, [status], [n_samples])[0]
+
+
+def metrics_to_dicts(values: np.ndarray, joints: list[str], statuses: list[str], n_samples) -> list[dict]:
+    """:func:`metrics_to_dict` of a stack: ``values`` (S, len(METRIC_NAMES), N), one status and sample
+    count per row; one dict per row (non-finite values as None)."""
+    values = np.asarray(values, dtype=float)
+    rows = values.tolist()
+    finite = np.isfinite(values).all(axis=(1, 2)).tolist()
+    names = [str(j) for j in joints]
+    out = []
+    for s, vals in enumerate(rows):
+        d: dict = {"joints": list(names), "units": dict(METRIC_UNITS), "status": statuses[s],
+                   "n_samples": int(n_samples[s])}
+        if not finite[s]:
+            vals = [[v if math.isfinite(v) else None for v in row] for row in vals]
+        d.update(zip(METRIC_NAMES, vals))
+        out.append(d)
     return out
 
 

@@ -17,7 +17,8 @@ single runs to round-off (tests/simulation/test_lanes.py), and a scenario's lane
 on its lane, block, batch or thread count. Either way serial and parallel give the same bits.
 
 All scenarios of a batch share the design and the time grid: the same step, control period,
-coordinator period and duration (a ConfigError says which field differs).
+coordinator period and duration (a ConfigError says which field differs). Their kernel inputs are built
+in array form by :mod:`manipctl.simulation.batchprep` (equal, bit for bit, to the single runs').
 """
 
 from __future__ import annotations
@@ -32,20 +33,13 @@ from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.dynamics.jitcache import keyed_all
 from manipctl.errors import ConfigError
-from manipctl.results.metrics import N_ACC, finalize, metrics_to_dict
-from manipctl.simulation.engine import (
-    LOG_VARS,
-    DesignLike,
-    _divergence_text,
-    _normalised,
-    as_model,
-    closed_loop,
-    prepare_run,
-)
+from manipctl.results.metrics import N_ACC
+from manipctl.simulation.batchprep import batch_rows, prepare_batch
+from manipctl.simulation.engine import LOG_VARS, DesignLike, _normalised, as_model, closed_loop
 from manipctl.simulation.lanes import LANE_KINDS, run_blocks
 from manipctl.simulation.plant import PLANT_A
 from manipctl.simulation.scenario import ParameterScale, Scenario
-from manipctl.trajectory import Trajectory, sample_grid, thesis_move
+from manipctl.trajectory import Trajectory, thesis_move
 
 __all__ = ["simulate_batch"]
 
@@ -154,79 +148,28 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     model = as_model(model_or_robot)
     scs = _as_scenarios(scenarios, base_scenario, parameter_scales)
     traj = thesis_move(model.n) if trajectory is None else trajectory
-    dcp, dco = getattr(design, "control_period_s", None), getattr(design, "coordinator_period_s", None)
-    resolved = [sc.resolve(model.robot, dcp, dco) for sc in scs]
-    r0 = resolved[0]
-    for j, rs in enumerate(resolved[1:], start=1):
-        for fld, a, b in (("step", rs.scenario.step, r0.scenario.step), ("control_period", rs.ratio, r0.ratio),
-                          ("duration", rs.n_samples, r0.n_samples), ("coordinator_period", rs.cratio, r0.cratio)):
-            if a != b:
-                raise ConfigError(f"scenarios[{j}].{fld}: a batch shares one time grid; differs from scenarios[0]")
-    ca = design.controller_arrays(r0.sample_times, r0.coordinator_times, traj)
-    xd = np.ascontiguousarray(sample_grid(traj, r0.ratio * r0.scenario.step, r0.n_samples), dtype=np.float64)
-    S = len(scs)
-    n = model.n
-    pa, ra, dyn = [], [], []
-    kerns = set()
-    for sc, rs in zip(scs, resolved):  # keep only the small per-scenario arrays (xd and ca are shared)
-        prep = prepare_run(model, design, sc, traj, controller_arrays=ca, resolved=rs, dynamics=dynamics, xd=xd)
-        pa.append(prep.plant_args)
-        ra.append(prep.run_args)
-        dyn.append(prep.dyn_args)
-        kerns.add(id(prep.kernels))
-        kern = prep.kernels
-        del prep
-    lane_ok = (len(kerns) == 1 and kern.accel_lanes is not None and all(a[0] == PLANT_A for a in pa)
+    b = prepare_batch(model, design, scs, traj, dynamics)
+    ca = b.ca
+    lane_ok = (b.kernels is not None and b.kernels.accel_lanes is not None and bool(np.all(b.plantS == PLANT_A))
                and int(ca.kind) in LANE_KINDS)
     if lanes and not lane_ok:
         raise ConfigError("lanes: this batch cannot run in lanes (it needs a linear or robust (local/global) law, "
                           "model-A plants -- no structural perturbation -- and generated dynamics kernels; "
                           "dynamics='recursive' has none)")
     use_lanes = lane_ok if lanes is None else bool(lanes)
-    plantS = np.array([a[0] for a in pa], dtype=np.int64)
-    dh = pa[0][1]
-    grav = pa[0][5]
-    massS, fmS, IoS = (np.ascontiguousarray(np.stack([a[i] for a in pa])) for i in (2, 3, 4))
-    mass2S, fm2S, Io2S = (np.ascontiguousarray(np.stack([a[i] for a in pa])) for i in (6, 7, 8))
-    ctickS = np.array([a[9] for a in pa], dtype=np.int64)
-    motS = np.ascontiguousarray(np.stack([a[10] for a in pa]))
-    ES = np.ascontiguousarray(np.stack([a[11] for a in pa]))
-    factored, gl_nodes, gl_weights = pa[0][12], pa[0][13], pa[0][14]
-    dyn_accel = dyn[0][0]  # one geometry: parameter scalings change P only
-    P1S = np.ascontiguousarray(np.stack([d[1] for d in dyn]))
-    P2S = np.ascontiguousarray(np.stack([d[2] for d in dyn]))
-    del dyn
-    x0S = np.ascontiguousarray(np.stack([a[0] for a in ra]))
-    h, ratio, n_samples, cratio = ra[0][1], ra[0][2], ra[0][3], ra[0][4]
-    vlimS, noiseS, quantS = (np.ascontiguousarray(np.stack([a[i] for a in ra])) for i in (5, 6, 7))
-    delayS = np.array([a[8] for a in ra], dtype=np.bool_)
-    seedS = np.array([a[9] for a in ra], dtype=np.int64)
-    derrS, dvelS, dcurS = (np.array([a[i] for a in ra], dtype=float) for i in (10, 11, 12))
-    del pa, ra
+    S = len(scs)
+    n = model.n
     accS = np.zeros((S, N_ACC, n))
     statusS = np.zeros((S, 4), dtype=np.int64)
     valueS = np.zeros((S, 1))
     if use_lanes:
-        run_blocks(kern.accel_lanes, P1S, P2S, ctickS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
-                   delayS, seedS, derrS, dvelS, dcurS, xd, int(ca.kind), _normalised(ca.kernel_args()), accS, statusS,
-                   valueS, parallel=parallel)
+        run_blocks(b.kernels.accel_lanes, b.P1S, b.P2S, b.ctickS, b.motS, b.x0S, b.h, b.ratio, b.n_samples, b.cratio,
+                   b.vlimS, b.noiseS, b.quantS, b.delayS, b.seedS, b.derrS, b.dvelS, b.dcurS, b.xd, int(ca.kind),
+                   _normalised(ca.kernel_args()), accS, statusS, valueS, parallel=parallel)
     else:
         kernel = _batch_parallel if parallel else _batch_serial
-        kernel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
-               gl_weights, dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS, seedS,
-               derrS, dvelS, dcurS, xd, int(ca.kind), _normalised(ca.kernel_args()), accS, statusS, valueS)
-    tc = ratio * h
-    rows = []
-    joints = list(model.robot.joint_names)
-    for s, (sc, rs) in enumerate(zip(scs, resolved)):
-        st = statusS[s]
-        if st[0] == 0:
-            status, message, t_div = "ok", "", None
-        else:
-            status = "diverged"
-            message, t_div = _divergence_text(st, float(valueS[s, 0]), h, model.robot.joint_names, rs)
-        row = {"index": s, "name": sc.name, "payload": sc.payload, "seed": sc.seed, "message": message,
-               "diverged_at": t_div}
-        row.update(metrics_to_dict(finalize(accS[s], tc), joints, status, int(st[3])))
-        rows.append(row)
-    return rows
+        kernel(b.plantS, b.dh, b.massS, b.fmS, b.IoS, b.grav, b.mass2S, b.fm2S, b.Io2S, b.ctickS, b.motS, b.ES,
+               b.factored, b.gl_nodes, b.gl_weights, b.dyn_accel, b.P1S, b.P2S, b.x0S, b.h, b.ratio, b.n_samples,
+               b.cratio, b.vlimS, b.noiseS, b.quantS, b.delayS, b.seedS, b.derrS, b.dvelS, b.dcurS, b.xd,
+               int(ca.kind), _normalised(ca.kernel_args()), accS, statusS, valueS)
+    return batch_rows(b, model.robot.joint_names, accS, statusS, valueS)

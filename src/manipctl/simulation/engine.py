@@ -582,14 +582,11 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
         x0a = plant_model.stack_state(q0, np.zeros(n), recursive_gravity(p1, q0) / plant_model.motors.K_r)
     else:
         x0a = rs.initial_state.copy()
-    plant = PLANT_A if rs.perturbation is None else PLANT_B
-    E = np.ones((n, n)) if rs.perturbation is None else np.ascontiguousarray(rs.perturbation)
+    plant, E, vlim, quant = _settings_arrays(rs, n)
     factored = plant_model.gravity_form == "factored"
     plant_args = (plant, np.ascontiguousarray(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
                   np.array(p1.inertia_origin), np.array(p1.gravity), np.array(p2.mass), np.array(p2.first_moment),
                   np.array(p2.inertia_origin), int(rs.change_tick), mot, E, bool(factored), _GL_NODES, _GL_WEIGHTS)
-    vlim = np.full(n, np.inf) if rs.voltage_limit is None else np.ascontiguousarray(rs.voltage_limit, float)
-    quant = np.zeros(n) if rs.quantization is None else np.ascontiguousarray(rs.quantization, float)
     run_args = _normalised((np.ascontiguousarray(x0a, float), float(h), int(rs.ratio), int(rs.n_samples),
                             int(rs.cratio), vlim, np.ascontiguousarray(rs.noise), quant, bool(scenario.delay),
                             int(scenario.seed), float(scenario.divergence_error), float(rs.divergence_velocity),
@@ -600,6 +597,16 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
                        x0a=x0a, plant_args=_normalised(plant_args), run_args=run_args,
                        kernels=kern, dyn_args=(kern.accel, P1, P2))
+
+
+def _settings_arrays(rs, n: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's forms of a resolved scenario's (or :class:`ResolvedSettings`') plant and sensor options:
+    ``(plant, E (N, N), vlim (N,), quant (N,))`` (model A: E = 1; no saturation: inf; no encoder: 0)."""
+    plant = PLANT_A if rs.perturbation is None else PLANT_B
+    E = np.ones((n, n)) if rs.perturbation is None else np.ascontiguousarray(rs.perturbation)
+    vlim = np.full(n, np.inf) if rs.voltage_limit is None else np.ascontiguousarray(rs.voltage_limit, float)
+    quant = np.zeros(n) if rs.quantization is None else np.ascontiguousarray(rs.quantization, float)
+    return plant, E, vlim, quant
 
 
 def _divergence_text(status: np.ndarray, value: float, h: float, joints: tuple[str, ...], rs) -> tuple[str, float]:

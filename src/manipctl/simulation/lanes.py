@@ -12,7 +12,20 @@ Per block, every per-scenario vector is stored *lane-minor*: row r of lane l at 
 the plant state ``X`` (3N rows, model-A order q, qd, i_a per joint), the held voltages ``U`` (N rows),
 the parameter vector ``P`` of the generated dynamics (n_params rows) and the motor table (8 N rows, row
 ``a * N + i`` = ``mot[a, i]``). This is the layout of the generated ``accel_lanes`` kernel
-(:mod:`manipctl.dynamics.codegen`).
+(:mod:`manipctl.dynamics.codegen`). The sample phase keeps its errors quantity-major (row ``c * N + i``
+is quantity c = q, qd, qdd of joint i: the N rows of one metric are adjacent).
+
+Speed
+-----
+Every lane loop runs from 0 over a row view (:func:`_row`), never over an index with the run-time N in
+it: numba's negative-index wraparound on such an index keeps LLVM from vectorising the loop. Gain sums
+take three joints' error rows per pass; statements whose result cannot change in a block are skipped
+(no noise or quantisation: the measured error is the true error; no voltage limit: no clipping or
+saturation count; no delay; the LINEAR law: no layer flags), and the sample count and final errors are
+written once, when a lane retires. Each of these keeps the single run's arithmetic, bit for bit
+(tests/simulation/test_lanes.py). Measured on puma3 (1,024 scenarios, one thread, 512-bit vectors):
+0.65 s before these changes, 0.38 s after; per lane and control sample ~205 cycles, of which ~130 are
+the four accelerations of RK4 and the sensor.
 
 Per sample
 ----------
@@ -46,7 +59,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 from manipctl.dynamics.codegen import LANES
 from manipctl.dynamics.jitcache import keyed_all
@@ -67,41 +83,77 @@ _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy",
 _JIT_INLINE = dict(_JIT, inline="always")
 
 
+@intrinsic
+def _row(typingctx, arr, r):
+    """Row r of a lane-minor 1-D array: the :data:`LANES`-long view starting at element ``r * LANES``
+    (borrowed: no owner, no bounds check; r must be a row of ``arr``).
+
+    Every lane loop runs over such views from index 0. Indexing the whole array instead, as in
+    ``A[(a * N + i) * LANES + l]`` with the run-time N, keeps LLVM from vectorising the loop: the index
+    could be negative as far as it knows, and numba's negative-index wraparound stays in the loop body
+    (measured: 5x slower loops). A numba slice ``A[r * LANES:(r + 1) * LANES]`` would do, but normalises
+    its bounds every time (~15 instructions per view); this view is one address computation.
+    """
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and isinstance(r, types.Integer)):
+        return None
+    sig = arr(arr, r)
+
+    def codegen(context, builder, signature, args):
+        aty = signature.args[0]
+        ary = cgutils.create_struct_proxy(aty)(context, builder, value=args[0])
+        out = cgutils.create_struct_proxy(aty)(context, builder)
+        row = context.cast(builder, args[1], signature.args[1], types.intp)
+        data = builder.gep(ary.data, [builder.mul(row, context.get_constant(types.intp, LANES))], inbounds=True)
+        itemsize = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(aty.dtype)))
+        populate_array(out, data=data, shape=cgutils.pack_array(builder, [context.get_constant(types.intp, LANES)]),
+                       strides=cgutils.pack_array(builder, [itemsize]), itemsize=itemsize, meminfo=None)
+        return out._getvalue()
+
+    return sig, codegen
+
+
 @njit(**_JIT_INLINE)
-def _mechanical_rates(n, XS, QDD, K):
+def _mechanical_rates(nl, n, XS, QDD, K):
     """The q and qd rows of the right-hand side of every lane: ``(qd, qdd)`` from ``XS`` and ``QDD``."""
     for i in range(n):
-        for l in range(LANES):
-            K[3 * i * LANES + l] = XS[(3 * i + 1) * LANES + l]
-        for l in range(LANES):
-            K[(3 * i + 1) * LANES + l] = QDD[i * LANES + l]
+        kq = _row(K, 3 * i)
+        xqd = _row(XS, 3 * i + 1)
+        for l in range(nl):
+            kq[l] = xqd[l]
+        kqd = _row(K, 3 * i + 1)
+        qdd = _row(QDD, i)
+        for l in range(nl):
+            kqd[l] = qdd[l]
 
 
 @njit(**_JIT_INLINE)
-def _current_rates(n, mot, XS, U, K):
+def _current_rates(nl, n, mot, XS, U, K):
     """Armature rows of the model-A right-hand side of every lane at ``XS`` into ``K``:
     ``(u - R_a i_a - K_b n qd) / L_a`` (the arithmetic of :func:`manipctl.simulation.plant.rk4_step_a`)."""
     for i in range(n):
-        r_ra = (MOT_RA * n + i) * LANES
-        r_kb = (MOT_KB * n + i) * LANES
-        r_la = (MOT_LA * n + i) * LANES
-        for l in range(LANES):
-            K[(3 * i + 2) * LANES + l] = ((U[i * LANES + l] - mot[r_ra + l] * XS[(3 * i + 2) * LANES + l])
-                                          - mot[r_kb + l] * XS[(3 * i + 1) * LANES + l]) / mot[r_la + l]
+        ra = _row(mot, MOT_RA * n + i)
+        kb = _row(mot, MOT_KB * n + i)
+        la = _row(mot, MOT_LA * n + i)
+        u = _row(U, i)
+        ia = _row(XS, 3 * i + 2)
+        qd = _row(XS, 3 * i + 1)
+        ki = _row(K, 3 * i + 2)
+        for l in range(nl):
+            ki[l] = ((u[l] - ra[l] * ia[l]) - kb[l] * qd[l]) / la[l]
 
 
 @njit(**_JIT_INLINE)
-def _stage(accel, pP, pmot, pQDD, pBAD, mot, XS, U, K, QDD, BAD, BADACC, n):
+def _stage(accel, pP, pmot, pQDD, pBAD, mot, XS, U, K, QDD, BAD, BADACC, nl, n):
     """Model-A right-hand side of every lane at ``XS`` into ``K`` (3N rows); BADACC += BAD."""
     accel(pP, pmot, data_ptr(XS), pQDD, pBAD)
-    _mechanical_rates(n, XS, QDD, K)
-    _current_rates(n, mot, XS, U, K)
-    for l in range(LANES):
+    _mechanical_rates(nl, n, XS, QDD, K)
+    _current_rates(nl, n, mot, XS, U, K)
+    for l in range(nl):
         BADACC[l] += BAD[l]
 
 
 @njit(**_JIT)
-def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, n):
+def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, nl, n):
     """One RK4 step of every lane (the arithmetic of :func:`manipctl.simulation.plant.rk4_step_a`).
 
     With ``k1_ready`` the mechanical rows of ``K1`` already hold (qd, qdd) at ``X``. BADACC[l] > 0 after
@@ -110,18 +162,18 @@ def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT
     m = 3 * n * LANES
     hh = 0.5 * h
     if k1_ready:
-        _current_rates(n, mot, X, U, K1)
+        _current_rates(nl, n, mot, X, U, K1)
     else:
-        _stage(accel, pP, pmot, pQDD, pBAD, mot, X, U, K1, QDD, BAD, BADACC, n)
+        _stage(accel, pP, pmot, pQDD, pBAD, mot, X, U, K1, QDD, BAD, BADACC, nl, n)
     for r in range(m):
         XT[r] = X[r] + hh * K1[r]
-    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K2, QDD, BAD, BADACC, n)
+    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K2, QDD, BAD, BADACC, nl, n)
     for r in range(m):
         XT[r] = X[r] + hh * K2[r]
-    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K3, QDD, BAD, BADACC, n)
+    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K3, QDD, BAD, BADACC, nl, n)
     for r in range(m):
         XT[r] = X[r] + h * K3[r]
-    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K4, QDD, BAD, BADACC, n)
+    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K4, QDD, BAD, BADACC, nl, n)
     h6 = h / 6.0
     for r in range(m):
         X[r] = X[r] + h6 * (K1[r] + 2.0 * K2[r] + 2.0 * K3[r] + K4[r])
@@ -134,195 +186,253 @@ def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT
 # many run-time alias checks). tests/simulation/test_lanes.py checks the bits against single runs.
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT)
-def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, QUANT, EQ, EQD, EQDD, XM, XE):
-    """True errors (EQ, EQD, EQDD: N rows) and the measured state / its error (XM, XE: 3N rows)."""
+def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ET, XM, XE):
+    """The measured state's error XE and, with noise or quantisation in the block, the true error ET and
+    the measured state XM (3N rows each, quantity-major: row ``c * N + i`` is quantity c = q, qd, qdd of
+    joint i). Without noise and quantisation the measurement is the state and the caller passes XE as ET
+    (the same numbers as the single run's copy)."""
     for i in range(n):
         xq = xd[k, 0, i]
         xqd = xd[k, 1, i]
         xqdd = xd[k, 2, i]
-        rq = 3 * i * LANES
-        rqd = (3 * i + 1) * LANES
-        rqdd = (3 * i + 2) * LANES
-        ri = i * LANES
+        sq = _row(X, 3 * i)
+        sqd = _row(X, 3 * i + 1)
+        sqdd = _row(QDD, i)
+        eq = _row(XE, i)
+        eqd = _row(XE, n + i)
+        eqdd = _row(XE, 2 * n + i)
+        if not (has_noise or has_quant):
+            for l in range(nl):
+                eq[l] = sq[l] - xq
+            for l in range(nl):
+                eqd[l] = sqd[l] - xqd
+            for l in range(nl):
+                eqdd[l] = sqdd[l] - xqdd
+            continue
+        tq = _row(ET, i)
+        tqd = _row(ET, n + i)
+        tqdd = _row(ET, 2 * n + i)
         for l in range(nl):
-            EQ[ri + l] = X[rq + l] - xq
+            tq[l] = sq[l] - xq
         for l in range(nl):
-            EQD[ri + l] = X[rqd + l] - xqd
+            tqd[l] = sqd[l] - xqd
         for l in range(nl):
-            EQDD[ri + l] = QDD[ri + l] - xqdd
+            tqdd[l] = sqdd[l] - xqdd
+        mq = _row(XM, i)
+        mqd = _row(XM, n + i)
+        mqdd = _row(XM, 2 * n + i)
         if has_noise:
-            for c in range(3):
-                rn = (c * n + i) * LANES
-                rs = rq if c == 0 else (rqd if c == 1 else -1)
-                ro = (3 * i + c) * LANES
-                if c < 2:
-                    for l in range(nl):
-                        XM[ro + l] = X[rs + l] + NZ[rn + l] if NOISE[rn + l] > 0.0 else X[rs + l]
-                else:
-                    for l in range(nl):
-                        XM[ro + l] = QDD[ri + l] + NZ[rn + l] if NOISE[rn + l] > 0.0 else QDD[ri + l]
+            for c, src, dst in ((0, sq, mq), (1, sqd, mqd), (2, sqdd, mqdd)):
+                nz = _row(NZ, c * n + i)
+                ns = _row(NOISE, c * n + i)
+                for l in range(nl):
+                    dst[l] = src[l] + nz[l] if ns[l] > 0.0 else src[l]
         else:
             for l in range(nl):
-                XM[rq + l] = X[rq + l]
+                mq[l] = sq[l]
             for l in range(nl):
-                XM[rqd + l] = X[rqd + l]
+                mqd[l] = sqd[l]
             for l in range(nl):
-                XM[rqdd + l] = QDD[ri + l]
+                mqdd[l] = sqdd[l]
+        qu = _row(QUANT, i)
         for l in range(nl):
-            v = XM[rq + l]
-            res = QUANT[ri + l]
-            XM[rq + l] = res * math.floor(v / res + 0.5) if res > 0.0 else v
+            v = mq[l]
+            res = qu[l]
+            mq[l] = res * math.floor(v / res + 0.5) if res > 0.0 else v
         for l in range(nl):
-            XE[rq + l] = XM[rq + l] - xq
+            eq[l] = mq[l] - xq
         for l in range(nl):
-            XE[rqd + l] = XM[rqd + l] - xqd
+            eqd[l] = mqd[l] - xqd
         for l in range(nl):
-            XE[rqdd + l] = XM[rqdd + l] - xqdd
+            eqdd[l] = mqdd[l] - xqdd
+
+
+@njit(**_JIT_INLINE)
+def _gain_rows(nl, W, w0, first, A, i, j, n, XE, sign):
+    """One pass over the lanes: ``W[i] = (((w - A[i,3j] e0) - A[i,3j+1] e1) - A[i,3j+2] e2) ...`` over the
+    error rows (quantity-major XE) of joints j, j+1, j+2 (fewer at the end), in the single run's order;
+    ``first``: w = the scalar w0, else W[i]; ``sign`` -1 subtracts (u - K e), +1 adds (S e)."""
+    w = _row(W, i)
+    if j + 3 <= n:
+        e0, e1, e2 = _row(XE, j), _row(XE, n + j), _row(XE, 2 * n + j)
+        e3, e4, e5 = _row(XE, j + 1), _row(XE, n + j + 1), _row(XE, 2 * n + j + 1)
+        e6, e7, e8 = _row(XE, j + 2), _row(XE, n + j + 2), _row(XE, 2 * n + j + 2)
+        a0, a1, a2 = sign * A[i, 3 * j], sign * A[i, 3 * j + 1], sign * A[i, 3 * j + 2]
+        a3, a4, a5 = sign * A[i, 3 * j + 3], sign * A[i, 3 * j + 4], sign * A[i, 3 * j + 5]
+        a6, a7, a8 = sign * A[i, 3 * j + 6], sign * A[i, 3 * j + 7], sign * A[i, 3 * j + 8]
+        if first:
+            for l in range(nl):
+                w[l] = ((((((((w0 + a0 * e0[l]) + a1 * e1[l]) + a2 * e2[l]) + a3 * e3[l]) + a4 * e4[l])
+                          + a5 * e5[l]) + a6 * e6[l]) + a7 * e7[l]) + a8 * e8[l]
+        else:
+            for l in range(nl):
+                w[l] = ((((((((w[l] + a0 * e0[l]) + a1 * e1[l]) + a2 * e2[l]) + a3 * e3[l]) + a4 * e4[l])
+                          + a5 * e5[l]) + a6 * e6[l]) + a7 * e7[l]) + a8 * e8[l]
+        return
+    for jj in range(j, n):
+        e0, e1, e2 = _row(XE, jj), _row(XE, n + jj), _row(XE, 2 * n + jj)
+        a0, a1, a2 = sign * A[i, 3 * jj], sign * A[i, 3 * jj + 1], sign * A[i, 3 * jj + 2]
+        if first and jj == j:
+            for l in range(nl):
+                w[l] = ((w0 + a0 * e0[l]) + a1 * e1[l]) + a2 * e2[l]
+        else:
+            for l in range(nl):
+                w[l] = ((w[l] + a0 * e0[l]) + a1 * e1[l]) + a2 * e2[l]
 
 
 @njit(**_JIT)
-def _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, k, n, XE, UC, FL, SS, XI, RHO, MU, EPSL):
+def _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, k, n, XE, UC, FL, SS, XI, RHO,
+                   EPSL):
     """LINEAR / ROBUST laws of :func:`manipctl.simulation.controllers.control_law_into` for every lane:
-    UC (the command) and FL (outside-layer flags), N rows each; SS, XI, RHO, MU, EPSL scratch (N rows)."""
+    UC (the command) and FL (outside-layer flags; untouched by the LINEAR law), N rows each; SS, XI, RHO,
+    EPSL scratch (N rows). XE is quantity-major (row ``c * N + j``); the gain sums take the error rows of up to
+    three joints per pass over the lanes (:func:`_gain_rows`)."""
     k = min(k, r0.shape[0] - 1)
     for i in range(n):
-        ri = i * LANES
-        u0 = uff[k, i]
-        for l in range(nl):
-            UC[ri + l] = u0
-        for m in range(3 * n):
-            kim = K[i, m]
-            for l in range(nl):
-                UC[ri + l] = UC[ri + l] - kim * XE[m * LANES + l]
-        for l in range(nl):
-            FL[ri + l] = 0.0
+        for j in range(0, n, 3):
+            _gain_rows(nl, UC, uff[k, i], j == 0, K, i, j, n, XE, -1.0)
     if kind == 0:
         return
     for i in range(n):
-        ri = i * LANES
-        for l in range(nl):
-            SS[ri + l] = 0.0
-        for m in range(3 * n):
-            sim = S_rows[i, m]
-            for l in range(nl):
-                SS[ri + l] = SS[ri + l] + sim * XE[m * LANES + l]
+        for j in range(0, n, 3):
+            _gain_rows(nl, SS, 0.0, j == 0, S_rows, i, j, n, XE, 1.0)
         s0 = sigma[i, 0]
         s1 = sigma[i, 1]
         s2 = sigma[i, 2]
+        e0, e1, e2 = _row(XE, i), _row(XE, n + i), _row(XE, 2 * n + i)
+        xi = _row(XI, i)
         for l in range(nl):
-            v0 = s0 * XE[3 * i * LANES + l]
-            v1 = s1 * XE[(3 * i + 1) * LANES + l]
-            v2 = s2 * XE[(3 * i + 2) * LANES + l]
+            v0 = s0 * e0[l]
+            v1 = s1 * e1[l]
+            v2 = s2 * e2[l]
             acc = 0.0
             acc += v0 * v0
             acc += v1 * v1
             acc += v2 * v2
-            XI[ri + l] = np.sqrt(acc)
+            xi[l] = np.sqrt(acc)
     for i in range(n):
-        ri = i * LANES
         rr = r0[k, i]
-        for l in range(nl):
-            RHO[ri + l] = rr
+        rho_i = _row(RHO, i)
         for j in range(n):
             gij = G[i, j]
-            for l in range(nl):
-                RHO[ri + l] = RHO[ri + l] + gij * XI[j * LANES + l]
+            xj = _row(XI, j)
+            if j == 0:
+                for l in range(nl):
+                    rho_i[l] = rr + gij * xj[l]
+            else:
+                for l in range(nl):
+                    rho_i[l] = rho_i[l] + gij * xj[l]
         e0 = eps[i]
         gain = layer_gain[i]
-        if gain > 0.0:  # sampling-aware layer: eps from rho
+        ss = _row(SS, i)
+        fl = _row(FL, i)
+        uc = _row(UC, i)
+        el = _row(EPSL, i)
+        if gain > 0.0:  # the sampling-aware layer: eps from rho
             for l in range(nl):
-                rho = RHO[ri + l]
+                rho = rho_i[l]
                 e = (rho * rho if variant == 0 else rho) / gain
-                EPSL[ri + l] = _TINY if e < _TINY else e
+                el[l] = _TINY if e < _TINY else e
         else:
             for l in range(nl):
-                EPSL[ri + l] = e0
-        for l in range(nl):  # _sat_term with selects: mu, the flag, phi
-            rho = RHO[ri + l]
-            s = SS[ri + l]
-            MU[ri + l] = rho * s if variant == 0 else s
-        for l in range(nl):
-            FL[ri + l] = 1.0 if (RHO[ri + l] > 0.0) & (abs(MU[ri + l]) > EPSL[ri + l]) else 0.0
-        for l in range(nl):
-            rho = RHO[ri + l]
-            mu = MU[ri + l]
-            e = EPSL[ri + l]
+                el[l] = e0
+        for l in range(nl):  # mu and the flag (_sat_term with selects)
+            rho = rho_i[l]
+            s = ss[l]
+            mu = rho * s if variant == 0 else s
+            fl[l] = 1.0 if (rho > 0.0) & (abs(mu) > el[l]) else 0.0
+        for l in range(nl):  # phi
+            rho = rho_i[l]
+            s = ss[l]
+            e = el[l]
+            mu = rho * s if variant == 0 else s
             out = -rho if mu > 0.0 else rho
             ins = -rho * mu / e
             phi = out if abs(mu) > e else ins
-            UC[ri + l] = UC[ri + l] + (phi if rho > 0.0 else 0.0)
+            uc[l] = uc[l] + (phi if rho > 0.0 else 0.0)
 
 
 @njit(**_JIT)
-def _apply_lanes(nl, n, UC, DELAY, UPEND, VLIM, V, U, SATF, UPREV):
-    """Delay and saturation (as engine._closed_loop_body): V the voltage before clipping, U the applied one."""
+def _apply_lanes(nl, n, has_delay, has_vlim, UC, DELAY, UPEND, VLIM, V, U, SATF):
+    """Delay and saturation (as engine._closed_loop_body): V the voltage before clipping, U the applied one,
+    SATF the saturation flags (left alone, all zero, when no lane of the block has a voltage limit)."""
     for i in range(n):
-        ri = i * LANES
-        for l in range(nl):
-            V[ri + l] = UPEND[ri + l] if DELAY[l] != 0.0 else UC[ri + l]
-        for l in range(nl):
-            UPEND[ri + l] = UC[ri + l] if DELAY[l] != 0.0 else UPEND[ri + l]
-        for l in range(nl):
-            v = V[ri + l]
-            lim = VLIM[ri + l]
-            U[ri + l] = lim if v > lim else (-lim if v < -lim else v)
-        for l in range(nl):
-            v = V[ri + l]
-            lim = VLIM[ri + l]
-            SATF[ri + l] = 1.0 if (v > lim) | (v < -lim) else 0.0
-        for l in range(nl):
-            UPREV[ri + l] = U[ri + l]
+        uc, v_, u = _row(UC, i), _row(V, i), _row(U, i)
+        if has_delay:
+            up = _row(UPEND, i)
+            for l in range(nl):
+                v_[l] = up[l] if DELAY[l] != 0.0 else uc[l]
+            for l in range(nl):
+                up[l] = uc[l] if DELAY[l] != 0.0 else up[l]
+        else:
+            for l in range(nl):
+                v_[l] = uc[l]
+        if has_vlim:
+            lim_ = _row(VLIM, i)
+            sat = _row(SATF, i)
+            for l in range(nl):
+                v = v_[l]
+                lim = lim_[l]
+                u[l] = lim if v > lim else (-lim if v < -lim else v)
+            for l in range(nl):
+                v = v_[l]
+                lim = lim_[l]
+                sat[l] = 1.0 if (v > lim) | (v < -lim) else 0.0
+        else:
+            for l in range(nl):
+                u[l] = v_[l]
 
 
 @njit(**_JIT_INLINE)
-def _max_and_squares(nl, ACC, rmax, rss, Y, ri):
-    """ACC rows ``rmax`` / ``rss``: running max of |y| and sum of y^2 (as metrics.accumulate), y = Y[ri + l]."""
+def _max_and_squares(nl, ACC, rmax, rss, Y, ry):
+    """ACC rows ``rmax`` / ``rss``: running max of |y| and sum of y^2 (as metrics.accumulate), y = row ry of Y."""
+    y = _row(Y, ry)
+    mx = _row(ACC, rmax)
     for l in range(nl):
-        v = abs(Y[ri + l])
-        ACC[rmax + l] = v if v > ACC[rmax + l] else ACC[rmax + l]
+        v = abs(y[l])
+        mx[l] = v if v > mx[l] else mx[l]
+    ss = _row(ACC, rss)
     for l in range(nl):
-        ACC[rss + l] += Y[ri + l] * Y[ri + l]
+        ss[l] += y[l] * y[l]
 
 
 @njit(**_JIT)
-def _accumulate_lanes(nl, ACC, LASTF, LASTU, k, n, EQ, EQD, EQDD, U, FL, SATF):
+def _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF):
     """:func:`manipctl.results.metrics.accumulate` for every lane; ACC row ``a * N + i`` = acc[a, i], except
-    the last flag and the last voltage, kept in LASTF / LASTU (N rows; one array per loop operand lets
-    the loops vectorise)."""
+    the last flag and the last voltage, kept in LASTF / LASTU (N rows), and the sample count and final
+    errors, which :func:`_retire` writes (the number of samples and the last sample's ET). Counts that
+    stay zero are not touched: saturations without a voltage limit in the block, layer exits and
+    outside-layer time of the LINEAR law."""
     for i in range(n):
-        ri = i * LANES
-
-        _max_and_squares(nl, ACC, (A_MAXEQ * n + i) * LANES, (A_SSEQ * n + i) * LANES, EQ, ri)
-        _max_and_squares(nl, ACC, (A_MAXEQD * n + i) * LANES, (A_SSEQD * n + i) * LANES, EQD, ri)
-        _max_and_squares(nl, ACC, (A_MAXEQDD * n + i) * LANES, (A_SSEQDD * n + i) * LANES, EQDD, ri)
-        _max_and_squares(nl, ACC, (A_MAXU * n + i) * LANES, (A_SSU * n + i) * LANES, U, ri)
-        r = (A_NSAT * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] = ACC[r + l] + 1.0 if SATF[ri + l] != 0.0 else ACC[r + l]
-        r = (A_NOUT * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] = ACC[r + l] + 1.0 if FL[ri + l] != 0.0 else ACC[r + l]
-        r = (A_NEXIT * n + i) * LANES
-        for l in range(nl):
-            ex = (FL[ri + l] != 0.0) & ((k == 0) | (LASTF[ri + l] == 0.0))
-            ACC[r + l] = ACC[r + l] + 1.0 if ex else ACC[r + l]
-        if k > 0:
-            r = (A_TV * n + i) * LANES
+        _max_and_squares(nl, ACC, A_MAXEQ * n + i, A_SSEQ * n + i, ET, i)
+        _max_and_squares(nl, ACC, A_MAXEQD * n + i, A_SSEQD * n + i, ET, n + i)
+        _max_and_squares(nl, ACC, A_MAXEQDD * n + i, A_SSEQDD * n + i, ET, 2 * n + i)
+        _max_and_squares(nl, ACC, A_MAXU * n + i, A_SSU * n + i, U, i)
+        u = _row(U, i)
+        lu = _row(LASTU, i)
+        if has_vlim:
+            a = _row(ACC, A_NSAT * n + i)
+            sat = _row(SATF, i)
             for l in range(nl):
-                ACC[r + l] += abs(U[ri + l] - LASTU[ri + l])
+                a[l] = a[l] + 1.0 if sat[l] != 0.0 else a[l]
+        if kind != 0:
+            fl = _row(FL, i)
+            lf = _row(LASTF, i)
+            a = _row(ACC, A_NOUT * n + i)
+            for l in range(nl):
+                a[l] = a[l] + 1.0 if fl[l] != 0.0 else a[l]
+            a = _row(ACC, A_NEXIT * n + i)
+            for l in range(nl):
+                ex = (fl[l] != 0.0) & ((k == 0) | (lf[l] == 0.0))
+                a[l] = a[l] + 1.0 if ex else a[l]
+            for l in range(nl):
+                lf[l] = fl[l]
+        if k > 0:
+            a = _row(ACC, A_TV * n + i)
+            for l in range(nl):
+                a[l] += abs(u[l] - lu[l])
         for l in range(nl):
-            LASTF[ri + l] = FL[ri + l]
-        for l in range(nl):
-            LASTU[ri + l] = U[ri + l]
-        r = (A_FINALEQ * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] = EQ[ri + l]
-        r = (A_FINALEQD * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] = EQD[ri + l]
-        r = (A_N * n + i) * LANES
-        for l in range(nl):
-            ACC[r + l] += 1.0
+            lu[l] = u[l]
 
 
 @njit(**_JIT_INLINE)
@@ -336,15 +446,19 @@ def _stop_lane(l, live, X, U, x0L, u0L, n):
 
 
 @njit(**_JIT_INLINE)
-def _retire(l, s, nvalid, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS):
-    """Lane l's run is over after ``nvalid`` samples: copy its accumulator and sample count out, reset
-    its plant."""
+def _retire(l, s, nvalid, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, statusS):
+    """Lane l's run is over after ``nvalid`` samples: copy its accumulator out (with the sample count and
+    the errors of its last sample, still in ET), its sample count, reset its plant."""
     for a in range(N_ACC):
         for i in range(n):
             accS[s, a, i] = ACC[(a * n + i) * LANES + l]
     for i in range(n):
         accS[s, A_LASTFLAG, i] = LASTF[i * LANES + l]
         accS[s, A_LASTU, i] = LASTU[i * LANES + l]
+        accS[s, A_N, i] = float(nvalid)
+        if nvalid > 0:
+            accS[s, A_FINALEQ, i] = ET[i * LANES + l]
+            accS[s, A_FINALEQD, i] = ET[(n + i) * LANES + l]
     statusS[s, 3] = nvalid
     _stop_lane(l, live, X, U, x0L, u0L, n)
 
@@ -356,8 +470,8 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
     n = x0S.shape[1] // 3
     n_par = PS1.shape[1]
     # separate allocations (rows of one 2D array would look like possible overlaps to LLVM)
-    X, K1, K2, K3, K4, XT, XM, XE = A3
-    U, QDD, EQ, EQD, EQDD, UC, FL, SS, XI, RHO, UPEND, UPREV, V, SATF, QUANT, VLIM, MU, EPSL, LASTF, LASTU = AN
+    X, K1, K2, K3, K4, XT, XM, XE, ETS = A3
+    U, QDD, UC, FL, SS, XI, RHO, UPEND, V, SATF, QUANT, VLIM, LASTF, LASTU, EPSL = AN
     TR, DERR, DVEL, DCUR = AL
     # the lane loops of the sample phase take their trip count from an array's shape: a constant
     # LANES would let LLVM unroll them fully, and the unrolled code is not vectorised (it cannot prove
@@ -368,6 +482,9 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
      layer_gain_c) = ca_args
     # ---- fill the lanes (padding lanes copy the block's first scenario and are never live)
     has_noise = False
+    has_quant = False
+    has_vlim = False
+    has_delay = False
     for l in range(LANES):
         s = first + l
         live[l] = s < S
@@ -388,7 +505,6 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
             u0L[l, i] = u0
             U[i * LANES + l] = u0
             UPEND[i * LANES + l] = u0
-            UPREV[i * LANES + l] = u0
             QUANT[i * LANES + l] = quantS[src, i]
             VLIM[i * LANES + l] = vlimS[src, i]
             for c in range(3):
@@ -396,12 +512,20 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                 NZ[(c * n + i) * LANES + l] = 0.0
                 if noiseS[src, c, i] > 0.0 and s < S:
                     has_noise = True
+            if s < S and quantS[src, i] > 0.0:
+                has_quant = True
+            if s < S and vlimS[src, i] < np.inf:
+                has_vlim = True
+        if s < S and delayS[src]:
+            has_delay = True
         for r in range(N_ACC * n):
             ACC[r * LANES + l] = 0.0
         if s < S:
             for r in range(4):
                 statusS[s, r] = 0
             valueS[s, 0] = 0.0
+    # the true error: its own rows with noise or quantisation, else the measured error itself
+    ET = ETS if (has_noise or has_quant) else XE
     pP = data_ptr(P)
     pmot = data_ptr(mot)
     pQDD = data_ptr(QDD)
@@ -433,7 +557,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
         if tick % ratio == 0:
             k = tick // ratio
             accel(pP, pmot, data_ptr(X), pQDD, pBAD)
-            _mechanical_rates(n, X, QDD, K1)
+            _mechanical_rates(nl, n, X, QDD, K1)
             k1_ready = True
             tot = 0.0
             for l in range(LANES):
@@ -444,7 +568,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                         s = sidx[l]
                         statusS[s, 0] = 5
                         statusS[s, 1] = tick
-                        _retire(l, s, k, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
+                        _retire(l, s, k, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, statusS)
                         n_live -= 1
             if has_noise:
                 for l in range(LANES):
@@ -455,19 +579,21 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                                 rn = (c * n + i) * LANES + l
                                 if NOISE[rn] > 0.0:
                                     NZ[rn] = NOISE[rn] * gauss(seed, k, c * n + i)
-            _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, QUANT, EQ, EQD, EQDD, XM, XE)
+            _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ETS, XM, XE)
             _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, k, n, XE, UC, FL, SS,
-                           XI, RHO, MU, EPSL)
-            _apply_lanes(nl, n, UC, DELAY, UPEND, VLIM, V, U, SATF, UPREV)
-            _accumulate_lanes(nl, ACC, LASTF, LASTU, k, n, EQ, EQD, EQDD, U, FL, SATF)
+                           XI, RHO, EPSL)
+            _apply_lanes(nl, n, has_delay, has_vlim, UC, DELAY, UPEND, VLIM, V, U, SATF)
+            _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF)
             # the single run's divergence tests: flag the lanes in vector form, look closer if any
             for l in range(nl):
                 TR[l] = 0.0
             for i in range(n):
+                e_ = _row(ET, i)
+                v_ = _row(V, i)
                 for l in range(nl):
-                    TR[l] += 0.0 if abs(EQ[i * LANES + l]) <= DERR[l] else 1.0
+                    TR[l] += 0.0 if abs(e_[l]) <= DERR[l] else 1.0
                 for l in range(nl):
-                    TR[l] += 0.0 if abs(V[i * LANES + l]) < np.inf else 1.0
+                    TR[l] += 0.0 if abs(v_[l]) < np.inf else 1.0
             tot = 0.0
             for l in range(LANES):
                 tot += TR[l]
@@ -478,7 +604,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                     s = sidx[l]
                     stop = False
                     for i in range(n):
-                        e = EQ[i * LANES + l]
+                        e = ET[i * LANES + l]
                         if not abs(e) <= derrS[s]:
                             statusS[s, 0] = 2 if np.isfinite(e) else 1
                             statusS[s, 1] = tick
@@ -500,21 +626,22 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                             statusS[s, 1] = tick
                             stop = True
                     if stop:
-                        _retire(l, s, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
+                        _retire(l, s, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, statusS)
                         n_live -= 1
             if k == n_samples - 1 or n_live == 0:
                 break
         for l in range(LANES):
             BADACC[l] = 0.0
-        _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, n)
+        _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, nl, n)
         # the single run's post-step tests: flag the lanes in vector form, look closer if any
         for l in range(nl):
             TR[l] = BADACC[l]
         for i in range(n):
+            xa, xb, xc = _row(X, 3 * i), _row(X, 3 * i + 1), _row(X, 3 * i + 2)
             for l in range(nl):
-                a = X[3 * i * LANES + l]
-                b = X[(3 * i + 1) * LANES + l]
-                c = X[(3 * i + 2) * LANES + l]
+                a = xa[l]
+                b = xb[l]
+                c = xc[l]
                 ok = ((abs(a) < np.inf) & (abs(b) < np.inf) & (abs(c) < np.inf) & (abs(b) <= DVEL[l])
                       & (abs(c) <= DCUR[l]))
                 TR[l] += 0.0 if ok else 1.0
@@ -558,13 +685,13 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                             stop = True
                             break
                 if stop:
-                    _retire(l, s, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
+                    _retire(l, s, k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, statusS)
                     n_live -= 1
         if n_live == 0:
             break
     for l in range(LANES):  # lanes that reached the end
         if live[l]:
-            _retire(l, sidx[l], k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, accS, statusS)
+            _retire(l, sidx[l], k + 1, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, statusS)
 
 
 @njit(**_JIT)
@@ -578,10 +705,10 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
     m3 = 3 * n * LANES
     mn = n * LANES
     A3 = (np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3),
-          np.zeros(m3))
+          np.zeros(m3), np.zeros(m3))
     AN = (np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn),
           np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn),
-          np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn))
+          np.zeros(mn))
     AL = (np.zeros(LANES), np.zeros(LANES), np.zeros(LANES), np.zeros(LANES))
     NOISE = np.zeros(m3)
     NZ = np.zeros(m3)

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
@@ -27,10 +29,16 @@ from manipctl.errors import ConfigError
 __all__ = [
     "CURRENT_SANITY_FACTOR",
     "DEFAULT_DIVERGENCE_ERROR",
+    "PLANT_ARRAYS",
     "VELOCITY_SANITY_FACTOR",
     "ParameterScale",
     "ResolvedScenario",
+    "ResolvedSettings",
     "Scenario",
+    "default_divergence_current",
+    "plant_base_arrays",
+    "scale_plant_arrays",
+    "stack_parameter_scales",
 ]
 
 #: Default tracking-error divergence limit, rad. The spec's moves span at most 1 rad per joint
@@ -100,6 +108,107 @@ def _per_joint(value, n: int, name: str) -> np.ndarray:
     return np.full(n, float(value))
 
 
+def default_divergence_current(supply_limit: np.ndarray, resistance: np.ndarray) -> np.ndarray | float:
+    """The default current divergence limit: :data:`CURRENT_SANITY_FACTOR` x the largest stall current.
+
+    Parameters
+    ----------
+    supply_limit : ndarray, shape (N,)
+        Supply limits, V (the scenario's voltage limit, else the robot file's, else 100 V).
+    resistance : ndarray, shape (..., N)
+        The plant's armature resistances R_a, ohm (one row per scenario for a batch).
+
+    Returns
+    -------
+    float64 or ndarray, shape (...)
+        ``CURRENT_SANITY_FACTOR * max_i(supply_limit_i / R_a,i)``, A.
+    """
+    return CURRENT_SANITY_FACTOR * np.max(supply_limit / resistance, axis=-1)
+
+
+#: The plant arrays a :class:`ParameterScale` multiplies: ``(array name, scale field)``. Link arrays are
+#: ``link_mass`` (N,) and ``link_inertia`` (N, 3, 3) (about the COM); the others are the motors' (N,).
+PLANT_ARRAYS: tuple[tuple[str, str], ...] = (
+    ("link_mass", "link_mass"), ("link_inertia", "link_inertia"), ("rotor_inertia", "rotor_inertia"),
+    ("viscous_friction", "viscous_friction"), ("torque_constant", "motor_constant"),
+    ("back_emf_constant", "motor_constant"), ("resistance", "resistance"), ("inductance", "inductance"))
+
+
+def plant_base_arrays(robot: Robot) -> dict[str, np.ndarray]:
+    """The robot file's values of the :data:`PLANT_ARRAYS` (float64; ``link_inertia`` (N, 3, 3))."""
+    out = {"link_mass": np.array([j.link.mass for j in robot.joints], dtype=float),
+           "link_inertia": np.array([j.link.inertia for j in robot.joints], dtype=float)}
+    for name, _ in PLANT_ARRAYS[2:]:
+        out[name] = robot.motor_array(name)
+    return out
+
+
+def scale_plant_arrays(base: dict[str, np.ndarray], factors: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The scaled plant arrays: every :data:`PLANT_ARRAYS` entry of ``base`` times its scale field.
+
+    Parameters
+    ----------
+    base : dict
+        :func:`plant_base_arrays` of the robot (each (N,), ``link_inertia`` (N, 3, 3)).
+    factors : dict
+        Per-joint factors of every :class:`ParameterScale` field, each (..., N): (N,) for one scale, (S, N)
+        for a batch (:func:`stack_parameter_scales`).
+
+    Returns
+    -------
+    dict
+        The products, each (..., N) (``link_inertia`` (..., N, 3, 3)); elementwise, so a batch row equals
+        the one scale's result bit for bit.
+    """
+    out = {}
+    for name, fld in PLANT_ARRAYS:
+        f = np.asarray(factors[fld], dtype=float)
+        out[name] = base[name] * (f[..., None, None] if name == "link_inertia" else f)
+    return out
+
+
+def stack_parameter_scales(scales: Sequence[ParameterScale | None], n: int
+                           ) -> tuple[dict[str, np.ndarray], list[int]]:
+    """Per-joint factors of many scalings, stacked: one (S, N) array per :class:`ParameterScale` field.
+
+    ``None`` is the identity (factors 1). Row s holds exactly the values :meth:`ParameterScale.apply`
+    multiplies with (a scalar repeated, or the per-joint tuple).
+
+    Returns
+    -------
+    factors : dict
+        Field name -> (S, N) float64.
+    bad : list of int
+        Indices of the scalings with a per-joint tuple of another length than ``n`` (their rows are
+        left at 1; :meth:`ParameterScale.apply` raises the ConfigError naming the field).
+    """
+    S = len(scales)
+    bad: set[int] = set()
+    out = {}
+    for f in _SCALE_FIELDS:
+        arr = np.ones((S, n))
+        s_idx, s_val, t_idx, t_val = [], [], [], []
+        for j, ps in enumerate(scales):
+            if ps is None:
+                continue
+            v = getattr(ps, f)
+            if isinstance(v, tuple):
+                if len(v) != n:
+                    bad.add(j)
+                else:
+                    t_idx.append(j)
+                    t_val.append(v)
+            elif v != 1.0:
+                s_idx.append(j)
+                s_val.append(v)
+        if s_idx:
+            arr[s_idx] = np.array(s_val, dtype=float)[:, None]
+        if t_idx:
+            arr[t_idx] = np.array(t_val, dtype=float)
+        out[f] = arr
+    return out, sorted(bad)
+
+
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ParameterScale:
@@ -149,21 +258,27 @@ class ParameterScale:
         ConfigError
             If a per-joint tuple does not have N entries.
         """
-        n = robot.n
-        s = {f.name: _per_joint(getattr(self, f.name), n, f"parameter_scale.{f.name}") for f in fields(self)}
+        v = scale_plant_arrays(plant_base_arrays(robot), self.factors(robot.n))
         out = robot
         for i, jt in enumerate(robot.joints):
             lk, mo = jt.link, jt.motor
-            link = Link(mass=lk.mass * s["link_mass"][i], com=lk.com, inertia=lk.inertia * s["link_inertia"][i])
-            motor = Motor(rotor_inertia=mo.rotor_inertia * s["rotor_inertia"][i],
-                          viscous_friction=mo.viscous_friction * s["viscous_friction"][i],
-                          torque_constant=mo.torque_constant * s["motor_constant"][i],
-                          back_emf_constant=mo.back_emf_constant * s["motor_constant"][i],
-                          resistance=mo.resistance * s["resistance"][i],
-                          inductance=mo.inductance * s["inductance"][i],
+            link = Link(mass=v["link_mass"][i], com=lk.com, inertia=v["link_inertia"][i])
+            motor = Motor(rotor_inertia=v["rotor_inertia"][i], viscous_friction=v["viscous_friction"][i],
+                          torque_constant=v["torque_constant"][i], back_emf_constant=v["back_emf_constant"][i],
+                          resistance=v["resistance"][i], inductance=v["inductance"][i],
                           gear_ratio=mo.gear_ratio, voltage_limit=mo.voltage_limit)
             out = out.with_joint_changes(i, link=link, motor=motor)
         return out
+
+    def factors(self, n: int) -> dict[str, np.ndarray]:
+        """Per-joint factors of every field, each (n,) float64.
+
+        Raises
+        ------
+        ConfigError
+            If a per-joint tuple does not have ``n`` entries (naming the field).
+        """
+        return {f.name: _per_joint(getattr(self, f.name), n, f"parameter_scale.{f.name}") for f in fields(self)}
 
     def to_dict(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
@@ -325,6 +440,29 @@ class Scenario:
             Naming the field, for a per-joint vector of the wrong length, a period that is not an
             integer multiple of its base, or a missing control period.
         """
+        st = self.resolve_settings(robot, design_control_period, design_coordinator_period)
+        plant_robot = robot if self.parameter_scale is None else self.parameter_scale.apply(robot)
+        imax = st.divergence_current
+        if imax is None:
+            imax = default_divergence_current(st.supply_limit, plant_robot.motor_array("resistance"))
+        return ResolvedScenario(
+            scenario=self, n=robot.n, plant_robot=plant_robot, control_period=st.control_period, ratio=st.ratio,
+            n_ticks=st.n_ticks, n_samples=st.n_samples, coordinator_period=st.coordinator_period,
+            cratio=st.cratio, voltage_limit=st.voltage_limit, noise=st.noise, quantization=st.quantization,
+            perturbation=st.perturbation, initial_state=st.initial_state,
+            divergence_velocity=st.divergence_velocity, divergence_current=float(imax),
+            change_tick=st.change_tick, new_mass=float(self.payload if st.new_mass is None else st.new_mass))
+
+    def resolve_settings(self, robot: Robot, design_control_period: float | None,
+                         design_coordinator_period: float | None) -> ResolvedSettings:
+        """The part of :meth:`resolve` that does not depend on the plant (``payload``, ``parameter_scale``),
+        the ``seed`` or the ``name``: a function of :meth:`settings_key`, the robot and the design's periods.
+
+        Raises
+        ------
+        ConfigError
+            As :meth:`resolve` (every check but the parameter scale's).
+        """
         n = robot.n
         tc = self.control_period if self.control_period is not None else design_control_period
         if tc is None:
@@ -349,28 +487,42 @@ class Scenario:
                 raise _fail("initial_state", f"must have 3N = {3 * n} entries, has {len(self.initial_state)}",
                             show=False)
             x0 = np.array(self.initial_state, dtype=float)
-        plant_robot = robot if self.parameter_scale is None else self.parameter_scale.apply(robot)
         vmax = self.divergence_velocity
         if vmax is None:
             vmax = VELOCITY_SANITY_FACTOR * float(np.abs(robot.qd_limits()).max())
-        imax = self.divergence_current
-        if imax is None:
-            lim = plant_robot.motor_array("voltage_limit") if all(
-                j.motor.voltage_limit is not None for j in plant_robot.joints) else np.full(n, _DEFAULT_SUPPLY_V)
+        lim = None
+        if self.divergence_current is None:  # the supply limits of the stall currents (the plant keeps them)
+            lim = robot.motor_array("voltage_limit") if all(
+                j.motor.voltage_limit is not None for j in robot.joints) else np.full(n, _DEFAULT_SUPPLY_V)
             if vl is not None:
                 lim = vl
-            imax = CURRENT_SANITY_FACTOR * float(np.max(lim / plant_robot.motor_array("resistance")))
         change_tick = -1
-        new_mass = self.payload
+        new_mass = None
         if self.payload_change is not None:
             change_tick = round(self.payload_change[0] / self.step)
             new_mass = self.payload_change[1]
-        return ResolvedScenario(
-            scenario=self, n=n, plant_robot=plant_robot, control_period=tc, ratio=ratio,
-            n_ticks=ratio * n_samples_m1, n_samples=n_samples_m1 + 1, coordinator_period=tco,
-            cratio=cratio, voltage_limit=vl, noise=noise, quantization=quant, perturbation=E,
-            initial_state=x0, divergence_velocity=float(vmax), divergence_current=float(imax),
-            change_tick=change_tick, new_mass=float(new_mass))
+        return ResolvedSettings(
+            control_period=tc, ratio=ratio, n_ticks=ratio * n_samples_m1, n_samples=n_samples_m1 + 1,
+            coordinator_period=tco, cratio=cratio, voltage_limit=vl, noise=noise, quantization=quant,
+            perturbation=E, initial_state=x0, divergence_velocity=float(vmax),
+            divergence_current=self.divergence_current, supply_limit=lim, change_tick=change_tick,
+            new_mass=new_mass)
+
+    def settings_key(self) -> tuple | None:
+        """Hashable key of the fields :meth:`resolve_settings` reads (all but ``payload``,
+        ``parameter_scale``, ``seed`` and ``name``): scenarios with equal keys have equal settings, bit for
+        bit, for one robot and design. None for a scenario holding a negative zero (-0.0 == 0.0 and hashes
+        alike, but its arrays carry the sign) or an unhashable value: resolve it on its own."""
+        key = _SETTINGS_GETTER(self)
+        for v in (self.noise_q, self.noise_qd, self.noise_qdd, self.payload_change, self.initial_state,
+                  self.perturbation):  # the fields that admit a zero (the others are > 0 or not floats)
+            if v is not None and _has_negative_zero(v):
+                return None
+        try:
+            hash(key)
+        except TypeError:
+            return None
+        return key
 
     # -- serialisation --------------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -417,6 +569,21 @@ def _ratio(value: float, base: float, name: str, base_name: str) -> int:
     return k
 
 
+def _has_negative_zero(v) -> bool:
+    if isinstance(v, float):
+        return v == 0.0 and math.copysign(1.0, v) < 0.0
+    if isinstance(v, tuple):
+        return any(_has_negative_zero(x) for x in v)
+    return False
+
+
+_SCALE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ParameterScale))
+#: Scenario fields :meth:`Scenario.resolve_settings` depends on.
+_SETTINGS_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Scenario)
+                                          if f.name not in ("payload", "parameter_scale", "seed", "name"))
+_SETTINGS_GETTER = operator.attrgetter(*_SETTINGS_FIELDS)
+
+
 def _perturbation(value):
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value.item()
@@ -440,6 +607,34 @@ def _perturbation_matrix(value, n: int) -> np.ndarray:
     E = E.copy()
     np.fill_diagonal(E, 1.0)
     return E
+
+
+@dataclass(frozen=True, eq=False)
+class ResolvedSettings:
+    """The plant-independent part of a resolved scenario (:meth:`Scenario.resolve_settings`).
+
+    The fields of :class:`ResolvedScenario` that do not depend on the payload, the parameter scale, the
+    seed or the name, plus what the plant-dependent ones are made of: ``divergence_current`` is the
+    scenario's (None: :func:`default_divergence_current` of ``supply_limit`` (N,), V, and the plant's R_a),
+    ``new_mass`` the payload after the change (None: no change; the payload stays).
+    """
+
+    control_period: float
+    ratio: int
+    n_ticks: int
+    n_samples: int
+    coordinator_period: float | None
+    cratio: int
+    voltage_limit: np.ndarray | None
+    noise: np.ndarray  # (3, N)
+    quantization: np.ndarray | None
+    perturbation: np.ndarray | None
+    initial_state: np.ndarray | None
+    divergence_velocity: float
+    divergence_current: float | None
+    supply_limit: np.ndarray | None
+    change_tick: int
+    new_mass: float | None
 
 
 @dataclass(frozen=True)
