@@ -221,6 +221,31 @@ def batch_scenarios(model, n_scen: int, seed: int = 0):
             for s in range(n_scen)]
 
 
+_BATCH_SCRIPT = r"""
+import json, pickle, sys
+sys.path.insert(0, {here!r})
+import run
+bundle = pickle.load(open({path!r}, "rb"))
+print(json.dumps(run.batch(bundle, bundle.design, {n}, {reps}, lambda m: None)))
+"""
+
+
+def batch_isolated(bundle, n_scen, reps, log) -> dict:
+    """:func:`batch` in a fresh process, as a batch study runs it. In this benchmark's own process the peers
+    (MuJoCo, Pinocchio, the Robotics Toolbox) ran before; the in-process figure is reported too
+    (``after_peers_in_process``). On this machine the two-thread figure varies from run to run (one
+    in-process run gave 3,004/s, a script with and without a MuJoCo/Pinocchio case before the batch
+    3,857 / 4,768/s, a later benchmark 4,259 / 4,306/s), so both are recorded rather than explained."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "bundle.pkl")
+        with open(path, "wb") as fh:
+            pickle.dump(bundle, fh)
+        _, line = _subprocess(_BATCH_SCRIPT.format(here=str(HERE), path=path, n=n_scen, reps=reps))
+    out = json.loads(line)
+    out["process"] = "fresh process (benchmarks/run.py batch_isolated)"
+    return out
+
+
 def batch(bundle, design, n_scen, reps, log):
     import numba
 
@@ -440,13 +465,17 @@ Machine: {machine}; {versions}.
   remain the fallback and the reference (`simulate(..., dynamics="recursive")`:
   {rec3:.1f} ms / {rec6:.1f} ms).
 * **Batches.** `simulate_batch` of {nb:,} puma3 scenarios (payload and link-mass scale sampled),
-  metrics only, end to end: {bps:,.0f} scenarios/s on {bthreads} threads, {bps1:,.0f}/s on one thread
-  (parallel speed-up {bsp:.2f}); 10,000 scenarios peak at {rss:.0f} MiB resident. Model-A batches run
+  metrics only, end to end, in a fresh process: {bps:,.0f} scenarios/s on {bthreads} threads, {bps1:,.0f}/s on
+  one thread (parallel speed-up {bsp:.2f}; medians of 5). The same batch in the benchmark's own process,
+  after the peers ran there: {aps:,.0f}/s on {bthreads} threads, {aps1:,.0f}/s on one (speed-up {asp:.2f}).
+  The two-thread figure varies between runs on this machine (3,004-4,767/s seen for the same code).
+  10,000 scenarios peak at {rss:.0f} MiB resident. Model-A batches run
   in lane blocks of 64 scenarios (`manipctl.simulation.lanes`: the generated dynamics and the
   linear / robust sample phase vectorised across scenarios), {lsp:.2f} x the one-scenario-per-thread
   path ({pps:,.0f}/s) in the same run. Of each scenario's {bper:.3f} ms (all threads), {prep:.3f} ms is
-  the Python preparation (scenario resolution, the scaled plant's parameters), the rest compiled.
-  Vector width: {vw} (`manipctl.simd`; `MANIPCTL_SIMD=256` keeps LLVM's default).
+  the Python preparation and the result rows (`manipctl.simulation.batchprep`: the single run's formulas
+  on stacked arrays), the rest compiled. Vector width: {vw} (`manipctl.simd`; `MANIPCTL_SIMD=256`
+  keeps LLVM's default).
 * **Start-up.** numba's compiled code and the generated kernels are cached on disk. A new process
   with a saved design has its first 5 s simulation done {st_total:.2f} s after launch ({st_imp:.2f} s of it
   importing, {st_first:.2f} s the first `simulate`); with empty caches the first `simulate` compiles
@@ -470,7 +499,10 @@ def readme_section(res: dict) -> str:
         rec3=p3["manipctl_recursive_ms"], rec6=p6.get("manipctl_recursive_ms", float("nan")),
         np3=p3.get("dynamics_params", "?"), nb=b["n_scenarios"], bps=b["scenarios_per_s"], bthreads=b["threads"], bps1=b["single_thread_scenarios_per_s"],
         bsp=b["parallel_speedup"], rss=m["peak_rss_mib"], lsp=b["lanes_speedup"],
-        pps=b["per_scenario_path_scenarios_per_s"], vw=b.get("vector_width", "?"), bper=1e3 / b["scenarios_per_s"], prep=b["prep_ms_per_scenario"], st_total=s["second_process_total_s"],
+        pps=b["per_scenario_path_scenarios_per_s"], vw=b.get("vector_width", "?"),
+        aps=b.get("after_peers_in_process", {}).get("scenarios_per_s", float("nan")),
+        aps1=b.get("after_peers_in_process", {}).get("single_thread_scenarios_per_s", float("nan")),
+        asp=b.get("after_peers_in_process", {}).get("parallel_speedup", float("nan")), bper=1e3 / b["scenarios_per_s"], prep=b["prep_ms_per_scenario"], st_total=s["second_process_total_s"],
         st_imp=s["second_process_import_s"], st_first=s["second_process_first_simulate_s"], cold=cold)
 
 
@@ -507,7 +539,11 @@ def main(argv=None) -> int:
     else:
         results["puma560"] = None
     log("batch ...")
-    results["batch"] = batch(b3, b3.design, args.batch if not args.quick else min(args.batch, 400), 3, log)
+    nb = args.batch if not args.quick else min(args.batch, 400)
+    results["batch"] = batch_isolated(b3, nb, 5, log)
+    after = batch(b3, b3.design, nb, 3, log)  # the same in this process, after the peers
+    results["batch"]["after_peers_in_process"] = {k: after[k] for k in (
+        "scenarios_per_s", "single_thread_scenarios_per_s", "parallel_speedup")}
     log("memory (10,000 scenarios, metrics only) ...")
     results["memory"] = memory(b3, b3.design, args.memory_batch if not args.quick else 2000)
     log("start-up ...")

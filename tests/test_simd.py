@@ -34,7 +34,8 @@ print(simd.vector_width(), '-prefer-256-bit' in feats.split(','), simd.status())
 
 
 def _probe(pre: str = "", **env) -> tuple[int, bool, str]:
-    e = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CPU_FEATURES", "MANIPCTL_SIMD")}
+    e = {k: v for k, v in os.environ.items()
+         if k not in ("NUMBA_CPU_FEATURES", "MANIPCTL_SIMD", "MANIPCTL_SIMD_FEATURES")}
     e.update(env)
     out = subprocess.run([sys.executable, "-c", PROBE.format(pre=pre)], env=e, capture_output=True, text=True,
                          timeout=120)
@@ -69,3 +70,11 @@ def test_too_late_when_numba_compiled_first_and_says_so():
     width, flag, status = _probe(pre=pre)
     assert (width, flag) == (256, False)
     assert "before manipctl was imported" in status
+
+
+@pytest.mark.skipif(not HAS_AVX512, reason="the flag is only ever added on AVX-512 CPUs")
+def test_child_processes_inherit_the_setting_and_say_where_it_came_from():
+    feats = ll.get_host_cpu_features().flatten() + ",-prefer-256-bit"
+    width, flag, status = _probe(NUMBA_CPU_FEATURES=feats, MANIPCTL_SIMD_FEATURES=feats)
+    assert (width, flag) == (512, True)
+    assert "manipctl process that started this one" in status

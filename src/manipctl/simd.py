@@ -30,6 +30,7 @@ import sys
 __all__ = ["configure", "vector_width", "status"]
 
 _FLAG = "-prefer-256-bit"
+_MARK = "MANIPCTL_SIMD_FEATURES"
 _STATE = {"width": None, "reason": "not configured"}
 
 
@@ -49,7 +50,9 @@ def configure() -> str:
     cfg = sys.modules.get("numba.core.config")
     if user or (cfg is not None and getattr(cfg, "CPU_FEATURES", None)):
         feats = user or cfg.CPU_FEATURES
-        _STATE.update(width=512 if _FLAG in feats else 256, reason="NUMBA_CPU_FEATURES set by the user")
+        by = ("by the manipctl process that started this one" if os.environ.get(_MARK) == feats
+              else "by the user")
+        _STATE.update(width=512 if _FLAG in feats.split(",") else 256, reason=f"NUMBA_CPU_FEATURES set {by}")
         return status()
     if os.environ.get("NUMBA_ENABLE_AVX", "1").strip() in ("0", ""):
         _STATE.update(width=128, reason="NUMBA_ENABLE_AVX=0")
@@ -68,11 +71,10 @@ def configure() -> str:
         _STATE.update(width=256, reason="numba's code generator was built before manipctl was imported")
         return status()
     feats = host.flatten() + "," + _FLAG
-    if cfg is None:
-        os.environ["NUMBA_CPU_FEATURES"] = feats
-    else:
+    if cfg is not None:
         cfg.CPU_FEATURES = feats
-        os.environ["NUMBA_CPU_FEATURES"] = feats
+    os.environ["NUMBA_CPU_FEATURES"] = feats
+    os.environ[_MARK] = feats  # child processes can tell manipctl's setting from the user's
     _STATE.update(width=512, reason="AVX-512F: LLVM tuned for 512-bit vectors (-prefer-256-bit)")
     return status()
 
