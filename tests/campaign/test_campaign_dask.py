@@ -124,8 +124,14 @@ def test_sigint_then_resume_gives_the_identical_table(cluster, tmp_path, serial_
             if count["chunks"] == 2:
                 os.kill(os.getpid(), signal.SIGINT)
 
-    with pytest.raises(KeyboardInterrupt):
-        run_campaign(c, tmp_path / "out", scheduler=cluster.address, progress=interrupt)
+    # Python's own SIGINT handler for this test: a process started in the background by a shell without job
+    # control (`make test &`) inherits SIGINT ignored, and Python keeps it ignored
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_campaign(c, tmp_path / "out", scheduler=cluster.address, progress=interrupt)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     m = read_manifest(tmp_path / "out")
     done = [e["id"] for e in m["chunks"] if e["state"] == "done"]
     assert m["runs"][-1]["status"] == "interrupted" and m["status"] == "incomplete"
@@ -151,7 +157,10 @@ def test_cli_sigint_exit_130_and_resume(cluster, tmp_path, serial_reference):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "manipctl.studies.campaign_cli", "campaign", str(path), "--out", str(out),
            "--scheduler", cluster.address, "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the command gets the default SIGINT disposition (Python then installs its handler), whatever this
+    # process inherited (SIGINT is ignored in processes started in the background without job control)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + WAIT_S
         while True:
