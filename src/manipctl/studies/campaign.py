@@ -413,6 +413,11 @@ def _count(table, column: str, value: str) -> int:
     return int(pc.sum(pc.equal(table[column], value)).as_py() or 0)
 
 
+def _warm_worker() -> None:
+    """Import the simulator (a task sent to every worker at the start of a run; results are not affected)."""
+    import manipctl.simulation.batch  # noqa: F401
+
+
 def _run_chunk(ctx: ChunkContext, chunk: Chunk) -> ChunkOutput:
     """The task a worker runs for one chunk."""
     import pyarrow.compute as pc
@@ -889,6 +894,14 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
         return client.submit(_run_chunk, ctx, chunk, key=f"campaign-chunk-{chunk.id:05d}-{token}-{e['attempts']}",
                              pure=False)
 
+    # every worker imports the simulator and loads its compiled kernels now, while one of them builds the
+    # design that every chunk waits for (otherwise the others would do it after, on their first chunk)
+    try:
+        addresses = list(client.scheduler_info().get("workers", {}))
+    except Exception:  # noqa: BLE001 - warming up is an optimisation only
+        addresses = []
+    warm = [client.submit(_warm_worker, workers=[a], allow_other_workers=False, pure=False,
+                          key=f"campaign-warm-{token}-{i}") for i, a in enumerate(addresses)]
     summaries = {e.name: client.submit(_context_summary, context_future(e), pure=False,
                                        key=f"campaign-summary-{e.name}-{token}") for e in need}
     live: dict[str, tuple[Any, int]] = {}
@@ -936,7 +949,7 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
         _collect_summaries(summaries, manifest, wait=True)
     finally:
         rest = [f for f, _ in live.values()] + list(summaries.values()) + list(ctx_futs.values()) \
-            + list(dec_futs.values())
+            + list(dec_futs.values()) + warm
         if rest:
             with contextlib.suppress(Exception):  # cancelling is best effort (the scheduler may be gone)
                 client.cancel(rest, force=True)
