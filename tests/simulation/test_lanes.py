@@ -179,3 +179,28 @@ def test_lane_sine_is_within_a_few_ulp_of_libm(puma3):
     assert np.max(np.abs(s - np.sin(xs))) <= 4 * 2.0 ** -52
     assert np.max(np.abs(c - np.cos(xs))) <= 4 * 2.0 ** -52
     assert sincos(0.0) == (0.0, 1.0)
+
+
+@pytest.mark.parametrize("robot", ["planar2", "puma560"])
+def test_lanes_equal_the_per_scenario_path_for_other_joint_counts(robot):
+    """N = 2 and N = 6: the gain sums take up to three joints' error rows per pass (one partial pass for
+    N = 2, two full ones for N = 6), the other lane statements one row per joint."""
+    from manipctl.design import design_for_robot
+
+    b = design_for_robot(robot, DesignOptions(controller="local", bounds="ratio", error_scaling=100.0,
+                                              boundary_layer="sampled"), samples=1500, polish=False)
+    n = b.model.n
+    rng = np.random.default_rng(3)
+    lo, hi = b.model.robot.payload.mass_range
+    scs = [Scenario(payload=float(rng.uniform(lo, hi)), duration=0.3,
+                    parameter_scale=ParameterScale(link_mass=tuple(rng.uniform(0.9, 1.1, n))))
+           for _ in range(LANES + 3)]
+    scs[1] = scs[1].with_(noise_q=1e-4, seed=4)
+    scs[2] = scs[2].with_(voltage_limit=5.0)
+    traj = b.design.trajectory
+    lanes = simulate_batch(b.model, b.design, scs, traj, lanes=True)
+    ref = simulate_batch(b.model, b.design, scs, traj, lanes=False)
+    for a, r in zip(lanes, ref):
+        _assert_close(a, r)
+    assert any(max(r["time_outside"]) > 0.0 for r in lanes)  # the robust term acts outside its layer
+    assert max(lanes[2]["frac_saturated"]) > 0.0
