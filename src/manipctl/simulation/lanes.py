@@ -24,8 +24,9 @@ take three joints' error rows per pass; statements whose result cannot change in
 saturation count; no delay; the LINEAR law: no layer flags), and the sample count and final errors are
 written once, when a lane retires. Each of these keeps the single run's arithmetic, bit for bit
 (tests/simulation/test_lanes.py). Measured on puma3 (1,024 scenarios, one thread, 512-bit vectors):
-0.65 s before these changes, 0.38 s after; per lane and control sample ~205 cycles, of which ~130 are
-the four accelerations of RK4 and the sensor.
+0.65 s before these changes, 0.38 s after; per lane and control sample ~205 cycles (cycle counter), of
+which ~130 are RK4 with its four accelerations (the first is the sensor's), ~35 the robust control law,
+~18 the metric accumulator.
 
 Per sample
 ----------
