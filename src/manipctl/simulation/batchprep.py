@@ -45,7 +45,7 @@ from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.errors import ConfigError
 from manipctl.results.metrics import finalize, metrics_to_dicts
 from manipctl.simulation.controllers import ControllerArrays
-from manipctl.simulation.engine import DesignLike, _divergence_text, _settings_arrays, prepare_run
+from manipctl.simulation.engine import DesignLike, _divergence_text, _settings_arrays, prepare_run, run_inputs
 from manipctl.simulation.plant import motor_table
 from manipctl.simulation.scenario import (
     ResolvedSettings,
@@ -55,7 +55,7 @@ from manipctl.simulation.scenario import (
     scale_plant_arrays,
     stack_parameter_scales,
 )
-from manipctl.trajectory import Trajectory, sample_grid
+from manipctl.trajectory import Trajectory
 
 __all__ = ["BatchArrays", "batch_rows", "prepare_batch"]
 
@@ -185,8 +185,7 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
     _check_one_grid(scs, settings)
     # -- shared: the first scenario through prepare_run (trajectory, controller arrays, kernels: its checks)
     r0 = scs[0].resolve(robot, dcp, dco)
-    ca = design.controller_arrays(r0.sample_times, r0.coordinator_times, trajectory)
-    xd = np.ascontiguousarray(sample_grid(trajectory, r0.ratio * r0.scenario.step, r0.n_samples), dtype=np.float64)
+    xd, ca = run_inputs(design, trajectory, r0, n)
     prep0 = prepare_run(model, design, scs[0], trajectory, controller_arrays=ca, resolved=r0, dynamics=dynamics,
                         xd=xd)
     kern = prep0.kernels
@@ -332,8 +331,7 @@ def _prepare_per_scenario(model: IntegratedModel, design: DesignLike, scs: tuple
     resolved = [sc.resolve(robot, dcp, dco) for sc in scs]
     _check_one_grid(scs, resolved)
     r0 = resolved[0]
-    ca = design.controller_arrays(r0.sample_times, r0.coordinator_times, trajectory)
-    xd = np.ascontiguousarray(sample_grid(trajectory, r0.ratio * r0.scenario.step, r0.n_samples), dtype=np.float64)
+    xd, ca = run_inputs(design, trajectory, r0, model.n)
     pa, ra, dyn = [], [], []
     kerns = {}
     for sc, rs in zip(scs, resolved):  # keep only the small per-scenario arrays (xd and ca are shared)

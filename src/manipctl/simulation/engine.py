@@ -526,6 +526,32 @@ def _ca_check(ca: ControllerArrays, n: int, n_s: int, n_c: int) -> None:
                           "coordinator samples")
 
 
+def run_inputs(design: DesignLike, trajectory: Trajectory, resolved: ResolvedScenario,
+               n: int) -> tuple[np.ndarray, ControllerArrays]:
+    """The run-invariant inputs of a run: ``xd`` (n_samples, 4, N) on its control samples and the design's
+    controller arrays (checked against N joints and the grid), memoised per (frozen design, trajectory,
+    grid) (:mod:`manipctl.simulation.runcache`): fresh copies either way. Single runs and batches share them.
+
+    Raises
+    ------
+    ConfigError
+        If the design's arrays do not fit the robot or the grid.
+    """
+    from manipctl.simulation import runcache
+
+    rs = resolved
+    key = runcache.run_key(design, trajectory, rs.n_samples, rs.ratio, rs.scenario.step, rs.cratio)
+    hit = None if key is None else runcache.lookup(design, key)
+    if hit is not None:
+        return hit
+    xd = np.ascontiguousarray(sample_grid(trajectory, rs.ratio * rs.scenario.step, rs.n_samples), dtype=np.float64)
+    ca = design.controller_arrays(rs.sample_times, rs.coordinator_times, trajectory)
+    _ca_check(ca, n, rs.n_samples, rs.n_coord)
+    if key is not None:
+        runcache.store(design, key, xd, ca)
+    return xd, ca
+
+
 def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
                 trajectory: Trajectory | None = None, controller_arrays: ControllerArrays | None = None,
                 resolved: ResolvedScenario | None = None, dynamics: str = "auto",
@@ -554,24 +580,15 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     n = model.n
     plant_model = model if scenario.parameter_scale is None else build_model(rs.plant_robot, model.gravity_form)
     h = scenario.step
-    tc = rs.ratio * h
     from manipctl.simulation import runcache
 
-    key = None
     if xd is None and controller_arrays is None:
-        # the run-invariant inputs, memoised per (frozen design, trajectory, grid): fresh copies either way
-        key = runcache.run_key(design, traj, rs.n_samples, rs.ratio, h, rs.cratio)
-        hit = None if key is None else runcache.lookup(design, key)
-        if hit is not None:
-            xd, controller_arrays = hit
-    if xd is None:
-        xd = np.ascontiguousarray(sample_grid(traj, tc, rs.n_samples), dtype=np.float64)
-    if controller_arrays is None:
-        controller_arrays = design.controller_arrays(rs.sample_times, rs.coordinator_times, traj)
-        _ca_check(controller_arrays, n, rs.n_samples, rs.n_coord)
-        if key is not None:
-            runcache.store(design, key, xd, controller_arrays)
+        xd, controller_arrays = run_inputs(design, traj, rs, n)
     else:
+        if xd is None:
+            xd = np.ascontiguousarray(sample_grid(traj, rs.ratio * h, rs.n_samples), dtype=np.float64)
+        if controller_arrays is None:
+            controller_arrays = design.controller_arrays(rs.sample_times, rs.coordinator_times, traj)
         _ca_check(controller_arrays, n, rs.n_samples, rs.n_coord)
     p1 = runcache.rigid_params(rs.plant_robot, scenario.payload)  # frozen; memoised per (robot, payload)
     p2 = runcache.rigid_params(rs.plant_robot, rs.new_mass) if rs.change_tick >= 0 else p1

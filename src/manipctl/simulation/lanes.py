@@ -114,6 +114,16 @@ def _row(typingctx, arr, r):
 
 
 @njit(**_JIT_INLINE)
+def _flagged(F):
+    """Whether any of the :data:`LANES` flags in F is set (non-zero): the vector-form tests' cheap check
+    before the per-lane details."""
+    tot = 0.0
+    for l in range(LANES):
+        tot += F[l]
+    return tot != 0.0
+
+
+@njit(**_JIT_INLINE)
 def _mechanical_rates(nl, n, XS, QDD, K):
     """The q and qd rows of the right-hand side of every lane: ``(qd, qdd)`` from ``XS`` and ``QDD``."""
     for i in range(n):
@@ -560,10 +570,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
             accel(pP, pmot, data_ptr(X), pQDD, pBAD)
             _mechanical_rates(nl, n, X, QDD, K1)
             k1_ready = True
-            tot = 0.0
-            for l in range(LANES):
-                tot += BAD[l]
-            if tot != 0.0:  # the acceleration sensor's H must be positive definite
+            if _flagged(BAD):  # the acceleration sensor's H must be positive definite
                 for l in range(LANES):
                     if live[l] and BAD[l] != 0.0:
                         s = sidx[l]
@@ -595,10 +602,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                     TR[l] += 0.0 if abs(e_[l]) <= DERR[l] else 1.0
                 for l in range(nl):
                     TR[l] += 0.0 if abs(v_[l]) < np.inf else 1.0
-            tot = 0.0
-            for l in range(LANES):
-                tot += TR[l]
-            if tot != 0.0:
+            if _flagged(TR):
                 for l in range(LANES):
                     if not live[l] or TR[l] == 0.0:
                         continue
@@ -646,10 +650,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                 ok = ((abs(a) < np.inf) & (abs(b) < np.inf) & (abs(c) < np.inf) & (abs(b) <= DVEL[l])
                       & (abs(c) <= DCUR[l]))
                 TR[l] += 0.0 if ok else 1.0
-        tot = 0.0
-        for l in range(LANES):
-            tot += TR[l]
-        if tot != 0.0:
+        if _flagged(TR):
             for l in range(LANES):
                 if not live[l] or TR[l] == 0.0:
                     continue
