@@ -30,11 +30,13 @@ Two bounding modes (spec Q5):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import importlib
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from scipy.optimize import minimize
 
+from manipctl import serialization as ser
 from manipctl.decomposition.region import OperatingRegion
 from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.dynamics.modelb import coefficients_batch
@@ -44,6 +46,8 @@ __all__ = ["Interval", "Decomposition", "SubsystemConstants", "decompose", "coef
            "BOUNDS_MODES"]
 
 BOUNDS_MODES = ("element", "ratio")
+#: ``format`` tag of :meth:`Decomposition.to_data`.
+DECOMPOSITION_FORMAT = "manipctl.Decomposition/1"
 
 
 def _ro(a) -> np.ndarray:
@@ -81,7 +85,17 @@ class Interval:
         return (values >= self.lo) & (values <= self.hi)
 
     def to_dict(self) -> dict:
+        """Summary for reports: ``min`` / ``max`` as nested lists (see :meth:`to_data` for the lossless form)."""
         return {"min": self.lo.tolist(), "max": self.hi.tolist()}
+
+    def to_data(self) -> dict:
+        """Lossless JSON data (:mod:`manipctl.serialization`): ``lo`` and ``hi``."""
+        return {"lo": ser.encode(self.lo), "hi": ser.encode(self.hi)}
+
+    @classmethod
+    def from_data(cls, data: dict) -> "Interval":
+        """Rebuild from :meth:`to_data`."""
+        return cls(ser.decode(data["lo"]), ser.decode(data["hi"]))
 
 
 @dataclass(frozen=True)
@@ -126,6 +140,15 @@ class SubsystemConstants:
     @property
     def n(self) -> int:
         return self.b_nominal.size
+
+    def to_data(self) -> dict:
+        """Lossless JSON data (:mod:`manipctl.serialization`): ``mode`` and every array."""
+        return {f.name: ser.encode(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_data(cls, data: dict) -> "SubsystemConstants":
+        """Rebuild from :meth:`to_data`."""
+        return cls(**{f.name: ser.decode(data[f.name]) for f in fields(cls)})
 
     @property
     def A_nominal(self) -> np.ndarray:
@@ -191,6 +214,11 @@ class Decomposition:
     samples_A3: np.ndarray | None = field(default=None, compare=False, repr=False)
     samples_B: np.ndarray | None = field(default=None, compare=False, repr=False)
     samples_gamma: np.ndarray | None = field(default=None, compare=False, repr=False)
+    # how the intervals were obtained: "sampled" (an estimate, decompose) or "interval" (a proof,
+    # manipctl.decomposition.interval.decompose_interval, with its Enclosure kept for certificates)
+    bounds_method: str = "sampled"
+    rigorous: bool = False
+    enclosure: object | None = field(default=None, compare=False, repr=False)
 
     def constants(self, mode: str = "element") -> SubsystemConstants:
         """The normalised constants of spec §3.4 for bounding ``mode`` ('element' or 'ratio')."""
@@ -214,8 +242,88 @@ class Decomposition:
         return SubsystemConstants(mode=mode, a_nominal=a_nom, b_nominal=bbar, delta_bar=delta_bar, w=w, h=h,
                                   g=g, beta=beta, gamma=gamma)
 
+    # -- lossless form --------------------------------------------------------------------------
+    def to_data(self) -> dict:
+        """Lossless JSON data of every field (:mod:`manipctl.serialization`), the raw samples included.
+
+        ``{"format": DECOMPOSITION_FORMAT, "fields": {name: data}, "types": {name: kind}}`` with kind
+        ``interval`` (:meth:`Interval.to_data`), ``region`` (the box arrays, payload and origin),
+        ``tuple``, ``value`` (numbers, strings, arrays, None) or ``object:<module>:<class>`` (a value
+        with ``to_dict`` / ``from_dict``, e.g. an enclosure). The samples ``samples_*`` (arrays of
+        thousands of rows) are stored as base64 bytes; :meth:`from_data` rebuilds an equal
+        decomposition whose arrays are the same bits, so every design rebuilds from it (the centralized
+        one reads the samples).
+        """
+        data, types = {}, {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, Interval):
+                data[f.name], types[f.name] = v.to_data(), "interval"
+            elif isinstance(v, OperatingRegion):
+                data[f.name], types[f.name] = {"q": ser.encode(v.q), "qd": ser.encode(v.qd), "qdd": ser.encode(v.qdd),
+                                               "payload": ser.encode(list(v.payload)), "origin": v.origin}, "region"
+            elif isinstance(v, tuple):
+                data[f.name], types[f.name] = ser.encode(v), "tuple"
+            elif v is None or isinstance(v, (str, bool, int, float, np.generic, np.ndarray)):
+                data[f.name], types[f.name] = ser.encode(v), "value"
+            elif hasattr(v, "to_dict") and hasattr(type(v), "from_dict"):
+                cls = type(v)
+                data[f.name], types[f.name] = ser.encode(v.to_dict()), f"object:{cls.__module__}:{cls.__qualname__}"
+            else:
+                raise TypeError(f"Decomposition.to_data: field {f.name!r} holds a {type(v).__name__}")
+        return {"format": DECOMPOSITION_FORMAT, "fields": data, "types": types}
+
+    @classmethod
+    def from_data(cls, data: dict) -> "Decomposition":
+        """Rebuild a decomposition from :meth:`to_data` (e.g. read from ``decomposition.json``).
+
+        Raises
+        ------
+        ConfigError
+            If ``data`` is not decomposition data of this format.
+        """
+        if not isinstance(data, dict) or data.get("format") != DECOMPOSITION_FORMAT:
+            got = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise ConfigError(f"decomposition data: format must be {DECOMPOSITION_FORMAT!r} (got {got!r})")
+        known = {f.name for f in fields(cls)}
+        kw = {}
+        try:
+            for name, kind in data["types"].items():
+                if name not in known:
+                    raise ConfigError(f"decomposition data: unknown field {name!r}")
+                v = data["fields"][name]
+                if kind == "interval":
+                    kw[name] = Interval.from_data(v)
+                elif kind == "region":
+                    kw[name] = OperatingRegion(q=ser.decode(v["q"]), qd=ser.decode(v["qd"]), qdd=ser.decode(v["qdd"]),
+                                               payload=tuple(ser.decode(v["payload"])), origin=v["origin"])
+                elif kind == "tuple":
+                    kw[name] = tuple(ser.decode(v))
+                elif kind == "value":
+                    val = ser.decode(v)
+                    if isinstance(val, np.ndarray):
+                        val.setflags(write=False)
+                    kw[name] = val
+                elif kind.startswith("object:manipctl."):
+                    _, module, qualname = kind.split(":")
+                    kw[name] = getattr(importlib.import_module(module), qualname).from_dict(ser.decode(v))
+                else:
+                    raise ConfigError(f"decomposition data: field {name!r} has an unknown kind {kind!r}")
+            return cls(**kw)
+        except KeyError as exc:
+            raise ConfigError(f"decomposition data: missing field {exc.args[0]!r}") from None
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            raise ConfigError(f"decomposition data: invalid content ({type(exc).__name__}: {exc})") from None
+
+    def content_hash(self) -> str:
+        """SHA-256 (hex) of the canonical JSON of :meth:`to_data`, computed once per (frozen) object."""
+        return ser.cached_content_hash(self)
+
     def to_dict(self) -> dict:
-        """JSON-serialisable summary (bounds tables, both modes' constants)."""
+        """JSON-serialisable summary (bounds tables, both modes' constants); see :meth:`to_data` for the
+        lossless form."""
         out = {
             "robot": self.robot_name, "n": self.n, "region": self.region.describe(),
             "gravity_form": self.gravity_form, "n_samples": self.n_samples, "inflation": self.inflation,
@@ -226,6 +334,8 @@ class Decomposition:
             "ratio_gamma": self.ratio_gamma.to_dict(), "h_ratio": self.h_ratio.to_dict(),
             "matching_residual": self.matching_residual, "model_a_unmatched": self.model_a_unmatched,
             "notes": list(self.notes),
+            "bounds_method": self.bounds_method, "rigorous": self.rigorous,
+            "bounds_label": "proven" if self.rigorous else "estimate",
         }
         for mode in BOUNDS_MODES:
             c = self.constants(mode)

@@ -9,7 +9,12 @@ import numpy as np
 from manipctl.description.robot import Robot
 from manipctl.errors import ConfigError
 
-__all__ = ["OperatingRegion", "region_from_trajectory", "region_from_limits"]
+__all__ = ["EXACT_CORNER_JOINTS", "SAMPLED_CORNERS", "OperatingRegion", "region_from_trajectory",
+           "region_from_limits", "region_for_certificate", "CERTIFICATE_MARGINS"]
+
+#: Up to this many joints every corner of the angle box is enumerated; beyond, SAMPLED_CORNERS are drawn.
+EXACT_CORNER_JOINTS = 8
+SAMPLED_CORNERS = 256
 
 
 def _box(lo, hi, name: str) -> np.ndarray:
@@ -70,11 +75,19 @@ class OperatingRegion:
         return lo + (hi - lo) * rng.random((count, lo.size))
 
     def corners(self, rng: np.random.Generator) -> np.ndarray:
-        """All 2^N corners of the angle box at both payload ends, with qd, qdd at random box vertices."""
+        """Corners of the angle box at both payload ends, with qd, qdd at random box vertices.
+
+        All 2^N corners for N <= :data:`EXACT_CORNER_JOINTS` (8); beyond, :data:`SAMPLED_CORNERS` (256)
+        corners drawn at random from ``rng`` (2^N would be exponential in the joints: 2^50 for a 50-joint
+        file never finishes). The random points of the decomposition cover the box either way.
+        """
         n = self.n
+        if n <= EXACT_CORNER_JOINTS:
+            selections = [np.array([(bits >> k) & 1 for k in range(n)]) for bits in range(2**n)]
+        else:
+            selections = list(rng.integers(0, 2, (SAMPLED_CORNERS, n)))
         rows = []
-        for bits in range(2**n):
-            sel = np.array([(bits >> k) & 1 for k in range(n)])
+        for sel in selections:
             q = self.q[np.arange(n), sel]
             for m in self.payload:
                 vd = self.qd[np.arange(n), rng.integers(0, 2, n)]
@@ -99,19 +112,49 @@ def region_from_trajectory(robot: Robot, trajectory, *, margin_q: float = 0.1, v
     if margin_q < 0 or velocity_factor < 1 or acceleration_factor < 1:
         raise ConfigError("region: need margin_q >= 0 and velocity/acceleration factors >= 1 "
                           f"(got {margin_q}, {velocity_factor}, {acceleration_factor})")
+    s, qlo, qhi = _envelope(robot, trajectory, margin_q, n_eval)
+    vmax = np.maximum(velocity_factor * np.abs(s.qd).max(axis=0), min_velocity)
+    amax = np.maximum(acceleration_factor * np.abs(s.qdd).max(axis=0), min_acceleration)
+    return _symmetric_region(robot, qlo, qhi, vmax, amax, payload_range,
+                             f"trajectory envelope +-{margin_q} rad, {velocity_factor}x peak qd, "
+                             f"{acceleration_factor}x peak qdd")
+
+
+def _envelope(robot: Robot, trajectory, margin_q: float, n_eval: int):
+    """The desired motion sampled at ``n_eval`` points and its angle range +- ``margin_q`` (clipped to the
+    joint limits): (sample, q_lo, q_hi)."""
     if trajectory.n != robot.n:
         raise ConfigError(f"region: trajectory has {trajectory.n} joints, robot {robot.name!r} has {robot.n}")
     s = trajectory.evaluate(np.linspace(0.0, trajectory.duration, n_eval))
     lim = robot.q_limits()
-    qlo = np.maximum(s.q.min(axis=0) - margin_q, lim[:, 0])
-    qhi = np.minimum(s.q.max(axis=0) + margin_q, lim[:, 1])
-    vmax = np.maximum(velocity_factor * np.abs(s.qd).max(axis=0), min_velocity)
-    amax = np.maximum(acceleration_factor * np.abs(s.qdd).max(axis=0), min_acceleration)
+    return s, np.maximum(s.q.min(axis=0) - margin_q, lim[:, 0]), np.minimum(s.q.max(axis=0) + margin_q, lim[:, 1])
+
+
+def _symmetric_region(robot: Robot, qlo, qhi, vmax, amax, payload_range, origin: str) -> OperatingRegion:
     pr = robot.payload.mass_range if payload_range is None else payload_range
     return OperatingRegion(q=np.stack([qlo, qhi], 1), qd=np.stack([-vmax, vmax], 1),
-                           qdd=np.stack([-amax, amax], 1), payload=tuple(pr),
-                           origin=f"trajectory envelope +-{margin_q} rad, {velocity_factor}x peak qd, "
-                                  f"{acceleration_factor}x peak qdd")
+                           qdd=np.stack([-amax, amax], 1), payload=tuple(pr), origin=origin)
+
+
+#: Default error margins (q rad, qd rad/s, qdd rad/s^2) of :func:`region_for_certificate`: the region a
+#: certificate is computed on must contain the desired motion plus every error the certificate allows;
+#: the acceleration margin covers the start-up transient of a drive without gravity feed-forward.
+CERTIFICATE_MARGINS = (0.1, 0.5, 10.0)
+
+
+def region_for_certificate(robot: Robot, trajectory, *, margins: tuple[float, float, float] = CERTIFICATE_MARGINS,
+                           payload_range: tuple[float, float] | None = None, n_eval: int = 2001) -> OperatingRegion:
+    """The desired motion's envelope plus additive error margins: q in [min q_d - m_q, max q_d + m_q]
+    (clipped to the joint limits), |qd| <= max |qd_d| + m_qd, |qdd| <= max |qdd_d| + m_qdd.
+
+    A certificate holds only if its certified errors stay inside these margins (the region check)."""
+    mq, mv, ma = (float(v) for v in margins)
+    if not all(np.isfinite(v) and v > 0 for v in (mq, mv, ma)):
+        raise ConfigError(f"region margins: need three finite values > 0 (got {margins})")
+    s, qlo, qhi = _envelope(robot, trajectory, mq, n_eval)
+    return _symmetric_region(robot, qlo, qhi, np.abs(s.qd).max(axis=0) + mv, np.abs(s.qdd).max(axis=0) + ma,
+                             payload_range,
+                             f"trajectory envelope + error margins {mq:g} rad, {mv:g} rad/s, {ma:g} rad/s^2")
 
 
 def region_from_limits(robot: Robot, *, qdd_max: float | np.ndarray = 5.0,

@@ -1,0 +1,400 @@
+"""Certification of a design on a robot: bounds, certificate, self-consistency and envelopes.
+
+``certify(robot, options)`` runs robot -> model -> region -> enclosure / decomposition -> design ->
+certificate and returns a :class:`CertifyReport`, the one answer the ``manipctl certify`` command
+prints and saves. Two certificates:
+
+* ``lmi`` (default): a common quadratic Lyapunov function found by semidefinite programming,
+  block-diagonal (one block per joint: a decentralized vector Lyapunov function) and, as a separate
+  weaker result, full; it covers the digital controller at its control period
+  (:mod:`manipctl.design.lmi`, docs/certificates.md);
+* ``thesis``: the design's own scalar test (test matrix W_L / W_G / W_H2 and its radius eta,
+  :mod:`manipctl.design.certificate`), continuous-time, unchanged.
+
+Two bounds methods: ``interval`` (proven enclosures, :mod:`manipctl.decomposition.interval`) and
+``sampled`` (extremes of samples, inflated: an estimate). Only ``interval`` makes
+``bounds_rigorous`` true.
+
+A certificate holds only if the certified ball around the desired trajectory lies inside the region
+the bounds were computed on (``region_contains_ball``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from manipctl.errors import ConfigError
+
+__all__ = ["CERTIFICATES", "BOUNDS_METHODS", "CERTIFIABLE", "CertifyReport", "certify", "certify_design",
+           "payload_envelope",
+           "gear_envelope", "ball_inside_region", "scale_gears"]
+
+CERTIFICATES = ("lmi", "thesis")
+BOUNDS_METHODS = ("interval", "sampled")
+CERTIFIABLE = ("linear", "local", "global", "hier2")
+
+
+def _jsonable(v):
+    from manipctl.design.types import _jsonable as j
+
+    return j(v)
+
+
+@dataclass(frozen=True)
+class CertifyReport:
+    """The answer of :func:`certify` (frozen; ``holds`` may be False: that is a result).
+
+    ``eta``, ``eta_velocity``, ``eta_acceleration`` bound every joint's position (rad), velocity (rad/s)
+    and acceleration (rad/s^2) tracking error after the reaching time; ``u_bound`` (V) bounds every
+    joint's voltage inside the certified set. ``detail`` holds the certificate's own data (P blocks,
+    multipliers, ...), ``full`` the full-P result of the LMI certificate (None for ``thesis``).
+    """
+
+    robot: str
+    controller: str
+    certificate: str
+    bounds_method: str
+    bounds_rigorous: bool
+    holds: bool
+    decay_rate: float | None
+    eta: np.ndarray | None
+    eta_velocity: np.ndarray | None
+    eta_acceleration: np.ndarray | None
+    u_bound: np.ndarray | None
+    region_contains_ball: bool
+    control_period: float
+    payload_range: tuple[float, float]
+    solver: str
+    time_s: float
+    failure: str = ""
+    reach_time_s: float | None = None
+    detail: dict = field(default_factory=dict, compare=False, repr=False)
+    full: dict | None = field(default=None, compare=False, repr=False)
+    envelope: dict | None = field(default=None, compare=False)
+    design: object = field(default=None, compare=False, repr=False)
+    decomposition: object = field(default=None, compare=False, repr=False)
+    enclosure: object = field(default=None, compare=False, repr=False)
+    notes: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict:
+        """The ``--json`` answer (the keys of the command's documentation, plus detail)."""
+        return _jsonable({
+            "robot": self.robot, "controller": self.controller, "certificate": self.certificate,
+            "bounds_method": self.bounds_method, "bounds_rigorous": self.bounds_rigorous,
+            "bounds_label": "proven" if self.bounds_rigorous else "estimate",
+            "holds": self.holds, "decay_rate": self.decay_rate, "eta": self.eta,
+            "eta_velocity": self.eta_velocity, "eta_acceleration": self.eta_acceleration,
+            "u_bound": self.u_bound, "region_contains_ball": self.region_contains_ball,
+            "control_period": self.control_period, "payload_range": list(self.payload_range),
+            "solver": self.solver, "time_s": self.time_s, "failure": self.failure,
+            "reach_time_s": self.reach_time_s, "envelope": self.envelope, "full_p": self.full,
+            "notes": list(self.notes),
+        })
+
+
+# -------------------------------------------------------------------------------------------------
+def ball_inside_region(region, trajectory, eta_q, eta_qd, eta_qdd, *, n_eval: int = 2001) -> tuple[bool, str]:
+    """Whether ``x_d(t) +- eta`` lies inside ``region`` for every t of the move and its hold.
+
+    Returns (inside, the first component that leaves the region, described; "" when inside).
+    """
+    from manipctl.design.common import sup_times
+
+    s = trajectory.evaluate(sup_times(trajectory, n_eval))
+    for name, vals, box, eta in (("q", s.q, region.q, eta_q), ("qd", s.qd, region.qd, eta_qd),
+                                 ("qdd", s.qdd, region.qdd, eta_qdd)):
+        eta = np.broadcast_to(np.asarray(eta, float), (region.n,))
+        lo_need = vals.min(axis=0) - eta
+        hi_need = vals.max(axis=0) + eta
+        for i in range(region.n):
+            if not (np.isfinite(eta[i]) and lo_need[i] >= box[i, 0] and hi_need[i] <= box[i, 1]):
+                return False, (f"{name}_{i + 1}: desired range +- eta = [{lo_need[i]:.4g}, {hi_need[i]:.4g}] "
+                               f"leaves the region [{box[i, 0]:.4g}, {box[i, 1]:.4g}]")
+    return True, ""
+
+
+def scale_gears(robot, scale: float):
+    """The robot with every gear ratio multiplied by ``scale`` (> 0)."""
+    if not (math.isfinite(scale) and scale > 0):
+        raise ConfigError(f"gear scale: must be finite and > 0 (got {scale})")
+    joints = tuple(replace(j, motor=replace(j.motor, gear_ratio=j.motor.gear_ratio * scale)) for j in robot.joints)
+    return replace(robot, joints=joints, name=robot.name if scale == 1.0 else f"{robot.name}@gear x{scale:.4g}")
+
+
+def _region(robot, trajectory, payload_range, region_kind: str):
+    from manipctl.decomposition import region_from_limits, region_from_trajectory
+
+    if region_kind == "trajectory":
+        return region_from_trajectory(robot, trajectory, payload_range=payload_range)
+    if region_kind == "limits":
+        return region_from_limits(robot, payload_range=payload_range)
+    raise ConfigError(f"region: must be 'trajectory' or 'limits' (got {region_kind!r})")
+
+
+def _bounds(model, region, trajectory, bounds_method: str, samples: int, seed: int):
+    """(decomposition, enclosure) for the bounds method."""
+    from manipctl.decomposition import decompose
+    from manipctl.decomposition.enclosure import sampled_enclosure
+
+    if bounds_method == "sampled":
+        dec = decompose(model, region, samples=samples, seed=seed, trajectory=trajectory)
+        return dec, sampled_enclosure(model, region, seed=seed)
+    if bounds_method == "interval":
+        from manipctl.decomposition.interval import decompose_interval
+
+        dec = decompose_interval(model, region)
+        enc = getattr(dec, "enclosure", None)
+        if enc is None:
+            from manipctl.decomposition.interval import enclose
+
+            enc = enclose(model, region)
+        return dec, enc
+    raise ConfigError(f"--bounds-method: must be one of {BOUNDS_METHODS} (got {bounds_method!r})")
+
+
+def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "interval",
+            payload_range: tuple[float, float] | None = None, control_period: float | None = None,
+            trajectory=None, region: str = "trajectory", samples: int = 20000, seed: int = 0,
+            structures: tuple[str, ...] = ("block", "full"), initial_error=None,
+            margins: tuple[float, float, float] | None = None) -> CertifyReport:
+    """Design ``options`` on ``robot`` and certify it (see the module docstring).
+
+    Parameters
+    ----------
+    robot : Robot, catalog name or path
+    options : DesignOptions or controller name
+        The design; its ``control_period_s`` is the period certified unless ``control_period`` is given
+        (``control_period`` then also becomes the design's period).
+    certificate : {'lmi', 'thesis'}
+    bounds_method : {'interval', 'sampled'}
+    payload_range : (lo, hi), optional
+        Default: the robot file's.
+    structures : tuple of {'block', 'full'}
+        LMI structures to solve; the first decides ``holds``.
+    initial_error : (3N,) array, optional
+        Initial tracking error for the reaching time (default: zero).
+    margins : (q, qd, qdd), optional
+        Error margins of the certificate's region around the desired motion (default
+        :data:`~manipctl.decomposition.region.CERTIFICATE_MARGINS`).
+
+    Returns
+    -------
+    CertifyReport
+    """
+    from manipctl.description import load_robot
+    from manipctl.design.api import default_trajectory, design
+    from manipctl.design.options import DesignOptions
+    from manipctl.decomposition.region import CERTIFICATE_MARGINS
+    from manipctl.dynamics.integrated import build_model
+
+    t0 = time.perf_counter()
+    margins = CERTIFICATE_MARGINS if margins is None else tuple(float(m) for m in margins)
+    if certificate not in CERTIFICATES:
+        raise ConfigError(f"--certificate: must be one of {CERTIFICATES} (got {certificate!r})")
+    if bounds_method not in BOUNDS_METHODS:
+        raise ConfigError(f"--bounds-method: must be one of {BOUNDS_METHODS} (got {bounds_method!r})")
+    robot = load_robot(robot)
+    if isinstance(options, str):
+        options = DesignOptions(controller=options)
+    if options.controller not in CERTIFIABLE:
+        raise ConfigError(f"--controller: certify supports {', '.join(CERTIFIABLE)} (got {options.controller!r})")
+    if control_period is not None:
+        if not (math.isfinite(control_period) and control_period > 0):
+            raise ConfigError(f"--control-period: must be a finite period > 0 s (got {control_period})")
+        options = options.with_changes(control_period_s=float(control_period))
+    traj = default_trajectory(robot.n) if trajectory is None else trajectory
+    pr = tuple(robot.payload.mass_range) if payload_range is None else tuple(float(v) for v in payload_range)
+    model = build_model(robot)
+    reg = _region(robot, traj, pr, region)
+    T = float(options.control_period_s)
+    if certificate == "thesis":
+        dec, enc = _bounds(model, reg, traj, bounds_method, samples, seed)
+        d = design(dec, options, traj)
+        rigorous = bool(getattr(enc, "rigorous", False)) and bounds_method == "interval"
+        rep = _thesis_report(robot, d, dec, reg, traj, bounds_method, rigorous, pr, T)
+    else:
+        # the gains come from the usual (sampled) decomposition; the certificate needs only an enclosure of
+        # the true model over a region that holds the desired motion plus the errors it certifies
+        from manipctl.decomposition import decompose
+        from manipctl.decomposition.region import region_for_certificate
+
+        dec = decompose(model, reg, samples=samples, seed=seed, trajectory=traj)
+        d = design(dec, options, traj)
+        creg = region_for_certificate(robot, traj, margins=margins, payload_range=pr)
+        rep = certify_design(model, d, creg, traj, bounds_method=bounds_method, structures=structures,
+                             initial_error=initial_error, seed=seed)
+        rep = replace(rep, decomposition=dec)
+    return replace(rep, time_s=time.perf_counter() - t0)
+
+
+def certify_design(model, design, region, trajectory, *, bounds_method: str = "interval", enclosure=None,
+                   structures: tuple[str, ...] = ("block",), initial_error=None, seed: int = 0,
+                   control_period: float | None = None) -> CertifyReport:
+    """The LMI certificate of an existing ``design`` over ``region`` (the study runner's entry).
+
+    The design's gains may come from any decomposition: the certificate needs only an enclosure of the
+    true model over ``region`` (computed here unless ``enclosure`` is given).
+    """
+    from manipctl.decomposition.enclosure import sampled_enclosure
+
+    t0 = time.perf_counter()
+    if enclosure is None:
+        if bounds_method == "interval":
+            from manipctl.decomposition.interval import enclose
+
+            enclosure = enclose(model, region)
+        elif bounds_method == "sampled":
+            enclosure = sampled_enclosure(model, region, seed=seed)
+        else:
+            raise ConfigError(f"bounds_method: must be one of {BOUNDS_METHODS} (got {bounds_method!r})")
+    rigorous = bool(enclosure.rigorous)
+    T = float(design.options.control_period_s if control_period is None else control_period)
+    rep = _lmi_report(model.robot, model, design, None, enclosure, region, trajectory, enclosure.method, rigorous,
+                      tuple(region.payload), T, structures, initial_error)
+    return replace(rep, time_s=time.perf_counter() - t0)
+
+
+def _thesis_report(robot, d, dec, reg, traj, bounds_method, rigorous, pr, T) -> CertifyReport:
+    c = d.certificate
+    n = robot.n
+    w = d.options.error_scaling or 1.0
+    eta = None if c.eta is None or not math.isfinite(c.eta) else float(c.eta)
+    notes = ["thesis test: continuous-time; the zero-order hold of the digital controller is not covered"]
+    if eta is not None:
+        eq, eqd, eqdd = np.full(n, eta), np.full(n, eta * w), np.full(n, eta * w * w)
+        inside, why = ball_inside_region(reg, traj, eq, eqd, eqdd)
+    else:
+        eq = eqd = eqdd = None
+        inside, why = False, "no radius (the test matrix is not positive definite)"
+    holds = bool(c.holds) and inside
+    failure = ""
+    if not c.holds:
+        failure = (f"{c.name}: lambda_min = {c.test_matrix_min_eig:.4g} <= 0"
+                   if c.test_matrix_min_eig is not None else "the thesis test does not hold")
+        if c.rho_system_ok is False:
+            failure += f"; the rho M-matrix test fails (spectral radius {c.spectral_radius:.4g})"
+    elif not inside:
+        failure = f"certified ball leaves the region: {why}"
+    return CertifyReport(
+        robot=robot.name, controller=d.controller, certificate="thesis", bounds_method=bounds_method,
+        bounds_rigorous=rigorous, holds=holds, decay_rate=None, eta=eq, eta_velocity=eqd, eta_acceleration=eqdd,
+        u_bound=None, region_contains_ball=inside, control_period=T, payload_range=pr, solver="none",
+        time_s=0.0, failure=failure, detail=c.to_dict(), design=d, decomposition=dec, notes=tuple(notes))
+
+
+def _lmi_report(robot, model, d, dec, enc, reg, traj, bounds_method, rigorous, pr, T, structures,
+                initial_error) -> CertifyReport:
+    from manipctl.design.lmi import certify_lmi
+
+    certs = {}
+    for st in structures:
+        certs[st] = certify_lmi(model, d, enc, structure=st, control_period=T, trajectory=traj,
+                                initial_error=initial_error)
+    main = certs[structures[0]]
+    full = certs.get("full") if structures[0] != "full" else None
+    inside = bool(main.region_contains_ball)
+    holds = bool(main.holds) and inside
+    failure = main.failure or ("" if inside else "certified ball leaves the region")
+    notes = [f"{structures[0]} P: {'holds' if main.holds else 'does not hold'}"]
+    if full is not None:
+        notes.append(f"full P (weaker: not decentralized): {'holds' if full.holds else 'does not hold'}")
+    if not rigorous:
+        notes.append("bounds are sampled estimates: the certificate is not a proof")
+    return CertifyReport(
+        robot=robot.name, controller=d.controller, certificate="lmi", bounds_method=bounds_method,
+        bounds_rigorous=rigorous and bool(main.bounds_rigorous), holds=holds, decay_rate=float(main.decay_rate),
+        eta=np.asarray(main.eta, float), eta_velocity=np.asarray(main.eta_velocity, float),
+        eta_acceleration=np.asarray(main.eta_acceleration, float), u_bound=np.asarray(main.u_bound, float),
+        region_contains_ball=inside, control_period=T, payload_range=pr, solver=str(main.solver), time_s=0.0,
+        failure=failure, reach_time_s=main.reach_time_s, detail=main.to_dict(),
+        full=None if full is None else full.to_dict(), design=d, decomposition=dec, enclosure=enc,
+        notes=tuple(notes))
+
+
+# -------------------------------------------------------------------------------------------------
+def _bisect(holds_at, good: float, bad: float, tol: float, max_iter: int = 12):
+    """Bisection between a value where the certificate holds and one where it does not."""
+    tried = []
+    for _ in range(max_iter):
+        if abs(bad - good) <= tol:
+            break
+        mid = 0.5 * (good + bad)
+        ok, rep = holds_at(mid)
+        tried.append((mid, ok, rep))
+        if ok:
+            good = mid
+        else:
+            bad = mid
+    return good, bad, tried
+
+
+def _row(value, rep) -> dict:
+    return {"value": float(value), "holds": bool(rep.holds),
+            "eta": None if rep.eta is None else np.asarray(rep.eta).tolist(),
+            "decay_rate": rep.decay_rate, "failure": rep.failure}
+
+
+def payload_envelope(robot, options, *, lo: float | None = None, hi: float | None = None, tol: float | None = None,
+                     **kw) -> dict:
+    """The largest payload range [lo, h] (h <= ``hi``) on which the certificate holds, by bisection on h.
+
+    Assumes the answer is monotone in h (a larger range contains a smaller one, so its bounds are wider).
+    Returns a dict with ``kind='payload'``, ``lo``, ``hi`` (the largest certified upper end, None if even
+    [lo, lo] fails), ``searched`` ([lo, hi]) and ``rows`` (every evaluation).
+    """
+    from manipctl.description import load_robot
+
+    robot = load_robot(robot)
+    r_lo, r_hi = robot.payload.mass_range
+    lo = float(r_lo if lo is None else lo)
+    hi = float(r_hi if hi is None else hi)
+    tol = max(0.01 * (hi - lo), 0.02) if tol is None else tol
+    rows = []
+
+    def holds_at(h):
+        rep = certify(robot, options, payload_range=(lo, h), **kw)
+        rows.append(_row(h, rep))
+        return rep.holds, rep
+
+    ok_hi, _ = holds_at(hi)
+    if ok_hi:
+        return {"kind": "payload", "lo": lo, "hi": hi, "searched": [lo, hi], "limited": False, "rows": rows}
+    ok_lo, _ = holds_at(lo)
+    if not ok_lo:
+        return {"kind": "payload", "lo": lo, "hi": None, "searched": [lo, hi], "limited": True, "rows": rows}
+    good, _, _ = _bisect(holds_at, lo, hi, tol)
+    return {"kind": "payload", "lo": lo, "hi": good, "searched": [lo, hi], "limited": True, "rows": rows}
+
+
+def gear_envelope(robot, options, *, lo: float = 0.25, hi: float = 4.0, tol: float = 0.02, **kw) -> dict:
+    """The smallest uniform gear scale s in [lo, hi] (all gear ratios times s) for which the certificate
+    holds, by bisection (assumes monotonicity: a larger reduction decouples the joints).
+
+    Returns a dict with ``kind='gear'``, ``scale`` (None if even ``hi`` fails), ``searched`` and ``rows``.
+    """
+    from manipctl.description import load_robot
+
+    robot = load_robot(robot)
+    rows = []
+
+    def holds_at(s):
+        rep = certify(scale_gears(robot, s), options, **kw)
+        rows.append(_row(s, rep))
+        return rep.holds, rep
+
+    ok1, _ = holds_at(1.0)
+    if ok1:
+        ok_lo, _ = holds_at(lo)
+        if ok_lo:
+            return {"kind": "gear", "scale": lo, "searched": [lo, hi], "limited": False, "rows": rows}
+        good, _, _ = _bisect(holds_at, 1.0, lo, tol)
+    else:
+        ok_hi, _ = holds_at(hi)
+        if not ok_hi:
+            return {"kind": "gear", "scale": None, "searched": [lo, hi], "limited": True, "rows": rows}
+        good, _, _ = _bisect(holds_at, hi, 1.0, tol)
+    return {"kind": "gear", "scale": good, "searched": [lo, hi], "limited": True, "rows": rows}

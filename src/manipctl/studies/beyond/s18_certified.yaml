@@ -1,0 +1,90 @@
+# Study 18 (beyond the thesis): certificates that are proofs (docs/certificates.md).
+id: 18
+name: certified
+title: Certified envelopes (invariant-ellipsoid LMI certificates)
+summary: >
+  Every design is certified by an invariant ellipsoid of the tracking error with one 3x3 block per joint (a
+  decentralized vector Lyapunov function), found by semidefinite programming over interval enclosures of the
+  arm's model-B matrices on a region that holds the desired motion plus the certified errors, for every payload
+  of the range; the robust term enters by its sector bound, the Method 2 coordinator by its boundedness, the
+  1 ms zero-order hold as a bounded hold error (a fixed point). Each design is certified twice: with the hold
+  (the digital controller as it runs) and in continuous time (the hold not covered), and each certified radius
+  eta is compared with the largest error of the runs at both ends of the payload range. All laws carry the
+  decentralized nominal feed-forward (without it the disturbance bound is the whole voltage the motion needs).
+  Supply limit: the drives' 40 V (the certificate requires its voltage bound below it).
+robot: puma3
+payload_range: [0, 2.5]
+horizon: 3.0
+step: 1.0e-4
+control_period: 1.0e-3
+scenario: {voltage_limit: 40}
+quick: {step: 2.0e-4, horizon: 2.5}
+cases:
+  linear: {controller: linear, options: {feedforward: true}, label: linear + ff, loads: [0, 2.5],
+           certify: {bounds_method: interval, quick_bounds_method: sampled}}
+  local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, loads: [0, 2.5],
+          certify: {bounds_method: interval, quick_bounds_method: sampled}}
+  hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
+          loads: [0, 2.5], certify: {bounds_method: interval, quick_bounds_method: sampled}}
+  linear_ct: {controller: linear, options: {feedforward: true}, label: "linear + ff, continuous-time certificate",
+              loads: [2.5], certify: {bounds_method: interval, quick_bounds_method: sampled, control_period: 0}}
+  wide_local: {controller: local, preset: documented, options: {feedforward: true}, label: "local + ff, 0-20 kg",
+               payload_range: [0, 20], loads: [0, 20],
+               certify: {bounds_method: interval, quick_bounds_method: sampled}}
+  hd_linear: {controller: linear, options: {feedforward: true}, label: linear + ff, robot: puma3-hd, loads: [0, 2.5],
+              certify: {bounds_method: interval, quick_bounds_method: sampled, margins: [0.1, 0.5, 30]}}
+  hd_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, robot: puma3-hd,
+             loads: [0, 2.5], certify: {bounds_method: interval, quick_bounds_method: sampled, margins: [0.1, 0.5, 30]}}
+  hd_linear_ct: {controller: linear, options: {feedforward: true}, robot: puma3-hd, loads: [0, 2.5],
+                 label: "linear + ff, continuous-time certificate",
+                 certify: {bounds_method: interval, quick_bounds_method: sampled, margins: [0.1, 0.5, 30],
+                           control_period: 0}}
+tables:
+  - name: certificates
+    title: "Invariant-ellipsoid certificates (block-diagonal P) and the simulated errors"
+    rows: case_label
+    columns:
+      - {label: "puma3, 0-2.5 kg", select: {case: [linear, local, hier2, linear_ct], payload: 2.5},
+         values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
+      - {label: "puma3-hd, 0-2.5 kg", select: {case: [hd_linear, hd_local, hd_linear_ct], payload: 2.5},
+         values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
+figures:
+  - {file: fig18_1_error_over_eta, kind: eta_ratio,
+     select: {case: [linear, local, hier2, linear_ct, hd_linear, hd_local, hd_linear_ct]},
+     title: "Simulated error over the certified radius (where an ellipsoid was found)"}
+claims:
+  - id: 18a
+    text: >
+      On puma3 with its real gears the linear and local laws are certified over the rated payload 0-2.5 kg, with
+      proven bounds and the 1 ms digital controller covered (block-diagonal P, the certified set inside the region).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [linear, local]},
+           require: [{field: holds, op: "==", value: true}, {field: bounds_rigorous, op: "==", value: true}]}
+  - id: 18b
+    text: On puma3 over 0-2.5 kg Method 2 is certified too, and in continuous time the linear law.
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [hier2, linear_ct]}, require: [{field: holds, op: "==", value: true}]}
+  - id: 18c
+    text: "Stretch: on puma3 the local law is certified over the whole 0-20 kg range."
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [wide_local]}, require: [{field: holds, op: "==", value: true}]}
+  - id: 18d
+    text: On puma3-hd the linear and local laws are certified over 0-2.5 kg with the 1 ms controller covered.
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [hd_linear, hd_local]}, require: [{field: holds, op: "==", value: true}]}
+  - id: 18e
+    text: >
+      On puma3-hd the continuous-time certificate of the linear law holds, and every simulated error stays inside
+      its joint's certified radius (error / eta <= 1).
+    source: the certificate (a proof; this checks the implementation)
+    expect: none
+    rule: {type: inside_eta, joints: all, select: {case: [hd_linear_ct]}}
+  - id: 18f
+    text: Where it holds, the certified radius is within 10x of the largest simulated error of its joint (error / eta >= 0.1).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: inside_eta, joints: all, op: ">=", threshold: 0.1, select: {case: [hd_linear_ct]}}

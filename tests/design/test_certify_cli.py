@@ -1,0 +1,101 @@
+"""``manipctl certify`` / ``check-certificate``: keys, exit codes, the output folder, tampering.
+
+The fast cases use the thesis certificate with sampled bounds (no SDP, no interval arithmetic); the LMI and
+interval paths have their own tests (tests/design/test_lmi.py, tests/decomposition/test_interval.py) and
+one end-to-end case here.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from manipctl.cli import main
+
+THESIS = ["certify", "puma3-hd", "--controller", "local", "--bounds", "ratio", "--error-scaling", "100",
+          "--boundary-layer", "sampled", "--certificate", "thesis", "--bounds-method", "sampled",
+          "--samples", "1000", "--payload-range", "0,2.5"]
+KEYS = {"controller", "certificate", "bounds_method", "bounds_rigorous", "holds", "decay_rate", "eta",
+        "eta_velocity", "eta_acceleration", "u_bound", "region_contains_ball", "control_period", "solver", "time_s"}
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def thesis_folder(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cert") / "hd_local"
+    code = main(THESIS + ["--out", str(out), "--json"])
+    return code, out
+
+
+def test_json_keys_and_the_ball_check(thesis_folder, capsys):
+    code, out = thesis_folder
+    saved = json.loads((out / "certificate.json").read_text())
+    assert KEYS <= set(saved)
+    assert saved["bounds_rigorous"] is False and saved["bounds_label"] == "estimate"
+    assert saved["certificate"] == "thesis" and saved["decay_rate"] is None
+    # the thesis radius in velocity (omega_c * eta) leaves the region: the certificate does not hold
+    assert saved["region_contains_ball"] is False and saved["holds"] is False
+    assert "leaves the region" in saved["failure"]
+    assert code == 1
+    assert (out / "design.json").is_file()
+
+
+def test_out_folder_is_refused_when_not_empty_before_any_computation(tmp_path, capsys):
+    folder = tmp_path / "taken"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("mine")
+    code, _, err = run(capsys, *THESIS, "--out", str(folder))
+    assert code == 2
+    assert "exists and is not empty" in err and err.count("\n") == 1
+    assert sorted(p.name for p in folder.iterdir()) == ["keep.txt"]
+    code, _, err = run(capsys, *THESIS, "--out", str(folder), "--overwrite")
+    assert code == 2 and "not a certificate folder" in err
+    assert (folder / "keep.txt").read_text() == "mine"
+    code, _, err = run(capsys, *THESIS, "--out", "")
+    assert code == 2 and "non-empty path" in err
+
+
+def test_check_certificate_accepts_the_saved_file_as_saved(thesis_folder, capsys):
+    _, out = thesis_folder
+    code, text, _ = run(capsys, "check-certificate", str(out), "--json")
+    res = json.loads(text)
+    # a certificate that does not hold is reported as such (exit 1), with no other problem
+    assert code == 1 and res["ok"] is False
+    assert res["problems"] == ["the certificate does not hold (as the file says)"]
+
+
+def test_check_certificate_rejects_a_forged_verdict(thesis_folder, tmp_path, capsys):
+    _, out = thesis_folder
+    saved = json.loads((out / "certificate.json").read_text())
+    saved["holds"] = True
+    W = saved["detail"]["test_matrix"]
+    W[0][0] = -abs(W[0][0]) - 1.0  # no longer positive definite
+    forged = tmp_path / "certificate.json"
+    forged.write_text(json.dumps(saved))
+    code, text, _ = run(capsys, "check-certificate", str(forged), "--json")
+    res = json.loads(text)
+    assert code == 1
+    assert any("lambda_min" in p for p in res["problems"])
+
+
+def test_check_certificate_bad_input(tmp_path, capsys):
+    code, _, err = run(capsys, "check-certificate", str(tmp_path))
+    assert code == 2 and "no certificate.json" in err
+    bad = tmp_path / "certificate.json"
+    bad.write_text("{not json")
+    code, _, err = run(capsys, "check-certificate", str(bad))
+    assert code == 2 and "not a readable certificate" in err
+
+
+def test_uncertifiable_law_and_bad_period_are_bad_input(capsys):
+    code, _, err = run(capsys, "certify", "puma3", "--controller", "centralized", "--bounds-method", "sampled")
+    assert code == 2 and "certify supports" in err
+    code, _, err = run(capsys, *THESIS[:3], "local", "--control-period", "-1", "--bounds-method", "sampled",
+                       "--certificate", "thesis")
+    assert code == 2 and "control_period" in err and "-1" in err
