@@ -3,6 +3,9 @@
 An *answer* is never an error: a certificate that does not hold is returned as
 ``Certificate(holds=False, ...)`` and a diverging run as ``SimResult(status="diverged")``.
 Errors are for inputs that cannot be processed and for internal failures.
+
+Every class pickles (``pickle.loads(pickle.dumps(e))`` has the same type, message, arguments and
+fields), so errors raised in worker processes (campaigns on Dask) reach the caller intact.
 """
 
 from __future__ import annotations
@@ -17,7 +20,18 @@ __all__ = [
 
 
 class ManipctlError(Exception):
-    """Base class of every error raised by manipctl."""
+    """Base class of every error raised by manipctl.
+
+    Pickles as ``(type, args, attributes)``: the constructor is called again with the original
+    arguments, then the instance attributes (``__dict__``) are restored.
+    """
+
+    def _init_args(self) -> tuple:
+        """The positional arguments that rebuild this error (default: ``self.args``)."""
+        return tuple(self.args)
+
+    def __reduce__(self):
+        return (type(self), self._init_args(), dict(self.__dict__) or None)
 
 
 class RobotFileError(ManipctlError, ValueError):
@@ -35,6 +49,9 @@ class RobotFileError(ManipctlError, ValueError):
         self.source = str(source)
         self.problems = list(problems)
         super().__init__("\n".join(f"{self.source}: {p}" for p in self.problems))
+
+    def _init_args(self) -> tuple:
+        return (self.source, list(self.problems))
 
 
 class ConfigError(ManipctlError, ValueError):
