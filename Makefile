@@ -1,30 +1,37 @@
 # manipctl: `make demo` and `make test` work on a fresh machine (they create .venv themselves).
+# PYTHON: 3.11, 3.12 or 3.13 (e.g. make test PYTHON=python3.13); .venv is made with it, and a .venv made
+# with another version is refused (make clean first) rather than silently used.
 PYTHON ?= python3.11
 VENV   := .venv
 PY     := $(VENV)/bin/python
-STAMP  := $(VENV)/.installed
+PYVER  := $(shell $(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null)
+STAMP  := $(VENV)/.installed-$(PYVER)
 
-.PHONY: demo test bench install clean clean-cache chromium
+.PHONY: demo test bench install clean clean-cache chromium venv-python
 
-$(STAMP): pyproject.toml
-	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH"; exit 2; }
+venv-python:
+	@test -n "$(PYVER)" || { echo "need $(PYTHON) on PATH"; exit 2; }
+	@if [ -x $(PY) ]; then v=$$($(PY) -c 'import sys; print("%d.%d" % sys.version_info[:2])'); \
+	  [ "$$v" = "$(PYVER)" ] || { echo "$(VENV) has Python $$v, not $(PYVER) ($(PYTHON)): run 'make clean' first"; exit 2; }; fi
+
+$(STAMP): pyproject.toml | venv-python
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-install: $(STAMP)
+install: venv-python $(STAMP)
 
-demo: $(STAMP)
-	$(VENV)/bin/manipctl reproduce --quick --out runs/demo
+demo: venv-python $(STAMP)
+	$(VENV)/bin/manipctl reproduce --quick --out runs/demo --overwrite
 
 chromium:
 	bash scripts/ensure-chromium.sh
 
-test: $(STAMP) chromium
+test: venv-python $(STAMP) chromium
 	$(PY) -m pytest -q
 
-bench: $(STAMP)
+bench: venv-python $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
 	$(PY) benchmarks/run.py
 

@@ -44,6 +44,12 @@ from pathlib import Path
 
 import numpy as np
 
+import manipctl
+
+# 512-bit vectors on AVX-512 CPUs, before any kernel is compiled (peers imports manipctl's kernels); also
+# written to os.environ, so the fresh processes this script starts (batch, start-up) compile the same way
+manipctl.configure_simd()
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
@@ -297,6 +303,64 @@ def batch(bundle, design, n_scen, reps, log):
     return out
 
 
+#: The laws of batch_by_law and their design options (puma3, the decomposition of the benchmark's design).
+BATCH_LAWS = {"linear": {}, "pd": {}, "local": "tuned", "global": "tuned", "centralized": "tuned", "hier1": "tuned",
+              "hier2": "tuned"}
+
+
+def batch_by_law(bundle, n_scen, reps, log) -> dict:
+    """Per law: the batch of :func:`batch` (1,000 puma3 scenarios, metrics only) on all threads and on one,
+    and the single run's compiled loop (the 5 s puma3 run of :func:`case`), all in this one process:
+    ``{law: {"scenarios_per_s", "single_thread_scenarios_per_s", "single_run_ms", ...}}``. Every law runs
+    in lane blocks (model-A plants); the designs are built on the bundle's decomposition with the
+    options of the benchmark's local design ("tuned") or the defaults."""
+    import warnings
+
+    import numba
+
+    from manipctl.design import design as make_design
+    from manipctl.design.options import DesignOptions
+    from manipctl.simulation import Scenario, simulate, simulate_batch
+
+    model = bundle.model
+    traj = bundle.design.trajectory
+    tuned = dict(bounds="ratio", error_scaling=100.0, boundary_layer="sampled")
+    scs = batch_scenarios(model, n_scen)
+    sc1 = Scenario(payload=PAYLOAD, duration=DURATION, step=STEP, control_period=STEP)
+    n_threads = numba.config.NUMBA_NUM_THREADS
+    out = {}
+    for law, opts in BATCH_LAWS.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the thesis move's jerk steps (reported by the design)
+            d = make_design(bundle.decomposition, DesignOptions(controller=law, **(tuned if opts == "tuned" else opts)),
+                            traj)
+        simulate(model, d, sc1)
+        walls = [simulate(model, d, sc1).wall_time_s for _ in range(max(5, 3 * reps))]
+        simulate_batch(model, d, scs[:4])  # warm-up (compile or cache load)
+        row = {"single_run_ms": 1e3 * float(np.median(walls))}
+        for threads in (1, n_threads):
+            numba.set_num_threads(threads)
+            ts = []
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                rows = simulate_batch(model, d, scs)
+                ts.append(time.perf_counter() - t0)
+            row["single_thread_scenarios_per_s" if threads == 1 else "scenarios_per_s"] = n_scen / float(np.median(ts))
+        numba.set_num_threads(n_threads)
+        row["threads"] = n_threads
+        row["parallel_speedup"] = row["scenarios_per_s"] / row["single_thread_scenarios_per_s"]
+        # one thread's cost of a scenario over the single run's compiled loop (the same 5 s run)
+        row["single_thread_cost_over_single_run"] = 1e3 / row["single_thread_scenarios_per_s"] / row["single_run_ms"]
+        row["diverged"] = sum(r["status"] != "ok" for r in rows)
+        out[law] = row
+        log(f"batch_by_law {law}: {row['scenarios_per_s']:,.0f}/s on {n_threads} threads, "
+            f"{row['single_thread_scenarios_per_s']:,.0f}/s on one, single run {row['single_run_ms']:.2f} ms")
+    loc = out["local"]["single_thread_scenarios_per_s"]
+    for law, row in out.items():
+        row["single_thread_cost_over_local"] = loc / row["single_thread_scenarios_per_s"]
+    return out
+
+
 _MEM_SCRIPT = r"""
 import pickle, resource, sys, time
 sys.path.insert(0, {here!r})
@@ -516,12 +580,34 @@ def main(argv=None) -> int:
     ap.add_argument("--no-rtb", action="store_true", help="skip the Robotics Toolbox (slowest peer)")
     ap.add_argument("--json", default=str(HERE / "results.json"), help="output file")
     ap.add_argument("--readme", default=str(HERE / "README_SECTION.md"), help="README 'Performance' section")
+    ap.add_argument("--section", choices=("batch_by_law",), default=None,
+                    help="run only this section and update its key in --json (the other keys are kept)")
     args = ap.parse_args(argv)
     reps = args.reps or (7 if args.quick else 21)
 
     def log(msg):
         sys.stdout.write(msg + "\n")
         sys.stdout.flush()
+
+    if args.section == "batch_by_law":
+        from manipctl.design import design_for_robot
+        from manipctl.design.options import DesignOptions
+
+        b3 = design_for_robot("puma3", DesignOptions(controller="local", bounds="ratio", error_scaling=100.0,
+                                                     boundary_layer="sampled"))
+        path = Path(args.json)
+        results = json.loads(path.read_text()) if path.exists() else {}
+        nb = args.batch if not args.quick else min(args.batch, 400)
+        results["batch_by_law"] = batch_by_law(b3, nb, 3, log)
+        from manipctl import simd
+
+        # this section may run on another machine than the rest of the file: say where and how
+        results["batch_by_law_conditions"] = {"machine": machine(), "vector_width": simd.status(),
+                                              "load_average_1min": os.getloadavg()[0],
+                                              "note": "section run alone (benchmarks/run.py --section batch_by_law)"}
+        path.write_text(json.dumps(results, indent=2) + "\n")
+        log(f"wrote {args.json} (batch_by_law)")
+        return 0
 
     results = {"machine": machine(), "versions": versions(),
                "note": "medians over repetitions in one run; *_ratio = peer time / manipctl_ms"}
@@ -544,6 +630,8 @@ def main(argv=None) -> int:
     after = batch(b3, b3.design, nb, 3, log)  # the same in this process, after the peers
     results["batch"]["after_peers_in_process"] = {k: after[k] for k in (
         "scenarios_per_s", "single_thread_scenarios_per_s", "parallel_speedup")}
+    log("batch by law ...")
+    results["batch_by_law"] = batch_by_law(b3, nb, 3, log)
     log("memory (10,000 scenarios, metrics only) ...")
     results["memory"] = memory(b3, b3.design, args.memory_batch if not args.quick else 2000)
     log("start-up ...")

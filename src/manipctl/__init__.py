@@ -3,27 +3,45 @@
 The pipeline (see docs/architecture.md):
 robot file -> Robot -> IntegratedModel -> Decomposition -> ControllerDesign + Certificate
 -> SimResult -> run folder / report.
+
+The public API is importable from here (``from manipctl import load_robot, simulate``); each name is
+loaded on first use, so ``import manipctl`` itself stays cheap (no numba, no scipy) and changes
+nothing: no environment variables, no numba settings. For 512-bit vectors on AVX-512 CPUs call
+:func:`configure_simd` first (the ``manipctl`` command does; see :mod:`manipctl.simd`).
 """
 
 from __future__ import annotations
 
-from manipctl import simd as _simd
-from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError, SimulationError
+import types
+from typing import TYPE_CHECKING
 
-_simd.configure()  # before any kernel is decorated: 512-bit vectors on AVX-512 CPUs (manipctl.simd)
+import manipctl.design as _design_package  # cheap: the package loads its names on first use
+from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError, SimulationError
 
 __version__ = "0.1.0"
 
+#: public name -> (module, attribute), imported on first access
+_LAZY = {
+    "load_robot": ("manipctl.description", "load_robot"),
+    "build_model": ("manipctl.dynamics.integrated", "build_model"),
+    "region_from_trajectory": ("manipctl.decomposition", "region_from_trajectory"),
+    "decompose": ("manipctl.decomposition", "decompose"),
+    "design_for_robot": ("manipctl.design", "design_for_robot"),
+    "DesignOptions": ("manipctl.design", "DesignOptions"),
+    "thesis_move": ("manipctl.trajectory", "thesis_move"),
+    "simulate": ("manipctl.simulation", "simulate"),
+    "simulate_batch": ("manipctl.simulation", "simulate_batch"),
+    "Scenario": ("manipctl.simulation", "Scenario"),
+    "SimResult": ("manipctl.results", "SimResult"),
+    "read_run": ("manipctl.results", "read_run"),
+    "write_run": ("manipctl.results", "write_run"),
+    "configure_simd": ("manipctl.simd", "configure_simd"),
+}
+
 __all__ = [
     "__version__",
-    "load_robot",
-    "build_model",
     "design",
-    "design_for_robot",
-    "DesignOptions",
-    "simulate",
-    "simulate_batch",
-    "Scenario",
+    *_LAZY,
     "ManipctlError",
     "RobotFileError",
     "ConfigError",
@@ -31,17 +49,33 @@ __all__ = [
     "SimulationError",
 ]
 
+if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from __getattr__
+    from manipctl.decomposition import decompose, region_from_trajectory
+    from manipctl.description import load_robot
+    from manipctl.design import DesignOptions, design_for_robot
+    from manipctl.dynamics.integrated import build_model
+    from manipctl.results import SimResult, read_run, write_run
+    from manipctl.simd import configure_simd
+    from manipctl.simulation import Scenario, simulate, simulate_batch
+    from manipctl.trajectory import thesis_move
 
-_LAZY = {
-    "load_robot": ("manipctl.description", "load_robot"),
-    "build_model": ("manipctl.dynamics.integrated", "build_model"),
-    "design": ("manipctl.design", "design"),
-    "design_for_robot": ("manipctl.design", "design_for_robot"),
-    "DesignOptions": ("manipctl.design", "DesignOptions"),
-    "simulate": ("manipctl.simulation", "simulate"),
-    "simulate_batch": ("manipctl.simulation", "simulate_batch"),
-    "Scenario": ("manipctl.simulation", "Scenario"),
-}
+
+class _DesignPackage(types.ModuleType):
+    """``manipctl.design`` is the design subpackage *and*, called, the function ``design(...)``.
+
+    Python binds an imported subpackage to its parent's attribute of the same name, so the function
+    :func:`manipctl.design.api.design` cannot be ``manipctl.design`` itself; calling the package calls
+    it: ``from manipctl import design; design(decomposition, "local", trajectory)``.
+    """
+
+    def __call__(self, *args, **kwargs):
+        from manipctl.design.api import design as _design
+
+        return _design(*args, **kwargs)
+
+
+_design_package.__class__ = _DesignPackage
+design = _design_package
 
 
 def __getattr__(name: str):
@@ -50,5 +84,11 @@ def __getattr__(name: str):
         import importlib
 
         mod, attr = _LAZY[name]
-        return getattr(importlib.import_module(mod), attr)
+        value = getattr(importlib.import_module(mod), attr)
+        globals()[name] = value  # later accesses skip this function
+        return value
     raise AttributeError(f"module 'manipctl' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -108,6 +108,9 @@ _JUMP_RTOL = 1e-9
 # Times this many ulps (of max(1, duration)) from a segment boundary count as on the boundary.
 _SNAP_ULPS = 64.0
 
+#: ``format`` tag of :meth:`Trajectory.to_dict`.
+TRAJECTORY_FORMAT = "manipctl.Trajectory/1"
+
 _CONFIG_KEYS = frozenset({"profile", "q0", "delta", "tau", "points", "durations"})
 
 # The spec's default move (section 8 [C], PUMA set): q0 = 0, delta = (1.0, 0.8, -0.8) rad,
@@ -559,6 +562,45 @@ class Trajectory:
             "points": self.points.tolist(),
             "durations": self.durations.tolist(),
         }
+
+    def to_dict(self) -> dict[str, Any]:
+        """Lossless JSON data (:mod:`manipctl.serialization`): profile, form, points, durations, deltas.
+
+        :meth:`from_dict` rebuilds a trajectory whose arrays (and so every evaluation) are the same bits;
+        :meth:`describe` is the readable description of run manifests, :meth:`to_config` the study-file form.
+        """
+        from manipctl import serialization as ser
+
+        return {"format": TRAJECTORY_FORMAT, "profile": self.profile, "form": self.form,
+                "points": ser.encode(self.points), "durations": ser.encode(self.durations),
+                "deltas": ser.encode(self.deltas)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Trajectory":
+        """Rebuild a trajectory from :meth:`to_dict`.
+
+        Raises
+        ------
+        ConfigError
+            If ``data`` is not trajectory data of this format, or its values are invalid.
+        """
+        from manipctl import serialization as ser
+
+        if not isinstance(data, Mapping) or data.get("format") != TRAJECTORY_FORMAT:
+            got = data.get("format") if isinstance(data, Mapping) else type(data).__name__
+            raise ConfigError(f"trajectory data: format must be {TRAJECTORY_FORMAT!r} (got {got!r})")
+        try:
+            return cls(profile=data["profile"], points=ser.decode(data["points"]),
+                       durations=ser.decode(data["durations"]), deltas=ser.decode(data["deltas"]),
+                       form=data["form"])
+        except KeyError as exc:
+            raise ConfigError(f"trajectory data: missing field {exc.args[0]!r}") from None
+
+    def content_hash(self) -> str:
+        """SHA-256 (hex) of the canonical JSON of :meth:`to_dict`."""
+        from manipctl import serialization as ser
+
+        return ser.content_hash(self.to_dict())
 
     def describe(self) -> dict[str, Any]:
         """JSON-serialisable description for run manifests.

@@ -1,25 +1,84 @@
 """Strict YAML reading shared by every manipctl input file (robots, studies, campaigns).
 
-A safe loader with YAML 1.2 exponent floats (``1e-3`` is a number, not a string) and duplicate-key
-detection (reported with both line numbers, instead of silently keeping the last value).
+A safe loader with YAML 1.2 exponent floats (``1e-3`` is a number, not a string), duplicate-key
+detection (reported with both line numbers, instead of silently keeping the last value) and a nesting
+limit; :func:`read_input_text` reads a file with a size cap (1 MiB: the files are small, and an endless
+input must not be read until the memory runs out).
 """
 
 from __future__ import annotations
 
+import os
 import re
 from typing import Any
 
 import yaml
+import yaml.composer
 
-__all__ = ["StrictYamlLoader", "YamlSyntaxError", "parse_strict_yaml", "parse_config_yaml"]
+__all__ = ["InputFileError", "StrictYamlLoader", "YamlSyntaxError", "parse_config_yaml", "parse_strict_yaml",
+           "read_input_text"]
+
+
+class InputFileError(ValueError):
+    """An input file that cannot be read as text: ``reason`` is one line (missing, too large, not UTF-8, ...)."""
+
+    def __init__(self, path: str, reason: str):
+        self.path, self.reason = str(path), reason
+        super().__init__(f"{path}: {reason}")
+
+
+def read_input_text(path: str | os.PathLike, max_bytes: int | None = None) -> str:
+    """The UTF-8 text of a small input file (robot, study, campaign), reading at most ``max_bytes`` + 1
+    bytes (default :data:`manipctl.limits.MAX_INPUT_BYTES`): a larger or endless input (``/dev/zero``,
+    a FIFO that never ends) is refused after that much, never read to the end.
+
+    Raises
+    ------
+    InputFileError
+        One line: not found, a folder, unreadable, larger than the cap, not UTF-8.
+    """
+    from manipctl.limits import MAX_INPUT_BYTES
+
+    cap = MAX_INPUT_BYTES if max_bytes is None else int(max_bytes)
+    p = os.fspath(path)
+    try:
+        with open(p, "rb") as fh:
+            data = fh.read(cap + 1)
+    except FileNotFoundError:
+        raise InputFileError(p, "file not found") from None
+    except IsADirectoryError:
+        raise InputFileError(p, "is a directory, not a file") from None
+    except OSError as exc:
+        raise InputFileError(p, f"cannot read file: {' '.join((exc.strerror or str(exc)).split())}") from None
+    if len(data) > cap:
+        raise InputFileError(p, f"larger than {cap} bytes ({cap >> 20} MiB), the limit of an input file "
+                                "(an endless or binary input?)")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputFileError(p, f"not UTF-8 text (byte {exc.start})") from None
 
 
 class StrictYamlLoader(yaml.SafeLoader):
-    """Safe loader with YAML 1.2 exponent floats and duplicate-key detection."""
+    """Safe loader with YAML 1.2 exponent floats, duplicate-key detection and a nesting limit
+    (:data:`manipctl.limits.MAX_YAML_DEPTH`: deeper input is a syntax error, not a RecursionError)."""
 
     def __init__(self, stream: str):
         super().__init__(stream)
         self.duplicate_keys: list[str] = []
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        from manipctl.limits import MAX_YAML_DEPTH
+
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                mark = self.peek_event().start_mark
+                raise yaml.composer.ComposerError(None, None, f"nesting deeper than {MAX_YAML_DEPTH} levels", mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
     def construct_mapping(self, node, deep=False):
         if isinstance(node, yaml.MappingNode):
@@ -64,6 +123,8 @@ def parse_strict_yaml(text: str) -> tuple[Any, list[str]]:
         raise YamlSyntaxError(exc.problem or exc.context or "syntax error", where) from None
     except yaml.YAMLError as exc:
         raise YamlSyntaxError(" ".join(str(exc).split())) from None
+    except RecursionError:  # pragma: no cover - the depth limit comes first
+        raise YamlSyntaxError("nesting too deep") from None
     finally:
         loader.dispose()
     return data, loader.duplicate_keys

@@ -2,8 +2,8 @@
 
 * :func:`random_robot` draws a random serial revolute arm (random D-H rows, physically valid
   inertials, random payload position) as a frozen :class:`Robot`;
-* :func:`catalog_robot` loads a catalog robot, or skips the test if the loader/catalog entry does
-  not exist;
+* :func:`catalog_robot` loads a catalog robot; a catalog entry that does not load fails the test
+  (it is never skipped: loading needs none of the optional dependencies);
 * :func:`pinocchio_model` builds an independent :mod:`pinocchio` model of a robot + payload
   directly from the :class:`Robot` fields (not from manipctl's parameter conversion).
 
@@ -28,7 +28,6 @@ Tolerances (all relative, infinity norm, see :func:`rel_err`):
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
 
@@ -147,15 +146,16 @@ def random_state(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarr
 
 
 def catalog_robot(name: str) -> Robot:
-    """Catalog robot ``name``; skips the calling test if the loader or the entry is missing."""
-    try:
-        from manipctl.description.loader import load_robot
-    except ImportError:  # pragma: no cover - only while the loader is being written
-        pytest.skip("manipctl.description.loader not available yet")
-    try:
-        return load_robot(name)
-    except Exception as exc:  # pragma: no cover
-        pytest.skip(f"catalog robot {name!r} not loadable: {exc}")
+    """Catalog robot ``name``, loaded as users load it.
+
+    Any error propagates and fails the calling test: a broken catalog file (or loader) must not turn
+    the Pinocchio cross-check into a skip. There is no optional dependency to skip for here: the
+    loader needs only manipctl's required dependencies (pydantic, PyYAML, numpy); Pinocchio, the
+    optional one, is imported by :func:`pinocchio_model`, a test extra that ``make test`` installs.
+    """
+    from manipctl.description.loader import load_robot
+
+    return load_robot(name)
 
 
 # -- Pinocchio reference ------------------------------------------------------------------------

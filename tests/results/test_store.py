@@ -63,9 +63,10 @@ def test_failing_write_leaves_the_old_file_intact(tmp_path, result, monkeypatch)
     folder = write_run(result, tmp_path / "run")
     old = {name: (folder / name).read_bytes() for name in (TIMESERIES, MANIFEST, METRICS)}
 
-    def broken_to_netcdf(self, path, *args, **kwargs):
-        with open(path, "wb") as fh:  # half a file, then the disk fills up
-            fh.write(b"\x89HDF\r\n\x1a\n" + b"\0" * 100)
+    def broken_to_netcdf(self, path=None, *args, **kwargs):
+        if path is not None:  # (the store builds the file in memory: path is None there)
+            with open(path, "wb") as fh:  # half a file, then the disk fills up
+                fh.write(b"\x89HDF\r\n\x1a\n" + b"\0" * 100)
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(xr.Dataset, "to_netcdf", broken_to_netcdf)
@@ -75,6 +76,7 @@ def test_failing_write_leaves_the_old_file_intact(tmp_path, result, monkeypatch)
     for name, data in old.items():
         assert (folder / name).read_bytes() == data, name
     assert sorted(p.name for p in folder.iterdir()) == sorted(old)  # no temporary file left behind
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # nor a temporary folder, nor the lock
     read_run(folder)  # still readable
 
 

@@ -51,14 +51,17 @@ def _assert_same(a, b):
 
 @pytest.fixture(scope="module")
 def designs(puma3_decomposition):
-    """One design of every kind the simulator knows (lane form: linear, local, global; the others run
-    one scenario per thread)."""
+    """One design of every kind the simulator knows (all have a lane form), and the variants of the
+    hierarchical and centralized laws: HIER1 sending rho only (coord_mode 1) and the centralized law
+    with a constant boundary layer (whose runs diverge at different ticks)."""
     traj = thesis_move(3)
     base = dict(bounds="ratio", error_scaling=100.0, boundary_layer="sampled")
     out = {}
-    for kind, opts in (("linear", {}), ("local", base), ("global", base), ("hier1", base), ("hier2", base),
-                       ("centralized", {})):
-        out[kind] = design(puma3_decomposition[1], DesignOptions(controller=kind, **opts), traj)
+    for kind, law, opts in (("linear", "linear", {}), ("pd", "pd", {}), ("local", "local", base),
+                            ("global", "global", base), ("hier1", "hier1", base), ("hier2", "hier2", base),
+                            ("hier1_rho", "hier1", dict(base, coordinator_sends="rho")),
+                            ("centralized", "centralized", base), ("centralized_const", "centralized", {})):
+        out[kind] = design(puma3_decomposition[1], DesignOptions(controller=law, **opts), traj)
     return out
 
 
@@ -79,7 +82,10 @@ def _scenarios(duration=0.6):
     return scs
 
 
-@pytest.mark.parametrize("kind", ["linear", "local", "global"])
+ALL_LAWS = ["linear", "pd", "local", "global", "hier1", "hier1_rho", "hier2", "centralized", "centralized_const"]
+
+
+@pytest.mark.parametrize("kind", ALL_LAWS)
 def test_lanes_equal_the_per_scenario_path(puma3, designs, kind):
     scs = _scenarios()
     lanes = simulate_batch(puma3, designs[kind], scs, lanes=True)
@@ -90,6 +96,8 @@ def test_lanes_equal_the_per_scenario_path(puma3, designs, kind):
     # the features really act in their lanes: saturation at 8 V, and nowhere without a limit
     assert max(lanes[4]["frac_saturated"]) > 0.0
     assert max(lanes[0]["frac_saturated"]) == 0.0
+    if kind in ("local", "global", "hier2"):  # the robust terms act outside their layers (in 0.6 s)
+        assert any(max(r["time_outside"]) > 0.0 for r in lanes)
 
 
 def test_lanes_with_substeps_and_divergence(puma3, designs, puma_design):
@@ -109,28 +117,46 @@ def test_lanes_with_substeps_and_divergence(puma3, designs, puma_design):
         assert a["message"] == b["message"]
 
 
-def test_a_scenario_gets_the_same_bits_in_any_lane_block_or_thread_count(puma3, designs):
+@pytest.mark.parametrize("kind", ["local", "hier2", "centralized"])
+def test_a_scenario_gets_the_same_bits_in_any_lane_block_or_thread_count(puma3, designs, kind):
+    import numba
+
     scs = _scenarios(duration=0.3)
-    rows = simulate_batch(puma3, designs["local"], scs, lanes=True)
+    rows = simulate_batch(puma3, designs[kind], scs, lanes=True)
     perm = np.random.default_rng(5).permutation(len(scs))
-    shuffled = simulate_batch(puma3, designs["local"], [scs[j] for j in perm], lanes=True)
+    shuffled = simulate_batch(puma3, designs[kind], [scs[j] for j in perm], lanes=True)
     for j, row in zip(perm, shuffled):
         _assert_same(row, rows[j])
-    serial = simulate_batch(puma3, designs["local"], scs, lanes=True, parallel=False)
+    serial = simulate_batch(puma3, designs[kind], scs, lanes=True, parallel=False)
     for a, b in zip(rows, serial):
         _assert_same(a, b)
-    alone = simulate_batch(puma3, designs["local"], scs[7:8], lanes=True)  # a block of padding
+    alone = simulate_batch(puma3, designs[kind], scs[7:8], lanes=True)  # a block of padding
     _assert_same(alone[0], rows[7])
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = simulate_batch(puma3, designs[kind], scs, lanes=True)
+    finally:
+        numba.set_num_threads(threads)
+    for a, b in zip(rows, one):
+        _assert_same(a, b)
 
 
 @pytest.mark.parametrize("kind", ["hier1", "hier2", "centralized"])
-def test_laws_without_a_lane_form_run_per_scenario(puma3, designs, kind):
+def test_every_law_runs_in_lanes_by_default(puma3, designs, kind):
+    """The hierarchical and centralized laws have a lane form: the default batch runs them in lanes (the
+    same bits as lanes=True), round-off close to the per-scenario path and to single runs."""
+    from manipctl.results.metrics import compute_metrics
+    from manipctl.simulation import simulate
+
     scs = _scenarios(duration=0.3)[:5]
-    with pytest.raises(ConfigError, match="lanes"):
-        simulate_batch(puma3, designs[kind], scs, lanes=True)
-    rows = simulate_batch(puma3, designs[kind], scs)  # the default falls back to the per-scenario path
-    for a, b in zip(rows, simulate_batch(puma3, designs[kind], scs, lanes=False)):
+    rows = simulate_batch(puma3, designs[kind], scs)
+    for a, b in zip(rows, simulate_batch(puma3, designs[kind], scs, lanes=True)):
         _assert_same(a, b)
+    for a, b in zip(rows, simulate_batch(puma3, designs[kind], scs, lanes=False)):
+        _assert_close(a, b)
+    single = compute_metrics(simulate(puma3, designs[kind], scs[1]))
+    _assert_close(rows[1], {**single, "message": "", "diverged_at": None})
 
 
 def test_lanes_refused_where_they_cannot_run(puma3, designs):

@@ -29,7 +29,7 @@ import numpy as np
 from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
 from manipctl.description.schema import RobotSpec, validate_robot_data
 from manipctl.errors import RobotFileError
-from manipctl.yamlio import YamlSyntaxError, parse_strict_yaml
+from manipctl.yamlio import InputFileError, YamlSyntaxError, parse_strict_yaml, read_input_text
 
 __all__ = ["CatalogEntry", "load_robot", "list_robots", "robot_from_dict", "robot_to_dict"]
 
@@ -173,15 +173,10 @@ def _load_text(text: str, source: str, origin: str) -> Robot:
 
 def _load_path(path: Path, source: str) -> Robot:
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise RobotFileError(source, ["file not found"]) from None
-    except IsADirectoryError:
-        raise RobotFileError(source, ["is a directory, not a robot file"]) from None
-    except UnicodeDecodeError as exc:
-        raise RobotFileError(source, [f"not UTF-8 text (byte {exc.start})"]) from None
-    except OSError as exc:
-        raise RobotFileError(source, [f"cannot read file: {exc.strerror or exc}"]) from None
+        text = read_input_text(path)
+    except InputFileError as exc:
+        reason = "is a directory, not a robot file" if exc.reason.startswith("is a directory") else exc.reason
+        raise RobotFileError(source, [reason]) from None
     return _load_text(text, source, os.path.abspath(path))
 
 

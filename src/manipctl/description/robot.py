@@ -15,7 +15,10 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-__all__ = ["DH", "Link", "Motor", "Joint", "Payload", "Robot"]
+__all__ = ["DH", "Link", "Motor", "Joint", "Payload", "Robot", "ROBOT_FORMAT"]
+
+#: ``format`` tag of :meth:`Robot.to_dict`.
+ROBOT_FORMAT = "manipctl.Robot/1"
 
 
 def _ro(a) -> np.ndarray:
@@ -175,6 +178,47 @@ class Robot:
     def qd_limits(self) -> np.ndarray:
         """Joint-velocity limits, shape (N, 2), rad/s."""
         return np.array([j.qd_limits for j in self.joints], float)
+
+    # -- lossless form ------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Lossless JSON data: ``{"format", "robot": <the file schema>, "origin"}``.
+
+        ``robot`` is :func:`manipctl.description.robot_to_dict` (the robot-file schema, floats written
+        exactly); :meth:`from_dict` validates it with the same schema and loader as a file and returns an
+        equal robot (every number the same bits, the same ``origin``).
+        """
+        from manipctl.description.loader import robot_to_dict
+
+        return {"format": ROBOT_FORMAT, "robot": robot_to_dict(self), "origin": self.origin}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Robot":
+        """Rebuild a robot from :meth:`to_dict` (through the schema and loader of robot files).
+
+        Raises
+        ------
+        RobotFileError
+            If the description is invalid (every problem listed).
+        ConfigError
+            If ``data`` is not robot data of this format.
+        """
+        from manipctl.description.loader import robot_from_dict
+        from manipctl.errors import ConfigError
+
+        if not isinstance(data, dict) or data.get("format") != ROBOT_FORMAT or "robot" not in data:
+            got = data.get("format") if isinstance(data, dict) else type(data).__name__
+            raise ConfigError(f"robot data: format must be {ROBOT_FORMAT!r} (got {got!r})")
+        origin = str(data.get("origin") or "")
+        robot = robot_from_dict(data["robot"], source=origin or "<robot data>")
+        return robot if robot.origin == origin else replace(robot, origin=origin)
+
+    def content_hash(self) -> str:
+        """SHA-256 (hex) of the canonical JSON of the robot's description (``to_dict()["robot"]``; the
+        ``origin``, where it was loaded from, is not part of the content, as in ``==``)."""
+        from manipctl import serialization as ser
+        from manipctl.description.loader import robot_to_dict
+
+        return ser.content_hash({"format": ROBOT_FORMAT, "robot": robot_to_dict(self)})
 
     def with_joint_changes(self, index: int, *, link: Link | None = None,
                            motor: Motor | None = None) -> "Robot":

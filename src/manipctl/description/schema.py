@@ -28,6 +28,12 @@ The file format (SI units only, standard D-H, one entry per joint from base to t
       mass_range: [0.0, 20.0]             # kg, 0 <= lower <= upper
       com: [0.0, 0.0, 0.4318]             # m, point mass in the last link's frame
 
+Every number has a physical range (lengths |x| <= 100 m, link masses <= 1e4 kg, inertias |I| <= 1e4 kg m^2,
+rotor inertia <= 10 kg m^2, torque and back-emf constants <= 100, resistance in (0, 1e4] ohm, inductance in
+(0, 10] H, gear ratio in (0, 1e4], voltage limit <= 1e5 V, payload <= 1e4 kg, |gravity| <= 100 m/s^2)
+and a robot has at most :data:`manipctl.limits.MAX_JOINTS` (12) joints: the design's cost grows steeply with
+N (and nothing beyond these ranges is a manipulator; outside them the dynamics overflow).
+
 Every key is required except ``motor.voltage_limit``; unknown keys are errors (there are no
 ``*_deg`` fields: degrees are not accepted anywhere). Numbers must be finite; an int is accepted
 where a float is expected, a bool or a string is not.
@@ -65,6 +71,8 @@ from pydantic import (
     model_validator,
 )
 from pydantic_core import PydanticCustomError
+
+from manipctl.limits import MAX_JOINTS
 
 __all__ = [
     "INERTIA_REL_TOL",
@@ -122,11 +130,26 @@ def _rotor_inertia(value: float) -> float:
 
 NonNegative = Annotated[float, Field(ge=0.0)]
 Positive = Annotated[float, Field(gt=0.0)]
-Vector3 = Annotated[list[float], _list_of(3, "numbers")]
+
+
+def _bounded(lo: float, hi: float, *, lo_open: bool = False) -> Any:
+    """A float in [lo, hi] ((lo, hi] with ``lo_open``): the physical range of a field (see ``RANGES``)."""
+    return Annotated[float, Field(gt=lo, le=hi) if lo_open else Field(ge=lo, le=hi)]
+
+
+#: Lengths (m), masses (kg), inertias (kg m^2) of links: within what any manipulator has, so nothing in the
+#: dynamics overflows (a gear ratio of 1e300 squared is inf; the compiled kernels then fail).
+Length = _bounded(-100.0, 100.0)
+Angle = _bounded(-100.0, 100.0)
+Vector3 = Annotated[list[Length], _list_of(3, "numbers")]
 Interval = Annotated[list[float], _list_of(2, "numbers [lower, upper]"), AfterValidator(_ordered)]
 MassRange = Annotated[
-    list[NonNegative], _list_of(2, "numbers [lower, upper]"), AfterValidator(_ordered)
+    list[_bounded(0.0, 1.0e4)], _list_of(2, "numbers [lower, upper]"), AfterValidator(_ordered)
 ]
+AngleInterval = Annotated[list[Angle], _list_of(2, "numbers [lower, upper]"), AfterValidator(_ordered)]
+SpeedInterval = Annotated[list[_bounded(-1.0e4, 1.0e4)], _list_of(2, "numbers [lower, upper]"),
+                          AfterValidator(_ordered)]
+Inertia = _bounded(-1.0e4, 1.0e4)
 Name = Annotated[str, Field(min_length=1)]
 
 
@@ -138,17 +161,17 @@ class _Strict(BaseModel):
 class DHSpec(_Strict):
     """Standard D-H row: a, d in m; alpha, offset in rad."""
 
-    a: float
-    alpha: float
-    d: float
-    offset: float
+    a: Length
+    alpha: Angle
+    d: Length
+    offset: Angle
 
 
 class LimitsSpec(_Strict):
     """Joint-angle (rad) and joint-velocity (rad/s) limits, each [lower, upper]."""
 
-    q: Interval
-    qd: Interval
+    q: AngleInterval
+    qd: SpeedInterval
 
 
 def inertia_problem(inertia: np.ndarray, rel_tol: float = INERTIA_REL_TOL) -> str | None:
@@ -182,12 +205,12 @@ def inertia_problem(inertia: np.ndarray, rel_tol: float = INERTIA_REL_TOL) -> st
 class InertiaSpec(_Strict):
     """Inertia tensor entries about the COM, frame-i axes, kg m^2 (see the module notes)."""
 
-    xx: float
-    yy: float
-    zz: float
-    xy: float
-    yz: float
-    xz: float
+    xx: Inertia
+    yy: Inertia
+    zz: Inertia
+    xy: Inertia
+    yz: Inertia
+    xz: Inertia
 
     def matrix(self) -> np.ndarray:
         """The tensor, shape (3, 3), kg m^2."""
@@ -207,7 +230,7 @@ class InertiaSpec(_Strict):
 class LinkSpec(_Strict):
     """Link inertials: mass (kg), COM in frame i (m), inertia about the COM."""
 
-    mass: NonNegative
+    mass: _bounded(0.0, 1.0e4)
     com: Vector3
     inertia: InertiaSpec
 
@@ -215,14 +238,14 @@ class LinkSpec(_Strict):
 class MotorSpec(_Strict):
     """DC motor and gear of one joint, motor-side SI quantities."""
 
-    rotor_inertia: Annotated[float, AfterValidator(_rotor_inertia)]
-    viscous_friction: NonNegative
-    torque_constant: Positive
-    back_emf_constant: NonNegative
-    resistance: Positive
-    inductance: Positive
-    gear_ratio: Positive
-    voltage_limit: Positive | None = None
+    rotor_inertia: Annotated[float, AfterValidator(_rotor_inertia), Field(le=10.0)]
+    viscous_friction: _bounded(0.0, 1.0e3)
+    torque_constant: _bounded(0.0, 100.0, lo_open=True)
+    back_emf_constant: _bounded(0.0, 100.0)
+    resistance: _bounded(0.0, 1.0e4, lo_open=True)
+    inductance: _bounded(0.0, 10.0, lo_open=True)
+    gear_ratio: _bounded(0.0, 1.0e4, lo_open=True)
+    voltage_limit: _bounded(0.0, 1.0e5, lo_open=True) | None = None
 
 
 class JointSpec(_Strict):
@@ -249,8 +272,8 @@ class RobotSpec(_Strict):
     name: Name
     description: str
     source: Name
-    gravity: Vector3
-    joints: Annotated[list[JointSpec], Field(min_length=1)]
+    gravity: Annotated[list[_bounded(-100.0, 100.0)], _list_of(3, "numbers")]
+    joints: Annotated[list[JointSpec], Field(min_length=1, max_length=MAX_JOINTS)]
     payload: PayloadSpec
 
 
@@ -340,6 +363,14 @@ def _describe(error: dict) -> str:
         return f"must be > {_number_text(ctx['gt'])}{got}"
     if kind == "greater_than_equal":
         return f"must be >= {_number_text(ctx['ge'])}{got}"
+    if kind == "less_than_equal":
+        return f"must be <= {_number_text(ctx['le'])} (the physical range of the field){got}"
+    if kind == "less_than":
+        return f"must be < {_number_text(ctx['lt'])} (the physical range of the field){got}"
+    if kind == "too_long" and loc == ("joints",):
+        n = len(value) if isinstance(value, list) else "?"
+        return (f"at most {MAX_JOINTS} joints are supported (got {n}): the design's cost grows steeply with "
+                "the number of joints")
     if kind == "string_type":
         return f"must be a string{got}"
     if kind == "string_too_short":

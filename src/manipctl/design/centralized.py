@@ -16,6 +16,7 @@ that minimises kappa (a convex problem in X = Bbar_q^-1, solved by Nelder-Mead o
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from scipy.optimize import minimize
@@ -27,10 +28,10 @@ from manipctl.design.linear import companion_poly
 from manipctl.design.lyapunov import solve_lyapunov
 from manipctl.design.options import DesignOptions
 from manipctl.design.runtime import CENTRAL
-from manipctl.design.types import Certificate, ControllerDesign
-from manipctl.errors import DesignError
+from manipctl.design.types import Certificate, ControllerDesign, fields_from_data, fields_to_data
+from manipctl.errors import ConfigError, DesignError
 
-__all__ = ["design_centralized", "minimax_input_matrix"]
+__all__ = ["design_centralized", "minimax_input_matrix", "CentralSchedule"]
 
 
 def _kappa(X: np.ndarray, Bs: np.ndarray) -> float:
@@ -55,7 +56,13 @@ def minimax_input_matrix(Bs: np.ndarray, seed: int = 0, subsample: int = 400) ->
 
 @dataclass(frozen=True)
 class CentralSchedule:
-    """Time-varying terms of the centralized law (picklable, pure)."""
+    """Time-varying terms of the centralized law: plain data (picklable, pure).
+
+    :meth:`to_dict` / :meth:`from_dict` are its lossless form, tagged ``kind: "central"``
+    (:func:`manipctl.design.types.schedule_from_data` dispatches on the tag).
+    """
+
+    KIND: ClassVar[str] = "central"
 
     Binv: np.ndarray  # (N, N)
     A_theta: np.ndarray  # (N, 3N)
@@ -64,7 +71,19 @@ class CentralSchedule:
     kappa: float
     feedforward: bool
 
-    def __call__(self, times, trajectory) -> dict[str, np.ndarray]:
+    def to_dict(self) -> dict:
+        """Lossless JSON data: ``kind`` plus every field (:mod:`manipctl.serialization`)."""
+        return {"kind": self.KIND, **fields_to_data(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "CentralSchedule":
+        """Rebuild from :meth:`to_dict` (ConfigError for another kind)."""
+        if data.get("kind") != cls.KIND:
+            raise ConfigError(f"central schedule: bad kind {data.get('kind')!r}")
+        return fields_from_data(cls, data)
+
+    def evaluate(self, times, trajectory) -> dict[str, np.ndarray]:
+        """The terms at ``times`` (s) along ``trajectory``."""
         s = trajectory.evaluate(np.atleast_1d(times))
         n = s.q.shape[1]
         xd = np.stack([s.q, s.qd, s.qdd], axis=2).reshape(len(s.t), 3 * n)
@@ -147,7 +166,7 @@ def design_centralized(dec: Decomposition, opts: DesignOptions, trajectory) -> C
         gain = 1.0 / (T * float(np.linalg.norm(B_nom.T @ np.diag(P33) @ B_nom, 2)) * (1.0 + kap))
     sched = CentralSchedule(Binv=Binv, A_theta=A_theta, a_orig=a_orig, g_c=g_c, kappa=kap,
                             feedforward=opts.feedforward)
-    r0_sup = float(sched(sup_times(trajectory), trajectory)["r0"][:, 0].max())
+    r0_sup = float(sched.evaluate(sup_times(trajectory), trajectory)["r0"][:, 0].max())
     lam_q = float(qs.min())
     # V-dot <= -lam_q z^2 + (layer terms), z = ||xi||, rho = rho1 z + r0
     if opts.boundary_layer == "sampled":
@@ -174,7 +193,7 @@ def design_centralized(dec: Decomposition, opts: DesignOptions, trajectory) -> C
     kw = _base_kwargs(dec, opts, stage, trajectory)
     kw.update(K_full=K, S_rows=S_rows, eps=np.full(n, eps), layer_gain=np.full(n, gain))
     return ControllerDesign(**kw, subsystems=stage.subsystems, certificate=certif, kind=CENTRAL, G=G, Gc=None,
-                            Gx=None, Bu=None, eps_c=None, layer_gain_c=None, schedule_fn=sched,
+                            Gx=None, Bu=None, eps_c=None, layer_gain_c=None, schedule=sched,
                             extra={"central": {"B_nominal": B_nom.tolist(), "A_theta_nominal": A_theta.tolist(),
                                                "kappa": kappa, "kappa_midpoint": kappa_mid, "rho1": rho1,
                                                "a_bound": a_orig, "gamma_bound": g_c}})

@@ -13,17 +13,19 @@ Notation of the lumped uncertainty (see :class:`manipctl.decomposition.Subsystem
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from manipctl import serialization as ser
 from manipctl.decomposition.bounds import Decomposition, SubsystemConstants
 from manipctl.design import linear as lin
 from manipctl.design.lyapunov import solve_lyapunov
 from manipctl.design.options import DesignOptions
-from manipctl.design.types import SubsystemDesign
-from manipctl.errors import DesignError
+from manipctl.design.types import SubsystemDesign, fields_from_data, fields_to_data
+from manipctl.errors import ConfigError, DesignError
 
-__all__ = ["JointStage", "joint_stage", "trajectory_terms", "block_rows"]
+__all__ = ["JointStage", "DecentralizedSchedule", "joint_stage", "trajectory_terms", "block_rows"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,19 @@ class JointStage:
     B_hat: np.ndarray  # (N, N) input coupling used in the design (0 when neglected)
     b_max: np.ndarray  # (N,)
     layer_gain: np.ndarray  # (N,) g_i (0: constant layer)
+
+    def to_data(self) -> dict:
+        """Lossless JSON data (:mod:`manipctl.serialization`); :meth:`from_data` rebuilds it bit for bit."""
+        out = fields_to_data(self, skip=("constants", "subsystems"))
+        out["constants"] = self.constants.to_data()
+        out["subsystems"] = [s.to_data() for s in self.subsystems]
+        return out
+
+    @classmethod
+    def from_data(cls, data: dict) -> "JointStage":
+        """Rebuild from :meth:`to_data`."""
+        return fields_from_data(cls, data, constants=SubsystemConstants.from_data(data["constants"]),
+                                subsystems=tuple(SubsystemDesign.from_data(s) for s in data["subsystems"]))
 
 
 def _gain(opts: DesignOptions, a_row: np.ndarray, b: float) -> tuple[np.ndarray, tuple[str, ...]]:
@@ -166,18 +181,37 @@ def trajectory_terms(stage: JointStage, times: np.ndarray, trajectory, feedforwa
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class DecentralizedSchedule:
-    """The time-varying terms of a decentralized / hierarchical design (picklable, pure).
+    """The time-varying terms of a decentralized / hierarchical design: plain data (picklable, pure).
 
-    Calling it with ``(times, trajectory)`` returns ``uff`` (applied feed-forward), ``r0`` (rho offsets of
-    the per-sample law), ``r0c`` (coordinator rho offsets) and the bound terms, each (n_t, N).
+    :meth:`evaluate` with ``(times, trajectory)`` returns ``uff`` (applied feed-forward), ``r0`` (rho
+    offsets of the per-sample law), ``r0c`` (coordinator rho offsets) and the bound terms, each (n_t, N).
+    :meth:`to_dict` / :meth:`from_dict` are its lossless form, tagged ``kind: "decentralized"``
+    (:func:`manipctl.design.types.schedule_from_data` dispatches on the tag).
     """
+
+    KIND: ClassVar[str] = "decentralized"
+    MODES: ClassVar[tuple[str, ...]] = ("linear", "local", "global", "hier1", "hier2")
 
     stage: JointStage
     feedforward: bool
     mode: str  # linear | local | global | hier1 | hier2
     Minv: np.ndarray
 
-    def __call__(self, times: np.ndarray, trajectory) -> dict[str, np.ndarray]:
+    def to_dict(self) -> dict:
+        """Lossless JSON data: ``kind``, ``mode``, ``feedforward``, ``Minv`` and the joint stage."""
+        return {"kind": self.KIND, "mode": self.mode, "feedforward": bool(self.feedforward),
+                "Minv": ser.encode(self.Minv), "stage": self.stage.to_data()}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "DecentralizedSchedule":
+        """Rebuild from :meth:`to_dict` (ConfigError for another kind or an unknown mode)."""
+        if data.get("kind") != cls.KIND or data.get("mode") not in cls.MODES:
+            raise ConfigError(f"decentralized schedule: bad kind/mode {data.get('kind')!r}/{data.get('mode')!r}")
+        return cls(stage=JointStage.from_data(data["stage"]), feedforward=bool(data["feedforward"]),
+                   mode=data["mode"], Minv=ser.decode(data["Minv"]))
+
+    def evaluate(self, times: np.ndarray, trajectory) -> dict[str, np.ndarray]:
+        """The terms at ``times`` (s) along ``trajectory``."""
         tt = trajectory_terms(self.stage, np.atleast_1d(times), trajectory, self.feedforward)
         c0 = tt["c_self"] + tt["c_inter"]
         zeros = np.zeros_like(c0)

@@ -116,7 +116,7 @@ def design_linear(dec: Decomposition, opts: DesignOptions, trajectory) -> Contro
     sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="linear", Minv=np.eye(n))
     return ControllerDesign(**_base_kwargs(dec, opts, stage, trajectory), subsystems=stage.subsystems,
                             certificate=c, kind=LINEAR, G=np.zeros((n, n)), Gc=None, Gx=None, Bu=None, eps_c=None,
-                            layer_gain_c=None, schedule_fn=sched)
+                            layer_gain_c=None, schedule=sched)
 
 
 def local_test_matrix(stage: JointStage) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -137,7 +137,7 @@ def design_local(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
     W, C, zeta = local_test_matrix(stage)
     lam = cert.lam_min_sym(W)
     sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="local", Minv=Minv)
-    r0_sup = sched(sup_times(trajectory), trajectory)["r0"].max(axis=0)
+    r0_sup = sched.evaluate(sup_times(trajectory), trajectory)["r0"].max(axis=0)
     r, lam_eff, eps_e, lnotes = _radius(opts, stage, W, np.diag(rho1), r0_sup)
     notes = list(notes) + lnotes
     m_ok = cert.is_m_matrix(C)
@@ -152,7 +152,7 @@ def design_local(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
                     spectral_radius=rad, notes=tuple(notes))
     return ControllerDesign(**_base_kwargs(dec, opts, stage, trajectory), subsystems=_with_rho1(stage, rho1),
                             certificate=c, kind=ROBUST, G=np.diag(rho1), Gc=None, Gx=None, Bu=None, eps_c=None,
-                            layer_gain_c=None, schedule_fn=sched, extra={"zeta": zeta.tolist()})
+                            layer_gain_c=None, schedule=sched, extra={"zeta": zeta.tolist()})
 
 
 def global_rho_matrix(stage: JointStage, Minv: np.ndarray) -> np.ndarray:
@@ -172,7 +172,7 @@ def design_global(dec: Decomposition, opts: DesignOptions, trajectory) -> Contro
     W = cert.test_matrix_global(stage.beta, stage.q)
     lam = cert.lam_min_sym(W)
     sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="global", Minv=Minv)
-    r0_sup = sched(sup_times(trajectory), trajectory)["r0"].max(axis=0)
+    r0_sup = sched.evaluate(sup_times(trajectory), trajectory)["r0"].max(axis=0)
     r, lam_eff, eps_e, lnotes = _radius(opts, stage, W, G, r0_sup)
     notes = list(notes) + lnotes
     holds = bool(lam > 0 and rho_ok and r.holds)
@@ -182,4 +182,4 @@ def design_global(dec: Decomposition, opts: DesignOptions, trajectory) -> Contro
                     spectral_radius=rad, notes=tuple(notes))
     return ControllerDesign(**_base_kwargs(dec, opts, stage, trajectory), subsystems=_with_rho1(stage, rho1),
                             certificate=c, kind=ROBUST, G=G, Gc=None, Gx=None, Bu=None, eps_c=None,
-                            layer_gain_c=None, schedule_fn=sched)
+                            layer_gain_c=None, schedule=sched)

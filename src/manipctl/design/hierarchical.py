@@ -45,7 +45,7 @@ def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
     Gc = global_rho_matrix(stage, Minv)
     gains_c = _coordinator_gains(stage, opts)
     sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="hier1", Minv=Minv)
-    r0c_sup = sched(sup_times(trajectory), trajectory)["r0c"].max(axis=0)
+    r0c_sup = sched.evaluate(sup_times(trajectory), trajectory)["r0c"].max(axis=0)
     W = cert.test_matrix_global(stage.beta, stage.q)
     r, lam_eff, eps_e, lnotes = _radius(opts, stage, W, Gc, r0c_sup, gains=gains_c)
     notes = list(notes) + lnotes
@@ -59,7 +59,7 @@ def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
                     notes=tuple(notes))
     return ControllerDesign(**_base_kwargs(dec, opts, stage, trajectory), subsystems=_with_rho1(stage, rho1),
                             certificate=c, kind=HIER1, G=np.zeros((n, n)), Gc=Gc, Gx=None, Bu=None,
-                            eps_c=stage.eps, layer_gain_c=gains_c, schedule_fn=sched)
+                            eps_c=stage.eps, layer_gain_c=gains_c, schedule=sched)
 
 
 def design_hier2(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
@@ -81,7 +81,7 @@ def design_hier2(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
     Gx *= scale[:, None]
     Bu *= scale[:, None]
     sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="hier2", Minv=np.eye(n))
-    sch = sched(sup_times(trajectory), trajectory)
+    sch = sched.evaluate(sup_times(trajectory), trajectory)
     notes = []
     Bh = stage.B_hat
     radB = cert.spectral_radius(Bh) if np.any(Bh) else 0.0
@@ -120,4 +120,4 @@ def design_hier2(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
                     eta_subsystems=eta_sub, d_vector=d, notes=tuple(notes))
     return ControllerDesign(**_base_kwargs(dec, opts, stage, trajectory), subsystems=_with_rho1(stage, rho1),
                             certificate=c, kind=HIER2, G=np.diag(rho1), Gc=None, Gx=Gx, Bu=Bu, eps_c=stage.eps,
-                            layer_gain_c=gains_c, schedule_fn=sched, extra={"Gamma": Gamma.tolist()})
+                            layer_gain_c=gains_c, schedule=sched, extra={"Gamma": Gamma.tolist()})

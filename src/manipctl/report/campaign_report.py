@@ -373,48 +373,52 @@ def write_campaign_report(folder: str | Path, *, tolerance: float = DEFAULT_TOLE
         read_results,
     )
 
+    from manipctl.results.folders import hold
+
     folder = Path(folder)
-    manifest = read_manifest(folder)
-    table = read_results(folder, allow_partial=allow_partial)
-    summary = campaign_statistics(table, manifest, tolerance)
-    rdir = folder / REPORT_DIR
-    fdir = rdir / "figures"
-    figures: dict[str, Path] = {}
-    err_col = summary["error_metric"]
-    if err_col is not None and len(table):
-        x = "payload" if "payload" in table.columns else "scenario"
-        figures[f"error_vs_{x}"] = _fig_error_vs(table, manifest, err_col, x, fdir / f"error_vs_{x}.png", tolerance)
-        figures["hist_max_error"] = _fig_hist(table, manifest, err_col, fdir / "hist_max_error.png", tolerance)
-    others = [m["name"] for m in manifest["metrics"] if m["metric"] not in ("status", "max_e_q")]
-    if others and len(table):
-        figures["metric_hists"] = _fig_metric_hists(table, manifest, others, fdir / "metric_hists.png")
-    replays: dict[str, dict] = {}
-    if replay and err_col is not None and len(table):
-        campaign = campaign_from_manifest(manifest)
-        for name, d in summary["designs"].items():
-            w = d.get("worst") or {}
-            if "scenario" not in w or w["status"] == "rejected":
-                continue
-            result, _ = replay_scenario(campaign, name, w["scenario"])
-            run_dir = write_run(result, rdir / "worst_case" / name)
-            m = compute_metrics(result)
-            metric = _metric_column(manifest, "max_e_q")
-            row = table[(table["design"] == name) & (table["scenario"] == w["scenario"])].iloc[0]
-            per_joint = [row[f"{metric}[{j}]"] for j in m["joints"]]
-            replay_vals = [np.nan if v is None else v for v in m["max_e_q"]]
-            # the table comes from lane-blocked batches, the replay from a single run: the same closed loop,
-            # equal to round-off (manipctl.simulation.lanes; tests/simulation/test_lanes.py)
-            matches = bool(np.allclose(np.asarray(per_joint, float), np.asarray(replay_vals, float),
-                                       rtol=REPLAY_RTOL, atol=1e-12, equal_nan=True)) and result.status == w["status"]
-            fig = _fig_replay(result, f"{name}: worst case, scenario {w['scenario']} ({result.status})",
-                              fdir / f"worst_{name}.png")
-            replays[name] = {"folder": str(run_dir), "status": result.status, "message": result.message,
-                             "max_error": _f(np.nanmax(replay_vals)) if len(replay_vals) else None,
-                             "matches_table": matches, "figure": str(fig)}
-            figures[f"worst_{name}"] = fig
-    summary["replays"] = {k: {kk: vv for kk, vv in v.items() if kk != "figure"} for k, v in replays.items()}
-    summary["figures"] = {k: str(v.relative_to(rdir)) for k, v in figures.items()}
-    summary_path = atomic_write_json(rdir / "summary.json", summary)
-    html_path = atomic_write_text(rdir / "report.html", _html(summary, manifest, figures, replays))
-    return CampaignReport(folder=rdir, html=html_path, summary_json=summary_path, summary=summary, figures=figures,
-                          replays=replays)
+    # the campaign's writer lock: no report is written into a campaign that is still running
+    with hold(folder, option="campaign-report"):
+        manifest = read_manifest(folder)
+        table = read_results(folder, allow_partial=allow_partial)
+        summary = campaign_statistics(table, manifest, tolerance)
+        rdir = folder / REPORT_DIR
+        fdir = rdir / "figures"
+        figures: dict[str, Path] = {}
+        err_col = summary["error_metric"]
+        if err_col is not None and len(table):
+            x = "payload" if "payload" in table.columns else "scenario"
+            figures[f"error_vs_{x}"] = _fig_error_vs(table, manifest, err_col, x, fdir / f"error_vs_{x}.png", tolerance)
+            figures["hist_max_error"] = _fig_hist(table, manifest, err_col, fdir / "hist_max_error.png", tolerance)
+        others = [m["name"] for m in manifest["metrics"] if m["metric"] not in ("status", "max_e_q")]
+        if others and len(table):
+            figures["metric_hists"] = _fig_metric_hists(table, manifest, others, fdir / "metric_hists.png")
+        replays: dict[str, dict] = {}
+        if replay and err_col is not None and len(table):
+            campaign = campaign_from_manifest(manifest)
+            for name, d in summary["designs"].items():
+                w = d.get("worst") or {}
+                if "scenario" not in w or w["status"] == "rejected":
+                    continue
+                result, _ = replay_scenario(campaign, name, w["scenario"])
+                run_dir = write_run(result, rdir / "worst_case" / name)
+                m = compute_metrics(result)
+                metric = _metric_column(manifest, "max_e_q")
+                row = table[(table["design"] == name) & (table["scenario"] == w["scenario"])].iloc[0]
+                per_joint = [row[f"{metric}[{j}]"] for j in m["joints"]]
+                replay_vals = [np.nan if v is None else v for v in m["max_e_q"]]
+                # the table comes from lane-blocked batches, the replay from a single run: the same closed loop,
+                # equal to round-off (manipctl.simulation.lanes; tests/simulation/test_lanes.py)
+                matches = bool(np.allclose(np.asarray(per_joint, float), np.asarray(replay_vals, float),
+                                           rtol=REPLAY_RTOL, atol=1e-12, equal_nan=True)) and result.status == w["status"]
+                fig = _fig_replay(result, f"{name}: worst case, scenario {w['scenario']} ({result.status})",
+                                  fdir / f"worst_{name}.png")
+                replays[name] = {"folder": str(run_dir), "status": result.status, "message": result.message,
+                                 "max_error": _f(np.nanmax(replay_vals)) if len(replay_vals) else None,
+                                 "matches_table": matches, "figure": str(fig)}
+                figures[f"worst_{name}"] = fig
+        summary["replays"] = {k: {kk: vv for kk, vv in v.items() if kk != "figure"} for k, v in replays.items()}
+        summary["figures"] = {k: str(v.relative_to(rdir)) for k, v in figures.items()}
+        summary_path = atomic_write_json(rdir / "summary.json", summary)
+        html_path = atomic_write_text(rdir / "report.html", _html(summary, manifest, figures, replays))
+        return CampaignReport(folder=rdir, html=html_path, summary_json=summary_path, summary=summary, figures=figures,
+                              replays=replays)

@@ -402,6 +402,41 @@ def _trend(spec, records, plt):
     return fig
 
 
+def _eta_ratio(spec, records, plt):
+    """Dot plot of max |e_q,i| / eta_i per record and joint on a log axis (1: the certified radius)."""
+    from matplotlib.ticker import FuncFormatter
+
+    joints = records[0].joints
+    fig, ax = plt.subplots(figsize=(8.0, 2.0 + 0.42 * max(len(records), 2)))
+    markers = "osd^v<>"
+    lo, hi = 1.0, 1.0
+    for k, r in enumerate(records):
+        cert = r.certificate or {}
+        etas = cert.get("eta_joints") or [cert.get("eta")] * len(joints)
+        errs = r.metrics.get("max_e_q") or [None] * len(joints)
+        for j, (e, eta) in enumerate(zip(errs, etas)):
+            if e is None or eta is None or not (eta > 0) or not _finite(e):
+                continue
+            v = max(abs(e) / eta, 1e-12)
+            lo, hi = min(lo, v), max(hi, v)
+            ax.plot([v], [k], markers[j % len(markers)], color=f"C{j}", ms=7, label=joints[j] if k == 0 else None)
+        if not cert.get("holds"):
+            ax.annotate("certificate does not hold", (1.0, k), xytext=(6, 0), textcoords="offset points",
+                        va="center", fontsize=7, color="0.35")
+    ax.axvline(1.0, color="k", ls="--", lw=1, label="eta (certified radius)")
+    ax.axvline(0.1, color="0.5", ls=":", lw=1, label="eta / 10")
+    ax.set_yticks(range(len(records)), [f"{r.label}" for r in records], fontsize=7)
+    ax.set_ylim(-0.7, len(records) - 0.3)
+    ax.set_xscale("log")
+    ax.set_xlim(min(lo, 0.05) / 2, max(hi, 1.0) * 2)
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.set_xlabel("largest simulated |position error| / certified eta of that joint")
+    ax.grid(True, which="both", axis="x", alpha=0.3)
+    ax.legend(loc="best", ncol=2, fontsize=7)
+    fig.suptitle(figure_title(spec, records), x=0.01, ha="left")
+    return fig
+
+
 def _bar(spec, records, plt):
     metrics = spec.metrics
     fig, axes = plt.subplots(1, len(metrics), figsize=(max(8.0, 4.6 * len(metrics)), 4.6), squeeze=False)
@@ -446,6 +481,8 @@ def render_figure(spec, records: Sequence[Any], path: str | Path) -> dict:
             fig = _trajectory_fig(spec, records, plt)
         elif spec.kind == "trend":
             fig = _trend(spec, records, plt)
+        elif spec.kind == "eta_ratio":
+            fig = _eta_ratio(spec, records, plt)
         else:
             fig = _bar(spec, records, plt)
         fig.tight_layout(rect=getattr(fig, "_manipctl_rect", (0.015, 0, 1, 1)))
@@ -469,6 +506,12 @@ def _auto_caption(spec, records) -> str:
         bits.append(VARIABLES[spec.variable][0][:1].upper() + VARIABLES[spec.variable][0][1:] + " of every joint")
     elif spec.kind == "trend":
         bits.append("Metrics against the varied parameter, one line per joint")
+    elif spec.kind == "eta_ratio":
+        certs = [r.certificate or {} for r in records]
+        methods = sorted({f"{c.get('certificate', 'thesis')} certificate, {c.get('bounds_method', 'sampled')} bounds"
+                          for c in certs})
+        bits.append("Largest simulated position error of each joint over its certified radius eta "
+                    f"({'; '.join(methods)}); 1 is the edge of the certified ball, 0.1 the 10x tightness target")
     else:
         bits.append("Metrics of the runs, grouped by joint")
     if records and records[0].kind == "simulation":

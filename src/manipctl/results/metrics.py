@@ -1,8 +1,12 @@
 """Per-joint run metrics (spec §9.2), computed by ONE running accumulator.
 
-The same compiled :func:`accumulate` is called by the simulation loop (on the fly, no time series kept in
-a batch) and by :func:`compute_metrics` over a stored run's time series, so a batch run one scenario per
-thread has the single runs' metrics bit for bit. The lane-blocked batches
+The metrics of a run are the simulation loop's own accumulator (:func:`accumulate`, called at every
+control sample; no time series kept in a batch): a :class:`~manipctl.results.simresult.SimResult` of
+:func:`manipctl.simulation.simulate` carries it and :func:`compute_metrics` only finalises it. A run read
+back from disk (or any result without the loop's accumulator) runs the same compiled :func:`accumulate`
+over its stored time series (:func:`metrics_from_series`), which gives the same numbers: the loop
+accumulates exactly the values it logs (tests/simulation/test_metrics_once.py). So a batch run one
+scenario per thread has the single runs' metrics bit for bit. The lane-blocked batches
 (:mod:`manipctl.simulation.lanes`) carry a lane-form twin of it, statement for statement the same
 arithmetic (their metrics differ from single runs by the plant's round-off only).
 
@@ -45,6 +49,7 @@ __all__ = [
     "accumulate",
     "compute_metrics",
     "finalize",
+    "metrics_from_series",
     "metrics_table",
     "metrics_to_dict",
     "metrics_to_dicts",
@@ -126,12 +131,27 @@ def finalize(acc: np.ndarray, control_period: float) -> np.ndarray:
 def compute_metrics(result) -> dict:
     """Metrics of a :class:`~manipctl.results.simresult.SimResult` (or a stored run) as a dict.
 
+    A result of the simulator carries the loop's accumulator: it is finalised, the time series are not
+    read. Otherwise the metrics are computed from the stored time series (:func:`metrics_from_series`).
+
     Returns
     -------
     dict
         ``{"joints": [...], "units": {...}, "status": str, "n_samples": int,
         name: [per-joint values] for name in METRIC_NAMES}``.
     """
+    from manipctl.results.simresult import SimResult
+
+    acc = getattr(result, "_accumulator", None) if isinstance(result, SimResult) else None
+    if acc is not None:
+        tc = float(result._attr("control_period"))
+        return metrics_to_dict(finalize(acc, tc), result.joints, result.status, int(result.time.shape[0]))
+    return metrics_from_series(result)
+
+
+def metrics_from_series(result) -> dict:
+    """:func:`compute_metrics` from a run's time series (the errors, the applied voltage and the two flags
+    of every stored sample), ignoring any accumulator the result carries."""
     from manipctl.results.simresult import SimResult
 
     if isinstance(result, SimResult):  # its arrays directly: no Dataset needs to be assembled

@@ -300,7 +300,7 @@ def _json_attr(obj: Any) -> str:
 def build_result(*, status: str, message: str, diverged_at: float | None, cause_code: int, times: np.ndarray,
                  joints, log: dict[str, np.ndarray], xd: np.ndarray, coord_times: np.ndarray, coord: np.ndarray,
                  scenario: dict, design: dict, robot: dict, seed: int, wall_time_s: float,
-                 attrs: dict, owned: bool = False) -> SimResult:
+                 attrs: dict, owned: bool = False, accumulator: np.ndarray | None = None) -> SimResult:
     """Assemble a :class:`SimResult` from the engine's arrays.
 
     ``log`` maps variable names to (n_t, N) arrays (q, qd, qdd, i_a, q_meas, qd_meas, qdd_meas, u, u_cmd,
@@ -308,7 +308,9 @@ def build_result(*, status: str, message: str, diverged_at: float | None, cause_
     serialised here and the xarray Dataset is assembled on first access of :attr:`SimResult.dataset`
     (see the module docstring). The arrays are copied here, unless ``owned``: then the caller hands them
     over (it will not change them again, as the engine's private log) and each variable is copied out of
-    them when it is first needed.
+    them when it is first needed. ``accumulator`` (N_ACC, N) is the simulation loop's metric accumulator
+    of these samples (:mod:`manipctl.results.metrics`): :func:`~manipctl.results.metrics.compute_metrics`
+    finalises it instead of running over the time series again (kept as a private copy).
 
     Raises
     ------
@@ -353,6 +355,13 @@ def build_result(*, status: str, message: str, diverged_at: float | None, cause_
     pending = _PendingDataset(recipes, times, joints, coord_times, a)
     if not owned:
         pending.materialise()
-    return SimResult(status=status, message=message, diverged_at=diverged_at, dataset=pending, scenario=scenario,
-                     design=design, robot=robot, seed=int(seed), cause_code=int(cause_code),
-                     wall_time_s=float(wall_time_s))
+    res = SimResult(status=status, message=message, diverged_at=diverged_at, dataset=pending, scenario=scenario,
+                    design=design, robot=robot, seed=int(seed), cause_code=int(cause_code),
+                    wall_time_s=float(wall_time_s))
+    if accumulator is not None:
+        acc = np.array(accumulator, dtype=float)
+        if acc.ndim != 2 or acc.shape[1] != len(joints):
+            raise ValueError(f"build_result: accumulator has shape {acc.shape}, expected (N_ACC, {len(joints)})")
+        acc.setflags(write=False)
+        object.__setattr__(res, "_accumulator", acc)  # not a field: equality, repr and replace() ignore it
+    return res

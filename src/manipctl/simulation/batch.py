@@ -1,10 +1,10 @@
 """Batches of scenarios in ONE compiled call (numba ``prange``), metrics on the fly.
 
-Batches of the linear and robust laws on model-A plants with generated dynamics run in lane blocks
-(:mod:`manipctl.simulation.lanes`: plant and sample phase vectorised across
-:data:`~manipctl.simulation.lanes.LANES` scenarios); the others (hierarchical and centralized laws,
-structural perturbation: model B, recursive kernels) run one scenario per thread through the single
-run's :func:`~manipctl.simulation.engine.closed_loop`.
+Batches on model-A plants with generated dynamics run in lane blocks, whatever the law (linear, pd,
+local, global, centralized, hier1, hier2: :mod:`manipctl.simulation.lanes`, plant and sample phase
+vectorised across :data:`~manipctl.simulation.lanes.LANES` scenarios); the others (structural
+perturbation: model B, recursive kernels) run one scenario per thread through the single run's
+:func:`~manipctl.simulation.engine.closed_loop`.
 
 No time series are kept: only each scenario's metric accumulator (:mod:`manipctl.results.metrics`),
 status and divergence data are stored, so memory is O(n_scenarios) beyond the inputs shared by all
@@ -127,8 +127,8 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     lanes : bool, optional
         Run blocks of :data:`manipctl.simulation.lanes.LANES` scenarios with the plant vectorised across
         them (:mod:`manipctl.simulation.lanes`), or one scenario per thread (False). Default: lanes
-        whenever possible (linear and robust laws on model-A plants, i.e. no structural perturbation,
-        with generated dynamics kernels). Lane metrics equal the single runs' to round-off, the
+        whenever possible (any law on model-A plants, i.e. no structural perturbation, with generated
+        dynamics kernels). Lane metrics equal the single runs' to round-off, the
         per-scenario path's bit for bit.
 
     Returns
@@ -153,9 +153,8 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     lane_ok = (b.kernels is not None and b.kernels.accel_lanes is not None and bool(np.all(b.plantS == PLANT_A))
                and int(ca.kind) in LANE_KINDS)
     if lanes and not lane_ok:
-        raise ConfigError("lanes: this batch cannot run in lanes (it needs a linear or robust (local/global) law, "
-                          "model-A plants -- no structural perturbation -- and generated dynamics kernels; "
-                          "dynamics='recursive' has none)")
+        raise ConfigError("lanes: this batch cannot run in lanes (it needs model-A plants -- no structural "
+                          "perturbation -- and generated dynamics kernels; dynamics='recursive' has none)")
     use_lanes = lane_ok if lanes is None else bool(lanes)
     S = len(scs)
     n = model.n

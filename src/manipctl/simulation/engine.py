@@ -198,7 +198,8 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         Fill ``log`` (n_samples, len(LOG_VARS), N) and ``clog`` (n_coord, N); otherwise they may be
         dummies (only the accumulator ``acc`` is filled).
     acc : (N_ACC, N)
-        Metric accumulator (:mod:`manipctl.results.metrics`), updated at every sample.
+        Metric accumulator (:mod:`manipctl.results.metrics`), updated at every sample: the run's metrics
+        (:func:`simulate` hands it to the result; nothing recomputes them from the time series).
     status : int64 (4,)
         Out: [cause code, tick of detection, joint index, number of valid samples].
     value : (1,)
@@ -706,7 +707,8 @@ def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, 
         coord_times=rs.coordinator_times[:n_cvalid], coord=clog[:n_cvalid],
         scenario=scenario.to_dict(), design=_design_dict(design), robot=_robot_dict(model.robot),
         seed=scenario.seed, wall_time_s=wall,
-        attrs=_run_attrs(rs, prep, design), owned=True)  # log and xd are this run's own: no copies here
+        attrs=_run_attrs(rs, prep, design), owned=True,  # log and xd are this run's own: no copies here
+        accumulator=acc)  # the loop's metric accumulator: the result's metrics (results.metrics.compute_metrics)
 
 
 def _design_dict(design) -> dict:

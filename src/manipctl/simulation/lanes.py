@@ -32,9 +32,9 @@ Per sample
 ----------
 1. the acceleration sensor for all lanes at once (``accel_lanes`` at ``X``; also RK4's first stage);
 2. the single run's sample phase (:func:`manipctl.simulation.engine.closed_loop`: measurement with noise
-   and quantisation, the control law, delay, saturation, the metric accumulator) statement by
-   statement in lane form, each statement a loop over the lanes, then its divergence tests (flagged in
-   vector form; the per-lane details only for a flagged lane);
+   and quantisation, the coordinator at coordinator samples, the control law, delay, saturation, the
+   metric accumulator) statement by statement in lane form, each statement a loop over the lanes, then
+   its divergence tests (flagged in vector form; the per-lane details only for a flagged lane);
 3. RK4 of all lanes with the voltages held (stages 2-4 vectorised; at ticks between samples all four),
    then the post-step tests (again flagged in vector form).
 
@@ -44,9 +44,11 @@ reached or no lane is live. Lanes beyond the end of the batch are padding (copie
 scenario, never reported). Scenarios are independent lanes: a scenario's result does not depend on
 which block or lane it runs in, nor on the number of threads.
 
-Scope: model-A plants with generated kernels (``expanded`` / ``unrolled``) and the laws whose sample
-phase exists in lane form -- LINEAR and ROBUST (independent-joint, local and global). Other batches
-(hierarchical and centralized laws, model B for structural perturbations, recursive kernels) run one
+Scope: model-A plants with generated kernels (``expanded`` / ``unrolled``), every law: LINEAR (linear,
+pd), ROBUST (local, global), HIER1 and HIER2 (the coordinator at its own period, its output held between
+coordinator samples, both ``coord_mode`` values, the |x| and |u_prev| weights of HIER2, the
+sampling-aware layers ``layer_gain`` / ``layer_gain_c``) and CENTRAL (the vector boundary layer on
+||mu||). Batches lanes cannot run (model B for structural perturbations, recursive kernels) run one
 scenario per thread (:mod:`manipctl.simulation.batch`).
 
 Bits: each lane computes the single run's arithmetic except for the sine (a branch-free kernel in
@@ -77,8 +79,9 @@ from manipctl.simulation.plant import MOT_KB, MOT_LA, MOT_RA, gauss
 
 __all__ = ["LANES", "LANE_KINDS", "run_blocks"]
 
-#: Controller kinds whose sample phase runs in lane form (manipctl.design.runtime: LINEAR, ROBUST).
-LANE_KINDS = (0, 1)
+#: Controller kinds whose sample phase runs in lane form (manipctl.design.runtime: all of them --
+#: LINEAR, ROBUST, HIER1, HIER2, CENTRAL).
+LANE_KINDS = (0, 1, 2, 3, 4)
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
 _JIT_INLINE = dict(_JIT, inline="always")
@@ -191,7 +194,7 @@ def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT
 
 
 # ------------------------------------------------------------------------------------------------
-# the sample phase in lane form (LINEAR and ROBUST laws): the arithmetic of engine._closed_loop_body,
+# the sample phase in lane form (every law): the arithmetic of engine._closed_loop_body,
 # controllers.control_law_into and metrics.accumulate, statement by statement, with every statement a
 # loop over the lanes. Each loop writes one array (LLVM's vectoriser gives up on loops that would need
 # many run-time alias checks). tests/simulation/test_lanes.py checks the bits against single runs.
@@ -291,22 +294,48 @@ def _gain_rows(nl, W, w0, first, A, i, j, n, XE, sign):
                 w[l] = ((w[l] + a0 * e0[l]) + a1 * e1[l]) + a2 * e2[l]
 
 
-@njit(**_JIT)
-def _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, k, n, XE, UC, FL, SS, XI, RHO,
-                   EPSL):
-    """LINEAR / ROBUST laws of :func:`manipctl.simulation.controllers.control_law_into` for every lane:
-    UC (the command) and FL (outside-layer flags; untouched by the LINEAR law), N rows each; SS, XI, RHO,
-    EPSL scratch (N rows). XE is quantity-major (row ``c * N + j``); the gain sums take the error rows of up to
-    three joints per pass over the lanes (:func:`_gain_rows`)."""
-    k = min(k, r0.shape[0] - 1)
-    for i in range(n):
-        for j in range(0, n, 3):
-            _gain_rows(nl, UC, uff[k, i], j == 0, K, i, j, n, XE, -1.0)
-    if kind == 0:
-        return
+@njit(**_JIT_INLINE)
+def _sat_lanes(nl, rho_i, ss, e0, gain, variant, el, fl, out, add):
+    """:func:`manipctl.simulation.controllers._sat_term` for every lane: phi = -rho sat(mu / eps) with
+    mu = rho s (``variant`` 0) or s, the sampling-aware eps from rho when ``gain`` > 0 (else ``e0``) into
+    ``el``; ``out`` += phi (``add``) or = phi; the outside-layer flags into ``fl`` unless it is None.
+    rho <= 0 gives phi = 0 and no flag (a NaN rho propagates, as in the single run)."""
+    if gain > 0.0:  # the sampling-aware layer: eps from rho
+        for l in range(nl):
+            rho = rho_i[l]
+            e = (rho * rho if variant == 0 else rho) / gain
+            el[l] = _TINY if e < _TINY else e
+    else:
+        for l in range(nl):
+            el[l] = e0
+    if fl is not None:
+        for l in range(nl):  # mu and the flag (_sat_term with selects)
+            rho = rho_i[l]
+            s = ss[l]
+            mu = rho * s if variant == 0 else s
+            fl[l] = 0.0 if rho <= 0.0 else (1.0 if abs(mu) > el[l] else 0.0)
+    for l in range(nl):  # phi
+        rho = rho_i[l]
+        s = ss[l]
+        e = el[l]
+        mu = rho * s if variant == 0 else s
+        ph = (-rho if mu > 0.0 else rho) if abs(mu) > e else -rho * mu / e
+        ph = 0.0 if rho <= 0.0 else ph
+        out[l] = out[l] + ph if add else ph
+
+
+@njit(**_JIT_INLINE)
+def _s_rows(nl, n, S_rows, XE, SS):
+    """s = S_rows xt of every lane (N rows), in the single run's order."""
     for i in range(n):
         for j in range(0, n, 3):
             _gain_rows(nl, SS, 0.0, j == 0, S_rows, i, j, n, XE, 1.0)
+
+
+@njit(**_JIT_INLINE)
+def _scaled_norm_rows(nl, n, sigma, XE, XI):
+    """||sigma_i * xt_i|| of every lane (N rows), as controllers._scaled_norms."""
+    for i in range(n):
         s0 = sigma[i, 0]
         s1 = sigma[i, 1]
         s2 = sigma[i, 2]
@@ -321,8 +350,13 @@ def _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, vari
             acc += v1 * v1
             acc += v2 * v2
             xi[l] = np.sqrt(acc)
+
+
+@njit(**_JIT_INLINE)
+def _rho_rows(nl, n, r0k, G, XI, RHO):
+    """rho_i = r0k[i] + sum_j G[i, j] xi_j of every lane (N rows), in the single run's order."""
     for i in range(n):
-        rr = r0[k, i]
+        rr = r0k[i]
         rho_i = _row(RHO, i)
         for j in range(n):
             gij = G[i, j]
@@ -333,34 +367,137 @@ def _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, vari
             else:
                 for l in range(nl):
                     rho_i[l] = rho_i[l] + gij * xj[l]
-        e0 = eps[i]
-        gain = layer_gain[i]
-        ss = _row(SS, i)
-        fl = _row(FL, i)
-        uc = _row(UC, i)
-        el = _row(EPSL, i)
-        if gain > 0.0:  # the sampling-aware layer: eps from rho
+
+
+@njit(**_JIT)
+def _coordinator_lanes(nl, kind, ca_args, kc, n, XE, XQ, XQDD, MQ, U, COORD, SS, XI, RHO, EPSL):
+    """The coordinator of HIER1 / HIER2 (:func:`manipctl.simulation.controllers.coordinator_update_into`)
+    for every lane at coordinator sample ``kc``: COORD (N rows), held until the next one. ``U`` holds the
+    last applied voltages (u(t_k^-)); the measured state of joint j, quantity c (q, qd, qdd), is row
+    ``MQ[c, j]`` of ``XQ`` (c = 0, 1) or ``XQDD`` (c = 2): the measured rows, or without noise and
+    quantisation the plant state and the acceleration-sensor rows."""
+    (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
+     layer_gain_c) = ca_args
+    kc = min(kc, r0c.shape[0] - 1)
+    _s_rows(nl, n, S_rows, XE, SS)
+    if kind == 2:
+        _scaled_norm_rows(nl, n, sigma, XE, XI)
+        _rho_rows(nl, n, r0c[kc], Gc, XI, RHO)
+    else:
+        for i in range(n):
+            rho_i = _row(RHO, i)
+            rr = r0c[kc, i]
             for l in range(nl):
-                rho = rho_i[l]
-                e = (rho * rho if variant == 0 else rho) / gain
-                el[l] = _TINY if e < _TINY else e
+                rho_i[l] = rr
+            for j in range(n):
+                for c in range(3):
+                    g = Gx[i, 3 * j + c]
+                    xm = _row(XQ, MQ[c, j]) if c < 2 else _row(XQDD, MQ[c, j])
+                    for l in range(nl):
+                        rho_i[l] = rho_i[l] + g * abs(xm[l])
+            for j in range(n):
+                b = Bu[i, j]
+                u = _row(U, j)
+                for l in range(nl):
+                    rho_i[l] = rho_i[l] + b * abs(u[l])
+    for i in range(n):
+        co = _row(COORD, i)
+        rho_i = _row(RHO, i)
+        if kind == 2 and coord_mode == 1:
+            for l in range(nl):
+                co[l] = rho_i[l]
+        else:
+            _sat_lanes(nl, rho_i, _row(SS, i), eps_c[i], layer_gain_c[i], variant, _row(EPSL, i), None, co, False)
+
+
+@njit(**_JIT)
+def _control_lanes(nl, kind, ca_args, k, n, XE, UC, FL, SS, XI, RHO, EPSL, COORD):
+    """The laws of :func:`manipctl.simulation.controllers.control_law_into` for every lane: UC (the
+    command) and FL (outside-layer flags; untouched by the LINEAR law and HIER1's whole-correction mode,
+    whose flags stay zero), N rows each; SS, XI, RHO, EPSL scratch (N rows); COORD the held coordinator
+    output (HIER1, HIER2). XE is quantity-major (row ``c * N + j``); the gain sums take the error rows of
+    up to three joints per pass over the lanes (:func:`_gain_rows`)."""
+    (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
+     layer_gain_c) = ca_args
+    k = min(k, r0.shape[0] - 1)
+    for i in range(n):
+        for j in range(0, n, 3):
+            _gain_rows(nl, UC, uff[k, i], j == 0, K, i, j, n, XE, -1.0)
+    if kind == 0:
+        return
+    if kind == 2:  # HIER1: the linear lower level plus the held coordinator term
+        if coord_mode == 1:  # rho_U from the coordinator, phi with the current s
+            _s_rows(nl, n, S_rows, XE, SS)
+            for i in range(n):
+                _sat_lanes(nl, _row(COORD, i), _row(SS, i), eps_c[i], layer_gain_c[i], variant, _row(EPSL, i),
+                           _row(FL, i), _row(UC, i), True)
+        else:
+            for i in range(n):
+                uc = _row(UC, i)
+                co = _row(COORD, i)
+                for l in range(nl):
+                    uc[l] = uc[l] + co[l]
+        return
+    _s_rows(nl, n, S_rows, XE, SS)
+    if kind == 4:  # centralized: the vector boundary layer on ||mu||, scalar rho
+        nrm = _row(XI, 0)
+        for l in range(nl):
+            nrm[l] = 0.0
+        for j in range(n):
+            for c in range(3):
+                sg = sigma[j, c]
+                e_ = _row(XE, c * n + j)
+                for l in range(nl):
+                    v = sg * e_[l]
+                    nrm[l] = nrm[l] + v * v
+        rho = _row(RHO, 0)
+        g00 = G[0, 0]
+        rk = r0[k, 0]
+        for l in range(nl):
+            rho[l] = g00 * np.sqrt(nrm[l]) + rk
+        mu_norm = _row(EPSL, 0)
+        for l in range(nl):
+            mu_norm[l] = 0.0
+        for i in range(n):
+            ss = _row(SS, i)
+            for l in range(nl):
+                t = rho[l] * ss[l]
+                mu_norm[l] = mu_norm[l] + t * t
+        for l in range(nl):
+            mu_norm[l] = np.sqrt(mu_norm[l])
+        ee = _row(XI, 0)  # ||sigma * xt||^2 is spent: its row holds eps
+        e0 = eps[0]
+        g0 = layer_gain[0]
+        if g0 > 0.0:
+            for l in range(nl):
+                v = rho[l] * rho[l] / g0
+                ee[l] = _TINY if _TINY > v else v
         else:
             for l in range(nl):
-                el[l] = e0
-        for l in range(nl):  # mu and the flag (_sat_term with selects)
-            rho = rho_i[l]
-            s = ss[l]
-            mu = rho * s if variant == 0 else s
-            fl[l] = 1.0 if (rho > 0.0) & (abs(mu) > el[l]) else 0.0
-        for l in range(nl):  # phi
-            rho = rho_i[l]
-            s = ss[l]
-            e = el[l]
-            mu = rho * s if variant == 0 else s
-            out = -rho if mu > 0.0 else rho
-            ins = -rho * mu / e
-            phi = out if abs(mu) > e else ins
-            uc[l] = uc[l] + (phi if rho > 0.0 else 0.0)
+                ee[l] = e0
+        for i in range(n):
+            ss = _row(SS, i)
+            uc = _row(UC, i)
+            fl = _row(FL, i)
+            for l in range(nl):
+                r = rho[l]
+                out = mu_norm[l] > ee[l]
+                d = mu_norm[l] if out else ee[l]
+                uc[l] = uc[l] if r <= 0.0 else uc[l] - r * (r * ss[l]) / d
+            for l in range(nl):
+                fl[l] = 0.0 if rho[l] <= 0.0 else (1.0 if mu_norm[l] > ee[l] else 0.0)
+        return
+    # ROBUST and the lower level of HIER2 (plus the held coordinator term)
+    _scaled_norm_rows(nl, n, sigma, XE, XI)
+    _rho_rows(nl, n, r0[k], G, XI, RHO)
+    for i in range(n):
+        uc = _row(UC, i)
+        _sat_lanes(nl, _row(RHO, i), _row(SS, i), eps[i], layer_gain[i], variant, _row(EPSL, i), _row(FL, i), uc,
+                   True)
+        if kind == 3:
+            co = _row(COORD, i)
+            for l in range(nl):
+                uc[l] = uc[l] + co[l]
 
 
 @njit(**_JIT)
@@ -482,15 +619,13 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
     n_par = PS1.shape[1]
     # separate allocations (rows of one 2D array would look like possible overlaps to LLVM)
     X, K1, K2, K3, K4, XT, XM, XE, ETS = A3
-    U, QDD, UC, FL, SS, XI, RHO, UPEND, V, SATF, QUANT, VLIM, LASTF, LASTU, EPSL = AN
+    U, QDD, UC, FL, SS, XI, RHO, UPEND, V, SATF, QUANT, VLIM, LASTF, LASTU, EPSL, COORD = AN
     TR, DERR, DVEL, DCUR = AL
     # the lane loops of the sample phase take their trip count from an array's shape: a constant
     # LANES would let LLVM unroll them fully, and the unrolled code is not vectorised (it cannot prove
     # that the lane arrays do not overlap); a run-time count keeps them loops, vectorised with a
     # run-time overlap check
     nl = live.shape[0]
-    (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
-     layer_gain_c) = ca_args
     # ---- fill the lanes (padding lanes copy the block's first scenario and are never live)
     has_noise = False
     has_quant = False
@@ -537,6 +672,15 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
             valueS[s, 0] = 0.0
     # the true error: its own rows with noise or quantisation, else the measured error itself
     ET = ETS if (has_noise or has_quant) else XE
+    # the coordinator's measured state: row MQ[c, j] of XQ (q, qd) or XQDD (qdd)
+    measured = has_noise or has_quant
+    XQ = XM if measured else X
+    XQDD = XM if measured else QDD
+    MQ = np.empty((3, n), dtype=np.int64)
+    for j in range(n):
+        MQ[0, j] = j if measured else 3 * j
+        MQ[1, j] = n + j if measured else 3 * j + 1
+        MQ[2, j] = 2 * n + j if measured else j
     pP = data_ptr(P)
     pmot = data_ptr(mot)
     pQDD = data_ptr(QDD)
@@ -588,8 +732,9 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                                 if NOISE[rn] > 0.0:
                                     NZ[rn] = NOISE[rn] * gauss(seed, k, c * n + i)
             _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ETS, XM, XE)
-            _control_lanes(nl, kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, k, n, XE, UC, FL, SS,
-                           XI, RHO, EPSL)
+            if (kind == 2 or kind == 3) and cratio > 0 and k % cratio == 0:  # held until the next one
+                _coordinator_lanes(nl, kind, ca_args, k // cratio, n, XE, XQ, XQDD, MQ, U, COORD, SS, XI, RHO, EPSL)
+            _control_lanes(nl, kind, ca_args, k, n, XE, UC, FL, SS, XI, RHO, EPSL, COORD)
             _apply_lanes(nl, n, has_delay, has_vlim, UC, DELAY, UPEND, VLIM, V, U, SATF)
             _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF)
             # the single run's divergence tests: flag the lanes in vector form, look closer if any
@@ -710,7 +855,7 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
           np.zeros(m3), np.zeros(m3))
     AN = (np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn),
           np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn),
-          np.zeros(mn))
+          np.zeros(mn), np.zeros(mn))
     AL = (np.zeros(LANES), np.zeros(LANES), np.zeros(LANES), np.zeros(LANES))
     NOISE = np.zeros(m3)
     NZ = np.zeros(m3)
@@ -781,7 +926,7 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
         Blocks over numba's threads (``prange``) or one after the other; the results are identical.
     """
     if int(kind) not in LANE_KINDS:
-        raise ConfigError(f"lanes: controller kind {kind} has no lane form (only {LANE_KINDS}: linear, robust)")
+        raise ConfigError(f"lanes: controller kind {kind} has no lane form (only {LANE_KINDS})")
     S = PS1.shape[0]
     n_blocks = (S + LANES - 1) // LANES
     kernel = _blocks_parallel if parallel else _blocks_serial

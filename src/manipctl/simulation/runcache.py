@@ -6,8 +6,12 @@ desired trajectory on the control samples (``xd``, (n_s, 4, N)) and the design's
 (``r0``/``uff`` schedules over the samples). Both are pure functions of
 
 * the design, which is frozen (:class:`~manipctl.design.types.ControllerDesign`, whose schedule is one
-  of the design package's frozen schedule types): it is identified by identity (a weak reference, so the
-  memo never keeps a design alive);
+  of the design package's frozen schedule types, plain data): it is identified by its content, the
+  SHA-256 of its lossless form (:meth:`~manipctl.design.types.ControllerDesign.content_hash`, computed once
+  per design object and kept on it), so a design reloaded from ``design.json`` shares the entries of the
+  one it was saved from. Each entry holds a weak reference to the design that stored it, never a strong
+  one: an entry lives while some design of that content that used it is alive (entries whose design is
+  gone are dropped at the next lookup or store);
 * the trajectory, a frozen :class:`~manipctl.trajectory.Trajectory`: identified by value (profile, form,
   points, durations, deltas; the knots and splines derive from them);
 * the grid: ``(n_samples, ratio, step, cratio)``, from which the engine's sample and coordinator times
@@ -50,7 +54,7 @@ def _memoisable_design(design) -> bool:
     from manipctl.design.common import DecentralizedSchedule
     from manipctl.design.types import ControllerDesign
 
-    return type(design) is ControllerDesign and type(design.schedule_fn) in (DecentralizedSchedule, CentralSchedule)
+    return type(design) is ControllerDesign and type(design.schedule) in (DecentralizedSchedule, CentralSchedule)
 
 
 def _trajectory_key(traj) -> tuple | None:
@@ -61,13 +65,20 @@ def _trajectory_key(traj) -> tuple | None:
 
 
 def run_key(design, traj, n_samples: int, ratio: int, step: float, cratio: int) -> tuple | None:
-    """Memo key of a run's ``(xd, controller arrays)``, or None if they are not memoisable."""
+    """Memo key of a run's ``(xd, controller arrays)``, or None if they are not memoisable.
+
+    ``(design content hash, trajectory value, n_samples, ratio, step, cratio)``.
+    """
     if not _memoisable_design(design):
         return None
     tk = _trajectory_key(traj)
     if tk is None:
         return None
-    return (id(design), tk, int(n_samples), int(ratio), float(step), int(cratio))
+    try:
+        dk = design.content_hash()
+    except (TypeError, ValueError):  # no lossless form (e.g. a trajectory that is not a Trajectory)
+        return None
+    return (dk, tk, int(n_samples), int(ratio), float(step), int(cratio))
 
 
 def _copy_ca(ca: ControllerArrays) -> ControllerArrays:
@@ -81,10 +92,15 @@ def _copy_ca(ca: ControllerArrays) -> ControllerArrays:
 
 
 def lookup(design, key: tuple) -> tuple[np.ndarray, ControllerArrays] | None:
-    """Fresh copies of the memoised ``(xd, controller arrays)`` of ``key``, or None."""
+    """Fresh copies of the memoised ``(xd, controller arrays)`` of ``key``, or None.
+
+    ``key`` (from :func:`run_key`) holds the design's content hash: any live design of that content
+    matches. Entries whose design is gone are dropped first.
+    """
     with _LOCK:
+        _ENTRIES[:] = [e for e in _ENTRIES if e[0]() is not None]
         for j, (ref, k, xd, ca, nb) in enumerate(_ENTRIES):
-            if k == key and ref() is design:
+            if k == key:
                 _ENTRIES.append(_ENTRIES.pop(j))
                 break
         else:

@@ -369,12 +369,24 @@ class Scenario:
     name: str = ""
 
     def __post_init__(self):
+        from manipctl.limits import MAX_DURATION_S, MAX_PAYLOAD_KG, MAX_RK4_STEPS, MAX_RUN_SAMPLES
+
         set_ = lambda k, v: object.__setattr__(self, k, v)
         set_("payload", _real(self.payload, "payload", nonneg=True))
+        if self.payload > MAX_PAYLOAD_KG:
+            raise _fail("payload", f"must be <= {MAX_PAYLOAD_KG:g} kg", self.payload)
         set_("duration", _real(self.duration, "duration", positive=True))
+        if self.duration > MAX_DURATION_S:
+            raise _fail("duration", f"must be <= {MAX_DURATION_S:g} s", self.duration)
         set_("step", _real(self.step, "step", positive=True))
         if self.step > self.duration:
             raise _fail("step", f"must not exceed the duration ({self.duration} s)", self.step)
+        if self.duration / self.step > MAX_RK4_STEPS:
+            raise _fail("step", f"gives more than {MAX_RK4_STEPS:g} RK4 steps over {self.duration:g} s", self.step)
+        if self.control_period is not None and _is_real(self.control_period) and self.control_period > 0 \
+                and self.duration / float(self.control_period) > MAX_RUN_SAMPLES:
+            raise _fail("control_period", f"gives more than {MAX_RUN_SAMPLES:g} samples over {self.duration:g} s",
+                        self.control_period)
         if self.control_period is not None:
             set_("control_period", _real(self.control_period, "control_period", positive=True))
             _ratio(self.control_period, self.step, "control_period", "step")
@@ -383,6 +395,9 @@ class Scenario:
             _ratio(self.duration, self.step, "duration", "step")
         if self.coordinator_period is not None:
             set_("coordinator_period", _real(self.coordinator_period, "coordinator_period", positive=True))
+            if self.coordinator_period > self.duration:
+                raise _fail("coordinator_period", f"must not exceed the duration ({self.duration:g} s): the "
+                            "coordinator would never sample", self.coordinator_period)
             if self.control_period is not None:
                 _ratio(self.coordinator_period, self.control_period, "coordinator_period", "control_period")
             else:

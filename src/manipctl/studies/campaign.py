@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import re
 import signal
 import threading
 import time
@@ -563,7 +564,7 @@ def _plan_sha(chunks) -> str:
 
 def _new_manifest(campaign: Campaign, chunks) -> dict:
     return {
-        "format": FORMAT, "package": "manipctl", "version": _version(), "created": _now(),
+        "format": FORMAT, "kind": "campaign", "package": "manipctl", "version": _version(), "created": _now(),
         "campaign_file": campaign.source, "campaign_text": campaign.text, "campaign": campaign.to_dict(),
         "campaign_sha256": campaign.sha256, "plan_sha256": _plan_sha(chunks),
         "seeds": {"scenarios": campaign.space.seed,
@@ -678,6 +679,19 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, previous)
 
 
+#: A Dask scheduler address: [protocol://]host:port (host a name, IPv4 or [IPv6]).
+_SCHEDULER_ADDRESS = re.compile(r"^(?:(?:tcp|tls|ucx|ws|wss)://)?(?:[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?"
+                                r"|\[[0-9A-Fa-f:.]+\]):\d{1,5}$")
+
+
+def check_scheduler_address(text: str) -> str:
+    """ConfigError unless ``text`` looks like a scheduler address (``tcp://HOST:PORT``), before connecting."""
+    if not isinstance(text, str) or not _SCHEDULER_ADDRESS.match(text.strip()) \
+            or not 0 < int(text.strip().rsplit(":", 1)[1]) < 65536:
+        raise ConfigError(f"--scheduler: not a scheduler address (expected tcp://HOST:PORT, got {text!r})")
+    return text.strip()
+
+
 def _connect(scheduler: str | None, workers: int | None, timeout_s: float):
     """(client, cluster or None, description). The caller closes both."""
     try:
@@ -688,10 +702,21 @@ def _connect(scheduler: str | None, workers: int | None, timeout_s: float):
         if workers is not None:
             raise ConfigError("--workers: applies to the local cluster only (the scheduler at --scheduler "
                               "has its own workers)")
+        check_scheduler_address(scheduler)
+        # distributed logs its own traceback of a failed connection: the one line below says it all
+        quiet = [logging.getLogger(n) for n in ("distributed", "distributed.client", "distributed.core",
+                                                "distributed.comm", "asyncio", "tornado")]
+        levels = [lg.level for lg in quiet]
+        for lg in quiet:
+            lg.setLevel(logging.CRITICAL + 1)
         try:
             client = Client(scheduler, timeout=f"{timeout_s}s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"--scheduler: cannot connect to {scheduler!r}: {exc}") from None
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise ConfigError(f"--scheduler: cannot connect to {scheduler!r}: "
+                              f"{' '.join(str(exc).split()) or type(exc).__name__}") from None
+        finally:
+            for lg, lv in zip(quiet, levels):
+                lg.setLevel(lv)
         return client, None, f"scheduler {scheduler}"
     n = DEFAULT_WORKERS if workers is None else workers
     if not isinstance(n, int) or n < 1:
@@ -738,6 +763,11 @@ def run_campaign(campaign: Campaign | str | Path, out: str | Path, *, scheduler:
     restart : bool
         Discard the folder's manifest and chunk files first.
 
+    The folder must be new, empty, or a campaign folder (resumed; see
+    :func:`manipctl.results.folders.check_out`); its writer's lock (``.DIR.lock`` beside it) is held for
+    the whole run, so a second run on the same folder is refused. Chunk files the manifest does not list
+    as done are deleted at the start: they are never read as results.
+
     Returns
     -------
     CampaignOutcome
@@ -755,9 +785,31 @@ def run_campaign(campaign: Campaign | str | Path, out: str | Path, *, scheduler:
         campaign = load_campaign(campaign)
     if not isinstance(max_attempts, int) or max_attempts < 1:
         raise ConfigError(f"max_attempts: must be an integer >= 1, got {max_attempts!r}")
-    folder = Path(out)
-    if folder.exists() and not folder.is_dir():
-        raise ConfigError(f"--out: {folder} exists and is not a folder")
+    from manipctl.results.folders import check_out, hold
+
+    folder = check_out(out, "campaign", overwrite=restart, resume=True)
+    with hold(folder):
+        return _run_campaign_locked(campaign, folder, scheduler=scheduler, workers=workers, client=client,
+                                    progress=progress, max_attempts=max_attempts, restart=restart,
+                                    connect_timeout_s=connect_timeout_s)
+
+
+def _remove_unlisted_chunks(folder: Path, manifest: dict) -> list[str]:
+    """Delete chunk files the manifest does not list as done (left by another run into this folder, or
+    written just before a kill): DIR/chunks holds only results of this manifest."""
+    listed = {Path(e["file"]).name for e in manifest["chunks"] if e.get("state") == "done"}
+    removed = []
+    for p in sorted((folder / store.CHUNK_DIR).glob("*.parquet")):
+        if p.name not in listed:
+            with contextlib.suppress(OSError):
+                p.unlink()
+                removed.append(p.name)
+    return removed
+
+
+def _run_campaign_locked(campaign: Campaign, folder: Path, *, scheduler, workers, client, progress, max_attempts,
+                         restart, connect_timeout_s) -> CampaignOutcome:
+    """:func:`run_campaign` with the folder checked and its writer's lock held."""
     folder.mkdir(parents=True, exist_ok=True)
     chunks = plan_chunks(campaign)
     t_start = time.perf_counter()
@@ -781,6 +833,7 @@ def run_campaign(campaign: Campaign | str | Path, out: str | Path, *, scheduler:
                 e.update(state="pending", error=f"recomputed: {reason}")
         elif e["state"] == "failed":
             e["state"] = "pending"
+    _remove_unlisted_chunks(folder, manifest)
     pending = [c for c in chunks if entries[c.id]["state"] != "done"]
     reused_rows = sum(entries[c.id]["rows"] for c in chunks if entries[c.id]["state"] == "done")
     run = {"started": _now(), "finished": None, "cluster": None, "status": "running",

@@ -74,6 +74,8 @@ def add_campaign_parsers(subparsers) -> None:
     s.add_argument("--connect-timeout", type=_positive_float, default=30.0, metavar="S",
                    help="seconds to wait for the scheduler at --scheduler (default 30)")
     s.add_argument("--restart", action="store_true", help="discard the results already in DIR")
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace the campaign folder DIR (as --restart; never a folder of another kind)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--json", action="store_true", help="print the outcome as JSON")
     s.set_defaults(func=cmd_campaign)
@@ -135,12 +137,26 @@ class _Bar:
 
 def cmd_campaign(args) -> int:
     """``manipctl campaign FILE --out DIR [--scheduler ADDRESS] [--workers N]``."""
-    from manipctl.studies.campaign import load_campaign, run_campaign
+    from manipctl.results.folders import check_out, hold
+    from manipctl.studies.campaign import check_scheduler_address, load_campaign
 
-    campaign = load_campaign(args.campaign_file)
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
     if args.scheduler is not None and args.workers is not None:
         raise ConfigError("--workers: applies to the local cluster only (the scheduler at --scheduler has its "
                           "own workers)")
+    args.restart = args.restart or args.overwrite
+    # the folder first (before the campaign file is even designed): a new, empty or campaign folder
+    # (resumed in place); its writer's lock is held for the whole run
+    out = check_out(args.out, "campaign", overwrite=args.restart, resume=True)
+    with hold(out):
+        campaign = load_campaign(args.campaign_file)
+        return _cmd_campaign(args, campaign)
+
+
+def _cmd_campaign(args, campaign) -> int:
+    from manipctl.studies.campaign import run_campaign
+
     show = not args.no_progress and not args.json
     try:
         if show:

@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from manipctl.errors import ConfigError, RobotFileError
+from manipctl.limits import MAX_CAMPAIGN_SCENARIOS, MAX_GRID_POINTS, MAX_REGION_SAMPLES
 from manipctl.yamlio import parse_config_yaml
 
 __all__ = [
@@ -536,12 +537,16 @@ def _unknown(pr: _Problems, path: str, data: dict, allowed) -> None:
                    f"unknown field (allowed: {', '.join(allowed)})")
 
 
-def _int_field(pr, path, v, lo, default=None):
-    """An integer >= lo; ``_ABSENT`` gives ``default`` (an explicit null is an error)."""
+def _int_field(pr, path, v, lo, default=None, hi=None):
+    """An integer in [lo, hi] (hi None: no upper bound); ``_ABSENT`` gives ``default`` (an explicit null is an
+    error)."""
     if v is _ABSENT:
         return default
     if not _is_int(v) or v < lo:
         pr.add(path, f"must be an integer >= {lo}, got {_show(v)}")
+        return default
+    if hi is not None and v > hi:
+        pr.add(path, f"must be an integer <= {hi}, got {_show(v)}")
         return default
     return int(v)
 
@@ -608,12 +613,18 @@ def _parse_value(pr: _Problems, path: str, v: Any, domain: str, *, per_joint: bo
         if len(args) != 3 or not float(args[2]).is_integer() or args[2] < 1:
             pr.add(where, f"expects [lo, hi, n] with an integer n >= 1, got {_show(v[kind])}")
             return None
+        if args[2] > MAX_GRID_POINTS:
+            pr.add(where, f"n must be <= {MAX_GRID_POINTS} grid points, got {_show(v[kind][2])}")
+            return None
         vals = np.linspace(args[0], args[1], int(args[2])).tolist()
         kind = "grid"
     else:
         vals = args
         if not vals:
             pr.add(where, "must not be empty")
+            return None
+        if len(vals) > MAX_GRID_POINTS:
+            pr.add(where, f"must list at most {MAX_GRID_POINTS} values, got {len(vals)}")
             return None
     if kind == "grid" and "independent" in v and independent:
         pr.add(f"{path}.independent", "a grid axis is one value shared by all joints")
@@ -628,7 +639,7 @@ def _parse_space(pr: _Problems, data: Any, simulation: dict) -> ScenarioSpace | 
         pr.add("scenarios", f"must be a mapping, got {_show(data)}")
         return None
     _unknown(pr, "scenarios", data, _SPACE_KEYS)
-    samples = _int_field(pr, "scenarios.samples", data.get("samples", _ABSENT), 1, None)
+    samples = _int_field(pr, "scenarios.samples", data.get("samples", _ABSENT), 1, None, hi=MAX_CAMPAIGN_SCENARIOS)
     seed = _int_field(pr, "scenarios.seed", data.get("seed", _ABSENT), 0, 0)
     if seed is not None and seed >= 2**63:
         pr.add("scenarios.seed", "must be < 2^63")
@@ -684,6 +695,14 @@ def _parse_space(pr: _Problems, data: Any, simulation: dict) -> ScenarioSpace | 
             return None
         samples = 1  # a pure grid: one scenario per grid point
     if samples is None or seed is None or max_resample is None or invalid not in ("resample", "reject"):
+        return None
+    n_grid = 1
+    for a in axes:
+        if a.dist.is_grid:
+            n_grid *= len(a.dist.params)
+    if n_grid * samples > MAX_CAMPAIGN_SCENARIOS:
+        pr.add("scenarios", f"{n_grid} grid points x {samples} samples = {n_grid * samples} scenarios; at most "
+                            f"{MAX_CAMPAIGN_SCENARIOS} are allowed")
         return None
     return ScenarioSpace(samples=samples, seed=seed, invalid=invalid, max_resample=max_resample, axes=tuple(axes))
 
@@ -785,7 +804,8 @@ def _parse_designs(pr: _Problems, data: Any, default_samples: int, default_seed:
                 pr.add(f"{p}.payload_range", f"must be [lo, hi] kg with 0 <= lo <= hi, got {_show(pr_range)}")
             else:
                 payload_range = (float(pr_range[0]), float(pr_range[1]))
-        samples = _int_field(pr, f"{p}.samples", d.get("samples", _ABSENT), 100, default_samples)
+        samples = _int_field(pr, f"{p}.samples", d.get("samples", _ABSENT), 100, default_samples,
+                             hi=MAX_REGION_SAMPLES)
         seed = _int_field(pr, f"{p}.seed", d.get("seed", _ABSENT), 0, default_seed)
         if len(pr.lines) > n0:
             continue
@@ -846,7 +866,8 @@ def campaign_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path |
             pr.add("robot", f"must be a catalog name or a path, got {_show(robot_ref)}")
         else:
             robot = _load_robot(pr, robot_ref, base_dir)
-    design_samples = _int_field(pr, "design_samples", data.get("design_samples", _ABSENT), 100, DEFAULT_DESIGN_SAMPLES)
+    design_samples = _int_field(pr, "design_samples", data.get("design_samples", _ABSENT), 100, DEFAULT_DESIGN_SAMPLES,
+                                hi=MAX_REGION_SAMPLES)
     design_seed = _int_field(pr, "design_seed", data.get("design_seed", _ABSENT), 0, 0)
     chunk_size = _int_field(pr, "chunk_size", data.get("chunk_size", _ABSENT), 1, DEFAULT_CHUNK_SIZE)
     simulation = _parse_simulation(pr, data.get("simulation"))
@@ -911,10 +932,11 @@ def load_campaign(path: str | Path) -> Campaign:
     """
     path = Path(path)
     source = str(path)
+    from manipctl.yamlio import InputFileError, read_input_text
+
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{source}: campaign file not found") from None
-    except OSError as exc:
-        raise ConfigError(f"{source}: cannot read the campaign file: {exc}") from None
+        text = read_input_text(path)
+    except InputFileError as exc:
+        reason = "campaign file not found" if exc.reason == "file not found" else exc.reason
+        raise ConfigError(f"{source}: {reason}") from None
     return parse_campaign_text(text, source=source, base_dir=path.resolve().parent)

@@ -30,11 +30,13 @@ from manipctl.studies.runner import (
     Runner,
     StudyResult,
 )
-from manipctl.studies.spec import Study, load_study, load_thesis_studies
+from manipctl.studies.spec import Study, load_packaged_studies, load_study
 
 __all__ = ["TITLE", "ReproduceResult", "parse_only", "reproduce", "run_studies", "run_study_file"]
 
 TITLE = "manipctl: the case studies of Osman (1991), reproduced on a PUMA-560 arm model"
+#: Studies 1..THESIS_STUDIES are the thesis's; later ids are beyond it (studies/beyond/).
+THESIS_STUDIES = 17
 
 
 @dataclass(frozen=True)
@@ -80,15 +82,23 @@ def parse_only(text: str | None) -> tuple[int, ...] | None:
 def _light_run_folder(record: Record, folder: Path) -> None:
     """A run folder without the time series: metrics.json and manifest.json (same keys as write_run's)."""
     from manipctl import __version__
-    from manipctl.results.store import MANIFEST, METRICS, atomic_write_json
+    from manipctl.results.folders import finish_manifest
+    from manipctl.results.store import METRICS, atomic_write_json
 
     res = record.result
     atomic_write_json(folder / METRICS, record.metrics)
-    atomic_write_json(folder / MANIFEST, {
+    finish_manifest(folder, "run", {
         "package": "manipctl", "version": __version__, "status": res.status, "message": res.message,
         "diverged_at": res.diverged_at, "cause_code": res.cause_code, "seed": res.seed, "robot": res.robot,
         "design": res.design, "scenario": res.scenario, "wall_time_s": res.wall_time_s, "files": [METRICS],
         "timeseries": "not stored (quick mode; run without --quick, or with --timeseries, to keep timeseries.nc)"})
+
+
+def _worker_start(parent_pid: int) -> None:
+    """First thing in a figure worker: end with the parent (a ``kill -9`` of reproduce leaves no worker)."""
+    from manipctl.children import die_with_parent
+
+    die_with_parent(parent_pid)
 
 
 def _warm_up() -> None:
@@ -127,7 +137,8 @@ class _FigurePool:
             # fork early: the workers start before this process runs any numba or BLAS threads
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-            self.ex = ProcessPoolExecutor(max_workers=self.n, mp_context=ctx)
+            self.ex = ProcessPoolExecutor(max_workers=self.n, mp_context=ctx, initializer=_worker_start,
+                                          initargs=(os.getpid(),))
             for f in [self.ex.submit(_warm_up) for _ in range(self.n)]:
                 f.result()
         return self
@@ -148,14 +159,18 @@ class _FigurePool:
 def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: bool = False,
                 store_timeseries: bool | None = None, progress: Callable[[ProgressEvent], None] | None = None,
                 workers: int = 1, figure_workers: int | None = None, samples: int = DEFAULT_SAMPLES,
-                seed: int = DEFAULT_SEED, title: str = TITLE, command: str = "") -> ReproduceResult:
+                seed: int = DEFAULT_SEED, title: str = TITLE, command: str = "",
+                overwrite: bool = True) -> ReproduceResult:
     """Run ``studies`` and write their report into ``out_dir``.
 
     Parameters
     ----------
     studies : sequence of Study
     out_dir : path
-        Created if missing; existing files of the same names are replaced.
+        The study folder, written as one unit (:func:`manipctl.results.folders.write_folder`: built in a
+        temporary sibling, swapped into place when complete; ``manifest.json`` has ``kind: study`` and the
+        SHA-256 of every file). A new path, an empty folder or (with ``overwrite``) a study folder,
+        whose old content is removed entirely (no old run folder stays beside the new report).
     quick : bool
         Fewer loads and the larger step of each study's ``quick`` settings.
     store_timeseries : bool, optional
@@ -180,7 +195,8 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
         If a study cannot be planned (bad case, a claim or figure that selects nothing).
     """
     from manipctl.report.study_report import figure_jobs, write_all
-    from manipctl.results.store import write_run
+    from manipctl.results.folders import finish_manifest, write_folder
+    from manipctl.results.store import write_run_files
 
     if not studies:
         raise ConfigError("no studies to run")
@@ -190,7 +206,6 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
         raise ConfigError(f"figure_workers: must be an integer >= 0 (got {figure_workers!r})")
     t0 = time.perf_counter()
     out = Path(out_dir)
-    fig_dir, run_dir = out / "figures", out / "runs"
     keep_ts = (not quick) if store_timeseries is None else bool(store_timeseries)
     runner = Runner(samples=samples, seed=seed, workers=workers, progress=progress)
     runner._emit("plan", f"planning {len(studies)} studies")
@@ -198,66 +213,81 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
     keys = {p.run_key for _, planned in plans for p in planned if p.run_key is not None}
     n_figs = sum(1 for s in studies for f in s.figures if not quick or f.quick)
     runner.total = len(keys) + n_figs + 1
-    out.mkdir(parents=True, exist_ok=True)
+    done: dict[str, Any] = {}
 
-    used: dict[str, str] = {}
+    def build(tmp: Path) -> dict:
+        """Everything is written into the temporary folder ``tmp``, swapped into place when complete."""
+        fig_dir, run_dir = tmp / "figures", tmp / "runs"
+        used: dict[str, str] = {}
 
-    def on_run(record: Record) -> None:
-        name = record.planned.folder_name
-        if used.get(name, record.planned.run_key) != record.planned.run_key:  # two runs with one readable name
-            name = f"{name}-{record.planned.run_key[:8]}"
-        used[name] = record.planned.run_key
-        folder = run_dir / name
-        if keep_ts:
-            write_run(record.result, folder)
-        else:
-            folder.mkdir(parents=True, exist_ok=True)
-            _light_run_folder(record, folder)
-        record.run_folder = os.path.relpath(folder, out)
+        def on_run(record: Record) -> None:
+            name = record.planned.folder_name
+            if used.get(name, record.planned.run_key) != record.planned.run_key:  # two runs with one readable name
+                name = f"{name}-{record.planned.run_key[:8]}"
+            used[name] = record.planned.run_key
+            folder = run_dir / name
+            if keep_ts:
+                finish_manifest(folder, "run", write_run_files(record.result, folder))
+            else:
+                folder.mkdir(parents=True, exist_ok=True)
+                _light_run_folder(record, folder)
+            record.run_folder = os.path.relpath(folder, tmp)
 
-    results = []
-    pending: list[tuple[StudyResult, Any]] = []
-    t_fig = 0.0
-    with _FigurePool(figure_workers) as pool:
-        def collect(block: bool) -> None:
-            while pending and (block or pending[0][1].done()):
-                res, fut = pending.pop(0)
-                info = fut.result()
-                info["study"] = res.study.id
-                res.figures.append(info)
-                runner._emit("figure", info["file"], res.study.id, advance=1)
+        results = []
+        pending: list[tuple[StudyResult, Any]] = []
+        t_fig = 0.0
+        with _FigurePool(figure_workers) as pool:
+            def collect(block: bool) -> None:
+                while pending and (block or pending[0][1].done()):
+                    res, fut = pending.pop(0)
+                    info = fut.result()
+                    info["study"] = res.study.id
+                    res.figures.append(info)
+                    runner._emit("figure", info["file"], res.study.id, advance=1)
 
-        for s, planned in plans:
-            res = runner.run(s, quick, planned, on_run=on_run)
+            for s, planned in plans:
+                res = runner.run(s, quick, planned, on_run=on_run)
+                tf = time.perf_counter()
+                res.figures = []
+                for job in figure_jobs(res, fig_dir):
+                    pending.append((res, pool.submit(job)))
+                collect(block=False)
+                t_fig += time.perf_counter() - tf
+                results.append(res)
             tf = time.perf_counter()
-            res.figures = []
-            for job in figure_jobs(res, fig_dir):
-                pending.append((res, pool.submit(job)))
-            collect(block=False)
+            collect(block=True)
             t_fig += time.perf_counter() - tf
-            results.append(res)
-        tf = time.perf_counter()
-        collect(block=True)
-        t_fig += time.perf_counter() - tf
-    runner._emit("report", "writing the report")
-    wall = time.perf_counter() - t0
-    n_runs = len(keys)
-    from manipctl import __version__
+        runner._emit("report", "writing the report")
+        wall = time.perf_counter() - t0
+        from manipctl import __version__
 
-    meta = {"title": title, "version": __version__, "mode": "quick" if quick else "full", "n_runs": n_runs,
-            "studies": [s.id for s in studies], "wall_time_s": wall, "command": command,
-            "timeseries_stored": keep_ts}
-    paths = write_all(results, out, meta)
+        meta = {"title": title, "version": __version__, "mode": "quick" if quick else "full", "n_runs": len(keys),
+                "studies": [s.id for s in studies], "wall_time_s": wall, "command": command,
+                "timeseries_stored": keep_ts}
+        paths = write_all(results, tmp, meta)
+        for res in results:  # figure paths as they will be once the folder is in place
+            for info in res.figures:
+                for k in ("file", "path"):
+                    if isinstance(info.get(k), str) and info[k].startswith(str(tmp)):
+                        info[k] = str(out) + info[k][len(str(tmp)):]
+        done.update(results=results, paths=paths, t_fig=t_fig)
+        return {"package": "manipctl", "version": __version__, "title": title, "command": command,
+                "mode": meta["mode"], "studies": meta["studies"], "n_runs": len(keys)}
+
+    write_folder(out, "study", build, overwrite=overwrite)
     runner._emit("report", "report written", advance=1)
-    timings = dict(runner.timings, figures_wait=t_fig, total=time.perf_counter() - t0)
-    return ReproduceResult(results=tuple(results), out_dir=str(out), report_html=paths["report_html"],
-                           report_md=paths["report_md"], verdicts=paths["verdicts"],
+    results, paths = done["results"], done["paths"]
+    timings = dict(runner.timings, figures_wait=done["t_fig"], total=time.perf_counter() - t0)
+    return ReproduceResult(results=tuple(results), out_dir=str(out),
+                           report_html=str(out / Path(paths["report_html"]).name),
+                           report_md=str(out / Path(paths["report_md"]).name), verdicts=paths["verdicts"],
                            wall_time_s=time.perf_counter() - t0, timings=timings)
 
 
 def reproduce(out_dir: str | os.PathLike, *, quick: bool = False, only: Sequence[int] | None = None,
               store_timeseries: bool | None = None, progress: Callable[[ProgressEvent], None] | None = None,
-              workers: int = 1, figure_workers: int | None = None, command: str = "") -> ReproduceResult:
+              workers: int = 1, figure_workers: int | None = None, command: str = "",
+              overwrite: bool = True) -> ReproduceResult:
     """Run the thesis's case studies (all 17, or the ids in ``only``) and write the report.
 
     Raises
@@ -265,7 +295,11 @@ def reproduce(out_dir: str | os.PathLike, *, quick: bool = False, only: Sequence
     ConfigError
         If ``only`` names a study that does not exist.
     """
-    studies = load_thesis_studies()
+    studies = load_packaged_studies()
+    if only is None and quick:
+        # the studies beyond the thesis (certificates: SDPs over enclosures) run in the full reproduction,
+        # or in quick mode when named with --only
+        studies = [s for s in studies if s.id <= THESIS_STUDIES]
     if only is not None:
         ids = {s.id for s in studies}
         bad = [i for i in only if i not in ids]
@@ -274,14 +308,15 @@ def reproduce(out_dir: str | os.PathLike, *, quick: bool = False, only: Sequence
                               f"{min(ids)}..{max(ids)})")
         studies = [s for s in studies if s.id in set(only)]
     return run_studies(studies, out_dir, quick=quick, store_timeseries=store_timeseries, progress=progress,
-                       workers=workers, figure_workers=figure_workers, command=command)
+                       workers=workers, figure_workers=figure_workers, command=command, overwrite=overwrite)
 
 
 def run_study_file(path: str | os.PathLike, out_dir: str | os.PathLike, *, quick: bool = False,
                    store_timeseries: bool | None = None, progress: Callable[[ProgressEvent], None] | None = None,
-                   workers: int = 1, figure_workers: int | None = None, command: str = "") -> ReproduceResult:
+                   workers: int = 1, figure_workers: int | None = None, command: str = "",
+                   overwrite: bool = True) -> ReproduceResult:
     """Run one study file (the same runner and report as :func:`reproduce`)."""
     study = load_study(path)
     return run_studies([study], out_dir, quick=quick, store_timeseries=store_timeseries, progress=progress,
                        workers=workers, figure_workers=figure_workers,
-                       title=f"manipctl study {study.id}: {study.title}", command=command)
+                       title=f"manipctl study {study.id}: {study.title}", command=command, overwrite=overwrite)

@@ -75,7 +75,10 @@ _QUANTIFIERS = ("all", "any")
 _DIRECTIONS = ("increasing", "decreasing")
 _TRANSFORMS = ("sqrt_sum", "sqrt", "identity", "sum")
 _CERT_FIELDS = ("test_matrix_min_eig", "effective_min_eig", "eta", "eta_original", "holds", "comparison_m_matrix",
-                "rho_system_ok", "input_gain_kappa", "kappa", "R", "spectral_radius")
+                "rho_system_ok", "input_gain_kappa", "kappa", "R", "spectral_radius",
+                # the LMI certificate of a case with ``certify`` (eta is then the largest joint's radius)
+                "decay_rate", "region_contains_ball", "bounds_rigorous", "u_bound_max", "thesis_holds",
+                "thesis_eta")
 #: Parameters whose single value is a vector (a flat list in a selection is one value).
 VECTOR_PARAMS = ("eps", "poles", "beta", "lyapunov_q", "perturbation")
 #: Relative tolerance of parameter equality in selections (payloads, eps values, periods).
@@ -830,9 +833,25 @@ def evaluate_rule(rule: Rule, records: Sequence[RecordLike]) -> Verdict:
         quantity = f"{vname} / eta"
         for r in select(records, rule.select):
             labels, arr = _values(r, rule.value, rule.abs)
-            eta = r.certificate.get("eta") if r.certificate else None
+            eta_all = r.certificate.get("eta") if r.certificate else None
+            per_joint = r.certificate.get("eta_joints") if r.certificate else None
             holds_c = bool(r.certificate.get("holds")) if r.certificate else False
-            for j, v in _pick(labels, arr, rule.joints):
+            etas = {}
+            if per_joint is not None and len(per_joint) == len(labels) and all(e is not None for e in per_joint):
+                # an LMI certificate: each joint has its own radius, so "worst" is the worst ratio
+                eta_arr = np.asarray(per_joint, float)
+                ratio_arr = np.asarray(arr, float) / eta_arr
+                picked = _pick(labels, ratio_arr, rule.joints)
+                pairs = []
+                for j, _ in picked:
+                    lab = j[len("worst joint ("):-1] if j.startswith("worst joint (") else j
+                    k = labels.index(lab) if lab in labels else None
+                    pairs.append((j, math.nan if k is None else float(arr[k])))
+                    etas[j] = None if k is None else float(eta_arr[k])
+            else:
+                pairs = _pick(labels, arr, rule.joints)
+            for j, v in pairs:
+                eta = etas.get(j, eta_all)
                 if eta is None or not math.isfinite(float(eta)) or eta <= 0:
                     items.append(Item(_join(r.label, j), None, False, f"no finite certified radius (eta = {eta})"))
                     continue

@@ -90,6 +90,19 @@ class PlannedRun:
     design_key: str | None
     run_key: str | None
     folder_name: str | None
+    certify: dict | None = None  # {"certificate": "lmi", "bounds_method": ...} when the case asks for it
+
+
+def _certify_settings(case, quick: bool) -> dict | None:
+    c = getattr(case, "certify", None)
+    if c is None or case.kind == "trajectory":
+        return None
+    out = {"certificate": c["certificate"],
+           "bounds_method": c["quick_bounds_method"] if quick else c["bounds_method"]}
+    for k in ("margins", "control_period"):
+        if k in c:
+            out[k] = c[k]
+    return out
 
 
 def _resolve_robot_ref(ref: str, base_dir: str | None) -> str:
@@ -297,7 +310,8 @@ def plan_study(study: Study, quick: bool = False, *, robots: _RobotCache | None 
                 out.append(PlannedRun(study_id=study.id, study_slug=study.slug, case=case.name, kind=case.kind,
                                       label=label, case_label=case.label, params=params, robot_ref=ref,
                                       payload_range=pr, trajectory=traj_cfg, options=opts, scenario=scenario,
-                                      design_key=design_key, run_key=run_key, folder_name=folder))
+                                      design_key=design_key, run_key=run_key, folder_name=folder,
+                                      certify=_certify_settings(case, quick)))
     return out
 
 
@@ -469,6 +483,24 @@ class ProgressEvent:
 # ------------------------------------------------------------------------------------------------
 # execution
 # ------------------------------------------------------------------------------------------------
+def lmi_record_fields(rep) -> dict:
+    """The scalar fields of an LMI :class:`~manipctl.design.certify.CertifyReport` for a record (``eta`` is
+    the largest joint's position radius, ``eta_joints`` every joint's, rad)."""
+    def f(v):
+        return None if v is None or not math.isfinite(float(v)) else float(v)
+
+    eta = None if rep.eta is None else [f(v) for v in rep.eta]
+    finite = [v for v in (eta or []) if v is not None]
+    return {"name": "LMI, block-diagonal P, sampled-data", "certificate": "lmi", "holds": bool(rep.holds),
+            "eta": max(finite) if eta and len(finite) == len(eta) else None, "eta_joints": eta,
+            "eta_velocity": None if rep.eta_velocity is None else [f(v) for v in rep.eta_velocity],
+            "decay_rate": f(rep.decay_rate), "region_contains_ball": bool(rep.region_contains_ball),
+            "bounds_method": rep.bounds_method, "bounds_rigorous": bool(rep.bounds_rigorous),
+            "u_bound_max": None if rep.u_bound is None else f(max(rep.u_bound)),
+            "control_period": rep.control_period, "failure": rep.failure, "time_s": rep.time_s,
+            "notes": list(rep.notes)}
+
+
 def _cert_dict(cert) -> dict:
     def f(v):
         return None if v is None else float(v)
@@ -522,13 +554,15 @@ class Runner:
         self._models: dict[str, Any] = {}
         self._decomps: dict[tuple, Any] = {}
         self._designs: dict[str, Any] = {}
+        self._lmi: dict[tuple, dict] = {}
+        self._enclosures: dict[tuple, Any] = {}
         self._design_warnings: dict[str, list[str]] = {}
         self._results: dict[str, Any] = {}
         self._folders: dict[str, str] = {}
         self.warnings: dict[str, set[str]] = {}
         self.done = 0
         self.total = 0
-        self.timings = {"decompose": 0.0, "design": 0.0, "simulate": 0.0}
+        self.timings = {"decompose": 0.0, "design": 0.0, "simulate": 0.0, "certify": 0.0}
 
     # -- helpers -------------------------------------------------------------------------------
     def _emit(self, phase: str, text: str, study_id: int | None = None, advance: int = 0) -> None:
@@ -586,6 +620,37 @@ class Runner:
         for msg in self._design_warnings.get(p.design_key, ()):
             self.warnings.setdefault(study_slug, set()).add(msg)
         return self._designs[p.design_key]
+
+    def lmi_certificate(self, p: PlannedRun) -> dict:
+        """The LMI certificate of ``p``'s design (computed once per design and bounds method), as the
+        scalar fields a record's ``certificate`` holds."""
+        key = (p.design_key, json.dumps(p.certify, sort_keys=True))
+        if key not in self._lmi:
+            from manipctl.design.certify import certify_design
+            from manipctl.decomposition.enclosure import sampled_enclosure
+
+            from manipctl.decomposition.region import region_for_certificate
+
+            d = self._designs[p.design_key]
+            dec = self.decomposition(p.robot_ref, p.payload_range, p.trajectory)
+            model = self.model(p.robot_ref)
+            t0 = time.perf_counter()
+            margins = p.certify.get("margins")
+            creg = region_for_certificate(model.robot, d.trajectory, payload_range=dec.region.payload,
+                                          **({} if margins is None else {"margins": tuple(margins)}))
+            ekey = (p.robot_ref, repr(creg.describe()), p.certify["bounds_method"])
+            if ekey not in self._enclosures:
+                if p.certify["bounds_method"] == "interval":
+                    from manipctl.decomposition.interval import enclose
+
+                    self._enclosures[ekey] = enclose(model, creg)
+                else:
+                    self._enclosures[ekey] = sampled_enclosure(model, creg, seed=self.seed)
+            rep = certify_design(model, d, creg, d.trajectory, enclosure=self._enclosures[ekey],
+                                 control_period=p.certify.get("control_period"))
+            self.timings["certify"] += time.perf_counter() - t0
+            self._lmi[key] = lmi_record_fields(rep)
+        return self._lmi[key]
 
     def _note(self, study_slug: str, caught) -> None:
         for w in caught:
@@ -655,6 +720,8 @@ class Runner:
                           trajectory=traj)
         d = self._designs[p.design_key]
         cert = _cert_dict(d.certificate)
+        if p.certify is not None:
+            cert = self.lmi_certificate(p) | {"thesis_holds": cert["holds"], "thesis_eta": cert["eta"]}
         text = options_text(p.options)
         if p.kind == "design":
             return Record(planned=p, robot_name=robot.name, joints=joints, status="ok", message="", metrics={},

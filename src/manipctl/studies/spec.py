@@ -48,6 +48,7 @@ from typing import Any
 
 
 from manipctl.errors import ConfigError
+from manipctl.limits import MAX_DURATION_S, MAX_PAYLOAD_KG
 from manipctl.yamlio import parse_config_yaml
 from manipctl.studies.presets import OPTION_PRESETS, PERTURBATION_PRESETS
 from manipctl.studies.rules import Rule, Selection, parse_rule, parse_selection
@@ -71,7 +72,7 @@ __all__ = [
 ]
 
 CASE_KINDS = ("simulation", "design", "trajectory")
-FIGURE_KINDS = ("timeseries", "response", "trajectory", "trend", "bar")
+FIGURE_KINDS = ("timeseries", "response", "trajectory", "trend", "bar", "eta_ratio")
 #: Time-series variables a figure can plot (SimResult dataset names; ``q``/``qd``/``qdd`` with the desired
 #: motion for ``response`` figures, ``q_d``/``qd_d``/``qdd_d`` for ``trajectory`` figures).
 FIGURE_VARIABLES = ("e_q", "e_qd", "e_qdd", "u", "q", "qd", "qdd", "i_a", "coord", "q_d", "qd_d", "qdd_d")
@@ -84,13 +85,15 @@ TRAJECTORY_METRICS = ("peak_qd", "peak_qdd", "peak_qddd", "continuity_q", "conti
 
 _THESIS_PACKAGE = "manipctl.studies"
 _THESIS_DIR = "thesis"
+_BEYOND_DIR = "beyond"
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _FILE_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 _TOP_KEYS = ("id", "name", "title", "thesis", "summary", "notes", "robot", "payload_range", "trajectory",
              "horizon", "step", "control_period", "scenario", "quick", "cases", "figures", "claims", "tables")
 _CASE_KEYS = ("kind", "controller", "label", "preset", "options", "robot", "payload_range", "loads", "vary",
-              "scenario", "quick", "note")
+              "scenario", "quick", "note", "certify")
+_CERTIFY_KEYS = ("certificate", "bounds_method", "quick_bounds_method", "margins", "control_period")
 _FIG_KEYS = ("file", "thesis", "kind", "variable", "select", "joints", "title", "caption", "x", "metrics",
              "log_x", "log_y", "quick")
 _CLAIM_KEYS = ("id", "text", "source", "expect", "rule", "note")
@@ -145,6 +148,7 @@ class Case:
     scenario: Mapping[str, Any]
     quick: bool = True
     note: str = ""
+    certify: Mapping[str, Any] | None = None
 
     @property
     def vary_key(self) -> str | None:
@@ -270,7 +274,8 @@ def _value_names() -> tuple[str, ...]:
     return tuple(METRIC_NAMES) + TRAJECTORY_METRICS
 
 
-def _num(v: Any, path: str, problems: list[str], *, positive: bool = False, nonneg: bool = False) -> float | None:
+def _num(v: Any, path: str, problems: list[str], *, positive: bool = False, nonneg: bool = False,
+         hi: float | None = None) -> float | None:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
         problems.append(f"{path}: must be a finite number (got {v!r})")
         return None
@@ -279,6 +284,9 @@ def _num(v: Any, path: str, problems: list[str], *, positive: bool = False, nonn
         problems.append(f"{path}: must be > 0 (got {v!r})")
     if nonneg and x < 0:
         problems.append(f"{path}: must be >= 0 (got {v!r})")
+    if hi is not None and x > hi:
+        problems.append(f"{path}: must be <= {hi:g} (got {v!r})")
+        return None
     return x
 
 
@@ -401,7 +409,7 @@ def _parse_case(name: str, data: Any, study_scenario: Mapping, path: str, proble
     elif not isinstance(loads_raw, list) or not loads_raw:
         problems.append(f"{path}.loads: must be a non-empty list of payloads in kg (got {loads_raw!r})")
     else:
-        loads = tuple(x for x in (_num(v, f"{path}.loads[{k}]", problems, nonneg=True)
+        loads = tuple(x for x in (_num(v, f"{path}.loads[{k}]", problems, nonneg=True, hi=MAX_PAYLOAD_KG)
                                   for k, v in enumerate(loads_raw)) if x is not None)
         if len(set(loads)) != len(loads):
             problems.append(f"{path}.loads: values must be distinct (got {loads_raw!r})")
@@ -444,9 +452,46 @@ def _parse_case(name: str, data: Any, study_scenario: Mapping, path: str, proble
     if not isinstance(quick, bool):
         problems.append(f"{path}.quick: must be true or false (got {quick!r})")
         quick = True
+    certify = _parse_certify(data.get("certify"), controller, f"{path}.certify", problems)
     return Case(name=name, kind=kind, controller=controller, label=label, preset=preset, options=merged,
                 robot=robot, payload_range=pr, loads=loads, vary=vary, scenario=dict(scen), quick=quick,
-                note=_str(data.get("note"), f"{path}.note", problems, required=False))
+                note=_str(data.get("note"), f"{path}.note", problems, required=False), certify=certify)
+
+
+def _parse_certify(data: Any, controller: str | None, path: str, problems: list[str]) -> dict | None:
+    """The optional ``certify`` mapping of a case: the LMI certificate of its design (see docs/reproduce.md)."""
+    if data is None:
+        return None
+    from manipctl.design.certify import BOUNDS_METHODS, CERTIFIABLE
+
+    if not isinstance(data, Mapping):
+        problems.append(f"{path}: must be a mapping {{certificate, bounds_method, quick_bounds_method}} (got {data!r})")
+        return None
+    _unknown(data, _CERTIFY_KEYS, path, problems)
+    out = {"certificate": data.get("certificate", "lmi"), "bounds_method": data.get("bounds_method", "interval")}
+    out["quick_bounds_method"] = data.get("quick_bounds_method", out["bounds_method"])
+    if out["certificate"] != "lmi":
+        problems.append(f"{path}.certificate: must be 'lmi' (the design's own certificate is always there; "
+                        f"got {out['certificate']!r})")
+    for k in ("bounds_method", "quick_bounds_method"):
+        if out[k] not in BOUNDS_METHODS:
+            problems.append(f"{path}.{k}: must be one of {', '.join(BOUNDS_METHODS)} (got {out[k]!r})")
+    m = data.get("margins")
+    if m is not None:
+        if not (isinstance(m, list) and len(m) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                             and 0 < v < 1e6 for v in m)):
+            problems.append(f"{path}.margins: three error margins > 0 (q rad, qd rad/s, qdd rad/s^2) (got {m!r})")
+        else:
+            out["margins"] = [float(v) for v in m]
+    cp_ = data.get("control_period")
+    if cp_ is not None:
+        if not (isinstance(cp_, (int, float)) and not isinstance(cp_, bool) and 0 <= cp_ <= 1.0):
+            problems.append(f"{path}.control_period: 0 (continuous-time certificate) or a period in s (got {cp_!r})")
+        else:
+            out["control_period"] = float(cp_)
+    if controller is not None and controller not in CERTIFIABLE:
+        problems.append(f"{path}: the LMI certificate exists for {', '.join(CERTIFIABLE)} (got {controller!r})")
+    return out
 
 
 def _freeze(v: Any) -> Any:
@@ -603,9 +648,9 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
                 problems.append(f"trajectory: {exc}")
     if traj == "thesis":
         traj = None
-    horizon = _num(data.get("horizon", 3.0), "horizon", problems, positive=True) or 3.0
-    step = _num(data.get("step", 1e-4), "step", problems, positive=True) or 1e-4
-    cp = _num(data.get("control_period", 1e-3), "control_period", problems, positive=True) or 1e-3
+    horizon = _num(data.get("horizon", 3.0), "horizon", problems, positive=True, hi=MAX_DURATION_S) or 3.0
+    step = _num(data.get("step", 1e-4), "step", problems, positive=True, hi=1.0) or 1e-4
+    cp = _num(data.get("control_period", 1e-3), "control_period", problems, positive=True, hi=1.0) or 1e-3
     scen = data.get("scenario", {}) or {}
     if not isinstance(scen, Mapping):
         problems.append(f"scenario: must be a mapping of scenario fields (got {scen!r})")
@@ -624,10 +669,12 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
             problems.append(f"quick.loads: must be a non-empty list of payloads in kg (got {ql!r})")
             ql = None
         quick = QuickSettings(
-            loads=None if ql is None else tuple(x for x in (_num(v, f"quick.loads[{k}]", problems, nonneg=True)
-                                                            for k, v in enumerate(ql)) if x is not None),
-            step=None if q.get("step") is None else _num(q["step"], "quick.step", problems, positive=True),
-            horizon=None if q.get("horizon") is None else _num(q["horizon"], "quick.horizon", problems, positive=True))
+            loads=None if ql is None else tuple(
+                x for x in (_num(v, f"quick.loads[{k}]", problems, nonneg=True, hi=MAX_PAYLOAD_KG)
+                            for k, v in enumerate(ql)) if x is not None),
+            step=None if q.get("step") is None else _num(q["step"], "quick.step", problems, positive=True, hi=1.0),
+            horizon=None if q.get("horizon") is None else _num(q["horizon"], "quick.horizon", problems,
+                                                               positive=True, hi=MAX_DURATION_S))
     cases_raw = data.get("cases", {})
     cases: list[Case] = []
     if not isinstance(cases_raw, Mapping) or not cases_raw:
@@ -677,11 +724,13 @@ def load_study(path: str | Path) -> Study:
     ConfigError
         If the file cannot be read, is not YAML, or breaks the schema (all problems at once).
     """
+    from manipctl.yamlio import InputFileError, read_input_text
+
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read study file: {exc.strerror or exc}") from None
+        text = read_input_text(p)
+    except InputFileError as exc:
+        raise ConfigError(f"{path}: cannot read study file: {exc.reason}") from None
     return study_from_dict(_parse_yaml(text, str(path)), source=p.name, base_dir=p.resolve().parent)
 
 
@@ -696,19 +745,33 @@ def thesis_study_files() -> list[Any]:
     return sorted((f for f in folder.iterdir() if f.name.endswith(".yaml")), key=lambda f: f.name)
 
 
+def beyond_study_files() -> list[Any]:
+    """The packaged studies beyond the thesis (``beyond/*.yaml``: certificates, ...), sorted by file name."""
+    folder = importlib.resources.files(_THESIS_PACKAGE).joinpath(_BEYOND_DIR)
+    return sorted((f for f in folder.iterdir() if f.name.endswith(".yaml")), key=lambda f: f.name)
+
+
+def _load_packaged(files, what: str) -> list[Study]:
+    """Validate packaged study files, sorted by id (ConfigError on an invalid file or a repeated id)."""
+    out = [study_from_dict(_parse_yaml(f.read_text(encoding="utf-8"), f.name), source=f.name) for f in files]
+    out.sort(key=lambda s: s.id)
+    ids = [s.id for s in out]
+    if len(set(ids)) != len(ids):
+        raise ConfigError(f"{what}: duplicate ids {sorted({i for i in ids if ids.count(i) > 1})}")
+    return out
+
+
+def load_packaged_studies() -> list[Study]:
+    """The thesis's case studies followed by the studies beyond it (ids 18, ...), validated, sorted by id."""
+    return _load_packaged(list(thesis_study_files()) + list(beyond_study_files()), "packaged studies")
+
+
 def load_thesis_studies() -> list[Study]:
-    """The 17 case studies of spec §9.2, validated, sorted by id.
+    """The 17 case studies of the thesis, validated, sorted by id.
 
     Raises
     ------
     ConfigError
         If a packaged file is invalid (a packaging bug) or two files share an id.
     """
-    out = []
-    for f in thesis_study_files():
-        out.append(study_from_dict(_parse_yaml(f.read_text(encoding="utf-8"), f.name), source=f.name))
-    out.sort(key=lambda s: s.id)
-    ids = [s.id for s in out]
-    if len(set(ids)) != len(ids):
-        raise ConfigError(f"thesis studies: duplicate ids {sorted({i for i in ids if ids.count(i) > 1})}")
-    return out
+    return _load_packaged(thesis_study_files(), "thesis studies")

@@ -16,7 +16,6 @@ import argparse
 import sys
 from typing import Any
 
-from manipctl.errors import ConfigError
 
 __all__ = ["add_study_parsers", "cmd_reproduce", "cmd_study", "print_summary"]
 
@@ -32,7 +31,8 @@ def add_study_parsers(subparsers: Any) -> None:
     s.add_argument("--timeseries", action="store_true",
                    help="keep timeseries.nc in the run folders also in quick mode")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.set_defaults(func=cmd_study)
+    s.add_argument("--overwrite", action="store_true", help="replace an existing study folder at --out")
+    s.set_defaults(func=_owned(cmd_study))
 
     s = subparsers.add_parser("reproduce", help="reproduce the thesis's 17 case studies: figures, tables, verdicts")
     s.add_argument("--out", required=True, help="output folder")
@@ -42,7 +42,15 @@ def add_study_parsers(subparsers: Any) -> None:
     s.add_argument("--timeseries", action="store_true",
                    help="keep timeseries.nc in the run folders also in quick mode")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
-    s.set_defaults(func=cmd_reproduce)
+    s.add_argument("--overwrite", action="store_true", help="replace an existing study folder at --out")
+    s.set_defaults(func=_owned(cmd_reproduce))
+
+
+def _owned(func):
+    """The command behind the output-folder check and lock (before any computation: see manipctl.cli.owns_out)."""
+    from manipctl.cli import owns_out
+
+    return owns_out("study", func)
 
 
 def _console():
@@ -138,7 +146,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     with _Bar(not args.no_progress) as bar:
         result = run_study_file(args.file, args.out, quick=args.quick,
                                 store_timeseries=True if args.timeseries else None, progress=bar,
-                                command=_command(args, "study"))
+                                command=_command(args, "study"), overwrite=args.overwrite)
     print_summary(result)
     return EXIT_OK if result.all_agree else EXIT_ANSWER_NO
 
@@ -148,10 +156,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from manipctl.studies.reproduce import parse_only, reproduce
 
     only = parse_only(args.only)
-    if not str(args.out).strip():
-        raise ConfigError("--out: an output folder is required")
     with _Bar(not args.no_progress) as bar:
         result = reproduce(args.out, quick=args.quick, only=only, store_timeseries=True if args.timeseries else None,
-                           progress=bar, command=_command(args, "reproduce"))
+                           progress=bar, command=_command(args, "reproduce"), overwrite=args.overwrite)
     print_summary(result)
     return EXIT_OK if result.all_agree else EXIT_ANSWER_NO

@@ -1,0 +1,169 @@
+"""The one lossless encoder of the pipeline's stage values (robot, trajectory, decomposition, design).
+
+Every stage value has a ``to_data()`` (or ``to_dict()``) that returns plain JSON data built with
+:func:`encode`, a ``from_data()`` (``from_dict()``) that rebuilds it with :func:`decode`, and a
+``content_hash()``: the SHA-256 of :func:`canonical_json` of that data. The round trip is exact, bit for
+bit, including through a JSON file:
+
+* a Python or numpy float is written as a JSON number: :func:`json.dumps` writes ``repr(float)``, which
+  reads back to the same float64 (``-0.0`` included); a non-finite float is ``{"__float__": "nan"}``,
+  ``"-nan"`` (sign bit set), ``"inf"`` or ``"-inf"`` (strict JSON has no NaN or infinity; a NaN's payload
+  bits are not kept, its sign is);
+* an array is ``{"__ndarray__": dtype, "shape": [...], "data": ...}``: ``data`` is the nested list of its
+  elements (floats as above, with non-finite elements as the strings ``"nan"``, ``"-nan"``, ``"inf"``, ``"-inf"``;
+  complex arrays as ``[real part, imaginary part]``) when it has at most :data:`LIST_LIMIT` elements,
+  else ``"base64"``: its little-endian bytes in base64 (the raw samples of a decomposition: compact and
+  quick to read);
+* tuples become lists (each ``from_data`` knows which fields are tuples), numpy integers and booleans
+  plain ``int`` and ``bool``; mapping keys must be strings that do not start with ``"__"``.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+__all__ = ["LIST_LIMIT", "encode", "decode", "canonical_json", "content_hash", "dumps", "loads"]
+
+#: Arrays with more elements than this are stored as base64 bytes instead of nested lists.
+LIST_LIMIT = 4096
+
+_NONFINITE = {"nan": math.nan, "-nan": -math.nan, "inf": math.inf, "-inf": -math.inf}
+
+
+def _float_tag(f: float) -> str:
+    if math.isnan(f):
+        return "-nan" if math.copysign(1.0, f) < 0 else "nan"
+    return "inf" if f > 0 else "-inf"
+
+
+def _encode_real_list(a: np.ndarray):
+    if a.dtype.kind == "f":
+        if np.isfinite(a).all():
+            return a.astype(np.float64, copy=False).tolist() if a.dtype != np.float64 else a.tolist()
+        flat = [x if math.isfinite(x) else _float_tag(x) for x in a.astype(np.float64).ravel().tolist()]
+        return np.array(flat, dtype=object).reshape(a.shape).tolist() if a.ndim else flat[0]
+    return a.tolist()
+
+
+def _encode_array(a: np.ndarray) -> dict:
+    dt = a.dtype
+    if dt.kind not in "biufc":
+        raise TypeError(f"encode: arrays of dtype {dt} are not supported")
+    out: dict[str, Any] = {"__ndarray__": dt.newbyteorder("<").str if dt.byteorder == ">" else dt.str,
+                           "shape": list(a.shape)}
+    if a.size > LIST_LIMIT:
+        out["base64"] = base64.b64encode(np.ascontiguousarray(a, dtype=dt.newbyteorder("<")).tobytes()).decode("ascii")
+    elif dt.kind == "c":
+        out["data"] = [_encode_real_list(a.real), _encode_real_list(a.imag)]
+    else:
+        out["data"] = _encode_real_list(a)
+    return out
+
+
+def encode(value: Any) -> Any:
+    """Plain JSON data of ``value`` (see the module docstring); objects with ``to_data`` use it.
+
+    Raises
+    ------
+    TypeError
+        For a value of a type the format does not cover.
+    """
+    if value is None or isinstance(value, (str, bool)):
+        return value
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        f = float(value)
+        return f if math.isfinite(f) else {"__float__": _float_tag(f)}
+    if isinstance(value, np.ndarray):
+        return _encode_array(value)
+    if isinstance(value, Mapping):
+        out = {}
+        for k, v in value.items():
+            if not isinstance(k, str) or k.startswith("__"):
+                raise TypeError(f"encode: mapping keys must be strings not starting with '__' (got {k!r})")
+            out[k] = encode(v)
+        return out
+    if isinstance(value, (list, tuple)):
+        return [encode(v) for v in value]
+    if hasattr(value, "to_data"):
+        return value.to_data()
+    raise TypeError(f"encode: cannot encode a {type(value).__name__}")
+
+
+def _decode_real(data, dtype: np.dtype, shape) -> np.ndarray:
+    if dtype.kind == "f":
+        def conv(x):
+            if isinstance(x, list):
+                return [conv(y) for y in x]
+            return _NONFINITE[x] if isinstance(x, str) else x
+        data = conv(data)
+    return np.array(data, dtype=dtype).reshape(shape)
+
+
+def _decode_array(d: Mapping) -> np.ndarray:
+    dtype = np.dtype(d["__ndarray__"])
+    shape = tuple(int(s) for s in d["shape"])
+    if "base64" in d:
+        raw = base64.b64decode(d["base64"])
+        a = np.frombuffer(raw, dtype=dtype).reshape(shape).copy()
+        return a.astype(dtype.newbyteorder("="), copy=False)
+    if dtype.kind == "c":
+        re, im = d["data"]
+        part = np.dtype(np.float64 if dtype.itemsize == 16 else np.float32)
+        a = np.empty(shape, dtype=dtype)
+        a.real = _decode_real(re, part, shape)
+        a.imag = _decode_real(im, part, shape)
+        return a
+    return _decode_real(d["data"], dtype, shape)
+
+
+def decode(data: Any) -> Any:
+    """Inverse of :func:`encode` for arrays and floats (lists stay lists, mappings stay dicts)."""
+    if isinstance(data, Mapping):
+        if "__ndarray__" in data:
+            return _decode_array(data)
+        if "__float__" in data:
+            return _NONFINITE[data["__float__"]]
+        return {k: decode(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [decode(v) for v in data]
+    return data
+
+
+def canonical_json(data: Any) -> str:
+    """Canonical text of encoded ``data``: sorted keys, no spaces, strict JSON (no NaN/inf)."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False, ensure_ascii=True)
+
+
+def content_hash(data: Any) -> str:
+    """SHA-256 (hex) of :func:`canonical_json` of encoded ``data``."""
+    return hashlib.sha256(canonical_json(data).encode("ascii")).hexdigest()
+
+
+def cached_content_hash(obj: Any) -> str:
+    """:func:`content_hash` of ``obj.to_data()``, computed once and kept on the (frozen) object."""
+    h = obj.__dict__.get("_content_hash")
+    if h is None:
+        h = content_hash(obj.to_data())
+        object.__setattr__(obj, "_content_hash", h)
+    return h
+
+
+def dumps(data: Any) -> str:
+    """Readable strict JSON of encoded ``data`` (indent 1, sorted keys) for files."""
+    return json.dumps(data, sort_keys=True, indent=1, allow_nan=False) + "\n"
+
+
+def loads(text: str) -> Any:
+    """Parse JSON text written by :func:`dumps` (the encoded data; call ``from_data`` on it)."""
+    return json.loads(text)
