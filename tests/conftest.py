@@ -39,3 +39,89 @@ def puma3hd_decomposition():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261212)
+
+
+# ------------------------------------------------------------------------------------------------
+# kill -9 tests: a fork server, so that each killed process does not pay Python's and manipctl's imports
+# ------------------------------------------------------------------------------------------------
+_FORK_SERVER = r'''
+import os, sys, time
+ns = {}
+exec(sys.argv[1], ns)  # the setup: imports, warm-up; defines run(*args) and may set READY (a string)
+print("ready", ns.get("READY", ""), flush=True)
+for line in sys.stdin:
+    cmd, *args = line.split()
+    if cmd == "fork":
+        pid = os.fork()
+        if pid == 0:  # the child: stdout away from the protocol pipe, run, and never return to the loop
+            code = 0
+            try:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 1)
+                os.dup2(devnull, 2)
+                ns["run"](*args)
+            except BaseException:
+                code = 1
+            finally:
+                os._exit(code)
+        print(pid, flush=True)
+    elif cmd == "wait":
+        _, status = os.waitpid(int(args[0]), 0)
+        print(status, flush=True)
+'''
+
+
+class ForkServer:
+    """A Python process that runs ``setup`` (source text defining ``run(*args)``) once, then forks one
+    child per :meth:`start` that runs ``run(*args)``: a real process to ``kill -9`` that starts in
+    microseconds with everything imported and warm (the kill lands in the work, not in the imports)."""
+
+    def __init__(self, setup: str):
+        import subprocess
+        import sys
+
+        self.proc = subprocess.Popen([sys.executable, "-c", _FORK_SERVER, setup], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True)
+        words = self.proc.stdout.readline().split()
+        assert words[:1] == ["ready"], f"fork server did not start: {words}"
+        self.ready = words[1:]
+
+    def _ask(self, line: str) -> str:
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        return self.proc.stdout.readline().strip()
+
+    def start(self, *args: str) -> int:
+        """Fork a child running ``run(*args)``; its pid."""
+        return int(self._ask(" ".join(["fork", *map(str, args)])))
+
+    def wait(self, pid: int) -> int:
+        """Reap the child; its wait status."""
+        return int(self._ask(f"wait {pid}"))
+
+    def kill(self, pid: int) -> int:
+        """SIGKILL the child and reap it; its wait status."""
+        import os
+        import signal
+
+        os.kill(pid, signal.SIGKILL)
+        return self.wait(pid)
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(30)
+        self.proc.stdout.close()
+
+
+@pytest.fixture
+def fork_server():
+    """``fork_server(setup)`` -> a :class:`ForkServer` (closed after the test)."""
+    servers = []
+
+    def make(setup: str) -> ForkServer:
+        servers.append(ForkServer(setup))
+        return servers[-1]
+
+    yield make
+    for s in servers:
+        s.close()

@@ -140,44 +140,40 @@ def test_simulate_replaces_its_own_run_folder_only_with_overwrite(tmp_path, caps
 # ------------------------------------------------------------------------------------------------
 # finding 2: a run folder is one unit: kill -9 of `simulate --out` at many points
 # ------------------------------------------------------------------------------------------------
-_SIM_LOOP = textwrap.dedent("""
-    import contextlib, io, sys, time
+_SIM_SETUP = textwrap.dedent("""
+    import contextlib, io
     from manipctl.cli import main
-    out, payload = sys.argv[1], sys.argv[2]
-    argv = ["simulate", "planar2", "--controller", "linear", "--duration", "0.2", "--samples", "200",
-            "--payload", payload, "--out", out, "--overwrite"]
-    print("ready", flush=True)
-    t0 = time.perf_counter()
-    with contextlib.redirect_stdout(io.StringIO()):
-        code = main(argv)
-    print(f"done {code} {time.perf_counter() - t0:.3f}", flush=True)
+    OUT = {out!r}
+
+    def run(payload):
+        argv = ["simulate", "planar2", "--controller", "linear", "--duration", "0.2", "--samples", "200",
+                "--payload", payload, "--out", OUT, "--overwrite"]
+        with contextlib.redirect_stdout(io.StringIO()):
+            code = main(argv)
+        if code != 0:
+            raise SystemExit(code)
+
+    run("0.5")  # the first folder, and the warm-up (kernels loaded, as in any process that ran once)
 """)
 
 
-def _sim_child(out: Path, payload: str) -> subprocess.Popen:
-    p = subprocess.Popen([sys.executable, "-c", _SIM_LOOP, str(out), payload], stdout=subprocess.PIPE,
-                         stderr=subprocess.DEVNULL, text=True)
-    assert p.stdout.readline().strip() == "ready"
-    return p
-
-
-def test_kill_9_of_simulate_out_at_random_points_leaves_old_or_new_never_a_mix(tmp_path):
+def test_kill_9_of_simulate_out_at_random_points_leaves_old_or_new_never_a_mix(tmp_path, fork_server):
     out = tmp_path / "run"
-    first = _sim_child(out, "0.5")
-    line = first.stdout.readline().split()
-    first.wait(60)
-    first.stdout.close()
-    assert line[:2] == ["done", "0"], line
-    span = float(line[2])  # one whole `simulate --out` in a child: the kills are spread over it
+    server = fork_server(_SIM_SETUP.format(out=str(out)))
+    assert read_run(out).scenario["payload"] == 0.5
+    # one whole `simulate --out` in a forked child (imports done): the kills are spread over it
+    t0 = time.perf_counter()
+    pid = server.start("1.5")
+    assert server.wait(pid) == 0
+    span = time.perf_counter() - t0
+    assert read_run(out).scenario["payload"] == 1.5
     rng = np.random.default_rng(20261219)
     found = []
     for trial in range(10):
         payload = ("1.5", "0.5")[trial % 2]
-        p = _sim_child(out, payload)
-        time.sleep(float(rng.uniform(0.0, 1.2 * span)))
-        os.kill(p.pid, signal.SIGKILL)
-        p.wait(30)
-        p.stdout.close()
+        pid = server.start(payload)
+        time.sleep(float(rng.uniform(0.0, 1.5 * span)))  # some land after the command's end
+        server.kill(pid)
         back = read_run(out)  # every digest verified: a mix raises
         manifest = json.loads((out / "manifest.json").read_text())
         assert manifest["scenario"]["payload"] == back.scenario["payload"] in (0.5, 1.5), trial

@@ -204,12 +204,12 @@ def test_engine_trajectory_is_the_same_with_generated_and_recursive_kernels():
 def test_hot_path_caches_are_keyed_by_the_source_hash():
     """numba's cache would not see an edit of a callee in another file; the keyed cache adds the hash of
     every hot-path source to each index key."""
-    from manipctl.simulation import batch, controllers, engine, plant
+    from manipctl.simulation import controllers, engine, lanes, plant
 
     h = jitcache.source_hash()
     assert len(h) == 64
     for disp in (engine.closed_loop, engine._closed_loop_body, plant.rk4_step, controllers.control_law,
-                 batch._batch_parallel):
+                 lanes._block):
         assert isinstance(disp._cache, jitcache._KeyedCache), disp
         assert disp._cache._extra == h
     key = engine.closed_loop._cache._index_key((), engine.closed_loop.targetctx.codegen())

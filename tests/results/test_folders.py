@@ -206,42 +206,44 @@ def test_read_only_parent_is_refused_before_anything_is_written(tmp_path, two_ru
 # kill -9 at many points: the old complete folder or the new complete one, never a mix
 # ------------------------------------------------------------------------------------------------
 _WRITER = textwrap.dedent("""
-    import sys
+    import time
     from manipctl.results import read_run, write_run
-    out, a, b, scratch = sys.argv[1:5]
+    out, a, b, scratch = {args}
     runs = [read_run(a), read_run(b)]
-    write_run(runs[0], scratch)  # warm up (imports, first metrics): the kills below land among the real writes
-    print("ready", flush=True)
-    k = 0
-    while True:
-        write_run(runs[k % 2], out)
-        k += 1
+    write_run(runs[0], scratch)  # warm up (first metrics, lazy imports): the kills land among real writes
+    t0 = time.perf_counter()
+    write_run(runs[1], scratch)
+    READY = f"{{time.perf_counter() - t0:.4f}}"
+
+    def run():
+        k = 0
+        while True:
+            write_run(runs[k % 2], out)
+            k += 1
 """)
 
 
-def test_kill_9_while_writing_leaves_the_old_or_the_new_folder_complete(tmp_path, two_runs):
+def test_kill_9_while_writing_leaves_the_old_or_the_new_folder_complete(tmp_path, two_runs, fork_server):
     a = write_run(two_runs[0], tmp_path / "src-a")
     b = write_run(two_runs[1], tmp_path / "src-b")
     payloads = {2.0, 15.0}
     rng = np.random.default_rng(20261219)
     out = tmp_path / "target"
     write_run(two_runs[1], out)  # the child's first write (run a) replaces it, its second puts b back, ...
+    server = fork_server(_WRITER.format(args=repr((str(out), str(a), str(b), str(tmp_path / "scratch" / "w")))))
+    one_write = float(server.ready[0])
     seen = []
     for trial in range(12):
-        p = subprocess.Popen([sys.executable, "-c", _WRITER, str(out), str(a), str(b),
-                              str(tmp_path / "scratch" / f"w{trial}")], stdout=subprocess.PIPE, text=True)
-        assert p.stdout.readline().strip() == "ready"
-        time.sleep(float(rng.uniform(0.0, 1.5)))  # a few writes' worth: kills land before, in and between them
-        os.kill(p.pid, signal.SIGKILL)
-        p.wait(10)
-        p.stdout.close()
+        pid = server.start()  # a forked writer: it starts writing at once
+        time.sleep(float(rng.uniform(0.0, 4.0 * one_write)))  # a few writes' worth: before, in and between them
+        server.kill(pid)
         back = read_run(out)  # verifies every digest: a mixed folder raises
         manifest = json.loads((out / MANIFEST).read_text())
         assert back.scenario["payload"] in payloads, trial
         assert manifest["scenario"]["payload"] == back.scenario["payload"]
         assert json.loads((out / METRICS).read_text())["n_samples"] == back.metrics()["n_samples"]
         seen.append(back.scenario["payload"])
-    print(f"kill -9 while writing: folder found complete with payloads {seen}")
+    print(f"kill -9 while writing ({one_write:.3f} s a write): folder found complete with payloads {seen}")
     # a later writer cleans what the killed ones left (temporary siblings, stale lock)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -14,25 +14,21 @@ tests hold this kernel to.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.recursive import (_coriolis_factor_dot_kernel, _coriolis_factor_kernel,
                                          _gravity_jacobian_kernel, _mass_matrix_dot_kernel, crba_kernel,
                                          factor_times_velocity, rnea_kernel)
+from manipctl.threads import for_each
 
 __all__ = ["coefficients_batch"]
 
 
-@njit(cache=True, parallel=True)
-def _batch(dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
-    for s in prange(Z.shape[0]):
-        _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam)
-
-
-@njit(cache=True)
-def _batch_serial(dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
-    for s in range(Z.shape[0]):
+@njit(cache=True, nogil=True)
+def _batch_range(lo, hi, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
+    """Points ``lo <= s < hi`` (run on several threads at once by :func:`coefficients_batch`)."""
+    for s in range(lo, hi):
         _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam)
 
 
@@ -112,8 +108,13 @@ def coefficients_batch(model, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     B = np.empty((S, n, n))
     g = np.empty((S, n))
     c = np.ascontiguousarray
-    kernel = _batch if S >= 256 else _batch_serial
-    kernel(c(base.dh), c(base.mass), c(base.first_moment), c(base.inertia_origin), c(unit.mass - base.mass),
-           c(unit.first_moment - base.first_moment), c(unit.inertia_origin - base.inertia_origin), c(base.gravity),
-           c(mo.J_r), c(mo.B_r), c(mo.R_L), c(mo.K_E), c(mo.K_u), Z, A3, B, g)
+    args = (c(base.dh), c(base.mass), c(base.first_moment), c(base.inertia_origin), c(unit.mass - base.mass),
+            c(unit.first_moment - base.first_moment), c(unit.inertia_origin - base.inertia_origin), c(base.gravity),
+            c(mo.J_r), c(mo.B_r), c(mo.R_L), c(mo.K_E), c(mo.K_u), Z, A3, B, g)
+    chunk = 256  # points per call: threads for large batches, one call for small ones
+
+    def part(k: int) -> None:
+        _batch_range(k * chunk, min(S, (k + 1) * chunk), *args)
+
+    for_each(part, (S + chunk - 1) // chunk)
     return A3, B, g

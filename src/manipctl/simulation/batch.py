@@ -1,4 +1,4 @@
-"""Batches of scenarios in ONE compiled call (numba ``prange``), metrics on the fly.
+"""Batches of scenarios on threads over the single run's compiled kernels, metrics on the fly.
 
 Batches on model-A plants with generated dynamics run in lane blocks, whatever the law (linear, pd,
 local, global, centralized, hier1, hier2: :mod:`manipctl.simulation.lanes`, plant and sample phase
@@ -27,11 +27,9 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
-from numba import njit, prange
 
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel
-from manipctl.dynamics.jitcache import keyed_all
 from manipctl.errors import ConfigError
 from manipctl.results.metrics import N_ACC
 from manipctl.simulation.batchprep import batch_rows, prepare_batch
@@ -39,6 +37,7 @@ from manipctl.simulation.engine import LOG_VARS, DesignLike, _normalised, as_mod
 from manipctl.simulation.lanes import LANE_KINDS, run_blocks
 from manipctl.simulation.plant import PLANT_A
 from manipctl.simulation.scenario import ParameterScale, Scenario
+from manipctl.threads import for_each
 from manipctl.trajectory import Trajectory, thesis_move
 
 __all__ = ["simulate_batch"]
@@ -46,37 +45,21 @@ __all__ = ["simulate_batch"]
 _NV = len(LOG_VARS)
 
 
-@njit(cache=True, parallel=True, nogil=True, fastmath=False, error_model="numpy")
-def _batch_parallel(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
-                    gl_weights, dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
-                    seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
+def _run_one(s, plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
+             gl_weights, dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
+             seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS) -> None:
+    """Scenario ``s`` of a batch: the single run's compiled :func:`closed_loop`, called with the single
+    run's argument types (Python scalars: no second specialisation), metrics into row ``s``."""
     n = dh.shape[0]
-    for s in prange(plantS.shape[0]):
-        log = np.zeros((1, _NV, n))
-        clog = np.zeros((1, n))
-        closed_loop(plantS[s], dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], ctickS[s], motS[s],
-                    ES[s], factored, gl_nodes, gl_weights, dyn_accel, P1S[s], P2S[s], x0S[s], h, ratio, n_samples,
-                    cratio, vlimS[s], noiseS[s], quantS[s], delayS[s], seedS[s], derrS[s], dvelS[s], dcurS[s], xd,
-                    kind, ca_args, False, log, clog, accS[s], statusS[s], valueS[s])
+    log = np.zeros((1, _NV, n))
+    clog = np.zeros((1, n))
+    closed_loop(int(plantS[s]), dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], int(ctickS[s]),
+                motS[s], ES[s], factored, gl_nodes, gl_weights, dyn_accel, P1S[s], P2S[s], x0S[s], h, ratio,
+                n_samples, cratio, vlimS[s], noiseS[s], quantS[s], bool(delayS[s]), int(seedS[s]),
+                float(derrS[s]), float(dvelS[s]), float(dcurS[s]), xd, kind, ca_args, False, log, clog, accS[s],
+                statusS[s], valueS[s])
 
 
-def _batch_serial(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
-                  gl_weights, dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
-                  seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
-    """Serial twin of :func:`_batch_parallel` (for tests): a Python loop over the same compiled
-    :func:`closed_loop`, scenario by scenario (no extra compilation)."""
-    n = dh.shape[0]
-    for s in range(plantS.shape[0]):
-        log = np.zeros((1, _NV, n))
-        clog = np.zeros((1, n))
-        closed_loop(int(plantS[s]), dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], int(ctickS[s]),
-                    motS[s], ES[s], factored, gl_nodes, gl_weights, dyn_accel, P1S[s], P2S[s], x0S[s], h, ratio,
-                    n_samples, cratio, vlimS[s], noiseS[s], quantS[s], bool(delayS[s]), int(seedS[s]),
-                    float(derrS[s]), float(dvelS[s]), float(dcurS[s]), xd, kind, ca_args, False, log, clog, accS[s],
-                    statusS[s], valueS[s])
-
-
-keyed_all(globals())
 
 
 def _as_scenarios(scenarios, base_scenario: Scenario | None, parameter_scales) -> list[Scenario]:
@@ -121,7 +104,9 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     parameter_scales : list of ParameterScale or None, optional
         Per-scenario plant scalings (replace the scenarios' own ``parameter_scale``).
     parallel : bool
-        Use the ``prange`` kernel (default) or its serial twin; results are identical.
+        Run the scenarios (or lane blocks) on numba's thread count of Python threads
+        (:func:`manipctl.threads.for_each`; the kernels run without the GIL), or one after the other.
+        Both call the same compiled kernel: the results are identical.
     dynamics : {'auto', 'expanded', 'unrolled', 'recursive'}
         Compiled plant dynamics (as :func:`manipctl.simulation.engine.simulate`).
     lanes : bool, optional
@@ -166,9 +151,13 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
                    b.vlimS, b.noiseS, b.quantS, b.delayS, b.seedS, b.derrS, b.dvelS, b.dcurS, b.xd, int(ca.kind),
                    _normalised(ca.kernel_args()), accS, statusS, valueS, parallel=parallel)
     else:
-        kernel = _batch_parallel if parallel else _batch_serial
-        kernel(b.plantS, b.dh, b.massS, b.fmS, b.IoS, b.grav, b.mass2S, b.fm2S, b.Io2S, b.ctickS, b.motS, b.ES,
-               b.factored, b.gl_nodes, b.gl_weights, b.dyn_accel, b.P1S, b.P2S, b.x0S, b.h, b.ratio, b.n_samples,
-               b.cratio, b.vlimS, b.noiseS, b.quantS, b.delayS, b.seedS, b.derrS, b.dvelS, b.dcurS, b.xd,
-               int(ca.kind), _normalised(ca.kernel_args()), accS, statusS, valueS)
+        ca_args = _normalised(ca.kernel_args())
+
+        def one(s: int) -> None:
+            _run_one(s, b.plantS, b.dh, b.massS, b.fmS, b.IoS, b.grav, b.mass2S, b.fm2S, b.Io2S, b.ctickS, b.motS,
+                     b.ES, b.factored, b.gl_nodes, b.gl_weights, b.dyn_accel, b.P1S, b.P2S, b.x0S, b.h, b.ratio,
+                     b.n_samples, b.cratio, b.vlimS, b.noiseS, b.quantS, b.delayS, b.seedS, b.derrS, b.dvelS,
+                     b.dcurS, b.xd, int(ca.kind), ca_args, accS, statusS, valueS)
+
+        for_each(one, S, parallel=parallel)
     return batch_rows(b, model.robot.joint_names, accS, statusS, valueS)

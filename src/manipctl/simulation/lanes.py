@@ -62,7 +62,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange, types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 from numba.np.arrayobj import populate_array
@@ -76,6 +76,7 @@ from manipctl.results.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU
                                       N_ACC)
 from manipctl.simulation.controllers import _TINY
 from manipctl.simulation.plant import MOT_KB, MOT_LA, MOT_RA, gauss
+from manipctl.threads import for_each
 
 __all__ = ["LANES", "LANE_KINDS", "run_blocks"]
 
@@ -875,22 +876,6 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
                 borrow(live), borrow(sidx))
 
 
-@njit(parallel=True, **_JIT)
-def _blocks_parallel(n_blocks, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS,
-                     quantS, delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
-    for b in prange(n_blocks):
-        _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
-               delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS)
-
-
-@njit(**_JIT)
-def _blocks_serial(n_blocks, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS,
-                   quantS, delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
-    for b in range(n_blocks):
-        _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
-               delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS)
-
-
 keyed_all(globals())
 
 
@@ -923,12 +908,15 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
     ConfigError
         If ``kind`` is not in :data:`LANE_KINDS`.
     parallel : bool
-        Blocks over numba's threads (``prange``) or one after the other; the results are identical.
+        Blocks on :func:`manipctl.threads.for_each`'s threads (numba's thread count; ``_block`` runs
+        without the GIL) or one after the other: the same compiled ``_block``, so the same bits.
     """
     if int(kind) not in LANE_KINDS:
         raise ConfigError(f"lanes: controller kind {kind} has no lane form (only {LANE_KINDS})")
     S = PS1.shape[0]
     n_blocks = (S + LANES - 1) // LANES
-    kernel = _blocks_parallel if parallel else _blocks_serial
-    kernel(n_blocks, S, accel_lanes, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
-           delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS)
+    def block(b: int) -> None:
+        _block(b, S, accel_lanes, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
+               delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS)
+
+    for_each(block, n_blocks, parallel=parallel)
