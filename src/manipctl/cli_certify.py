@@ -33,6 +33,9 @@ def add_certify_parsers(sub) -> None:
                    help="payload: largest certified payload range [LO, hi]; gear: smallest uniform gear scale")
     s.add_argument("--region-margins", help="error margins Q,QD,QDD (rad, rad/s, rad/s^2) of the certificate's "
                                             "region around the desired motion (default 0.1,0.5,10)")
+    s.add_argument("--continuous-time", action="store_true",
+                   help="certify the continuous-time loop (the zero-order hold of the digital controller is "
+                        "not covered; control_period 0 in the answer)")
     s.add_argument("--json", action="store_true")
     s.add_argument("--out", help="write certificate.json and design.json (and the envelope) into this new folder")
     s.add_argument("--overwrite", action="store_true", help="replace an existing certificate folder")
@@ -91,7 +94,7 @@ def cmd_certify(args) -> int:
     if args.samples < 100:
         raise ConfigError(f"--samples: must be >= 100 (got {args.samples})")
     kw = dict(certificate=args.certificate, bounds_method=args.bounds_method, samples=args.samples,
-              seed=args.seed, region=args.region)
+              seed=args.seed, region=args.region, continuous_time=args.continuous_time)
     if args.region_margins is not None:
         from manipctl.cli import parse_vector
 
@@ -141,9 +144,10 @@ def _print_report(rep, answer) -> None:
     con = _console()
     label = "proven" if rep.bounds_rigorous else "estimate"
     verdict = "HOLDS" if rep.holds else "DOES NOT HOLD"
+    period = (f"control period {rep.control_period * 1e3:.4g} ms" if rep.control_period > 0
+              else "continuous time (the hold is not covered)")
     con.print(f"{rep.robot} / {rep.controller}: {rep.certificate} certificate over payload "
-              f"{list(rep.payload_range)} kg, bounds {rep.bounds_method} ({label}), control period "
-              f"{rep.control_period * 1e3:.4g} ms: {verdict}")
+              f"{list(rep.payload_range)} kg, bounds {rep.bounds_method} ({label}), {period}: {verdict}")
     if rep.failure:
         con.print(f"  fails: {rep.failure}")
     if rep.decay_rate is not None:

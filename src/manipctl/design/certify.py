@@ -160,7 +160,7 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
             payload_range: tuple[float, float] | None = None, control_period: float | None = None,
             trajectory=None, region: str = "trajectory", samples: int = 20000, seed: int = 0,
             structures: tuple[str, ...] = ("block", "full"), initial_error=None,
-            margins: tuple[float, float, float] | None = None) -> CertifyReport:
+            margins: tuple[float, float, float] | None = None, continuous_time: bool = False) -> CertifyReport:
     """Design ``options`` on ``robot`` and certify it (see the module docstring).
 
     Parameters
@@ -180,6 +180,9 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     margins : (q, qd, qdd), optional
         Error margins of the certificate's region around the desired motion (default
         :data:`~manipctl.decomposition.region.CERTIFICATE_MARGINS`).
+    continuous_time : bool
+        Certify the continuous-time loop (``control_period`` 0 in the LMI: the zero-order hold is not
+        covered, and the report says so) instead of the digital controller at its period.
 
     Returns
     -------
@@ -226,7 +229,8 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
         d = design(dec, options, traj)
         creg = region_for_certificate(robot, traj, margins=margins, payload_range=pr)
         rep = certify_design(model, d, creg, traj, bounds_method=bounds_method, structures=structures,
-                             initial_error=initial_error, seed=seed)
+                             initial_error=initial_error, seed=seed,
+                             control_period=0.0 if continuous_time else None)
         rep = replace(rep, decomposition=dec)
     return replace(rep, time_s=time.perf_counter() - t0)
 
