@@ -28,8 +28,12 @@ demo: venv-python $(STAMP)
 chromium:
 	bash scripts/ensure-chromium.sh
 
+# the suite on TEST_WORKERS processes (pytest-xdist; a test file stays on one worker, so its module
+# fixtures are built once); TEST_WORKERS=0 runs it in this process
+TEST_WORKERS ?= 2
+
 test: venv-python $(STAMP) chromium
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 bench: venv-python $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
