@@ -1,7 +1,7 @@
 """Comma-separated value options on the command line: negative first values, '=' spelling, empty items.
 
 argparse reads a token that starts with '-' as an option unless it is a plain negative number, so
-``--q -0.5,0.2,0.1`` used to fail with "expected one argument"; ``manipctl.cli.CLIParser`` joins such a
+``--q -0.5,0.2,0.1`` used to fail with "expected one argument"; ``manipctl.cli.common.CLIParser`` joins such a
 value to its option. An empty item ("0,,0") is an error that names the option (exit 2).
 """
 
@@ -15,7 +15,10 @@ import sys
 import numpy as np
 import pytest
 
-from manipctl.cli import build_parser, join_negative_values, main, parse_perturbation, parse_vector
+from manipctl.cli import main
+from manipctl.cli.common import join_negative_values, parse_vector
+from manipctl.cli.main import build_parser
+from manipctl.cli.simulate import parse_perturbation
 from manipctl.errors import ConfigError
 
 

@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 import yaml
 
-import manipctl.cli as cli
+import manipctl.cli.design as cli_design
+import manipctl.cli.model as cli_model
+import manipctl.cli.simulate as cli_simulate
 from manipctl.cli import main
 from manipctl.description import load_robot, robot_to_dict
 from manipctl.results import read_run
@@ -47,7 +49,8 @@ def no_computation(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("computed before the output folder was checked")
 
-    monkeypatch.setattr(cli, "build_design", boom)
+    for module in (cli_simulate, cli_design):  # the commands that design: simulate, design, eta-table
+        monkeypatch.setattr(module, "build_design", boom)
 
 
 def _tree(folder: Path) -> dict:
@@ -224,7 +227,7 @@ def test_debug_prints_the_traceback_of_the_error(capsys, monkeypatch):
     def broken(args):
         raise RuntimeError("a bug")
 
-    monkeypatch.setattr(cli, "cmd_robots", broken)
+    monkeypatch.setattr(cli_model, "cmd_robots", broken)
     code, _, err = run(capsys, "robots")
     assert code == 3 and err == "internal error: RuntimeError: a bug (run with --debug for the traceback)\n"
     code, _, err = run(capsys, "robots", "--debug")
@@ -429,7 +432,7 @@ def _alive(pid: int) -> bool:
 
 _POOL_PARENT = textwrap.dedent("""
     import time
-    from manipctl.studies.reproduce import _FigurePool
+    from manipctl.report.reproduce import _FigurePool
     with _FigurePool(2) as pool:
         print("up", flush=True)
         time.sleep(120)

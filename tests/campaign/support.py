@@ -151,7 +151,7 @@ class DaskCluster:
 
 
 def run_cli(*argv) -> tuple[int, str, str]:
-    """``python -m manipctl.studies.campaign_cli ARGV`` in a subprocess: (exit code, stdout, stderr)."""
-    p = subprocess.run([sys.executable, "-m", "manipctl.studies.campaign_cli", *map(str, argv)],
+    """``python -m manipctl.cli ARGV`` in a subprocess: (exit code, stdout, stderr)."""
+    p = subprocess.run([sys.executable, "-m", "manipctl.cli", *map(str, argv)],
                        capture_output=True, text=True, timeout=300, check=False)
     return p.returncode, p.stdout, p.stderr

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from manipctl.studies import campaign_cli
+from manipctl import cli
 from manipctl.studies.campaign import read_manifest, read_results, run_campaign
 from manipctl.studies.campaign_spec import load_campaign
 
@@ -33,7 +33,7 @@ def _each_row_once(table, campaign) -> None:
 def test_campaign_through_scheduler_equals_serial(cluster, tmp_path, serial_reference, capsys):
     path = S.write_campaign(tmp_path)
     c = load_campaign(path)
-    code = campaign_cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
+    code = cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
                               cluster.address, "--json"])
     out, err = capsys.readouterr()
     assert code == 0, err
@@ -57,7 +57,7 @@ def test_campaign_through_scheduler_equals_serial(cluster, tmp_path, serial_refe
 
     # rerunning the finished campaign computes nothing and changes nothing
     before = {e["id"]: e["sha256"] for e in m["chunks"]}
-    code = campaign_cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
+    code = cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
                               cluster.address, "--json"])
     again = json.loads(capsys.readouterr()[0])
     assert code == 0 and again["computed_chunks"] == 0 and again["reused_chunks"] == 8
@@ -155,7 +155,7 @@ def test_cli_sigint_exit_130_and_resume(cluster, tmp_path, serial_reference):
                            simulation={"duration": 2.0, "control_period": 0.001, "step": 0.0001})
     c = load_campaign(path)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "manipctl.studies.campaign_cli", "campaign", str(path), "--out", str(out),
+    cmd = [sys.executable, "-m", "manipctl.cli", "campaign", str(path), "--out", str(out),
            "--scheduler", cluster.address, "--no-progress"]
     # the command gets the default SIGINT disposition (Python then installs its handler), whatever this
     # process inherited (SIGINT is ignored in processes started in the background without job control)
@@ -197,7 +197,7 @@ def test_local_cluster_records_divergence_exit_1(tmp_path, serial_reference, cap
     sim = {"duration": 0.5, "control_period": 0.001, "step": 0.001, "divergence_error": 0.005}
     path = S.write_campaign(tmp_path, simulation=sim, chunk_size=10)
     c = load_campaign(path)
-    code = campaign_cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--workers", "2",
+    code = cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--workers", "2",
                               "--no-progress"])
     out, err = capsys.readouterr()
     assert code == 1, err

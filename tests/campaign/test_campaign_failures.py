@@ -7,9 +7,9 @@ import campaign_support as S
 import pandas as pd
 import pytest
 
+from manipctl import cli
 from manipctl.errors import SimulationError
 from manipctl.studies import campaign as campaign_module
-from manipctl.studies import campaign_cli
 from manipctl.studies.campaign import read_manifest, read_results, run_campaign
 from manipctl.studies.campaign_spec import load_campaign
 
@@ -89,7 +89,7 @@ def test_design_that_cannot_be_built_is_bad_input(cluster, tmp_path, capsys):
     """A 0-200 kg design range makes some b_i^min <= 0: DesignError from the worker -> exit 2."""
     designs = [{"name": "heavy", "controller": "local", "payload_range": [0.0, 200.0]}]
     path = S.write_campaign(tmp_path, designs=designs)
-    code = campaign_cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
+    code = cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
                               cluster.address, "--no-progress"])
     _, err = capsys.readouterr()
     assert code == 2, err

@@ -11,9 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from manipctl import cli
 from manipctl.report.campaign_report import REPLAY_RTOL, campaign_statistics, write_campaign_report
 from manipctl.results.store import read_run
-from manipctl.studies import campaign_cli
 from manipctl.studies.campaign import (
     result_columns,
     run_campaign,
@@ -69,7 +69,7 @@ def reported(dask_cluster, tmp_path_factory):
 
 def test_report_statistics_equal_the_table(reported, capsys):
     _, out = reported
-    code = campaign_cli.main(["campaign-report", str(out), "--tolerance", "0.002", "--json"])
+    code = cli.main(["campaign-report", str(out), "--tolerance", "0.002", "--json"])
     printed, err = capsys.readouterr()
     assert code == 0, err
     summary = json.loads(printed)
@@ -132,7 +132,7 @@ def test_report_of_an_unfinished_campaign(reported, tmp_path, capsys):
     for e in m["chunks"]:
         (part / e["file"]).write_bytes((out / e["file"]).read_bytes())
     (part / "manifest.json").write_text(json.dumps(m))
-    code = campaign_cli.main(["campaign-report", str(part)])
+    code = cli.main(["campaign-report", str(part)])
     _, err = capsys.readouterr()
     assert code == 2 and "incomplete (3 of 4 chunks done)" in err
     rep = write_campaign_report(part, allow_partial=True, replay=False)

@@ -9,8 +9,8 @@ import campaign_support as S
 import pytest
 import yaml
 
+from manipctl import cli
 from manipctl.errors import ConfigError
-from manipctl.studies import campaign_cli
 from manipctl.studies.campaign_spec import load_campaign, parse_campaign_text
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "campaign_puma3.yaml"
@@ -161,7 +161,7 @@ def test_relative_robot_path_resolved_against_the_campaign_file(tmp_path):
 def test_cli_bad_file_exit_2_one_line_no_traceback(tmp_path, capsys):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(S.campaign_data(metrics=["max_torque"])))
-    code = campaign_cli.main(["campaign", str(path), "--out", str(tmp_path / "out")])
+    code = cli.main(["campaign", str(path), "--out", str(tmp_path / "out")])
     _, err = capsys.readouterr()
     assert code == 2
     assert err.strip().splitlines() == [f"error: {path}: metrics[0]: unknown metric 'max_torque' (allowed: "
@@ -181,7 +181,7 @@ def test_cli_bad_file_exit_2_one_line_no_traceback(tmp_path, capsys):
 def test_cli_bad_options_exit_2(tmp_path, capsys, argv, expected):
     path = S.write_campaign(tmp_path)
     argv = [a.format(file=path, out=tmp_path / "out") for a in argv]
-    code = campaign_cli.main(argv)
+    code = cli.main(argv)
     _, err = capsys.readouterr()
     assert code == 2, err
     assert expected in err and "Traceback" not in err
@@ -194,7 +194,7 @@ def test_cli_unreachable_scheduler_is_bad_input(tmp_path, capsys):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     path = S.write_campaign(tmp_path)
-    code = campaign_cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
+    code = cli.main(["campaign", str(path), "--out", str(tmp_path / "out"), "--scheduler",
                               f"tcp://127.0.0.1:{port}", "--no-progress", "--connect-timeout", "2"])
     _, err = capsys.readouterr()
     assert code == 2 and "--scheduler: cannot connect to" in err

@@ -10,8 +10,8 @@ import campaign_support as S
 import pandas as pd
 import pytest
 
+from manipctl import cli
 from manipctl.errors import ConfigError
-from manipctl.studies import campaign_cli
 from manipctl.studies.campaign import read_manifest, read_results, run_campaign
 from manipctl.studies.campaign_spec import load_campaign
 from manipctl.studies.campaign_store import chunk_relpath, sha256_file
@@ -69,12 +69,12 @@ def test_folder_of_another_campaign_is_refused(finished, tmp_path, capsys):
     other = S.write_campaign(tmp_path, name="other.yaml",
                              scenarios=dict(S.BASE_CAMPAIGN["scenarios"], seed=8))
     argv = ["campaign", str(other), "--out", str(out), "--scheduler", cluster.address, "--no-progress"]
-    code = campaign_cli.main(argv)
+    code = cli.main(argv)
     _, err = capsys.readouterr()
     assert code == 2
     assert "holds results of a different campaign" in err and "--restart" in err
     assert read_manifest(out)["campaign_sha256"] == c.sha256  # untouched
-    code = campaign_cli.main(argv + ["--restart", "--json"])
+    code = cli.main(argv + ["--restart", "--json"])
     res = json.loads(capsys.readouterr()[0])
     assert code == 0 and res["computed_chunks"] == 8 and res["reused_chunks"] == 0
     assert read_manifest(out)["campaign_sha256"] == load_campaign(other).sha256

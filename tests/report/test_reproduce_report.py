@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from manipctl.studies.spec import load_thesis_studies
-from manipctl.studies.study_cli import add_study_parsers, cmd_reproduce
+from manipctl.cli.studies import add_study_parsers, cmd_reproduce
 
 ONLY = (1, 3, 9, 16)
 CHROMIUM = "/usr/bin/chromium"
@@ -136,11 +136,12 @@ def test_the_figure_check_catches_a_broken_image(demo, tmp_path):
 
 
 def test_cli_main_maps_bad_input_to_exit_2_when_wired(tmp_path, capsys):
-    from manipctl import cli
+    from manipctl.cli import main
+    from manipctl.cli.main import build_parser
 
     try:
-        cli.build_parser().parse_args(["reproduce", "--out", str(tmp_path)])
+        build_parser().parse_args(["reproduce", "--out", str(tmp_path)])
     except Exception:  # noqa: BLE001 - not wired into manipctl.cli yet
         pytest.skip("manipctl.cli does not register 'reproduce' yet (the lead wires add_study_parsers)")
-    assert cli.main(["reproduce", "--only", "2,x", "--out", str(tmp_path)]) == 2
+    assert main(["reproduce", "--only", "2,x", "--out", str(tmp_path)]) == 2
     assert "--only" in capsys.readouterr().err

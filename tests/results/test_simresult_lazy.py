@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from manipctl.results.simresult import VARIABLE_UNITS, SimResult, _json_attr, build_result
+from manipctl.simulation.result import VARIABLE_UNITS, SimResult, _json_attr, build_result
 from manipctl.simulation import Scenario, simulate
 
 LOG_NAMES = ("q", "qd", "qdd", "i_a", "q_meas", "qd_meas", "qdd_meas", "u", "u_cmd", "outside_layer", "saturated")

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from manipctl.studies.reproduce import run_study_file
+from manipctl.report.reproduce import run_study_file
 
 #: puma3-hd, linear + feed-forward, the continuous-time certificate on sampled bounds (the case that holds
 #: without a supply limit; the 40 V drive limit makes the voltage bound fail, which the claims check too).

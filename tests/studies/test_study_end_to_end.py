@@ -9,8 +9,8 @@ import json
 import pytest
 
 from manipctl.errors import ConfigError
-from manipctl.studies.reproduce import run_study_file
-from manipctl.studies.study_cli import add_study_parsers, cmd_study
+from manipctl.cli.studies import add_study_parsers, cmd_study
+from manipctl.report.reproduce import run_study_file
 
 #: Two 0.6 s runs at 10 kg (the move is only a third done: enough to exercise every output).
 TINY = """\
@@ -121,7 +121,7 @@ def test_a_verdict_against_its_expectation_gives_exit_code_1(tmp_path):
 
 
 def test_bad_only_option_is_a_config_error():
-    from manipctl.studies.reproduce import parse_only, reproduce
+    from manipctl.report.reproduce import parse_only, reproduce
 
     with pytest.raises(ConfigError, match="--only"):
         parse_only("2,x")

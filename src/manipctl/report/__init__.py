@@ -3,5 +3,7 @@
 Import the submodules directly (``manipctl.report.campaign_report``); this package imports nothing.
 
 ``plots`` draws the case studies' figures; ``study_report`` writes their metrics, tables, verdicts,
-``report.md`` and the self-contained ``report.html``.
+``report.md`` and the self-contained ``report.html``; ``reproduce`` runs studies end to end (the
+runner of :mod:`manipctl.studies`) and writes that report: :func:`~manipctl.report.reproduce.reproduce`
+(all thesis studies) and :func:`~manipctl.report.reproduce.run_study_file` (one user study).
 """

@@ -31,7 +31,7 @@ from typing import Any
 import xarray as xr
 
 from manipctl.results.metrics import compute_metrics
-from manipctl.results.simresult import SimResult
+from manipctl.simulation.result import SimResult
 
 __all__ = [
     "DECOMPOSITION",

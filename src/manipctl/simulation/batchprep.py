@@ -43,9 +43,9 @@ from manipctl.dynamics.integrated import IntegratedModel, MotorArrays
 from manipctl.dynamics.params import RigidBodyParams, rigid_body_arrays
 from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.errors import ConfigError
-from manipctl.results.metrics import finalize, metrics_to_dicts
 from manipctl.simulation.controllers import ControllerArrays
 from manipctl.simulation.engine import DesignLike, _divergence_text, _settings_arrays, prepare_run, run_inputs
+from manipctl.simulation.metrics import finalize, metrics_to_dicts
 from manipctl.simulation.plant import motor_table
 from manipctl.simulation.scenario import (
     ResolvedSettings,
@@ -376,8 +376,8 @@ def batch_rows(b: BatchArrays, joints: Sequence[str], accS: np.ndarray, statusS:
     -------
     list of dict
         One per scenario: ``index``, ``name``, ``payload``, ``seed``, ``message``, ``diverged_at`` and the
-        dict of :func:`manipctl.results.metrics.metrics_to_dict` (the metrics of
-        :func:`~manipctl.results.metrics.finalize`, None where not finite).
+        dict of :func:`manipctl.simulation.metrics.metrics_to_dict` (the metrics of
+        :func:`~manipctl.simulation.metrics.finalize`, None where not finite).
     """
     joints = tuple(joints)
     codes = statusS[:, 0].tolist()

@@ -24,7 +24,6 @@ from scipy.integrate import solve_ivp
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.errors import ConfigError
-from manipctl.results.simresult import SimResult, build_result
 from manipctl.simulation.controllers import (
     control_law_reference,
     coordinator_update_reference,
@@ -40,6 +39,7 @@ from manipctl.simulation.engine import (
     prepare_run,
 )
 from manipctl.simulation.plant import gauss, quantize
+from manipctl.simulation.result import SimResult, build_result
 from manipctl.simulation.scenario import Scenario
 from manipctl.trajectory import Trajectory
 

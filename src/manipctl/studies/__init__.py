@@ -13,11 +13,9 @@ Case studies (docs/reproduce.md)
     inside_eta, proportional).
 ``runner``
     Plans a study, builds each decomposition / design / run once, decides its claims.
-``reproduce``
-    :func:`~manipctl.studies.reproduce.reproduce` (all thesis studies) and
-    :func:`~manipctl.studies.reproduce.run_study_file` (one user study), writing the report.
 ``presets``
     Design-option presets (``literal``, ``documented``) and the structural perturbations S0..S4.
-``study_cli``
-    The ``study`` and ``reproduce`` sub-commands (:func:`~manipctl.studies.study_cli.add_study_parsers`).
+
+Running the studies and writing their report is :mod:`manipctl.report.reproduce` (it needs the report);
+the ``study`` and ``reproduce`` sub-commands are :mod:`manipctl.cli.studies`.
 """

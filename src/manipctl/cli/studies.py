@@ -1,7 +1,7 @@
-"""Command-line layer of the case studies: ``manipctl study FILE.yaml --out DIR`` and
+"""The case studies' commands: ``manipctl study FILE.yaml --out DIR`` and
 ``manipctl reproduce [--quick] [--only N,..] --out DIR``.
 
-Thin: parse, call :func:`manipctl.studies.reproduce.run_study_file` / :func:`~manipctl.studies.reproduce.reproduce`,
+Thin: parse, call :func:`manipctl.report.reproduce.run_study_file` / :func:`~manipctl.report.reproduce.reproduce`,
 draw a rich progress bar from the library's progress callback, print the verdict table and the report's
 path. Bad input raises :class:`~manipctl.errors.ConfigError` (the CLI maps it to exit code 2).
 
@@ -13,13 +13,11 @@ expectation (the report is written all the same).
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
+from manipctl.cli.common import EXIT_ANSWER_NO, EXIT_OK, console, owns_out
 
 __all__ = ["add_study_parsers", "cmd_reproduce", "cmd_study", "print_summary"]
-
-EXIT_OK, EXIT_ANSWER_NO = 0, 1
 
 
 def add_study_parsers(subparsers: Any) -> None:
@@ -47,17 +45,14 @@ def add_study_parsers(subparsers: Any) -> None:
 
 
 def _owned(func):
-    """The command behind the output-folder check and lock (before any computation: see manipctl.cli.owns_out)."""
-    from manipctl.cli import owns_out
-
+    """The command behind the output-folder check and lock (before any computation: see
+    :func:`manipctl.cli.common.owns_out`)."""
     return owns_out("study", func)
 
 
 def _console():
-    from rich.console import Console
-
-    width = None if sys.stdout.isatty() else 160
-    return Console(highlight=False, soft_wrap=False, width=width)
+    """The console of the progress bar and the verdict table (no soft wrapping: the table folds)."""
+    return console(soft_wrap=False)
 
 
 class _Bar:
@@ -141,7 +136,7 @@ def _command(args, name: str) -> str:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """``manipctl study FILE.yaml --out DIR``: returns the exit code."""
-    from manipctl.studies.reproduce import run_study_file
+    from manipctl.report.reproduce import run_study_file
 
     with _Bar(not args.no_progress) as bar:
         result = run_study_file(args.file, args.out, quick=args.quick,
@@ -153,7 +148,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """``manipctl reproduce [--quick] [--only N,..] --out DIR``: returns the exit code."""
-    from manipctl.studies.reproduce import parse_only, reproduce
+    from manipctl.report.reproduce import parse_only, reproduce
 
     only = parse_only(args.only)
     with _Bar(not args.no_progress) as bar:

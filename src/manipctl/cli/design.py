@@ -1,5 +1,8 @@
-"""``manipctl certify`` and ``manipctl check-certificate``: parse, call :mod:`manipctl.design.certify`,
-print, save. No numerics here."""
+"""The design stage's commands: ``manipctl design``, ``eta-table``, ``certify`` and ``check-certificate``.
+
+Parse, call :mod:`manipctl.design` (:mod:`manipctl.design.certify` for the certificates), print, save.
+No numerics here.
+"""
 
 from __future__ import annotations
 
@@ -8,18 +11,51 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from manipctl.cli.common import (
+    EXIT_ANSWER_NO,
+    EXIT_OK,
+    add_design_options,
+    build_design,
+    checked,
+    console,
+    fmt,
+    options_from_args,
+    owns_out,
+    parse_vector,
+    payload_range,
+    print_json,
+)
 from manipctl.errors import ConfigError
 
-EXIT_OK, EXIT_NO, EXIT_BAD = 0, 1, 2
 CERTIFICATE_FILE = "certificate.json"
 DESIGN_FILE = "design.json"
 ENVELOPE_FIGURE = "envelope.png"
 
 
+def add_design_parser(sub) -> None:
+    """Register ``design`` on the ``manipctl`` sub-parsers."""
+    s = sub.add_parser("design", help="decompose, bound and design a controller with its certificate")
+    s.add_argument("robot")
+    add_design_options(s)
+    s.add_argument("--search", action="store_true",
+                   help="search omega_c, poles, beta and Q_i for a certificate that holds (or the best margin)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=checked(cmd_design))
+
+
+def add_eta_table_parser(sub) -> None:
+    """Register ``eta-table`` on the ``manipctl`` sub-parsers."""
+    s = sub.add_parser("eta-table", help="the analogues of the thesis's Tables 5-1 and 5-2 (eta per eps set, per Q)")
+    s.add_argument("robot")
+    add_design_options(s)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=checked(cmd_eta_table))
+
+
 def add_certify_parsers(sub) -> None:
     """Register ``certify`` and ``check-certificate`` on the ``manipctl`` sub-parsers."""
-    from manipctl.cli import add_design_options, owns_out
-
     s = sub.add_parser("certify", help="certify a design: proven bounds, LMI Lyapunov certificate of the "
                                        "digital controller, envelopes")
     s.add_argument("robot", help="catalog name or path to a robot YAML file")
@@ -45,6 +81,125 @@ def add_certify_parsers(sub) -> None:
     s.add_argument("folder", help="a folder written by `manipctl certify --out` (or its certificate.json)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_check_certificate)
+
+
+def print_design_report(bundle) -> None:
+    from rich.table import Table
+
+    d, dec = bundle.design, bundle.decomposition
+    con = console()
+    c = d.certificate
+    con.print(f"[bold]{d.controller}[/bold] design for {d.robot_name} (bounds: {d.bounds_mode}; "
+              f"payload {list(dec.region.payload)} kg; {dec.n_samples} region samples, inflation "
+              f"{dec.inflation:.0%})")
+    cs = dec.constants(d.bounds_mode)
+    t = Table(title="subsystem bounds and gains (b in rad/(V s^3))")
+    for col in ("joint", "b_min", "b_max", "delta_bar", "h^ (scaled)", "K", "poles", "||P B||", "eps", "rho1"):
+        t.add_column(col)
+    hs = d.decomposition_summary.get("h_hat_scaled", [0] * d.n)
+    for i, s in enumerate(d.subsystems):
+        t.add_row(s.name, fmt(s.b_min), fmt(s.b_max), fmt(float(cs.delta_bar[i]), 3), fmt(float(hs[i])),
+                  ", ".join(fmt(float(k)) for k in s.K),
+                  ", ".join(fmt(float(p.real), 3) for p in s.closed_loop_poles), fmt(s.PB_norm),
+                  fmt(s.eps), fmt(s.rho1))
+    con.print(t)
+    if c.test_matrix is not None:
+        con.print(f"test matrix {c.name}:\n" + np.array2string(np.asarray(c.test_matrix), precision=4))
+        con.print(f"lambda_min({c.name}) = {fmt(c.test_matrix_min_eig)}")
+    if c.input_gain_kappa is not None:
+        con.print(f"input-gain uncertainty kappa = {fmt(c.input_gain_kappa)} (must be < 1)")
+    if c.holds is None:
+        con.print("certificate: none (the linear baseline has no robust certificate)")
+    else:
+        verdict = "[green]HOLDS[/green]" if c.holds else "[red]DOES NOT HOLD[/red]"
+        con.print(f"certificate: {verdict}; eta = {fmt(c.eta)} (scaled coordinates; bounds every position "
+                  f"error), eta in original units = {fmt(c.eta_original)}")
+    for note in c.notes:
+        con.print(f"  - {note}")
+
+
+def cmd_design(args) -> int:
+    from dataclasses import replace
+
+    bundle = build_design(args)
+    search = None
+    if args.search:
+        from manipctl.design.search import search_certificate
+
+        search = search_certificate(bundle.decomposition, bundle.design.options, bundle.design.trajectory)
+        bundle = replace(bundle, design=search.best)
+    d = bundle.design
+    if args.json:
+        out = d.to_dict() | {"decomposition": bundle.decomposition.to_dict()}
+        if search is not None:
+            out["search"] = search.to_dict()
+        print_json(out)
+    else:
+        if search is not None:
+            from rich.table import Table
+
+            t = Table(title=f"automatic search: {len(search.tried)} candidates (omega_c, poles, beta, Q_i)")
+            for col in ("how", "omega_c", "poles", "beta", "q", "lambda_min(W)", "margin", "holds", "eta"):
+                t.add_column(col)
+            for r in search.tried:
+                if "error" in r:
+                    t.add_row(r["how"], fmt(r["error_scaling"]), str(r["poles"]), "-", "-", "-", "-", "error", r["error"])
+                    continue
+                t.add_row(r["how"], fmt(r["error_scaling"]), ",".join(fmt(p, 3) for p in r["poles"]),
+                          ",".join(fmt(b, 3) for b in r["beta"]), ",".join(fmt(q, 3) for q in r["q_scale"]),
+                          fmt(r["test_matrix_min_eig"]), fmt(r["normalised_margin"]), str(r["holds"]), fmt(r["eta"]))
+            console().print(t)
+            console().print("best candidate:" + (" certificate holds" if search.holds else " no candidate holds"))
+        print_design_report(bundle)
+    return EXIT_ANSWER_NO if d.certificate.holds is False else EXIT_OK
+
+
+#: Controllers without a robust certificate (no eta to tabulate).
+_NO_CERTIFICATE = ("linear", "pd")
+
+
+def cmd_eta_table(args) -> int:
+    from manipctl.design import THESIS_EPS_SETS, design
+
+    if args.controller in _NO_CERTIFICATE:
+        raise ConfigError(f"--controller {args.controller}: has no robust certificate, so no eta to tabulate; "
+                          "use local, global, centralized, hier1 or hier2")
+    bundle = build_design(args)
+    dec, base, traj = bundle.decomposition, bundle.design.options, bundle.design.trajectory
+    if dec.n != 3:
+        raise ConfigError("eta-table: the thesis eps sets are for 3 joints")
+    rows_eps = []
+    for eps in THESIS_EPS_SETS:
+        c = design(dec, base.with_changes(eps=eps), traj).certificate
+        rows_eps.append({"eps": list(eps), "eta": c.eta, "holds": c.holds, "test_matrix_min_eig": c.test_matrix_min_eig})
+    rows_q = []
+    for q in (0.5, 1.0, 1.1, 1.5, 2.0, 5.0):
+        c = design(dec, base.with_changes(q_scale=(q,)), traj).certificate
+        rows_q.append({"q": q, "eta": c.eta, "holds": c.holds, "test_matrix_min_eig": c.test_matrix_min_eig})
+    if args.json:
+        from manipctl.design.types import _jsonable
+
+        print_json(_jsonable({"robot": dec.robot_name, "controller": base.controller, "bounds": base.bounds,
+                               "table_5_1": rows_eps, "table_5_2": rows_q}))
+        return EXIT_OK
+    from rich.table import Table
+
+    con = console()
+    t = Table(title=f"Table 5-1 analogue: eta of {base.controller} for each eps set ({dec.robot_name}, "
+                    f"{base.bounds} bounds)")
+    for col in ("eps", "eta", "lambda_min(W)", "holds"):
+        t.add_column(col)
+    for r in rows_eps:
+        t.add_row(", ".join(str(e) for e in r["eps"]), fmt(r["eta"]), fmt(r["test_matrix_min_eig"]), str(r["holds"]))
+    con.print(t)
+    t = Table(title="Table 5-2 analogue: eta for Q_i = q I_3")
+    for col in ("q", "eta", "lambda_min(W)", "holds"):
+        t.add_column(col)
+    for r in rows_q:
+        t.add_row(fmt(r["q"]), fmt(r["eta"]), fmt(r["test_matrix_min_eig"]), str(r["holds"]))
+    con.print(t)
+    return EXIT_OK
+
 
 
 def _write_folder(out: Path, files: dict) -> None:
@@ -75,7 +230,8 @@ def _design_json(design, robot, build: dict) -> bytes:
     return ser.dumps(design_file_data(design, robot, build)).encode()
 
 
-def _fmt(v, digits=4):
+def _fmt_float(v, digits=4):
+    """A certificate's number as text: ``digits`` significant digits, "-" for None, +-inf past the finite."""
     if v is None:
         return "-"
     v = float(v)
@@ -83,21 +239,18 @@ def _fmt(v, digits=4):
 
 
 def cmd_certify(args) -> int:
-    from manipctl.cli import _payload_range, options_from_args
     from manipctl.description import load_robot
     from manipctl.design.certify import certify, gear_envelope, payload_envelope
 
-    out = None if args.out is None else Path(args.out)  # checked (and locked) by cli.owns_out before this
+    out = None if args.out is None else Path(args.out)  # checked (and locked) by owns_out before this
     robot = load_robot(args.robot)
     opts = options_from_args(args, robot.n)
-    pr = _payload_range(args, robot)
+    pr = payload_range(args, robot)
     if args.samples < 100:
         raise ConfigError(f"--samples: must be >= 100 (got {args.samples})")
     kw = dict(certificate=args.certificate, bounds_method=args.bounds_method, samples=args.samples,
               seed=args.seed, region=args.region, continuous_time=args.continuous_time)
     if args.region_margins is not None:
-        from manipctl.cli import parse_vector
-
         m = parse_vector(args.region_margins, "region-margins", 3)
         if not all(v > 0 for v in m):
             raise ConfigError(f"--region-margins: three values > 0 (got {args.region_margins!r})")
@@ -135,13 +288,11 @@ def cmd_certify(args) -> int:
         sys.stdout.write(json.dumps(answer, indent=2, allow_nan=False) + "\n")
     else:
         _print_report(rep, answer)
-    return EXIT_OK if rep.holds else EXIT_NO
+    return EXIT_OK if rep.holds else EXIT_ANSWER_NO
 
 
 def _print_report(rep, answer) -> None:
-    from manipctl.cli import _console
-
-    con = _console()
+    con = console()
     label = "proven" if rep.bounds_rigorous else "estimate"
     verdict = "HOLDS" if rep.holds else "DOES NOT HOLD"
     period = (f"control period {rep.control_period * 1e3:.4g} ms" if rep.control_period > 0
@@ -151,25 +302,25 @@ def _print_report(rep, answer) -> None:
     if rep.failure:
         con.print(f"  fails: {rep.failure}")
     if rep.decay_rate is not None:
-        con.print(f"  decay rate {_fmt(rep.decay_rate)} 1/s; reaching time {_fmt(rep.reach_time_s)} s")
+        con.print(f"  decay rate {_fmt_float(rep.decay_rate)} 1/s; reaching time {_fmt_float(rep.reach_time_s)} s")
     if rep.eta is not None:
-        con.print("  eta (rad): " + ", ".join(_fmt(v) for v in rep.eta))
-        con.print("  eta velocity (rad/s): " + ", ".join(_fmt(v) for v in rep.eta_velocity))
-        con.print("  eta acceleration (rad/s^2): " + ", ".join(_fmt(v) for v in rep.eta_acceleration))
+        con.print("  eta (rad): " + ", ".join(_fmt_float(v) for v in rep.eta))
+        con.print("  eta velocity (rad/s): " + ", ".join(_fmt_float(v) for v in rep.eta_velocity))
+        con.print("  eta acceleration (rad/s^2): " + ", ".join(_fmt_float(v) for v in rep.eta_acceleration))
     if rep.u_bound is not None:
-        con.print("  |u| bound (V): " + ", ".join(_fmt(v) for v in rep.u_bound))
+        con.print("  |u| bound (V): " + ", ".join(_fmt_float(v) for v in rep.u_bound))
     con.print(f"  certified ball inside the region: {rep.region_contains_ball}")
     for note in rep.notes:
         con.print(f"  - {note}")
     env = rep.envelope
     if env is not None:
         if env["kind"] == "payload":
-            con.print(f"  payload envelope: [{_fmt(env['lo'])}, {_fmt(env['hi'])}] kg (searched "
+            con.print(f"  payload envelope: [{_fmt_float(env['lo'])}, {_fmt_float(env['hi'])}] kg (searched "
                       f"{env['searched']})")
         else:
-            con.print(f"  gear envelope: smallest uniform gear scale {_fmt(env['scale'])} (searched {env['searched']})")
+            con.print(f"  gear envelope: smallest uniform gear scale {_fmt_float(env['scale'])} (searched {env['searched']})")
         for r in env["rows"]:
-            con.print(f"    {_fmt(r['value'])}: {'holds' if r['holds'] else 'does not hold'}"
+            con.print(f"    {_fmt_float(r['value'])}: {'holds' if r['holds'] else 'does not hold'}"
                       + (f" ({r['failure']})" if r["failure"] else ""))
     if "out" in answer:
         con.print(f"certificate folder: {answer['out']}")
@@ -198,7 +349,7 @@ def cmd_check_certificate(args) -> int:
                                      "file": str(file)}, indent=2, allow_nan=False) + "\n")
     else:
         print(f"{file}: {'certificate verified' if ok else 'CERTIFICATE DOES NOT HOLD'} (smallest margin "
-              f"{_fmt(margin)})")
+              f"{_fmt_float(margin)})")
         for p in problems:
             print(f"  - {p}")
-    return EXIT_OK if ok else EXIT_NO
+    return EXIT_OK if ok else EXIT_ANSWER_NO

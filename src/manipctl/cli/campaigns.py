@@ -1,11 +1,9 @@
-"""Command-line layer of campaigns: ``manipctl campaign`` and ``manipctl campaign-report``.
+"""The campaigns' commands: ``manipctl campaign`` and ``manipctl campaign-report``.
 
-The main CLI wires these in with :func:`add_campaign_parsers`; :func:`main` runs them standalone
-(``python -m manipctl.studies.campaign_cli campaign FILE.yaml --out DIR``) with the same error mapping
-as ``manipctl`` itself: exit 0 success; 1 a scenario diverged (results still written); 2 bad input
-(campaign file, option, design that cannot be built); 3 internal error or chunks that failed for good
-(rerun to retry them); 130 interrupted (rerun the same command to resume). One line per problem on
-stderr, no traceback unless ``--debug``.
+Exit codes (with the mapping of :func:`manipctl.cli.main.run`): 0 success; 1 a scenario diverged
+(results still written); 2 bad input (campaign file, option, design that cannot be built); 3 internal
+error or chunks that failed for good (rerun to retry them); 130 interrupted (rerun the same command to
+resume). One line per problem on stderr, no traceback unless ``--debug``.
 
 The progress bar (rich, on stderr) shows done, diverged, failed and remaining scenario runs and the rate.
 Everything numeric is done by :mod:`manipctl.studies.campaign` and :mod:`manipctl.report.campaign_report`.
@@ -16,13 +14,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Sequence
 
-from manipctl.cli import EXIT_ANSWER_NO, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, CLIParser, run
+from manipctl.cli.common import EXIT_ANSWER_NO, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, console
 from manipctl.errors import ConfigError
 
-__all__ = ["add_campaign_parsers", "cmd_campaign", "cmd_campaign_report", "main"]
-
+__all__ = ["add_campaign_parsers", "cmd_campaign", "cmd_campaign_report"]
 
 
 def _positive_int(text: str) -> int:
@@ -199,10 +195,9 @@ def cmd_campaign_report(args) -> int:
     if args.json:
         sys.stdout.write(rep.summary_json.read_text(encoding="utf-8"))
     else:
-        from rich.console import Console
         from rich.table import Table
 
-        con = Console(highlight=False, soft_wrap=True, width=None if sys.stdout.isatty() else 160)
+        con = console()
         t = Table(title=f"campaign {rep.summary['campaign']} ({rep.summary['n_scenarios']} scenarios)")
         for col in ("design", "controller", "runs", "diverged", "rejected", "worst max |e_q| [mrad]",
                     "q50", "q95", "q99", f"within {tol:g} rad"):
@@ -218,20 +213,3 @@ def cmd_campaign_report(args) -> int:
         con.print(t)
         con.print(f"report: {rep.html}")
     return EXIT_OK
-
-
-# ------------------------------------------------------------------------------------------------
-def build_parser() -> argparse.ArgumentParser:
-    p = CLIParser(prog="manipctl", description="manipctl campaigns")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=CLIParser)
-    add_campaign_parsers(sub)
-    return p
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``campaign`` / ``campaign-report`` from ``argv``; returns the exit code (never raises)."""
-    return run(build_parser(), argv)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
