@@ -37,7 +37,7 @@ HOT_PATH_SOURCES: tuple[str, ...] = (
     "simulation/engine.py",
     "simulation/batch.py",
     "simulation/lanes.py",
-    "results/metrics.py",
+    "simulation/metrics.py",
 )
 
 

@@ -6,7 +6,7 @@ vectorised across :data:`~manipctl.simulation.lanes.LANES` scenarios); the other
 perturbation: model B, recursive kernels) run one scenario per thread through the single run's
 :func:`~manipctl.simulation.engine.closed_loop`.
 
-No time series are kept: only each scenario's metric accumulator (:mod:`manipctl.results.metrics`),
+No time series are kept: only each scenario's metric accumulator (:mod:`manipctl.simulation.metrics`),
 status and divergence data are stored, so memory is O(n_scenarios) beyond the inputs shared by all
 scenarios (the desired trajectory and the design's schedules on the common sample grid).
 
@@ -31,7 +31,7 @@ import numpy as np
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.errors import ConfigError
-from manipctl.results.metrics import N_ACC
+from manipctl.simulation.metrics import N_ACC
 from manipctl.simulation.batchprep import batch_rows, prepare_batch
 from manipctl.simulation.engine import LOG_VARS, DesignLike, _normalised, as_model, closed_loop
 from manipctl.simulation.lanes import LANE_KINDS, run_blocks

@@ -46,8 +46,8 @@ from manipctl.description import load_robot
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel, build_model
 from manipctl.errors import ConfigError, SimulationError
-from manipctl.results.metrics import accumulate, new_accumulator
-from manipctl.results.simresult import SimResult, build_result
+from manipctl.simulation.metrics import accumulate, new_accumulator
+from manipctl.simulation.result import SimResult, build_result
 from manipctl.dynamics.codegen import DynamicsKernels, dynamics_kernels
 from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
@@ -198,7 +198,7 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         Fill ``log`` (n_samples, len(LOG_VARS), N) and ``clog`` (n_coord, N); otherwise they may be
         dummies (only the accumulator ``acc`` is filled).
     acc : (N_ACC, N)
-        Metric accumulator (:mod:`manipctl.results.metrics`), updated at every sample: the run's metrics
+        Metric accumulator (:mod:`manipctl.simulation.metrics`), updated at every sample: the run's metrics
         (:func:`simulate` hands it to the result; nothing recomputes them from the time series).
     status : int64 (4,)
         Out: [cause code, tick of detection, joint index, number of valid samples].

@@ -71,7 +71,7 @@ from manipctl.dynamics.codegen import LANES
 from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
 from manipctl.errors import ConfigError
-from manipctl.results.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD, A_MAXEQDD,
+from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD, A_MAXEQDD,
                                       A_MAXU, A_N, A_NEXIT, A_NOUT, A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV,
                                       N_ACC)
 from manipctl.simulation.controllers import _TINY
@@ -547,7 +547,7 @@ def _max_and_squares(nl, ACC, rmax, rss, Y, ry):
 
 @njit(**_JIT)
 def _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF):
-    """:func:`manipctl.results.metrics.accumulate` for every lane; ACC row ``a * N + i`` = acc[a, i], except
+    """:func:`manipctl.simulation.metrics.accumulate` for every lane; ACC row ``a * N + i`` = acc[a, i], except
     the last flag and the last voltage, kept in LASTF / LASTU (N rows), and the sample count and final
     errors, which :func:`_retire` writes (the number of samples and the last sample's ET). Counts that
     stay zero are not touched: saturations without a voltage limit in the block, layer exits and
