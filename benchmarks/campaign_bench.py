@@ -7,7 +7,7 @@
 Target (issue): 10 000 scenarios in < 30 s with the local cluster (2 workers x 1 thread on 2 cores),
 within 1.5 x of the direct call. Measured:
 
-* ``direct_s``: one ``simulate_batch(model, design, scenarios, parallel=True)`` call (numba prange over
+* ``direct_s``: one ``simulate_batch(model, design, scenarios, parallel=True)`` call (threads over
   all cores), scenarios built beforehand (``build_scenarios_s``), design made beforehand (``design_s``).
 * ``campaign_s``: ``run_campaign`` end to end: local cluster start, decomposition + design on a worker,
   every chunk (draws, scenarios, serial kernel per worker, Parquet), atomic writes, manifest, shutdown.
