@@ -84,6 +84,26 @@ def test_check_certificate_rejects_a_forged_verdict(thesis_folder, tmp_path, cap
     assert any("lambda_min" in p for p in res["problems"])
 
 
+def test_check_certificate_verifies_the_folder_digests(thesis_folder, tmp_path, capsys):
+    """A file of the folder changed after it was written (here design.json, still valid JSON and the same
+    design) is caught by the manifest's SHA-256 digests: exit 1, naming the file. (This certificate does
+    not hold, so the untouched folder exits 1 too, with that one problem and its digests verified.)"""
+    import shutil
+
+    _, out = thesis_folder
+    code, text, _ = run(capsys, "check-certificate", str(out), "--json")
+    res = json.loads(text)
+    assert code == 1 and res["digests"] == "verified" and len(res["problems"]) == 1
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    with open(copy / "design.json", "a", encoding="utf-8") as fh:
+        fh.write("\n")
+    code, text, _ = run(capsys, "check-certificate", str(copy), "--json")
+    res = json.loads(text)
+    assert code == 1 and res["ok"] is False and res["digests"] == "mismatch"
+    assert "design.json" in res["problems"][0] and "SHA-256 differs" in res["problems"][0]
+
+
 def test_check_certificate_bad_input(tmp_path, capsys):
     code, _, err = run(capsys, "check-certificate", str(tmp_path))
     assert code == 2 and "no certificate.json" in err

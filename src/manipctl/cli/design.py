@@ -326,6 +326,23 @@ def _print_report(rep, answer) -> None:
         con.print(f"certificate folder: {answer['out']}")
 
 
+def _check_digests(folder: Path) -> str:
+    """'verified' when ``folder`` is a certificate folder whose manifest's SHA-256 digests match every file,
+    'mismatch: <which file and why>' when one does not, 'none' for a certificate file outside such a folder."""
+    from manipctl.results.folders import folder_kind, verify_files
+
+    if not (folder / "manifest.json").is_file() or folder_kind(folder) != "certificate":
+        return "none"
+    try:
+        manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+        verify_files(folder, manifest)
+    except ConfigError as exc:
+        return f"mismatch: {exc}"
+    except (OSError, ValueError) as exc:
+        return f"mismatch: {folder / 'manifest.json'}: unreadable ({exc})"
+    return "verified" if manifest.get("sha256") else "none"
+
+
 def cmd_check_certificate(args) -> int:
     from manipctl.design.certify_check import check_saved_certificate
 
@@ -339,14 +356,19 @@ def cmd_check_certificate(args) -> int:
         raise ConfigError(f"{file}: not a readable certificate ({exc})") from None
     design = None
     folder = file.parent
-    if (folder / DESIGN_FILE).is_file():
+    digests = _check_digests(folder)  # a file changed after it was written: reported, not loaded as is
+    if (folder / DESIGN_FILE).is_file() and not digests.startswith("mismatch"):
         from manipctl.results.store import load_design
 
         design = load_design(folder / DESIGN_FILE)
     ok, problems, margin = check_saved_certificate(saved, design=design)
+    if digests.startswith("mismatch"):
+        ok = False
+        problems = [f"folder: {digests[len('mismatch: '):]}", *problems]
     if args.json:
         sys.stdout.write(json.dumps({"ok": ok, "problems": problems, "min_margin": margin,
-                                     "file": str(file)}, indent=2, allow_nan=False) + "\n")
+                                     "digests": digests.split(":")[0], "file": str(file)},
+                                    indent=2, allow_nan=False) + "\n")
     else:
         print(f"{file}: {'certificate verified' if ok else 'CERTIFICATE DOES NOT HOLD'} (smallest margin "
               f"{_fmt_float(margin)})")
