@@ -60,10 +60,13 @@ def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> i
         func: Callable = args.func
         import warnings
 
+        from manipctl.cli.notices import compile_notice
+
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                code = int(func(args))
+                with compile_notice():
+                    code = int(func(args))
             finally:
                 _print_warnings(caught)
         return code
