@@ -31,10 +31,10 @@ import numpy as np
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.errors import ConfigError
-from manipctl.simulation.metrics import N_ACC
 from manipctl.simulation.batchprep import batch_rows, prepare_batch
 from manipctl.simulation.engine import LOG_VARS, DesignLike, _normalised, as_model, closed_loop
 from manipctl.simulation.lanes import LANE_KINDS, run_blocks
+from manipctl.simulation.metrics import N_ACC
 from manipctl.simulation.plant import PLANT_A
 from manipctl.simulation.scenario import ParameterScale, Scenario
 from manipctl.threads import for_each
@@ -58,8 +58,6 @@ def _run_one(s, plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, m
                 n_samples, cratio, vlimS[s], noiseS[s], quantS[s], bool(delayS[s]), int(seedS[s]),
                 float(derrS[s]), float(dvelS[s]), float(dcurS[s]), xd, kind, ca_args, False, log, clog, accS[s],
                 statusS[s], valueS[s])
-
-
 
 
 def _as_scenarios(scenarios, base_scenario: Scenario | None, parameter_scales) -> list[Scenario]:

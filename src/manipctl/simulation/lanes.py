@@ -71,10 +71,10 @@ from manipctl.dynamics.codegen import LANES
 from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
 from manipctl.errors import ConfigError
-from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD, A_MAXEQDD,
-                                      A_MAXU, A_N, A_NEXIT, A_NOUT, A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV,
-                                      N_ACC)
 from manipctl.simulation.controllers import _TINY
+from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD,
+                                         A_MAXEQDD, A_MAXU, A_N, A_NEXIT, A_NOUT, A_NSAT, A_SSEQ, A_SSEQD,
+                                         A_SSEQDD, A_SSU, A_TV, N_ACC)
 from manipctl.simulation.plant import MOT_KB, MOT_LA, MOT_RA, gauss
 from manipctl.threads import for_each
 
@@ -915,6 +915,7 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
         raise ConfigError(f"lanes: controller kind {kind} has no lane form (only {LANE_KINDS})")
     S = PS1.shape[0]
     n_blocks = (S + LANES - 1) // LANES
+
     def block(b: int) -> None:
         _block(b, S, accel_lanes, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
                delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS)
