@@ -186,6 +186,64 @@ def test_kill_9_of_simulate_out_at_random_points_leaves_old_or_new_never_a_mix(t
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".run.")) == ["run"]
 
 
+_STUDY_SETUP = textwrap.dedent("""
+    import contextlib, io
+    from manipctl.cli import main
+    OUT, FILES = {out!r}, {files!r}
+
+    def run(which):
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            code = main(["study", FILES[which], "--out", OUT, "--no-progress", "--overwrite"])
+        if code != 0:
+            raise SystemExit(code)
+
+    run("a")  # the first folder, and the warm-up (imports, kernels, matplotlib)
+""")
+
+
+def _study_variant(out: Path) -> str:
+    """'a' or 'b': which study the complete folder ``out`` holds (every file verified by its digest)."""
+    from manipctl.results.folders import verify_files
+
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["kind"] == "study"
+    verify_files(out, manifest)  # a file of another write, or a missing one, raises
+    html = (out / "report.html").read_text(encoding="utf-8")
+    found = [v for v in ("a", "b") if f"variant {v} of the kill test" in html]
+    assert len(found) == 1, found
+    return found[0]
+
+
+def test_kill_9_of_study_out_at_random_points_leaves_old_or_new_never_a_mix(tmp_path, fork_server):
+    """The same for a study (the reproduction's writer): kill -9 at random points of `study --out
+    --overwrite` between two studies leaves one of them complete, every file matching its manifest."""
+    files = {}
+    for v in ("a", "b"):
+        files[v] = str(_study(tmp_path, title=f"variant {v} of the kill test"))
+        Path(files[v]).rename(tmp_path / f"study_{v}.yaml")
+        files[v] = str(tmp_path / f"study_{v}.yaml")
+    out = tmp_path / "out"
+    server = fork_server(_STUDY_SETUP.format(out=str(out), files=files))
+    assert _study_variant(out) == "a"
+    t0 = time.perf_counter()
+    pid = server.start("b")
+    assert server.wait(pid) == 0
+    span = time.perf_counter() - t0
+    assert _study_variant(out) == "b"
+    rng = np.random.default_rng(20261223)
+    found = []
+    for trial in range(8):
+        pid = server.start(("a", "b")[trial % 2])
+        time.sleep(float(rng.uniform(0.0, 1.5 * span)))
+        server.kill(pid)
+        found.append(_study_variant(out))
+    print(f"kill -9 of study --out over {span:.2f} s: folder found complete with {found}")
+    # the next complete write removes what the killed ones left beside the folder (temporary siblings, lock)
+    pid = server.start("a")
+    assert server.wait(pid) == 0 and _study_variant(out) == "a"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "study_a.yaml", "study_b.yaml"]
+
+
 # ------------------------------------------------------------------------------------------------
 # finding 3: a full disk is an error, not a crash
 # ------------------------------------------------------------------------------------------------
