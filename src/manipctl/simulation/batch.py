@@ -45,21 +45,6 @@ __all__ = ["simulate_batch"]
 _NV = len(LOG_VARS)
 
 
-def _run_one(s, plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, factored, gl_nodes,
-             gl_weights, dyn_accel, P1S, P2S, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
-             seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS) -> None:
-    """Scenario ``s`` of a batch: the single run's compiled :func:`closed_loop`, called with the single
-    run's argument types (Python scalars: no second specialisation), metrics into row ``s``."""
-    n = dh.shape[0]
-    log = np.zeros((1, _NV, n))
-    clog = np.zeros((1, n))
-    closed_loop(int(plantS[s]), dh, massS[s], fmS[s], IoS[s], grav, mass2S[s], fm2S[s], Io2S[s], int(ctickS[s]),
-                motS[s], ES[s], factored, gl_nodes, gl_weights, dyn_accel, P1S[s], P2S[s], x0S[s], h, ratio,
-                n_samples, cratio, vlimS[s], noiseS[s], quantS[s], bool(delayS[s]), int(seedS[s]),
-                float(derrS[s]), float(dvelS[s]), float(dcurS[s]), xd, kind, ca_args, False, log, clog, accS[s],
-                statusS[s], valueS[s])
-
-
 def _as_scenarios(scenarios, base_scenario: Scenario | None, parameter_scales) -> list[Scenario]:
     if isinstance(scenarios, np.ndarray) or (isinstance(scenarios, Sequence) and len(scenarios) > 0
                                              and not isinstance(scenarios[0], Scenario)):
@@ -150,12 +135,19 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
                    _normalised(ca.kernel_args()), accS, statusS, valueS, parallel=parallel)
     else:
         ca_args = _normalised(ca.kernel_args())
+        kind = int(ca.kind)
 
         def one(s: int) -> None:
-            _run_one(s, b.plantS, b.dh, b.massS, b.fmS, b.IoS, b.grav, b.mass2S, b.fm2S, b.Io2S, b.ctickS, b.motS,
-                     b.ES, b.factored, b.gl_nodes, b.gl_weights, b.dyn_accel, b.P1S, b.P2S, b.x0S, b.h, b.ratio,
-                     b.n_samples, b.cratio, b.vlimS, b.noiseS, b.quantS, b.delayS, b.seedS, b.derrS, b.dvelS,
-                     b.dcurS, b.xd, int(ca.kind), ca_args, accS, statusS, valueS)
+            # the single run's compiled closed_loop with the single run's argument types (Python scalars:
+            # no second specialisation), metrics into row s
+            log = np.zeros((1, _NV, n))
+            clog = np.zeros((1, n))
+            closed_loop(int(b.plantS[s]), b.dh, b.massS[s], b.fmS[s], b.IoS[s], b.grav, b.mass2S[s], b.fm2S[s],
+                        b.Io2S[s], int(b.ctickS[s]), b.motS[s], b.ES[s], b.factored, b.gl_nodes, b.gl_weights,
+                        b.dyn_accel, b.P1S[s], b.P2S[s], b.x0S[s], b.h, b.ratio, b.n_samples, b.cratio, b.vlimS[s],
+                        b.noiseS[s], b.quantS[s], bool(b.delayS[s]), int(b.seedS[s]), float(b.derrS[s]),
+                        float(b.dvelS[s]), float(b.dcurS[s]), b.xd, kind, ca_args, False, log, clog, accS[s],
+                        statusS[s], valueS[s])
 
         for_each(one, S, parallel=parallel)
     return batch_rows(b, model.robot.joint_names, accS, statusS, valueS)
