@@ -125,3 +125,27 @@ def fork_server():
     yield make
     for s in servers:
         s.close()
+
+
+@pytest.fixture
+def read_only_folder(tmp_path):
+    """An empty folder nothing can be written in: a read-only tmpfs mounted there as root (skips where
+    root cannot mount), mode 0555 otherwise; unmounted or made writable again after the test."""
+    import os
+    import subprocess
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    root = os.geteuid() == 0
+    if root and subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(ro)],
+                               capture_output=True).returncode != 0:
+        pytest.skip("root without mount: cannot make a read-only folder")
+    if not root:
+        ro.chmod(0o555)
+    try:
+        yield ro
+    finally:
+        if root:
+            subprocess.run(["umount", str(ro)], check=False)
+        else:
+            ro.chmod(0o755)

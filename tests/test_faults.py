@@ -101,7 +101,8 @@ def test_simulate_refuses_a_foreign_non_empty_folder_and_an_empty_path(tmp_path,
 
 
 def test_out_at_a_file_under_a_file_or_read_only_is_refused_before_the_simulation(tmp_path, capsys,
-                                                                                    no_computation):
+                                                                                    no_computation,
+                                                                                    read_only_folder):
     f = tmp_path / "file.txt"
     f.write_text("x")
     code, _, err = run(capsys, *SIM, "--out", f)
@@ -109,23 +110,10 @@ def test_out_at_a_file_under_a_file_or_read_only_is_refused_before_the_simulatio
     code, _, err = run(capsys, *SIM, "--out", f / "run")
     assert code == 2 and "which is a file, not a folder" in one_error_line(err)
     assert f.read_text() == "x"
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    if os.geteuid() == 0:
-        if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(ro)],
-                          capture_output=True).returncode != 0:
-            pytest.skip("cannot mount a read-only tmpfs")
-    else:
-        ro.chmod(0o555)
-    try:
-        code, _, err = run(capsys, *SIM, "--out", ro / "run")
-        assert code == 2 and f"--out: cannot write in {ro}" in one_error_line(err)
-        assert list(ro.iterdir()) == []
-    finally:
-        if os.geteuid() == 0:
-            subprocess.run(["umount", str(ro)], check=False)
-        else:
-            ro.chmod(0o755)
+    ro = read_only_folder
+    code, _, err = run(capsys, *SIM, "--out", ro / "run")
+    assert code == 2 and f"--out: cannot write in {ro}" in one_error_line(err)
+    assert list(ro.iterdir()) == []
 
 
 def test_simulate_replaces_its_own_run_folder_only_with_overwrite(tmp_path, capsys):

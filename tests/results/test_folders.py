@@ -182,24 +182,11 @@ def test_hold_is_reentrant_within_a_process(tmp_path):
     assert not lock_path(out).exists()
 
 
-def test_read_only_parent_is_refused_before_anything_is_written(tmp_path, two_runs):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    if os.geteuid() == 0:
-        if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(ro)],
-                          capture_output=True).returncode != 0:
-            pytest.skip("root without mount: cannot make a read-only folder")
-    else:
-        ro.chmod(0o555)
-    try:
-        with pytest.raises(FolderError, match=r"--out: cannot write in .*ro: Read-only file system|Permission"):
-            write_run(two_runs[0], ro / "run")
-        assert list(ro.iterdir()) == []
-    finally:
-        if os.geteuid() == 0:
-            subprocess.run(["umount", str(ro)], check=False)
-        else:
-            ro.chmod(0o755)
+def test_read_only_parent_is_refused_before_anything_is_written(read_only_folder, two_runs):
+    ro = read_only_folder
+    with pytest.raises(FolderError, match=r"--out: cannot write in .*ro: Read-only file system|Permission"):
+        write_run(two_runs[0], ro / "run")
+    assert list(ro.iterdir()) == []
 
 
 # ------------------------------------------------------------------------------------------------
