@@ -329,17 +329,19 @@ def _print_report(rep, answer) -> None:
 def _check_digests(folder: Path) -> str:
     """'verified' when ``folder`` is a certificate folder whose manifest's SHA-256 digests match every file,
     'mismatch: <which file and why>' when one does not, 'none' for a certificate file outside such a folder."""
-    from manipctl.results.folders import folder_kind, verify_files
+    from manipctl.results.folders import MANIFEST, folder_kind, read_manifest, verify_files
 
-    if not (folder / "manifest.json").is_file() or folder_kind(folder) != "certificate":
+    if not (folder / MANIFEST).is_file():
+        return "none"
+    manifest = read_manifest(folder)
+    if manifest is None:
+        return f"mismatch: {folder / MANIFEST}: unreadable"
+    if folder_kind(folder) != "certificate":
         return "none"
     try:
-        manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
         verify_files(folder, manifest)
     except ConfigError as exc:
         return f"mismatch: {exc}"
-    except (OSError, ValueError) as exc:
-        return f"mismatch: {folder / 'manifest.json'}: unreadable ({exc})"
     return "verified" if manifest.get("sha256") else "none"
 
 

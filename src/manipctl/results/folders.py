@@ -52,6 +52,7 @@ __all__ = [
     "folder_kind",
     "hold",
     "lock_path",
+    "read_manifest",
     "sha256_file",
     "verify_files",
     "write_folder",
@@ -81,8 +82,10 @@ def _oserror_text(exc: OSError) -> str:
 # ------------------------------------------------------------------------------------------------
 # what a folder is
 # ------------------------------------------------------------------------------------------------
-def _read_manifest(folder: Path) -> dict | None:
-    path = folder / MANIFEST
+def read_manifest(folder: str | os.PathLike) -> dict | None:
+    """``folder``'s manifest.json as a dict, or None when it is missing, unreadable, larger than the
+    manifest cap or not a JSON object."""
+    path = Path(folder) / MANIFEST
     try:
         with open(path, "rb") as fh:
             data = fh.read(_MAX_MANIFEST_BYTES + 1)
@@ -105,7 +108,7 @@ def folder_kind(folder: str | os.PathLike) -> str | None:
     study report (``verdicts.json``).
     """
     folder = Path(folder)
-    m = _read_manifest(folder)
+    m = read_manifest(folder)
     if m is not None:
         kind = m.get("kind")
         if kind in KINDS:
@@ -181,7 +184,7 @@ def check_out(text: str | os.PathLike | None, kind: str, *, overwrite: bool = Fa
             raise FolderError(f"{option}: cannot list {out}: {_oserror_text(exc)}") from None
         if not empty:
             found = folder_kind(out)
-            if found is None and (out / MANIFEST).is_file() and _read_manifest(out) is None:
+            if found is None and (out / MANIFEST).is_file() and read_manifest(out) is None:
                 raise FolderError(f"{option}: {out / MANIFEST}: unreadable {kind} manifest (not a JSON object, or "
                                   "not UTF-8); the folder's kind is unknown, so it is left alone: choose another "
                                   "folder")
