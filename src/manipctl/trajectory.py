@@ -1,4 +1,4 @@
-"""Desired joint trajectories with closed-form derivatives up to jerk (spec section 8).
+"""Desired joint trajectories with closed-form derivatives up to jerk (methods §8).
 
 Every trajectory here is a frozen :class:`Trajectory`. Its :meth:`Trajectory.evaluate` returns a
 :class:`TrajectorySample` holding the desired position ``q``, velocity ``qd``, acceleration ``qdd``
@@ -18,7 +18,7 @@ profile           f(s)                             jerk at the ends
 ``septic``        35 s^4 - 84 s^5 + 70 s^6 - 20 s^7  0 at both ends (jerk is continuous)
 ================  ===============================  =======================================
 
-``cycloidal`` is the spec's default (section 8, [R]); ``quintic`` is its named alternative;
+``cycloidal`` is the default (methods §8, reconstructed); ``quintic`` is its named alternative;
 ``septic`` adds zero jerk at both ends. Position, velocity and acceleration are continuous for all
 three. Before ``t = 0`` the start is held and after the end the final point is held, with all
 derivatives zero.
@@ -113,7 +113,7 @@ TRAJECTORY_FORMAT = "manipctl.Trajectory/1"
 
 _CONFIG_KEYS = frozenset({"profile", "q0", "delta", "tau", "points", "durations"})
 
-# The spec's default move (section 8 [C], PUMA set): q0 = 0, delta = (1.0, 0.8, -0.8) rad,
+# The default move (methods §8, a manipctl choice for the PUMA set): q0 = 0, delta = (1.0, 0.8, -0.8) rad,
 # tau = 2 s.
 _THESIS_DELTA = (1.0, 0.8, -0.8)
 _THESIS_TAU = 2.0
@@ -302,7 +302,7 @@ class TrajectorySample:
         """Desired subsystem states, shape (n_t, 3N), subsystem-major.
 
         Row k is ``[q_1, qd_1, qdd_1, q_2, qd_2, qdd_2, ...]`` at ``t[k]``: the model-B state
-        layout of the spec (section 0.3).
+        layout of methods §0.3.
         """
         x = np.stack([self.q, self.qd, self.qdd], axis=2).reshape(self.q.shape[0], -1)
         x.setflags(write=False)
@@ -664,7 +664,7 @@ def _point_to_point(profile: str, q0: Any, delta: Any, tau: Any) -> Trajectory:
 
 
 def cycloidal(q0: Any, delta: Any, tau: float) -> Trajectory:
-    """Cycloidal rest-to-rest move (spec section 8), the default profile.
+    """Cycloidal rest-to-rest move (methods §8), the default profile.
 
     ``q = q0 + delta (s - sin(2 pi s)/(2 pi))``, ``s = t/tau``; peaks: ``qd = 2 delta/tau`` at
     ``tau/2``, ``qdd = 2 pi delta/tau^2`` at ``tau/4``, ``|qddd| = 4 pi^2 delta/tau^3`` at ``0+``
@@ -737,17 +737,17 @@ def via_points(points: Any, durations: Any, profile: str = "cycloidal") -> Traje
 
 
 def thesis_move(n: int = 3, profile: str = "cycloidal") -> Trajectory:
-    """The spec's default move (section 8 [C]): q0 = 0, delta = (1.0, 0.8, -0.8) rad, tau = 2 s.
+    """The default move (methods §8, a manipctl choice): q0 = 0, delta = (1.0, 0.8, -0.8) rad, tau = 2 s.
 
-    Peaks: qd = 1 rad/s (joint 1), qdd = pi/2 = 1.5708 rad/s^2 (joint 1). The spec simulates to
+    Peaks: qd = 1 rad/s (joint 1), qdd = pi/2 = 1.5708 rad/s^2 (joint 1). The studies simulate to
     t_f = 3 s (1 s of hold).
 
     Parameters
     ----------
     n : int
-        Number of joints; the spec defines the move for n = 3 only.
+        Number of joints; methods §8 defines the move for n = 3 only.
     profile : {"cycloidal", "quintic", "septic"}
-        The spec's default is cycloidal; quintic is its named alternative.
+        The default is cycloidal; quintic is its named alternative.
 
     Raises
     ------
@@ -766,7 +766,7 @@ def thesis_move(n: int = 3, profile: str = "cycloidal") -> Trajectory:
 @functools.lru_cache(maxsize=8)
 def _thesis_move(n, profile) -> Trajectory:
     if not isinstance(n, numbers.Integral) or isinstance(n, bool) or n != len(_THESIS_DELTA):
-        raise _fail("n", "the spec's default move (section 8) is defined for n = 3 joints", n)
+        raise _fail("n", "the default move (docs/methods.md §8) is defined for n = 3 joints", n)
     prof = _profile(profile, REST_TO_REST_PROFILES)
     return _point_to_point(prof, [0.0] * n, list(_THESIS_DELTA), _THESIS_TAU)
 
@@ -822,7 +822,7 @@ def check_jerk(traj: Trajectory, needs_jerk: bool, *, warn: bool = True,
                stacklevel: int = 2) -> list[str]:
     """Messages (and warnings) for a jerk discontinuity that the controller would see.
 
-    The third-order controllers of the spec use the desired jerk (the trajectory term of
+    The third-order controllers of methods §4-§7 use the desired jerk (the trajectory term of
     c_i(t) and the centralized n(t)); a jump in it steps their feed-forward.
 
     Parameters

@@ -41,7 +41,7 @@ def add_simulate_parser(sub) -> None:
     s.add_argument("--robot-voltage-limit", action="store_true", help="saturate at the robot file's voltage_limit")
     s.add_argument("--noise", type=float, help="measurement noise std of q (rad); qd, qdd get 10x, 100x")
     s.add_argument("--delay", action="store_true", help="one-sample computation delay")
-    s.add_argument("--perturbation", help="interconnection matrix E: a number, S0..S4 (spec §7.4) or rows")
+    s.add_argument("--perturbation", help="interconnection matrix E: a number, S0..S4 (methods §7.4) or rows")
     s.add_argument("--out", help="write the run folder (timeseries.nc, manifest.json, metrics.json, design.json, "
                                  "decomposition.json) here")
     s.add_argument("--json", action="store_true")

@@ -6,7 +6,7 @@ draw a rich progress bar from the library's progress callback, print the verdict
 path. Bad input raises :class:`~manipctl.errors.ConfigError` (the CLI maps it to exit code 2).
 
 Exit codes: 0 when every verdict agrees with its stated expectation (a claim the thesis makes that the
-simulation issue or spec §13 expects to fail, and that fails, agrees); 1 when some verdict contradicts its
+behaviour targets or the prototype values of docs/methods.md §13 expect to fail, and that fails, agrees); 1 when some verdict contradicts its
 expectation (the report is written all the same).
 """
 
@@ -100,7 +100,7 @@ def print_summary(result) -> None:
     from manipctl.report.study_report import verdict_table_text
 
     con = _console()
-    t = Table(title="verdicts (the number that decides each claim; expected = simulation issue / spec §13)",
+    t = Table(title="verdicts (the number that decides each claim; expected = behaviour target / prototype, docs/methods.md §13)",
               show_lines=False)
     for col in ("study", "claim", "verdict", "deciding number", "expected", "agrees"):
         t.add_column(col, overflow="fold")

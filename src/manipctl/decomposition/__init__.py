@@ -1,4 +1,4 @@
-"""Decomposition of model B into uncertain third-order subsystems, with bounds (spec §3)."""
+"""Decomposition of model B into uncertain third-order subsystems, with bounds (methods §3)."""
 
 from manipctl.decomposition.bounds import BOUNDS_MODES, Decomposition, Interval, SubsystemConstants, decompose
 from manipctl.decomposition.interval import decompose_interval, enclose

@@ -1,4 +1,4 @@
-"""Decomposition of model B into N uncertain third-order subsystems, and their bounds (spec §3).
+"""Decomposition of model B into N uncertain third-order subsystems, and their bounds (methods §3).
 
 Subsystem i (0-based), model B in the additive-gravity form::
 
@@ -14,14 +14,14 @@ a bounded local optimisation (L-BFGS-B over the normalised box) started from the
 interval is finally inflated by ``inflation`` (default 5 %) of its width on each side. This is sound in
 practice, not a proof: the tests check containment at fresh random points of the region.
 
-Two bounding modes (spec Q5):
+Two bounding modes (methods §12.5):
 
 * ``element`` (faithful default): each coefficient bounded on its own; nominal = midpoint.
-* ``ratio`` (the affine-in-b form of spec §13.3): the ratios to b_i are bounded (a_i/b_i, a_ij/b_i,
+* ``ratio`` (the affine-in-b form of methods §13.3): the ratios to b_i are bounded (a_i/b_i, a_ij/b_i,
   b_ij/b_i, gamma_i/b_i) and row 3 is regrouped as ``b_i (u_i + rbar_i . x_i) + ...`` with rbar the ratio
   midpoint. The nominal pair (abar_i, bbar_i) stays the element midpoint (so K_i is the same as in
   element mode: a nominal abar_i = bbar_i rbar_i would move the acceleration gain and destabilise the
-  true subsystems, the "pure ratio form" of spec §13.3). The self uncertainty becomes
+  true subsystems, the "pure ratio form" of methods §13.3). The self uncertainty becomes
   ``delta_i (u_i + rbar_i . x_i) + H_i . x_i`` with the *correlated* residual
   ``H_i = (a_i - abar_i - (b_i - bbar_i) rbar_i) / bbar_i``, bounded by sampling; it is small on a
   geared arm because a_i ~ b_i rbar_i, and ``u_i + rbar_i . x_i`` is small because the voltage mostly
@@ -73,7 +73,7 @@ class Interval:
 
     @property
     def half(self) -> np.ndarray:
-        """Half-width (the spec's r, s)."""
+        """Half-width (r, s of methods §3.2)."""
         return 0.5 * (self.hi - self.lo)
 
     @property
@@ -100,7 +100,7 @@ class Interval:
 
 @dataclass(frozen=True)
 class SubsystemConstants:
-    """Normalised bounding constants of every subsystem for one bounding mode (spec §3.3-3.4).
+    """Normalised bounding constants of every subsystem for one bounding mode (methods §3.3-§3.4).
 
     The lumped uncertainty of subsystem i, relative to the nominal pair (abar_i, bbar_i), is::
 
@@ -160,12 +160,12 @@ class SubsystemConstants:
 
     @property
     def h_hat(self) -> np.ndarray:
-        """Spec's h^_i = ||h_i|| (Euclidean norm of the component bounds), (N,)."""
+        """hhat_i = ||h_i|| of methods §3.4 (Euclidean norm of the component bounds), (N,)."""
         return np.linalg.norm(self.h, axis=1)
 
     @property
     def g_hat(self) -> np.ndarray:
-        """Spec's g^_ij = ||g_ij||, (N, N)."""
+        """ghat_ij = ||g_ij|| of methods §3.4, (N, N)."""
         return np.linalg.norm(self.g, axis=2)
 
 
@@ -221,7 +221,7 @@ class Decomposition:
     enclosure: object | None = field(default=None, compare=False, repr=False)
 
     def constants(self, mode: str = "element") -> SubsystemConstants:
-        """The normalised constants of spec §3.4 for bounding ``mode`` ('element' or 'ratio')."""
+        """The normalised constants of methods §3.4 for bounding ``mode`` ('element' or 'ratio')."""
         if mode not in BOUNDS_MODES:
             raise ConfigError(f"bounds: must be one of {BOUNDS_MODES} (got {mode!r})")
         n = self.n
@@ -517,7 +517,7 @@ def decompose(model: IntegratedModel, region: OperatingRegion, *, samples: int =
         hmin, hmax = hvals.min(axis=0), hvals.max(axis=0)
     hlo, hhi = interval(hmin, hmax)
     h_ratio = Interval(hlo.reshape(n, 3), hhi.reshape(n, 3))
-    # matching: rows 1-2 of model B are exact integrator chains (spec §3.3); model A is not matched
+    # matching: rows 1-2 of model B are exact integrator chains (methods §3.3); model A is not matched
     match_res, a_unmatched = _matching(model, Z[: min(200, len(Z))])
     if model.gravity_form == "factored":
         notes.append("gravity in the factored form G = Gbar q (a^i_31 carries gravity)")

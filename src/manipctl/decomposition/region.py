@@ -1,4 +1,4 @@
-"""The operating region Omega x Xi over which the decomposition is bounded (spec §3.2)."""
+"""The operating region Omega x Xi over which the decomposition is bounded (methods §3.2)."""
 
 from __future__ import annotations
 
@@ -105,7 +105,7 @@ def region_from_trajectory(robot: Robot, trajectory, *, margin_q: float = 0.1, v
                            min_acceleration: float = 0.1, payload_range: tuple[float, float] | None = None,
                            n_eval: int = 2001) -> OperatingRegion:
     """Trajectory envelope +- ``margin_q`` in angle (clipped to the joint limits), and symmetric
-    velocity / acceleration boxes of ``factor x`` the peak desired values (spec §3.2: 1.5-2x).
+    velocity / acceleration boxes of ``factor x`` the peak desired values (methods §3.2: 1.5-2x).
 
     ``trajectory`` is a :class:`manipctl.trajectory.Trajectory`; ``payload_range`` defaults to the robot's.
     """

@@ -9,14 +9,14 @@ Modules
 lyapunov
     The ONE owner of the sign convention ``A^T P + P A = -Q`` (``Q > 0``, ``A`` Hurwitz).
 linear
-    Companion-form pole placement (spec §4.1), general pole placement and LQR (centralized
-    design, spec §6), PD baseline, pole-choice warnings, error scaling (spec Q9).
+    Companion-form pole placement (methods §4.1), general pole placement and LQR (centralized
+    design, methods §6), PD baseline, pole-choice warnings, error scaling (methods §12.9).
 robust
     Corless-Leitmann saturating law, scalar and vector, both switching-surface variants
-    (spec §4.1, §4.3, Q4), and the CL lemma.
+    (methods §4.1, §4.3, §12.4), and the CL lemma.
 certificate
     Comparison and test matrices ``C``, ``W_L``, ``W_G``, ``W_H2``, the implicit bound solver
-    (``rho_0``, ``rho_G``), M-matrix tools and the ultimate-boundedness radii (spec §4.3, §5,
+    (``rho_0``, ``rho_G``), M-matrix tools and the ultimate-boundedness radii (methods §4.3, §5,
     §6, §7).
 
 All functions are pure, operate on small numpy arrays in the subsystem-major ordering of the

@@ -23,7 +23,7 @@ __all__ = ["design", "design_for_robot", "DesignBundle", "default_trajectory"]
 
 
 def default_trajectory(n: int):
-    """The thesis move (spec §8) for 3 joints; otherwise a 2 s cycloidal move of 0.5 rad on every joint."""
+    """The thesis move (methods §8) for 3 joints; otherwise a 2 s cycloidal move of 0.5 rad on every joint."""
     import numpy as np
 
     from manipctl.trajectory import cycloidal, thesis_move
@@ -90,7 +90,7 @@ def design_for_robot(robot, options: DesignOptions | str, trajectory=None, *, pa
                      region: str = "trajectory", **option_changes) -> DesignBundle:
     """Robot (catalog name, path or Robot) -> model -> region -> decomposition -> design.
 
-    ``region`` is 'trajectory' (the desired trajectory's envelope + margin, spec §3.2, default) or 'limits'
+    ``region`` is 'trajectory' (the desired trajectory's envelope + margin, methods §3.2, default) or 'limits'
     (the whole joint-limit box and velocity limits: bounds over the workspace).
     """
     robot = load_robot(robot)

@@ -1,4 +1,4 @@
-"""The CENTRALIZED Corless-Leitmann tracking controller used for comparison (spec §6).
+"""The CENTRALIZED Corless-Leitmann tracking controller used for comparison (methods §6).
 
 On the whole 3N-dimensional model B with a nominal (Abar, Bbar) that includes the interconnections::
 
@@ -9,7 +9,7 @@ On the whole 3N-dimensional model B with a nominal (Abar, Bbar) that includes th
     kappa = max ||Bbar_q^-1 B_q(z) - I|| < 1,  a = max ||Bbar_q^-1 dA_q(z)||,  g = max ||Bbar_q^-1 gamma(z)||
 
 The maxima are taken over the decomposition's samples of Omega x Xi and inflated by the decomposition's
-inflation factor. The nominal Bbar_q is the element midpoint (spec §6) or, by default, the minimax matrix
+inflation factor. The nominal Bbar_q is the element midpoint (methods §6) or, by default, the minimax matrix
 that minimises kappa (a convex problem in X = Bbar_q^-1, solved by Nelder-Mead on a subsample).
 """
 
@@ -97,7 +97,7 @@ class CentralSchedule:
 
 
 def design_centralized(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
-    """The centralized comparison controller (spec §6) with its kappa < 1 condition and radius eta_C."""
+    """The centralized comparison controller (methods §6) with its kappa < 1 condition and radius eta_C."""
     if dec.samples_B is None:
         raise DesignError("centralized design needs the decomposition's samples (decompose(...) keeps them)")
     stage = joint_stage(dec, opts)
@@ -121,7 +121,7 @@ def design_centralized(dec: Decomposition, opts: DesignOptions, trajectory) -> C
              f"(element-midpoint nominal: kappa = {kappa_mid:.4g})"]
     ok = kappa < 1.0
     if not ok:
-        notes.append("kappa >= 1: no valid rho exists (spec §6); the law is run with kappa clipped to 0.99")
+        notes.append("kappa >= 1: no valid rho exists (methods §6); the law is run with kappa clipped to 0.99")
     kap = min(kappa, 0.99)
     # closed loop: decoupled companion rows with the target poles
     c1, c2, c3 = companion_poly(opts.poles)

@@ -1,4 +1,4 @@
-r"""Test matrices, M-matrix tools and ultimate-boundedness radii (spec §4.3, §5, §6, §7).
+r"""Test matrices, M-matrix tools and ultimate-boundedness radii (methods §4.3, §5, §6, §7).
 
 Notation (N subsystems, arrays indexed by subsystem; all N x N matrices are symmetric
 unless said otherwise; ``z = [||x~_1||, ..., ||x~_N||]^T``):
@@ -12,21 +12,21 @@ unless said otherwise; ``z = [||x~_1||, ..., ||x~_N||]^T``):
 With the CL lemma, ``Vdot <= -z^T W z + d^T z + 1/2 sum_i beta_i eps_i`` for the matrices
 below; ``W > 0`` is the sufficient condition, and the radii follow from it.
 
-**Local (spec §4.3).**
+**Local (methods §4.3).**
 ``(W_L)_ii = beta_i lam_min(Q_i)``,
 ``(W_L)_ij = -(beta_i ||P_iB_i|| zeta_ij + beta_j ||P_jB_j|| zeta_ji)``; with the comparison matrix
 ``C_ii = lam_min(Q_i)``, ``C_ij = -2 ||P_iB_i|| zeta_ij`` one has ``W_L = (D C + C^T D)/2``,
 ``D = diag(beta)``, and weights ``beta > 0`` with ``W_L > 0`` exist iff ``C`` is a nonsingular
 M-matrix (:func:`m_matrix_weights` constructs them).
 
-**Global (spec §5).** ``W_G = diag(beta_i lam_min(Q_i)) - S_G`` (``S_G = 0`` with full
-compensation, spec Q7).
+**Global (methods §5).** ``W_G = diag(beta_i lam_min(Q_i)) - S_G`` (``S_G = 0`` with full
+compensation, methods §12.7).
 
-**Hierarchical method 2 (spec §7.2).**
+**Hierarchical method 2 (methods §7.2).**
 ``(W_H2)_ii = beta_i lam_min(Q_i)``,
 ``(W_H2)_ij = -(beta_i ||P_iB_i|| dbar_i g_ij + beta_j ||P_jB_j|| dbar_j g_ji)``,
 ``d_i = 2 beta_i ||P_iB_i|| dbar_i sum_{j != i} g_ij sup_t ||x_dj(t)||``; with the scaled
-coordinator (rho_U2i/(1 - dbar_i), Q7 flag) the off-diagonals and ``d`` vanish.
+coordinator (rho_U2i/(1 - dbar_i), methods §12.7 flag) the off-diagonals and ``d`` vanish.
 
 **Radii.** If ``lambda := lam_min(W) > 0``, ``Vdot < 0`` for ``||x~|| > R`` with
 
@@ -156,7 +156,7 @@ def coupling_matrix(beta: ArrayLike, PB_norm: ArrayLike, zeta: ArrayLike) -> np.
 
 def comparison_matrix_local(lam_min_Q: ArrayLike, PB_norm: ArrayLike,
                             zeta: ArrayLike) -> np.ndarray:
-    """Comparison matrix of the local method (spec §4.3).
+    """Comparison matrix of the local method (methods §4.3).
 
     ``C_ii = lam_min(Q_i)``, ``C_ij = -2 ||P_iB_i|| zeta_ij`` (i != j); not symmetric.
     ``W_L(beta) = (diag(beta) C + C^T diag(beta))/2``.
@@ -181,7 +181,7 @@ def comparison_matrix_local(lam_min_Q: ArrayLike, PB_norm: ArrayLike,
 
 def test_matrix_local(beta: ArrayLike, lam_min_Q: ArrayLike, PB_norm: ArrayLike,
                       zeta: ArrayLike) -> np.ndarray:
-    """Test matrix ``W_L`` of the local decentralized controller (spec §4.3).
+    """Test matrix ``W_L`` of the local decentralized controller (methods §4.3).
 
     ``(W_L)_ii = beta_i lam_min(Q_i)``,
     ``(W_L)_ij = -(beta_i ||P_iB_i|| zeta_ij + beta_j ||P_jB_j|| zeta_ji)``.
@@ -190,7 +190,7 @@ def test_matrix_local(beta: ArrayLike, lam_min_Q: ArrayLike, PB_norm: ArrayLike,
     ----------
     beta, lam_min_Q, PB_norm : array_like, shape (N,)
     zeta : array_like, shape (N, N)
-        ``zeta_ij = g_hat_ij + beta_hat_ij (||K_j|| + rho_j1)`` (spec §4.2), zero diagonal.
+        ``zeta_ij = g_hat_ij + beta_hat_ij (||K_j|| + rho_j1)`` (methods §4.2), zero diagonal.
 
     Returns
     -------
@@ -203,14 +203,14 @@ def test_matrix_local(beta: ArrayLike, lam_min_Q: ArrayLike, PB_norm: ArrayLike,
 
 def test_matrix_global(beta: ArrayLike, lam_min_Q: ArrayLike,
                        S_G: ArrayLike | None = None) -> np.ndarray:
-    """Test matrix ``W_G = diag(beta_i lam_min(Q_i)) - S_G`` of the global controller (spec §5).
+    """Test matrix ``W_G = diag(beta_i lam_min(Q_i)) - S_G`` of the global controller (methods §5).
 
     Parameters
     ----------
     beta, lam_min_Q : array_like, shape (N,)
     S_G : array_like, shape (N, N), optional
         Symmetric coupling of the uncompensated interconnections (e.g.
-        ``coupling_matrix(beta, PB_norm, zeta_G)``); None (default, spec Q7) means full
+        ``coupling_matrix(beta, PB_norm, zeta_G)``); None (default, methods §12.7) means full
         compensation, ``S_G = 0``.
 
     Returns
@@ -230,12 +230,12 @@ def test_matrix_global(beta: ArrayLike, lam_min_Q: ArrayLike,
 
 def test_matrix_h2(beta: ArrayLike, lam_min_Q: ArrayLike, PB_norm: ArrayLike,
                    delta_bar: ArrayLike, g_hat: ArrayLike, scaled: bool = False) -> np.ndarray:
-    """Test matrix ``W_H2`` of hierarchical method 2 (spec §7.2).
+    """Test matrix ``W_H2`` of hierarchical method 2 (methods §7.2).
 
     ``(W_H2)_ii = beta_i lam_min(Q_i)``,
     ``(W_H2)_ij = -(beta_i ||P_iB_i|| dbar_i g_ij + beta_j ||P_jB_j|| dbar_j g_ji)``: the term
     ``delta_i u_U2i`` that neither level covers. With ``scaled=True`` (coordinator bound
-    ``rho_U2i/(1 - dbar_i)``, spec Q7) it is covered and ``W_H2`` is diagonal.
+    ``rho_U2i/(1 - dbar_i)``, methods §12.7) it is covered and ``W_H2`` is diagonal.
 
     Parameters
     ----------
@@ -243,7 +243,7 @@ def test_matrix_h2(beta: ArrayLike, lam_min_Q: ArrayLike, PB_norm: ArrayLike,
     delta_bar : array_like, shape (N,)
         ``dbar_i = s_i / b_i`` in [0, 1).
     g_hat : array_like, shape (N, N)
-        ``g_hat_ij`` (spec §3.4), zero diagonal.
+        ``g_hat_ij`` (methods §3.4), zero diagonal.
     scaled : bool
 
     Returns
@@ -262,7 +262,7 @@ def test_matrix_h2(beta: ArrayLike, lam_min_Q: ArrayLike, PB_norm: ArrayLike,
 
 def d_vector_h2(beta: ArrayLike, PB_norm: ArrayLike, delta_bar: ArrayLike, g_hat: ArrayLike,
                 xd_sup: ArrayLike, scaled: bool = False) -> np.ndarray:
-    """Linear term ``d`` of ``Vdot <= -z^T W_H2 z + d^T z + ...`` (spec §7.2).
+    """Linear term ``d`` of ``Vdot <= -z^T W_H2 z + d^T z + ...`` (methods §7.2).
 
     ``d_i = 2 beta_i ||P_iB_i|| dbar_i sum_{j != i} g_ij sup_t ||x_dj(t)||``; zero if ``scaled``.
 
@@ -297,7 +297,7 @@ def _delta_bar(delta_bar, N: int) -> np.ndarray:
     return db
 
 
-# The spec's names start with "test_"; keep pytest from collecting them when a test module
+# The thesis's names (test matrices) start with "test_"; keep pytest from collecting them when a test module
 # imports them by name.
 for _f in (test_matrix_local, test_matrix_global, test_matrix_h2):
     _f.__test__ = False  # type: ignore[attr-defined]
@@ -380,7 +380,7 @@ def m_matrix_weights(C: ArrayLike) -> np.ndarray | None:
 
 
 def solve_rho0(delta_bar: ArrayLike, B_hat: ArrayLike, c0: ArrayLike) -> np.ndarray | None:
-    """Solve the implicit uncertainty bound with input coupling (spec §4.2, §5).
+    """Solve the implicit uncertainty bound with input coupling (methods §4.2, §5).
 
     Solves ``(I - D^{-1} B_hat) rho = D^{-1} c``, i.e. ``(D - B_hat) rho = c``, with
     ``D = diag(1 - dbar)``, when the spectral radius of ``D^{-1} B_hat`` is < 1 (equivalently
@@ -464,7 +464,7 @@ def _radius_from_R(R: float, lam_w: float, P_beta) -> Radius:
 
 
 def radius_quadratic(W: ArrayLike, beta: ArrayLike, eps: ArrayLike, P_beta: ArrayLike) -> Radius:
-    """Radius for ``Vdot <= -z^T W z + 1/2 sum_i beta_i eps_i`` (spec §4.3, §5).
+    """Radius for ``Vdot <= -z^T W z + 1/2 sum_i beta_i eps_i`` (methods §4.3, §5).
 
     ``R = sqrt(sum_i beta_i eps_i / (2 lam_min(W)))``, ``kappa = lam_max(P_beta) R^2``,
     ``eta = R sqrt(lam_max(P_beta)/lam_min(P_beta))``; ``holds = lam_min(W) > 0``, else
@@ -494,7 +494,7 @@ def radius_quadratic(W: ArrayLike, beta: ArrayLike, eps: ArrayLike, P_beta: Arra
 
 def radius_h2(W: ArrayLike, d: ArrayLike, beta: ArrayLike, eps: ArrayLike, eps_U: ArrayLike,
               P_beta: ArrayLike) -> Radius:
-    """Radius for ``Vdot <= -z^T W z + d^T z + 1/2 sum_i beta_i (eps_i + eps_Ui)`` (spec §7.2).
+    """Radius for ``Vdot <= -z^T W z + d^T z + 1/2 sum_i beta_i (eps_i + eps_Ui)`` (methods §7.2).
 
     ``R_H2 = [||d|| + sqrt(||d||^2 + 2 lam sum_i beta_i (eps_i + eps_Ui))] / (2 lam)``,
     ``lam = lam_min(W)``; ``kappa_H2 = lam_max(P_beta) R_H2^2``,
@@ -529,7 +529,7 @@ def radius_h2(W: ArrayLike, d: ArrayLike, beta: ArrayLike, eps: ArrayLike, eps_U
 
 
 def radius_h1(beta: ArrayLike, lam_min_Q: ArrayLike, eps: ArrayLike, P_beta: ArrayLike) -> Radius:
-    """Radius of hierarchical method 1 in continuous time (spec §7.1).
+    """Radius of hierarchical method 1 in continuous time (methods §7.1).
 
     ``W = diag(beta_i lam_min(Q_i))``, so
     ``eta_H1 = sqrt(lam_max(P_beta)/lam_min(P_beta))``
@@ -548,7 +548,7 @@ def radius_h1(beta: ArrayLike, lam_min_Q: ArrayLike, eps: ArrayLike, P_beta: Arr
 
 
 def radius_decoupled(P_i: ArrayLike, lam_min_Q_i: float, eps_i: float) -> Radius:
-    """Radius of one decoupled subsystem under its local law (spec §7.2, ``eta_H2i``).
+    """Radius of one decoupled subsystem under its local law (methods §7.2, ``eta_H2i``).
 
     ``eta_H2i = sqrt(lam_max(P_i)/lam_min(P_i)) sqrt(eps_i / (2 lam_min(Q_i)))``.
 
@@ -567,7 +567,7 @@ def radius_decoupled(P_i: ArrayLike, lam_min_Q_i: float, eps_i: float) -> Radius
 
 
 def radius_centralized(P: ArrayLike, lam_min_Q: float, eps: float) -> Radius:
-    """Radius of the centralized law (spec §6).
+    """Radius of the centralized law (methods §6).
 
     ``eta_C = sqrt(lam_max(P)/lam_min(P)) sqrt(eps / (2 lam_min(Q)))``.
 
@@ -587,7 +587,7 @@ def radius_centralized(P: ArrayLike, lam_min_Q: float, eps: float) -> Radius:
 def max_norm_on_ellipsoid(P: ArrayLike, kappa: float, n_starts: int = 8, seed: int = 0) -> float:
     """``max ||x||`` subject to ``x^T P x <= kappa``, by direct constrained optimisation.
 
-    An independent check of the closed form ``sqrt(kappa / lambda_min(P))`` (spec §11 (viii)).
+    An independent check of the closed form ``sqrt(kappa / lambda_min(P))`` (methods §11, the test list).
     No eigen-decomposition is used. With the Cholesky factor ``P = L L^T`` the feasible set is
     ``x = sqrt(kappa) L^{-T} y``, ``||y||^2 <= 1`` (this whitening keeps the constraint well
     conditioned: Lyapunov matrices of geared drives have condition numbers of 1e7-1e9, on which

@@ -1,7 +1,7 @@
 """The per-joint stage shared by every decentralized and hierarchical design.
 
 For each joint i: the nominal pair (abar_i, bbar_i) of the chosen bounding mode, the gain K_i (pole
-placement, LQR or PD), the Lyapunov pair (P_i, Q_i) in the scaled error coordinates xi = S x~ (spec Q9),
+placement, LQR or PD), the Lyapunov pair (P_i, Q_i) in the scaled error coordinates xi = S x~ (methods §12.9),
 and the norms the bounds need. All norms of row vectors acting on x~_i are taken in xi coordinates:
 |w . x~| = |(w S^{-1}) . xi| <= ||w * sigma_inv|| ||xi||, sigma_inv = (1, omega_c, omega_c^2).
 
@@ -237,8 +237,8 @@ def layer_terms(opts: DesignOptions, beta: np.ndarray, G: np.ndarray, r0_sup: np
 
     With rho_i <= G_i . z + r0_i (r0_i the sup over time of the offset):
 
-    * CL81, constant layer: sum beta_i eps_i / 2 (spec §4.3): Wq = 0, d = 0, c = sum beta_i eps_i / 2;
-    * Leitmann 81, constant layer: sum beta_i rho_i eps_i / 2 (spec §4.3 variant): linear in z;
+    * CL81, constant layer: sum beta_i eps_i / 2 (methods §4.3): Wq = 0, d = 0, c = sum beta_i eps_i / 2;
+    * Leitmann 81, constant layer: sum beta_i rho_i eps_i / 2 (methods §4.3 variant): linear in z;
     * sampling-aware layer (eps_i = rho_i^2 / g_i, both variants): sum beta_i rho_i^2 / (2 g_i), a
       quadratic in z that reduces the test matrix: W_eff = W - Wq.
     """

@@ -1,15 +1,15 @@
-"""Independent-joint linear, and the decentralized LOCAL and GLOBAL deterministic designs (spec §4, §5, §9.1).
+"""Independent-joint linear, and the decentralized LOCAL and GLOBAL deterministic designs (methods §4, §5, §9.1).
 
 With the notation of :mod:`manipctl.design.common` (all norms in the scaled error coordinates xi):
 
-local (spec §4.2, §4.3)::
+local (methods §4.2, §4.3)::
 
     rho_i = rho_i1 ||xi_i|| + rho_i0(t),  rho_i1 = (delta_bar_i ||(w_i - K_i) S^-1|| + ||h_i S^-1||)/(1 - delta_bar_i)
     (D_delta - B_hat) rho_0(t) = c_self(t) + c_inter(t)                         (M-matrix system)
     zeta_ij = ||g_ij S^-1|| + B_hat_ij (||K_j S^-1|| + rho_j1)
     W_L = diag(beta_i lambda_min(Q_i)) - [beta_i ||P_i B_i|| zeta_ij + beta_j ||P_j B_j|| zeta_ji]
 
-global (spec §5): the interconnection terms are moved into rho, which then solves
+global (methods §5): the interconnection terms are moved into rho, which then solves
 ``(D_delta - B_hat) rho_G = Z ||xi|| + c0(t)`` with Z_ii = (1 - delta_bar_i) rho_i1,
 Z_ij = ||g_ij S^-1|| + B_hat_ij ||K_j S^-1||; so W_G = diag(beta_i lambda_min(Q_i)) (S_G = 0).
 """
@@ -39,7 +39,7 @@ def rho_system(stage: JointStage) -> tuple[np.ndarray, bool, float, list[str]]:
     if rad < 1.0:
         return np.linalg.inv(np.diag(1.0 - db) - Bh), True, rad, notes
     notes.append(f"the rho M-matrix test fails (spectral radius of D_delta^-1 B_hat = {rad:.3g} >= 1): the input "
-                 "coupling cannot be bounded; fell back to B_hat = 0 in rho (spec §11), which is not sound")
+                 "coupling cannot be bounded; fell back to B_hat = 0 in rho (methods §11), which is not sound")
     return np.diag(1.0 / (1.0 - db)), False, rad, notes
 
 
@@ -105,7 +105,7 @@ def _eta_original(stage: JointStage, eta: float | None) -> float | None:
 
 
 def design_linear(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
-    """Independent-joint linear (or PD) state feedback on the nominal decoupled subsystems (spec §9.1)."""
+    """Independent-joint linear (or PD) state feedback on the nominal decoupled subsystems (methods §9.1)."""
     stage = joint_stage(dec, opts)
     n = dec.n
     worst = max(s.worst_true_pole_real for s in stage.subsystems)
@@ -120,7 +120,7 @@ def design_linear(dec: Decomposition, opts: DesignOptions, trajectory) -> Contro
 
 
 def local_test_matrix(stage: JointStage) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(W_L, the comparison matrix C, zeta) of the local design (spec §4.3)."""
+    """(W_L, the comparison matrix C, zeta) of the local design (methods §4.3)."""
     rho1 = _rho1(stage)
     zeta = stage.gS + stage.B_hat * (stage.kS + rho1)[None, :]
     np.fill_diagonal(zeta, 0.0)
@@ -130,7 +130,7 @@ def local_test_matrix(stage: JointStage) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def design_local(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
-    """The decentralized LOCAL Corless-Leitmann tracking controller with its W_L certificate (spec §4)."""
+    """The decentralized LOCAL Corless-Leitmann tracking controller with its W_L certificate (methods §4)."""
     stage = joint_stage(dec, opts)
     rho1 = _rho1(stage)
     Minv, rho_ok, rad, notes = rho_system(stage)
@@ -156,7 +156,7 @@ def design_local(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
 
 
 def global_rho_matrix(stage: JointStage, Minv: np.ndarray) -> np.ndarray:
-    """G = Minv Z of rho_G = G ||xi|| + Minv c0(t) (spec §5)."""
+    """G = Minv Z of rho_G = G ||xi|| + Minv c0(t) (methods §5)."""
     rho1 = _rho1(stage)
     Z = stage.gS + stage.B_hat * stage.kS[None, :]
     np.fill_diagonal(Z, (1.0 - stage.constants.delta_bar) * rho1)
@@ -164,7 +164,7 @@ def global_rho_matrix(stage: JointStage, Minv: np.ndarray) -> np.ndarray:
 
 
 def design_global(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
-    """The decentralized GLOBAL controller (uses neighbours' error norms in rho; spec §5)."""
+    """The decentralized GLOBAL controller (uses neighbours' error norms in rho; methods §5)."""
     stage = joint_stage(dec, opts)
     rho1 = _rho1(stage)
     Minv, rho_ok, rad, notes = rho_system(stage)

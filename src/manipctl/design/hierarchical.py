@@ -1,12 +1,12 @@
-"""Two-level hierarchical control, Methods 1 and 2 (spec §7), with the coordinator at its own period.
+"""Two-level hierarchical control, Methods 1 and 2 (methods §7), with the coordinator at its own period.
 
 Method 1: lower level u = -K_i x~_i (+ u_ff); the coordinator samples the global state every T_c and
 sends phi_U1 = -rho_U1 sat(rho_U1 s_i / eps_i) with rho_U1 = rho_G(x~(t_k), t_k) (the global bound of
-spec §5), held on [t_k, t_k + T_c). Continuous-time (T_c -> 0) radius eta_H1; no test matrix.
+methods §5), held on [t_k, t_k + T_c). Continuous-time (T_c -> 0) radius eta_H1; no test matrix.
 
 Method 2: lower level = the local law with the *local* uncertainty only (rho_I2); the coordinator
 compensates the interconnections with rho_U2,i = sum_j [g_ij . |x_j(t_k)| + B_hat_ij |u_j(t_k^-)|].
-Neither level covers delta_i u_U2,i; bounding it gives the test matrix W_H2 and the vector d (spec §7.2).
+Neither level covers delta_i u_U2,i; bounding it gives the test matrix W_H2 and the vector d (methods §7.2).
 With the input coupling included, rho_U2 <= v, (I - B_hat) v = (gS + B_hat diag(k)) ||xi|| + d'(t),
 k_j = ||K_j S^-1|| + rho_j1, so W_H2 uses Gamma = (I - B_hat)^-1 (gS + B_hat diag(k)) in place of g_hat.
 """
@@ -37,7 +37,7 @@ def _coordinator_gains(stage, opts: DesignOptions) -> np.ndarray:
 
 
 def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
-    """Hierarchical Method 1 (spec §7.1)."""
+    """Hierarchical Method 1 (methods §7.1)."""
     stage = joint_stage(dec, opts)
     n = dec.n
     rho1 = _rho1(stage)
@@ -50,7 +50,7 @@ def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
     r, lam_eff, eps_e, lnotes = _radius(opts, stage, W, Gc, r0c_sup, gains=gains_c)
     notes = list(notes) + lnotes
     notes.append(f"continuous-time certificate (T_c -> 0); the coordinator period T_c = "
-                 f"{opts.coordinator_period} s is not covered by it (spec §7.1)")
+                 f"{opts.coordinator_period} s is not covered by it (methods §7.1)")
     holds = bool(rho_ok and r.holds)
     c = Certificate(name="diag(beta_i lambda_min(Q_i))", test_matrix=W, test_matrix_min_eig=cert.lam_min_sym(W),
                     holds=holds, eta=r.eta if holds else float("inf"),
@@ -63,7 +63,7 @@ def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
 
 
 def design_hier2(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
-    """Hierarchical Method 2 (spec §7.2) with the W_H2 certificate."""
+    """Hierarchical Method 2 (methods §7.2) with the W_H2 certificate."""
     stage = joint_stage(dec, opts)
     n = dec.n
     c_ = stage.constants
@@ -110,7 +110,7 @@ def design_hier2(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
     notes += lnotes
     if lam <= 0:
         notes.append(f"sufficient condition NOT met: lambda_min(W_H2) = {lam:.4g} < 0")
-    notes.append("continuous-time certificate; the coordinator period is not covered by it (spec §13.6)")
+    notes.append("continuous-time certificate; the coordinator period is not covered by it (methods §13.6)")
     eta_sub = np.array([cert.radius_decoupled(stage.P_scaled[i], stage.q[i], max(float(eps_e[i]), 1e-300)).eta for i in range(n)])
     holds = bool(lam > 0 and rho_ok and r.holds)
     c = Certificate(name="W_H2", test_matrix=W, test_matrix_min_eig=lam, holds=holds,

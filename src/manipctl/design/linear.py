@@ -1,6 +1,6 @@
 """Linear gains of the nominal subsystems: pole placement, LQR, PD, and the error scaling.
 
-Subsystem i (model B, spec §3.1) is third order in companion form::
+Subsystem i (model B, methods §3.1) is third order in companion form::
 
     A_i = [[0, 1, 0], [0, 0, 1], [a1, a2, a3]],      B_i = [0, 0, b]^T,
 
@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 #: Default closed-loop poles of a subsystem (1/s): two poles near the natural
-#: electromechanical ones, dominant pole at -20 (spec §4.1).
+#: electromechanical ones, dominant pole at -20 (methods §4.1).
 DEFAULT_POLES: tuple[float, float, float] = (-20.0, -150.0, -250.0)
 
 #: Imaginary parts below this fraction of a pole's magnitude count as zero, and two poles
@@ -143,7 +143,7 @@ def companion_matrices(a_row: ArrayLike, b: float) -> tuple[np.ndarray, np.ndarr
 
 def companion_gain(a_row: ArrayLike, b: float, poles: Sequence[complex] = DEFAULT_POLES,
                    *, require_stable: bool = True) -> np.ndarray:
-    """State-feedback gain that places the poles of a companion subsystem (spec §4.1).
+    """State-feedback gain that places the poles of a companion subsystem (methods §4.1).
 
     With target polynomial ``s^3 + c1 s^2 + c2 s + c3``::
 
@@ -356,7 +356,7 @@ def lqr_gain(A: ArrayLike, B: ArrayLike, Q: ArrayLike,
 
 
 # --------------------------------------------------------------------------------------------
-# classical PD voltage servo (optional baseline, spec §9.1, Q13)
+# classical PD voltage servo (optional baseline, methods §9.1, §12.13)
 # --------------------------------------------------------------------------------------------
 def pd_gains(a_row: ArrayLike, b: float,
              poles: Sequence[complex] = DEFAULT_POLES) -> tuple[float, float]:
@@ -416,9 +416,9 @@ def closed_loop_poles_pd(a_row: ArrayLike, b: float, kp: float, kd: float) -> np
 
 def pole_choice_warnings(a_row: ArrayLike, b: float,
                          poles: Sequence[complex] = DEFAULT_POLES) -> list[str]:
-    """Human-readable warnings about a pole choice for a companion subsystem (spec §4.1).
+    """Human-readable warnings about a pole choice for a companion subsystem (methods §4.1).
 
-    The rule of spec §4.1: do not place slow poles that cancel the large natural
+    The rule of methods §4.1: do not place slow poles that cancel the large natural
     electromechanical damping of a geared DC drive (``a3 ~ -335 1/s``, ``a2 ~ -1e4 1/s^2``
     for the PUMA). Such poles need negative velocity and/or acceleration gains, which
     destabilise the true plant at the parameter extremes. Keep two poles near the natural
@@ -468,10 +468,10 @@ def pole_choice_warnings(a_row: ArrayLike, b: float,
 
 
 # --------------------------------------------------------------------------------------------
-# error scaling (spec Q9)
+# error scaling (methods §12.9)
 # --------------------------------------------------------------------------------------------
 def error_scaling(omega_c: float) -> np.ndarray:
-    """Scaling of the tracking error ``xi = S x~`` (spec Q9).
+    """Scaling of the tracking error ``xi = S x~`` (methods §12.9).
 
     ``S = diag(1, 1/omega_c, 1/omega_c^2)`` makes position (rad), velocity/omega_c and
     acceleration/omega_c^2 commensurate.
@@ -479,7 +479,7 @@ def error_scaling(omega_c: float) -> np.ndarray:
     Parameters
     ----------
     omega_c : float
-        Crossover-like frequency, rad/s, > 0 (spec: ~20; feasibility study: 100).
+        Crossover-like frequency, rad/s, > 0 (methods §12.9: 20; the prototype of methods §13.3: 100).
 
     Returns
     -------

@@ -1,4 +1,4 @@
-"""Design options: every choice of spec §4-7, §12 (Q1, Q4, Q7, Q8, Q9, Q17) and §13.3, validated."""
+"""Design options: every choice of methods §4-§7, §12 (§12.1, §12.4, §12.7, §12.8, §12.9, §12.17) and §13.3, validated."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from manipctl.errors import ConfigError
 __all__ = ["DesignOptions", "CONTROLLERS", "THESIS_EPS", "THESIS_EPS_SETS", "default_eps"]
 
 CONTROLLERS = ("linear", "pd", "local", "global", "centralized", "hier1", "hier2")
-#: The thesis's boundary-layer sets (spec §0.2, §9.2); the first is the default of Ch. 4.
+#: The thesis's boundary-layer sets (methods §0.2, §9.2); the first is the default of Ch. 4.
 THESIS_EPS = (0.25, 0.2, 0.54)
 THESIS_EPS_SETS = ((0.25, 0.2, 0.54), (0.2, 0.15, 0.5), (0.6, 0.3, 0.7), (0.4, 0.15, 0.5), (0.4, 0.3, 0.5))
 
@@ -48,9 +48,9 @@ class DesignOptions:
     ----------
     controller : {'linear', 'pd', 'local', 'global', 'centralized', 'hier1', 'hier2'}
     bounds : {'element', 'ratio'}
-        Bounding mode of the decomposition (spec Q5).
+        Bounding mode of the decomposition (methods §12.5).
     poles : 3 floats
-        Closed-loop poles of each nominal decoupled subsystem (spec §4.1 rule: two near the natural
+        Closed-loop poles of each nominal decoupled subsystem (methods §4.1 rule: two near the natural
         electromechanical ones, the dominant one at -15..-30).
     linear_method : {'poles', 'lqr'}
         How ``linear`` computes K_i (pole placement, or LQR with Bryson weights ``lqr_weights``).
@@ -61,13 +61,13 @@ class DesignOptions:
     q_scale : float or N floats
         Q_i = q_i I_3 in the (scaled) error coordinates.
     error_scaling : float or None
-        omega_c of spec Q9: xi_i = S x~_i, S = diag(1, 1/omega_c, 1/omega_c^2). Default 20 rad/s, the
-        spec's recommended choice (Q9: Q_i = q I_3 as the thesis did, but in scaled error coordinates);
+        omega_c of methods §12.9: xi_i = S x~_i, S = diag(1, 1/omega_c, 1/omega_c^2). Default 20 rad/s, the
+        choice of methods §12.9 (Q_i = q I_3 as the thesis did, but in scaled error coordinates);
         None or 1.0: unscaled (Q_i = q I_3 in original units, which weights position error negligibly).
     beta : N floats or None
-        Weights beta_i of the composite Lyapunov function (None: all 1, spec Q17).
+        Weights beta_i of the composite Lyapunov function (None: all 1, methods §12.17).
     boundary_layer : {'constant', 'sampled'}
-        'sampled': eps_i(t) = rho_i^2 / g_i with g_i = 1/(T (P_i B_i)_3 b_i,max) (spec §13.3).
+        'sampled': eps_i(t) = rho_i^2 / g_i with g_i = 1/(T (P_i B_i)_3 b_i,max) (methods §13.3).
     feedforward : bool
         Add the decentralized nominal feed-forward u_ff,i = (qddd_di - abar_i . x_di)/bbar_i.
     control_period_s : float
@@ -75,18 +75,18 @@ class DesignOptions:
     coordinator_period_s : float or None
         T_c of the hierarchical coordinator (None: 0.01 s).
     input_coupling : {'bound', 'neglect'}
-        Q1: (b) bound the input coupling b_ij (default) or (a) neglect it in the design.
+        Methods §12.1: (b) bound the input coupling b_ij (default) or (a) neglect it in the design.
     surface : {'cl81', 'leitmann81'}
-        Q4: mu = rho B^T P x~ (Corless-Leitmann 1981) or mu = B^T P x~ (Leitmann 1981).
+        Methods §12.4: mu = rho B^T P x~ (Corless-Leitmann 1981) or mu = B^T P x~ (Leitmann 1981).
     coordinator_scaled : bool
-        Q7: the Method-2 coordinator divides rho_U2 by (1 - delta_bar).
+        Methods §12.7: the Method-2 coordinator divides rho_U2 by (1 - delta_bar).
     coordinator_sends : {'correction', 'rho'}
-        Q8: the Method-1 coordinator sends the whole held correction, or only rho_U1.
+        Methods §12.8: the Method-1 coordinator sends the whole held correction, or only rho_U1.
     lyapunov_q : 3 floats or None
         Non-uniform diagonal shape of Q_i (times q_i); None: identity.
     central_nominal : {'minimax', 'midpoint'}
-        Nominal input matrix of the centralized law: the element midpoints (spec §6), or the matrix
-        minimising the worst relative input-gain error kappa over the sampled region (spec §13.4).
+        Nominal input matrix of the centralized law: the element midpoints (methods §6), or the matrix
+        minimising the worst relative input-gain error kappa over the sampled region (methods §13.4).
     """
 
     controller: str

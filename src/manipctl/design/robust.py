@@ -1,10 +1,10 @@
 """The Corless-Leitmann deterministic control law: plain-numpy reference implementation.
 
 For a subsystem ``x~dot = A_hat x~ + b (phi + e)`` with ``A_hat^T P + P A_hat = -Q`` and a
-matched uncertainty ``|e| <= rho``, the nonlinear term is (spec §4.1, §4.3)::
+matched uncertainty ``|e| <= rho``, the nonlinear term is (methods §4.1, §4.3)::
 
     "cl81"        (Corless & Leitmann 1981, default):   mu = rho b^T P x~
-    "leitmann81"  (Leitmann 1981, spec Q4 variant):      mu =     b^T P x~
+    "leitmann81"  (Leitmann 1981, methods §12.4 variant):      mu =     b^T P x~
 
     phi = -rho mu/|mu|   if |mu| >  eps
           -rho mu/eps    if |mu| <= eps          ==  -rho sat(mu/eps)  ==  -rho mu / max(|mu|, eps)
@@ -19,7 +19,7 @@ matched uncertainty ``|e| <= rho``, the nonlinear term is (spec §4.1, §4.3)::
   ``|s| = eps/2``, ``e = rho sign(s)``. The residual in ``Vdot`` is therefore ``rho_bar eps/2``
   instead of ``eps/2`` (``rho_bar`` = sup of rho over the region), see :func:`effective_eps`.
 
-The vector (centralized, spec §6) law replaces ``|.|`` by the Euclidean norm: with
+The vector (centralized, methods §6) law replaces ``|.|`` by the Euclidean norm: with
 ``mu = rho B^T P x~`` (N-vector), ``p = -rho mu / max(||mu||, eps)``; for ``||e|| <= rho``,
 ``x~^T P B (p + e) <= eps/4`` by the same argument.
 
@@ -51,7 +51,7 @@ __all__ = [
 #: A float for a single state, an (n_t,) array for a batch.
 Scalar = Union[float, np.ndarray]
 
-#: Switching-surface variants (spec Q4).
+#: Switching-surface variants (methods §12.4).
 VARIANTS: tuple[str, ...] = ("cl81", "leitmann81")
 
 
@@ -143,7 +143,7 @@ def cl_control(x: ArrayLike, P: ArrayLike, b_vec: ArrayLike, rho: float | ArrayL
 def cl_control_vector(x: ArrayLike, P: ArrayLike, B: ArrayLike, rho: float | ArrayLike,
                       eps: float | ArrayLike,
                       variant: str = "cl81") -> tuple[np.ndarray, np.ndarray]:
-    """Vector Corless-Leitmann term of the centralized law (spec §6).
+    """Vector Corless-Leitmann term of the centralized law (methods §6).
 
     ``mu = rho B^T P x`` (cl81) or ``B^T P x`` (leitmann81);
     ``p = -rho mu/||mu||`` if ``||mu|| > eps`` else ``-rho mu/eps``.
@@ -236,7 +236,7 @@ def cl_lemma_bound(rho: float | ArrayLike, eps: float | ArrayLike,
 
 def effective_eps(eps: float | ArrayLike, variant: str = "cl81",
                   rho_sup: float | ArrayLike | None = None) -> np.ndarray:
-    """Boundary layer to use in the ultimate-boundedness radii (spec §4.3 variant).
+    """Boundary layer to use in the ultimate-boundedness radii (methods §4.3 variant).
 
     The ``Vdot`` residual of subsystem i is ``beta_i eps_i/2`` for "cl81" and
     ``beta_i rho_bar_i eps_i/2`` for "leitmann81", so the radius formulas of

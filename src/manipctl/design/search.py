@@ -3,7 +3,7 @@
 The sufficient conditions are only sufficient: the weights beta_i, the weights Q_i, the poles and the
 error scaling omega_c are free, and some choices certify what others do not. :func:`search_certificate`
 tries a grid of (omega_c, poles); for each, the local comparison matrix C tells whether weights beta exist
-that make W_L positive definite (exactly when C is an M-matrix, spec §4.3) and, if so, uses the Perron
+that make W_L positive definite (exactly when C is an M-matrix, methods §4.3) and, if so, uses the Perron
 construction of :func:`manipctl.design.certificate.m_matrix_weights`; non-uniform Q_i = q_i I are tried by
 a coordinate search on a log grid. Among the candidates whose certificate holds it keeps the one with the
 smallest eta; if none holds, the one with the largest normalised margin lambda_min(W)/max_i W_ii.

@@ -1,6 +1,6 @@
-"""The integrated third-order link + motor + gear models of spec §2.
+"""The integrated third-order link + motor + gear models of methods §2.
 
-Two state forms, both **subsystem-major** (spec §0.3): joint i owns rows 3i, 3i+1, 3i+2.
+Two state forms, both **subsystem-major** (methods §0.3): joint i owns rows 3i, 3i+1, 3i+2.
 
 * model A, ``x_A = [q_1, qd_1, i_a1, ..., q_N, qd_N, i_aN]`` (the physical state, used as the plant)::
 
@@ -12,11 +12,11 @@ Two state forms, both **subsystem-major** (spec §0.3): joint i owns rows 3i, 3i
       H qddd = K_u u - [B_r + R_L J_r + R_L M + C~] qdd
                      - [R_L B_r + K_E + R_L Dbar + D~ + G_q] qd - R_L G
 
-with ``H = M + J_r`` and the diagonal shorthand of spec §2.1 (:class:`MotorArrays`). The torque
+with ``H = M + J_r`` and the diagonal shorthand of methods §2.1 (:class:`MotorArrays`). The torque
 derivative terms ``C~ = Mdot + D(q) V(qd)`` and ``D~ = Ddot V(qd) + D(q) V(qdd)`` are exact (forward-mode
 automatic differentiation of the Newton-Euler recursion, :mod:`manipctl.dynamics.recursive`).
 
-Gravity is an explicit additive term by default (spec §1.5, Q2): ``xdot = A x + B u + c``. The factored
+Gravity is an explicit additive term by default (methods §1.5, §12.2): ``xdot = A x + B u + c``. The factored
 form ``G = Gbar q`` is offered for robots whose zero pose is gravity-free, with the mean-value factor
 ``Gbar(q) = int_0^1 G_q(s q) ds`` (so ``Gbar q = G(q) - G(0)`` exactly; evaluated by 24-point
 Gauss-Legendre quadrature, accurate to round-off for the trigonometric G of a revolute arm).
@@ -54,7 +54,7 @@ def _ro(a) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MotorArrays:
-    """Motor and gear data of every joint, motor side, plus the joint-side shorthand of spec §2.1.
+    """Motor and gear data of every joint, motor side, plus the joint-side shorthand of methods §2.1.
 
     All attributes are arrays of shape (N,). ``gear_ratio`` is 1/N_i; ``voltage_limit`` is ``inf`` where
     the robot file gives none.
@@ -83,7 +83,7 @@ class MotorArrays:
             voltage_limit=_ro(vl),
         )
 
-    # joint-side shorthand (spec §2.1), each (N,)
+    # joint-side shorthand (methods §2.1), each (N,)
     @property
     def inv_gear_ratio(self) -> np.ndarray:
         """N_i = 1 / gear_ratio."""
@@ -141,7 +141,7 @@ class MotorArrays:
 
 @dataclass(frozen=True)
 class ModelAMatrices:
-    """Model A in matrix form at one state: ``xdot_A = A x_A + B u + c`` (spec §2.3).
+    """Model A in matrix form at one state: ``xdot_A = A x_A + B u + c`` (methods §2.3).
 
     A : (3N, 3N), B : (3N, N) constant block-diagonal, c : (3N,) gravity (additive form; zero in the
     factored form).
@@ -154,7 +154,7 @@ class ModelAMatrices:
 
 @dataclass(frozen=True)
 class ModelBMatrices:
-    """Model B in matrix form at one state (spec §2.4).
+    """Model B in matrix form at one state (methods §2.4).
 
     Psi0, Psi1, Psi2 : (N, N) coefficients of q, qd, qdd in the jerk rows (Psi0 = 0 in the additive form);
     B_theta : (N, N) = H^{-1} K_u; gamma : (N,) = -H^{-1} R_L G (zero in the factored form);
@@ -178,7 +178,7 @@ _GL_WEIGHTS = 0.5 * _GL_WEIGHTS
 
 @dataclass(frozen=True)
 class IntegratedModel:
-    """The exact integrated link + motor model of one robot (spec §2), for any payload in kg.
+    """The exact integrated link + motor model of one robot (methods §2), for any payload in kg.
 
     Every method takes the payload mass ``payload`` (kg, point mass at the robot file's payload
     position) explicitly: the model is the truth for the plant, and the design samples it over the
@@ -288,7 +288,7 @@ class IntegratedModel:
 
     # -- motors ----------------------------------------------------------------------------------
     def acceleration_from_current(self, q, qd, i_a, payload: float) -> np.ndarray:
-        """The 'measured' joint acceleration of spec §2.5: H^{-1}(K_r i_a - B_r qd - coriolis - G)."""
+        """The 'measured' joint acceleration of methods §2.5: H^{-1}(K_r i_a - B_r qd - coriolis - G)."""
         m = self.motors
         p = self.params(payload)
         q, qd, i_a = (np.asarray(v, float) for v in (q, qd, i_a))
@@ -303,7 +303,7 @@ class IntegratedModel:
         return (m.J_r * np.asarray(qdd, float) + m.B_r * np.asarray(qd, float) + T) / m.K_r
 
     def equilibrium_current(self, q, payload: float) -> np.ndarray:
-        """Static holding currents K_r^{-1} G(q) (spec §11 initial state), A."""
+        """Static holding currents K_r^{-1} G(q) (methods §11 initial state), A."""
         return self.gravity(q, payload) / self.motors.K_r
 
     def state_a_to_b(self, x_a, payload: float) -> np.ndarray:
@@ -327,7 +327,7 @@ class IntegratedModel:
         return self.stack_state(qd, qdd, di)
 
     def matrices_a(self, x_a, payload: float) -> ModelAMatrices:
-        """Model A as ``A(x) x + B u + c(q)`` (spec §2.3 block layout), with Dbar = D(q) V(qd)."""
+        """Model A as ``A(x) x + B u + c(q)`` (methods §2.3 block layout), with Dbar = D(q) V(qd)."""
         n, m = self.n, self.motors
         q, qd, _ = self.split_state(x_a)
         p = self.params(payload)
@@ -371,7 +371,7 @@ class IntegratedModel:
 
     def torque_derivative_terms(self, q, qd, qdd, payload: float, _p: RigidBodyParams | None = None
                                 ) -> dict[str, np.ndarray]:
-        """The matrices of Tdot = M qddd + C~ qdd + D~ qd + G_q qd (spec §2.4), each (N, N).
+        """The matrices of Tdot = M qddd + C~ qdd + D~ qd + G_q qd (methods §2.4), each (N, N).
 
         Returns a dict with ``M, Mdot, D, Ddot, Dbar, Ctilde, Dtilde, G_q`` (``D``, ``Ddot`` are
         N x N(N+1)/2 Coriolis factors).
@@ -394,7 +394,7 @@ class IntegratedModel:
         }
 
     def matrices_b(self, x_b, payload: float) -> ModelBMatrices:
-        """Model B as ``A(x) x + B(x) u + c(q)`` with the Psi matrices of spec §2.4."""
+        """Model B as ``A(x) x + B(x) u + c(q)`` with the Psi matrices of methods §2.4."""
         n, m = self.n, self.motors
         q, qd, qdd = self.split_state(x_b)
         p = self.params(payload)
@@ -470,5 +470,5 @@ class IntegratedModel:
 
 
 def build_model(robot: Robot, gravity_form: str = "additive") -> IntegratedModel:
-    """Build the integrated model of ``robot`` (spec §2). See :class:`IntegratedModel`."""
+    """Build the integrated model of ``robot`` (methods §2). See :class:`IntegratedModel`."""
     return IntegratedModel(robot=robot, gravity_form=gravity_form)

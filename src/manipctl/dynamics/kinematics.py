@@ -1,13 +1,13 @@
 """Forward kinematics of a serial revolute arm in standard (distal) D-H form.
 
-Convention (Fu, Gonzalez & Lee 1987; spec methods.md §1.1)::
+Convention (Fu, Gonzalez & Lee 1987; methods §1.1)::
 
     A_i^{i-1}(q_i) = Rot_z(q_i + offset_i) Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i)
 
 so joint i rotates about z_{i-1} and frame i sits at the distal end of link i. D-H tables are
 arrays of shape (N, 4) with columns ``(a, alpha, d, offset)`` (m, rad, m, rad), as returned by
 :meth:`manipctl.description.robot.Robot.dh_table`. Indices in code are 0-based: row ``i`` of the
-table is joint/link ``i + 1`` of the spec.
+table is joint/link ``i + 1`` of methods §1.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def dh_transform(a: float, alpha: float, d: float, theta: float) -> np.ndarray:
     Returns
     -------
     ndarray, shape (4, 4)
-        ``Rot_z(theta) Trans_z(d) Trans_x(a) Rot_x(alpha)`` (spec §1.1).
+        ``Rot_z(theta) Trans_z(d) Trans_x(a) Rot_x(alpha)`` (methods §1.1).
     """
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)

@@ -1,10 +1,10 @@
-"""Lagrange-Euler reference model: the literal formulas of spec methods.md §1.
+"""Lagrange-Euler reference model: the literal formulas of methods §1.
 
 Slow numpy code meant as the reference that the compiled recursive kernels
 (:mod:`manipctl.dynamics.recursive`) are checked against. All indices are 0-based: ``U[i, j]`` is
-``dT_{i+1}/dq_{j+1}`` of the spec, where ``T_k = ^0T_k``.
+``dT_{i+1}/dq_{j+1}`` of methods §1.1, where ``T_k = ^0T_k``.
 
-Formulas (spec §1.1-1.4)::
+Formulas (methods §1.1-§1.4)::
 
     U_ij   = ^0T_{j-1} Q_r ^{j-1}T_i                          (j <= i, else 0)
     U_ijk  = ^0T_{j-1} Q_r ^{j-1}T_{k-1} Q_r ^{k-1}T_i         (j <= k <= i, symmetric in j, k)
@@ -37,13 +37,13 @@ __all__ = [
     "inverse_dynamics",
 ]
 
-#: Revolute derivative operator Q_r of spec §1.1: d Rot_z(theta)/d theta = Q_r Rot_z(theta).
+#: Revolute derivative operator Q_r of methods §1.1: d Rot_z(theta)/d theta = Q_r Rot_z(theta).
 Q_R = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0] * 4, [0.0] * 4])
 Q_R.setflags(write=False)
 
 
 def pseudo_inertia(params: RigidBodyParams) -> np.ndarray:
-    """Pseudo-inertia matrices ``J_i = integral of [r;1][r;1]^T dm`` (spec §1.2).
+    """Pseudo-inertia matrices ``J_i = integral of [r;1][r;1]^T dm`` (methods §1.2).
 
     Parameters
     ----------
@@ -229,7 +229,7 @@ def gravity(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
 
 
 def coriolis_pairs(n: int) -> list[tuple[int, int]]:
-    """Column order of the Coriolis factorisation (spec §1.4).
+    """Column order of the Coriolis factorisation (methods §1.4).
 
     ``(0,0), (0,1), .., (0,N-1), (1,1), .., (N-1,N-1)``.
 
@@ -246,7 +246,7 @@ def coriolis_pairs(n: int) -> list[tuple[int, int]]:
 
 
 def coriolis_factor(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
-    """The matrix D(q) of spec §1.4: ``D[i, col(k,m)] = (2 - delta_km) h_ikm``.
+    """The matrix D(q) of methods §1.4: ``D[i, col(k,m)] = (2 - delta_km) h_ikm``.
 
     Parameters
     ----------
@@ -268,7 +268,7 @@ def coriolis_factor(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
 
 
 def velocity_factor(qd: np.ndarray) -> np.ndarray:
-    """The matrix V(qd) of spec §1.4 (linear in ``qd``), with ``V(qd) qd = [qd_k qd_m]_{k <= m}``.
+    """The matrix V(qd) of methods §1.4 (linear in ``qd``), with ``V(qd) qd = [qd_k qd_m]_{k <= m}``.
 
     Parameters
     ----------

@@ -1,14 +1,14 @@
 """Flat rigid-body parameters of a serial arm, ready for the numba kernels.
 
 :class:`RigidBodyParams` holds, for every link i (0-based row), the inertial parameters in the
-frame of that link (D-H frame i+1 in the spec's 1-based numbering):
+frame of that link (D-H frame i+1 in the 1-based numbering of methods §1):
 
 * ``mass[i]`` (kg),
 * ``first_moment[i] = m_i * com_i`` (kg m), and
 * ``inertia_origin[i]``, the inertia tensor about the *frame origin*, frame axes (kg m^2),
 
 which is the parametrisation in which rigid-body dynamics is linear (and pseudo-inertias are
-additive, spec §1.2). The payload point mass ``m_L`` at ``r_L`` (last frame) is added exactly to
+additive, methods §1.2). The payload point mass ``m_L`` at ``r_L`` (last frame) is added exactly to
 the last link, so every quantity derived from the parameters is affine in ``m_L``.
 """
 
@@ -146,7 +146,7 @@ def rigid_body_arrays(mass: np.ndarray, com: np.ndarray, inertia_com: np.ndarray
         if payload_com is None:
             raise ConfigError("payload_com is required when payload_mass != 0")
         r = np.array(payload_com, dtype=float).reshape(3)
-        # spec §1.2: J_N(xi) = J_N + m_L [r_L; 1][r_L; 1]^T, i.e. additive mass, first moment and
+        # methods §1.2: J_N(xi) = J_N + m_L [r_L; 1][r_L; 1]^T, i.e. additive mass, first moment and
         # second moment; the point mass has no inertia about its own centre.
         mass[..., -1] = np.where(add, mass[..., -1] + pm, mass[..., -1])
         first[..., -1, :] = np.where(add[..., None], first[..., -1, :] + pm[..., None] * r, first[..., -1, :])
@@ -214,7 +214,7 @@ def rigid_body_params(robot: Robot, payload_mass: float = 0.0) -> RigidBodyParam
     Returns
     -------
     RigidBodyParams
-        Link N includes the payload exactly (spec §1.2), so the result is affine in m_L.
+        Link N includes the payload exactly (methods §1.2), so the result is affine in m_L.
 
     Raises
     ------

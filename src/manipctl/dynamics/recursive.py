@@ -2,7 +2,7 @@
 forward-mode derivatives, for a serial revolute arm in standard D-H form.
 
 Frames and conventions are those of :mod:`manipctl.dynamics.kinematics`; row ``i`` (0-based) of
-every array is joint/link ``i + 1`` of the spec. Let ``R_i`` be the rotation of ``A_i^{i-1}``; the
+every array is joint/link ``i + 1`` of methods §1. Let ``R_i`` be the rotation of ``A_i^{i-1}``; the
 recursion uses the two constant vectors of a D-H link expressed in its own frame i,
 
 * ``p*_i = R_i^T (a_i cos th_i, a_i sin th_i, d_i) = (a_i, d_i sin alpha_i, d_i cos alpha_i)``,
@@ -224,7 +224,7 @@ def chol_solve(L, b, x):
 def factor_times_velocity(D, v, out):
     """``out = D V(v)`` (N, N) for a Coriolis factor ``D`` (N, N(N+1)/2) in the column order of
     :func:`coriolis_factor` (pairs (k, m), k <= m, row-major): ``out[i, m] = sum_{k <= m} D[i, col(k, m)] v_k``,
-    so that ``coriolis(q, qd) = D(q) V(qd) qd`` (spec §1.4)."""
+    so that ``coriolis(q, qd) = D(q) V(qd) qd`` (methods §1.4)."""
     n = out.shape[0]
     for i in range(n):
         for m in range(n):
@@ -685,7 +685,7 @@ def _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd,
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT)
 def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
-    """D(q) of spec §1.4: column (k,k) = c(e_k) = h_kk, column (k,m) = d c(e_k)[e_m] = 2 h_km."""
+    """D(q) of methods §1.4: column (k,k) = c(e_k) = h_kk, column (k,m) = d c(e_k)[e_m] = 2 h_km."""
     n = q.shape[0]
     z = np.zeros(n)
     ek = np.zeros(n)
@@ -878,7 +878,7 @@ def bias(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> tuple[np.nda
 
 
 def coriolis_factor(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
-    """The Coriolis factor D(q) of spec §1.4, shape (N, N(N+1)/2), kg m^2.
+    """The Coriolis factor D(q) of methods §1.4, shape (N, N(N+1)/2), kg m^2.
 
     Columns are ordered (0,0), (0,1), .., (0,N-1), (1,1), .., (N-1,N-1) (0-based pairs k <= m;
     :func:`manipctl.dynamics.lagrange.coriolis_pairs`) with entry ``(2 - delta_km) h_ikm``, so that
@@ -893,7 +893,7 @@ def coriolis_factor(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
 
 
 def coriolis_matrix(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """``Dbar(q, qd) = D(q) V(qd)`` (spec §1.4), shape (N, N), so ``coriolis = Dbar @ qd``."""
+    """``Dbar(q, qd) = D(q) V(qd)`` (methods §1.4), shape (N, N), so ``coriolis = Dbar @ qd``."""
     n = params.n
     qd = check_q(qd, n, "qd")
     return coriolis_factor(params, q) @ velocity_factor(qd)
@@ -977,7 +977,7 @@ def christoffel_matrix(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -
 
 
 def coriolis_factor_dot(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """``Ddot = sum_k dD/dq_k qd_k``, shape (N, N(N+1)/2), kg m^2/s (exact; spec §2.4)."""
+    """``Ddot = sum_k dD/dq_k qd_k``, shape (N, N(N+1)/2), kg m^2/s (exact; methods §2.4)."""
     n = params.n
     Dd = np.empty((n, n * (n + 1) // 2))
     _coriolis_factor_dot_kernel(*_flat(params), check_q(q, n), check_q(qd, n, "qd"), Dd)
@@ -994,7 +994,7 @@ def gravity_jacobian(params: RigidBodyParams, q: np.ndarray) -> np.ndarray:
 
 def torque_rate(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                 qddd: np.ndarray) -> np.ndarray:
-    """Time derivative of the link torque along a trajectory (spec §2.4), shape (N,), N m/s.
+    """Time derivative of the link torque along a trajectory (methods §2.4), shape (N,), N m/s.
 
     ``Tdot = d/dt tau(q, qd, qdd) = M qddd + Ctilde qdd + Dtilde qd + G_q qd``, computed as one
     directional derivative of the RNEA along ``(qd, qdd, qddd)``.

@@ -54,7 +54,7 @@ __all__ = [
 REPLAY_RTOL = 1e-9
 
 #: Default tolerance of ``fraction_within_tolerance``, rad (10 mrad, 0.57 deg: a quarter of the linear
-#: baseline's worst error at 20 kg in the spec, well above the robust designs' errors).
+#: baseline's worst error at 20 kg in the prototype reference values of methods §13.1, well above the robust designs' errors).
 DEFAULT_TOLERANCE = 0.01
 QUANTILES = (0.5, 0.9, 0.95, 0.99, 1.0)
 REPORT_DIR = "report"

@@ -389,13 +389,13 @@ def _cert_cells(r) -> list[str]:
 # Markdown
 # ------------------------------------------------------------------------------------------------
 _HOW_TO_READ = (
-    "Each case study of the thesis (spec §9.2) is simulated on a real arm model (`puma3`: the first three "
-    "links of the PUMA 560 with motors and gears; `puma3-hd`: heavy-drive variant, spec §13.5). Controllers "
+    "Each case study of the thesis (methods §9.2) is simulated on a real arm model (`puma3`: the first three "
+    "links of the PUMA 560 with motors and gears; `puma3-hd`: heavy-drive variant, methods §13.5). Controllers "
     "are designed once for the design payload range and are never told the true payload. Every claim of the "
-    "thesis (and every expectation of the simulation issue and of spec §13) is decided by a rule computed from "
+    "thesis (and every expectation manipctl states for it) is decided by a rule computed from "
     "the metrics in this report; the verdict says whether it **holds** and gives the number that decides it "
-    "(the worst case over every run and joint the rule checks). *Expected* is what the simulation issue's "
-    "behaviour section or spec §13 (an independent prototype) predicts; *agrees* compares it with the verdict "
+    "(the worst case over every run and joint the rule checks). *Expected* is what the manipctl behaviour "
+    "targets or the reference values of an independent prototype (methods §13) predict; *agrees* compares it with the verdict "
     "(– where nothing was predicted). A claim that does not hold is reported with its numbers. Certificates "
     "are the thesis's sufficient conditions: λ_min(W) > 0 for the test matrix and a finite certified radius "
     "eta (in scaled error coordinates; it bounds every joint's position error). Errors are in mrad, inputs in V.")

@@ -1,4 +1,4 @@
-"""Per-joint run metrics (spec §9.2) and their tables.
+"""Per-joint run metrics (methods §9.2) and their tables.
 
 The metrics are computed by the simulation loop's running accumulator, which lives with the loop in
 :mod:`manipctl.simulation.metrics` (the conventions and the table of every metric are documented

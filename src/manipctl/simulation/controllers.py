@@ -14,19 +14,19 @@ Laws (``kind``):
 * ``LINEAR``: u = uff[k] - K xt  (independent-joint state feedback; PD is K = [kp, kd, 0]).
 * ``ROBUST``: u = uff[k] - K xt + phi, phi_i = -rho_i sat(mu_i / eps_i), mu_i = rho_i s_i (``variant`` 0,
   Corless-Leitmann 1981) or mu_i = s_i (``variant`` 1, Leitmann 1981), s = S_rows xt (s_i = B_i^T P_i xt_i),
-  rho = G ||xi|| + r0[k] with ||xi||_i = ||sigma_i * xt_i|| (scaled error norm of spec Q9). Local: G
-  diagonal; global: G full (the solved linear system of spec §5). With ``layer_gain`` g_i > 0 the boundary
+  rho = G ||xi|| + r0[k] with ||xi||_i = ||sigma_i * xt_i|| (scaled error norm of methods §12.9). Local: G
+  diagonal; global: G full (the solved linear system of methods §5). With ``layer_gain`` g_i > 0 the boundary
   layer is sampling-aware: eps_i = max(rho_i^2, tiny) / g_i (cl81) or rho_i / g_i (leitmann81), i.e. the
   gain inside the layer is exactly g_i on s_i.
 * ``HIER1``: lower u = uff[k] - K xt; the coordinator at its own period sends phi_U = -rho_U sat(rho_U s/eps)
-  with rho_U = G ||xi|| + r0c[kc] (spec §7.1); ``coord_mode`` 1 sends rho_U only and the lower level forms
-  phi with its current s (spec Q8).
-* ``HIER2``: lower u = uff[k] - K xt + phi_I (ROBUST with the local-only rho of spec §7.2); the coordinator
+  with rho_U = G ||xi|| + r0c[kc] (methods §7.1); ``coord_mode`` 1 sends rho_U only and the lower level forms
+  phi with its current s (methods §12.8).
+* ``HIER2``: lower u = uff[k] - K xt + phi_I (ROBUST with the local-only rho of methods §7.2); the coordinator
   sends u_U = -rho_U sat(rho_U s/eps_U) with rho_U,i = sum_m Gx[i, m] |x_m| + sum_j Bu[i, j] |u_prev_j|
-  (+ r0c[kc, i]) (spec §7.2: it knows all states and the last controls). ``layer_gain_c`` > 0 makes the
+  (+ r0c[kc, i]) (methods §7.2: it knows all states and the last controls). ``layer_gain_c`` > 0 makes the
   coordinator's boundary layer sampling-aware as well (gain layer_gain_c on s inside it).
 * ``CENTRAL``: u = uff[k] - K xt + p, mu = rho S_rows xt (N-vector), p = -rho mu/||mu|| outside the layer,
-  -rho mu/eps inside; rho = G[0, 0] ||sigma * xt|| + r0[k, 0] (scalar, spec §6).
+  -rho mu/eps inside; rho = G[0, 0] ||sigma * xt|| + r0[k, 0] (scalar, methods §6).
 """
 
 from __future__ import annotations

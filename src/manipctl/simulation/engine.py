@@ -1,6 +1,6 @@
 """The sampled-data closed-loop simulator: one compiled loop per run.
 
-Timing convention (docs/conventions.md, design.md §3)
+Timing convention (docs/conventions.md, "Simulation timing")
 ----------------------------------------------------
 Time is counted in integer ticks of the base step h (``Scenario.step``); tick j is t = j h. The
 control period is ``T = r h`` (r integer) and control sample k is tick ``k r``; the coordinator
@@ -10,7 +10,7 @@ the loop, in this order,
 1. switches the plant's payload if a payload change falls on this tick (so the sensors see the
    right limit of the acceleration);
 2. measures: ``q_m = Q(q + n_q)``, ``qd_m = qd + n_qd``, ``qdd_m = qdd + n_qdd``, where qdd is the
-   acceleration-sensor reading computed from the plant's true current (spec §2.5; model A:
+   acceleration-sensor reading computed from the plant's true current (methods §2.5; model A:
    ``H^{-1}(K_r i_a - B_r qd - coriolis - G)``; factorised model B: its qdd state), n are the
    scenario's seeded Gaussian noises and Q the encoder quantisation;
 3. forms the error ``xt = x_m - x_d(t_k)`` with ``x_d = (q_d, qd_d, qdd_d)`` (the jerk reaches the

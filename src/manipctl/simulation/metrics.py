@@ -1,4 +1,4 @@
-"""Per-joint run metrics (spec §9.2), computed by ONE running accumulator.
+"""Per-joint run metrics (methods §9.2), computed by ONE running accumulator.
 
 The metrics of a run are the simulation loop's own accumulator (:func:`accumulate`, called at every
 control sample; no time series kept in a batch): a :class:`~manipctl.simulation.result.SimResult` of

@@ -17,7 +17,7 @@ Flat data
 ---------
 Rigid body: ``dh (N, 4), mass (N,), fm (N, 3), Io (N, 3, 3), grav (3,)`` as in
 :class:`~manipctl.dynamics.params.RigidBodyParams`. Motors: ``mot (8, N)`` with rows
-:data:`MOT_JR` .. :data:`MOT_KU` (joint-side shorthand of spec §2.1)::
+:data:`MOT_JR` .. :data:`MOT_KU` (joint-side shorthand of methods §2.1)::
 
     0 J_r = J_m n^2   1 B_r = B_m n^2   2 K_r = K_a n   3 R_a   4 L_a   5 K_b n   6 K_E   7 K_u
 
@@ -25,11 +25,11 @@ States are subsystem-major (3N,): model A ``(q, qd, i_a)``, model B ``(q, qd, qd
 
 Models
 ------
-* model A (the default plant, spec §2.5)::
+* model A (the default plant, methods §2.5)::
 
       H qdd = K_r i_a - B_r qd - coriolis - G,      L_a di_a/dt = u - R_a i_a - K_b n qd
 
-* model B factorised with the interconnection matrix E (spec §2.4, §7.4), jerk row of joint i::
+* model B factorised with the interconnection matrix E (methods §2.4, §7.4), jerk row of joint i::
 
       qddd_i = sum_j E_ij [ (Psi0)_ij q_j + (Psi1)_ij qd_j + (Psi2)_ij qdd_j + (B_theta)_ij u_j ] + gamma_i
 
@@ -95,7 +95,7 @@ def motor_table(motors) -> np.ndarray:
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT_INLINE)
 def accel_a(dh, mass, fm, Io, grav, mot, q, qd, ia, M, bias, L, qdd):
-    """Joint acceleration of model A (the acceleration sensor of spec §2.5), into ``qdd`` (N,).
+    """Joint acceleration of model A (the acceleration sensor of methods §2.5), into ``qdd`` (N,).
 
     ``qdd = H^{-1} (K_r i_a - B_r qd - coriolis - G)``; ``M``, ``L`` (N, N) and ``bias`` (N,) are scratch
     (on return ``M`` holds H and ``L`` its Cholesky factor). Returns False if H is not positive definite.
@@ -148,12 +148,12 @@ def rhs_a(dh, mass, fm, Io, grav, mot, x, u, out, q, qd, ia, qdd, M, bias, L, me
 
 
 # ------------------------------------------------------------------------------------------------
-# model B, factorised (structural perturbation, spec §7.4)
+# model B, factorised (structural perturbation, methods §7.4)
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT)
 def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes, gl_weights,
                      Psi0, Psi1, Psi2, Bth, gamma, ws_nn, ws_nc, ws_v):
-    """Psi0, Psi1, Psi2, B_theta (N, N) and gamma (N,) of model B at ``(q, qd, qdd)`` (spec §2.4).
+    """Psi0, Psi1, Psi2, B_theta (N, N) and gamma (N,) of model B at ``(q, qd, qdd)`` (methods §2.4).
 
     Scratch: ``ws_nn`` (8, N, N), ``ws_nc`` (2, N, N(N+1)/2), ``ws_v`` (8, N). Returns False if H is not
     positive definite. ``factored``: gravity as Psi0 q with the mean-value factor

@@ -7,7 +7,7 @@ checked against N when the scenario meets a model (:meth:`Scenario.resolve`).
 
 The plant a scenario describes is the *truth*: the robot file's model with the true payload,
 optionally a multiplicative :class:`ParameterScale` (link masses / inertias / motor constants),
-a structural perturbation E of the interconnections (spec §7.4), and a payload change at a given
+a structural perturbation E of the interconnections (methods §7.4), and a payload change at a given
 time. The controller never sees any of it; it sees only the measured joint states (with the
 scenario's noise, quantisation and delay), the desired trajectory and its own arrays.
 """
@@ -41,8 +41,8 @@ __all__ = [
     "stack_parameter_scales",
 ]
 
-#: Default tracking-error divergence limit, rad. The spec's moves span at most 1 rad per joint
-#: (§8: delta = 1.0 / 0.8 / -0.8 rad) and the worst controller of the spec (the linear baseline at
+#: Default tracking-error divergence limit, rad. The thesis moves span at most 1 rad per joint
+#: (§8: delta = 1.0 / 0.8 / -0.8 rad) and the worst controller of methods §13 (the linear baseline at
 #: 20 kg) tracks within 0.04 rad; an error of 1 rad (57 deg) is a full move's worth: tracking is
 #: lost and the arm is heading for its joint limits. Any run that reaches it has failed.
 DEFAULT_DIVERGENCE_ERROR = 1.0
@@ -303,14 +303,14 @@ class Scenario:
     duration : float
         Simulated time, s (> 0); an integer multiple of the control period.
     step : float
-        Base RK4 step h, s (default 1e-4 = 0.1 ms, spec §11). Time is counted in integer ticks of it.
+        Base RK4 step h, s (default 1e-4 = 0.1 ms, methods §11). Time is counted in integer ticks of it.
     control_period : float or None
         Control sampling period, s, an integer multiple of ``step``; None: the design's.
     coordinator_period : float or None
         Coordinator period, s, an integer multiple of the control period; None: the design's.
     voltage_limit : None, float or tuple (N,)
         Supply limit |u_i| <= limit, V (saturation of the applied voltage). None: no saturation (the
-        thesis reports none, spec §10.2). Use ``model.motors.voltage_limit`` for the robot file's.
+        thesis reports none, methods §10.2). Use ``model.motors.voltage_limit`` for the robot file's.
     noise_q, noise_qd, noise_qdd : float or tuple (N,)
         Standard deviations of additive Gaussian measurement noise on q (rad), qd (rad/s) and the
         acceleration-sensor reading qdd (rad/s^2); 0 = none. Drawn from a counter-based generator
@@ -321,7 +321,7 @@ class Scenario:
         One-sample computation delay: the output computed at t_k is applied on [t_{k+1}, t_{k+2});
         on [t_0, t_1) the static holding voltage ``R_a i_a(0) + K_b n qd(0)`` is applied.
     perturbation : None, float or N x N nested tuple
-        Structural perturbation E (spec §7.4): the plant's interconnections A_ij, B_ij (i != j) are
+        Structural perturbation E (methods §7.4): the plant's interconnections A_ij, B_ij (i != j) are
         scaled by E_ij (the diagonal is ignored, E_ii = 1). A scalar means E_ij = value for all
         i != j. When set, the plant is model B in factorised form; None: model A (the default).
     payload_change : None or (time, new_mass)
@@ -330,7 +330,7 @@ class Scenario:
     seed : int
         Seed of the measurement noise (>= 0).
     initial_state : None or tuple (3N,)
-        Model-A state (q, qd, i_a per joint, subsystem-major). None: spec §11, q(0) = q_d(0),
+        Model-A state (q, qd, i_a per joint, subsystem-major). None: methods §11, q(0) = q_d(0),
         qd(0) = 0, i_a(0) = K_r^{-1} G(q(0)) of the TRUE plant (static equilibrium).
     divergence_error : float
         Stop as diverged when some |q_i - q_di| exceeds this, rad (default 1.0, see

@@ -1,20 +1,20 @@
-"""Named presets of the case studies: design-option sets (spec §13.3) and structural perturbations (spec §7.4).
+"""Named presets of the case studies: design-option sets (methods §13.3) and structural perturbations (methods §7.4).
 
 Design-option presets
 ---------------------
 ``literal``
-    The thesis's method as written: separate element bounds (spec §3.2, Q5 faithful default), no error
+    The thesis's method as written: separate element bounds (methods §3.2, §12.5 faithful default), no error
     scaling (Q_i = q I_3 in original units), constant boundary layers eps_i (the thesis sets). Spec
     §13.2 reports that on ``puma3`` 0-20 kg this design has no certificate and its closed loop diverges.
 ``documented``
-    The options of spec §13.3 that make the robust laws effective: affine-in-b (ratio) bounds, error
+    The options of methods §13.3 that make the robust laws effective: affine-in-b (ratio) bounds, error
     scaling with omega_c = 100 rad/s and the sampling-aware boundary layer eps_i(t) = rho_i^2 / g_i.
     No feed-forward (studies add ``feedforward: true`` where they compare with it).
 
 A preset only fills :class:`~manipctl.design.options.DesignOptions` fields; a case's own ``options``
 override it.
 
-Structural perturbations (spec §7.4, Q14)
+Structural perturbations (methods §7.4, §12.14)
 -----------------------------------------
 The plant's interconnections A_ij, B_ij (i != j) are multiplied by E_ij; the diagonal is ignored.
 

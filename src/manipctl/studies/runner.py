@@ -1,6 +1,6 @@
 """The study runner: plan a study's runs, build each design once, simulate each run once, decide the claims.
 
-Pipeline (design.md §1) for one study::
+Pipeline (the stages of docs/design.md) for one study::
 
     Study --plan_study--> PlannedRun, ...          (parameters, DesignOptions, Scenario; nothing computed)
           --Runner.execute--> Record, ...          (design + certificate, SimResult + metrics)
@@ -57,7 +57,7 @@ __all__ = [
     "plan_study",
 ]
 
-#: Region samples and seed of every decomposition (the library's defaults; spec §13: about 2e4 points).
+#: Region samples and seed of every decomposition (the library's defaults; methods §13: about 2e4 points).
 DEFAULT_SAMPLES = 20000
 DEFAULT_SEED = 0
 #: Grid step of the trajectory metrics, s.

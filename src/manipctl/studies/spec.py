@@ -2,7 +2,7 @@
 
 A study is a robot, a trajectory, a set of *cases* (a controller with its options, the loads it is
 tested at and at most one varied parameter), the figures to draw, the claims to decide and
-optional tables. The 17 case studies of the thesis (spec §9.2) ship as package data
+optional tables. The 17 case studies of the thesis (methods §9.2) ship as package data
 (``manipctl/studies/thesis/*.yaml``, see :func:`thesis_study_files`); docs/reproduce.md is the
 full reference of the format. In short::
 
@@ -28,7 +28,7 @@ full reference of the format. In short::
     claims:
       - id: 4a
         text: the local law keeps the error at or below 0.1 x the linear baseline's
-        source: simulation issue (behaviour)
+        source: manipctl behaviour target
         expect: holds
         rule: {type: ratio, num: {case: local}, den: {case: linear}, value: max_e_q, op: "<=", threshold: 0.1}
 
@@ -183,10 +183,10 @@ class FigureSpec:
 
 @dataclass(frozen=True)
 class Claim:
-    """A claim of the thesis (or of the spec / simulation issue) and the rule that decides it.
+    """A claim of the thesis (or a manipctl behaviour target) and the rule that decides it.
 
-    ``expect`` is what the simulation issue's behaviour section or spec §13 (an independent prototype)
-    expects: ``holds``, ``fails`` or ``none`` (no stated expectation: the verdict is new information).
+    ``expect`` is what the manipctl behaviour targets or the reference values of an independent prototype
+    (docs/methods.md §13) expect: ``holds``, ``fails`` or ``none`` (no stated expectation: the verdict is new information).
     """
 
     id: str

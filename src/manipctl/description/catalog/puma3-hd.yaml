@@ -1,30 +1,30 @@
-# puma3-hd: "heavy-drive" PUMA-3, the variant of manipctl spec §13.5 on which the thesis's
+# puma3-hd: "heavy-drive" PUMA-3, the variant of docs/methods.md §13.5 on which the thesis's
 # sufficient stability conditions can hold (PUMA-3 baseline: puma3.yaml).
 #
 # Provenance: every number is as in puma3.yaml (Corke & Armstrong-Helouvry 1994 via Corke's
 # Robotics Toolbox mdl_puma560_3.m / Puma560.py, with the same two inertia changes for the
 # triangle inequality; K_a = K_b = 0.228 from Corke's RVC; R_a = 1.6 ohm and L_a = 4.8 mH
 # placeholders; qd limits +-3 rad/s and the 40 V supply limit manipctl choices), EXCEPT three
-# deliberate changes taken from spec §13.5 (so this is not a real robot):
-#   gear ratios x 1.5: 62.6111, 107.815, 53.7063 -> 93.91665, 161.7225, 80.55945 (the spec
+# deliberate changes taken from docs/methods.md §13.5 (so this is not a real robot):
+#   gear ratios x 1.5: 62.6111, 107.815, 53.7063 -> 93.91665, 161.7225, 80.55945 (docs/methods.md §13.5
 #     rounds them to 93.92 / 161.72 / 80.56);
 #   rotor inertia J_m = 1.8e-3 kg m^2 on every joint (a larger servo; PUMA: 2.0e-4);
 #   payload range 0-2.5 kg (the PUMA's rated payload; puma3 uses the thesis's 0-20 kg), still at
 #     the wrist centre (0, 0, 0.4318) m in frame 3.
 # Why: the reflected motor inertia J_m / N_i^2 then dominates the link inertia M, which shrinks
 # the inertial coupling and the spread of the input gains b_i over the operating region, so the
-# decentralized test matrices can be positive definite (spec §13.5 reports lambda_min(W_L) > 0).
+# decentralized test matrices can be positive definite (docs/methods.md §13.5 reports lambda_min(W_L) > 0).
 # K_a, K_b, B_m, R_a, L_a, D-H, link inertials, limits and gravity are unchanged.
 name: puma3-hd
 description: >-
-  Heavy-drive PUMA-3 (spec §13.5): puma3 links with gear ratios x1.5, J_m = 1.8e-3 kg m^2 on
+  Heavy-drive PUMA-3 (docs/methods.md §13.5): puma3 links with gear ratios x1.5, J_m = 1.8e-3 kg m^2 on
   every joint and payload 0-2.5 kg, so that the decentralized sufficient conditions can hold.
 source: >-
   puma3.yaml (Corke & Armstrong-Helouvry 1994 via Corke's Robotics Toolbox mdl_puma560_3.m /
   Puma560.py; link-1 inertia (0, 0.35, 0) -> (0.175, 0.35, 0.175) and link-3 I_zz 0.0125 ->
   0.020 for the triangle inequality; K_a = K_b = 0.228 from Corke's RVC; R_a = 1.6 ohm, L_a =
   4.8 mH placeholders; qd limits +-3 rad/s and 40 V supply manipctl choices) with the changes of
-  manipctl spec §13.5: gear ratios x1.5 (93.91665, 161.7225, 80.55945), J_m = 1.8e-3 kg m^2 on
+  docs/methods.md §13.5: gear ratios x1.5 (93.91665, 161.7225, 80.55945), J_m = 1.8e-3 kg m^2 on
   every joint, payload 0-2.5 kg (PUMA rated payload), so that J_m/N^2 dominates M and the
   thesis's sufficient condition can hold. Not a real robot.
 gravity: [0.0, 0.0, -9.81]

@@ -1,6 +1,6 @@
-# puma3: first three links of the Unimation PUMA 560 with DC motor drives (manipctl spec §10).
+# puma3: first three links of the Unimation PUMA 560 with DC motor drives (docs/methods.md §10).
 #
-# Provenance of every number (SI units, standard D-H; the spec is /shared/spec/methods.md §10):
+# Provenance of every number (SI units, standard D-H; docs/methods.md §10):
 #   D-H rows, link masses, COMs, inertias, rotor inertias J_m, gear ratios and viscous friction B_m:
 #     Corke & Armstrong-Helouvry (1994), "A search for consensus among model parameters reported
 #     for the PUMA 560 robot", ICRA, pp. 1608-1613, as coded in Corke's Robotics Toolbox:
@@ -23,15 +23,15 @@
 #       (at most 0.0075, about 0.26 % of M_11 ~ 2.9 kg m^2); no other entry changes.
 #   Joint-angle limits: Puma560.py (Wang & Chen 1991), -160..160, -45..225, -225..45 deg,
 #     converted to rad.
-#   Joint-velocity limits: +-3 rad/s, a manipctl choice (the spec gives the PUMA's joint speeds as
+#   Joint-velocity limits: +-3 rad/s, a manipctl choice (docs/methods.md §8 gives the PUMA's joint speeds as
 #     about 1.5-3 rad/s and the §8 move peaks at 1 rad/s). Not from a primary source.
 #   Motors: K_a = K_b = 0.228 N m/A, the PUMA joint-2 motor constant of Corke's "Robotics, Vision
 #     and Control" independent-joint example, used for all three joints (an assumption, spec
-#     §10.2). R_a = 1.6 ohm and L_a = 4.8 mH are PLACEHOLDERS from the spec (plausible for a
+#     §10.2). R_a = 1.6 ohm and L_a = 4.8 mH are PLACEHOLDERS (docs/methods.md §10.2; plausible for a
 #     0.2 N m/A servo, 3 ms electrical time constant), not verified against a primary source.
-#     voltage_limit 40 V: the spec's optional +-40 V supply (off by default in the thesis).
+#     voltage_limit 40 V: the optional +-40 V supply of docs/methods.md §10.2 (off by default in the thesis).
 #   Payload: 0-20 kg point mass at the wrist centre, (0, 0, 0.4318) m in frame 3 (d_4 of the
-#     PUMA), the thesis's load range (spec §10.1). The wrist links 4-6 are omitted, as in the
+#     PUMA), the thesis's load range (docs/methods.md §10.1). The wrist links 4-6 are omitted, as in the
 #     toolbox's 3-axis model.
 #   Gravity: [0, 0, -9.81] m/s^2, base z up.
 name: puma3
@@ -45,7 +45,7 @@ source: >-
   triangle inequality: link-1 inertia (0, 0.35, 0) -> (0.175, 0.35, 0.175) (dynamics
   unchanged, only I_yy1 enters) and link-3 I_zz 0.0125 -> 0.020 (= I_yy - I_xx; adds at most
   0.0075 kg m^2 to M_11). K_a = K_b = 0.228 from Corke's Robotics, Vision and Control (joint 2,
-  assumed for all). R_a = 1.6 ohm, L_a = 4.8 mH are placeholders (manipctl spec §10.2).
+  assumed for all). R_a = 1.6 ohm, L_a = 4.8 mH are placeholders (docs/methods.md §10.2).
   qd limits +-3 rad/s and the 40 V supply limit are manipctl choices. Payload 0-20 kg at the
   wrist centre (0, 0, 0.4318) m in frame 3 (thesis load range).
 gravity: [0.0, 0.0, -9.81]

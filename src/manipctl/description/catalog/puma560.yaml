@@ -8,7 +8,7 @@
 #         about its own y_1 = z_0 axis, through its COM, so only I_yy1 enters);
 #       link 3 I_zz 0.0125 -> 0.020 (= I_yy3 - I_xx3): adds at most 0.0075 kg m^2 to M_11.
 #     Motors 1-3 as puma3 (K_a = K_b = 0.228 from Corke's RVC; R_a = 1.6 ohm, L_a = 4.8 mH
-#     placeholders of spec §10.2).
+#     placeholders of docs/methods.md §10.2).
 #   Joints 4-6 (wrist): Puma560.py of petercorke/robotics-toolbox-python: D-H rows, masses,
 #     COMs, inertias (all satisfy the triangle inequality as given), J_m = 33e-6 kg m^2,
 #     gear-ratio magnitudes 76.0364, 71.923, 76.686 (toolbox signs are all positive here),
@@ -35,7 +35,7 @@ source: >-
   inertias, J_m, |gear ratio|, B_m, joint-angle limits (Wang & Chen 1991). Changed for the
   rigid-body triangle inequality: link-1 inertia (0, 0.35, 0) -> (0.175, 0.35, 0.175) (dynamics
   unchanged) and link-3 I_zz 0.0125 -> 0.020 (adds at most 0.0075 kg m^2 to M_11). Motors 1-3:
-  K_a = K_b = 0.228 (Corke's RVC), R_a = 1.6 ohm, L_a = 4.8 mH placeholders (manipctl spec
+  K_a = K_b = 0.228 (Corke's RVC), R_a = 1.6 ohm, L_a = 4.8 mH placeholders (docs/methods.md
   §10.2). Motors 4-6: K_a = K_b = 0.07, R_a = 3.0 ohm, L_a = 3.0 mH placeholders. qd limits
   +-3 rad/s and the 40 V supply are manipctl choices. Payload 0-20 kg at the frame-6 origin
   (the wrist centre).

@@ -1,10 +1,10 @@
-# Case study 1 of spec §9.2: the desired motion every other study tracks.
+# Case study 1 of docs/methods.md §9.2: the desired motion every other study tracks.
 id: 1
 name: trajectory
 title: The desired motion (cycloidal move)
 thesis: {section: "4.5.1", figures: "4.2-4.4"}
 summary: >
-  The thesis move of spec §8: a rest-to-rest cycloidal profile from the L-pose q0 = (0, 0, 0) rad by
+  The thesis move of docs/methods.md §8: a rest-to-rest cycloidal profile from the L-pose q0 = (0, 0, 0) rad by
   Delta = (1.0, 0.8, -0.8) rad in tau = 2 s, then held to t = 3 s. The third-order controllers need the
   desired position, velocity and acceleration, and the jerk enters their feed-forward terms.
 robot: puma3
@@ -18,7 +18,7 @@ figures:
 claims:
   - id: 1a
     text: "The move is smooth: desired position, velocity and acceleration are continuous."
-    source: thesis [R]; spec §8
+    source: thesis [R]; docs/methods.md §8
     expect: holds
     note: >
       continuity_x = max |x(t+h) - x(t)| / (h max |dx/dt|) on a 0.1 ms grid is at most 1 for a continuous x
@@ -27,7 +27,7 @@ claims:
            threshold: 1.001}
   - id: 1b
     text: "Peaks and end point follow the closed forms: |qd| peaks at 2 Delta/tau, |qdd| at 2 pi Delta/tau^2, and the arm travels Delta."
-    source: spec §8
+    source: docs/methods.md §8
     expect: holds
     rule:
       type: reference
@@ -38,11 +38,11 @@ claims:
         - {select: {case: move}, value: travel, values: [1.0, 0.8, 0.8]}
   - id: 1c
     text: The arm is at rest at the end of the horizon (desired velocity and acceleration zero).
-    source: spec §8
+    source: docs/methods.md §8
     expect: holds
     rule: {type: bound, select: {case: move}, value: [final_qd, final_qdd], op: "<=", threshold: 1.0e-12}
 notes:
   - "The desired jerk jumps at t = 0 and t = tau (4 pi^2 Delta / tau^3 = 4.93 rad/s^3 on the waist): the
     feed-forward of the third-order laws steps there (the design reports it as a TrajectoryWarning). A septic
     profile (trajectory: {profile: septic, ...}) would make it continuous."
-  - Peaks qd <= 1 rad/s and qdd <= 1.57 rad/s^2 lie inside the PUMA's joint-speed limits (about 1.5-3 rad/s, spec §8).
+  - Peaks qd <= 1 rad/s and qdd <= 1.57 rad/s^2 lie inside the PUMA's joint-speed limits (about 1.5-3 rad/s, docs/methods.md §8).

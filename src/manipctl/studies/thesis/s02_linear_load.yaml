@@ -1,4 +1,4 @@
-# Case study 2 of spec §9.2: the independent-joint linear baseline under payload change.
+# Case study 2 of docs/methods.md §9.2: the independent-joint linear baseline under payload change.
 id: 2
 name: linear_load
 title: Linear baseline under payload change
@@ -6,7 +6,7 @@ thesis: {section: "4.5.2", figures: "4.5-4.6"}
 summary: >
   The independent-joint linear state feedback u_i = -K_i x~_i (poles -20, -150, -250 on each nominal
   decoupled subsystem; no robust term, no feed-forward) tracks the thesis move at 0, 10 and 20 kg. It is
-  the yardstick of every robust law. Spec §13.1 gives the numbers an independent prototype measured.
+  the yardstick of every robust law. docs/methods.md §13.1 gives the numbers an independent prototype measured.
 robot: puma3
 payload_range: [0, 20]
 horizon: 3.0
@@ -25,8 +25,8 @@ figures:
      caption: "All loads overlaid: the shoulder error grows with the payload, waist and elbow barely change."}
 claims:
   - id: 2a
-    text: The linear baseline reproduces spec §13.1 within 5 % (max position errors and the final shoulder error).
-    source: simulation issue (behaviour); spec §13.1
+    text: The linear baseline reproduces the reference values of an independent prototype (docs/methods.md §13.1) within 5 % (max position errors and the final shoulder error).
+    source: manipctl behaviour target; reference values of an independent prototype (docs/methods.md §13.1)
     expect: holds
     rule:
       type: reference
@@ -40,13 +40,13 @@ claims:
         - {select: {case: linear, payload: 20}, value: final_e_q, abs: true, joints: [shoulder], values: [0.00736]}
   - id: 2b
     text: The linear baseline's error grows with the payload (shoulder, the joint gravity loads).
-    source: simulation issue (behaviour); thesis [R]
+    source: manipctl behaviour target; thesis [R]
     expect: holds
     rule: {type: monotone, select: {case: linear}, over: payload, direction: increasing, value: max_e_q,
            joints: [shoulder]}
   - id: 2c
     text: The gravity-induced steady-state error grows with the payload (final shoulder error, t = 3 s).
-    source: spec §9.1 [N]
+    source: docs/methods.md §9.1 [N]
     expect: holds
     rule: {type: monotone, select: {case: linear}, over: payload, direction: increasing, value: final_e_q,
            abs: true, joints: [shoulder]}

@@ -1,14 +1,14 @@
-# Case study 3 of spec §9.2: the local decentralized law (thesis Ch. 4) at 10 kg.
+# Case study 3 of docs/methods.md §9.2: the local decentralized law (thesis Ch. 4) at 10 kg.
 id: 3
 name: local_10kg
 title: Local decentralized controller at 10 kg
 thesis: {section: "4.5.3", figures: "4.7-4.11"}
 summary: >
   The local Corless-Leitmann law u_i = -K_i x~_i + phi_i (each joint sees only its own state), designed once
-  for 0-20 kg, tracks the thesis move with a 10 kg payload. Two configurations: the one spec §13.3 documents
+  for 0-20 kg, tracks the thesis move with a 10 kg payload. Two configurations: the one docs/methods.md §13.3 documents
   as working (affine ratio bounds, error scaling omega_c = 100 rad/s, sampling-aware boundary layer; no
   feed-forward) and the literal thesis method (separate element bounds, unscaled errors, constant thesis
-  eps), whose certificate and closed loop fail on this arm (spec §13.2). Supply +-40 V unless stated.
+  eps), whose certificate and closed loop fail on this arm (docs/methods.md §13.2). Supply +-40 V unless stated.
 robot: puma3
 payload_range: [0, 20]
 horizon: 3.0
@@ -33,11 +33,11 @@ figures:
   - {file: fig4_10c_literal_local_error_10kg, kind: timeseries, variable: e_q, select: {case: [literal, literal_free]},
      caption: "The literal thesis configuration diverges: with a +-40 V supply the saturated robust term drives the arm away within 1.5 s; without a supply limit it asks for kilovolts and the armature current passes 500 A after 2 ms."}
   - {file: fig4_11b_literal_local_input_10kg, kind: timeseries, variable: u, select: {case: literal},
-     caption: "Input of the literal local law (+-40 V supply): it saturates from the first samples (robust terms of 1e2-1e5 V are asked for, spec §13.2)."}
+     caption: "Input of the literal local law (+-40 V supply): it saturates from the first samples (robust terms of 1e2-1e5 V are asked for, docs/methods.md §13.2)."}
 claims:
   - id: 3a
     text: "Close tracking: the local law (§13.3 options) keeps the max position error at or below 0.1 x the linear baseline's on every joint (10 kg)."
-    source: simulation issue (behaviour); thesis [S-abs]
+    source: manipctl behaviour target; thesis [S-abs]
     expect: holds
     rule: {type: ratio, num: {case: local}, den: {case: linear}, value: max_e_q, op: "<=", threshold: 0.1}
   - id: 3b
@@ -48,7 +48,7 @@ claims:
            threshold: 1.0}
   - id: 3c
     text: "Smooth inputs: no chattering, total variation of u at most 50 V/s on every joint."
-    source: simulation issue (behaviour); thesis [S-abs]
+    source: manipctl behaviour target; thesis [S-abs]
     expect: holds
     rule: {type: bound, select: {case: local}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 3d
@@ -58,7 +58,7 @@ claims:
     rule: {type: bound, select: {case: local}, value: frac_saturated, op: "<=", threshold: 0.0}
   - id: 3e
     text: "The literal local design is certified on puma3 0-20 kg: lambda_min(W_L) > 0, the comparison matrix and the rho system pass their M-matrix tests."
-    source: thesis §4.3; simulation issue (behaviour) and spec §13.2 expect the negative result
+    source: thesis §4.3; manipctl behaviour target and an independent prototype (docs/methods.md §13.2) expect the negative result
     expect: fails
     rule:
       type: certificate
@@ -69,7 +69,7 @@ claims:
         - {field: rho_system_ok, op: "==", value: true}
   - id: 3f
     text: The literal local law keeps the arm on the trajectory (the closed loop stays bounded) at 10 kg.
-    source: thesis; spec §13.2 reports divergence
+    source: thesis; an independent prototype (docs/methods.md §13.2) reports divergence
     expect: fails
     rule: {type: status, select: {case: [literal, literal_free]}}
 notes:

@@ -1,4 +1,4 @@
-# Case study 4 of spec §9.2: the local law under payload change.
+# Case study 4 of docs/methods.md §9.2: the local law under payload change.
 id: 4
 name: local_load
 title: Local decentralized controller under payload change
@@ -42,30 +42,30 @@ figures:
 claims:
   - id: 4a
     text: The local law keeps the max position error at or below 0.1 x the linear baseline's at every load, on every joint.
-    source: simulation issue (behaviour); thesis [S-abs]
+    source: manipctl behaviour target; thesis [S-abs]
     expect: holds
     rule: {type: ratio, num: {case: local}, den: {case: linear}, value: max_e_q, op: "<=", threshold: 0.1}
   - id: 4b
     text: "Tracking is nearly insensitive to the load: |err(20 kg) - err(0 kg)| <= 1 mrad per joint (with and without feed-forward)."
-    source: simulation issue (behaviour); thesis [S-abs]
+    source: manipctl behaviour target; thesis [S-abs]
     expect: holds
     rule: {type: spread, select: {case: [local, local_ff], payload: [0, 20]}, over: payload, value: max_e_q,
            op: "<=", threshold: 1.0e-3}
   - id: 4c
     text: "No chattering: total variation of u at most 50 V/s at every load."
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: bound, select: {case: [local, local_ff]}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 4d
     text: With the feed-forward on, the local law's max error is at or below 0.1 x (linear + feed-forward)'s at every load.
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: ratio, num: {case: local_ff}, den: {case: linear_ff}, value: max_e_q, op: "<=", threshold: 0.1}
   - id: 4e
     text: The literal thesis configuration stays bounded at every load.
-    source: thesis; spec §13.2 reports divergence
+    source: thesis; an independent prototype (docs/methods.md §13.2) reports divergence
     expect: fails
     rule: {type: status, select: {case: literal}}
 notes:
-  - "Figure numbers inside the group follow the order of spec §9.2's 'Plotted' column (per joint: error; velocity
+  - "Figure numbers inside the group follow the order of docs/methods.md §9.2's 'Plotted' column (per joint: error; velocity
     and acceleration errors; inputs at 0 and 20 kg; responses); the thesis's exact assignment is not available."

@@ -1,11 +1,11 @@
-# Case study 5 of spec §9.2: boundary-layer (eps) sets of the local law.
+# Case study 5 of docs/methods.md §9.2: boundary-layer (eps) sets of the local law.
 id: 5
 name: local_eps
 title: Local controller with different boundary layers eps
 thesis: {section: "4.5.3.2", figures: "4.20-4.25"}
 summary: >
   The boundary layer eps_i of the saturating robust term trades accuracy against input activity. With the
-  sampling-aware layer of spec §13.3 the layer is set by the sampling period, so this study uses constant
+  sampling-aware layer of docs/methods.md §13.3 the layer is set by the sampling period, so this study uses constant
   layers (bounds: ratio, error_scaling 100, boundary_layer constant): the thesis sets (0.25, 0.2, 0.54) and
   (0.2, 0.15, 0.5), and the thesis set scaled by 0.1, 0.01 and 0.001, with and without the feed-forward, at 20 kg.
 robot: puma3
@@ -42,7 +42,7 @@ figures:
 claims:
   - id: 5a
     text: With constant eps (and the feed-forward), the error falls monotonically as eps shrinks from 1x to 0.001x the thesis set.
-    source: simulation issue (behaviour); thesis [R] (eta_L grows with sqrt(sum eps))
+    source: manipctl behaviour target; thesis [R] (eta_L grows with sqrt(sum eps))
     expect: holds
     rule: {type: monotone, select: {case: scan_ff}, over: eps_scale, direction: increasing, value: max_e_q}
   - id: 5b

@@ -1,4 +1,4 @@
-# Case study 6 of spec §9.2: the Lyapunov weighting Q_i = q I_3 of the local law.
+# Case study 6 of docs/methods.md §9.2: the Lyapunov weighting Q_i = q I_3 of the local law.
 id: 6
 name: local_q
 title: Local controller with different weighting matrices Q_i
@@ -29,7 +29,7 @@ figures:
 claims:
   - id: 6a
     text: q = 2 beats q = 1 (smaller max position error on every joint).
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: ratio, num: {case: qscan, q_scale: 2}, den: {case: qscan, q_scale: 1}, value: max_e_q, op: "<",
            threshold: 1.0}
@@ -46,6 +46,6 @@ claims:
            threshold: 1.01, quantifier: any}
   - id: 6d
     text: "No chattering at any q: total variation of u at most 50 V/s."
-    source: simulation issue (behaviour, threshold); spec §13.4 saw chattering at q = 5
+    source: manipctl behaviour target (threshold); an independent prototype (docs/methods.md §13.4) saw chattering at q = 5
     expect: none
     rule: {type: bound, select: {case: qscan}, value: tv_u_per_s, op: "<=", threshold: 50.0}

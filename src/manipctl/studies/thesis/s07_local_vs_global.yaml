@@ -1,4 +1,4 @@
-# Case study 7 of spec §9.2: the local (Ch. 4) and global (Ch. 5) decentralized laws at 10 kg.
+# Case study 7 of docs/methods.md §9.2: the local (Ch. 4) and global (Ch. 5) decentralized laws at 10 kg.
 id: 7
 name: local_vs_global
 title: Local versus global decentralized controller
@@ -38,7 +38,7 @@ figures:
 claims:
   - id: 7a
     text: Global is never worse than local by more than 2 % (max position error, every joint, every configuration and load).
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: ratio, pairs: [[global, local], [global_ff, local_ff], [global_c, local_c]], value: max_e_q,
            op: "<=", threshold: 1.02}
@@ -48,11 +48,11 @@ claims:
     expect: none
     rule: {type: ratio, pairs: [[global_c, local_c]], value: max_e_q, op: "<", threshold: 1.0}
   - id: 7c
-    text: "Global tracks better than local (strictly smaller max error on every joint), with the sampled boundary layer of spec §13.3."
+    text: "Global tracks better than local (strictly smaller max error on every joint), with the sampled boundary layer of docs/methods.md §13.3."
     source: thesis [S-abs, R]
     expect: none
     rule: {type: ratio, pairs: [[global, local], [global_ff, local_ff]], value: max_e_q, op: "<", threshold: 1.0}
 notes:
   - "With the sampling-aware layer both laws stay inside their boundary layers, where the law is the linear high-gain
     term -g_i s_i on s_i = B_i^T P_i x~_i, independent of rho: local and global then give the same run to the bit
-    (claim 7c), as spec §13.3 warns ('the gain shaping, not the bound rho, is what beats the baseline')."
+    (claim 7c), as docs/methods.md §13.3 warns ('the gain shaping, not the bound rho, is what beats the baseline')."

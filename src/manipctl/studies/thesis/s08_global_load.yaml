@@ -1,4 +1,4 @@
-# Case study 8 of spec §9.2: the global law under payload change.
+# Case study 8 of docs/methods.md §9.2: the global law under payload change.
 id: 8
 name: global_load
 title: Global decentralized controller under payload change
@@ -41,23 +41,23 @@ figures:
 claims:
   - id: 8a
     text: The global law keeps the max position error at or below 0.1 x the linear baseline's at every load, on every joint.
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: ratio, num: {case: global}, den: {case: linear}, value: max_e_q, op: "<=", threshold: 0.1}
   - id: 8b
     text: "Robust to load: |err(20 kg) - err(0 kg)| <= 1 mrad per joint (with and without feed-forward)."
-    source: simulation issue (behaviour); thesis [R]
+    source: manipctl behaviour target; thesis [R]
     expect: holds
     rule: {type: spread, select: {case: [global, global_ff], payload: [0, 20]}, over: payload, value: max_e_q,
            op: "<=", threshold: 1.0e-3}
   - id: 8c
     text: "No chattering: total variation of u at most 50 V/s at every load."
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: bound, select: {case: [global, global_ff]}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 8d
     text: With the feed-forward on, the global law's max error is at or below 0.1 x (linear + feed-forward)'s at every load.
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: ratio, num: {case: global_ff}, den: {case: linear_ff}, value: max_e_q, op: "<=", threshold: 0.1}
   - id: 8e
@@ -66,4 +66,4 @@ claims:
     expect: none
     rule: {type: status, select: {case: literal}}
 notes:
-  - "Figure numbers inside the group follow the order of spec §9.2's 'Plotted' column ('as row 4')."
+  - "Figure numbers inside the group follow the order of docs/methods.md §9.2's 'Plotted' column ('as row 4')."

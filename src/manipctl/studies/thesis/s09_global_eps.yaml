@@ -1,4 +1,4 @@
-# Case study 9 of spec §9.2: boundary-layer sets of the global law; Table 5-1 (eta_G per eps set).
+# Case study 9 of docs/methods.md §9.2: boundary-layer sets of the global law; Table 5-1 (eta_G per eps set).
 id: 9
 name: global_eps
 title: Global controller with different boundary layers eps (Table 5-1)
@@ -6,7 +6,7 @@ thesis: {section: "5.4.3", figures: "5.16-5.21"}
 summary: >
   The five eps sets of the thesis with the global law (constant layers, ratio bounds, omega_c = 100, feed-forward)
   at 10 kg, a scan of the thesis set scaled down to 0.001 at 20 kg, and the certified radius eta_G of every set
-  (Table 5-1) on puma3 (0-20 kg) and on the heavy-drive puma3-hd (0-2.5 kg, spec §13.5), where the certificate holds.
+  (Table 5-1) on puma3 (0-20 kg) and on the heavy-drive puma3-hd (0-2.5 kg, docs/methods.md §13.5), where the certificate holds.
 robot: puma3
 payload_range: [0, 20]
 horizon: 3.0
@@ -42,7 +42,7 @@ tables:
       eta is the ultimate-boundedness radius in the scaled error coordinates (it bounds every joint's position
       error). On puma3 0-20 kg the rho system fails its M-matrix test (input coupling), so no eps gives a
       certificate. On puma3-hd the certificate holds for every set, but at the thesis eps the ball is several
-      radians wide: valid and useless, as spec §13.5 says.
+      radians wide: valid and useless, as docs/methods.md §13.5 says.
 figures:
   - {file: fig5_16_global_error_joint1_eps, thesis: "5.16", kind: timeseries, variable: e_q, select: {case: sets},
      joints: [waist]}
@@ -68,12 +68,12 @@ claims:
            tolerance: 0.01}
   - id: 9b
     text: The global design on puma3 0-20 kg is certified (finite eta_G) for the thesis eps sets.
-    source: thesis (Table 5-1); spec §13.2-13.3 find no certificate on puma3 0-20 kg
+    source: thesis (Table 5-1); an independent prototype (docs/methods.md §13.2-§13.3) finds no certificate on puma3 0-20 kg
     expect: fails
     rule: {type: certificate, select: {case: eta_p3}, require: [{field: holds, op: "==", value: true}]}
   - id: 9c
     text: With constant eps the global law's error falls monotonically as eps shrinks from 1x to 0.001x the thesis set.
-    source: simulation issue (behaviour); thesis [R]
+    source: manipctl behaviour target; thesis [R]
     expect: holds
     rule: {type: monotone, select: {case: scan}, over: eps_scale, direction: increasing, value: max_e_q}
   - id: 9d
@@ -83,4 +83,4 @@ claims:
     rule: {type: ratio, num: {case: scan, eps_scale: 0.001}, den: {case: scan, eps_scale: 1}, value: tv_u_per_s,
            op: ">=", threshold: 1.5, quantifier: any}
 notes:
-  - "Fig. 5.21's caption reads (0.4, 0.3, 0.5) and Fig. 5.20's (0.4, 0.15, 0.5) (spec Q16): both are simulated."
+  - "Fig. 5.21's caption reads (0.4, 0.3, 0.5) and Fig. 5.20's (0.4, 0.15, 0.5) (docs/methods.md §12.16): both are simulated."

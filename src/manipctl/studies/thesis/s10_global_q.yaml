@@ -1,4 +1,4 @@
-# Case study 10 of spec §9.2: weighting matrices of the global law; Table 5-2 (eta_G per Q).
+# Case study 10 of docs/methods.md §9.2: weighting matrices of the global law; Table 5-2 (eta_G per Q).
 id: 10
 name: global_q
 title: Global controller with different weighting matrices Q_i (Table 5-2)
@@ -49,7 +49,7 @@ claims:
     rule: {type: monotone, select: {case: eta_hd}, over: q_scale, direction: decreasing, value: cert.eta}
   - id: 10b
     text: q = 2 beats q = 1 for the global law (smaller max position error on every joint).
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: ratio, num: {case: qscan, q_scale: 2}, den: {case: qscan, q_scale: 1}, value: max_e_q, op: "<",
            threshold: 1.0}
@@ -60,6 +60,6 @@ claims:
     rule: {type: monotone, select: {case: qscan}, over: q_scale, direction: decreasing, value: max_e_q}
   - id: 10d
     text: The global design on puma3 0-20 kg is certified (finite eta_G) for every Q_i.
-    source: thesis (Table 5-2); spec §13.2-13.3
+    source: thesis (Table 5-2); reference values of an independent prototype (docs/methods.md §13.2-§13.3)
     expect: fails
     rule: {type: certificate, select: {case: eta_p3}, require: [{field: holds, op: "==", value: true}]}

@@ -1,10 +1,10 @@
-# Case study 11 of spec §9.2: decentralized (local, global) against the centralized law.
+# Case study 11 of docs/methods.md §9.2: decentralized (local, global) against the centralized law.
 id: 11
 name: centralized
 title: Decentralized versus centralized control
 thesis: {section: "5.4.5", figures: "5.26-5.31"}
 summary: >
-  The centralized comparison law (spec §6: a 3N-dimensional Corless-Leitmann tracking controller that uses the
+  The centralized comparison law (docs/methods.md §6: a 3N-dimensional Corless-Leitmann tracking controller that uses the
   whole state and a nominal input matrix) against the local and global laws, all with the §13.3 options and the
   feed-forward, at 10 and 20 kg. The decentralized laws use 3 of the 9 states each; the centralized law all 9.
 robot: puma3
@@ -37,16 +37,16 @@ figures:
 claims:
   - id: 11a
     text: The centralized design's input-gain uncertainty kappa is below 1 (a valid rho exists).
-    source: simulation issue (behaviour); spec §13.4
+    source: manipctl behaviour target; reference values of an independent prototype (docs/methods.md §13.4)
     expect: holds
     rule: {type: certificate, select: {case: central}, require: [{field: input_gain_kappa, op: "<", value: 1.0}]}
   - id: 11b
     text: "The decentralized laws are comparable to the centralized one: max error within 3 x the centralized law's, every joint and load."
-    source: simulation issue (behaviour); thesis [R]
+    source: manipctl behaviour target; thesis [R]
     expect: holds
     rule: {type: ratio, num: {case: [local, global]}, den: {case: central}, value: max_e_q, op: "<=", threshold: 3.0}
   - id: 11c
     text: The centralized law, using the whole state, tracks better than the local law (smaller max error on every joint).
-    source: thesis [R]; spec §13.4 found it is not better
+    source: thesis [R]; an independent prototype (docs/methods.md §13.4) found it is not better
     expect: fails
     rule: {type: ratio, num: {case: central}, den: {case: local}, value: max_e_q, op: "<", threshold: 1.0}

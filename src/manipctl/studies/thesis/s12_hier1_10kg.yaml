@@ -1,10 +1,10 @@
-# Case study 12 of spec §9.2: hierarchical control, method 1 (Ch. 6), at 10 kg.
+# Case study 12 of docs/methods.md §9.2: hierarchical control, method 1 (Ch. 6), at 10 kg.
 id: 12
 name: hier1_10kg
 title: Hierarchical control, method 1, at 10 kg
 thesis: {section: "6.5.1", figures: "6.5-6.9"}
 summary: >
-  Method 1 (spec §7.1): linear local controllers u = -K_i x~_i at the control rate and a coordinator that, every
+  Method 1 (docs/methods.md §7.1): linear local controllers u = -K_i x~_i at the control rate and a coordinator that, every
   T_c = 0.01 s, evaluates the bound rho_U1i of ALL the lumped uncertainty of each subsystem and sends the held
   correction -rho sat(mu/eps). §13.3 options (ratio bounds, omega_c = 100, sampling-aware layer) with the
   feed-forward, 10 kg.
@@ -35,7 +35,7 @@ claims:
     rule: {type: ratio, num: {case: hier1}, den: {case: linear}, value: max_e_q, op: "<=", threshold: 0.5}
   - id: 12b
     text: "Smooth inputs: total variation of u at most 50 V/s."
-    source: simulation issue (threshold)
+    source: manipctl behaviour target (threshold)
     expect: none
     rule: {type: bound, select: {case: hier1}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 12c

@@ -1,10 +1,10 @@
-# Case study 13 of spec §9.2: hierarchical control, method 2 (Ch. 6), at 10 kg.
+# Case study 13 of docs/methods.md §9.2: hierarchical control, method 2 (Ch. 6), at 10 kg.
 id: 13
 name: hier2_10kg
 title: Hierarchical control, method 2, at 10 kg
 thesis: {section: "6.5.2", figures: "6.10-6.14"}
 summary: >
-  Method 2 (spec §7.2): robust local controllers for the decoupled subsystems (local uncertainty only) at the
+  Method 2 (docs/methods.md §7.2): robust local controllers for the decoupled subsystems (local uncertainty only) at the
   control rate, and a coordinator that every T_c = 0.01 s compensates the interconnections from the states and the
   last controls of all joints. §13.3 options with the feed-forward, 10 kg.
 robot: puma3
@@ -34,7 +34,7 @@ claims:
     rule: {type: ratio, num: {case: hier2}, den: {case: linear}, value: max_e_q, op: "<=", threshold: 0.5}
   - id: 13b
     text: "Smooth inputs: total variation of u at most 50 V/s."
-    source: simulation issue (threshold)
+    source: manipctl behaviour target (threshold)
     expect: none
     rule: {type: bound, select: {case: hier2}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 13c

@@ -1,4 +1,4 @@
-# Case study 14 of spec §9.2: both hierarchical methods under payload change.
+# Case study 14 of docs/methods.md §9.2: both hierarchical methods under payload change.
 id: 14
 name: hier_load
 title: Hierarchical methods 1 and 2 under payload change
@@ -39,13 +39,13 @@ figures:
 claims:
   - id: 14a
     text: "Method 1 is robust to load: |err(20 kg) - err(0 kg)| <= 1 mrad per joint (the bar the local and global laws meet)."
-    source: thesis [S-abs]; threshold from the simulation issue (local/global)
+    source: thesis [S-abs]; threshold as in the manipctl behaviour targets of the local and global laws
     expect: none
     rule: {type: spread, select: {case: hier1, payload: [0, 20]}, over: payload, value: max_e_q, op: "<=",
            threshold: 1.0e-3}
   - id: 14b
     text: "Method 2 is robust to load: |err(20 kg) - err(0 kg)| <= 1 mrad per joint."
-    source: thesis [S-abs]; threshold from the simulation issue (local/global)
+    source: thesis [S-abs]; threshold as in the manipctl behaviour targets of the local and global laws
     expect: none
     rule: {type: spread, select: {case: hier2, payload: [0, 20]}, over: payload, value: max_e_q, op: "<=",
            threshold: 1.0e-3}
@@ -56,8 +56,8 @@ claims:
     rule: {type: ratio, num: {case: [hier1, hier2]}, den: {case: linear}, value: max_e_q, op: "<=", threshold: 0.5}
   - id: 14d
     text: "No chattering: total variation of u at most 50 V/s at every load."
-    source: simulation issue (threshold)
+    source: manipctl behaviour target (threshold)
     expect: none
     rule: {type: bound, select: {case: [hier1, hier2]}, value: tv_u_per_s, op: "<=", threshold: 50.0}
 notes:
-  - "Figure numbers inside the group follow spec §9.2 ('responses and errors per joint; inputs at 0 and 20 kg')."
+  - "Figure numbers inside the group follow docs/methods.md §9.2 ('responses and errors per joint; inputs at 0 and 20 kg')."

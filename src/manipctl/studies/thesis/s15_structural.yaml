@@ -1,10 +1,10 @@
-# Case study 15 of spec §9.2: structural perturbations of the interconnections (connective stability).
+# Case study 15 of docs/methods.md §9.2: structural perturbations of the interconnections (connective stability).
 id: 15
 name: structural
 title: Hierarchical methods under structural perturbations E
 thesis: {section: "6.5.4", figures: "6.25-6.30"}
 summary: >
-  The plant's interconnections A_ij, B_ij (i != j) are multiplied by e_ij (spec §7.4; factorised model-B plant);
+  The plant's interconnections A_ij, B_ij (i != j) are multiplied by e_ij (docs/methods.md §7.4; factorised model-B plant);
   the controllers stay as designed for E = 1. Cases S0 (nominal), S1 (e = 0.5), S2 (decoupled), S3 (joint 1
   decoupled) lie in E in [0, 1], the thesis's range; S4 (e = 1.5) lies outside the design bounds. Methods 1 and 2
   with the §13.3 options and the feed-forward on puma3 at 20 kg, and on puma3-hd at 2.5 kg where their
@@ -59,11 +59,11 @@ claims:
            value: max_e_q, op: "<=", threshold: 0.5}
   - id: 15c
     text: On puma3-hd the errors stay inside the certified ball eta of each design for every E in [0, 1].
-    source: "simulation issue (behaviour, puma3-hd inside eta); thesis [R]"
+    source: "manipctl behaviour target (puma3-hd inside eta); thesis [R]"
     expect: holds
     rule: {type: inside_eta, select: {case: [hd_hier1, hd_hier2], perturbation: [S0, S1, S2, S3]}}
   - id: 15d
     text: "Robustness margin: with E = 1.5 (S4, outside the design bounds) both methods stay bounded on puma3 at 20 kg."
-    source: spec §7.4 [C] (exploratory)
+    source: docs/methods.md §7.4 [C] (exploratory)
     expect: none
     rule: {type: status, select: {case: [hier1, hier2], perturbation: S4}}

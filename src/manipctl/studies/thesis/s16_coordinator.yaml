@@ -1,4 +1,4 @@
-# Case study 16 of spec §9.2: coordinator sampling period T_c of the hierarchical methods.
+# Case study 16 of docs/methods.md §9.2: coordinator sampling period T_c of the hierarchical methods.
 id: 16
 name: coordinator
 title: Hierarchical methods with a slower coordinator (T_c)
@@ -62,19 +62,19 @@ figures:
 claims:
   - id: 16a
     text: "A slower coordinator degrades method 1: its max error at T_c = 0.1 s is at least 1.5 x that at 0.01 s, on every joint."
-    source: simulation issue (behaviour); thesis [R]
+    source: manipctl behaviour target; thesis [R]
     expect: holds
     rule: {type: ratio, num: {case: hier1, coordinator_period_s: 0.1}, den: {case: hier1, coordinator_period_s: 0.01},
            value: max_e_q, op: ">=", threshold: 1.5}
   - id: 16b
     text: "Method 2 is less sensitive: its max error at T_c = 0.1 s is at most 1.2 x that at 0.01 s, on every joint."
-    source: simulation issue (behaviour); thesis [R]
+    source: manipctl behaviour target; thesis [R]
     expect: holds
     rule: {type: ratio, num: {case: hier2, coordinator_period_s: 0.1}, den: {case: hier2, coordinator_period_s: 0.01},
            value: max_e_q, op: "<=", threshold: 1.2}
   - id: 16c
     text: Method 2's max error is at most half of method 1's at T_c = 0.05 and 0.1 s, on every joint.
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: ratio, num: {case: hier2, coordinator_period_s: [0.05, 0.1]}, den: {case: hier1}, value: max_e_q,
            op: "<=", threshold: 0.5}

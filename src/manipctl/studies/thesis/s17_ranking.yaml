@@ -1,4 +1,4 @@
-# Case study 17 of spec §9.2: all methods side by side.
+# Case study 17 of docs/methods.md §9.2: all methods side by side.
 id: 17
 name: ranking
 title: All methods compared (ranking)
@@ -71,18 +71,18 @@ claims:
            value: max_e_q, op: "<=", threshold: 0.5}
   - id: 17c
     text: On puma3-hd every robust design is certified (its sufficient condition holds).
-    source: spec §13.5
+    source: reference values of an independent prototype (docs/methods.md §13.5)
     expect: holds
     rule: {type: certificate, select: {case: [hd_local, hd_global, hd_hier1, hd_hier2, hd_central]},
            require: [{field: holds, op: "==", value: true}]}
   - id: 17d
     text: On puma3-hd the simulated max error stays inside the certified ball eta of each design.
-    source: simulation issue (behaviour)
+    source: manipctl behaviour target
     expect: holds
     rule: {type: inside_eta, select: {case: [hd_local, hd_global, hd_hier1, hd_hier2, hd_central]}}
   - id: 17e
     text: The decentralized laws (local, global) stay within 3 x the centralized law's error on puma3-hd too.
-    source: simulation issue (behaviour, on puma3)
+    source: manipctl behaviour target (on puma3)
     expect: none
     rule: {type: ratio, pairs: [[hd_local, hd_central], [hd_global, hd_central]], value: max_e_q, op: "<=",
            threshold: 3.0}
