@@ -55,7 +55,7 @@ def test_dynamics_json_keys_and_consistency(capsys):
 
 
 def test_dynamics_spec_values_at_zero_pose(capsys):
-    """Spec §10.1 [N]: M(0) and G(0) of PUMA-3 with 0 and 20 kg."""
+    """methods §10.1 [N]: M(0) and G(0) of PUMA-3 with 0 and 20 kg."""
     code, out, _ = run(capsys, "dynamics", "puma3", "--q", "0,0,0", "--payload", "0", "--json")
     d = json.loads(out)
     np.testing.assert_allclose(np.array(d["mass_matrix"])[1:, 1:], [[1.625, 0.110], [0.110, 0.110]], atol=2e-3)
@@ -197,7 +197,7 @@ def test_simulate_json_and_run_folder(capsys, tmp_path):
 
 
 def test_simulate_divergence_exits_1_and_keeps_folder(capsys, tmp_path):
-    """The literal local design (element bounds, unscaled, constant eps) diverges at 0 kg (spec §13.2)."""
+    """The literal local design (element bounds, unscaled, constant eps) diverges at 0 kg (methods §13.2)."""
     out_dir = tmp_path / "div"
     code, out, _ = run(capsys, "simulate", "puma3", "--controller", "local", "--error-scaling", "1",
                        "--payload", "0", "--duration", "2", "--out", str(out_dir), "--json", *FAST)

@@ -530,7 +530,7 @@ def test_good_configs():
     t = np.linspace(-0.5, 3.0, 301)
     for x, y in zip(_derivs(a.evaluate(t)), _derivs(b.evaluate(t))):
         np.testing.assert_array_equal(x, y)
-    # profile defaults to the spec's cycloidal
+    # profile defaults to the cycloidal of methods §8
     assert from_config(_with(GOOD_P2P, profile=_DROP)).profile == "cycloidal"
     v = from_config(GOOD_VIA)
     assert v.profile == "quintic" and v.n_segments == 2 and v.duration == 3.0

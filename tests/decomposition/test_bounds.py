@@ -1,4 +1,4 @@
-"""Decomposition bounds (spec §3): containment at fresh random points, matching, the lumped uncertainty."""
+"""Decomposition bounds (methods §3): containment at fresh random points, matching, the lumped uncertainty."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def test_bounds_contain_true_coefficients_at_random_points(fixture, request):
 
 
 def test_puma3_b_ranges_match_spec_10_3(puma3_decomposition):
-    """Spec §10.3 [N]: b ranges [164, 1168], [629, 1355], [757, 3788] (the prototype's sampled, 5 % inflated
+    """methods §10.3 [N]: b ranges [164, 1168], [629, 1355], [757, 3788] (the prototype's sampled, 5 % inflated
     bounds); ours come from a different sampling and polishing, so agree only to about 15 %."""
     _, dec, _ = puma3_decomposition
     np.testing.assert_allclose(dec.b.hi, [1168, 1355, 3788], rtol=0.15)
@@ -55,7 +55,7 @@ def test_puma3hd_b_ranges_match_spec_13_5(puma3hd_decomposition):
 
 
 def test_ratio_is_far_tighter_than_element_on_a_geared_arm(puma3_decomposition):
-    """Spec §3.4 warning: a^1_32 / b^1 is nearly constant (~ -K_b N) while both vary ~7x separately."""
+    """methods §3.4 warning: a^1_32 / b^1 is nearly constant (~ -K_b N) while both vary ~7x separately."""
     _, dec, _ = puma3_decomposition
     lo, hi = dec.ratio_a.lo[0, 1], dec.ratio_a.hi[0, 1]
     assert -15.6 < lo < hi < -14.4
@@ -72,7 +72,7 @@ def test_matching_model_b_is_matched_model_a_is_not(puma3_decomposition):
 
 @pytest.mark.parametrize("mode", ["element", "ratio"])
 def test_lumped_uncertainty_identity_and_bounds(puma3_decomposition, mode):
-    """e_i = delta_i (u_i + w_i.x_i) + h_i.x_i + sum g_ij.x_j + sum beta_ij u_j + gamma_i/bbar_i - u_ff_i (spec §3.4)
+    """e_i = delta_i (u_i + w_i.x_i) + h_i.x_i + sum g_ij.x_j + sum beta_ij u_j + gamma_i/bbar_i - u_ff_i (methods §3.4)
     holds exactly with the true plant, and every true coefficient lies within its bound."""
     model, dec, _ = puma3_decomposition
     c = dec.constants(mode)

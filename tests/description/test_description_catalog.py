@@ -3,7 +3,7 @@ inertia changes of puma3 do to the dynamics exactly what the provenance says.
 
 The dynamics checks use a tiny numpy mass matrix written here from the textbook Jacobian form
 M(q) = sum_i m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i, independent of manipctl.dynamics. It is
-itself checked against the closed-form two-link arm (planar2) and against the spec's §10.1 numbers.
+itself checked against the closed-form two-link arm (planar2) and against methods §10.1 numbers.
 """
 
 from __future__ import annotations
@@ -183,7 +183,7 @@ def test_equality_compares_values_and_ignores_origin():
     assert replace(a, gravity=np.array([0.0, 0.0, -9.80])) != a
 
 
-# -- puma3 numbers: spec §10 -------------------------------------------------------------------
+# -- puma3 numbers: methods §10 -------------------------------------------------------------------
 SPEC_10_1 = [  # d, a, alpha, mass, com, (Ixx, Iyy, Izz) as in the toolbox, limits in deg
     (0.0, 0.0, math.pi / 2, 0.0, (0.0, 0.0, 0.0), (0.0, 0.35, 0.0), (-160, 160)),
     (0.0, 0.4318, 0.0, 17.4, (-0.3638, 0.006, 0.2275), (0.13, 0.524, 0.539), (-45, 225)),
@@ -226,7 +226,7 @@ def test_puma3_matches_spec_section_10_tables():
 
 
 def test_puma3_derived_quantities_match_spec_section_10_3():
-    # spec §10.3 prints J_r to 3 decimals, K_u to integers and R_L to 0.1: compare at half a unit
+    # methods §10.3 prints J_r to 3 decimals, K_u to integers and R_L to 0.1: compare at half a unit
     robot = load_robot("puma3")
     jm, gr = robot.motor_array("rotor_inertia"), robot.motor_array("gear_ratio")
     ka, la, ra = (robot.motor_array(k) for k in ("torque_constant", "inductance", "resistance"))
@@ -236,7 +236,7 @@ def test_puma3_derived_quantities_match_spec_section_10_3():
 
 
 def test_independent_model_reproduces_spec_numbers_with_toolbox_inertias():
-    # spec §10.1 [N]: at q = 0 with no payload M and G as below (3 decimals / 2 decimals);
+    # methods §10.1 [N]: at q = 0 with no payload M and G as below (3 decimals / 2 decimals);
     # with 20 kg M_22 = 9.44, M_23 = 4.02, G_2 = 120.6. Tolerance: half the last printed digit.
     robot = load_robot("puma3")
     inertias = toolbox_inertias(robot)

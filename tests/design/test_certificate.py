@@ -36,7 +36,7 @@ from manipctl.design.lyapunov import block_diag_weighted, solve_lyapunov
 from manipctl.design.robust import cl_control
 from manipctl.errors import DesignError
 
-#: PUMA-like nominal rows and input gains of three joints (spec §3.3 warning, §10.3).
+#: PUMA-like nominal rows and input gains of three joints (methods §3.3 warning, §10.3).
 A_ROWS = [(0.0, -1.0e4, -335.0), (0.0, -8.0e3, -333.3), (0.0, -1.2e4, -336.0)]
 B_NOMS = [900.0, 990.0, 2270.0]
 
@@ -147,7 +147,7 @@ def test_W_H2_and_d():
                 assert W[i, j] == pytest.approx(
                     -(beta[i] * pb[i] * db[i] * g[i, j] + beta[j] * pb[j] * db[j] * g[j, i]),
                     rel=1e-14)
-    # scaled coordinator (Q7 flag): off-diagonals vanish, d = 0
+    # scaled coordinator (methods §12.7 flag): off-diagonals vanish, d = 0
     np.testing.assert_array_equal(test_matrix_h2(beta, lam, pb, db, g, scaled=True),
                                   np.diag(beta * lam))
     np.testing.assert_array_equal(d_vector_h2(beta, pb, db, g, xd, scaled=True), np.zeros(N))
@@ -446,7 +446,7 @@ def test_eta_grows_as_sqrt_eps():
 @pytest.mark.parametrize("frac,holds", [(0.1, True), (2.0, False)])
 def test_uniform_Q_scaling(frac, holds):
     # Q_i = q Q_i^0 -> P_i = q P_i^0 (re-solved, not scaled by hand), W_L = q W_L^0,
-    # eta = eta^0 / sqrt(q); whether W_L > 0 does not depend on q (spec §4.3).
+    # eta = eta^0 / sqrt(q); whether W_L > 0 does not depend on q (methods §4.3).
     zeta = _small_zeta(frac)
     eps = np.array([0.25, 0.2, 0.54])
     W1, r1 = _local_certificate(1.0, eps, zeta)

@@ -1,5 +1,5 @@
 """Designs on catalog robots: poles, Lyapunov pairs, the soundness of rho (the designs' own inequalities),
-the certificates of spec §13, and the eta trends of Tables 5-1 / 5-2."""
+the certificates of methods §13, and the eta trends of Tables 5-1 / 5-2."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ def test_pole_placement_and_lyapunov_pairs(puma3_decomposition):
         assert np.linalg.eigvalsh(s.P_scaled).min() > 0
         # the original-unit P solves the same equation with Q = q S^T S
         assert lyapunov_residual(Acl, s.P, S.T @ s.Q_scaled @ S) < 1e-8
-        assert np.all(s.K > 0)  # spec §4.1 pole rule: all-positive gains
+        assert np.all(s.K > 0)  # methods §4.1 pole rule: all-positive gains
         assert s.worst_true_pole_real < -10  # every sampled true decoupled loop is stable
 
 
@@ -50,7 +50,7 @@ def _random_admissible(model, d, dec, rng, t):
     ("puma3hd_decomposition", dict(bounds="ratio", error_scaling=20.0, surface="leitmann81")),
 ])
 def test_rho_bounds_the_true_lumped_uncertainty(controller, fixture, opts, request):
-    """|e'_i| <= rho_i (+ sum_j zeta_ij ||xi_j|| for local) at random admissible states (spec §4.2, §5)."""
+    """|e'_i| <= rho_i (+ sum_j zeta_ij ||xi_j|| for local) at random admissible states (methods §4.2, §5)."""
     model, dec, traj = request.getfixturevalue(fixture)
     d = design(dec, controller, traj, **opts)
     c = dec.constants(d.options.bounds)
@@ -77,7 +77,7 @@ def test_rho_bounds_the_true_lumped_uncertainty(controller, fixture, opts, reque
 
 
 def test_literal_method_fails_on_puma3(puma3_decomposition):
-    """Spec §13.2: element bounds, Q = I, thesis eps: lambda_min(W_L) hugely negative, the M-matrix test fails."""
+    """methods §13.2: element bounds, Q = I, thesis eps: lambda_min(W_L) hugely negative, the M-matrix test fails."""
     _, dec, traj = puma3_decomposition
     d = design(dec, "local", traj, error_scaling=None)
     c = d.certificate
@@ -88,7 +88,7 @@ def test_literal_method_fails_on_puma3(puma3_decomposition):
     assert any("NOT met" in n for n in c.notes)
     h2 = design(dec, "hier2", traj, error_scaling=None)
     assert h2.certificate.holds is False and h2.certificate.test_matrix_min_eig < -1e3
-    # with the spec's default error scaling (omega_c = 20) it still fails, by a smaller margin
+    # with the default error scaling (omega_c = 20) it still fails, by a smaller margin
     scaled = design(dec, "local", traj)
     assert scaled.options.error_scaling == 20.0
     assert scaled.certificate.holds is False and scaled.certificate.test_matrix_min_eig < 0
@@ -96,7 +96,7 @@ def test_literal_method_fails_on_puma3(puma3_decomposition):
 
 @pytest.mark.parametrize("controller", ["local", "hier2"])
 def test_certificate_holds_on_puma3hd_with_ratio_bounds(puma3hd_decomposition, controller):
-    """Spec §13.5: lambda_min(W_L) = 0.178 (omega_c 20) / 0.248 (omega_c 100); lambda_min(W_H2) ~ 0.97."""
+    """methods §13.5: lambda_min(W_L) = 0.178 (omega_c 20) / 0.248 (omega_c 100); lambda_min(W_H2) ~ 0.97."""
     _, dec, traj = puma3hd_decomposition
     for w, lo, hi in ((20.0, 0.1, 0.3), (100.0, 0.15, 0.35)):
         d = design(dec, controller, traj, bounds="ratio", error_scaling=w)
@@ -136,7 +136,7 @@ def test_eta_grows_with_eps_and_falls_with_q(puma3hd_decomposition):
 
 
 def test_centralized_kappa_below_one_on_puma3(puma3_decomposition):
-    """Spec §13.4: kappa = 0.93 with a minimax nominal; 1.22 > 1 with the element-midpoint nominal."""
+    """methods §13.4: kappa = 0.93 with a minimax nominal; 1.22 > 1 with the element-midpoint nominal."""
     _, dec, traj = puma3_decomposition
     d = design(dec, "centralized", traj)
     assert d.certificate.input_gain_kappa < 1.0

@@ -24,7 +24,7 @@ from manipctl.design.linear import (
 from manipctl.design.lyapunov import lyapunov_residual, solve_lyapunov
 from manipctl.errors import DesignError
 
-#: PUMA-like nominal row and input gain (spec §4.1, §10.3).
+#: PUMA-like nominal row and input gain (methods §4.1, §10.3).
 A_ROW = (0.0, -1.0e4, -335.0)
 B_NOM = 900.0
 
@@ -105,7 +105,7 @@ def test_companion_gain_bad_poles():
 
 
 def test_puma_pole_choice_rule():
-    # spec §4.1: (-10, -15, -20) cancels the natural damping -> negative velocity and
+    # methods §4.1: (-10, -15, -20) cancels the natural damping -> negative velocity and
     # acceleration gains; (-20, -150, -250) gives all-positive gains.
     K_bad = companion_gain(A_ROW, B_NOM, (-10.0, -15.0, -20.0))
     assert K_bad[0] > 0.0 and K_bad[1] < 0.0 and K_bad[2] < 0.0
@@ -228,7 +228,7 @@ def test_pd_poles_equal_target_when_c1_is_natural():
     assert pole_distance(closed_loop_poles_pd(A_ROW, B_NOM, kp, kd), poles) <= POLE_RTOL
 
 
-# --- error scaling (Q9) ------------------------------------------------------------------
+# --- error scaling (methods §12.9) ------------------------------------------------------------------
 def test_error_scaling_and_weight():
     S = error_scaling(20.0)
     np.testing.assert_array_equal(S, np.diag([1.0, 1 / 20.0, 1 / 400.0]))

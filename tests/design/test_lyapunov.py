@@ -18,7 +18,7 @@ from manipctl.design.lyapunov import (
 )
 from manipctl.errors import DesignError
 
-#: PUMA-like nominal third row and input gain of a joint (spec §4.1, §10.3).
+#: PUMA-like nominal third row and input gain of a joint (methods §4.1, §10.3).
 A_ROW = (0.0, -1.0e4, -335.0)
 B_NOM = 900.0
 

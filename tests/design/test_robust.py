@@ -1,4 +1,4 @@
-"""Tests of manipctl.design.robust: the Corless-Leitmann law and its lemma (spec §4.1, 4.3, 6)."""
+"""Tests of manipctl.design.robust: the Corless-Leitmann law and its lemma (methods §4.1, 4.3, 6)."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ N_SAMPLES = 20_000
 
 @pytest.fixture(scope="module")
 def P_design():
-    """Lyapunov matrix of the PUMA-like nominal joint, poles (-20,-150,-250), Q = S^T S (Q9)."""
+    """Lyapunov matrix of the PUMA-like nominal joint, poles (-20,-150,-250), Q = S^T S (methods §12.9)."""
     K = companion_gain(A_ROW, B_NOM, DEFAULT_POLES)
     return solve_lyapunov(closed_loop_matrix(A_ROW, B_NOM, K), scaled_weight(1.0, 20.0)).P
 

@@ -14,7 +14,7 @@ Tolerances (all relative, infinity norm, see :func:`rel_err`):
 
 * ``REL_EXACT = 1e-9``: two exact formulations (Lagrange-Euler, RNEA/CRBA, Pinocchio) of the same
   quantity. Observed differences are ~1e-14 (pure round-off of ~10^3 flops); 1e-9 is the
-  accuracy the spec asks for and leaves 10^4-10^5 of margin.
+  accuracy the tests ask for and leaves 10^4-10^5 of margin.
 * ``REL_ROUNDOFF = 1e-12``: identities evaluated twice from the *same* kernels (e.g. dynamics_terms
   vs the separate RNEA/CRBA wrappers, skew-symmetry, linearity in the payload): only a few
   roundings apart.

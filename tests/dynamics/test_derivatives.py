@@ -1,5 +1,5 @@
 """Exact (forward-mode AD) derivatives of the link model against Pinocchio's analytical
-derivatives, against the spec §2.4 decomposition of Tdot, and against central differences."""
+derivatives, against the methods §2.4 decomposition of Tdot, and against central differences."""
 
 from __future__ import annotations
 
@@ -82,7 +82,7 @@ def test_coriolis_factor_dot_matches_pinocchio(random_arm):
 
 
 def _tdot_decomposition(p, q, qd, qdd, qddd):
-    """Spec §2.4: Tdot = M qddd + Ctilde qdd + Dtilde qd + G_q qd."""
+    """methods §2.4: Tdot = M qddd + Ctilde qdd + Dtilde qd + G_q qd."""
     M = recursive.mass_matrix(p, q)
     D = recursive.coriolis_factor(p, q)
     Ctilde = recursive.mass_matrix_dot(p, q, qd) + D @ lagrange.velocity_factor(qd)

@@ -1,5 +1,5 @@
 """Structural identities of the link model: Lagrange-Euler == recursive, the Coriolis
-factorisation of spec §1.4, M SPD, Mdot - 2C skew, energy conservation, payload affinity."""
+factorisation of methods §1.4, M SPD, Mdot - 2C skew, energy conservation, payload affinity."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def test_coriolis_factorisation(random_arm):
 
 
 def test_velocity_factor_structure():
-    """V(qd) of spec §1.4: n_c x N, V(qd) qd = [qd_k qd_m]_{k<=m} in row-major order, linear."""
+    """V(qd) of methods §1.4: n_c x N, V(qd) qd = [qd_k qd_m]_{k<=m} in row-major order, linear."""
     rng = np.random.default_rng(5)
     for n in (1, 2, 3, 6):
         qd, w = rng.normal(size=(2, n))
@@ -62,7 +62,7 @@ def test_velocity_factor_structure():
         np.testing.assert_allclose(lagrange.velocity_factor(2.0 * qd - w),
                                    2.0 * V - lagrange.velocity_factor(w), rtol=1e-15)
         assert lagrange.coriolis_pairs(n)[:n] == [(0, m) for m in range(n)]
-    # the block pattern of the spec for N = 3: [qd1 I3; 0 qd2 I2; 0 0 qd3]
+    # the block pattern of methods §1.4 for N = 3: [qd1 I3; 0 qd2 I2; 0 0 qd3]
     V3 = lagrange.velocity_factor(np.array([1.0, 2.0, 3.0]))
     np.testing.assert_array_equal(V3, [[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 2, 0], [0, 0, 2],
                                        [0, 0, 3]])
@@ -163,7 +163,7 @@ PAYLOAD_FUNCS = {
 
 @pytest.mark.parametrize("case", ["puma3", "arm3", "arm6"])
 def test_payload_affinity(case):
-    """Dynamics at m_L = 0, 10, 20 kg lie on a line (exact payload addition, spec §1.2)."""
+    """Dynamics at m_L = 0, 10, 20 kg lie on a line (exact payload addition, methods §1.2)."""
     if case.startswith("arm"):
         robot, _, rng = arm_from_seed(int(case[3:]))
     else:

@@ -1,4 +1,4 @@
-"""The integrated link + motor models A and B (spec §2) against analytic cases and each other."""
+"""The integrated link + motor models A and B (methods §2) against analytic cases and each other."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def one_joint_robot(I_zz=0.35, payload_r=0.3) -> Robot:
 
 
 def three_joint_robot() -> Robot:
-    """A PUMA-like 3-dof arm (spec §10 link data, triangle-valid inertias) built in code."""
+    """A PUMA-like 3-dof arm (methods §10 link data, triangle-valid inertias) built in code."""
     links = [
         Link(0.0, np.zeros(3), np.diag([0.175, 0.35, 0.175])),
         Link(17.4, np.array([-0.3638, 0.006, 0.2275]), np.diag([0.13, 0.524, 0.539])),
@@ -99,7 +99,7 @@ def test_locked_rotor_current_has_electrical_time_constant():
 
 
 def test_motor_shorthand_matches_spec_10_3():
-    """Spec §10.3 derived quantities for the PUMA-3 drives."""
+    """methods §10.3 derived quantities for the PUMA-3 drives."""
     model = build_model(three_joint_robot())
     m = model.motors
     np.testing.assert_allclose(m.J_r, [0.784, 2.325, 0.577], rtol=2e-3)
@@ -144,9 +144,9 @@ def test_matrix_forms_reproduce_the_right_hand_sides():
         xb = rng.normal(size=9)
         mb = model.matrices_b(xb, payload)
         np.testing.assert_allclose(mb.A @ xb + mb.B @ u + mb.c, model.rhs_b(xb, u, payload), rtol=1e-10, atol=1e-8)
-        # the input enters model A only through the current rows, certain and decoupled (spec §2.3)
+        # the input enters model A only through the current rows, certain and decoupled (methods §2.3)
         assert np.count_nonzero(ma.B) == 3
-        # and model B through the jerk rows with the full H^-1 K_u (input coupling, spec Q1)
+        # and model B through the jerk rows with the full H^-1 K_u (input coupling, methods §12.1)
         np.testing.assert_allclose(mb.B[2::3], mb.B_theta)
 
 

@@ -1,4 +1,4 @@
-"""D-H kinematics: the spec §1.1 matrix, chaining, and agreement with Pinocchio's joint frames."""
+"""D-H kinematics: the methods §1.1 matrix, chaining, and agreement with Pinocchio's joint frames."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Rigid-body parameters: parallel axis, exact payload addition (spec §1.2), immutability."""
+"""Rigid-body parameters: parallel axis, exact payload addition (methods §1.2), immutability."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def test_params_from_robot_fields():
 
 
 def test_payload_added_exactly_to_last_pseudo_inertia():
-    """J_N(xi) = J_N + m_L [r_L; 1][r_L; 1]^T (spec §1.2), other links untouched."""
+    """J_N(xi) = J_N + m_L [r_L; 1][r_L; 1]^T (methods §1.2), other links untouched."""
     robot, _, _ = arm_from_seed(4)
     r = np.append(robot.payload.com, 1.0)
     J0 = pseudo_inertia(rigid_body_params(robot, 0.0))

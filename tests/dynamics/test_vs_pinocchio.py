@@ -102,7 +102,7 @@ def test_dynamics_terms_callable_from_compiled_code():
 
 
 def test_puma3_spec_numbers():
-    """Spec §10.3 [N] values of the PUMA-3 set of §10.1 (toolbox inertias) at theta = 0,
+    """methods §10.3 [N] values of the PUMA-3 set of §10.1 (toolbox inertias) at theta = 0,
     quoted there to 3-4 significant digits."""
     robot = catalog_robot("puma3")
     # §10.1 uses the toolbox link-1 and link-3 inertias; the catalog changed them to satisfy the

@@ -37,7 +37,7 @@ def puma3():
 
 @pytest.fixture(scope="session")
 def puma_design(puma3):
-    """The linear baseline with nominal (a, b) = element midpoints of the decomposition bounds (spec §9.1)."""
+    """The linear baseline with nominal (a, b) = element midpoints of the decomposition bounds (methods §9.1)."""
     return S.baseline_design(puma3)
 
 

@@ -1,4 +1,4 @@
-"""Helpers of the simulation and results tests: a linear pole-placement design (the spec §9.1 baseline)
+"""Helpers of the simulation and results tests: a linear pole-placement design (the methods §9.1 baseline)
 and small robots. Loaded by the conftest files under the module name ``simulation_support``."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
 from manipctl.simulation.controllers import ControllerArrays, linear_arrays
 from manipctl.trajectory import thesis_move
 
-#: Spec §4.1 / §9.1 closed-loop poles of every subsystem, 1/s.
+#: methods §4.1 / §9.1 closed-loop poles of every subsystem, 1/s.
 POLES = (-20.0, -150.0, -250.0)
 
 
@@ -46,7 +46,7 @@ class LinearDesign:
 
 def nominal_midpoints(model, trajectory, payload_range=(0.0, 20.0), n_points=400, seed=0):
     """Nominal (a_i, b_i) as element midpoints of Psi diag entries and B_theta diag over sampled points of
-    the trajectory envelope (q box +- 0.1 rad, 1.5 x peak qd, qdd) x payload range (spec §3.2, Q5)."""
+    the trajectory envelope (q box +- 0.1 rad, 1.5 x peak qd, qdd) x payload range (methods §3.2, Q5)."""
     from manipctl.decomposition import region_from_trajectory
 
     region = region_from_trajectory(model.robot, trajectory, payload_range=payload_range)
@@ -103,13 +103,13 @@ def one_joint_linear_system(model, payload):
 
 
 
-#: Bounds of the baseline's nominal model as in spec §13: ~2e4 samples of the trajectory envelope x
+#: Bounds of the baseline's nominal model as in methods §13: ~2e4 samples of the trajectory envelope x
 #: [0, 20] kg, element bounds inflated 5 % (midpoints do not depend on the inflation).
 BASELINE_SAMPLES = 20000
 
 
 def baseline_design(model, trajectory=None, control_period=1e-3, seed=0) -> LinearDesign:
-    """Linear baseline with the nominal (a_i, b_i) = element midpoints of ``decompose`` (spec §9.1, Q5)."""
+    """Linear baseline with the nominal (a_i, b_i) = element midpoints of ``decompose`` (methods §9.1, Q5)."""
     from manipctl.decomposition import decompose, region_from_trajectory
 
     traj = thesis_move() if trajectory is None else trajectory

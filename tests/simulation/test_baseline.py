@@ -1,4 +1,4 @@
-"""Behaviour check: the independent-joint linear baseline on puma3 (spec §9.1, numbers of §13.1).
+"""Behaviour check: the independent-joint linear baseline on puma3 (methods §9.1, numbers of §13.1).
 
 Cycloidal thesis move, 1 ms control period (ZOH), RK4 at 0.1 ms, 3 s, poles (-20, -150, -250), nominal
 (a, b) = element midpoints of the decomposition bounds over the trajectory envelope x [0, 20] kg.
@@ -11,7 +11,7 @@ import pytest
 
 from manipctl.simulation import simulate_batch
 
-# spec §13.1 (an independent prototype; bounds from ~2e4 sampled points, 5 % inflation), mrad
+# methods §13.1 (an independent prototype; bounds from ~2e4 sampled points, 5 % inflation), mrad
 SPEC_MAX_E_Q = {0.0: (12.7, 28.9, 30.8), 10.0: (12.6, 32.9, 28.8), 20.0: (12.5, 36.9, 26.5)}
 SPEC_FINAL_J2 = {0.0: 1.85, 10.0: 4.58, 20.0: 7.36}
 SPEC_PEAK_U_20KG = (15.0, 28.0, 9.0)  # V, "peak |u| 15/28/9 V"
@@ -38,7 +38,7 @@ def test_linear_baseline_reproduces_spec_13_1(baseline):
 
 
 def test_linear_baseline_error_grows_with_load(baseline):
-    """The qualitative claim of spec §9.1 / §9.2 row 2: joint-2 error and its gravity-induced steady error
+    """The qualitative claim of methods §9.1 / §9.2 row 2: joint-2 error and its gravity-induced steady error
     grow markedly with the load; the linear law cannot hold the load."""
     e2 = [baseline[m]["max_e_q"][1] for m in (0.0, 10.0, 20.0)]
     f2 = [abs(baseline[m]["final_e_q"][1]) for m in (0.0, 10.0, 20.0)]

@@ -1,7 +1,7 @@
-"""Behaviour that must hold (simulation issue), measured on puma3: cycloidal thesis move, 1 ms ZOH control,
+"""Behaviour that must hold (manipctl behaviour targets), measured on puma3: cycloidal thesis move, 1 ms ZOH control,
 RK4 at 0.1 ms, 3 s, designs made once for 0-20 kg and never told the true payload.
 
-"tuned" are the options of spec §13.3: ratio bounds, error scaling omega_c = 100, sampling-aware boundary
+"tuned" are the options of methods §13.3: ratio bounds, error scaling omega_c = 100, sampling-aware boundary
 layer, with a +-40 V supply. Thresholds are the issue's; nothing here is tuned to pass.
 """
 

@@ -96,7 +96,7 @@ def test_E_zero_decouples_the_jerk_rows(puma3):
     u2 = u.copy()
     u2[1] += 5.0
     out_full2, _ = _rhs_b(puma3, 10.0, x, u2, np.ones((3, 3)))
-    assert abs(out_full2[8] - out_full[8]) > 100.0  # rad/s^3: the 2-3 input coupling of spec §10.3
+    assert abs(out_full2[8] - out_full[8]) > 100.0  # rad/s^3: the 2-3 input coupling of methods §10.3
 
 
 def test_gauss_is_a_pure_standard_normal_source():

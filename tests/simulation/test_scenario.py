@@ -84,7 +84,7 @@ def test_resolve_fixes_ticks_periods_and_limits(puma3):
     assert rs.cratio == 50 and rs.n_coord == 61
     np.testing.assert_array_equal(rs.sample_times[:3], [0.0, 1e-3, 2e-3])
     np.testing.assert_allclose(rs.coordinator_times[1], 0.05, rtol=1e-15)
-    # scalar E: off-diagonal 0.5, diagonal forced to 1 (E_ii is ignored, spec §7.4)
+    # scalar E: off-diagonal 0.5, diagonal forced to 1 (E_ii is ignored, methods §7.4)
     np.testing.assert_array_equal(rs.perturbation, [[1, .5, .5], [.5, 1, .5], [.5, .5, 1]])
     assert rs.change_tick == 12346 and rs.new_mass == 5.0
     # default sanity limits: 10 x the 3 rad/s joint-speed limit; 20 x the 25 A stall current at 40 V

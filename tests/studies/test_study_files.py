@@ -9,7 +9,7 @@ import pytest
 from manipctl.studies.runner import Runner
 from manipctl.studies.spec import load_thesis_studies, thesis_study_files
 
-#: Spec §9.2: study id -> thesis figure range (first, last) of its figure group.
+#: methods §9.2: study id -> thesis figure range (first, last) of its figure group.
 SPEC_FIGURES = {1: ("4.2", "4.4"), 2: ("4.5", "4.6"), 3: ("4.7", "4.11"), 4: ("4.12", "4.19"),
                 5: ("4.20", "4.25"), 6: ("4.26", "4.29"), 7: ("5.2", "5.7"), 8: ("5.8", "5.15"),
                 9: ("5.16", "5.21"), 10: ("5.22", "5.25"), 11: ("5.26", "5.31"), 12: ("6.5", "6.9"),
