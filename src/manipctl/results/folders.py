@@ -60,7 +60,7 @@ __all__ = [
 
 MANIFEST = "manifest.json"
 #: The kinds of folder manipctl writes (``manifest.json``'s ``kind``).
-KINDS = ("run", "study", "campaign", "certificate")
+KINDS = ("run", "study", "campaign", "certificate", "export")
 #: Largest manifest read to find a folder's kind (a campaign's manifest with its chunk table is the largest).
 _MAX_MANIFEST_BYTES = 256 << 20
 _TMP_TAG = ".tmp-"

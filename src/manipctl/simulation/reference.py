@@ -66,7 +66,7 @@ def factorised_rhs_b(model: IntegratedModel, x_b: np.ndarray, u: np.ndarray, pay
 
 def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, scenario: Scenario,
                        trajectory: Trajectory | None = None, *, method: str = "adaptive", rtol: float = 1e-10,
-                       atol: float = 1e-12) -> SimResult:
+                       atol: float = 1e-12, law=None) -> SimResult:
     """The engine's sampled-data loop in numpy / scipy (see the module docstring).
 
     Parameters
@@ -75,6 +75,12 @@ def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: De
         Plant integration between control samples (input held).
     rtol, atol : float
         Tolerances of the adaptive integrator (DOP853).
+    law : object, optional
+        A replacement for the design's law (e.g. an exported C law, :class:`manipctl.export.loop.CLaw`):
+        ``law.coordinator(kc, xt, x, u_prev) -> coord`` (N,) at coordinator samples and
+        ``law.control(k, xt, x, coord) -> (u_cmd, flags)`` at every control sample, with the arguments of
+        the reference kernels; ``law.init(qd0, i_a0)``, if it has one, is called first with the initial
+        velocity and current. The design still provides the grid and the run's records.
 
     Returns
     -------
@@ -110,6 +116,8 @@ def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: De
     clog = np.zeros((max(rs.n_coord, 1), n))
     upend, uprev, uapp = u_hold.copy(), u_hold.copy(), u_hold.copy()
     coord = np.zeros(n)
+    if law is not None and hasattr(law, "init"):  # a drive starts from its measured velocity and current
+        law.init(prep.x0a[1::3].copy(), prep.x0a[2::3].copy())
     code, det_tick, joint, val, n_valid, kc = 0, 0, 0, 0.0, 0, 0
 
     def switch(x, tick):
@@ -145,10 +153,15 @@ def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: De
         xm = model.stack_state(*meas)
         xe = xm - model.stack_state(xd[k, 0], xd[k, 1], xd[k, 2])
         if rs.cratio > 0 and k % rs.cratio == 0:
-            coord = coordinator_update_reference(ca, kc, xe, xm, uprev)
+            coord = (coordinator_update_reference(ca, kc, xe, xm, uprev) if law is None
+                     else np.asarray(law.coordinator(kc, xe, xm, uprev), dtype=float))
             clog[kc] = coord
             kc += 1
-        ucmd, flags = control_law_reference(ca, k, xe, xm, coord)
+        if law is None:
+            ucmd, flags = control_law_reference(ca, k, xe, xm, coord)
+        else:
+            ucmd, flags = law.control(k, xe, xm, coord)
+            ucmd, flags = np.asarray(ucmd, dtype=float), np.asarray(flags, dtype=float)
         if scenario.delay:
             v, upend = upend, ucmd.copy()
         else:
