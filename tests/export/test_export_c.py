@@ -38,6 +38,7 @@ CASES = {
     "hier2-delay": ("hier2", TUNED, dict(delay=True)),
 }
 DURATION = 0.4  # s of the thesis move: 401 control samples at 1 ms
+STEP = 2.5e-4  # the plant's RK4 step (4 per control period; the Python reference loop's cost is per step)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +51,7 @@ def exports(puma3_decomposition, tmp_path_factory):
         warnings.simplefilter("ignore")  # the thesis move's jerk steps at t = 0 (a TrajectoryWarning)
         for label, (controller, opts, sc_opts) in CASES.items():
             d = design(dec, controller, traj, **opts)
-            sc = Scenario(payload=2.5, duration=DURATION, voltage_limit=40.0, **sc_opts)
+            sc = Scenario(payload=2.5, duration=DURATION, step=STEP, voltage_limit=40.0, **sc_opts)
             laws = exported_laws(model, d, sc, traj)
             folder = write_export(laws, root / label, "double")
             loaded = load_export(folder, cdef(laws, "double"), root / f"{label}.so")
@@ -207,7 +208,7 @@ UNSTABLE = {"centralized-fixed-eps"}
 
 @pytest.mark.parametrize("label", list(CASES))
 def test_closed_loop_with_the_c_laws_follows_the_simulators_trajectory(exports, puma3_decomposition, label):
-    """puma3, 2.5 kg, 0.4 s of the thesis move at 1 ms: the exported C laws (and coordinator) drive the plant
+    """puma3, 2.5 kg, 0.4 s of the thesis move at 1 ms (RK4 step 0.25 ms): the exported C laws (and coordinator) drive the plant
     (the simulator's step-by-step RK4 twin). The run is bit for bit the run with the simulator's compiled law
     in the same loop, and within 1e-12 rad of the compiled simulator's own run."""
     model, _dec, traj = puma3_decomposition
@@ -229,3 +230,34 @@ def test_closed_loop_with_the_c_laws_follows_the_simulators_trajectory(exports, 
     else:
         assert dq < 1e-12, dq
     assert float(np.abs(engine["q"] - engine.dataset["q_d"]).max()) > 1e-6  # a run that tracks, not at rest
+
+
+@pytest.mark.parametrize("label", ["local", "hier2-delay", "global"])
+def test_the_readme_example_compiles(exports, tmp_path, label):
+    """The integrator's README holds a complete control task; it compiles with the strict flags."""
+    laws = exports[label][0]
+    folder = write_export(laws, tmp_path / "e", "double")
+    code = re.search(r"```c\n(.*?)```", (folder / "README.md").read_text(), re.S).group(1)
+    (folder / "example.c").write_text(code)
+    subprocess.run([*find_compiler(), "-O2", *STRICT_FLAGS, "-I", str(folder), "-c", str(folder / "example.c"),
+                    "-o", str(tmp_path / "example.o")], check=True, capture_output=True)
+
+
+def test_float_build_tracks_as_the_double_build(exports, puma3_decomposition, tmp_path):
+    """--precision float: the local law in float arithmetic drives puma3 (2.5 kg, 1 ms, 0.4 s of the move)
+    with the same tracking as the double build: max |e_q| per joint within 1 % (measured: about 1e-6
+    relative, angles about 5e-10 rad apart; run with -s to see the numbers)."""
+    model, _dec, traj = puma3_decomposition
+    laws, loaded, d, sc = exports["local"]
+    folder = write_export(laws, tmp_path / "float", "float")
+    flt = load_export(folder, cdef(laws, "float"), tmp_path / "float.so")
+    run_f = simulate_reference(model, d, sc, traj, method="rk4", law=CLaw(laws, flt))
+    run_d = simulate_reference(model, d, sc, traj, method="rk4", law=CLaw(laws, loaded))
+    assert run_f.status == run_d.status == "ok"
+    ef = np.abs(np.asarray(run_f["e_q"])).max(axis=0)
+    ed = np.abs(np.asarray(run_d["e_q"])).max(axis=0)
+    rel = np.abs(ef - ed) / ed
+    dq = float(np.abs(np.asarray(run_f["q"]) - np.asarray(run_d["q"])).max())
+    print(f"float vs double: max |e_q| {ef} vs {ed} rad (relative {rel}); largest angle difference {dq:.3g} rad")
+    assert np.all(rel < 0.01), rel
+    assert dq > 0.0  # the float build really computes in float

@@ -2,7 +2,7 @@
 
 This module assembles the parser from the command modules (:mod:`manipctl.cli.model`,
 :mod:`~manipctl.cli.design`, :mod:`~manipctl.cli.simulate`, :mod:`~manipctl.cli.studies`,
-:mod:`~manipctl.cli.campaigns`) and holds the ONE mapping of errors to exit codes (:func:`run`).
+:mod:`~manipctl.cli.campaigns`, :mod:`~manipctl.cli.export`) and holds the ONE mapping of errors to exit codes (:func:`run`).
 
 Exit codes (docs/cli.md): 0 success; 1 a certificate does not hold or a run diverged (results still
 written); 2 bad input (robot file, option); 3 internal error. One line per problem on stderr, no
@@ -17,7 +17,7 @@ import sys
 import traceback
 from typing import Callable, Sequence
 
-from manipctl.cli import campaigns, design, model, simulate, studies
+from manipctl.cli import campaigns, design, export, model, simulate, studies
 from manipctl.cli.common import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, CLIParser
 from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError
 
@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     studies.add_study_parsers(sub)
     campaigns.add_campaign_parsers(sub)
     design.add_certify_parsers(sub)
+    export.add_export_parser(sub)
     return p
 
 

@@ -71,7 +71,7 @@ def check_export(folder: str | os.PathLike, opt: str = "-O2") -> list[str]:
     """
     import tempfile
 
-    folder = Path(folder)
+    folder = Path(folder).resolve()
     cc = find_compiler()
     with tempfile.TemporaryDirectory(prefix="manipctl-export-check-") as tmp:
         for src in _sources(folder):
@@ -83,7 +83,7 @@ def check_export(folder: str | os.PathLike, opt: str = "-O2") -> list[str]:
 def build_shared(folder: str | os.PathLike, out: str | os.PathLike, opt: str = "-O2",
                  extra: tuple[str, ...] = ()) -> Path:
     """Compile the export in ``folder`` with the strict flags into the shared library ``out``."""
-    folder, out = Path(folder), Path(out)
+    folder, out = Path(folder).resolve(), Path(out).resolve()
     cc = find_compiler()
     srcs = [str(folder / s) for s in _sources(folder)]
     _run([*cc, opt, *STRICT_FLAGS, "-fPIC", "-shared", "-I", str(folder), *srcs, *extra, "-o", str(out), "-lm"],

@@ -71,6 +71,11 @@ class FolderError(ConfigError):
     """An output folder that cannot be used or written (one line: option, path, reason)."""
 
 
+def _a(kind: str) -> str:
+    """``kind`` with its indefinite article ("a run", "an export")."""
+    return ("an " if kind[:1] in "aeiou" else "a ") + kind
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -189,14 +194,14 @@ def check_out(text: str | os.PathLike | None, kind: str, *, overwrite: bool = Fa
                                   "not UTF-8); the folder's kind is unknown, so it is left alone: choose another "
                                   "folder")
             if found is None:
-                raise FolderError(f"{option}: {out} exists and is not empty, and it is not a {kind} folder (no "
+                raise FolderError(f"{option}: {out} exists and is not empty, and it is not {_a(kind)} folder (no "
                                   f"manipctl manifest); choose a new or empty folder (--overwrite replaces only a "
                                   f"{kind} folder)")
             if found != kind:
-                raise FolderError(f"{option}: {out} is a {found} folder, not a {kind} folder; choose another "
+                raise FolderError(f"{option}: {out} is {_a(found)} folder, not {_a(kind)} folder; choose another "
                                   "folder (a folder of another kind is never replaced, even with --overwrite)")
             if not (overwrite or resume):
-                raise FolderError(f"{option}: {out} exists and is not empty (it holds a {kind} folder); use "
+                raise FolderError(f"{option}: {out} exists and is not empty (it holds {_a(kind)} folder); use "
                                   "--overwrite to replace it, or choose another folder")
     return out
 
