@@ -38,6 +38,7 @@ test: venv-python $(STAMP) chromium
 bench: venv-python $(STAMP)
 	$(PY) -m pip install --quiet -e '.[test,bench]'
 	$(PY) benchmarks/run.py
+	$(PY) benchmarks/export_bench.py
 
 clean-cache:
 	$(PY) -m manipctl.dynamics.jitcache --clean

@@ -36,6 +36,7 @@ LAYERS: dict[str, int] = {
     "simulation": 7,     # the sampled-data loop, its SimResult and metric accumulator
     "results": 8,        # run folders, stored runs, metric tables, a run's physical flags
     "studies": 9,        # case studies, rules, campaigns
+    "export": 9,         # a saved design's laws as C for the drives (reads run folders, writes its own)
     "report": 10,        # figures, reports, reproduce (runs studies and writes their report)
     "cli": 11,           # the command line
 }

@@ -261,3 +261,20 @@ def test_float_build_tracks_as_the_double_build(exports, puma3_decomposition, tm
     print(f"float vs double: max |e_q| {ef} vs {ed} rad (relative {rel}); largest angle difference {dq:.3g} rad")
     assert np.all(rel < 0.01), rel
     assert dq > 0.0  # the float build really computes in float
+
+
+def test_the_whole_move_with_the_c_local_law_is_the_simulators_run(exports, puma3_decomposition, tmp_path):
+    """The whole 2 s thesis move and 0.5 s at rest (puma3, 2.5 kg, 1 ms, 40 V) with the exported local law
+    driving the plant: within 1e-12 rad of the compiled simulator's run at every sample."""
+    model, _dec, traj = puma3_decomposition
+    laws0, _loaded0, d, _sc0 = exports["local"]
+    sc = Scenario(payload=2.5, duration=2.5, step=STEP, voltage_limit=40.0)
+    laws = exported_laws(model, d, sc, traj)
+    assert laws.n_samples == 2501 and np.array_equal(laws.xd[:laws0.n_samples], laws0.xd)
+    folder = write_export(laws, tmp_path / "e", "double")
+    loaded = load_export(folder, cdef(laws, "double"), tmp_path / "e.so")
+    with_c = simulate_reference(model, d, sc, traj, method="rk4", law=CLaw(laws, loaded))
+    engine = simulate(model, d, sc, traj)
+    assert with_c.status == engine.status == "ok"
+    assert float(np.abs(with_c["q"] - engine["q"]).max()) < 1e-12
+    assert float(np.abs(engine["e_q"]).max()) > 1e-4  # it tracks a move (errors of a few 0.1 mrad), not a rest

@@ -127,12 +127,12 @@ def add_design_options(s: argparse.ArgumentParser, *, controller_required: bool 
 
     s.add_argument("--controller", required=controller_required, choices=CONTROLLERS)
     s.add_argument("--bounds", choices=("element", "ratio"), default="element",
-                   help="element: faithful separate bounds; ratio: affine-in-b ratio bounds (spec Q5)")
+                   help="element: faithful separate bounds; ratio: affine-in-b ratio bounds (docs/methods.md §12.5)")
     s.add_argument("--eps", help="boundary layers eps_i, comma-separated (default: the thesis set)")
     s.add_argument("--q-scale", help="Q_i = q I in the scaled error coordinates (one value or one per joint)")
     s.add_argument("--poles", help="three closed-loop poles of each decoupled subsystem (default -20,-150,-250)")
     s.add_argument("--error-scaling", type=float, default=20.0,
-                   help="omega_c of the state scaling S = diag(1, 1/w, 1/w^2) (spec Q9; default 20; 1 = unscaled)")
+                   help="omega_c of the state scaling S = diag(1, 1/w, 1/w^2) (docs/methods.md §12.9; default 20; 1 = unscaled)")
     s.add_argument("--boundary-layer", choices=("constant", "sampled"), default="constant")
     s.add_argument("--feedforward", action="store_true", help="add the decentralized nominal feed-forward")
     s.add_argument("--coordinator-period", type=float, help="T_c of hier1/hier2, s (default 0.01)")

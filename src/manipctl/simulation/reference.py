@@ -50,7 +50,7 @@ METHODS = ("adaptive", "rk4")
 
 def factorised_rhs_b(model: IntegratedModel, x_b: np.ndarray, u: np.ndarray, payload: float,
                      E: np.ndarray) -> np.ndarray:
-    """Model B with interconnections scaled by E (diagonal ignored), numpy reference (spec §7.4).
+    """Model B with interconnections scaled by E (diagonal ignored), numpy reference (methods §7.4).
 
     Row 3 of joint i: ``sum_j E_ij [Psi0_ij q_j + Psi1_ij qd_j + Psi2_ij qdd_j + B_theta_ij u_j] + gamma_i``
     with ``E_ii = 1``, from :meth:`IntegratedModel.matrices_b`.
