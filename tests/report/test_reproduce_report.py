@@ -48,7 +48,7 @@ def test_exit_code_and_every_file(demo):
                  "table5_1.csv"):
         assert (out / name).is_file(), name
     runs = list((out / "runs").iterdir())
-    assert len(runs) == 4 + 9 + 6  # study 3: 4 runs, 9: 9 runs (design-only cases have none), 16: 6 runs
+    assert len(runs) == 5 + 9 + 6  # study 3: 5 runs, 9: 9 runs (design-only cases have none), 16: 6 runs
     for r in runs:  # quick mode: metrics and manifest only
         assert {p.name for p in r.iterdir()} == {"manifest.json", "metrics.json"}
         man = json.loads((r / "manifest.json").read_text(encoding="utf-8"))

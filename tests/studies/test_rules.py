@@ -131,6 +131,23 @@ def test_ratio_case_pairs():
     assert all("lin" not in i.where for i in v.items)
 
 
+def test_ratio_within_a_resolution_of_one_decides_by_the_farthest_pair():
+    """``op: within``: |ratio - 1| <= threshold (no measurable difference at that resolution)."""
+    recs = [Rec("a", {"payload": 0.0}, err(1.0, 2.019, 3.0)), Rec("lin", {"payload": 0.0}, err(1.0, 2.0, 3.015))]
+    r = rule({"type": "ratio", "num": {"case": "a"}, "den": {"case": "lin"}, "value": "max_e_q", "op": "within",
+              "threshold": 0.01})
+    v = evaluate_rule(r, recs)
+    assert v.holds  # 1.0, 1.0095, 0.995
+    assert v.decisive.value == pytest.approx(1.0095) and "shoulder" in v.decisive.where
+    assert "within 1 ± 0.01" in r.describe()
+    tight = evaluate_rule(rule({"type": "ratio", "num": {"case": "a"}, "den": {"case": "lin"}, "value": "max_e_q",
+                                "op": "within", "threshold": 0.005}), recs)
+    assert not tight.holds and tight.decisive.value == pytest.approx(1.0095)
+    below = [Rec("a", {"payload": 0.0}, err(0.98, 2.0, 3.0)), Rec("lin", {"payload": 0.0}, err(1.0, 2.0, 3.0))]
+    v_below = evaluate_rule(r, below)
+    assert not v_below.holds and v_below.decisive.value == pytest.approx(0.98)  # two-sided
+
+
 def test_ratio_with_a_diverged_den_fails():
     recs = _pairs()
     recs[2] = Rec("lin", {"payload": 0.0}, err(10.0, 30.0, 30.0), status="diverged")

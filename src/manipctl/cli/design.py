@@ -155,7 +155,7 @@ def cmd_design(args) -> int:
 
 
 #: Controllers without a robust certificate (no eta to tabulate).
-_NO_CERTIFICATE = ("linear", "pd")
+_NO_CERTIFICATE = ("linear", "pd", "matched-linear")
 
 
 def cmd_eta_table(args) -> int:

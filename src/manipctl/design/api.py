@@ -12,7 +12,7 @@ from manipctl.decomposition import decompose, region_from_limits, region_from_tr
 from manipctl.decomposition.bounds import Decomposition
 from manipctl.description import load_robot
 from manipctl.design.centralized import design_centralized
-from manipctl.design.decentralized import design_global, design_linear, design_local
+from manipctl.design.decentralized import design_global, design_linear, design_local, design_matched_linear
 from manipctl.design.hierarchical import design_hier1, design_hier2
 from manipctl.design.options import DesignOptions
 from manipctl.design.types import ControllerDesign
@@ -33,6 +33,7 @@ def default_trajectory(n: int):
 _BUILDERS = {
     "linear": design_linear, "pd": design_linear, "local": design_local, "global": design_global,
     "centralized": design_centralized, "hier1": design_hier1, "hier2": design_hier2,
+    "matched-linear": design_matched_linear,
 }
 
 
@@ -71,7 +72,7 @@ def design(decomposition: Decomposition, options: DesignOptions | str, trajector
     from manipctl.trajectory import check_jerk
 
     # the robust laws read the desired jerk (trajectory term of rho, centralized n(t)); so does the feed-forward
-    needs_jerk = options.controller not in ("linear", "pd") or options.feedforward
+    needs_jerk = options.controller not in ("linear", "pd", "matched-linear") or options.feedforward
     check_jerk(trajectory, needs_jerk, stacklevel=3)
     return _BUILDERS[options.controller](decomposition, options, trajectory)
 

@@ -27,7 +27,7 @@ from manipctl.design.options import DesignOptions
 from manipctl.design.runtime import LINEAR, ROBUST
 from manipctl.design.types import Certificate, ControllerDesign
 
-__all__ = ["design_linear", "design_local", "design_global", "rho_system"]
+__all__ = ["design_linear", "design_matched_linear", "design_local", "design_global", "rho_system"]
 
 
 def rho_system(stage: JointStage) -> tuple[np.ndarray, bool, float, list[str]]:
@@ -117,6 +117,56 @@ def design_linear(dec: Decomposition, opts: DesignOptions, trajectory) -> Contro
     return ControllerDesign(**_base_kwargs(dec, opts, stage, trajectory), subsystems=stage.subsystems,
                             certificate=c, kind=LINEAR, G=np.zeros((n, n)), Gc=None, Gx=None, Bu=None, eps_c=None,
                             layer_gain_c=None, schedule=sched)
+
+
+def design_matched_linear(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
+    """The local law's linearisation inside its boundary layer, as a linear law (the matched-gain baseline).
+
+    With the sampling-aware boundary layer (``boundary_layer='sampled'``, layer gain g_i), the robust term
+    inside the layer is phi_i = -rho_i mu_i / eps_i = -g_i s_i whatever rho_i is (cl81: mu = rho s,
+    eps = rho^2 / g; leitmann81: mu = s, eps = rho / g), and s_i = S_i xt_i. So inside the layer the local
+    (and the global) law is the linear law ``u_i = uff_i - (K_i + g_i S_i) xt_i``: this design, with the
+    same K_i, S_i, g_i and the same feed-forward option. A robust law whose runs stay inside the layer does
+    what this linear law does; comparing the two says what the robust term adds.
+
+    Raises
+    ------
+    DesignError
+        Without the sampling-aware layer (a constant eps gives the gain rho_i^2 / eps_i, which varies with
+        rho: no single linear law matches it).
+    """
+    from manipctl.errors import DesignError
+
+    if opts.boundary_layer != "sampled":
+        raise DesignError("matched-linear: needs --boundary-layer sampled (with a constant eps the gain inside the "
+                          "layer, rho^2/eps, varies with rho and no single linear law matches it)")
+    robust = design_local(dec, opts.with_changes(controller="local"), trajectory)
+    stage = joint_stage(dec, opts.with_changes(controller="local"))
+    n = dec.n
+    g = np.asarray(robust.layer_gain, float)
+    K = np.asarray(robust.K_full, float) + g[:, None] * np.asarray(robust.S_rows, float)
+    Kb = np.array([K[i, 3 * i:3 * i + 3] for i in range(n)])
+    poles = []
+    for sub, k in zip(stage.subsystems, Kb):
+        Acl = sub.A_nominal - np.array([[0.0], [0.0], [sub.b_nominal]]) @ k[None, :]
+        poles.append(np.sort_complex(np.linalg.eigvals(Acl)).tolist())
+    from dataclasses import replace
+
+    subs = tuple(replace(sub, K=k, closed_loop_poles=np.asarray(ps)) for sub, k, ps in zip(stage.subsystems, Kb, poles))
+    notes = ("matched-gain linear baseline of the local law (its linearisation inside the sampling-aware "
+             "boundary layer): u_i = uff_i - (K_i + g_i S_i) xt_i; no robust certificate (the P_i shown are the "
+             "local law's, for its K_i)",
+             "nominal closed-loop poles of K_i + g_i S_i per joint: "
+             + "; ".join(", ".join(f"{complex(p).real:.4g}{complex(p).imag:+.4g}j" for p in ps) for ps in poles))
+    c = Certificate(name=None, test_matrix=None, test_matrix_min_eig=None, holds=None, eta=None, eta_original=None,
+                    R=None, kappa=None, eps_effective=None, notes=notes)
+    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="linear", Minv=np.eye(n))
+    kw = _base_kwargs(dec, opts, stage, trajectory)
+    kw["K_full"] = K
+    return ControllerDesign(**kw, subsystems=subs, certificate=c, kind=LINEAR, G=np.zeros((n, n)),
+                            Gc=None, Gx=None, Bu=None, eps_c=None, layer_gain_c=None, schedule=sched,
+                            extra={"matched_gain": Kb.tolist(), "layer_gain": g.tolist(), "matched_to": "local",
+                                   "nominal_poles": [[[complex(p).real, complex(p).imag] for p in ps] for ps in poles]})
 
 
 def local_test_matrix(stage: JointStage) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -82,8 +82,8 @@ def search_certificate(dec: Decomposition, base: DesignOptions, trajectory, *, s
     q_search : bool
         Also run a coordinate search over per-joint Q_i = q_i I on the best grid point.
     """
-    if base.controller in ("linear", "pd"):
-        raise DesignError("search: the linear baseline has no certificate to search for")
+    if base.controller in ("linear", "pd", "matched-linear"):
+        raise DesignError("search: the linear baselines have no certificate to search for")
     n = dec.n
     tried: list[dict] = []
     best: ControllerDesign | None = None

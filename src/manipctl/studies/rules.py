@@ -38,6 +38,9 @@ Rule types
                 parameter, e.g. eta proportional to sqrt(sum eps)), ``sqrt`` or ``identity``.
 ==============  =========================================================================================
 
+``op`` is one of ``<=``, ``<``, ``>=``, ``>`` or ``within`` (``|value - 1| <= threshold``: e.g. a ratio with
+no measurable difference from 1 at the resolution ``threshold``).
+
 ``quantifier`` (``all`` by default, or ``any``) says whether every item or at least one must pass.
 A run that diverged fails every item it is part of, except in ``status`` rules and where the rule
 says ``include_diverged: true``.
@@ -71,6 +74,9 @@ __all__ = [
 RULE_TYPES = ("bound", "ratio", "spread", "monotone", "status", "certificate", "reference", "inside_eta",
               "proportional")
 OPS = ("<=", "<", ">=", ">", "==", "!=")
+#: The comparisons of bound, ratio and spread rules; ``within`` is ``|value - 1| <= threshold`` (a ratio with
+#: no measurable difference from 1 at the stated resolution).
+RULE_OPS = OPS[:4] + ("within",)
 _QUANTIFIERS = ("all", "any")
 _DIRECTIONS = ("increasing", "decreasing")
 _TRANSFORMS = ("sqrt_sum", "sqrt", "identity", "sum")
@@ -242,8 +248,9 @@ class Rule:
             m = f" (paired by {', '.join(self.match)})" if self.match else " (paired by equal parameters)"
             if self.pairs:
                 m = " (cases paired " + ", ".join(f"{a}/{b}" for a, b in self.pairs) + "; equal parameters)"
-            return (f"{v} of [{self.num.describe()}] / [{self.den.describe()}]{m} {self.op} "
-                    f"{_num(self.threshold)}{j}{q}")
+            cmp = (f"within 1 ± {_num(self.threshold)}" if self.op == "within"
+                   else f"{self.op} {_num(self.threshold)}")
+            return f"{v} of [{self.num.describe()}] / [{self.den.describe()}]{m} {cmp}{j}{q}"
         if t == "spread":
             ref = f" divided by the spread of [{self.reference.describe()}]" if self.reference else ""
             return (f"spread (max - min) of {v} over {self.over} for [{self.select.describe()}]{ref} "
@@ -374,7 +381,7 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
     else:
         problems.append(f"{path}.joints: must be 'all', 'worst' or a list of joint names (got {j!r})")
     if "op" in data:
-        kw["op"] = _choice(data["op"], OPS[:4], f"{path}.op", problems)
+        kw["op"] = _choice(data["op"], RULE_OPS, f"{path}.op", problems)
     if "threshold" in data:
         kw["threshold"] = _number(data["threshold"], f"{path}.threshold", problems)
     elif t in ("bound", "ratio", "spread"):
@@ -617,6 +624,8 @@ def _json_float(v: Any) -> Any:
 def _compare(a: float, op: str, b: float) -> bool:
     if a is None or (isinstance(a, float) and math.isnan(a)):
         return False
+    if op == "within":
+        return abs(a - 1.0) <= b
     return {"<=": a <= b, "<": a < b, ">=": a >= b, ">": a > b, "==": a == b, "!=": a != b}[op]
 
 
@@ -678,6 +687,9 @@ def _decide(items: list[Item], quantifier: str, op: str | None, larger_is_worse:
     finite = [i for i in pool if i.value is not None and not (isinstance(i.value, float) and math.isnan(i.value))]
     if not finite:
         return holds, pool[0]
+    if op == "within":  # the deciding item is the farthest from 1 (under all), the closest (under any)
+        dist = (lambda i: abs(i.value - 1.0)) if quantifier == "all" else (lambda i: -abs(i.value - 1.0))
+        return holds, max(finite, key=dist)
     if larger_is_worse is None:
         return holds, finite[0]
     worst_first = (quantifier == "all") == larger_is_worse

@@ -19,6 +19,7 @@ quick: {step: 2.0e-4, horizon: 2.5}
 cases:
   local: {controller: local, preset: documented, label: local, loads: [10]}
   linear: {controller: linear, label: linear baseline, loads: [10]}
+  matched: {controller: matched-linear, preset: documented, label: "matched-gain linear (K_i + g_i S_i)", loads: [10]}
   literal: {controller: local, preset: literal, label: "local, literal thesis options", loads: [10]}
   literal_free: {controller: local, preset: literal, label: "local, literal, no supply limit", loads: [10],
                  scenario: {voltage_limit: null}}
@@ -72,6 +73,16 @@ claims:
     source: thesis; an independent prototype (docs/methods.md §13.2) reports divergence
     expect: fails
     rule: {type: status, select: {case: [literal, literal_free]}}
+  - id: 3g
+    text: "Against a linear law of the same gain: the local law's max position error equals that of the matched-gain linear law u = uff - (K_i + g_i S_i) xt (its linearisation inside the sampling-aware boundary layer) within 1 % on every joint: at 10 kg the robust term adds nothing measurable, and 3a's factor over the linear baseline is the higher gain."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: local}, den: {case: matched}, value: max_e_q, op: within, threshold: 0.01}
+  - id: 3h
+    text: The local law never leaves its boundary layer (no time outside it on any joint), so it acts as the linear law of 3g throughout the run.
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: bound, select: {case: local}, value: time_outside, op: "<=", threshold: 0.0}
 notes:
   - "§13.3 options: bounds: ratio, error_scaling: 100, boundary_layer: sampled (preset 'documented'); literal:
     bounds: element, error_scaling: null, boundary_layer: constant, eps = (0.25, 0.2, 0.54) (preset 'literal')."

@@ -20,6 +20,9 @@ cases:
              loads: [0, 10, 20]}
   linear: {controller: linear, label: linear baseline, loads: [0, 10, 20]}
   linear_ff: {controller: linear, options: {feedforward: true}, label: linear + feed-forward, loads: [0, 10, 20]}
+  matched: {controller: matched-linear, preset: documented, label: "matched-gain linear (K_i + g_i S_i)", loads: [0, 10, 20]}
+  matched_ff: {controller: matched-linear, preset: documented, options: {feedforward: true},
+               label: "matched-gain linear (K_i + g_i S_i) + feed-forward", loads: [0, 10, 20]}
   literal: {controller: local, preset: literal, label: "local, literal thesis options", loads: [0, 10, 20]}
 figures:
   - {file: fig4_12_local_error_joint1_loads, thesis: "4.12", kind: timeseries, variable: e_q, select: {case: local},
@@ -66,6 +69,16 @@ claims:
     source: thesis; an independent prototype (docs/methods.md §13.2) reports divergence
     expect: fails
     rule: {type: status, select: {case: literal}}
+  - id: 4f
+    text: "Against a linear law of the same gain: at every load the local law's max position error equals the matched-gain linear law's (K_i + g_i S_i, its linearisation inside the boundary layer) within 1 % on every joint, with and without the feed-forward: the robust term adds nothing measurable, and 4a's and 4d's factors are the higher gain."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, pairs: [[local, matched], [local_ff, matched_ff]], value: max_e_q, op: within, threshold: 0.01}
+  - id: 4g
+    text: The local law never leaves its boundary layer at any load (no time outside it on any joint, with and without feed-forward).
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: bound, select: {case: [local, local_ff]}, value: time_outside, op: "<=", threshold: 0.0}
 notes:
   - "Figure numbers inside the group follow the order of docs/methods.md §9.2's 'Plotted' column (per joint: error; velocity
     and acceleration errors; inputs at 0 and 20 kg; responses); the thesis's exact assignment is not available."

@@ -19,6 +19,9 @@ cases:
               loads: [0, 10, 20]}
   linear: {controller: linear, label: linear baseline, loads: [0, 10, 20]}
   linear_ff: {controller: linear, options: {feedforward: true}, label: linear + feed-forward, loads: [0, 10, 20]}
+  matched: {controller: matched-linear, preset: documented, label: "matched-gain linear (K_i + g_i S_i)", loads: [0, 10, 20]}
+  matched_ff: {controller: matched-linear, preset: documented, options: {feedforward: true},
+               label: "matched-gain linear (K_i + g_i S_i) + feed-forward", loads: [0, 10, 20]}
   literal: {controller: global, preset: literal, label: "global, literal thesis options", loads: [0, 10, 20]}
 figures:
   - {file: fig5_08_global_error_joint1_loads, thesis: "5.8", kind: timeseries, variable: e_q, select: {case: global},
@@ -65,5 +68,10 @@ claims:
     source: thesis
     expect: none
     rule: {type: status, select: {case: literal}}
+  - id: 8f
+    text: "Against a linear law of the same gain: at every load the global law's max position error equals the matched-gain linear law's (K_i + g_i S_i; the global law has the local law's K_i and layer gains) within 1 % on every joint, with and without the feed-forward: the robust term adds nothing measurable, and 8a's and 8d's factors are the higher gain."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, pairs: [[global, matched], [global_ff, matched_ff]], value: max_e_q, op: within, threshold: 0.01}
 notes:
   - "Figure numbers inside the group follow the order of docs/methods.md §9.2's 'Plotted' column ('as row 4')."

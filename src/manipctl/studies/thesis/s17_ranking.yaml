@@ -22,6 +22,8 @@ cases:
   central: {controller: centralized, preset: documented, options: {feedforward: true}, label: centralized + ff,
             loads: [10, 20]}
   linear: {controller: linear, label: linear baseline, loads: [10, 20]}
+  matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
+            label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [10, 20]}
   hd_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, robot: puma3-hd,
              payload_range: [0, 2.5], loads: [0, 2.5]}
   hd_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff, robot: puma3-hd,
@@ -33,14 +35,16 @@ cases:
   hd_central: {controller: centralized, preset: documented, options: {feedforward: true}, label: centralized + ff,
                robot: puma3-hd, payload_range: [0, 2.5], loads: [0, 2.5]}
   hd_linear: {controller: linear, label: linear baseline, robot: puma3-hd, payload_range: [0, 2.5], loads: [0, 2.5]}
+  hd_matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
+               label: "matched-gain linear (K_i + g_i S_i) + ff", robot: puma3-hd, payload_range: [0, 2.5], loads: [0, 2.5]}
 tables:
   - name: ranking
     title: "Ranking of the methods: worst-joint max position error"
     rows: case_label
     columns:
-      - {label: "puma3, 20 kg", select: {case: [local, global, hier1, hier2, central, linear], payload: 20},
+      - {label: "puma3, 20 kg", select: {case: [local, global, hier1, hier2, central, matched, linear], payload: 20},
          values: [max_e_q]}
-      - {label: "puma3-hd, 2.5 kg", select: {case: [hd_local, hd_global, hd_hier1, hd_hier2, hd_central, hd_linear],
+      - {label: "puma3-hd, 2.5 kg", select: {case: [hd_local, hd_global, hd_hier1, hd_hier2, hd_central, hd_matched, hd_linear],
                                              payload: 2.5}, values: [max_e_q, cert.eta]}
 figures:
   - {file: fig6_49_methods_error_joint1_20kg, thesis: "6.49", kind: timeseries, variable: e_q,
@@ -86,3 +90,17 @@ claims:
     expect: none
     rule: {type: ratio, pairs: [[hd_local, hd_central], [hd_global, hd_central]], value: max_e_q, op: "<=",
            threshold: 3.0}
+  - id: 17f
+    text: "Judged against a linear law of the same gain: the local and global laws (+ ff) equal the matched-gain linear law (K_i + g_i S_i, + the same ff) within 1 % on every joint, on puma3 and puma3-hd."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, pairs: [[local, matched], [global, matched], [hd_local, hd_matched], [hd_global, hd_matched]],
+           value: max_e_q, op: within, threshold: 0.01}
+  - id: 17g
+    text: "17b judged against the matched-gain linear law (+ ff) instead of the low-gain baseline: no robust method beats it by a factor 2 on any joint (puma3 and puma3-hd). Measured (full mode, ratio to it): local and global 1.00, hier2 0.91-0.94 on puma3 (0.91-2.85 on puma3-hd), hier1 6.6-7.7, centralized 8-91 on puma3 (0.77-4.1 on puma3-hd)."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, pairs: [[local, matched], [global, matched], [hier1, matched], [hier2, matched], [central, matched],
+                                [hd_local, hd_matched], [hd_global, hd_matched], [hd_hier1, hd_matched],
+                                [hd_hier2, hd_matched], [hd_central, hd_matched]],
+           value: max_e_q, op: ">=", threshold: 0.5}
