@@ -56,8 +56,8 @@ def test_inside_the_layer_the_local_law_is_the_matched_linear_law(pair):
 
 
 def test_on_puma3_the_local_law_tracks_exactly_as_its_matched_linear_law(pair):
-    """The documented local law on puma3 (20 kg, 1 ms, 40 V, 2.5 s): never outside its layer, so its max errors
-    equal the matched linear law's (measured: to about 1e-9 relative), and both are far below the low-gain baseline."""
+    """The documented local law on puma3 (20 kg, 1 ms, 40 V, 2.5 s): never outside its layer, so it runs as the
+    matched linear law (measured: the same max errors to the bit, trajectories 7e-18 rad apart)."""
     model, traj, local, matched = pair
     sc = Scenario(payload=20.0, duration=2.5, step=2e-4, voltage_limit=40.0)
     rl, rm = simulate(model, local, sc, traj), simulate(model, matched, sc, traj)
@@ -65,7 +65,8 @@ def test_on_puma3_the_local_law_tracks_exactly_as_its_matched_linear_law(pair):
     assert not np.asarray(rl["outside_layer"]).any()
     el = np.abs(np.asarray(rl["e_q"])).max(axis=0)
     em = np.abs(np.asarray(rm["e_q"])).max(axis=0)
-    np.testing.assert_allclose(el, em, rtol=1e-6)
+    np.testing.assert_allclose(el, em, rtol=1e-12)
+    assert float(np.abs(np.asarray(rl["q"]) - np.asarray(rm["q"])).max()) < 1e-12
     assert np.all(el < 3e-3)
 
 
