@@ -123,6 +123,9 @@ def print_summary(result) -> None:
 
 
 def _command(args, name: str) -> str:
+    """The command line as given (every option that changes what is written), shell-quoted."""
+    import shlex
+
     parts = ["manipctl", name]
     if getattr(args, "file", None):
         parts.append(str(args.file))
@@ -130,8 +133,14 @@ def _command(args, name: str) -> str:
         parts.append("--quick")
     if getattr(args, "only", None):
         parts += ["--only", args.only]
+    if getattr(args, "timeseries", False):
+        parts.append("--timeseries")
     parts += ["--out", str(args.out)]
-    return " ".join(parts)
+    if getattr(args, "overwrite", False):
+        parts.append("--overwrite")
+    if getattr(args, "no_progress", False):
+        parts.append("--no-progress")
+    return " ".join(shlex.quote(p) for p in parts)
 
 
 def cmd_study(args: argparse.Namespace) -> int:

@@ -94,6 +94,37 @@ def _light_run_folder(record: Record, folder: Path) -> None:
         "timeseries": "not stored (quick mode; run without --quick, or with --timeseries, to keep timeseries.nc)"})
 
 
+def physical_runs(results: Sequence[StudyResult], robot_of: Callable[[str], Any]) -> dict:
+    """Per run (by run key): the peak |i_a| per joint and why the run is non-physical (None when it is within
+    :data:`manipctl.report.numbers.NONPHYSICAL_FACTOR` of the robot file's drive ratings)."""
+    import warnings
+
+    import numpy as np
+
+    from manipctl.report.numbers import physical_status
+
+    out: dict[str, dict] = {}
+    for res in results:
+        for r in res.records:
+            key = r.planned.run_key
+            if r.kind != "simulation" or key is None or key in out:
+                continue
+            robot = robot_of(r.planned.robot_ref)
+            imax = None
+            try:
+                ia = np.abs(np.asarray(r.result["i_a"], dtype=float))
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN column: no valid sample
+                    m = np.nanmax(ia, axis=0) if ia.size else None
+                imax = None if m is None else [float(x) if np.isfinite(x) else None for x in m]
+            except (KeyError, TypeError, ValueError):
+                pass
+            why = physical_status(r.metrics.get("max_u"), imax, [j.motor.voltage_limit for j in robot.joints],
+                                  [j.motor.resistance for j in robot.joints], list(r.joints))
+            out[key] = {"max_abs_current": imax, "nonphysical": why}
+    return out
+
+
 def _worker_start(parent_pid: int) -> None:
     """First thing in a figure worker: end with the parent (a ``kill -9`` of reproduce leaves no worker)."""
     from manipctl.children import die_with_parent
@@ -214,6 +245,12 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
     n_figs = sum(1 for s in studies for f in s.figures if not quick or f.quick)
     runner.total = len(keys) + n_figs + 1
     done: dict[str, Any] = {}
+    from manipctl.report.provenance import config_data
+
+    config = config_data(plans, quick=quick, samples=samples, seed=seed,
+                         robot_hash=lambda ref: runner.robots.robot(ref).content_hash())
+    cmd_text = command or (f"python: manipctl.report.reproduce.run_studies(studies={[s.id for s in studies]}, "
+                           f"quick={quick})")
 
     def build(tmp: Path) -> dict:
         """Everything is written into the temporary folder ``tmp``, swapped into place when complete."""
@@ -258,21 +295,27 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
             collect(block=True)
             t_fig += time.perf_counter() - tf
         runner._emit("report", "writing the report")
-        wall = time.perf_counter() - t0
         from manipctl import __version__
+        from manipctl.report.parameters import collect_parameters
+        from manipctl.report.provenance import reproducibility_block
 
+        repro = reproducibility_block(results, command=cmd_text, quick=quick, config=config, samples=samples,
+                                      seed=seed)
+        params = collect_parameters(results, runner.robots.robot, runner._designs.__getitem__)
+        params["physical"] = physical_runs(results, runner.robots.robot)
+        wall = time.perf_counter() - t0
         meta = {"title": title, "version": __version__, "mode": "quick" if quick else "full", "n_runs": len(keys),
-                "studies": [s.id for s in studies], "wall_time_s": wall, "command": command,
-                "timeseries_stored": keep_ts}
-        paths = write_all(results, tmp, meta)
+                "studies": [s.id for s in studies], "wall_time_s": wall, "command": cmd_text,
+                "timeseries_stored": keep_ts, "reproducibility": repro}
+        paths = write_all(results, tmp, meta, parameters=params)
         for res in results:  # figure paths as they will be once the folder is in place
             for info in res.figures:
                 for k in ("file", "path"):
                     if isinstance(info.get(k), str) and info[k].startswith(str(tmp)):
                         info[k] = str(out) + info[k][len(str(tmp)):]
         done.update(results=results, paths=paths, t_fig=t_fig)
-        return {"package": "manipctl", "version": __version__, "title": title, "command": command,
-                "mode": meta["mode"], "studies": meta["studies"], "n_runs": len(keys)}
+        return {"package": "manipctl", "version": __version__, "title": title, "command": cmd_text,
+                "mode": meta["mode"], "studies": meta["studies"], "n_runs": len(keys), "reproducibility": repro}
 
     write_folder(out, "study", build, overwrite=overwrite)
     runner._emit("report", "report written", advance=1)

@@ -81,21 +81,17 @@ def render_study_figures(result, fig_dir: str | Path, *, on_figure: Callable[[st
 # formatting helpers
 # ------------------------------------------------------------------------------------------------
 def _f(v: Any, digits: int = 4) -> str:
-    if v is None:
-        return "–"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, (int, float)):
-        x = float(v)
-        if math.isnan(x):
-            return "nan"
-        if math.isinf(x):
-            return "∞" if x > 0 else "−∞"
-        return f"{x:.{digits}g}"
-    return str(v)
+    from manipctl.report.numbers import fmt
+
+    return fmt(v, digits)
 
 
-def _joined(vals: Sequence[Any] | None, scale: float = 1.0, digits: int = 4, absolute: bool = False) -> str:
+def _joined(vals: Sequence[Any] | None, scale: float = 1.0, digits: int = 4, absolute: bool = False,
+            column_scale: float | None = None) -> str:
+    """Per-joint values ``a / b / c``; with ``column_scale`` (the column's largest |value|, unscaled), values
+    that are round-off against it print as 0."""
+    from manipctl.report.numbers import fmt_scaled
+
     if not vals:
         return "–"
     out = []
@@ -104,7 +100,7 @@ def _joined(vals: Sequence[Any] | None, scale: float = 1.0, digits: int = 4, abs
             out.append("–")
         else:
             x = abs(v) if absolute else v
-            out.append(_f(x * scale, digits))
+            out.append(fmt_scaled(x * scale, abs(scale) * (column_scale or 0.0), digits))
     return " / ".join(out)
 
 
@@ -133,11 +129,16 @@ _DISPLAY = {"rad": (1e3, " mrad"), "rad/s": (1e3, " mrad/s"), "rad/s^2": (1.0, "
             "V/s": (1.0, " V/s"), "s": (1.0, " s"), "": (1.0, "")}
 
 
-def _with_unit(v: Any, unit: str) -> str:
+def _with_unit(v: Any, unit: str, reference: Any = None) -> str:
+    """``v`` in display units; a value that is round-off against ``reference`` (a rule's threshold) prints
+    as ``< 1e-11`` (ROUNDOFF x the reference)."""
+    from manipctl.report.numbers import fmt_small
+
     scale, suffix = _DISPLAY.get(unit, (1.0, f" {unit}"))
     if v is None or isinstance(v, bool) or not isinstance(v, (int, float)):
         return _f(v)
-    return _f(v * scale) + suffix
+    ref = reference * scale if isinstance(reference, (int, float)) and not isinstance(reference, bool) else None
+    return fmt_small(v * scale, ref) + suffix
 
 
 def _decisive_text(c) -> str:
@@ -151,7 +152,7 @@ def _decisive_text(c) -> str:
     if v.op is not None and v.threshold is not None:
         rel = f"; needs {v.op} {_with_unit(v.threshold, v.unit)}"
     where = f" ({d.where}{rel})" if d.where else (f" ({rel[2:]})" if rel else "")
-    return f"{v.quantity} = {_with_unit(d.value, v.unit)}{where}"
+    return f"{v.quantity} = {_with_unit(d.value, v.unit, v.threshold)}{where}"
 
 
 # ------------------------------------------------------------------------------------------------
@@ -211,20 +212,43 @@ _METRIC_HEADER = ("run", "status", "max |e_q| [mrad]", "RMS e_q [mrad]", "final 
                   "max |e_qdd| [rad/s²]", "max |u| [V]", "TV(u) [V/s]", "saturated [%]", "layer exits")
 
 
-def _metric_cells(r) -> list[str]:
+_METRIC_COLUMNS = (("max_e_q", 1e3, 4), ("rms_e_q", 1e3, 4), ("final_e_q", 1e3, 4), ("max_e_qd", 1e3, 4),
+                   ("max_e_qdd", 1.0, 4), ("max_u", 1.0, 4), ("tv_u_per_s", 1.0, 4), ("frac_saturated", 100.0, 3),
+                   ("layer_exits", 1.0, 4))
+
+
+def status_text(r, physical: dict | None = None) -> str:
+    """A run's status as the report shows it: ``ok``, ``diverged: ...``, or ``non-physical (...)`` when its peak
+    voltage or current lies far beyond the drive's ratings (:func:`manipctl.report.numbers.physical_status`)."""
+    info = (physical or {}).get(r.planned.run_key) or {}
+    why = info.get("nonphysical")
+    if r.status == "ok":
+        base = "ok"
+    elif not r.message:
+        base = r.status
+    else:
+        base = r.message if r.message.startswith(r.status + " ") else f"{r.status}: {r.message}"
+    if why:
+        return f"non-physical ({base}): {why}"
+    return base
+
+
+def _metric_cells(r, scales: dict | None = None, physical: dict | None = None) -> list[str]:
     m = r.metrics
-    status = r.status if r.status == "ok" else f"{r.status}: {r.message}"
-    return [r.label, status, _joined(m.get("max_e_q"), 1e3), _joined(m.get("rms_e_q"), 1e3),
-            _joined(m.get("final_e_q"), 1e3), _joined(m.get("max_e_qd"), 1e3), _joined(m.get("max_e_qdd")),
-            _joined(m.get("max_u")), _joined(m.get("tv_u_per_s")), _joined(m.get("frac_saturated"), 100, 3),
-            _joined(m.get("layer_exits"), 1, 4)]
+    scales = scales or {}
+    return [r.label, status_text(r, physical)] + [_joined(m.get(k), sc, d, column_scale=scales.get(k))
+                                                  for k, sc, d in _METRIC_COLUMNS]
 
 
-def _study_metric_rows(res) -> list[list[str]]:
-    return [_metric_cells(r) for r in res.records if r.kind == "simulation"]
+def _study_metric_rows(res, physical: dict | None = None) -> list[list[str]]:
+    from manipctl.report.numbers import column_scale
+
+    recs = [r for r in res.records if r.kind == "simulation"]
+    scales = {k: column_scale(r.metrics.get(k) or [] for r in recs) for k, _, _ in _METRIC_COLUMNS}
+    return [_metric_cells(r, scales, physical) for r in recs]
 
 
-def write_metrics(results: Sequence[Any], out_dir: str | Path) -> None:
+def write_metrics(results: Sequence[Any], out_dir: str | Path, physical: dict | None = None) -> None:
     """``metrics.csv`` (every run, SI) and ``metrics.md`` (per study, errors in mrad)."""
     out_dir = Path(out_dir)
     atomic_write_text(out_dir / "metrics.csv", _csv_text(metrics_rows(results)))
@@ -233,7 +257,7 @@ def write_metrics(results: Sequence[Any], out_dir: str | Path) -> None:
              "tracking errors over the control samples; TV(u) is the total variation of the applied voltage "
              "per second (a chattering measure). SI values are in metrics.csv.", ""]
     for res in results:
-        rows = _study_metric_rows(res)
+        rows = _study_metric_rows(res, physical)
         if not rows:
             continue
         parts += [f"## Study {res.study.id}: {res.study.title}", "", _md_table(_METRIC_HEADER, rows), ""]
@@ -385,6 +409,95 @@ def _cert_cells(r) -> list[str]:
             _f(c.get("effective_min_eig")), _eta_text(c.get("eta")), hold_text, "; ".join(notes) or "–"]
 
 
+
+# ------------------------------------------------------------------------------------------------
+# reproducibility block, shared warnings, parameters (shared by the Markdown and HTML reports)
+# ------------------------------------------------------------------------------------------------
+def _seconds(vals: Sequence[Any] | None) -> str:
+    if not vals:
+        return "–"
+    return ", ".join(_f(v) for v in vals)
+
+
+def reproducibility_rows(block: dict | None) -> list[tuple[str, str]]:
+    """(field, value) rows of the reproducibility block (:func:`manipctl.report.provenance.reproducibility_block`)."""
+    if not block:
+        return []
+    code = block.get("code") or {}
+    if code.get("git_commit"):
+        dirty = code.get("git_dirty")
+        code_text = (f"git commit {code['git_commit']}" + (
+            f" (dirty: {code.get('git_changed_paths', 0)} changed or untracked paths in the work tree)" if dirty
+            else " (clean work tree)") + f"; manipctl {code.get('version', '')}")
+    else:
+        code_text = f"manipctl {code.get('version', '')} (not a git checkout: no commit)"
+    versions = block.get("versions") or {}
+    plat = block.get("platform") or {}
+    mode = block.get("mode", "")
+    mode_text = mode + (" (each study's quick settings: fewer loads, its quick step and horizon; "
+                        "docs/reproduce.md, Quick and full)" if mode == "quick" else " (every load, the studies' own "
+                                                                                     "step and horizon)")
+    dec = block.get("decomposition") or {}
+    return [("command", block.get("command") or "–"), ("mode", mode_text), ("code", code_text),
+            ("versions", ", ".join(f"{k} {v}" for k, v in versions.items())),
+            ("platform", f"{plat.get('platform', '')}; CPU {plat.get('cpu', '')} ({plat.get('cpus', '')} CPUs)"),
+            ("configuration hash", f"sha256 {block.get('config_hash', '')} (of {block.get('config_hash_of', '')})"),
+            ("decomposition", f"{dec.get('samples', '')} region samples, seed {dec.get('seed', '')}")]
+
+
+_SETTINGS_HEADER = ("study", "mode", "runs", "RK4 step [s]", "control period [s]", "coordinator period [s]",
+                    "horizon [s]")
+
+
+def settings_rows(block: dict | None) -> list[list[str]]:
+    """Per study: the steps, control periods, coordinator periods and horizons its runs used."""
+    rows = []
+    for st in (block or {}).get("studies") or []:
+        rows.append([str(st.get("id")), st.get("mode", ""), str(st.get("runs", 0)), _seconds(st.get("step_s")),
+                     _seconds(st.get("control_period_s")), _seconds(st.get("coordinator_period_s")),
+                     _seconds(st.get("horizon_s"))])
+    return rows
+
+
+def shared_warnings(results: Sequence[Any]) -> list[tuple[str, str, list[int]]]:
+    """Warnings (the runner's notes) that several studies raised: (id W1.., text, study ids), each once."""
+    seen: dict[str, list[int]] = {}
+    for res in results:
+        for n in res.notes:
+            ids = seen.setdefault(n, [])
+            if res.study.id not in ids:
+                ids.append(res.study.id)
+    shared = [(n, ids) for n, ids in seen.items() if len(ids) > 1]
+    return [(f"W{k + 1}", n, ids) for k, (n, ids) in enumerate(shared)]
+
+
+def _study_notes(res, shared: Sequence[tuple[str, str, list[int]]]) -> list[str]:
+    """A study's notes with the shared warnings replaced by one line naming them."""
+    texts = {t: wid for wid, t, _ in shared}
+    own = list(res.study.notes) + [n for n in res.notes if n not in texts]
+    refs = [texts[n] for n in res.notes if n in texts]
+    if refs:
+        own.append(f"Also raised here: warning{'s' if len(refs) > 1 else ''} {', '.join(refs)} (listed once under "
+                   "Warnings, with the studies that raised them).")
+    return own
+
+
+def _warning_line(wid: str, text: str, ids: Sequence[int]) -> str:
+    return f"{wid} ({len(ids)} studies: {', '.join(str(i) for i in ids)}): {text}"
+
+
+def _parameter_tables(parameters: dict | None) -> list[dict]:
+    if not parameters:
+        return []
+    from manipctl.report.parameters import parameter_tables
+
+    return parameter_tables(parameters)
+
+
+_PARAMETERS_INTRO = ("The values the runs used, taken from the objects the runner built: the robot files, each "
+                     "design's description and each run's scenario (parameters.json holds them in full "
+                     "precision). Designs are numbered D1, D2, ...; each study names the designs it uses.")
+
 # ------------------------------------------------------------------------------------------------
 # Markdown
 # ------------------------------------------------------------------------------------------------
@@ -401,11 +514,20 @@ _HOW_TO_READ = (
     "eta (in scaled error coordinates; it bounds every joint's position error). Errors are in mrad, inputs in V.")
 
 
-def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequence[dict], meta: dict) -> Path:
-    """``report.md`` with relative links to ``figures/*.png``."""
+def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequence[dict], meta: dict,
+                    parameters: dict | None = None) -> Path:
+    """``report.md`` with relative links to ``figures/*.png``; ``parameters`` from
+    :func:`manipctl.report.parameters.collect_parameters` (the Parameters section and the physical labels)."""
+    physical = (parameters or {}).get("physical") or {}
+    shared = shared_warnings(results)
     L: list[str] = [f"# {meta.get('title', 'manipctl case studies')}", ""]
     L += [f"manipctl {meta.get('version', '')} · mode: {meta.get('mode', '')} · {meta.get('n_runs', 0)} runs · "
-          f"wall time {meta.get('wall_time_s', 0):.0f} s", "", "## How to read this report", "", _HOW_TO_READ, ""]
+          f"wall time {meta.get('wall_time_s', 0):.0f} s", ""]
+    block = meta.get("reproducibility")
+    if block:
+        L += ["## Reproducibility", "", _md_table(("field", "value"), reproducibility_rows(block)), "",
+              "Settings the runs used, per study:", "", _md_table(_SETTINGS_HEADER, settings_rows(block)), ""]
+    L += ["## How to read this report", "", _HOW_TO_READ, ""]
     L += ["## Verdicts", ""]
     L.append(_md_table(("study", "claim", "verdict", "deciding number", "expected", "agrees"),
                        verdict_table_text(results, width=200)))
@@ -418,6 +540,16 @@ def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequenc
                                           for row in t["rows"]]), ""]
             if t["note"]:
                 L += [t["note"], ""]
+    ptables = _parameter_tables(parameters)
+    if ptables:
+        L += ["## Parameters", "", _PARAMETERS_INTRO, ""]
+        for t in ptables:
+            L += [f"### {t['title']}", "", _md_table(t["header"], t["rows"]), ""]
+            if t["note"]:
+                L += [t["note"], ""]
+    if shared:
+        L += ["## Warnings", "", "Warnings raised in several studies, each listed once with the studies that "
+              "raised it.", ""] + [f"- {_warning_line(*w)}" for w in shared] + [""]
     for res in results:
         s = res.study
         L += [f"## Study {s.id}: {s.title}", ""]
@@ -439,10 +571,16 @@ def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequenc
             L += ["### Figures", ""]
             for fi in res.figures:
                 L += [f"![{fi['file']}](figures/{fi['file']})", "", f"*{fi['caption']}*", ""]
-        rows = _study_metric_rows(res)
+        rows = _study_metric_rows(res, physical)
         if rows:
             L += ["### Metrics", "", _md_table(_METRIC_HEADER, rows), ""]
-        notes = list(s.notes) + list(res.notes)
+        if parameters:
+            from manipctl.report.parameters import design_ids
+
+            ids = design_ids(parameters, s.id)
+            if ids:
+                L += [f"Designs of this study (see Parameters): {', '.join(ids)}.", ""]
+        notes = _study_notes(res, shared)
         if notes:
             L += ["### Notes", ""] + [f"- {n}" for n in notes] + [""]
     path = Path(out_dir) / "report.md"
@@ -524,9 +662,12 @@ def _img_tag(path: Path, alt: str) -> str:
     return f'<img class="figure" alt="{_h(alt)}" src="data:image/png;base64,{data}">'
 
 
-def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Sequence[dict], meta: dict) -> Path:
+def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Sequence[dict], meta: dict,
+                      parameters: dict | None = None) -> Path:
     """``report.html``: self-contained (figures embedded as data: URIs), no network fetches."""
     out_dir = Path(out_dir)
+    physical = (parameters or {}).get("physical") or {}
+    shared = shared_warnings(results)
     H: list[str] = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
                     f"<title>{_h(meta.get('title', 'manipctl case studies'))}</title>",
                     f"<style>{_CSS}</style></head><body>"]
@@ -534,6 +675,12 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
     H.append(f'<p class="meta">manipctl {_h(meta.get("version", ""))} · mode: {_h(meta.get("mode", ""))} · '
              f'{meta.get("n_runs", 0)} runs · {meta.get("n_figures", 0)} figures · wall time '
              f'{meta.get("wall_time_s", 0):.0f} s · command: <code>{_h(meta.get("command", ""))}</code></p>')
+    block = meta.get("reproducibility")
+    if block:
+        H.append('<h2 id="reproducibility">Reproducibility</h2>')
+        H.append(_html_table(("field", "value"), reproducibility_rows(block), table_id="reproducibility-table"))
+        H.append("<p>Settings the runs used, per study:</p>")
+        H.append(_html_table(_SETTINGS_HEADER, settings_rows(block), table_id="settings-table"))
     H.append(f"<h2>How to read this report</h2><p>{_inline_md(_HOW_TO_READ)}</p>")
     n = sum(len(r.claims) for r in results)
     n_hold = sum(c.holds for r in results for c in r.claims)
@@ -559,6 +706,18 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
                                                for row in t["rows"]]))
             if t["note"]:
                 H.append(f'<p class="small">{_h(t["note"])}</p>')
+    ptables = _parameter_tables(parameters)
+    if ptables:
+        H.append(f'<h2 id="parameters">Parameters</h2><p>{_h(_PARAMETERS_INTRO)}</p>')
+        for t in ptables:
+            H.append(f"<h3>{_h(t['title'])}</h3>")
+            H.append(_html_table(t["header"], t["rows"]))
+            if t["note"]:
+                H.append(f'<p class="small">{_h(t["note"])}</p>')
+    if shared:
+        H.append('<h2 id="warnings">Warnings</h2><p>Warnings raised in several studies, each listed once with the '
+                 'studies that raised it.</p><ul>' + "".join(f"<li>{_h(_warning_line(*w))}</li>" for w in shared)
+                 + "</ul>")
     for res in results:
         s = res.study
         H.append(f'<h2 id="{s.slug}">Study {s.id}: {_h(s.title)}</h2>')
@@ -581,12 +740,19 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
             for fi in res.figures:
                 H.append(f"<figure>{_img_tag(Path(fi['path']), fi['file'])}"
                          f"<figcaption><b>{_h(fi['file'])}</b>: {_h(fi['caption'])}</figcaption></figure>")
-        mrows = _study_metric_rows(res)
+        mrows = _study_metric_rows(res, physical)
         if mrows:
             H.append("<h3>Metrics</h3>")
             H.append('<p class="small">Per-joint values: joint 1 / joint 2 / joint 3.</p>')
             H.append(_html_table(_METRIC_HEADER, mrows))
-        notes = list(s.notes) + list(res.notes)
+        if parameters:
+            from manipctl.report.parameters import design_ids
+
+            ids = design_ids(parameters, s.id)
+            if ids:
+                H.append(f'<p class="small">Designs of this study (see <a href="#parameters">Parameters</a>): '
+                         f'{_h(", ".join(ids))}.</p>')
+        notes = _study_notes(res, shared)
         if notes:
             H.append("<h3>Notes</h3><ul>" + "".join(f"<li>{_h(x)}</li>" for x in notes) + "</ul>")
     H.append('<hr><p class="small" id="figure-check" data-total="" data-loaded="">figure check runs when the page '
@@ -598,14 +764,20 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
     return path
 
 
-def write_all(results: Sequence[Any], out_dir: str | Path, meta: dict) -> dict:
-    """Metrics, tables, verdicts and both reports (figures must have been rendered). Returns the paths."""
+def write_all(results: Sequence[Any], out_dir: str | Path, meta: dict, parameters: dict | None = None) -> dict:
+    """Metrics, tables, verdicts, ``parameters.json`` (when ``parameters`` is given) and both reports (figures
+    must have been rendered). Returns the paths."""
     out_dir = Path(out_dir)
-    write_metrics(results, out_dir)
+    physical = (parameters or {}).get("physical") or {}
+    write_metrics(results, out_dir, physical)
     tables = write_tables(results, out_dir)
     meta = dict(meta)
     meta.setdefault("n_figures", sum(len(r.figures) for r in results))
+    if parameters is not None:
+        from manipctl.report.parameters import PARAMETERS_FILE
+
+        atomic_write_json(out_dir / PARAMETERS_FILE, {"reproducibility": meta.get("reproducibility"), **parameters})
     verdicts = write_verdicts(results, out_dir, meta)
-    md = write_report_md(results, out_dir, tables, meta)
-    ht = write_report_html(results, out_dir, tables, meta)
+    md = write_report_md(results, out_dir, tables, meta, parameters)
+    ht = write_report_html(results, out_dir, tables, meta, parameters)
     return {"report_html": str(ht), "report_md": str(md), "verdicts": verdicts, "tables": [t["name"] for t in tables]}
