@@ -203,6 +203,10 @@ def cmd_simulate(args) -> int:
     }
     flags = physical_flags(model, design, result, metrics, payload)
     out.update(flags)
+    if len(result.time) > 1:
+        from manipctl.results.effort import effort_metrics
+
+        out["effort"] = effort_metrics(result, design)  # u = u_ff + u_linear + u_robust per joint
     if args.out is not None:
         folder = write_run(result, Path(args.out), design=design, decomposition=decomposition, build=build,
                            flags=flags)
