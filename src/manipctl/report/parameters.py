@@ -39,6 +39,13 @@ def _robot_params(robot) -> dict:
 
 
 def _small_numeric(v: Any, limit: int = 64) -> bool:
+    """A number, vector or matrix (at most two levels of lists) of at most ``limit`` numbers."""
+    def depth(x):
+        return 1 + max((depth(y) for y in x), default=0) if isinstance(x, (list, tuple)) else 0
+
+    if depth(v) > 2:
+        return False
+
     def count(x):
         if isinstance(x, (list, tuple)):
             n = 0
@@ -238,6 +245,8 @@ def _poles_text(poles: Any) -> str:
 def _extras_text(extras: dict) -> str:
     out = []
     for k, v in extras.items():
+        if not _small_numeric(v):
+            continue
         if isinstance(v, (list, tuple)) and v and isinstance(v[0], (list, tuple)):
             out.append(f"{k} = {fmt_matrix(v)}")
         elif isinstance(v, (list, tuple)):

@@ -152,7 +152,8 @@ def _decisive_text(c) -> str:
     if v.op is not None and v.threshold is not None:
         rel = f"; needs {v.op} {_with_unit(v.threshold, v.unit)}"
     where = f" ({d.where}{rel})" if d.where else (f" ({rel[2:]})" if rel else "")
-    return f"{v.quantity} = {_with_unit(d.value, v.unit, v.threshold)}{where}"
+    value = _with_unit(d.value, v.unit, v.threshold)
+    return f"{v.quantity} {'' if value.startswith('<') else '= '}{value}{where}"
 
 
 # ------------------------------------------------------------------------------------------------
