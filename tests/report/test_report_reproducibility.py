@@ -1,8 +1,9 @@
 """The report's reproducibility block, its Parameters section and its number formatting.
 
-Two quick runs of a tiny study (two 0.3 s runs each, 2,000 region samples: a few seconds) check the block in
-the manifest and both reports, and that the configuration hash is the same for the same configuration; a
-Runner-level run checks the parameter tables against the robot file and the designs the runner built.
+Two quick runs of a tiny study (three 0.3 s runs each, 2,000 region samples: a few seconds) check the block in
+the manifest and both reports, that the configuration hash is the same for the same configuration, and that
+``manipctl report DIR`` writes every table, report and figure again byte for byte; a Runner-level run checks
+the parameter tables against the robot file and the designs the runner built.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ cases:
   linear: {controller: linear, label: linear baseline, loads: [10]}
   hier: {controller: hier2, preset: documented, label: hier2, loads: [0, 10], options: {coordinator_period_s: 0.02}}
 figures:
-  - {file: fig9_01_tiny_repro_error, kind: timeseries, variable: e_q, select: {case: [linear, hier]}, quick: false}
+  - {file: fig9_01_tiny_repro_error, kind: timeseries, variable: e_q, select: {case: [linear, hier]}}
 claims:
   - id: r1
     text: the hierarchical law beats the linear baseline
@@ -64,7 +65,8 @@ def two_runs(study, tmp_path_factory):
     outs = []
     for k in range(2):
         out = base / f"out{k}"
-        run_studies([study], out, quick=True, samples=SAMPLES, figure_workers=0,
+        # the second run keeps its time series (the figures can be drawn again from them)
+        run_studies([study], out, quick=True, samples=SAMPLES, figure_workers=0, store_timeseries=k == 1,
                     command=f"manipctl study tiny.yaml --quick --out out{k}")
         outs.append(out)
     return outs
@@ -271,3 +273,61 @@ def test_parameters_section_in_the_report(two_runs):
     md = (two_runs[0] / "report.md").read_text(encoding="utf-8")
     assert "## Parameters" in md and "### Designs: per joint" in md
     assert "Designs of this study (see Parameters): D1, D2." in md
+
+
+# ------------------------------------------------------------------------------------------------
+# manipctl report DIR
+# ------------------------------------------------------------------------------------------------
+def _files(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _refresh_manifest(folder):
+    from manipctl.results.folders import finish_manifest, read_manifest
+
+    m = read_manifest(folder)
+    finish_manifest(folder, "study", {k: v for k, v in m.items() if k not in ("sha256", "kind")})
+
+
+@pytest.mark.parametrize("k", [0, 1])
+def test_report_command_regenerates_every_file_byte_for_byte(two_runs, tmp_path, k):
+    """Run 0 has no time series (its figure is kept), run 1 has them (its figure is drawn again)."""
+    import argparse
+    import shutil
+
+    from manipctl.cli.studies import add_study_parsers
+
+    folder = tmp_path / "copy"
+    shutil.copytree(two_runs[k], folder)
+    before = _files(folder)
+    assert "records.json" in before and "studies/s42_tiny_repro.yaml" in before
+    # parameters.json and records.json are what the report is regenerated from; the rest is written again
+    stale = ["metrics.csv", "metrics.md", "report.md", "report.html", "verdicts.json"]
+    if k == 1:
+        stale.append("figures/fig9_01_tiny_repro_error.png")
+    for name in stale:  # regenerated, not left in place
+        (folder / name).write_bytes(b"stale")
+    _refresh_manifest(folder)
+    p = argparse.ArgumentParser(prog="manipctl")
+    add_study_parsers(p.add_subparsers(dest="command", required=True))
+    args = p.parse_args(["report", str(folder)])
+    assert args.func(args) == 0
+    after = _files(folder)
+    assert after.keys() == before.keys()
+    assert [name for name in before if before[name] != after[name]] == []  # manifest.json included
+
+
+def test_report_command_refuses_a_folder_without_records(two_runs, tmp_path):
+    import shutil
+
+    from manipctl.errors import ConfigError
+    from manipctl.report.regenerate import regenerate_report
+
+    with pytest.raises(ConfigError, match="not a study folder"):
+        regenerate_report(tmp_path)
+    folder = tmp_path / "copy"
+    shutil.copytree(two_runs[0], folder)
+    (folder / "records.json").unlink()
+    _refresh_manifest(folder)
+    with pytest.raises(ConfigError, match="no records.json"):
+        regenerate_report(folder)

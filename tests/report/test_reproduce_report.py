@@ -145,3 +145,26 @@ def test_cli_main_maps_bad_input_to_exit_2_when_wired(tmp_path, capsys):
         pytest.skip("manipctl.cli does not register 'reproduce' yet (the lead wires add_study_parsers)")
     assert main(["reproduce", "--only", "2,x", "--out", str(tmp_path)]) == 2
     assert "--only" in capsys.readouterr().err
+
+
+def test_report_command_rewrites_the_reproduction_byte_for_byte(demo, tmp_path):
+    """``manipctl report DIR`` on a copy of the reproduction: every table, the verdicts and both reports are
+    written again from the stored records (no simulation) with the same bytes."""
+    from manipctl.report.regenerate import regenerate_report
+    from manipctl.results.folders import finish_manifest, read_manifest
+
+    _, out = demo
+    folder = tmp_path / "copy"
+    shutil.copytree(out, folder)
+    before = {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    written = ["metrics.csv", "metrics.md", "table5_1.md", "table5_1.csv", "verdicts.json", "report.md",
+               "report.html"]
+    for name in written:
+        (folder / name).write_bytes(b"stale")
+    m = read_manifest(folder)
+    finish_manifest(folder, "study", {k: v for k, v in m.items() if k not in ("sha256", "kind")})
+    res = regenerate_report(folder)
+    assert res["figures_redrawn"] is False  # quick mode: no time series, the figures are kept
+    after = {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    assert after.keys() == before.keys()
+    assert [n for n in before if before[n] != after[n]] == []

@@ -1,5 +1,6 @@
-"""The case studies' commands: ``manipctl study FILE.yaml --out DIR`` and
-``manipctl reproduce [--quick] [--only N,..] --out DIR``.
+"""The case studies' commands: ``manipctl study FILE.yaml --out DIR``,
+``manipctl reproduce [--quick] [--only N,..] --out DIR`` and ``manipctl report DIR`` (the tables and the
+report of a finished folder written again from its stored records, without simulating).
 
 Thin: parse, call :func:`manipctl.report.reproduce.run_study_file` / :func:`~manipctl.report.reproduce.reproduce`,
 draw a rich progress bar from the library's progress callback, print the verdict table and the report's
@@ -17,7 +18,7 @@ from typing import Any
 
 from manipctl.cli.common import EXIT_ANSWER_NO, EXIT_OK, console, owns_out
 
-__all__ = ["add_study_parsers", "cmd_reproduce", "cmd_study", "print_summary"]
+__all__ = ["add_study_parsers", "cmd_report", "cmd_reproduce", "cmd_study", "print_summary"]
 
 
 def add_study_parsers(subparsers: Any) -> None:
@@ -42,6 +43,12 @@ def add_study_parsers(subparsers: Any) -> None:
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--overwrite", action="store_true", help="replace an existing study folder at --out")
     s.set_defaults(func=_owned(cmd_reproduce))
+
+    s = subparsers.add_parser("report", help="regenerate a finished study folder's tables and report (no simulation)")
+    s.add_argument("dir", help="a folder written by 'manipctl study' or 'manipctl reproduce'")
+    s.add_argument("--no-figures", action="store_true",
+                   help="keep the stored figures even when the run folders hold their time series")
+    s.set_defaults(func=cmd_report)
 
 
 def _owned(func):
@@ -153,6 +160,21 @@ def cmd_study(args: argparse.Namespace) -> int:
                                 command=_command(args, "study"), overwrite=args.overwrite)
     print_summary(result)
     return EXIT_OK if result.all_agree else EXIT_ANSWER_NO
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``manipctl report DIR``: rewrite the tables, verdicts and reports of a study folder from its stored
+    records (figures from the stored time series when every run has them); returns the exit code."""
+    from manipctl.report.regenerate import regenerate_report
+    from manipctl.results.folders import hold
+
+    with hold(args.dir, option="DIR"):
+        out = regenerate_report(args.dir, figures=not args.no_figures)
+    con = _console()
+    con.print(f"tables: {', '.join(out['tables']) or 'none'}; figures "
+              f"{'drawn again from the stored time series' if out['figures_redrawn'] else 'kept as stored'}")
+    con.print(f"report: {out['report_html']}")
+    return EXIT_OK
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:

@@ -308,6 +308,9 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
                 "studies": [s.id for s in studies], "wall_time_s": wall, "command": cmd_text,
                 "timeseries_stored": keep_ts, "reproducibility": repro}
         paths = write_all(results, tmp, meta, parameters=params)
+        from manipctl.report.regenerate import write_records
+
+        write_records(results, tmp, meta)  # what `manipctl report DIR` regenerates the report from
         for res in results:  # figure paths as they will be once the folder is in place
             for info in res.figures:
                 for k in ("file", "path"):

@@ -778,6 +778,11 @@ def write_all(results: Sequence[Any], out_dir: str | Path, meta: dict, parameter
         from manipctl.report.parameters import PARAMETERS_FILE
 
         atomic_write_json(out_dir / PARAMETERS_FILE, {"reproducibility": meta.get("reproducibility"), **parameters})
+        # render from what the file holds, so a report regenerated from parameters.json is the same text
+        import json
+
+        parameters = json.loads((out_dir / PARAMETERS_FILE).read_text(encoding="utf-8"))
+        parameters.pop("reproducibility", None)
     verdicts = write_verdicts(results, out_dir, meta)
     md = write_report_md(results, out_dir, tables, meta, parameters)
     ht = write_report_html(results, out_dir, tables, meta, parameters)
