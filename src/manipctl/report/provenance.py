@@ -123,6 +123,11 @@ def code_identity(path: str | os.PathLike | None = None) -> dict:
 
     here = Path(path) if path is not None else Path(__file__).resolve().parent
     top = _git(["rev-parse", "--show-toplevel"], here)
+    if top and path is None:
+        # an installed copy inside some other repository (a venv in a project) is not a checkout of manipctl
+        init = Path(__file__).resolve().parent.parent / "__init__.py"
+        if _git(["ls-files", "--error-unmatch", str(init)], here) is None:
+            top = None
     commit = _git(["rev-parse", "HEAD"], here) if top else None
     if not commit:
         return {"git_commit": None, "git_dirty": None, "version": __version__,
