@@ -81,11 +81,20 @@ def test_no_references_to_unshipped_material():
     problems = []
     for path in _files():
         rel = path.relative_to(ROOT).as_posix()
-        for no, line in _lines(path):
+        lines = list(_lines(path))
+        for no, line in lines:
             for what, rx in FORBIDDEN:
                 m = rx.search(line)
                 if m:
                     problems.append(f"{rel}:{no}: {what}: {m.group(0)!r} in {line.strip()[:120]!r}")
+        # a reference broken across two lines ("... variant of spec" / "§13.5 ..."), comment markers dropped
+        for (no, line), (_, nxt) in zip(lines, lines[1:]):
+            head = line.rstrip()
+            joined = head + " " + nxt.strip().lstrip("#*>").strip()
+            for what, rx in FORBIDDEN:
+                for m in rx.finditer(joined):
+                    if m.start() < len(head) < m.end():
+                        problems.append(f"{rel}:{no}-{no + 1}: {what}: {m.group(0)!r} across the line break")
     assert not problems, f"{len(problems)} reference(s) to material the repository does not ship:\n" + \
         "\n".join(problems)
 

@@ -150,7 +150,8 @@ def _decisive_text(c) -> str:
         return v.summary
     rel = ""
     if v.op is not None and v.threshold is not None:
-        rel = f"; needs {v.op} {_with_unit(v.threshold, v.unit)}"
+        rel = (f"; needs within 1 ± {_with_unit(v.threshold, v.unit)}" if v.op == "within"
+               else f"; needs {v.op} {_with_unit(v.threshold, v.unit)}")
     where = f" ({d.where}{rel})" if d.where else (f" ({rel[2:]})" if rel else "")
     value = _with_unit(d.value, v.unit, v.threshold)
     return f"{v.quantity} {'' if value.startswith('<') else '= '}{value}{where}"

@@ -4,8 +4,9 @@ Design-option presets
 ---------------------
 ``literal``
     The thesis's method as written: separate element bounds (methods §3.2, §12.5 faithful default), no error
-    scaling (Q_i = q I_3 in original units), constant boundary layers eps_i (the thesis sets). Spec
-    §13.2 reports that on ``puma3`` 0-20 kg this design has no certificate and its closed loop diverges.
+    scaling (Q_i = q I_3 in original units), constant boundary layers eps_i (the thesis sets). The
+    reference values of an independent prototype (methods §13.2) say that on ``puma3`` 0-20 kg this design has
+    no certificate and its closed loop diverges.
 ``documented``
     The options of methods §13.3 that make the robust laws effective: affine-in-b (ratio) bounds, error
     scaling with omega_c = 100 rad/s and the sampling-aware boundary layer eps_i(t) = rho_i^2 / g_i.

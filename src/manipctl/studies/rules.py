@@ -958,5 +958,6 @@ def _summary(quantity: str, dec: Item | None, op: str, thr: float, holds: bool, 
         return "nothing to check"
     which = "worst" if quantifier == "all" else "best"
     rel = op if holds else {"<=": ">", "<": ">=", ">=": "<", ">": "<="}.get(op, "not " + op)
+    target = f"1 ± {thr:g}" if op == "within" else f"{thr:g}"
     note = f" [{dec.note}]" if dec.note else ""
-    return f"{which} {quantity} = {_fmt_val(dec.value)} ({dec.where}) {rel} {thr:g}; {n} items checked{note}"
+    return f"{which} {quantity} = {_fmt_val(dec.value)} ({dec.where}) {rel} {target}; {n} items checked{note}"

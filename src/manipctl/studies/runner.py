@@ -259,6 +259,8 @@ def plan_study(study: Study, quick: bool = False, *, robots: _RobotCache | None 
             opts = None
             if case.kind != "trajectory":
                 kw = {k: (tuple(x) if isinstance(x, list) else x) for k, x in case.options.items()}
+                # the design is for the period it runs at: the study's, unless the case sets or varies its own
+                kw.setdefault("control_period_s", float(study.control_period))
                 if case.vary is not None and case.vary_target == "design":
                     key = case.vary[0]
                     if key == "eps_scale":
@@ -299,7 +301,9 @@ def plan_study(study: Study, quick: bool = False, *, robots: _RobotCache | None 
                                                           for k, x in sc.items()},
                                                        "payload": float(load), "duration": float(horizon),
                                                        "step": float(step),
-                                                       "control_period": float(study.control_period)})
+                                                       "control_period": float(
+                                                           study.control_period if opts is None
+                                                           else opts.control_period_s)})
                     except ConfigError as exc:
                         raise ConfigError(f"{where}.scenario: {exc}") from None
                     run_key = _hash({"design": design_key, "scenario": scenario.to_dict()})

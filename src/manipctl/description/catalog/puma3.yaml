@@ -26,8 +26,8 @@
 #   Joint-velocity limits: +-3 rad/s, a manipctl choice (docs/methods.md §8 gives the PUMA's joint speeds as
 #     about 1.5-3 rad/s and the §8 move peaks at 1 rad/s). Not from a primary source.
 #   Motors: K_a = K_b = 0.228 N m/A, the PUMA joint-2 motor constant of Corke's "Robotics, Vision
-#     and Control" independent-joint example, used for all three joints (an assumption, spec
-#     §10.2). R_a = 1.6 ohm and L_a = 4.8 mH are PLACEHOLDERS (docs/methods.md §10.2; plausible for a
+#     and Control" independent-joint example, used for all three joints (an assumption,
+#     docs/methods.md §10.2). R_a = 1.6 ohm and L_a = 4.8 mH are PLACEHOLDERS (docs/methods.md §10.2; plausible for a
 #     0.2 N m/A servo, 3 ms electrical time constant), not verified against a primary source.
 #     voltage_limit 40 V: the optional +-40 V supply of docs/methods.md §10.2 (off by default in the thesis).
 #   Payload: 0-20 kg point mass at the wrist centre, (0, 0, 0.4318) m in frame 3 (d_4 of the
