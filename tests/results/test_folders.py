@@ -173,6 +173,39 @@ def test_second_writer_is_refused_and_a_dead_writers_lock_is_taken_over(tmp_path
     assert not lock_path(out).exists() and read_run(out).scenario["payload"] == 2.0
 
 
+_HOLDER_WITH_WORKER = textwrap.dedent("""
+    import os, sys, time
+    from manipctl.results.folders import hold
+    with hold(sys.argv[1]):
+        pid = os.fork()  # a worker forked while the folder is being written (a figure or design pool)
+        if pid == 0:
+            time.sleep(60)
+            os._exit(0)
+        print(pid, flush=True)
+        time.sleep(60)
+""")
+
+
+def test_a_worker_forked_by_a_killed_writer_does_not_keep_its_lock(tmp_path):
+    """kill -9 of a writer whose forked worker is still alive: the next writer takes the lock over at once
+    (the worker closed its copy of the lock file after the fork; a flock lives as long as any copy)."""
+    out = tmp_path / "study"
+    holder = subprocess.Popen([sys.executable, "-c", _HOLDER_WITH_WORKER, str(out)], stdout=subprocess.PIPE,
+                              text=True)
+    worker = int(holder.stdout.readline())
+    try:
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait(10)
+        os.kill(worker, 0)  # the orphaned worker is still alive
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with hold(out):
+                pass
+        assert any(f"took over the stale lock of process {holder.pid}" in str(w.message) for w in caught)
+    finally:
+        os.kill(worker, signal.SIGKILL)
+
+
 def test_hold_is_reentrant_within_a_process(tmp_path):
     out = tmp_path / "x"
     with hold(out):

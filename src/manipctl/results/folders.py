@@ -308,6 +308,28 @@ _HELD: dict[str, _Lock] = {}
 _HELD_GUARD = threading.Lock()
 
 
+def _forget_locks_in_child() -> None:
+    """After ``fork``: the child holds none of its parent's writer locks.
+
+    A flock belongs to the open file, which a forked child shares: a worker forked while a folder is being
+    written (a figure or design pool) would keep the lock alive after its parent was killed, and the next
+    writer would be refused in the moment before the orphaned worker exits. The child closes its copies of
+    the lock files (the parent keeps its locks) and starts with a fresh registry.
+    """
+    global _HELD_GUARD
+    for lock in list(_HELD.values()):
+        if lock.fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(lock.fd)
+            lock.fd = None
+    _HELD.clear()
+    _HELD_GUARD = threading.Lock()  # another thread may have held it at the fork
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_locks_in_child)
+
+
 @contextlib.contextmanager
 def hold(out: str | os.PathLike, *, option: str = "--out") -> Iterator[Path]:
     """Hold the writer's lock of ``out`` (re-entrant within this process).
