@@ -668,6 +668,7 @@ class Runner:
         ``on_run(record)`` is called once for each simulation that was newly run (e.g. to write its
         run folder); ``record.run_folder`` is then reused by later studies that share the run.
         """
+        from manipctl.results.effort import effort_metrics
         from manipctl.results.metrics import compute_metrics
         from manipctl.simulation import simulate
 
@@ -694,7 +695,11 @@ class Runner:
                 self._note(study.slug, caught)
                 wall = time.perf_counter() - t0
             self.timings["simulate"] += wall
-            self._results[p.run_key] = (res, compute_metrics(res), wall)
+            metrics = compute_metrics(res)
+            if len(res.time) > 1:  # the effort split (u_ff / u_linear / u_robust) and the chattering measure
+                metrics.update({k: v for k, v in effort_metrics(res, self._designs[p.design_key]).items()
+                                if k != "joints"})
+            self._results[p.run_key] = (res, metrics, wall)
             self._emit("run", f"study {study.id}: {p.label}", study.id, advance=1)
         records = []
         new_keys = {p.run_key for p in todo}

@@ -269,9 +269,10 @@ def _design_fields() -> tuple[str, ...]:
 
 
 def _value_names() -> tuple[str, ...]:
+    from manipctl.results.effort import EFFORT_NAMES
     from manipctl.results.metrics import METRIC_NAMES
 
-    return tuple(METRIC_NAMES) + TRAJECTORY_METRICS
+    return tuple(METRIC_NAMES) + TRAJECTORY_METRICS + EFFORT_NAMES
 
 
 def _num(v: Any, path: str, problems: list[str], *, positive: bool = False, nonneg: bool = False,

@@ -62,6 +62,17 @@ claims:
     expect: none
     rule: {type: ratio, num: {case: scan, eps_scale: 0.001}, den: {case: scan, eps_scale: 1}, value: tv_u_per_s,
            op: ">=", threshold: 1.5, quantifier: any}
+  - id: 5f
+    text: "The chattering of 5d is in the feedback's spectrum: at 0.001 x eps (no feed-forward) more than 30 % of the feedback's power (u - u_ff) lies above the joint's servo bandwidth on some joint."
+    source: manipctl behaviour target (the effort split)
+    expect: holds
+    rule: {type: bound, select: {case: scan, eps_scale: 0.001}, value: hf_feedback_fraction, op: ">", threshold: 0.3,
+           quantifier: any}
+  - id: 5g
+    text: "At the thesis eps (1 x) the same law does not chatter: less than 0.1 % of the feedback's power above the servo bandwidth on every joint."
+    source: manipctl behaviour target (the effort split)
+    expect: holds
+    rule: {type: bound, select: {case: scan, eps_scale: 1}, value: hf_feedback_fraction, op: "<=", threshold: 1.0e-3}
   - id: 5e
     text: "Smaller eps gives harsher inputs also with the feed-forward on (same test as 5d)."
     source: thesis [R]
