@@ -20,6 +20,7 @@ import numpy as np
 
 from manipctl.decomposition.bounds import Decomposition
 from manipctl.design import certificate as cert
+from manipctl.design import linear as lin
 from manipctl.design.common import (DecentralizedSchedule, JointStage, block_rows, eps_effective,
                                     general_radius, joint_stage, layer_terms, sup_times)
 from manipctl.design.lyapunov import block_diag_weighted
@@ -140,16 +141,13 @@ def design_matched_linear(dec: Decomposition, opts: DesignOptions, trajectory) -
     if opts.boundary_layer != "sampled":
         raise DesignError("matched-linear: needs --boundary-layer sampled (with a constant eps the gain inside the "
                           "layer, rho^2/eps, varies with rho and no single linear law matches it)")
-    robust = design_local(dec, opts.with_changes(controller="local"), trajectory)
     stage = joint_stage(dec, opts.with_changes(controller="local"))
     n = dec.n
-    g = np.asarray(robust.layer_gain, float)
-    K = np.asarray(robust.K_full, float) + g[:, None] * np.asarray(robust.S_rows, float)
+    g = np.asarray(stage.layer_gain, float)
+    K = block_rows(stage.K) + g[:, None] * _s_rows(stage)  # the local law's K_full + g_i S_i
     Kb = np.array([K[i, 3 * i:3 * i + 3] for i in range(n)])
-    poles = []
-    for sub, k in zip(stage.subsystems, Kb):
-        Acl = sub.A_nominal - np.array([[0.0], [0.0], [sub.b_nominal]]) @ k[None, :]
-        poles.append(np.sort_complex(np.linalg.eigvals(Acl)).tolist())
+    poles = [np.sort_complex(lin.closed_loop_poles(sub.A_nominal, sub.b_nominal, k)).tolist()
+             for sub, k in zip(stage.subsystems, Kb)]
     from dataclasses import replace
 
     subs = tuple(replace(sub, K=k, closed_loop_poles=np.asarray(ps)) for sub, k, ps in zip(stage.subsystems, Kb, poles))

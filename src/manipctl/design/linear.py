@@ -23,7 +23,7 @@ import scipy.optimize
 from manipctl.design.lyapunov import check_spd
 from manipctl.errors import DesignError
 
-__all__ = [
+__all__ = ["closed_loop_poles", 
     "DEFAULT_POLES",
     "companion_poly",
     "companion_matrices",
@@ -116,6 +116,12 @@ def _as_row(a_row, b) -> tuple[np.ndarray, float]:
     if not np.isfinite(b) or not b > 0.0:
         raise DesignError(f"input gain b must be finite and > 0, got {b}")
     return a, b
+
+
+def closed_loop_poles(A_nominal: ArrayLike, b: float, k: ArrayLike) -> np.ndarray:
+    """Poles of the nominal companion subsystem ``(A_nominal, [0, 0, b])`` under ``u = -k x``."""
+    return np.linalg.eigvals(np.asarray(A_nominal, float) - np.array([[0.0], [0.0], [float(b)]])
+                             @ np.asarray(k, float)[None, :])
 
 
 def companion_matrices(a_row: ArrayLike, b: float) -> tuple[np.ndarray, np.ndarray]:

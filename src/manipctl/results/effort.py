@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from manipctl.design.linear import closed_loop_poles
+
 __all__ = ["EFFORT_NAMES", "effort_split", "effort_metrics", "servo_bandwidth_hz"]
 
 EFFORT_NAMES = ("rms_u_ff", "peak_u_ff", "rms_u_linear", "peak_u_linear", "rms_u_robust", "peak_u_robust",
@@ -35,8 +37,7 @@ def servo_bandwidth_hz(design) -> np.ndarray:
     out = np.empty(n)
     for i, sub in enumerate(design.subsystems):
         k = K[i, 3 * i:3 * i + 3] + (g[i] * S[i, 3 * i:3 * i + 3] if design.kind != 0 and g[i] > 0 else 0.0)
-        Acl = np.asarray(sub.A_nominal, float) - np.array([[0.0], [0.0], [sub.b_nominal]]) @ k[None, :]
-        out[i] = float(np.abs(np.linalg.eigvals(Acl)).max()) / (2.0 * np.pi)
+        out[i] = float(np.abs(closed_loop_poles(sub.A_nominal, sub.b_nominal, k)).max()) / (2.0 * np.pi)
     return out
 
 
