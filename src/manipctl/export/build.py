@@ -52,9 +52,11 @@ def _run(cmd: list[str], cwd: Path) -> None:
 
 
 def _sources(folder: Path) -> list[str]:
-    import json
+    from manipctl.results.folders import read_manifest
 
-    manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+    manifest = read_manifest(folder)
+    if not isinstance(manifest, dict) or manifest.get("kind") != "export":
+        raise ConfigError(f"{folder}: not an export folder (no export manifest.json)")
     return list(manifest["sources"])
 
 

@@ -1,7 +1,7 @@
 """What a drive needs of a design: its laws as plain data, per joint, for one control grid.
 
 :func:`exported_laws` unpacks a :class:`~manipctl.design.types.ControllerDesign` for a run grid (the
-same preparation as the simulator: :func:`manipctl.simulation.engine.prepare_run`) into an
+same run inputs as the simulator: :func:`manipctl.simulation.engine.run_inputs`, without the plant) into an
 :class:`ExportedLaws`: the flat controller arrays of :mod:`manipctl.simulation.controllers`, the desired
 state on the control samples, the drive constants for the start-up voltage, and which measurements each
 joint's law reads (its own, or those of every joint for the global and centralized laws).
@@ -128,11 +128,15 @@ def exported_laws(model, design, scenario, trajectory=None) -> ExportedLaws:
     ConfigError
         If the design does not fit the robot or the grid, or has non-finite arrays.
     """
-    from manipctl.simulation.engine import prepare_run
+    from manipctl.simulation.engine import run_inputs
+    from manipctl.trajectory import thesis_move
 
     traj = trajectory if trajectory is not None else getattr(design, "trajectory", None)
-    prep = prepare_run(model, design, scenario, traj)
-    rs, ca = prep.resolved, prep.ca
+    traj = thesis_move(model.n) if traj is None else traj
+    if traj.n != model.n:
+        raise ConfigError(f"trajectory has {traj.n} joints, robot {model.robot.name!r} has {model.n}")
+    rs = scenario.resolve(model.robot, design.control_period_s, design.coordinator_period_s)
+    xd, ca = run_inputs(design, traj, rs, model.n)
     n = model.n
     for name in ("K", "S_rows", "sigma", "G", "r0", "uff", "eps", "layer_gain", "Gc", "r0c", "Gx", "Bu",
                  "eps_c", "layer_gain_c"):
@@ -156,7 +160,7 @@ def exported_laws(model, design, scenario, trajectory=None) -> ExportedLaws:
     return ExportedLaws(
         controller=design.options.controller if hasattr(design, "options") else design.controller,
         kind=int(ca.kind), joint_names=names, c_names=c_names, ca=ca,
-        xd=np.ascontiguousarray(prep.xd[:, :3, :]), control_period=float(rs.ratio * scenario.step),
+        xd=np.ascontiguousarray(xd[:, :3, :]), control_period=float(rs.ratio * scenario.step),
         coordinator_period=float(rs.cratio * rs.ratio * scenario.step) if rs.cratio else 0.0,
         cratio=int(rs.cratio), delay=bool(scenario.delay), voltage_limit=vlim,
         resistance=np.asarray(mot.resistance, float), back_emf=np.asarray(mot.back_emf_joint, float),

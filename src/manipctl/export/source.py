@@ -85,6 +85,5 @@ def export_source(path: str | os.PathLike, robot: str | None = None, duration: f
     if duration is not None:
         if not (duration > 0 and math.isfinite(duration)):
             raise ConfigError(f"--duration: must be a positive number of seconds (got {duration!r})")
-        scenario = scenario.replace(duration=duration) if hasattr(scenario, "replace") else \
-            Scenario.from_dict({**scenario.to_dict(), "duration": duration})
+        scenario = scenario.with_(duration=duration)
     return ExportSource(model=model, design=d, scenario=scenario, origin=origin, path=saved.path)
