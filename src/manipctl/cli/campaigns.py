@@ -31,24 +31,21 @@ def _positive_int(text: str) -> int:
     return v
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = -1.0
-    if not 0 < v < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number (got {text!r})")
-    return v
+def _positive(what: str):
+    """An argparse type: a positive, finite float; ``what`` names it in the message."""
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = -1.0
+        if not 0 < v < float("inf"):
+            raise argparse.ArgumentTypeError(f"expected {what} (got {text!r})")
+        return v
+    return parse
 
 
-def _tolerance(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = -1.0
-    if not 0 < v < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive, finite number of rad (got {text!r})")
-    return v
+_positive_float = _positive("a positive number")
+_tolerance = _positive("a positive, finite number of rad")
 
 
 def add_campaign_parsers(subparsers) -> None:
