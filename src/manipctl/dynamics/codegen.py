@@ -159,8 +159,10 @@ def inertial_vector(params: RigidBodyParams) -> np.ndarray:
 
 def _recursive_pack(params: RigidBodyParams) -> np.ndarray:
     n = params.n
+    # P[0] = N for a D-H table (N, 4), -N for a placement table (N, 15) (URDF form)
+    head = float(n) if params.dh.shape[1] == 4 else -float(n)
     return np.ascontiguousarray(np.concatenate([
-        [float(n)], np.asarray(params.dh, float).ravel(), params.mass, np.asarray(params.first_moment).ravel(),
+        [head], np.asarray(params.dh, float).ravel(), params.mass, np.asarray(params.first_moment).ravel(),
         np.asarray(params.inertia_origin).ravel(), params.gravity]), dtype=np.float64)
 
 
@@ -171,9 +173,13 @@ def _recursive_pack(params: RigidBodyParams) -> np.ndarray:
 def _unpack_recursive(P):
     """The flat rigid-body arrays packed by :func:`_recursive_pack`: ``(n, dh, mass, fm, Io, grav)``."""
     n = int(P[0])
-    flat = carray(P, (4 + 17 * n,))
-    dh = np.ascontiguousarray(flat[1:1 + 4 * n]).reshape((n, 4))
-    o = 1 + 4 * n
+    w = 4
+    if n < 0:  # placement table (URDF form)
+        n = -n
+        w = 15
+    flat = carray(P, (4 + (13 + w) * n,))
+    dh = np.ascontiguousarray(flat[1:1 + w * n]).reshape((n, w))
+    o = 1 + w * n
     mass = np.ascontiguousarray(flat[o:o + n])
     o += n
     fm = np.ascontiguousarray(flat[o:o + 3 * n]).reshape((n, 3))
@@ -273,7 +279,11 @@ class DynamicsKernels:
         if params.n != self.n:
             raise ConfigError(f"dynamics kernels are for {self.n} joints, the parameters have {params.n}")
         if self.method == "recursive":
-            return _recursive_pack(params)
+            P = _recursive_pack(params)
+            if P.shape[0] != self.n_params:
+                raise ConfigError("dynamics kernels are for another joint geometry form (D-H table or "
+                                  "joint placements)")
+            return P
         if not (np.array_equal(params.dh, self.dh) and np.array_equal(params.gravity, self.gravity)):
             raise ConfigError("dynamics kernels were generated for another geometry (D-H table or gravity)")
         pi = inertial_vector(params)
@@ -333,15 +343,16 @@ _LOCK = threading.Lock()
 _RECURSIVE_CFUNCS: list = []
 
 
-def _recursive_kernels(n: int) -> DynamicsKernels:
+def _recursive_kernels(n: int, width: int = 4) -> DynamicsKernels:
     with _LOCK:
         if not _RECURSIVE_CFUNCS:  # compiled (or loaded from numba's cache) on first use only
             _RECURSIVE_CFUNCS.append(keyed_cfunc(ACCEL_SIG, **_CFUNC_OPTIONS)(_accel_recursive))
             _RECURSIVE_CFUNCS.append(keyed_cfunc(TERMS_SIG, **_CFUNC_OPTIONS)(_terms_recursive))
-        if n not in _RECURSIVE:
-            _RECURSIVE[n] = DynamicsKernels(method="recursive", n=n, key="", accel=_RECURSIVE_CFUNCS[0],
-                                            terms=_RECURSIVE_CFUNCS[1], n_params=4 + 17 * n)
-        return _RECURSIVE[n]
+        key = n if width == 4 else (n, width)
+        if key not in _RECURSIVE:
+            _RECURSIVE[key] = DynamicsKernels(method="recursive", n=n, key="", accel=_RECURSIVE_CFUNCS[0],
+                                              terms=_RECURSIVE_CFUNCS[1], n_params=4 + (13 + width) * n)
+        return _RECURSIVE[key]
 
 
 def _axis_aligned(dh: np.ndarray, gravity: np.ndarray) -> bool:
@@ -409,6 +420,11 @@ _BY_GEOMETRY: dict[tuple, DynamicsKernels] = {}
 
 def _dynamics_kernels(params: RigidBodyParams, method: str) -> DynamicsKernels:
     n = params.n
+    if params.dh.shape[1] != 4:  # joint placements (URDF form): the generated kernels need a D-H table
+        if method not in ("auto", "recursive"):
+            raise ConfigError(f"dynamics method {method!r} needs a D-H table; robots with joint placements "
+                              "(URDF form) use the recursive kernels")
+        return _recursive_kernels(n, params.dh.shape[1])
     if method == "auto":
         method = _auto_method(np.asarray(params.dh, float), np.asarray(params.gravity, float))
     if method == "recursive":

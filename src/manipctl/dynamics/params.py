@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from manipctl.description.robot import Robot
-from manipctl.dynamics.kinematics import check_dh
+from manipctl.dynamics.frames import check_geometry
 from manipctl.errors import ConfigError
 
 __all__ = ["RigidBodyParams", "inertia_about_origin", "rigid_body_arrays", "rigid_body_params",
@@ -42,8 +42,10 @@ class RigidBodyParams:
 
     Attributes
     ----------
-    dh : ndarray, shape (N, 4)
-        Standard D-H table, columns ``(a, alpha, d, offset)`` (m, rad, m, rad).
+    dh : ndarray, shape (N, 4) or (N, 15)
+        Joint geometry: a standard D-H table, columns ``(a, alpha, d, offset)`` (m, rad, m, rad), or a
+        placement table (URDF form, :mod:`manipctl.dynamics.frames`); the kernels pick the recursion by
+        the number of columns.
     mass : ndarray, shape (N,)
         Link masses, kg; the last one includes the payload.
     first_moment : ndarray, shape (N, 3)
@@ -61,9 +63,9 @@ class RigidBodyParams:
     gravity: np.ndarray
 
     def __post_init__(self):
-        dh = check_dh(self.dh)
+        dh = check_geometry(self.dh)
         n = dh.shape[0]
-        object.__setattr__(self, "dh", _frozen(dh, (n, 4), "dh"))
+        object.__setattr__(self, "dh", _frozen(dh, dh.shape, "dh"))
         object.__setattr__(self, "mass", _frozen(self.mass, (n,), "mass"))
         object.__setattr__(self, "first_moment", _frozen(self.first_moment, (n, 3), "first_moment"))
         object.__setattr__(self, "inertia_origin",
@@ -168,8 +170,8 @@ def rigid_body_params_from_arrays(
 
     Parameters
     ----------
-    dh : ndarray, shape (N, 4)
-        Columns ``(a, alpha, d, offset)``.
+    dh : ndarray, shape (N, 4) or (N, 15)
+        D-H columns ``(a, alpha, d, offset)``, or a placement table (:mod:`manipctl.dynamics.frames`).
     mass : ndarray, shape (N,)
         kg.
     com : ndarray, shape (N, 3)
@@ -187,7 +189,7 @@ def rigid_body_params_from_arrays(
     -------
     RigidBodyParams
     """
-    dh = check_dh(dh)
+    dh = check_geometry(dh)
     n = dh.shape[0]
     mass = np.array(mass, dtype=float).reshape(n)
     com = np.array(com, dtype=float).reshape(n, 3)
@@ -223,7 +225,7 @@ def rigid_body_params(robot: Robot, payload_mass: float = 0.0) -> RigidBodyParam
     """
     links = [j.link for j in robot.joints]
     return rigid_body_params_from_arrays(
-        dh=robot.dh_table(),
+        dh=robot.joint_geometry(),
         mass=np.array([lk.mass for lk in links], dtype=float),
         com=np.array([lk.com for lk in links], dtype=float),
         inertia_com=np.array([lk.inertia for lk in links], dtype=float),

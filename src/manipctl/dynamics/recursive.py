@@ -98,12 +98,19 @@ _JIT_INLINE = dict(_JIT, inline="always")
 MAX_STACK_JOINTS = 16
 _W = 10  # scratch doubles per link: cos th, sin th, cos alpha, sin alpha, F (3), N (3)
 _WD = 16  # dual RNEA: cos th, sin th, cos alpha, sin alpha, F, dF, N, dN
+_WF = 24  # placement form (single and dual passes): E (9), F, dF, N, dN (12)
+_STACK = MAX_STACK_JOINTS * max(_WD, _WF)
+#: Columns of a standard D-H geometry row ``(a, alpha, d, offset)``.
+DH_COLUMNS = 4
+#: Columns of a placement-form geometry row: the fixed rotation R (row-major, 9) and translation p (3) of
+#: the joint frame in the parent link's frame, then the unit joint axis a (3) in the joint frame.
+FRAME_COLUMNS = 15
 
 
 @intrinsic
 def _stack_scratch(typingctx):
-    """Pointer to ``MAX_STACK_JOINTS * _WD`` float64 on the caller's stack (entry-block alloca)."""
-    size = MAX_STACK_JOINTS * _WD
+    """Pointer to ``_STACK`` float64 on the caller's stack (entry-block alloca)."""
+    size = _STACK
     sig = types.CPointer(types.float64)()
 
     def codegen(context, builder, signature, args):
@@ -298,6 +305,251 @@ def _ezx(v):
     return (-v[1], v[0], 0.0)
 
 
+@njit(**_JIT)
+def _dcross(a, da, b, db):
+    """Value and derivative of ``a x b``."""
+    return _cross(a, b), _add(_cross(da, b), _cross(a, db))
+
+
+# ------------------------------------------------------------------------------------------------
+# placement form (URDF joints): geometry rows of FRAME_COLUMNS numbers
+# ------------------------------------------------------------------------------------------------
+
+
+@njit(**_JIT)
+def _emv(buf, i, v):
+    """``E_i v`` for E_i stored row-major in ``buf[i, 0:9]`` (frame i -> frame i-1)."""
+    return (buf[i, 0] * v[0] + buf[i, 1] * v[1] + buf[i, 2] * v[2],
+            buf[i, 3] * v[0] + buf[i, 4] * v[1] + buf[i, 5] * v[2],
+            buf[i, 6] * v[0] + buf[i, 7] * v[1] + buf[i, 8] * v[2])
+
+
+@njit(**_JIT)
+def _emtv(buf, i, v):
+    """``E_i^T v`` (frame i-1 -> frame i)."""
+    return (buf[i, 0] * v[0] + buf[i, 3] * v[1] + buf[i, 6] * v[2],
+            buf[i, 1] * v[0] + buf[i, 4] * v[1] + buf[i, 7] * v[2],
+            buf[i, 2] * v[0] + buf[i, 5] * v[1] + buf[i, 8] * v[2])
+
+
+@njit(**_JIT_INLINE)
+def _fill_frames(G, q, buf):
+    """``E_i = R_i Rot(a_i, q_i)`` (Rodrigues) into ``buf[i, 0:9]``, row-major."""
+    for i in range(q.shape[0]):
+        c = math.cos(q[i])
+        s = math.sin(q[i])
+        t = 1.0 - c
+        x = G[i, 12]
+        y = G[i, 13]
+        z = G[i, 14]
+        # Rot(a, q) = c I + s [a]x + t a a^T
+        r00 = c + t * x * x
+        r01 = t * x * y - s * z
+        r02 = t * x * z + s * y
+        r10 = t * x * y + s * z
+        r11 = c + t * y * y
+        r12 = t * y * z - s * x
+        r20 = t * x * z - s * y
+        r21 = t * y * z + s * x
+        r22 = c + t * z * z
+        for r in range(3):
+            g0 = G[i, 3 * r]
+            g1 = G[i, 3 * r + 1]
+            g2 = G[i, 3 * r + 2]
+            buf[i, 3 * r] = g0 * r00 + g1 * r10 + g2 * r20
+            buf[i, 3 * r + 1] = g0 * r01 + g1 * r11 + g2 * r21
+            buf[i, 3 * r + 2] = g0 * r02 + g1 * r12 + g2 * r22
+
+
+@njit(**_JIT_INLINE)
+def _rnea_frames_core(G, mass, fm, Io, gvec, gscale, q, qd, qdd, use_qdd, tau, buf):
+    """RNEA in placement form with ``E_i`` already in ``buf[:, 0:9]`` (uses ``buf[:, 9:15]``).
+
+    Link frame i is the joint frame (origin on the axis); with ``p_i`` the joint's translation::
+
+        w_i  = E_i^T w_{i-1} + a_i qd_i
+        wd_i = E_i^T wd_{i-1} + a_i qdd_i + (E_i^T w_{i-1}) x a_i qd_i
+        vd_i = E_i^T (vd_{i-1} + wd_{i-1} x p_i + w_{i-1} x (w_{i-1} x p_i))
+        f_i  = F_i + E_{i+1} f_{i+1},  n_i = N_i + E_{i+1} n_{i+1} + p_{i+1} x E_{i+1} f_{i+1},
+        tau_i = a_i . n_i
+    """
+    n = q.shape[0]
+    w = (0.0, 0.0, 0.0)
+    wd = (0.0, 0.0, 0.0)
+    vd = (-gscale * gvec[0], -gscale * gvec[1], -gscale * gvec[2])
+    for i in range(n):
+        ax = (G[i, 12], G[i, 13], G[i, 14])
+        p = (G[i, 9], G[i, 10], G[i, 11])
+        qdi = qd[i]
+        qddi = qdd[i] if use_qdd else 0.0
+        vd = _emtv(buf, i, _add3(vd, _cross(wd, p), _cross(w, _cross(w, p))))
+        u = _emtv(buf, i, w)
+        wd = _add3(_emtv(buf, i, wd), _scale(qddi, ax), _scale(qdi, _cross(u, ax)))
+        w = _add(u, _scale(qdi, ax))
+        h = (fm[i, 0], fm[i, 1], fm[i, 2])
+        F = _add3(_scale(mass[i], vd), _cross(wd, h), _cross(w, _cross(w, h)))
+        Nm = _add3(_matvec(Io, i, wd), _cross(w, _matvec(Io, i, w)), _cross(h, vd))
+        for k in range(3):
+            buf[i, 9 + k] = F[k]
+            buf[i, 12 + k] = Nm[k]
+    fc = (0.0, 0.0, 0.0)
+    nc = (0.0, 0.0, 0.0)
+    for i in range(n - 1, -1, -1):
+        f = (buf[i, 9] + fc[0], buf[i, 10] + fc[1], buf[i, 11] + fc[2])
+        nn = (buf[i, 12] + nc[0], buf[i, 13] + nc[1], buf[i, 14] + nc[2])
+        tau[i] = G[i, 12] * nn[0] + G[i, 13] * nn[1] + G[i, 14] * nn[2]
+        p = (G[i, 9], G[i, 10], G[i, 11])
+        fc = _emv(buf, i, f)
+        nc = _add(_emv(buf, i, nn), _cross(p, fc))
+
+
+@njit(**_JIT_INLINE)
+def _crba_frames_core(G, mass, fm, Io, M, buf):
+    """CRBA in placement form with ``E_i`` already in ``buf[:, 0:9]``; writes the full symmetric ``M``.
+
+    The composite of links i..N is kept about origin i in frame-i axes; a unit acceleration of joint i
+    (rotation about a_i through origin i) needs the wrench ``(a_i x h, I a_i)``, carried down the chain.
+    """
+    n = M.shape[0]
+    cm = 0.0
+    ch = (0.0, 0.0, 0.0)
+    cxx = cyy = czz = cxy = cxz = cyz = 0.0
+    for i in range(n - 1, -1, -1):
+        m = cm + mass[i]
+        h = (ch[0] + fm[i, 0], ch[1] + fm[i, 1], ch[2] + fm[i, 2])
+        Ixx = cxx + Io[i, 0, 0]
+        Iyy = cyy + Io[i, 1, 1]
+        Izz = czz + Io[i, 2, 2]
+        Ixy = cxy + 0.5 * (Io[i, 0, 1] + Io[i, 1, 0])
+        Ixz = cxz + 0.5 * (Io[i, 0, 2] + Io[i, 2, 0])
+        Iyz = cyz + 0.5 * (Io[i, 1, 2] + Io[i, 2, 1])
+        ax = (G[i, 12], G[i, 13], G[i, 14])
+        Ia = (Ixx * ax[0] + Ixy * ax[1] + Ixz * ax[2],
+              Ixy * ax[0] + Iyy * ax[1] + Iyz * ax[2],
+              Ixz * ax[0] + Iyz * ax[1] + Izz * ax[2])
+        M[i, i] = ax[0] * Ia[0] + ax[1] * Ia[1] + ax[2] * Ia[2]
+        f = _cross(ax, h)
+        nn = Ia
+        for j in range(i, 0, -1):  # wrench at origin j (frame j) -> origin j-1 (frame j-1)
+            pj = (G[j, 9], G[j, 10], G[j, 11])
+            f = _emv(buf, j, f)
+            nn = _add(_emv(buf, j, nn), _cross(pj, f))
+            Mji = G[j - 1, 12] * nn[0] + G[j - 1, 13] * nn[1] + G[j - 1, 14] * nn[2]
+            M[j - 1, i] = Mji
+            M[i, j - 1] = Mji
+        if i == 0:
+            break
+        # composite about origin i-1, frame i-1 axes: R I R^T, then the parallel-axis shift by p_i
+        r0 = (buf[i, 0], buf[i, 1], buf[i, 2])
+        r1 = (buf[i, 3], buf[i, 4], buf[i, 5])
+        r2 = (buf[i, 6], buf[i, 7], buf[i, 8])
+        t0 = (Ixx * r0[0] + Ixy * r0[1] + Ixz * r0[2],
+              Ixy * r0[0] + Iyy * r0[1] + Iyz * r0[2],
+              Ixz * r0[0] + Iyz * r0[1] + Izz * r0[2])
+        t1 = (Ixx * r1[0] + Ixy * r1[1] + Ixz * r1[2],
+              Ixy * r1[0] + Iyy * r1[1] + Iyz * r1[2],
+              Ixz * r1[0] + Iyz * r1[1] + Izz * r1[2])
+        t2 = (Ixx * r2[0] + Ixy * r2[1] + Ixz * r2[2],
+              Ixy * r2[0] + Iyy * r2[1] + Iyz * r2[2],
+              Ixz * r2[0] + Iyz * r2[1] + Izz * r2[2])
+        Rxx = r0[0] * t0[0] + r0[1] * t0[1] + r0[2] * t0[2]
+        Ryy = r1[0] * t1[0] + r1[1] * t1[1] + r1[2] * t1[2]
+        Rzz = r2[0] * t2[0] + r2[1] * t2[1] + r2[2] * t2[2]
+        Rxy = r0[0] * t1[0] + r0[1] * t1[1] + r0[2] * t1[2]
+        Rxz = r0[0] * t2[0] + r0[1] * t2[1] + r0[2] * t2[2]
+        Ryz = r1[0] * t2[0] + r1[1] * t2[1] + r1[2] * t2[2]
+        hR = _emv(buf, i, h)
+        p = (G[i, 9], G[i, 10], G[i, 11])
+        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+        ph2 = 2.0 * (p[0] * hR[0] + p[1] * hR[1] + p[2] * hR[2])
+        cxx = Rxx + m * (pp - p[0] * p[0]) + ph2 - 2.0 * p[0] * hR[0]
+        cyy = Ryy + m * (pp - p[1] * p[1]) + ph2 - 2.0 * p[1] * hR[1]
+        czz = Rzz + m * (pp - p[2] * p[2]) + ph2 - 2.0 * p[2] * hR[2]
+        cxy = Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1]
+        cxz = Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2]
+        cyz = Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2]
+        ch = (hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2])
+        cm = m
+
+
+@njit(**_JIT_INLINE)
+def _rnea_directional_frames_core(G, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                                  tau_out, dtau_out, buf):
+    """Dual-number RNEA in placement form; ``buf`` (>= N, 21): E, F, dF, N, dN per link.
+
+    ``dE_i = E_i [a_i]x dq_i``, so ``d(E^T v) = E^T dv - dq a x (E^T v)`` and
+    ``d(E v) = E dv + dq E (a x v)``.
+    """
+    n = q.shape[0]
+    _fill_frames(G, q, buf)
+    w = (0.0, 0.0, 0.0)
+    dw = (0.0, 0.0, 0.0)
+    wd = (0.0, 0.0, 0.0)
+    dwd = (0.0, 0.0, 0.0)
+    vd = (-gs * gravity[0], -gs * gravity[1], -gs * gravity[2])
+    dvd = (0.0, 0.0, 0.0)
+    for i in range(n):
+        ax = (G[i, 12], G[i, 13], G[i, 14])
+        p = (G[i, 9], G[i, 10], G[i, 11])
+        dth = dq[i]
+        qdi = qd[i]
+        dqdi = dqd[i]
+        # vd_i = E^T b, b = vd + wd x p + w x (w x p)
+        wxp = _cross(w, p)
+        dwxp = _cross(dw, p)
+        wwp, dwwp = _dcross(w, dw, wxp, dwxp)
+        b = _add3(vd, _cross(wd, p), wwp)
+        db = _add3(dvd, _cross(dwd, p), dwwp)
+        vd = _emtv(buf, i, b)
+        dvd = _add(_emtv(buf, i, db), _scale(-dth, _cross(ax, vd)))
+        # u = E^T w
+        u = _emtv(buf, i, w)
+        du = _add(_emtv(buf, i, dw), _scale(-dth, _cross(ax, u)))
+        t = _emtv(buf, i, wd)
+        dt = _add(_emtv(buf, i, dwd), _scale(-dth, _cross(ax, t)))
+        uxa = _cross(u, ax)
+        duxa = _cross(du, ax)
+        wd = _add3(t, _scale(qdd[i], ax), _scale(qdi, uxa))
+        dwd = _add3(_add(dt, _scale(dqdd[i], ax)), _scale(dqdi, uxa), _scale(qdi, duxa))
+        w = _add(u, _scale(qdi, ax))
+        dw = _add(du, _scale(dqdi, ax))
+        h = (fm[i, 0], fm[i, 1], fm[i, 2])
+        mi = mass[i]
+        wxh = _cross(w, h)
+        dwxh = _cross(dw, h)
+        wwh, dwwh = _dcross(w, dw, wxh, dwxh)
+        F = _add3(_scale(mi, vd), _cross(wd, h), wwh)
+        dF = _add3(_scale(mi, dvd), _cross(dwd, h), dwwh)
+        Iw = _matvec(Io, i, w)
+        dIw = _matvec(Io, i, dw)
+        wIw, dwIw = _dcross(w, dw, Iw, dIw)
+        Nm = _add3(_matvec(Io, i, wd), wIw, _cross(h, vd))
+        dNm = _add3(_matvec(Io, i, dwd), dwIw, _cross(h, dvd))
+        for k in range(3):
+            buf[i, 9 + k] = F[k]
+            buf[i, 12 + k] = dF[k]
+            buf[i, 15 + k] = Nm[k]
+            buf[i, 18 + k] = dNm[k]
+    fc = (0.0, 0.0, 0.0)
+    dfc = (0.0, 0.0, 0.0)
+    nc = (0.0, 0.0, 0.0)
+    dnc = (0.0, 0.0, 0.0)
+    for i in range(n - 1, -1, -1):
+        ax = (G[i, 12], G[i, 13], G[i, 14])
+        p = (G[i, 9], G[i, 10], G[i, 11])
+        dth = dq[i]
+        f = (buf[i, 9] + fc[0], buf[i, 10] + fc[1], buf[i, 11] + fc[2])
+        df = (buf[i, 12] + dfc[0], buf[i, 13] + dfc[1], buf[i, 14] + dfc[2])
+        nn = (buf[i, 15] + nc[0], buf[i, 16] + nc[1], buf[i, 17] + nc[2])
+        dnn = (buf[i, 18] + dnc[0], buf[i, 19] + dnc[1], buf[i, 20] + dnc[2])
+        tau_out[i] = ax[0] * nn[0] + ax[1] * nn[1] + ax[2] * nn[2]
+        dtau_out[i] = ax[0] * dnn[0] + ax[1] * dnn[1] + ax[2] * dnn[2]
+        fc = _emv(buf, i, f)
+        dfc = _add(_emv(buf, i, df), _scale(dth, _emv(buf, i, _cross(ax, f))))
+        nc = _add(_emv(buf, i, nn), _cross(p, fc))
+        dnc = _add3(_emv(buf, i, dnn), _scale(dth, _emv(buf, i, _cross(ax, nn))), _cross(p, dfc))
+
+
 # ------------------------------------------------------------------------------------------------
 # core recursions on a scratch buffer
 # ------------------------------------------------------------------------------------------------
@@ -430,6 +682,13 @@ def _crba_core(dh, mass, fm, Io, M, buf):
 
 
 @njit(**_JIT_INLINE)
+def _dynamics_terms_frames(G, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf):
+    _fill_frames(G, q, buf)
+    _rnea_frames_core(G, mass, fm, Io, gvec, 1.0, q, qd, qd, False, bias_out, buf)
+    _crba_frames_core(G, mass, fm, Io, M_out, buf)
+
+
+@njit(**_JIT_INLINE)
 def _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf):
     _fill_trig(dh, q, buf)
     _rnea_core(dh, mass, fm, Io, gvec, 1.0, q, qd, qd, False, bias_out, buf)
@@ -438,14 +697,22 @@ def _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf):
 
 @njit(**_JIT)
 def _dynamics_terms_stack(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
-    buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
-    _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
+    if dh.shape[1] == DH_COLUMNS:
+        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
+    else:
+        fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        _dynamics_terms_frames(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, fbuf)
 
 
 @njit(**_JIT)
 def _dynamics_terms_heap(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
-    buf = np.empty((q.shape[0], _W))
-    _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
+    if dh.shape[1] == DH_COLUMNS:
+        buf = np.empty((q.shape[0], _W))
+        _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
+    else:
+        fbuf = np.empty((q.shape[0], _WF))
+        _dynamics_terms_frames(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, fbuf)
 
 
 @njit(**_JIT)
@@ -485,16 +752,26 @@ def dynamics_terms(dh, mass, first_moment, inertia_origin, gravity, q, qd, M_out
 
 @njit(**_JIT)
 def _rnea_stack(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
-    buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
-    _fill_trig(dh, q, buf)
-    _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
+    if dh.shape[1] == DH_COLUMNS:
+        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        _fill_trig(dh, q, buf)
+        _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
+    else:
+        fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        _fill_frames(dh, q, fbuf)
+        _rnea_frames_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, fbuf)
 
 
 @njit(**_JIT)
 def _rnea_heap(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
-    buf = np.empty((q.shape[0], _W))
-    _fill_trig(dh, q, buf)
-    _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
+    if dh.shape[1] == DH_COLUMNS:
+        buf = np.empty((q.shape[0], _W))
+        _fill_trig(dh, q, buf)
+        _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
+    else:
+        fbuf = np.empty((q.shape[0], _WF))
+        _fill_frames(dh, q, fbuf)
+        _rnea_frames_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, fbuf)
 
 
 @njit(**_JIT)
@@ -526,16 +803,26 @@ def rnea_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd, wit
 
 @njit(**_JIT)
 def _crba_stack(dh, mass, fm, Io, q, M):
-    buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
-    _fill_trig(dh, q, buf)
-    _crba_core(dh, mass, fm, Io, M, buf)
+    if dh.shape[1] == DH_COLUMNS:
+        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        _fill_trig(dh, q, buf)
+        _crba_core(dh, mass, fm, Io, M, buf)
+    else:
+        fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        _fill_frames(dh, q, fbuf)
+        _crba_frames_core(dh, mass, fm, Io, M, fbuf)
 
 
 @njit(**_JIT)
 def _crba_heap(dh, mass, fm, Io, q, M):
-    buf = np.empty((q.shape[0], _W))
-    _fill_trig(dh, q, buf)
-    _crba_core(dh, mass, fm, Io, M, buf)
+    if dh.shape[1] == DH_COLUMNS:
+        buf = np.empty((q.shape[0], _W))
+        _fill_trig(dh, q, buf)
+        _crba_core(dh, mass, fm, Io, M, buf)
+    else:
+        fbuf = np.empty((q.shape[0], _WF))
+        _fill_frames(dh, q, fbuf)
+        _crba_frames_core(dh, mass, fm, Io, M, fbuf)
 
 
 @njit(**_JIT)
@@ -553,12 +840,6 @@ def crba_kernel(dh, mass, first_moment, inertia_origin, q, M_out):
 # ------------------------------------------------------------------------------------------------
 # forward-mode (dual-number) RNEA
 # ------------------------------------------------------------------------------------------------
-@njit(**_JIT)
-def _dcross(a, da, b, db):
-    """Value and derivative of ``a x b``."""
-    return _cross(a, b), _add(_cross(da, b), _cross(a, db))
-
-
 @njit(**_JIT)
 def rnea_directional_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd,
                             dq, dqd, dqdd, with_gravity, tau_out, dtau_out):
@@ -581,17 +862,27 @@ def rnea_directional_kernel(dh, mass, first_moment, inertia_origin, gravity, q, 
 @njit(**_JIT)
 def _rnea_directional_stack(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                             tau_out, dtau_out):
-    buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WD))
-    _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
-                           tau_out, dtau_out, buf)
+    if dh.shape[1] == DH_COLUMNS:
+        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WD))
+        _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                               tau_out, dtau_out, buf)
+    else:
+        fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        _rnea_directional_frames_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                                      tau_out, dtau_out, fbuf)
 
 
 @njit(**_JIT)
 def _rnea_directional_heap(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                            tau_out, dtau_out):
-    buf = np.empty((q.shape[0], _WD))
-    _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
-                           tau_out, dtau_out, buf)
+    if dh.shape[1] == DH_COLUMNS:
+        buf = np.empty((q.shape[0], _WD))
+        _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                               tau_out, dtau_out, buf)
+    else:
+        fbuf = np.empty((q.shape[0], _WF))
+        _rnea_directional_frames_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                                      tau_out, dtau_out, fbuf)
 
 
 @njit(**_JIT_INLINE)
