@@ -17,7 +17,7 @@ from manipctl.description.loader import (
     robot_from_dict,
     robot_to_dict,
 )
-from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
+from manipctl.description.robot import DH, Joint, JointFrame, Link, Motor, Payload, Robot
 from manipctl.description.schema import INERTIA_REL_TOL
 
 __all__ = [
@@ -28,6 +28,7 @@ __all__ = [
     "CatalogEntry",
     "Robot",
     "Joint",
+    "JointFrame",
     "Link",
     "Motor",
     "DH",

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
-from manipctl.description.schema import RobotSpec, validate_robot_data
+from manipctl.description.robot import DH, Joint, JointFrame, Link, Motor, Payload, Robot
+from manipctl.description.schema import UrdfRobotSpec, validate_robot_data
 from manipctl.errors import RobotFileError
 from manipctl.yamlio import InputFileError, YamlSyntaxError, parse_strict_yaml, read_input_text
 
@@ -60,13 +60,15 @@ def _plain(obj: Any) -> Any:
     return obj
 
 
-def _robot_from_spec(spec: RobotSpec, origin: str) -> Robot:
+def _robot_from_spec(spec, origin: str) -> Robot:
     joints = []
     for js in spec.joints:
         m = js.motor
+        frames = hasattr(js, "origin")
         joints.append(Joint(
             name=js.name,
-            dh=DH(a=js.dh.a, alpha=js.dh.alpha, d=js.dh.d, offset=js.dh.offset),
+            dh=None if frames else DH(a=js.dh.a, alpha=js.dh.alpha, d=js.dh.d, offset=js.dh.offset),
+            frame=JointFrame(js.origin.matrix(), js.origin.xyz, js.axis) if frames else None,
             q_limits=(js.limits.q[0], js.limits.q[1]),
             qd_limits=(js.limits.qd[0], js.limits.qd[1]),
             link=Link(mass=js.link.mass, com=js.link.com, inertia=js.link.inertia.matrix()),
@@ -88,16 +90,36 @@ def _robot_from_spec(spec: RobotSpec, origin: str) -> Robot:
     )
 
 
-def _build(data: Any, source: str, origin: str, extra_problems: list[str] = ()) -> Robot:
+def _build(data: Any, source: str, origin: str, extra_problems: list[str] = (),
+           base_dir: Path | None = None) -> Robot:
     spec, problems = validate_robot_data(data)
     problems = list(extra_problems) + problems
     if problems:
         raise RobotFileError(source, problems)
     assert spec is not None
+    if isinstance(spec, UrdfRobotSpec):
+        from manipctl.description.urdf import robot_data_from_urdf
+
+        frames, paths = robot_data_from_urdf(spec, source, base_dir if base_dir is not None else Path.cwd())
+        spec, problems = validate_robot_data(frames)
+        if problems:
+            raise RobotFileError(source, [_user_path(p, paths) for p in problems])
     return _robot_from_spec(spec, origin)
 
 
-def robot_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Robot:
+def _user_path(problem: str, paths: dict[str, str]) -> str:
+    """A problem of the placement form derived from a URDF, in the robot file's terms."""
+    for prefix in sorted(paths, key=len, reverse=True):
+        if problem.startswith(prefix):
+            rest = problem[len(prefix):]
+            target = paths[prefix]
+            if rest.startswith(".") and " " in target:  # a URDF element, not a field path
+                rest = ", " + rest[1:]
+            return target + rest
+    return problem
+
+
+def robot_from_dict(data: Mapping[str, Any], source: str = "<dict>", base_dir: str | os.PathLike | None = None) -> Robot:
     """Build a :class:`Robot` from a dict with the file schema (same validation as a file).
 
     Parameters
@@ -107,13 +129,15 @@ def robot_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Robot:
         lists and numbers.
     source : str
         Name used in error messages and stored as ``Robot.origin``.
+    base_dir : path-like, optional
+        Folder a URDF path of ``kinematics.urdf`` is relative to (default: the working directory).
 
     Raises
     ------
     RobotFileError
         Listing every problem of ``data``.
     """
-    return _build(_plain(data), source, source)
+    return _build(_plain(data), source, source, base_dir=None if base_dir is None else Path(base_dir))
 
 
 def robot_to_dict(robot: Robot) -> dict[str, Any]:
@@ -126,11 +150,17 @@ def robot_to_dict(robot: Robot) -> dict[str, Any]:
     for j in robot.joints:
         inertia = np.asarray(j.link.inertia, dtype=float)
         m = j.motor
+        if j.frame is not None:
+            geometry = {"origin": {"xyz": [float(x) for x in j.frame.translation],
+                                   "rotation": [[float(x) for x in row] for row in j.frame.rotation]},
+                        "axis": [float(x) for x in j.frame.axis]}
+        else:
+            geometry = {"dh": {"a": float(j.dh.a), "alpha": float(j.dh.alpha), "d": float(j.dh.d),
+                               "offset": float(j.dh.offset)}}
         joints.append({
             "name": j.name,
             "type": j.type,
-            "dh": {"a": float(j.dh.a), "alpha": float(j.dh.alpha), "d": float(j.dh.d),
-                   "offset": float(j.dh.offset)},
+            **geometry,
             "limits": {"q": [float(x) for x in j.q_limits],
                        "qd": [float(x) for x in j.qd_limits]},
             "link": {
@@ -163,12 +193,12 @@ def robot_to_dict(robot: Robot) -> dict[str, Any]:
 
 
 # -- files and catalog -------------------------------------------------------------------------
-def _load_text(text: str, source: str, origin: str) -> Robot:
+def _load_text(text: str, source: str, origin: str, base_dir: Path | None = None) -> Robot:
     data, duplicates = _parse_yaml(text, source)
     if data is None:
         raise RobotFileError(source, duplicates + ["file is empty (expected a mapping of "
                                                    "robot fields)"])
-    return _build(data, source, origin, duplicates)
+    return _build(data, source, origin, duplicates, base_dir)
 
 
 def _load_path(path: Path, source: str) -> Robot:
@@ -177,7 +207,7 @@ def _load_path(path: Path, source: str) -> Robot:
     except InputFileError as exc:
         reason = "is a directory, not a robot file" if exc.reason.startswith("is a directory") else exc.reason
         raise RobotFileError(source, [reason]) from None
-    return _load_text(text, source, os.path.abspath(path))
+    return _load_text(text, source, os.path.abspath(path), Path(os.path.abspath(path)).parent)
 
 
 def _catalog_files() -> dict[str, Any]:
@@ -226,7 +256,7 @@ def load_robot(robot: str | os.PathLike | Robot) -> Robot:
             f"unknown robot {robot!r}: not in the catalog ({', '.join(sorted(files))}); "
             "to load a file give a path ending in .yaml"])
     name = f"catalog:{robot}"
-    return _load_text(files[robot].read_text(encoding="utf-8"), name, name)
+    return _load_text(files[robot].read_text(encoding="utf-8"), name, name, Path(str(files[robot])).parent)
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,18 @@
 """Frozen, validated description of a serial revolute arm with DC motor drives.
 
 A :class:`Robot` is what :func:`manipctl.description.load_robot` returns. Every number is in
-SI units; D-H parameters follow the *standard* (distal) convention of Fu, Gonzalez & Lee (1987):
+SI units. A joint's frame is written in one of two forms, the same for every joint of a robot:
 
-    A_i^{i-1} = Rot_z(q_i + offset_i) Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i)
+* standard D-H (the *distal* convention of Fu, Gonzalez & Lee 1987)::
 
-Link i's centre of mass and inertia tensor are expressed in frame i (the frame at the distal end
-of link i). The payload is a point mass at ``payload.com`` in the last link's frame.
+      A_i^{i-1} = Rot_z(q_i + offset_i) Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i)
+
+  with link i's centre of mass and inertia in frame i (the frame at the distal end of link i);
+* a placement (:class:`JointFrame`, as a URDF joint): ``A_i^{i-1} = [R_i, p_i] Rot(axis_i, q_i)``,
+  with link i's inertials in the joint frame i (origin on the joint axis). Robots read from URDF
+  files are of this form.
+
+The payload is a point mass at ``payload.com`` in the last link's frame.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-__all__ = ["DH", "Link", "Motor", "Joint", "Payload", "Robot", "ROBOT_FORMAT"]
+__all__ = ["DH", "JointFrame", "Link", "Motor", "Joint", "Payload", "Robot", "ROBOT_FORMAT"]
 
 #: ``format`` tag of :meth:`Robot.to_dict`.
 ROBOT_FORMAT = "manipctl.Robot/1"
@@ -51,6 +57,38 @@ class DH:
     alpha: float
     d: float
     offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class JointFrame:
+    """Placement of a joint in its parent link's frame, and its axis (URDF ``origin`` and ``axis``).
+
+    Attributes
+    ----------
+    rotation : ndarray, shape (3, 3)
+        Orientation of the joint frame in the parent frame (columns: the joint frame's axes), a proper
+        rotation.
+    translation : ndarray, shape (3,)
+        Origin of the joint frame in the parent frame, m.
+    axis : ndarray, shape (3,)
+        Unit vector of the joint axis in the joint frame.
+    """
+
+    rotation: np.ndarray
+    translation: np.ndarray
+    axis: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "rotation", _ro(self.rotation))
+        object.__setattr__(self, "translation", _ro(self.translation))
+        object.__setattr__(self, "axis", _ro(self.axis))
+
+    def __eq__(self, other):  # arrays compared element-wise
+        return _fields_equal(self, other)
+
+    def row(self) -> np.ndarray:
+        """The placement row (15,): rotation row-major, translation, axis."""
+        return np.concatenate([self.rotation.reshape(9), self.translation, self.axis])
 
 
 @dataclass(frozen=True)
@@ -104,15 +142,19 @@ class Motor:
 
 @dataclass(frozen=True)
 class Joint:
-    """One revolute joint: D-H row, limits, the link it moves and its drive."""
+    """One revolute joint: D-H row or placement, limits, the link it moves and its drive.
+
+    Exactly one of ``dh`` and ``frame`` is set.
+    """
 
     name: str
-    dh: DH
+    dh: DH | None
     q_limits: tuple[float, float]
     qd_limits: tuple[float, float]
     link: Link
     motor: Motor
     type: str = "revolute"
+    frame: JointFrame | None = None
 
 
 @dataclass(frozen=True)
@@ -162,10 +204,32 @@ class Robot:
     def joint_names(self) -> tuple[str, ...]:
         return tuple(j.name for j in self.joints)
 
+    @property
+    def kinematics(self) -> str:
+        """``"dh"`` (standard D-H rows) or ``"frames"`` (joint placements, as read from URDF)."""
+        return "frames" if self.joints[0].frame is not None else "dh"
+
     # -- flat arrays, one row per joint ------------------------------------------------------
     def dh_table(self) -> np.ndarray:
-        """D-H table, shape (N, 4), columns (a, alpha, d, offset)."""
+        """D-H table, shape (N, 4), columns (a, alpha, d, offset).
+
+        Raises
+        ------
+        ConfigError
+            For a robot whose joints are placements (see :meth:`joint_geometry`).
+        """
+        if self.kinematics != "dh":
+            from manipctl.errors import ConfigError
+
+            raise ConfigError(f"robot {self.name!r} has joint placements (URDF form), not a D-H table")
         return np.array([[j.dh.a, j.dh.alpha, j.dh.d, j.dh.offset] for j in self.joints], float)
+
+    def joint_geometry(self) -> np.ndarray:
+        """The kernels' geometry table: the D-H table (N, 4), or the placement rows (N, 15) of
+        :mod:`manipctl.dynamics.frames`."""
+        if self.kinematics == "dh":
+            return self.dh_table()
+        return np.array([j.frame.row() for j in self.joints], float)
 
     def motor_array(self, attr: str) -> np.ndarray:
         """One motor attribute for every joint, shape (N,)."""

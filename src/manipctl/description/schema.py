@@ -76,7 +76,16 @@ from manipctl.limits import MAX_JOINTS
 
 __all__ = [
     "INERTIA_REL_TOL",
+    "FRAME_REL_TOL",
     "DHSpec",
+    "OriginSpec",
+    "FrameJointSpec",
+    "FrameRobotSpec",
+    "KinematicsSpec",
+    "DriveSpec",
+    "LimitsOverrideSpec",
+    "UrdfRobotSpec",
+    "robot_form",
     "LimitsSpec",
     "InertiaSpec",
     "LinkSpec",
@@ -91,6 +100,9 @@ __all__ = [
 
 INERTIA_REL_TOL: float = 1e-9
 """Relative tolerance (times the trace) of the positive-semi-definite and triangle checks."""
+
+FRAME_REL_TOL: float = 1e-9
+"""Tolerance of the orthonormality of a joint rotation and of the unit length of a joint axis."""
 
 _CUSTOM = "manipctl"  # pydantic error type of the checks defined here
 
@@ -277,6 +289,118 @@ class RobotSpec(_Strict):
     payload: PayloadSpec
 
 
+def _unit_axis(value: list[float]) -> list[float]:
+    norm = float(np.linalg.norm(np.asarray(value, float)))
+    if not abs(norm - 1.0) <= FRAME_REL_TOL:
+        raise _fail(f"must be a unit vector (|axis| = {norm:.12g})")
+    return value
+
+
+Matrix3 = Annotated[list[Vector3], _list_of(3, "rows of 3 numbers")]
+
+
+class OriginSpec(_Strict):
+    """Placement of a joint frame in its parent link's frame: ``xyz`` (m) and either ``rpy`` (rad, URDF's
+    fixed-axis roll, pitch, yaw: R = Rot_z(yaw) Rot_y(pitch) Rot_x(roll)) or ``rotation`` (3x3)."""
+
+    xyz: Vector3
+    rpy: Annotated[list[Angle], _list_of(3, "numbers")] | None = None
+    rotation: Matrix3 | None = None
+
+    def matrix(self) -> np.ndarray:
+        """The rotation (3, 3)."""
+        if self.rotation is not None:
+            return np.array(self.rotation, dtype=float)
+        return rpy_matrix(self.rpy)
+
+    @model_validator(mode="after")
+    def _one_rotation(self) -> "OriginSpec":
+        if (self.rpy is None) == (self.rotation is None):
+            raise _fail("give exactly one of rpy and rotation", show_input=False)
+        if self.rotation is not None:
+            R = np.array(self.rotation, dtype=float)
+            err = float(np.max(np.abs(R.T @ R - np.eye(3))))
+            if not err <= FRAME_REL_TOL or not np.linalg.det(R) > 0.0:
+                raise _fail("rotation must be a proper rotation matrix (orthonormal within "
+                            f"{FRAME_REL_TOL:g}, determinant +1; got max |R^T R - I| = {err:.3g}, "
+                            f"det = {np.linalg.det(R):.6g}); give rpy for hand-written values",
+                            show_input=False)
+        return self
+
+
+def rpy_matrix(rpy) -> np.ndarray:
+    """URDF's ``rpy``: ``Rot_z(yaw) Rot_y(pitch) Rot_x(roll)``, shape (3, 3)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+class FrameJointSpec(_Strict):
+    """One revolute joint in placement form: ``origin`` in the parent link's frame, ``axis`` in the joint
+    frame; the link's inertials in the joint frame."""
+
+    name: Name
+    type: Annotated[str, AfterValidator(_revolute)]
+    origin: OriginSpec
+    axis: Annotated[Vector3, AfterValidator(_unit_axis)]
+    limits: LimitsSpec
+    link: LinkSpec
+    motor: MotorSpec
+
+
+class FrameRobotSpec(RobotSpec):
+    """A robot description whose joints are placements."""
+
+    joints: Annotated[list[FrameJointSpec], Field(min_length=1, max_length=MAX_JOINTS)]
+
+
+class KinematicsSpec(_Strict):
+    """The URDF file (relative to the robot file) and the chain from ``base_link`` to ``tip_link``."""
+
+    urdf: Name
+    base_link: Name
+    tip_link: Name
+
+
+class DriveSpec(MotorSpec):
+    """A joint's drive; ``gear_ratio`` may come from the URDF's ``<transmission>`` instead."""
+
+    gear_ratio: _bounded(0.0, 1.0e4, lo_open=True) | None = None
+
+
+class LimitsOverrideSpec(_Strict):
+    """Limits replacing the URDF's, either or both."""
+
+    q: AngleInterval | None = None
+    qd: SpeedInterval | None = None
+
+
+class UrdfRobotSpec(_Strict):
+    """A robot description whose kinematics and inertials come from a URDF file."""
+
+    name: Name
+    description: str
+    source: Name
+    gravity: Annotated[list[_bounded(-100.0, 100.0)], _list_of(3, "numbers")]
+    kinematics: KinematicsSpec
+    drives: dict[Name, DriveSpec]
+    limits: dict[Name, LimitsOverrideSpec] = Field(default_factory=dict)
+    payload: PayloadSpec
+
+
+def robot_form(data: Any) -> str:
+    """``"urdf"`` (a ``kinematics`` key), ``"frames"`` (joints with ``origin``/``axis``) or ``"dh"``."""
+    if isinstance(data, dict) and "kinematics" in data:
+        return "urdf"
+    joints = data.get("joints") if isinstance(data, dict) else None
+    if isinstance(joints, list) and any(isinstance(j, dict) and ("origin" in j or "axis" in j)
+                                        for j in joints):
+        return "frames"
+    return "dh"
+
+
 # -- problem report ----------------------------------------------------------------------------
 _VALUE_WIDTH = 80
 
@@ -299,9 +423,9 @@ def _format_path(loc: tuple) -> str:
     return out or "(top level)"
 
 
-def _model_at(loc: tuple) -> type[BaseModel] | None:
+def _model_at(loc: tuple, root: type[BaseModel] = RobotSpec) -> type[BaseModel] | None:
     """The schema model holding the last element of ``loc`` (for key suggestions)."""
-    model: type[BaseModel] = RobotSpec
+    model: type[BaseModel] = root
     for part in loc[:-1]:
         if isinstance(part, int):
             continue
@@ -329,7 +453,7 @@ def _number_text(x: float) -> str:
     return f"{x:g}"
 
 
-def _describe(error: dict) -> str:
+def _describe(error: dict, root: type[BaseModel] = RobotSpec) -> str:
     kind = error["type"]
     loc = tuple(error["loc"])
     value = error.get("input")
@@ -345,7 +469,7 @@ def _describe(error: dict) -> str:
         if key.endswith("_deg"):
             hint = "; degrees are not accepted, give SI values (rad)"
         else:
-            model = _model_at(loc)
+            model = _model_at(loc, root)
             if model is not None:
                 close = difflib.get_close_matches(key, list(model.model_fields), n=1)
                 if close:
@@ -403,7 +527,7 @@ def _duplicate_names(data: dict) -> list[str]:
     return problems
 
 
-def validate_robot_data(data: Any) -> tuple[RobotSpec | None, list[str]]:
+def validate_robot_data(data: Any) -> tuple[BaseModel | None, list[str]]:
     """Validate parsed robot data against the schema.
 
     Parameters
@@ -413,8 +537,10 @@ def validate_robot_data(data: Any) -> tuple[RobotSpec | None, list[str]]:
 
     Returns
     -------
-    spec : RobotSpec or None
-        The validated model, or None when there is any problem.
+    spec : RobotSpec, FrameRobotSpec, UrdfRobotSpec or None
+        The validated model (by the form of the data, :func:`robot_form`), or None when there is any
+        problem. A :class:`UrdfRobotSpec` still needs its URDF file read
+        (:func:`manipctl.description.urdf.robot_data_from_urdf`).
     problems : list of str
         Every problem found, one line each (``<field path>: <rule> (got <value>)``); empty when
         ``spec`` is not None.
@@ -422,11 +548,19 @@ def validate_robot_data(data: Any) -> tuple[RobotSpec | None, list[str]]:
     if not isinstance(data, dict):
         return None, [f"(top level): must be a mapping of robot fields (got "
                       f"{type(data).__name__} {format_value(data)})"]
+    root = {"dh": RobotSpec, "frames": FrameRobotSpec, "urdf": UrdfRobotSpec}[robot_form(data)]
     problems: list[str] = []
-    spec: RobotSpec | None = None
+    spec: BaseModel | None = None
     try:
-        spec = RobotSpec.model_validate(data)
+        spec = root.model_validate(data)
     except ValidationError as exc:
-        problems += [f"{_format_path(tuple(e['loc']))}: {_describe(e)}" for e in exc.errors()]
+        problems += [f"{_format_path(tuple(e['loc']))}: {_describe(e, root)}" for e in exc.errors()]
+    if root is UrdfRobotSpec and "joints" in data:
+        problems.append("joints: give either joints or kinematics (a URDF file), not both")
+    if root is FrameRobotSpec:
+        mixed = [i for i, j in enumerate(data["joints"]) if isinstance(j, dict) and "dh" in j]
+        if mixed:
+            problems.append(f"joints[{mixed[0]}]: every joint must use the same form (origin and axis, "
+                            "or dh)")
     problems += _duplicate_names(data)
     return (spec if not problems else None), problems
