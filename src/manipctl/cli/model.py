@@ -76,13 +76,17 @@ def cmd_describe(args) -> int:
     con.print(f"source: {d['source']}")
     con.print(f"gravity {d['gravity']} m/s^2; payload {d['payload']['mass_range']} kg at "
               f"{d['payload']['com']} m (frame {d['n_joints']})")
-    t = Table(title="links (standard D-H; SI)")
-    for col in ("joint", "a", "alpha", "d", "offset", "q limits", "mass", "com", "I_xx,I_yy,I_zz"):
+    frames = "dh" not in d["joints"][0]  # joint placements (URDF form)
+    t = Table(title="links (joint placements, link inertials in the joint frames; SI)" if frames
+              else "links (standard D-H; SI)")
+    geo_cols = ("origin xyz", "axis") if frames else ("a", "alpha", "d", "offset")
+    for col in ("joint", *geo_cols, "q limits", "mass", "com", "I_xx,I_yy,I_zz"):
         t.add_column(col)
     for j in d["joints"]:
         I = np.array(j["link"]["inertia"])
-        t.add_row(j["name"], f"{j['dh']['a']:.4g}", f"{j['dh']['alpha']:.4g}", f"{j['dh']['d']:.4g}",
-                  f"{j['dh']['offset']:.4g}", "[{:.3g}, {:.3g}]".format(*j["limits"]["q"]),
+        geo = ([", ".join(f"{v:.4g}" for v in j["origin"]["xyz"]), ", ".join(f"{v:.4g}" for v in j["axis"])]
+               if frames else [f"{j['dh'][k]:.4g}" for k in ("a", "alpha", "d", "offset")])
+        t.add_row(j["name"], *geo, "[{:.3g}, {:.3g}]".format(*j["limits"]["q"]),
                   f"{j['link']['mass']:.4g}", ", ".join(f"{v:.4g}" for v in j["link"]["com"]),
                   ", ".join(f"{v:.4g}" for v in np.diag(I)))
     con.print(t)

@@ -87,8 +87,8 @@ class JointFrame:
         return _fields_equal(self, other)
 
     def row(self) -> np.ndarray:
-        """The placement row (15,): rotation row-major, translation, axis."""
-        return np.concatenate([self.rotation.reshape(9), self.translation, self.axis])
+        """The kernels' placement block (5, 3): the rotation's rows, the translation, the axis."""
+        return np.concatenate([self.rotation, self.translation[None, :], self.axis[None, :]])
 
 
 @dataclass(frozen=True)
@@ -225,7 +225,7 @@ class Robot:
         return np.array([[j.dh.a, j.dh.alpha, j.dh.d, j.dh.offset] for j in self.joints], float)
 
     def joint_geometry(self) -> np.ndarray:
-        """The kernels' geometry table: the D-H table (N, 4), or the placement rows (N, 15) of
+        """The kernels' geometry table: the D-H table (N, 4), or the placement table (N, 5, 3) of
         :mod:`manipctl.dynamics.frames`."""
         if self.kinematics == "dh":
             return self.dh_table()

@@ -159,8 +159,8 @@ def inertial_vector(params: RigidBodyParams) -> np.ndarray:
 
 def _recursive_pack(params: RigidBodyParams) -> np.ndarray:
     n = params.n
-    # P[0] = N for a D-H table (N, 4), -N for a placement table (N, 15) (URDF form)
-    head = float(n) if params.dh.shape[1] == 4 else -float(n)
+    # P[0] = N for a D-H table (N, 4), -N for a placement table (N, 5, 3) (URDF form)
+    head = float(n) if params.dh.ndim == 2 else -float(n)
     return np.ascontiguousarray(np.concatenate([
         [head], np.asarray(params.dh, float).ravel(), params.mass, np.asarray(params.first_moment).ravel(),
         np.asarray(params.inertia_origin).ravel(), params.gravity]), dtype=np.float64)
@@ -173,13 +173,9 @@ def _recursive_pack(params: RigidBodyParams) -> np.ndarray:
 def _unpack_recursive(P):
     """The flat rigid-body arrays packed by :func:`_recursive_pack`: ``(n, dh, mass, fm, Io, grav)``."""
     n = int(P[0])
-    w = 4
-    if n < 0:  # placement table (URDF form)
-        n = -n
-        w = 15
-    flat = carray(P, (4 + (13 + w) * n,))
-    dh = np.ascontiguousarray(flat[1:1 + w * n]).reshape((n, w))
-    o = 1 + w * n
+    flat = carray(P, (4 + 17 * n,))
+    dh = np.ascontiguousarray(flat[1:1 + 4 * n]).reshape((n, 4))
+    o = 1 + 4 * n
     mass = np.ascontiguousarray(flat[o:o + n])
     o += n
     fm = np.ascontiguousarray(flat[o:o + 3 * n]).reshape((n, 3))
@@ -218,6 +214,64 @@ def _accel_recursive(P, mot, x, out):
 
 def _terms_recursive(P, q, qd, M, bias):
     n, dh, mass, fm, Io, grav = _unpack_recursive(P)
+    qa = np.ascontiguousarray(carray(q, (n,)))
+    qda = np.ascontiguousarray(carray(qd, (n,)))
+    Ma = np.empty((n, n))
+    ba = np.empty(n)
+    dynamics_terms(dh, mass, fm, Io, grav, qa, qda, Ma, ba)
+    Mo = carray(M, (n, n))
+    bo = carray(bias, (n,))
+    for i in range(n):
+        bo[i] = ba[i]
+        for j in range(n):
+            Mo[i, j] = Ma[i, j]
+
+
+@njit(inline="always", nogil=True, error_model="numpy", boundscheck=False)
+def _unpack_recursive_frames(P):
+    """:func:`_unpack_recursive` of a placement table (P[0] = -N): the geometry is (N, 5, 3)."""
+    n = -int(P[0])
+    flat = carray(P, (4 + 28 * n,))
+    dh = np.ascontiguousarray(flat[1:1 + 15 * n]).reshape((n, 5, 3))
+    o = 1 + 15 * n
+    mass = np.ascontiguousarray(flat[o:o + n])
+    o += n
+    fm = np.ascontiguousarray(flat[o:o + 3 * n]).reshape((n, 3))
+    o += 3 * n
+    Io = np.ascontiguousarray(flat[o:o + 9 * n]).reshape((n, 3, 3))
+    o += 9 * n
+    grav = np.ascontiguousarray(flat[o:o + 3])
+    return n, dh, mass, fm, Io, grav
+
+
+def _accel_recursive_frames(P, mot, x, out):
+    n, dh, mass, fm, Io, grav = _unpack_recursive_frames(P)
+    mt = carray(mot, (8, n))
+    xs = carray(x, (3 * n,))
+    q = np.empty(n)
+    qd = np.empty(n)
+    for i in range(n):
+        q[i] = xs[3 * i]
+        qd[i] = xs[3 * i + 1]
+    M = np.empty((n, n))
+    b = np.empty(n)
+    dynamics_terms(dh, mass, fm, Io, grav, q, qd, M, b)
+    r = np.empty(n)
+    for i in range(n):
+        M[i, i] += mt[0, i]
+        r[i] = mt[2, i] * xs[3 * i + 2] - mt[1, i] * qd[i] - b[i]
+    L = np.zeros((n, n))
+    if not chol_factor(M, L):
+        return False
+    chol_solve(L, r, r)
+    res = carray(out, (n,))
+    for i in range(n):
+        res[i] = r[i]
+    return True
+
+
+def _terms_recursive_frames(P, q, qd, M, bias):
+    n, dh, mass, fm, Io, grav = _unpack_recursive_frames(P)
     qa = np.ascontiguousarray(carray(q, (n,)))
     qda = np.ascontiguousarray(carray(qd, (n,)))
     Ma = np.empty((n, n))
@@ -341,18 +395,27 @@ _LOCK = threading.Lock()
 
 
 _RECURSIVE_CFUNCS: list = []
+_RECURSIVE_FRAME_CFUNCS: list = []
 
 
-def _recursive_kernels(n: int, width: int = 4) -> DynamicsKernels:
+def _recursive_kernels(n: int, frames: bool = False) -> DynamicsKernels:
     with _LOCK:
+        if frames:  # joint placements (URDF form): their own cfuncs, compiled only when such a robot runs
+            if not _RECURSIVE_FRAME_CFUNCS:
+                _RECURSIVE_FRAME_CFUNCS.append(keyed_cfunc(ACCEL_SIG, **_CFUNC_OPTIONS)(_accel_recursive_frames))
+                _RECURSIVE_FRAME_CFUNCS.append(keyed_cfunc(TERMS_SIG, **_CFUNC_OPTIONS)(_terms_recursive_frames))
+            if (n, "frames") not in _RECURSIVE:
+                _RECURSIVE[(n, "frames")] = DynamicsKernels(
+                    method="recursive", n=n, key="", accel=_RECURSIVE_FRAME_CFUNCS[0],
+                    terms=_RECURSIVE_FRAME_CFUNCS[1], n_params=4 + 28 * n)
+            return _RECURSIVE[(n, "frames")]
         if not _RECURSIVE_CFUNCS:  # compiled (or loaded from numba's cache) on first use only
             _RECURSIVE_CFUNCS.append(keyed_cfunc(ACCEL_SIG, **_CFUNC_OPTIONS)(_accel_recursive))
             _RECURSIVE_CFUNCS.append(keyed_cfunc(TERMS_SIG, **_CFUNC_OPTIONS)(_terms_recursive))
-        key = n if width == 4 else (n, width)
-        if key not in _RECURSIVE:
-            _RECURSIVE[key] = DynamicsKernels(method="recursive", n=n, key="", accel=_RECURSIVE_CFUNCS[0],
-                                              terms=_RECURSIVE_CFUNCS[1], n_params=4 + (13 + width) * n)
-        return _RECURSIVE[key]
+        if n not in _RECURSIVE:
+            _RECURSIVE[n] = DynamicsKernels(method="recursive", n=n, key="", accel=_RECURSIVE_CFUNCS[0],
+                                            terms=_RECURSIVE_CFUNCS[1], n_params=4 + 17 * n)
+        return _RECURSIVE[n]
 
 
 def _axis_aligned(dh: np.ndarray, gravity: np.ndarray) -> bool:
@@ -420,11 +483,11 @@ _BY_GEOMETRY: dict[tuple, DynamicsKernels] = {}
 
 def _dynamics_kernels(params: RigidBodyParams, method: str) -> DynamicsKernels:
     n = params.n
-    if params.dh.shape[1] != 4:  # joint placements (URDF form): the generated kernels need a D-H table
+    if params.dh.ndim != 2:  # joint placements (URDF form): the generated kernels need a D-H table
         if method not in ("auto", "recursive"):
             raise ConfigError(f"dynamics method {method!r} needs a D-H table; robots with joint placements "
                               "(URDF form) use the recursive kernels")
-        return _recursive_kernels(n, params.dh.shape[1])
+        return _recursive_kernels(n, frames=True)
     if method == "auto":
         method = _auto_method(np.asarray(params.dh, float), np.asarray(params.gravity, float))
     if method == "recursive":

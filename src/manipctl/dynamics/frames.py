@@ -7,25 +7,26 @@ rotation ``R`` and a translation ``p``, followed by a rotation of ``q`` about th
     ^{i-1}T_i(q_i) = [R_i, p_i] Rot(a_i, q_i)
 
 Link i's frame is the joint frame of joint i (its origin lies on the joint axis); its centre of mass
-and inertia are given in that frame. A geometry table is an array of shape (N, 15), one row per joint:
-``R`` row-major (9), ``p`` (3), ``a`` (3) (:data:`manipctl.dynamics.recursive.FRAME_COLUMNS`). The
-recursive kernels take such a table wherever they take a D-H table of shape (N, 4) and pick the
-recursion by the number of columns; the D-H path is unchanged.
+and inertia are given in that frame. A placement table is an array of shape (N, 5, 3), one (5, 3) block
+per joint: the three rows of ``R``, then ``p``, then ``a``. The recursive kernels take such a table
+wherever they take a D-H table of shape (N, 4) and pick the recursion by the number of dimensions, a
+compile-time constant for numba: the D-H specialisations are the unchanged D-H code, and the placement
+code is compiled only for robots that use it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DH_COLUMNS", "FRAME_COLUMNS", "check_geometry", "is_dh", "frame_row", "frame_table",
+__all__ = ["DH_COLUMNS", "FRAME_ROWS", "check_geometry", "is_dh", "frame_row", "frame_table",
            "frame_transforms", "frame_forward_kinematics"]
 
 DH_COLUMNS = 4
-FRAME_COLUMNS = 15
+FRAME_ROWS = 5
 
 
 def check_geometry(geometry: np.ndarray) -> np.ndarray:
-    """Return ``geometry`` as a float64 array of shape (N, 4) (D-H) or (N, 15) (placements), N >= 1.
+    """Return ``geometry`` as a float64 array of shape (N, 4) (D-H) or (N, 5, 3) (placements), N >= 1.
 
     Raises
     ------
@@ -33,8 +34,10 @@ def check_geometry(geometry: np.ndarray) -> np.ndarray:
         For another shape or non-finite values.
     """
     arr = np.asarray(geometry, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] not in (DH_COLUMNS, FRAME_COLUMNS) or arr.shape[0] < 1:
-        raise ValueError("joint geometry must have shape (N, 4) (D-H) or (N, 15) (placements) with N >= 1, "
+    dh = arr.ndim == 2 and arr.shape[1] == DH_COLUMNS
+    frames = arr.ndim == 3 and arr.shape[1:] == (FRAME_ROWS, 3)
+    if not (dh or frames) or arr.shape[0] < 1:
+        raise ValueError("joint geometry must have shape (N, 4) (D-H) or (N, 5, 3) (placements) with N >= 1, "
                          f"got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError("joint geometry contains non-finite values")
@@ -42,18 +45,18 @@ def check_geometry(geometry: np.ndarray) -> np.ndarray:
 
 
 def is_dh(geometry: np.ndarray) -> bool:
-    """True for a D-H table (4 columns), False for a placement table (15 columns)."""
-    return np.asarray(geometry).shape[1] == DH_COLUMNS
+    """True for a D-H table (N, 4), False for a placement table (N, 5, 3)."""
+    return np.asarray(geometry).ndim == 2
 
 
 def frame_row(rotation, translation, axis) -> np.ndarray:
-    """One placement row (15,) from ``R`` (3, 3), ``p`` (3,) and the unit axis ``a`` (3,)."""
-    return np.concatenate([np.asarray(rotation, float).reshape(9), np.asarray(translation, float).reshape(3),
-                           np.asarray(axis, float).reshape(3)])
+    """One joint's placement block (5, 3) from ``R`` (3, 3), ``p`` (3,) and the unit axis ``a`` (3,)."""
+    return np.concatenate([np.asarray(rotation, float).reshape(3, 3), np.asarray(translation, float).reshape(1, 3),
+                           np.asarray(axis, float).reshape(1, 3)])
 
 
 def frame_table(rotations, translations, axes) -> np.ndarray:
-    """Placement table (N, 15) from ``R`` (N, 3, 3), ``p`` (N, 3) and axes (N, 3)."""
+    """Placement table (N, 5, 3) from ``R`` (N, 3, 3), ``p`` (N, 3) and axes (N, 3)."""
     return np.array([frame_row(r, p, a) for r, p, a in zip(rotations, translations, axes)], dtype=float)
 
 
@@ -70,13 +73,13 @@ def frame_transforms(geometry: np.ndarray, q: np.ndarray) -> np.ndarray:
     """``^{i-1}T_i(q_i)`` of every joint of a placement table, shape (N, 4, 4)."""
     G = check_geometry(geometry)
     if is_dh(G):
-        raise ValueError("frame_transforms takes a placement table (N, 15); use kinematics.link_transforms "
+        raise ValueError("frame_transforms takes a placement table (N, 5, 3); use kinematics.link_transforms "
                          "for D-H")
     q = np.asarray(q, float).reshape(G.shape[0])
     out = np.zeros((G.shape[0], 4, 4))
     for i, row in enumerate(G):
-        out[i, :3, :3] = row[:9].reshape(3, 3) @ _axis_rotation(row[12:15], q[i])
-        out[i, :3, 3] = row[9:12]
+        out[i, :3, :3] = row[:3] @ _axis_rotation(row[4], q[i])
+        out[i, :3, 3] = row[3]
         out[i, 3, 3] = 1.0
     return out
 

@@ -434,7 +434,10 @@ class IntegratedModel:
             joints.append({
                 "name": j.name,
                 "type": j.type,
-                "dh": {"a": j.dh.a, "alpha": j.dh.alpha, "d": j.dh.d, "offset": j.dh.offset},
+                **({"dh": {"a": j.dh.a, "alpha": j.dh.alpha, "d": j.dh.d, "offset": j.dh.offset}}
+                   if j.frame is None else  # a joint placement (URDF form)
+                   {"origin": {"xyz": j.frame.translation.tolist(), "rotation": j.frame.rotation.tolist()},
+                    "axis": j.frame.axis.tolist()}),
                 "limits": {"q": list(j.q_limits), "qd": list(j.qd_limits)},
                 "link": {"mass": j.link.mass, "com": j.link.com.tolist(), "inertia": j.link.inertia.tolist()},
                 "motor": {

@@ -42,10 +42,10 @@ class RigidBodyParams:
 
     Attributes
     ----------
-    dh : ndarray, shape (N, 4) or (N, 15)
+    dh : ndarray, shape (N, 4) or (N, 5, 3)
         Joint geometry: a standard D-H table, columns ``(a, alpha, d, offset)`` (m, rad, m, rad), or a
         placement table (URDF form, :mod:`manipctl.dynamics.frames`); the kernels pick the recursion by
-        the number of columns.
+        the number of dimensions.
     mass : ndarray, shape (N,)
         Link masses, kg; the last one includes the payload.
     first_moment : ndarray, shape (N, 3)
@@ -170,7 +170,7 @@ def rigid_body_params_from_arrays(
 
     Parameters
     ----------
-    dh : ndarray, shape (N, 4) or (N, 15)
+    dh : ndarray, shape (N, 4) or (N, 5, 3)
         D-H columns ``(a, alpha, d, offset)``, or a placement table (:mod:`manipctl.dynamics.frames`).
     mass : ndarray, shape (N,)
         kg.

@@ -100,11 +100,11 @@ _W = 10  # scratch doubles per link: cos th, sin th, cos alpha, sin alpha, F (3)
 _WD = 16  # dual RNEA: cos th, sin th, cos alpha, sin alpha, F, dF, N, dN
 _WF = 24  # placement form (single and dual passes): E (9), F, dF, N, dN (12)
 _STACK = MAX_STACK_JOINTS * max(_WD, _WF)
-#: Columns of a standard D-H geometry row ``(a, alpha, d, offset)``.
+#: Columns of a standard D-H geometry table (N, 4): ``(a, alpha, d, offset)``.
 DH_COLUMNS = 4
-#: Columns of a placement-form geometry row: the fixed rotation R (row-major, 9) and translation p (3) of
-#: the joint frame in the parent link's frame, then the unit joint axis a (3) in the joint frame.
-FRAME_COLUMNS = 15
+#: Rows of one joint of a placement-form geometry table (N, 5, 3): the fixed rotation R of the joint frame
+#: in the parent link's frame (3 rows), its translation p, then the unit joint axis a in the joint frame.
+FRAME_ROWS = 5
 
 
 @intrinsic
@@ -312,7 +312,8 @@ def _dcross(a, da, b, db):
 
 
 # ------------------------------------------------------------------------------------------------
-# placement form (URDF joints): geometry rows of FRAME_COLUMNS numbers
+# placement form (URDF joints): geometry tables (N, FRAME_ROWS, 3); compiled only when used (the
+# dispatchers test ``dh.ndim``, a compile-time constant, so the D-H specialisations hold no placement code)
 # ------------------------------------------------------------------------------------------------
 
 
@@ -332,16 +333,16 @@ def _emtv(buf, i, v):
             buf[i, 2] * v[0] + buf[i, 5] * v[1] + buf[i, 8] * v[2])
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _fill_frames(G, q, buf):
     """``E_i = R_i Rot(a_i, q_i)`` (Rodrigues) into ``buf[i, 0:9]``, row-major."""
     for i in range(q.shape[0]):
         c = math.cos(q[i])
         s = math.sin(q[i])
         t = 1.0 - c
-        x = G[i, 12]
-        y = G[i, 13]
-        z = G[i, 14]
+        x = G[i, 4, 0]
+        y = G[i, 4, 1]
+        z = G[i, 4, 2]
         # Rot(a, q) = c I + s [a]x + t a a^T
         r00 = c + t * x * x
         r01 = t * x * y - s * z
@@ -353,15 +354,15 @@ def _fill_frames(G, q, buf):
         r21 = t * y * z + s * x
         r22 = c + t * z * z
         for r in range(3):
-            g0 = G[i, 3 * r]
-            g1 = G[i, 3 * r + 1]
-            g2 = G[i, 3 * r + 2]
+            g0 = G[i, r, 0]
+            g1 = G[i, r, 1]
+            g2 = G[i, r, 2]
             buf[i, 3 * r] = g0 * r00 + g1 * r10 + g2 * r20
             buf[i, 3 * r + 1] = g0 * r01 + g1 * r11 + g2 * r21
             buf[i, 3 * r + 2] = g0 * r02 + g1 * r12 + g2 * r22
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _rnea_frames_core(G, mass, fm, Io, gvec, gscale, q, qd, qdd, use_qdd, tau, buf):
     """RNEA in placement form with ``E_i`` already in ``buf[:, 0:9]`` (uses ``buf[:, 9:15]``).
 
@@ -378,8 +379,8 @@ def _rnea_frames_core(G, mass, fm, Io, gvec, gscale, q, qd, qdd, use_qdd, tau, b
     wd = (0.0, 0.0, 0.0)
     vd = (-gscale * gvec[0], -gscale * gvec[1], -gscale * gvec[2])
     for i in range(n):
-        ax = (G[i, 12], G[i, 13], G[i, 14])
-        p = (G[i, 9], G[i, 10], G[i, 11])
+        ax = (G[i, 4, 0], G[i, 4, 1], G[i, 4, 2])
+        p = (G[i, 3, 0], G[i, 3, 1], G[i, 3, 2])
         qdi = qd[i]
         qddi = qdd[i] if use_qdd else 0.0
         vd = _emtv(buf, i, _add3(vd, _cross(wd, p), _cross(w, _cross(w, p))))
@@ -397,13 +398,13 @@ def _rnea_frames_core(G, mass, fm, Io, gvec, gscale, q, qd, qdd, use_qdd, tau, b
     for i in range(n - 1, -1, -1):
         f = (buf[i, 9] + fc[0], buf[i, 10] + fc[1], buf[i, 11] + fc[2])
         nn = (buf[i, 12] + nc[0], buf[i, 13] + nc[1], buf[i, 14] + nc[2])
-        tau[i] = G[i, 12] * nn[0] + G[i, 13] * nn[1] + G[i, 14] * nn[2]
-        p = (G[i, 9], G[i, 10], G[i, 11])
+        tau[i] = G[i, 4, 0] * nn[0] + G[i, 4, 1] * nn[1] + G[i, 4, 2] * nn[2]
+        p = (G[i, 3, 0], G[i, 3, 1], G[i, 3, 2])
         fc = _emv(buf, i, f)
         nc = _add(_emv(buf, i, nn), _cross(p, fc))
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _crba_frames_core(G, mass, fm, Io, M, buf):
     """CRBA in placement form with ``E_i`` already in ``buf[:, 0:9]``; writes the full symmetric ``M``.
 
@@ -423,7 +424,7 @@ def _crba_frames_core(G, mass, fm, Io, M, buf):
         Ixy = cxy + 0.5 * (Io[i, 0, 1] + Io[i, 1, 0])
         Ixz = cxz + 0.5 * (Io[i, 0, 2] + Io[i, 2, 0])
         Iyz = cyz + 0.5 * (Io[i, 1, 2] + Io[i, 2, 1])
-        ax = (G[i, 12], G[i, 13], G[i, 14])
+        ax = (G[i, 4, 0], G[i, 4, 1], G[i, 4, 2])
         Ia = (Ixx * ax[0] + Ixy * ax[1] + Ixz * ax[2],
               Ixy * ax[0] + Iyy * ax[1] + Iyz * ax[2],
               Ixz * ax[0] + Iyz * ax[1] + Izz * ax[2])
@@ -431,10 +432,10 @@ def _crba_frames_core(G, mass, fm, Io, M, buf):
         f = _cross(ax, h)
         nn = Ia
         for j in range(i, 0, -1):  # wrench at origin j (frame j) -> origin j-1 (frame j-1)
-            pj = (G[j, 9], G[j, 10], G[j, 11])
+            pj = (G[j, 3, 0], G[j, 3, 1], G[j, 3, 2])
             f = _emv(buf, j, f)
             nn = _add(_emv(buf, j, nn), _cross(pj, f))
-            Mji = G[j - 1, 12] * nn[0] + G[j - 1, 13] * nn[1] + G[j - 1, 14] * nn[2]
+            Mji = G[j - 1, 4, 0] * nn[0] + G[j - 1, 4, 1] * nn[1] + G[j - 1, 4, 2] * nn[2]
             M[j - 1, i] = Mji
             M[i, j - 1] = Mji
         if i == 0:
@@ -459,7 +460,7 @@ def _crba_frames_core(G, mass, fm, Io, M, buf):
         Rxz = r0[0] * t2[0] + r0[1] * t2[1] + r0[2] * t2[2]
         Ryz = r1[0] * t2[0] + r1[1] * t2[1] + r1[2] * t2[2]
         hR = _emv(buf, i, h)
-        p = (G[i, 9], G[i, 10], G[i, 11])
+        p = (G[i, 3, 0], G[i, 3, 1], G[i, 3, 2])
         pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
         ph2 = 2.0 * (p[0] * hR[0] + p[1] * hR[1] + p[2] * hR[2])
         cxx = Rxx + m * (pp - p[0] * p[0]) + ph2 - 2.0 * p[0] * hR[0]
@@ -472,7 +473,7 @@ def _crba_frames_core(G, mass, fm, Io, M, buf):
         cm = m
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _rnea_directional_frames_core(G, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                                   tau_out, dtau_out, buf):
     """Dual-number RNEA in placement form; ``buf`` (>= N, 21): E, F, dF, N, dN per link.
@@ -489,8 +490,8 @@ def _rnea_directional_frames_core(G, mass, fm, Io, gravity, q, qd, qdd, dq, dqd,
     vd = (-gs * gravity[0], -gs * gravity[1], -gs * gravity[2])
     dvd = (0.0, 0.0, 0.0)
     for i in range(n):
-        ax = (G[i, 12], G[i, 13], G[i, 14])
-        p = (G[i, 9], G[i, 10], G[i, 11])
+        ax = (G[i, 4, 0], G[i, 4, 1], G[i, 4, 2])
+        p = (G[i, 3, 0], G[i, 3, 1], G[i, 3, 2])
         dth = dq[i]
         qdi = qd[i]
         dqdi = dqd[i]
@@ -535,8 +536,8 @@ def _rnea_directional_frames_core(G, mass, fm, Io, gravity, q, qd, qdd, dq, dqd,
     nc = (0.0, 0.0, 0.0)
     dnc = (0.0, 0.0, 0.0)
     for i in range(n - 1, -1, -1):
-        ax = (G[i, 12], G[i, 13], G[i, 14])
-        p = (G[i, 9], G[i, 10], G[i, 11])
+        ax = (G[i, 4, 0], G[i, 4, 1], G[i, 4, 2])
+        p = (G[i, 3, 0], G[i, 3, 1], G[i, 3, 2])
         dth = dq[i]
         f = (buf[i, 9] + fc[0], buf[i, 10] + fc[1], buf[i, 11] + fc[2])
         df = (buf[i, 12] + dfc[0], buf[i, 13] + dfc[1], buf[i, 14] + dfc[2])
@@ -681,7 +682,7 @@ def _crba_core(dh, mass, fm, Io, M, buf):
             M[i, j] = nn[2]
 
 
-@njit(**_JIT_INLINE)
+@njit(**_JIT)
 def _dynamics_terms_frames(G, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf):
     _fill_frames(G, q, buf)
     _rnea_frames_core(G, mass, fm, Io, gvec, 1.0, q, qd, qd, False, bias_out, buf)
@@ -697,7 +698,7 @@ def _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf):
 
 @njit(**_JIT)
 def _dynamics_terms_stack(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
-    if dh.shape[1] == DH_COLUMNS:
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
         _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
     else:
@@ -707,7 +708,7 @@ def _dynamics_terms_stack(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
 
 @njit(**_JIT)
 def _dynamics_terms_heap(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
-    if dh.shape[1] == DH_COLUMNS:
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         buf = np.empty((q.shape[0], _W))
         _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
     else:
@@ -752,7 +753,7 @@ def dynamics_terms(dh, mass, first_moment, inertia_origin, gravity, q, qd, M_out
 
 @njit(**_JIT)
 def _rnea_stack(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
-    if dh.shape[1] == DH_COLUMNS:
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
         _fill_trig(dh, q, buf)
         _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
@@ -764,7 +765,7 @@ def _rnea_stack(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
 
 @njit(**_JIT)
 def _rnea_heap(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
-    if dh.shape[1] == DH_COLUMNS:
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         buf = np.empty((q.shape[0], _W))
         _fill_trig(dh, q, buf)
         _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
@@ -803,7 +804,7 @@ def rnea_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd, wit
 
 @njit(**_JIT)
 def _crba_stack(dh, mass, fm, Io, q, M):
-    if dh.shape[1] == DH_COLUMNS:
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
         _fill_trig(dh, q, buf)
         _crba_core(dh, mass, fm, Io, M, buf)
@@ -815,7 +816,7 @@ def _crba_stack(dh, mass, fm, Io, q, M):
 
 @njit(**_JIT)
 def _crba_heap(dh, mass, fm, Io, q, M):
-    if dh.shape[1] == DH_COLUMNS:
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         buf = np.empty((q.shape[0], _W))
         _fill_trig(dh, q, buf)
         _crba_core(dh, mass, fm, Io, M, buf)
@@ -862,7 +863,7 @@ def rnea_directional_kernel(dh, mass, first_moment, inertia_origin, gravity, q, 
 @njit(**_JIT)
 def _rnea_directional_stack(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                             tau_out, dtau_out):
-    if dh.shape[1] == DH_COLUMNS:
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WD))
         _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                                tau_out, dtau_out, buf)
@@ -875,7 +876,7 @@ def _rnea_directional_stack(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd
 @njit(**_JIT)
 def _rnea_directional_heap(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                            tau_out, dtau_out):
-    if dh.shape[1] == DH_COLUMNS:
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         buf = np.empty((q.shape[0], _WD))
         _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                                tau_out, dtau_out, buf)
