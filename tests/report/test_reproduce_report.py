@@ -42,8 +42,10 @@ def _studies():
 def test_exit_code_and_every_file(demo):
     rc, out = demo
     assert rc == 0  # every verdict of these studies agrees with its stated expectation
+    from manipctl.report.summary import SUMMARY_FILES
+
     expected_figs = {f"{f.file}.png" for s in _studies().values() for f in s.figures if f.quick}
-    assert {p.name for p in (out / "figures").iterdir()} == expected_figs
+    assert {p.name for p in (out / "figures").iterdir()} == expected_figs | set(SUMMARY_FILES)
     for name in ("report.html", "report.md", "metrics.csv", "metrics.md", "verdicts.json", "table5_1.md",
                  "table5_1.csv"):
         assert (out / name).is_file(), name

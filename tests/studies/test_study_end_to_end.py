@@ -62,7 +62,11 @@ def test_exit_code_and_files(tiny_run):
     assert rc == 0  # t1 holds (expected), t2 fails (expected): every verdict agrees with its expectation
     for name in ("report.html", "report.md", "metrics.csv", "metrics.md", "verdicts.json"):
         assert (out / name).is_file(), name
-    assert sorted(p.name for p in (out / "figures").iterdir()) == ["fig9_01_tiny_error.png", "fig9_02_tiny_input.png"]
+    from manipctl.report.summary import SUMMARY_FILES
+
+    names = {p.name for p in (out / "figures").iterdir()}
+    assert names - set(SUMMARY_FILES) == {"fig9_01_tiny_error.png", "fig9_02_tiny_input.png"}
+    assert SUMMARY_FILES[0] in names and SUMMARY_FILES[1] in names  # the tiny study's runs are its summary
     runs = sorted((out / "runs").iterdir())
     assert len(runs) == 2
     for r in runs:  # full mode keeps the time series
@@ -84,8 +88,12 @@ def test_verdicts_agree_with_the_metrics_table(tiny_run):
     assert t2["holds"] is False and t2["agrees_with_expectation"] is True
     worst = max(float(by_case["local"][f"max_e_q[{j}]"]) for j in ("waist", "shoulder", "elbow"))
     assert t2["decisive"]["value"] == pytest.approx(worst, rel=1e-12)
-    assert verdicts["summary"] == {"claims": 2, "hold": 1, "do_not_hold": 1, "with_expectation": 2, "agree": 2,
-                                   "disagree": 0}
+    summary = dict(verdicts["summary"])
+    line = summary.pop("line")
+    assert summary == {"claims": 2, "hold": 1, "do_not_hold": 1, "with_expectation": 2, "agree": 2, "disagree": 0,
+                       "findings": 2, "findings_hold": 1, "findings_do_not_hold": 1,
+                       "findings_no_measurable_difference": 0, "sub_items": 0, "checks": 0, "checks_pass": 0}
+    assert line.startswith("2 claims: 2 findings (1 hold, 1 do not hold)")
 
 
 def test_report_contains_the_study_pieces(tiny_run):
@@ -95,7 +103,8 @@ def test_report_contains_the_study_pieces(tiny_run):
     assert "![fig9_01_tiny_error.png](figures/fig9_01_tiny_error.png)" in md
     assert "W_L" in md and "DOES NOT HOLD" in md and "HOLDS" in md
     html = (out / "report.html").read_text(encoding="utf-8")
-    assert html.count('<img class="figure"') == 2 and "data:image/png;base64," in html
+    n_png = len(list((out / "figures").iterdir()))  # the study's two figures and the summary figures
+    assert html.count('<img class="figure"') == n_png > 2 and "data:image/png;base64," in html
     assert 'id="verdict-table"' in html and "http://" not in html and "https://" not in html
 
 

@@ -96,4 +96,4 @@ def test_runs_shared_between_studies_are_planned_once(studies, runner):
     keys = [p.run_key for s in studies for p in runner.plan(s, False) if p.run_key]
     # the linear baseline at 10/20 kg is used by studies 2, 3, 4, 8, 12, 13, 14, 15, 17
     assert len(set(keys)) < len(keys)
-    assert 90 <= len(set(keys)) <= 110
+    assert 120 <= len(set(keys)) <= 140  # ~105, and 28 of study 17's payload sweep (0, 2.5, 5, 15 kg)

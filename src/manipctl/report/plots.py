@@ -91,6 +91,19 @@ def _plt():
     return plt
 
 
+def plain_log_axis(axis) -> None:
+    """Label a log axis with plain numbers: 0.01, 0.1, 1, 10 at the decades and, on an axis short enough
+    for them (LogFormatter's ``minor_thresholds``), 2, 3, 5 ... between them; never "2x10^0"."""
+    from matplotlib.ticker import LogFormatter
+
+    class _Plain(LogFormatter):
+        def _num_to_string(self, x, vmin, vmax):
+            return f"{x:.6g}"
+
+    axis.set_major_formatter(_Plain(labelOnlyBase=False))
+    axis.set_minor_formatter(_Plain(labelOnlyBase=False, minor_thresholds=(1.2, 0.4)))
+
+
 def _style() -> dict:
     return {"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8,
             "figure.titlesize": 10.5, "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.3,

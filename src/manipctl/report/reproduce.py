@@ -57,8 +57,11 @@ class ReproduceResult:
 
     @property
     def all_agree(self) -> bool:
-        """True when no verdict contradicts its stated expectation."""
-        return all(c.agrees is not False for c in self.claims)
+        """True when no verdict contradicts its stated expectation (an outcome of 'no measurable difference'
+        confirms none)."""
+        from manipctl.report.accounting import agrees
+
+        return all(agrees(c) is not False for c in self.claims)
 
 
 def parse_only(text: str | None) -> tuple[int, ...] | None:
@@ -174,12 +177,13 @@ class _FigurePool:
                 f.result()
         return self
 
-    def submit(self, job):
-        from manipctl.report.plots import render_figure
-
+    def submit(self, job, fn=None):
+        """Draw ``fn(*job)`` (default :func:`manipctl.report.plots.render_figure`) in a worker."""
+        if fn is None:
+            from manipctl.report.plots import render_figure as fn
         if self.ex is None:
-            return _Inline(render_figure(*job))
-        return self.ex.submit(render_figure, *job)
+            return _Inline(fn(*job))
+        return self.ex.submit(fn, *job)
 
     def __exit__(self, *exc):
         if self.ex is not None:
@@ -242,7 +246,9 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
     runner._emit("plan", f"planning {len(studies)} studies")
     plans = [(s, runner.plan(s, quick)) for s in studies]
     keys = {p.run_key for _, planned in plans for p in planned if p.run_key is not None}
-    n_figs = sum(1 for s in studies for f in s.figures if not quick or f.quick)
+    from manipctl.report.summary import SUMMARY_FILES
+
+    n_figs = sum(1 for s in studies for f in s.figures if not quick or f.quick) + len(SUMMARY_FILES)
     runner.total = len(keys) + n_figs + 1
     done: dict[str, Any] = {}
     from manipctl.report.provenance import config_data
@@ -292,7 +298,15 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
                 t_fig += time.perf_counter() - tf
                 results.append(res)
             tf = time.perf_counter()
+            from manipctl.report.summary import SUMMARY_FILES, render_summary_figure, summary_data
+
+            sdata = summary_data(results)  # the summary figures, drawn from the records of every study
+            summary_futs = [pool.submit((name, sdata, str(fig_dir / name)), render_summary_figure)
+                            for name in SUMMARY_FILES]
             collect(block=True)
+            summary = [info for info in (f.result() for f in summary_futs) if info is not None]
+            for info in summary:
+                runner._emit("figure", info["file"], None, advance=1)
             t_fig += time.perf_counter() - tf
         runner._emit("report", "writing the report")
         from manipctl import __version__
@@ -307,15 +321,15 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
         meta = {"title": title, "version": __version__, "mode": "quick" if quick else "full", "n_runs": len(keys),
                 "studies": [s.id for s in studies], "wall_time_s": wall, "command": cmd_text,
                 "timeseries_stored": keep_ts, "reproducibility": repro}
-        paths = write_all(results, tmp, meta, parameters=params)
+        paths = write_all(results, tmp, meta, parameters=params, summary=summary)
         from manipctl.report.regenerate import write_records
 
         write_records(results, tmp, meta)  # what `manipctl report DIR` regenerates the report from
-        for res in results:  # figure paths as they will be once the folder is in place
-            for info in res.figures:
-                for k in ("file", "path"):
-                    if isinstance(info.get(k), str) and info[k].startswith(str(tmp)):
-                        info[k] = str(out) + info[k][len(str(tmp)):]
+        # figure paths as they will be once the folder is in place
+        for info in [fi for res in results for fi in res.figures] + summary:
+            for k in ("file", "path"):
+                if isinstance(info.get(k), str) and info[k].startswith(str(tmp)):
+                    info[k] = str(out) + info[k][len(str(tmp)):]
         done.update(results=results, paths=paths, t_fig=t_fig)
         return {"package": "manipctl", "version": __version__, "title": title, "command": cmd_text,
                 "mode": meta["mode"], "studies": meta["studies"], "n_runs": len(keys), "reproducibility": repro}

@@ -112,13 +112,37 @@ def _eta_text(eta: Any) -> str:
     return f"{eta * 1e3:.4g} mrad" if eta < 1.0 else f"{eta:.4g} rad"
 
 
-def _verdict_word(holds: bool) -> str:
-    return "HOLDS" if holds else "DOES NOT HOLD"
+def _verdict_word(c) -> str:
+    """The claim's outcome in capitals: HOLDS, DOES NOT HOLD or NO MEASURABLE DIFFERENCE."""
+    from manipctl.report.accounting import outcome
+
+    return outcome(c).upper()
 
 
 def _agree_text(c) -> str:
-    a = c.agrees
+    from manipctl.report.accounting import agrees
+
+    a = agrees(c)
     return "–" if a is None else ("yes" if a else "NO")
+
+
+def _counts_text(c, part_of: dict) -> str:
+    from manipctl.report.accounting import counts_as
+
+    if counts_as(c) == "check":
+        return "check of the implementation"
+    head = part_of.get(c.claim.id)
+    return f"sub-item of finding {head}" if head else "finding"
+
+
+def _claim_cell(c, part_of: dict) -> str:
+    from manipctl.report.accounting import counts_as
+
+    text = f"{c.claim.id}: {c.claim.text}" + (f" — {c.claim.note}" if c.claim.note else "")
+    if counts_as(c) == "check":
+        return f"[check of the implementation] {text}"
+    head = part_of.get(c.claim.id)
+    return f"{text} [sub-item of finding {head}]" if head else text
 
 
 def _expect_text(c) -> str:
@@ -347,16 +371,74 @@ def write_tables(results: Sequence[Any], out_dir: str | Path) -> list[dict]:
 # verdicts
 # ------------------------------------------------------------------------------------------------
 def write_verdicts(results: Sequence[Any], out_dir: str | Path, meta: dict | None = None) -> dict:
-    """``verdicts.json``: every claim with its verdict (and a summary)."""
-    claims = [c.to_dict() | {"study_title": res.study.title} for res in results for c in res.claims]
+    """``verdicts.json``: every claim with its verdict, outcome and what it counts as (finding, sub-item of a
+    finding, check), and a summary that counts findings, checks and expectations apart."""
+    from manipctl.report.accounting import account, agrees, counts_as, outcome, summary_line
+
+    acc = account(results)
+    claims = [c.to_dict() | {"study_title": res.study.title, "outcome": outcome(c), "counts_as": counts_as(c),
+                             "part_of": acc.part_of.get(c.claim.id), "agrees_with_expectation": agrees(c)}
+              for res in results for c in res.claims]
     n_hold = sum(1 for c in claims if c["holds"])
     agree = [c["agrees_with_expectation"] for c in claims if c["agrees_with_expectation"] is not None]
+    o = acc.outcomes()
     doc = {"meta": meta or {}, "summary": {"claims": len(claims), "hold": n_hold, "do_not_hold": len(claims) - n_hold,
                                            "with_expectation": len(agree), "agree": sum(agree),
-                                           "disagree": len(agree) - sum(agree)},
+                                           "disagree": len(agree) - sum(agree),
+                                           "findings": len(acc.findings), "findings_hold": o["holds"],
+                                           "findings_do_not_hold": o["does not hold"],
+                                           "findings_no_measurable_difference": o["no measurable difference"],
+                                           "sub_items": len(acc.part_of), "checks": len(acc.checks),
+                                           "checks_pass": sum(1 for _, c in acc.checks if outcome(c) == "holds"),
+                                           "line": summary_line(results)},
+           "findings": [{"study": f.study, "id": f.head.claim.id, "outcome": outcome(f.head),
+                         "sub_items": [{"study": sid, "id": c.claim.id, "outcome": outcome(c)} for sid, c in f.parts]}
+                        for f in acc.findings],
+           "checks": [{"study": sid, "id": c.claim.id, "outcome": outcome(c)} for sid, c in acc.checks],
            "claims": claims}
     atomic_write_json(Path(out_dir) / "verdicts.json", doc)
     return doc
+
+
+_FINDINGS_HEADER = ("study", "finding", "sub-items (same result elsewhere)", "verdict", "deciding number", "expected",
+                    "agrees")
+_CHECKS_HEADER = ("study", "check of the implementation", "verdict", "deciding number")
+_ALL_HEADER = ("study", "claim", "counts as", "verdict", "deciding number", "expected", "agrees")
+
+
+def verdict_sections(results: Sequence[Any]) -> dict:
+    """The Verdicts section shared by both reports: the summary line and three tables (rows + cell classes):
+    ``findings`` (one row per finding, its sub-items named), ``checks`` (checks of the implementation) and
+    ``claims`` (every claim, with what it counts as)."""
+    from manipctl.report.accounting import account, outcome, summary_line
+
+    acc = account(results)
+    frows, fcls = [], []
+    for f in acc.findings:
+        c = f.head
+        subs = "; ".join(f"{p.claim.id} (study {sid}): {outcome(p)}" for sid, p in f.parts) or "–"
+        frows.append((str(f.study), f"{c.claim.id}: {c.claim.text}", subs, _verdict_word(c), _decisive_text(c),
+                      _expect_text(c), _agree_text(c)))
+        fcls.append(_claim_classes(c, 7, 3, 6))
+    crows, ccls = [], []
+    for sid, c in acc.checks:
+        crows.append((str(sid), f"{c.claim.id}: {c.claim.text}", _verdict_word(c), _decisive_text(c)))
+        ccls.append(_claim_classes(c, 4, 2, None))
+    arows, acls = [], []
+    for res in results:
+        for c in res.claims:
+            arows.append((str(res.study.id), f"{c.claim.id}: {c.claim.text}", _counts_text(c, acc.part_of),
+                          _verdict_word(c), _decisive_text(c), _expect_text(c), _agree_text(c)))
+            acls.append(_claim_classes(c, 7, 3, 6))
+    return {"line": summary_line(results), "part_of": acc.part_of,
+            "findings": (frows, fcls), "checks": (crows, ccls), "claims": (arows, acls)}
+
+
+_VERDICTS_INTRO = ("A *finding* is one result, counted once: where other studies report the same result (the "
+                   "same certificate failure, the same run) they are its sub-items. *Checks of the "
+                   "implementation* (algebraic identities of the eta formula) are listed apart: they test the "
+                   "code, not the thesis. A claim decided by a difference below the resolution its rule states "
+                   "(e.g. 1 %) reads *no measurable difference*.")
 
 
 def verdict_table_text(results: Sequence[Any], width: int = 60) -> list[tuple[str, ...]]:
@@ -365,7 +447,7 @@ def verdict_table_text(results: Sequence[Any], width: int = 60) -> list[tuple[st
     for res in results:
         for c in res.claims:
             text = c.claim.text if len(c.claim.text) <= width else c.claim.text[: width - 1] + "…"
-            rows.append((f"{res.study.id}", f"{c.claim.id}: {text}", _verdict_word(c.holds), _decisive_text(c),
+            rows.append((f"{res.study.id}", f"{c.claim.id}: {text}", _verdict_word(c), _decisive_text(c),
                          _expect_text(c), _agree_text(c)))
     return rows
 
@@ -496,6 +578,11 @@ def _parameter_tables(parameters: dict | None) -> list[dict]:
     return parameter_tables(parameters)
 
 
+_SUMMARY_INTRO = ("The whole reproduction at a glance, drawn from the records of every study in this report: "
+                  "A, every law and baseline against the true payload per joint, with the certified radius where a "
+                  "certificate holds; B, tracking error against feedback effort; C, which certificate holds for "
+                  "which law and arm. The verdicts of the claims follow below.")
+
 _PARAMETERS_INTRO = ("The values the runs used, taken from the objects the runner built: the robot files, each "
                      "design's description and each run's scenario (parameters.json holds them in full "
                      "precision). Designs are numbered D1, D2, ...; each study names the designs it uses.")
@@ -517,7 +604,7 @@ _HOW_TO_READ = (
 
 
 def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequence[dict], meta: dict,
-                    parameters: dict | None = None) -> Path:
+                    parameters: dict | None = None, summary: Sequence[dict] = ()) -> Path:
     """``report.md`` with relative links to ``figures/*.png``; ``parameters`` from
     :func:`manipctl.report.parameters.collect_parameters` (the Parameters section and the physical labels)."""
     physical = (parameters or {}).get("physical") or {}
@@ -525,15 +612,21 @@ def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequenc
     L: list[str] = [f"# {meta.get('title', 'manipctl case studies')}", ""]
     L += [f"manipctl {meta.get('version', '')} · mode: {meta.get('mode', '')} · {meta.get('n_runs', 0)} runs · "
           f"wall time {meta.get('wall_time_s', 0):.0f} s", ""]
+    if summary:
+        L += ["## What the reproduction shows", "", _SUMMARY_INTRO, ""]
+        for fi in summary:
+            L += [f"![{fi['file']}](figures/{fi['file']})", "", f"*{fi['caption']}*", ""]
     block = meta.get("reproducibility")
     if block:
         L += ["## Reproducibility", "", _md_table(("field", "value"), reproducibility_rows(block)), "",
               "Settings the runs used, per study:", "", _md_table(_SETTINGS_HEADER, settings_rows(block)), ""]
     L += ["## How to read this report", "", _HOW_TO_READ, ""]
-    L += ["## Verdicts", ""]
-    L.append(_md_table(("study", "claim", "verdict", "deciding number", "expected", "agrees"),
-                       verdict_table_text(results, width=200)))
-    L.append("")
+    vs = verdict_sections(results)
+    L += ["## Verdicts", "", vs["line"], "", _VERDICTS_INTRO, "", "### Findings", "",
+          _md_table(_FINDINGS_HEADER, vs["findings"][0]), ""]
+    if vs["checks"][0]:
+        L += ["### Checks of the implementation", "", _md_table(_CHECKS_HEADER, vs["checks"][0]), ""]
+    L += ["### Every claim", "", _md_table(_ALL_HEADER, vs["claims"][0]), ""]
     if tables:
         L += ["## Tables", ""]
         for t in tables:
@@ -563,9 +656,8 @@ def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequenc
             L += [s.summary.strip(), ""]
         L += ["### Claims", ""]
         L.append(_md_table(("claim", "verdict", "deciding number", "rule", "expected", "agrees"),
-                           [(f"{c.claim.id}: {c.claim.text}" + (f" — {c.claim.note}" if c.claim.note else ""),
-                             _verdict_word(c.holds), _decisive_text(c), c.verdict.rule_text, _expect_text(c),
-                             _agree_text(c)) for c in res.claims]))
+                           [(_claim_cell(c, vs["part_of"]), _verdict_word(c), _decisive_text(c), c.verdict.rule_text,
+                             _expect_text(c), _agree_text(c)) for c in res.claims]))
         L += ["", "### Certificates", ""]
         L.append(_md_table(_CERT_HEADER, [_cert_cells(r) for r, _ in _designs(res)]))
         L.append("")
@@ -601,6 +693,7 @@ table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.86em;width:100%}
 th,td{border:1px solid #ccc;padding:.25em .45em;vertical-align:top;text-align:left}
 th{background:#f1f1f1}
 td.holds{background:#dff3df;font-weight:bold;white-space:nowrap}td.fails{background:#f9dada;font-weight:bold;white-space:nowrap}
+td.nmd{background:#eeeeee;font-weight:bold}
 td.agree{color:#1c6b1c}td.disagree{color:#a00;font-weight:bold}
 figure{margin:1em 0 1.6em}figure img{max-width:100%;border:1px solid #ddd}
 figcaption{font-size:.88em;color:#333;margin-top:.3em}
@@ -651,11 +744,15 @@ def _html_table(header: Sequence[str], rows: Sequence[Sequence[str]], classes: S
     return "\n".join(out)
 
 
-def _claim_classes(c, n_cols: int, verdict_col: int, agree_col: int) -> list[str]:
+def _claim_classes(c, n_cols: int, verdict_col: int, agree_col: int | None) -> list[str]:
     cls = [""] * n_cols
-    cls[verdict_col] = "holds" if c.holds else "fails"
-    a = c.agrees
-    cls[agree_col] = "" if a is None else ("agree" if a else "disagree")
+    from manipctl.report.accounting import agrees, outcome
+
+    o = outcome(c)
+    cls[verdict_col] = "holds" if o == "holds" else ("nmd" if o == "no measurable difference" else "fails")
+    a = agrees(c)
+    if agree_col is not None:
+        cls[agree_col] = "" if a is None else ("agree" if a else "disagree")
     return cls
 
 
@@ -665,7 +762,7 @@ def _img_tag(path: Path, alt: str) -> str:
 
 
 def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Sequence[dict], meta: dict,
-                      parameters: dict | None = None) -> Path:
+                      parameters: dict | None = None, summary: Sequence[dict] = ()) -> Path:
     """``report.html``: self-contained (figures embedded as data: URIs), no network fetches."""
     out_dir = Path(out_dir)
     physical = (parameters or {}).get("physical") or {}
@@ -677,6 +774,11 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
     H.append(f'<p class="meta">manipctl {_h(meta.get("version", ""))} · mode: {_h(meta.get("mode", ""))} · '
              f'{meta.get("n_runs", 0)} runs · {meta.get("n_figures", 0)} figures · wall time '
              f'{meta.get("wall_time_s", 0):.0f} s · command: <code>{_h(meta.get("command", ""))}</code></p>')
+    if summary:
+        H.append(f'<h2 id="summary">What the reproduction shows</h2><p>{_inline_md(_SUMMARY_INTRO)}</p>')
+        for fi in summary:
+            H.append(f'<figure id="{_h(Path(fi["file"]).stem)}">{_img_tag(Path(fi["path"]), fi["file"])}'
+                     f"<figcaption><b>{_h(fi['file'])}</b>: {_h(fi['caption'])}</figcaption></figure>")
     block = meta.get("reproducibility")
     if block:
         H.append('<h2 id="reproducibility">Reproducibility</h2>')
@@ -684,19 +786,16 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
         H.append("<p>Settings the runs used, per study:</p>")
         H.append(_html_table(_SETTINGS_HEADER, settings_rows(block), table_id="settings-table"))
     H.append(f"<h2>How to read this report</h2><p>{_inline_md(_HOW_TO_READ)}</p>")
-    n = sum(len(r.claims) for r in results)
-    n_hold = sum(c.holds for r in results for c in r.claims)
-    agree = [c.agrees for r in results for c in r.claims if c.agrees is not None]
-    H.append(f'<h2 id="verdicts">Verdicts</h2><p>{n_hold} of {n} claims hold; {sum(agree)} of {len(agree)} '
-             f'verdicts with a stated expectation agree with it.</p>')
-    rows, classes = [], []
-    for res in results:
-        for c in res.claims:
-            rows.append((f"{res.study.id}", f"{c.claim.id}: {c.claim.text}", _verdict_word(c.holds),
-                         _decisive_text(c), _expect_text(c), _agree_text(c)))
-            classes.append(_claim_classes(c, 6, 2, 5))
-    H.append(_html_table(("study", "claim", "verdict", "deciding number", "expected", "agrees"), rows, classes,
-                         table_id="verdict-table"))
+    vs = verdict_sections(results)
+    H.append(f'<h2 id="verdicts">Verdicts</h2><p id="verdict-line"><b>{_h(vs["line"])}</b></p>'
+             f"<p>{_inline_md(_VERDICTS_INTRO)}</p>")
+    H.append("<h3>Findings</h3>")
+    H.append(_html_table(_FINDINGS_HEADER, *vs["findings"], table_id="findings-table"))
+    if vs["checks"][0]:
+        H.append("<h3>Checks of the implementation</h3>")
+        H.append(_html_table(_CHECKS_HEADER, *vs["checks"], table_id="checks-table"))
+    H.append("<h3>Every claim</h3>")
+    H.append(_html_table(_ALL_HEADER, *vs["claims"], table_id="verdict-table"))
     H.append("<nav><h2>Case studies</h2><ol>" + "".join(
         f'<li><a href="#{res.study.slug}">Study {res.study.id}: {_h(res.study.title)}</a></li>' for res in results)
         + "</ol></nav>")
@@ -730,9 +829,8 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
         if s.summary:
             H.append(f"<p>{_h(s.summary.strip())}</p>")
         H.append("<h3>Claims</h3>")
-        rows = [(f"{c.claim.id}: {c.claim.text}" + (f" — {c.claim.note}" if c.claim.note else ""),
-                 _verdict_word(c.holds), _decisive_text(c), c.verdict.rule_text, _expect_text(c), _agree_text(c))
-                for c in res.claims]
+        rows = [(_claim_cell(c, vs["part_of"]), _verdict_word(c), _decisive_text(c), c.verdict.rule_text,
+                 _expect_text(c), _agree_text(c)) for c in res.claims]
         H.append(_html_table(("claim", "verdict", "deciding number", "rule", "expected", "agrees"), rows,
                              [_claim_classes(c, 6, 1, 5) for c in res.claims]))
         H.append("<h3>Certificates</h3>")
@@ -766,15 +864,22 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
     return path
 
 
-def write_all(results: Sequence[Any], out_dir: str | Path, meta: dict, parameters: dict | None = None) -> dict:
+def write_all(results: Sequence[Any], out_dir: str | Path, meta: dict, parameters: dict | None = None,
+              summary: Sequence[dict] | None = None) -> dict:
     """Metrics, tables, verdicts, ``parameters.json`` (when ``parameters`` is given) and both reports (figures
-    must have been rendered). Returns the paths."""
+    must have been rendered). ``summary``: the summary figures' descriptions
+    (:func:`manipctl.report.summary.render_summary_figure`); drawn here from the records when not given.
+    Returns the paths."""
     out_dir = Path(out_dir)
+    if summary is None:
+        from manipctl.report.summary import render_summary
+
+        summary = render_summary(results, out_dir / "figures")
     physical = (parameters or {}).get("physical") or {}
     write_metrics(results, out_dir, physical)
     tables = write_tables(results, out_dir)
     meta = dict(meta)
-    meta.setdefault("n_figures", sum(len(r.figures) for r in results))
+    meta.setdefault("n_figures", sum(len(r.figures) for r in results) + len(summary))
     if parameters is not None:
         from manipctl.report.parameters import PARAMETERS_FILE
 
@@ -785,6 +890,6 @@ def write_all(results: Sequence[Any], out_dir: str | Path, meta: dict, parameter
         parameters = json.loads((out_dir / PARAMETERS_FILE).read_text(encoding="utf-8"))
         parameters.pop("reproducibility", None)
     verdicts = write_verdicts(results, out_dir, meta)
-    md = write_report_md(results, out_dir, tables, meta, parameters)
-    ht = write_report_html(results, out_dir, tables, meta, parameters)
+    md = write_report_md(results, out_dir, tables, meta, parameters, summary)
+    ht = write_report_html(results, out_dir, tables, meta, parameters, summary)
     return {"report_html": str(ht), "report_md": str(md), "verdicts": verdicts, "tables": [t["name"] for t in tables]}

@@ -42,6 +42,16 @@ Rule types
 ``op`` is one of ``<=``, ``<``, ``>=``, ``>`` or ``within`` (``|value - 1| <= threshold``: e.g. a ratio with
 no measurable difference from 1 at the resolution ``threshold``).
 
+Accounting (any rule type)
+--------------------------
+``counts: check`` marks a claim that checks the implementation (e.g. an algebraic identity of the eta
+formula) rather than stating a finding: the report lists it apart from the findings. ``part_of: <claim
+id>`` makes a claim a sub-item of another claim's finding (the same result seen in another study): the
+report counts the finding once. ``resolution`` (ratio, monotone and bound rules with ``<``, ``<=``, ``>``,
+``>=``) is the smallest relative difference that counts as measured: when the deciding number lies within
+``threshold x (1 ± resolution)`` the outcome is *no measurable difference* instead of holds / does not hold
+(e.g. ``resolution: 0.01`` for a strict ``< 1`` ratio decided by 0.3 %).
+
 ``quantifier`` (``all`` by default, or ``any``) says whether every item or at least one must pass.
 A run that diverged fails every item it is part of, except in ``status`` rules and where the rule
 says ``include_diverged: true``.
@@ -57,7 +67,9 @@ from typing import Any, Protocol
 import numpy as np
 
 __all__ = [
+    "COUNTS",
     "OPS",
+    "OUTCOMES",
     "RULE_TYPES",
     "Item",
     "RecordLike",
@@ -70,6 +82,7 @@ __all__ = [
     "parse_rule",
     "parse_selection",
     "select",
+    "unmeasurable",
 ]
 
 RULE_TYPES = ("bound", "ratio", "spread", "monotone", "status", "certificate", "reference", "inside_eta",
@@ -235,10 +248,19 @@ class Rule:
     tolerance: float = 0.0
     transform: str = "identity"
     include_diverged: bool = False
+    counts: str = "finding"
+    part_of: str | None = None
+    resolution: float | None = None
 
     # -- description ----------------------------------------------------------------------------
     def describe(self) -> str:
         """A one-line human-readable statement of what the rule checks."""
+        text = self._describe()
+        if self.resolution is not None:
+            text += f"; a difference below {self.resolution * 100:.3g} % of the threshold is not measurable"
+        return text
+
+    def _describe(self) -> str:
         v = ", ".join(_value_name(x, self.abs) for x in (self.values or (self.value,)))
         j = _joints_text(self.joints)
         q = "" if self.quantifier == "all" else " (at least one)"
@@ -295,6 +317,13 @@ def _joints_text(joints: Any) -> str:
     return ", joint " + "/".join(joints)
 
 
+#: Outcomes of a verdict (:attr:`Verdict.outcome`).
+OUTCOMES = ("holds", "does not hold", "no measurable difference")
+#: What a claim counts as in the report (the rule's ``counts``).
+COUNTS = ("finding", "check")
+_ACCOUNT_KEYS = {"counts", "part_of", "resolution"}
+_RESOLUTION_TYPES = ("ratio", "monotone", "bound")
+
 _RULE_KEYS = {
     "bound": {"select", "value", "abs", "joints", "op", "threshold", "quantifier", "include_diverged"},
     "ratio": {"num", "den", "match", "pairs", "value", "abs", "joints", "op", "threshold", "quantifier", "include_diverged"},
@@ -348,11 +377,28 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
     if t not in RULE_TYPES:
         problems.append(f"{path}.type: must be one of {', '.join(RULE_TYPES)} (got {t!r})")
         return None
-    allowed = _RULE_KEYS[t] | {"type"}
+    allowed = _RULE_KEYS[t] | {"type"} | _ACCOUNT_KEYS
     for key in data:
         if key not in allowed:
             problems.append(f"{path}.{key}: unknown field for a '{t}' rule (allowed: {', '.join(sorted(allowed))})")
     kw: dict[str, Any] = {"type": t}
+    if "counts" in data:
+        kw["counts"] = _choice(data["counts"], COUNTS, f"{path}.counts", problems)
+    if "part_of" in data:
+        if not isinstance(data["part_of"], str) or not data["part_of"]:
+            problems.append(f"{path}.part_of: must be a claim id, e.g. 3e (got {data['part_of']!r})")
+        else:
+            kw["part_of"] = data["part_of"]
+    if "resolution" in data:
+        if t not in _RESOLUTION_TYPES:
+            problems.append(f"{path}.resolution: only for {', '.join(_RESOLUTION_TYPES)} rules")
+        elif data.get("op") == "within":
+            problems.append(f"{path}.resolution: an 'op: within' rule states its resolution as its threshold")
+        else:
+            r = _number(data["resolution"], f"{path}.resolution", problems, nonneg=True)
+            if not 0 < r < 1:
+                problems.append(f"{path}.resolution: must lie in (0, 1), a relative difference (got {r!r})")
+            kw["resolution"] = r
     sel = lambda key: parse_selection(data.get(key), f"{path}.{key}", problems, case_names)
     if "select" in _RULE_KEYS[t]:
         kw["select"] = sel("select")
@@ -605,9 +651,16 @@ class Verdict:
     items: tuple[Item, ...]
     summary: str
     unit: str = ""
+    #: ``holds``, ``does not hold`` or ``no measurable difference`` (the deciding number within the rule's
+    #: resolution of its threshold); ``holds`` is then the comparison's raw result.
+    outcome: str = ""
+
+    def __post_init__(self):
+        if not self.outcome:
+            object.__setattr__(self, "outcome", "holds" if self.holds else "does not hold")
 
     def to_dict(self) -> dict:
-        return {"holds": self.holds, "rule": self.rule_text, "quantity": self.quantity, "unit": self.unit,
+        return {"holds": self.holds, "outcome": self.outcome, "rule": self.rule_text, "quantity": self.quantity, "unit": self.unit,
                 "decisive": None if self.decisive is None else self.decisive.to_dict(),
                 "threshold": _json_float(self.threshold), "op": self.op, "summary": self.summary,
                 "items": [i.to_dict() for i in self.items]}
@@ -899,7 +952,20 @@ def evaluate_rule(rule: Rule, records: Sequence[RecordLike]) -> Verdict:
     holds, dec = _decide(items, rule.quantifier, op, larger_worse)
     summary = _summary(quantity, dec, op, thr, holds, len(items), rule.quantifier)
     unit = _unit(rule.value) if t in ("bound", "spread") and not rule.values else ""
-    return Verdict(holds, rule.describe(), quantity, dec, thr, op, tuple(items), summary, unit)
+    outcome = ""
+    if rule.resolution is not None and unmeasurable(dec, thr, rule.resolution):
+        outcome = "no measurable difference"
+        summary += (f"; within {rule.resolution:.2g} (relative) of {thr:g}: no measurable difference at that "
+                    "resolution")
+    return Verdict(holds, rule.describe(), quantity, dec, thr, op, tuple(items), summary, unit, outcome)
+
+
+def unmeasurable(dec: Item | None, threshold: float | None, resolution: float) -> bool:
+    """True when the deciding number lies within ``threshold x (1 ± resolution)`` (strictly inside)."""
+    if dec is None or threshold is None or dec.value is None or not threshold:
+        return False
+    v = float(dec.value)
+    return math.isfinite(v) and abs(v / float(threshold) - 1.0) < resolution
 
 
 def _unit(value: str) -> str:

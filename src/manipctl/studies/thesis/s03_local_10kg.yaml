@@ -61,6 +61,7 @@ claims:
     text: "The literal local design is certified on puma3 0-20 kg: lambda_min(W_L) > 0, the comparison matrix and the rho system pass their M-matrix tests."
     source: thesis §4.3; manipctl behaviour target and an independent prototype (docs/methods.md §13.2) expect the negative result
     expect: fails
+    note: "One finding: no thesis certificate holds on puma3 0-20 kg, for any law; 9b, 10d, 12c and 13c are its sub-items (the global, Method 1 and Method 2 designs)."
     rule:
       type: certificate
       select: {case: literal}

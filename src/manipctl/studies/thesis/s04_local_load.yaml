@@ -68,6 +68,7 @@ claims:
     text: The literal thesis configuration stays bounded at every load.
     source: thesis; an independent prototype (docs/methods.md §13.2) reports divergence
     expect: fails
+    note: "One finding with 8e as its sub-item: the global law in the literal configuration diverges at the same times with the same errors."
     rule: {type: status, select: {case: literal}}
   - id: 4f
     text: "Against a linear law of the same gain: at every load the local law's max position error equals the matched-gain linear law's (K_i + g_i S_i, its linearisation inside the boundary layer) within 1 % on every joint, with and without the feed-forward: the robust term adds nothing measurable, and 4a's and 4d's factors are the higher gain."

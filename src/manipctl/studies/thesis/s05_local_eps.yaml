@@ -54,7 +54,7 @@ claims:
     text: "The second thesis set (0.2, 0.15, 0.5), smaller on every joint, tracks at least as well as (0.25, 0.2, 0.54)."
     source: thesis [R]
     expect: none
-    rule: {type: ratio, num: {case: set2_ff}, den: {case: scan_ff, eps_scale: 1}, value: max_e_q, op: "<=",
+    rule: {type: ratio, resolution: 0.01, num: {case: set2_ff}, den: {case: scan_ff, eps_scale: 1}, value: max_e_q, op: "<=",
            threshold: 1.0}
   - id: 5d
     text: "Smaller eps gives harsher, chattering-like inputs (no feed-forward): total variation of u at 0.001x eps at least 1.5 x that at 1x, on some joint."

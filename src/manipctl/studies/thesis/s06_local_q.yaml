@@ -37,7 +37,7 @@ claims:
     text: "A larger Q_i acts like a higher gain: the error falls monotonically as q grows (1, 1.1, 2, 5)."
     source: thesis [R]
     expect: none
-    rule: {type: monotone, select: {case: qscan}, over: q_scale, direction: decreasing, value: max_e_q}
+    rule: {type: monotone, resolution: 0.01, select: {case: qscan}, over: q_scale, direction: decreasing, value: max_e_q}
   - id: 6c
     text: "... at the price of larger inputs: RMS u at q = 5 at least 1 % above that at q = 1 on some joint."
     source: thesis [R]

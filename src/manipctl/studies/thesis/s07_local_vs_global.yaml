@@ -46,7 +46,7 @@ claims:
     text: "Global tracks better than local (strictly smaller max error on every joint), with constant eps."
     source: thesis [S-abs, R] (smaller UUB set)
     expect: none
-    rule: {type: ratio, pairs: [[global_c, local_c]], value: max_e_q, op: "<", threshold: 1.0}
+    rule: {type: ratio, resolution: 0.01, pairs: [[global_c, local_c]], value: max_e_q, op: "<", threshold: 1.0}
   - id: 7c
     text: "Global tracks better than local (strictly smaller max error on every joint), with the sampled boundary layer of docs/methods.md §13.3."
     source: thesis [S-abs, R]

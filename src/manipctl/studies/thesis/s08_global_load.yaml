@@ -67,7 +67,7 @@ claims:
     text: The literal thesis configuration of the global law stays bounded at every load.
     source: thesis
     expect: none
-    rule: {type: status, select: {case: literal}}
+    rule: {type: status, part_of: 4e, select: {case: literal}}
   - id: 8f
     text: "Against a linear law of the same gain: at every load the global law's max position error equals the matched-gain linear law's (K_i + g_i S_i; the global law has the local law's K_i and layer gains) within 1 % on every joint, with and without the feed-forward: the robust term adds nothing measurable, and 8a's and 8d's factors are the higher gain."
     source: manipctl behaviour target (the matched-gain comparison)

@@ -64,13 +64,13 @@ claims:
     text: "eta_G grows like sqrt(sum eps): eta_G / sqrt(sum eps) is the same for every set (puma3-hd, where the certificate holds), within 1 %."
     source: thesis [R] (Table 5-1)
     expect: none
-    rule: {type: proportional, select: {case: eta_hd}, value: cert.eta, over: eps, transform: sqrt_sum,
+    rule: {type: proportional, counts: check, select: {case: eta_hd}, value: cert.eta, over: eps, transform: sqrt_sum,
            tolerance: 0.01}
   - id: 9b
     text: The global design on puma3 0-20 kg is certified (finite eta_G) for the thesis eps sets.
     source: thesis (Table 5-1); an independent prototype (docs/methods.md §13.2-§13.3) finds no certificate on puma3 0-20 kg
     expect: fails
-    rule: {type: certificate, select: {case: eta_p3}, require: [{field: holds, op: "==", value: true}]}
+    rule: {type: certificate, part_of: 3e, select: {case: eta_p3}, require: [{field: holds, op: "==", value: true}]}
   - id: 9c
     text: With constant eps the global law's error falls monotonically as eps shrinks from 1x to 0.001x the thesis set.
     source: manipctl behaviour target; thesis [R]

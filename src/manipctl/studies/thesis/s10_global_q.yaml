@@ -46,7 +46,7 @@ claims:
     text: eta_G decreases as Q_i increases (puma3-hd, q = 0.5 ... 5).
     source: thesis [R] (Table 5-2)
     expect: none
-    rule: {type: monotone, select: {case: eta_hd}, over: q_scale, direction: decreasing, value: cert.eta}
+    rule: {type: monotone, counts: check, select: {case: eta_hd}, over: q_scale, direction: decreasing, value: cert.eta}
   - id: 10b
     text: q = 2 beats q = 1 for the global law (smaller max position error on every joint).
     source: manipctl behaviour target
@@ -57,9 +57,9 @@ claims:
     text: The error falls monotonically as q grows (1, 1.1, 2, 5).
     source: thesis [R]
     expect: none
-    rule: {type: monotone, select: {case: qscan}, over: q_scale, direction: decreasing, value: max_e_q}
+    rule: {type: monotone, resolution: 0.01, select: {case: qscan}, over: q_scale, direction: decreasing, value: max_e_q}
   - id: 10d
     text: The global design on puma3 0-20 kg is certified (finite eta_G) for every Q_i.
     source: thesis (Table 5-2); reference values of an independent prototype (docs/methods.md §13.2-§13.3)
     expect: fails
-    rule: {type: certificate, select: {case: eta_p3}, require: [{field: holds, op: "==", value: true}]}
+    rule: {type: certificate, part_of: 3e, select: {case: eta_p3}, require: [{field: holds, op: "==", value: true}]}

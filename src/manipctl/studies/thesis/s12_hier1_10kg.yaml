@@ -42,4 +42,4 @@ claims:
     text: "The method-1 design is certified on puma3 0-20 kg (continuous-time radius eta_H1 finite)."
     source: thesis §6.3 (no formal guarantee with sampling)
     expect: none
-    rule: {type: certificate, select: {case: hier1}, require: [{field: holds, op: "==", value: true}]}
+    rule: {type: certificate, part_of: 3e, select: {case: hier1}, require: [{field: holds, op: "==", value: true}]}

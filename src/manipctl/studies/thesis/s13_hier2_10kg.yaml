@@ -42,6 +42,7 @@ claims:
     source: thesis §6.4.3
     expect: none
     rule:
+      part_of: 3e
       type: certificate
       select: {case: hier2}
       require: [{field: test_matrix_min_eig, op: ">", value: 0}, {field: holds, op: "==", value: true}]

@@ -6,14 +6,16 @@ thesis: {section: "6.5.6", figures: "6.49-6.51"}
 summary: >
   Local, global, hierarchical M1 and M2 and centralized (all with the §13.3 options and the feed-forward;
   T_c = 0.01 s) on puma3 at 10 and 20 kg, and on the heavy-drive puma3-hd at 0 and 2.5 kg, where every design
-  has a certificate, so the simulated error can be checked against the certified radius eta.
+  has a certificate, so the simulated error can be checked against the certified radius eta. The puma3
+  laws also run at 0, 2.5, 5 and 15 kg (the sweep_ cases, same designs, same labels), so the summary figure of
+  the report shows every law and baseline over the whole payload range 0-20 kg.
 robot: puma3
 payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
 scenario: {voltage_limit: 40}
-quick: {loads: [20, 2.5], step: 2.0e-4, horizon: 2.5}
+quick: {loads: [0, 2.5, 5, 10, 15, 20], step: 2.0e-4, horizon: 2.5}
 cases:
   local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, loads: [10, 20]}
   global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff, loads: [10, 20]}
@@ -24,6 +26,19 @@ cases:
   linear: {controller: linear, label: linear baseline, loads: [10, 20]}
   matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
             label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [10, 20]}
+  sweep_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff,
+                loads: [0, 2.5, 5, 15]}
+  sweep_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff,
+                 loads: [0, 2.5, 5, 15]}
+  sweep_hier1: {controller: hier1, preset: documented, options: {feedforward: true}, label: hierarchical M1 + ff,
+                loads: [0, 2.5, 5, 15]}
+  sweep_hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
+                loads: [0, 2.5, 5, 15]}
+  sweep_central: {controller: centralized, preset: documented, options: {feedforward: true}, label: centralized + ff,
+                  loads: [0, 2.5, 5, 15]}
+  sweep_linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 5, 15]}
+  sweep_matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
+                  label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [0, 2.5, 5, 15]}
   hd_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, robot: puma3-hd,
              payload_range: [0, 2.5], loads: [0, 2.5]}
   hd_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff, robot: puma3-hd,
