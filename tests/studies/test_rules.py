@@ -273,3 +273,78 @@ def test_parse_errors_name_the_field(data, needle):
     with pytest.raises(ConfigError) as exc:
         rule(data)
     assert needle in str(exc.value)
+
+
+# -- accounting: resolution, counts, part_of ------------------------------------------------------------
+def test_resolution_turns_a_sub_resolution_decision_into_no_measurable_difference():
+    recs = [Rec("a", {"payload": 0.0}, err(0.995, 1.0, 1.0)), Rec("b", {"payload": 0.0}, err(1.0, 2.0, 2.0))]
+    base = {"type": "ratio", "num": {"case": "a"}, "den": {"case": "b"}, "op": "<", "threshold": 1.0}
+    plain = evaluate_rule(rule(base), recs)
+    assert plain.holds and plain.outcome == "holds"  # worst ratio 0.995 < 1
+    coarse = evaluate_rule(rule(base | {"resolution": 0.01}), recs)
+    assert coarse.holds and coarse.outcome == "no measurable difference"  # 0.5 % below 1 at a 1 % resolution
+    assert "no measurable difference" in coarse.summary and "1 %" in coarse.rule_text
+    fine = evaluate_rule(rule(base | {"resolution": 0.004}), recs)
+    assert fine.outcome == "holds"  # 0.5 % is measured at a 0.4 % resolution
+    recs[0] = Rec("a", {"payload": 0.0}, err(1.003, 1.0, 1.0))
+    assert evaluate_rule(rule(base), recs).outcome == "does not hold"
+    assert evaluate_rule(rule(base | {"resolution": 0.01}), recs).outcome == "no measurable difference"
+    recs[0] = Rec("a", {"payload": 0.0}, err(1.05, 1.0, 1.0))
+    assert evaluate_rule(rule(base | {"resolution": 0.01}), recs).outcome == "does not hold"  # 5 % is measured
+
+
+def test_resolution_on_a_monotone_rule():
+    recs = [Rec("a", {"q": q}, err(v, v, v)) for q, v in ((1, 6.536), (1.1, 6.518), (2, 6.372))]
+    r = {"type": "monotone", "select": {"case": "a"}, "over": "q", "direction": "decreasing"}
+    assert evaluate_rule(rule(r), recs).outcome == "holds"
+    assert evaluate_rule(rule(r | {"resolution": 0.01}), recs).outcome == "no measurable difference"  # 0.3 % step
+
+
+def test_counts_and_part_of_are_parsed_for_any_rule_type():
+    r = rule({"type": "status", "select": {"case": "a"}, "part_of": "3e"})
+    assert r.part_of == "3e" and r.counts == "finding"
+    assert rule({"type": "monotone", "select": {"case": "a"}, "over": "q", "direction": "decreasing",
+                 "counts": "check"}).counts == "check"
+
+
+@pytest.mark.parametrize("data, needle", [
+    ({"type": "status", "select": {"case": "a"}, "resolution": 0.01}, "resolution: only for"),
+    ({"type": "ratio", "num": {"case": "a"}, "den": {"case": "b"}, "op": "within", "threshold": 0.01,
+      "resolution": 0.01}, "states its resolution as its threshold"),
+    ({"type": "bound", "select": {"case": "a"}, "threshold": 1.0, "resolution": 2}, "must lie in (0, 1)"),
+    ({"type": "status", "select": {"case": "a"}, "counts": "finding-ish"}, "counts: must be one of"),
+    ({"type": "status", "select": {"case": "a"}, "part_of": 3}, "part_of: must be a claim id"),
+])
+def test_accounting_parse_errors(data, needle):
+    with pytest.raises(ConfigError) as exc:
+        rule(data)
+    assert needle in str(exc.value)
+
+
+def test_accounting_counts_findings_sub_items_and_checks_apart():
+    from types import SimpleNamespace as NS
+
+    from manipctl.report.accounting import account, agrees, summary_line
+
+    def claim(cid, holds, expect="none", **rk):
+        v = evaluate_rule(rule({"type": "bound", "select": {"case": "a"}, "value": "tv_u_per_s", "op": "<=",
+                                "threshold": 1.0 if holds else -1.0, **rk}),
+                          [Rec("a", {"payload": 0.0}, {"tv_u_per_s": [0.0, 0.0, 0.0]})])
+        c = NS(id=cid, text=cid, expect=expect, rule=rule({"type": "bound", "select": {"case": "a"},
+                                                           "value": "tv_u_per_s", "threshold": 1.0, **rk}))
+        return NS(claim=c, verdict=v, holds=v.holds)
+
+    head, sub_early = claim("3e", False, "fails"), claim("2x", False, part_of="3e")
+    results = [NS(study=NS(id=2), claims=[sub_early, claim("2y", True, counts="check")]),
+               NS(study=NS(id=3), claims=[head, claim("3f", True, "holds")]),
+               NS(study=NS(id=9), claims=[claim("9b", False, part_of="3e"), claim("9c", True, part_of="7z"),
+                                          claim("9d", True, part_of="7z")])]
+    acc = account(results)
+    assert [f.head.claim.id for f in acc.findings] == ["3e", "3f", "9c"]  # 7z absent: 9c stands for it
+    assert acc.findings[0].ids == ["3e", "2x", "9b"] and acc.findings[2].ids == ["9c", "9d"]
+    assert [c.claim.id for _, c in acc.checks] == ["2y"]
+    assert acc.part_of == {"2x": "3e", "9b": "3e", "9d": "9c"}
+    assert agrees(head) is True and agrees(sub_early) is None
+    assert summary_line(results) == ("7 claims: 3 findings (2 hold, 1 do not hold), 3 sub-items of those findings, "
+                                     "1 checks of the implementation (1 pass); 2 stated expectations, 2 agree with "
+                                     "the verdict.")

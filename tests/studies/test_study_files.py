@@ -97,3 +97,21 @@ def test_runs_shared_between_studies_are_planned_once(studies, runner):
     # the linear baseline at 10/20 kg is used by studies 2, 3, 4, 8, 12, 13, 14, 15, 17
     assert len(set(keys)) < len(keys)
     assert 120 <= len(set(keys)) <= 140  # ~105, and 28 of study 17's payload sweep (0, 2.5, 5, 15 kg)
+
+
+def test_claims_accounting_in_the_packaged_studies():
+    """Sub-items name a claim that exists; a claim whose outcome can be 'no measurable difference' states no
+    expectation (the runner's agreement reads holds / does not hold); the identities of the eta formula are
+    checks, not findings."""
+    from manipctl.studies.spec import load_packaged_studies
+
+    claims = {c.id: c for s in load_packaged_studies() for c in s.claims}
+    for c in claims.values():
+        if c.rule.part_of is not None:
+            assert c.rule.part_of in claims and claims[c.rule.part_of].rule.part_of is None, c.id
+        if c.rule.resolution is not None:
+            assert c.expect == "none", c.id
+    assert {k for k, c in claims.items() if c.rule.counts == "check"} >= {"9a", "10a"}
+    assert {k for k, c in claims.items() if c.rule.part_of == "3e"} == {"9b", "10d", "12c", "13c"}
+    assert claims["8e"].rule.part_of == "4e"
+    assert all(claims[k].rule.resolution == 0.01 for k in ("5c", "6b", "7b", "10c"))

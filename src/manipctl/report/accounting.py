@@ -92,8 +92,10 @@ def account(results: Sequence[Any]) -> Accounting:
             pending.setdefault(key, []).append((sid, c))  # the head comes later in the report
         else:
             findings[key] = Finding(sid, c)
+    pos = {id(c): k for k, (_, c) in enumerate(all_claims)}
     for key, parts in pending.items():
         findings[key].parts.extend(parts)
+        findings[key].parts.sort(key=lambda p: pos[id(p[1])])  # in report order
     part_of = {c.claim.id: f.head.claim.id for f in findings.values() for _, c in f.parts}
     return Accounting(findings=list(findings.values()), checks=checks, claims=len(all_claims), part_of=part_of)
 
