@@ -390,7 +390,7 @@ def test_quoted_number_in_yaml_is_a_string(tmp_path):
 
 def test_unknown_catalog_name_lists_the_catalog():
     assert problems_of("puma9") == [
-        "unknown robot 'puma9': not in the catalog (planar2, puma3, puma3-hd, puma560); to load "
+        "unknown robot 'puma9': not in the catalog (panda, planar2, puma3, puma3-hd, puma560, ur5); to load "
         "a file give a path ending in .yaml"]
 
 

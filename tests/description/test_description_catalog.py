@@ -28,7 +28,7 @@ from manipctl.description import (
     robot_to_dict,
 )
 
-CATALOG = ["planar2", "puma3", "puma3-hd", "puma560"]
+CATALOG = ["panda", "planar2", "puma3", "puma3-hd", "puma560", "ur5"]
 ROUND = 1e-12  # rounding-level agreement of two float evaluations of the same quantity
 DEG = math.pi / 180
 
@@ -110,11 +110,11 @@ def toolbox_inertias(robot: Robot) -> list[np.ndarray]:
 
 
 # -- catalog listing and round trips -----------------------------------------------------------
-def test_list_robots_lists_the_four_entries():
+def test_list_robots_lists_the_six_entries():
     entries = list_robots()
     assert [e.name for e in entries] == CATALOG
-    assert {e.name: e.n_joints for e in entries} == {"planar2": 2, "puma3": 3, "puma3-hd": 3,
-                                                     "puma560": 6}
+    assert {e.name: e.n_joints for e in entries} == {"panda": 7, "planar2": 2, "puma3": 3, "puma3-hd": 3,
+                                                     "puma560": 6, "ur5": 6}
     for entry in entries:
         assert isinstance(entry, CatalogEntry)
         assert entry.description == load_robot(entry.name).description != ""

@@ -261,3 +261,22 @@ def test_placement_form_needs_one_form_for_every_joint(tmp_path):
     with pytest.raises(RobotFileError) as info:
         robot_from_dict(data, "mixed.yaml")
     assert "joints[1]: every joint must use the same form (origin and axis, or dh)" in info.value.problems
+
+
+def test_example_robot_data_paths_need_the_package(tmp_path, monkeypatch):
+    from importlib import metadata
+
+    from manipctl.description import list_robots
+
+    def missing(name):
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(metadata, "distribution", missing)
+    doc = changed(kinematics={"urdf": "example-robot-data:ur_description/urdf/ur5_robot.urdf",
+                              "base_link": "base_link", "tip_link": "tool0"})
+    assert problems(tmp_path, doc) == [
+        "kinematics.urdf: 'example-robot-data:ur_description/urdf/ur5_robot.urdf' needs the example-robot-data "
+        "package, which is not installed (pip install 'manipctl[robots]')"]
+    listed = {e.name: e for e in list_robots()}
+    assert listed["ur5"].n_joints == 0 and "pip install 'manipctl[robots]'" in listed["ur5"].description
+    assert listed["puma560"].n_joints == 6

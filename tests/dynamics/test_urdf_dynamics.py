@@ -230,3 +230,30 @@ def test_dynamics_terms_of_placements_equal_the_separate_kernels():
     np.testing.assert_array_equal(M, M.T)
     floor = torque_floor(M, params.gravity, params.mass, qd**2)
     assert rel_err(b, recursive.coriolis(params, q, qd) + recursive.gravity(params, q), floor) <= REL_ROUNDOFF
+
+
+# -- the catalog's URDF robots ---------------------------------------------------------------------------
+CATALOG_URDF = {  # name: (URDF under example-robot-data's robots folder, base, tip, joints locked at zero)
+    "ur5": ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0", []),
+    "panda": ("panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp",
+              ["panda_finger_joint1", "panda_finger_joint2"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CATALOG_URDF))
+def test_catalog_urdf_robots_against_pinocchio(name):
+    """ur5 and panda (example-robot-data's URDFs, installed by the test extra) against Pinocchio's model of
+    the same files, at both ends of their payload ranges."""
+    from manipctl.description.urdf import resolve_urdf
+
+    rel, base, tip, locked = CATALOG_URDF[name]
+    robot = load_robot(name)
+    path = resolve_urdf("example-robot-data:" + rel, Path("."), name)
+    assert path.is_file() and robot.n == len(robot.joint_names) == (7 if name == "panda" else 6)
+    rng = np.random.default_rng(len(name))
+    # the payload point is stated in the tip link's frame: the robot file's value, not the converted one
+    com = yaml.safe_load(Path(str(Path(codegen.__file__).parents[1] / "description" / "catalog" /
+                                  f"{name}.yaml")).read_text())["payload"]["com"]
+    for payload in robot.payload.mass_range:
+        ref = PinocchioUrdf(path, locked, tip, robot.gravity, base, payload, com)
+        _compare(rigid_body_params(robot, payload), ref, rng, states=3)

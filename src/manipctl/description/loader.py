@@ -226,8 +226,8 @@ def load_robot(robot: str | os.PathLike | Robot) -> Robot:
     Parameters
     ----------
     robot : str, path-like or Robot
-        A catalog name (``"puma3"``, ``"puma3-hd"``, ``"puma560"``, ``"planar2"``; see
-        :func:`list_robots`), or a path to a YAML file (any path-like, or a string that contains
+        A catalog name (``"puma3"``, ``"puma3-hd"``, ``"puma560"``, ``"planar2"``, ``"ur5"``, ``"panda"``;
+        see :func:`list_robots`), or a path to a YAML file (any path-like, or a string that contains
         a path separator or ends in ``.yaml`` / ``.yml``). A :class:`Robot` is returned as is.
 
     Returns
@@ -282,10 +282,19 @@ class CatalogEntry:
 
 
 def list_robots() -> list[CatalogEntry]:
-    """The catalog's robots, sorted by name (each file is loaded and validated)."""
+    """The catalog's robots, sorted by name (each file is loaded and validated; a URDF robot whose package
+    is not installed is listed with ``n_joints`` 0 and a description saying what to install)."""
     entries = []
     for name, file in sorted(_catalog_files().items()):
-        robot = load_robot(name)
+        try:
+            robot = load_robot(name)
+        except RobotFileError as exc:  # a URDF robot whose optional package is not installed
+            if not any("needs the example-robot-data package" in p for p in exc.problems):
+                raise
+            entries.append(CatalogEntry(name=name, n_joints=0, path=str(file),
+                                        description="not available: needs the example-robot-data package "
+                                                    "(pip install 'manipctl[robots]')"))
+            continue
         entries.append(CatalogEntry(name=name, n_joints=robot.n,
                                     description=robot.description, path=str(file)))
     return entries

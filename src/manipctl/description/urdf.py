@@ -45,7 +45,11 @@ import numpy as np
 from manipctl.description.schema import UrdfRobotSpec, format_value, inertia_problem
 from manipctl.errors import RobotFileError
 
-__all__ = ["robot_data_from_urdf", "UrdfChain"]
+__all__ = ["robot_data_from_urdf", "resolve_urdf", "UrdfChain", "EXAMPLE_ROBOT_DATA"]
+
+#: Prefix of a URDF path inside the installed ``example-robot-data`` package (its ``robots`` folder),
+#: e.g. ``example-robot-data:ur_description/urdf/ur5_robot.urdf``.
+EXAMPLE_ROBOT_DATA = "example-robot-data:"
 
 _MOVING = ("revolute", "continuous")
 _KNOWN_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
@@ -312,6 +316,30 @@ def _merge(parts: list[tuple[float, np.ndarray, np.ndarray]]) -> tuple[float, np
     return m, c, 0.5 * (I + I.T)
 
 
+def resolve_urdf(urdf: str, base_dir: Path, source: str) -> Path:
+    """The file a robot file's ``kinematics.urdf`` names: a path relative to ``base_dir``, or
+    ``example-robot-data:PATH`` inside that package's ``robots`` folder.
+
+    Raises
+    ------
+    RobotFileError
+        If the package is not installed.
+    """
+    if urdf.startswith(EXAMPLE_ROBOT_DATA):
+        from importlib import metadata
+
+        try:
+            dist = metadata.distribution("example-robot-data")
+        except metadata.PackageNotFoundError:
+            raise RobotFileError(source, [
+                f"kinematics.urdf: {urdf!r} needs the example-robot-data package, which is not installed "
+                "(pip install 'manipctl[robots]')"]) from None
+        root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+        return root / urdf[len(EXAMPLE_ROBOT_DATA):]
+    path = Path(urdf)
+    return path if path.is_absolute() else base_dir / path
+
+
 def robot_data_from_urdf(spec: UrdfRobotSpec, source: str, base_dir: Path) -> tuple[dict, dict[str, str]]:
     """The placement-form robot data of a robot file in URDF form.
 
@@ -339,10 +367,8 @@ def robot_data_from_urdf(spec: UrdfRobotSpec, source: str, base_dir: Path) -> tu
         match the chain's joints (every problem listed).
     """
     kin = spec.kinematics
-    path = Path(kin.urdf)
-    if not path.is_absolute():
-        path = base_dir / path
     shown = kin.urdf
+    path = resolve_urdf(kin.urdf, base_dir, source)
     try:
         chain = read_chain(path, shown, kin.base_link, kin.tip_link)
     except RobotFileError as exc:
