@@ -47,6 +47,15 @@ the rounding of the eigenvalue solver and of decimal input, e.g. a thin rod (0, 
 tensor on the boundary such as (0.066, 0.086, 0.020), while rejecting any violation larger than
 one part in 10^9 of the trace.
 
+Two other forms describe the joints differently (the rest of the file is the same):
+
+* the *placement form*: each joint has ``origin: {xyz: [..], rpy: [..]}`` (or ``rotation``, a 3x3 proper
+  rotation) and ``axis: [..]`` (a unit vector) instead of ``dh``, as a URDF joint, and its link's
+  inertials are in the joint frame (:class:`FrameRobotSpec`); every joint of a file uses one form;
+* the *URDF form*: ``kinematics: {urdf, base_link, tip_link}``, ``drives: {<joint>: <motor>}`` and an
+  optional ``limits: {<joint>: {q, qd}}`` instead of ``joints`` (:class:`UrdfRobotSpec`; read by
+  :mod:`manipctl.description.urdf` into the placement form).
+
 Validation never stops at the first problem: :func:`validate_robot_data` returns every problem of
 the data, one line each, ``<field path>: <rule> (got <value>)``, e.g.
 ``joints[1].motor.resistance: must be > 0 (got -1.6)``. The loader prefixes each line with the

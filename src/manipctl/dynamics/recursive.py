@@ -1,5 +1,14 @@
 """Compiled recursive link dynamics: Newton-Euler (RNEA), composite rigid body (CRBA) and exact
-forward-mode derivatives, for a serial revolute arm in standard D-H form.
+forward-mode derivatives, for a serial revolute arm in standard D-H form or with joint placements.
+
+Two geometry forms are accepted wherever a kernel takes ``dh``: a standard D-H table of shape (N, 4)
+(described below; this path is the one of methods §1 and is unchanged), or a placement table of shape
+(N, 5, 3) (URDF form, :mod:`manipctl.dynamics.frames`): joint i's frame sits at the fixed rotation
+``R_i`` and translation ``p_i`` in link i-1's frame and turns by ``q_i`` about the unit axis ``a_i``,
+so ``E_i = R_i Rot(a_i, q_i)`` maps frame i to frame i-1 and link i's inertials are in the joint frame.
+The kernels test ``dh.ndim``, which numba turns into a constant and prunes: the D-H specialisations
+hold only the D-H code, and the placement recursions (``_rnea_frames_core``, ``_crba_frames_core``,
+``_rnea_directional_frames_core``) compile only for robots that use them.
 
 Frames and conventions are those of :mod:`manipctl.dynamics.kinematics`; row ``i`` (0-based) of
 every array is joint/link ``i + 1`` of methods §1. Let ``R_i`` be the rotation of ``A_i^{i-1}``; the
@@ -86,6 +95,8 @@ __all__ = [
     "chol_factor",
     "chol_solve",
     "MAX_STACK_JOINTS",
+    "DH_COLUMNS",
+    "FRAME_ROWS",
 ]
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
