@@ -252,8 +252,10 @@ def test_catalog_urdf_robots_against_pinocchio(name):
     assert path.is_file() and robot.n == len(robot.joint_names) == (7 if name == "panda" else 6)
     rng = np.random.default_rng(len(name))
     # the payload point is stated in the tip link's frame: the robot file's value, not the converted one
-    com = yaml.safe_load(Path(str(Path(codegen.__file__).parents[1] / "description" / "catalog" /
-                                  f"{name}.yaml")).read_text())["payload"]["com"]
+    import manipctl.description
+
+    catalog = Path(manipctl.description.__file__).parent / "catalog"
+    com = yaml.safe_load((catalog / f"{name}.yaml").read_text())["payload"]["com"]
     for payload in robot.payload.mass_range:
         ref = PinocchioUrdf(path, locked, tip, robot.gravity, base, payload, com)
         _compare(rigid_body_params(robot, payload), ref, rng, states=3)
