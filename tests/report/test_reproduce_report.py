@@ -51,10 +51,21 @@ def test_exit_code_and_every_file(demo):
         assert (out / name).is_file(), name
     runs = list((out / "runs").iterdir())
     assert len(runs) == 5 + 9 + 6  # study 3: 5 runs, 9: 9 runs (design-only cases have none), 16: 6 runs
-    for r in runs:  # quick mode: metrics and manifest only
-        assert {p.name for p in r.iterdir()} == {"manifest.json", "metrics.json"}
+    records = json.loads((out / "records.json").read_text(encoding="utf-8"))
+    plotted = {rd["run_folder"] for st in records["studies"] for rd in st["records"] if rd["run_folder"]} & {
+        f"runs/{r.name}" for r in runs if (r / "timeseries.nc").is_file()}
+    assert plotted  # quick mode keeps the time series of the runs its figures plot
+    for r in runs:
+        names = {p.name for p in r.iterdir()}
+        assert names in ({"manifest.json", "metrics.json"}, {"manifest.json", "metrics.json", "timeseries.nc"})
         man = json.loads((r / "manifest.json").read_text(encoding="utf-8"))
         assert man["scenario"]["step"] == 2e-4 and man["scenario"]["duration"] == 2.5  # quick horizon
+        assert ("timeseries.nc" in names) == ("timeseries.nc" in man["files"])
+    import xarray as xr
+
+    ts = next(r / "timeseries.nc" for r in runs if (r / "timeseries.nc").is_file())
+    with xr.open_dataset(ts, engine="h5netcdf") as ds:
+        assert ds["e_q"].encoding.get("zlib") is True and ds["e_q"].dtype == "float64"  # compressed, full precision
 
 
 def test_verdicts_match_the_metrics_in_the_same_report(demo):
@@ -109,9 +120,15 @@ def _figure_check(dom: str) -> dict:
     return dict(re.findall(r'data-(\w+)="([^"]*)"', m.group(0)))
 
 
-def test_report_renders_in_chromium_with_every_figure_and_the_verdict_table(demo, tmp_path):
+@pytest.fixture(scope="module")
+def dom(demo, tmp_path_factory):
+    """The report's DOM after headless Chromium loaded it (rendered once for the tests below)."""
     _, out = demo
-    dom = _chromium_dom(out / "report.html", tmp_path)
+    return _chromium_dom(out / "report.html", tmp_path_factory.mktemp("chromium"))
+
+
+def test_report_renders_in_chromium_with_every_figure_and_the_verdict_table(demo, dom):
+    _, out = demo
     check = _figure_check(dom)
     n_png = len(list((out / "figures").iterdir()))
     assert int(check["total"]) == n_png > 0
@@ -163,10 +180,81 @@ def test_report_command_rewrites_the_reproduction_byte_for_byte(demo, tmp_path):
                "report.html"]
     for name in written:
         (folder / name).write_bytes(b"stale")
+    for png in (folder / "figures").iterdir():  # figures are drawn again from the stored time series
+        png.unlink()
     m = read_manifest(folder)
     finish_manifest(folder, "study", {k: v for k, v in m.items() if k not in ("sha256", "kind")})
     res = regenerate_report(folder)
-    assert res["figures_redrawn"] is False  # quick mode: no time series, the figures are kept
+    assert res["figures_redrawn"] is True
     after = {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
     assert after.keys() == before.keys()
     assert [n for n in before if before[n] != after[n]] == []
+
+
+def test_every_figure_the_report_references_exists_and_every_table_renders(demo, dom):
+    """Each figure named in report.html and report.md is a PNG of the folder (and each PNG is named once);
+    each table of the rendered page has a header and at least one row, every row as wide as its header,
+    and each Markdown table likewise."""
+    _, out = demo
+    pngs = {p.name for p in (out / "figures").iterdir()}
+    html = (out / "report.html").read_text(encoding="utf-8")
+    in_html = re.findall(r'<img class="figure" alt="([^"]+)"', html)
+    assert sorted(in_html) == sorted(pngs)
+    md = (out / "report.md").read_text(encoding="utf-8")
+    in_md = re.findall(r"!\[[^\]]*\]\(figures/([^)]+)\)", md)
+    assert sorted(in_md) == sorted(pngs)
+    tables = re.findall(r"<table[^>]*>(.*?)</table>", dom, re.DOTALL)
+    assert len(tables) >= 10
+    for t in tables:
+        head = re.search(r"<thead><tr>(.*?)</tr></thead>", t, re.DOTALL)
+        assert head, t[:200]
+        width = head.group(1).count("<th>")
+        rows = re.findall(r"<tr>(.*?)</tr>", t.split("</thead>")[1], re.DOTALL)
+        assert width >= 2 and rows, t[:200]
+        assert all(len(re.findall(r"<td[ >]", r)) == width for r in rows), t[:300]
+    md_tables = re.findall(r"((?:^\|.*\|\n)+)", md, re.MULTILINE)
+    assert len(md_tables) >= 10
+    for t in md_tables:
+        lines = t.strip("\n").split("\n")
+        assert re.fullmatch(r"\|(---\|)+", lines[1]), lines[:2]
+        n = lines[1].count("---")
+        assert all(len(re.findall(r"(?<!\\)\|", ln)) == n + 1 for ln in lines), lines[0]
+
+
+def test_the_summary_comes_first_and_no_figure_text_leaves_its_canvas(demo):
+    """The summary figures open both reports; every figure (study figures and summary) was drawn with every
+    title, label, legend and tick label inside its canvas."""
+    from manipctl.report.summary import SUMMARY_FILES
+
+    _, out = demo
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert html.index('id="summary"') < html.index('id="reproducibility"') < html.index('id="verdicts"')
+    assert [html.index(f'alt="{f}"') for f in SUMMARY_FILES] == sorted(html.index(f'alt="{f}"') for f in SUMMARY_FILES)
+    records = json.loads((out / "records.json").read_text(encoding="utf-8"))
+    infos = [fi for st in records["studies"] for fi in st["figures"]] + records["meta"]["summary_figures"]
+    assert {fi["file"] for fi in infos} == {p.name for p in (out / "figures").iterdir()}
+    clipped = {fi["file"]: fi["text_outside_canvas"] for fi in infos if fi["text_outside_canvas"]}
+    assert clipped == {}
+
+
+def test_captions_follow_the_runs_settings(demo):
+    """Study 16 sweeps T_c: its error figures' captions name every period, not the first run's."""
+    _, out = demo
+    records = json.loads((out / "records.json").read_text(encoding="utf-8"))
+    caps = {fi["file"]: fi["caption"] for st in records["studies"] for fi in st["figures"]}
+    cap = caps["fig6_31_hier1_error_joint1_Tc.png"]
+    assert "T_c = 0.01 s / T_c = 0.05 s / T_c = 0.1 s" in cap and "horizon 2.5 s" in cap
+    assert "RK4 step 0.2 ms" in cap
+
+
+def test_verdicts_count_findings_checks_and_expectations_apart(demo):
+    _, out = demo
+    v = json.loads((out / "verdicts.json").read_text(encoding="utf-8"))
+    s = v["summary"]
+    by_id = {c["id"]: c for c in v["claims"]}
+    assert by_id["9a"]["counts_as"] == "check" and by_id["9b"]["part_of"] == "3e"
+    assert {f["id"] for f in v["findings"]} & {"9a", "9b"} == set()
+    assert s["findings"] + s["sub_items"] + s["checks"] == s["claims"] == len(v["claims"])
+    assert s["findings"] == s["findings_hold"] + s["findings_do_not_hold"] + s["findings_no_measurable_difference"]
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert s["line"] in html and 'id="findings-table"' in html and 'id="checks-table"' in html

@@ -278,6 +278,9 @@ def _voltage_limits(ax, records, j: int) -> bool:
     return bool(lims)
 
 
+#: Markers, one per line of a figure with several runs (spaced along the line, shifted per line, so that
+#: coinciding lines stay told apart) and of a dot plot.
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">")
 #: Line styles, one per line (with the colour): identical runs drawn on top of each other stay visible.
 _STYLES = ("-", (0, (5, 2)), "-.", (0, (1, 1.5)), (0, (8, 2, 2, 2)), (0, (3, 1, 1, 1, 1, 1)))
 
@@ -288,7 +291,8 @@ def _timeseries(spec, records, plt):
     joints = records[0].joints
     idx = _joint_indices(spec, joints)
     n = len(idx)
-    fig, axes = plt.subplots(n, 1, figsize=(8.0, 1.0 + 2.25 * n if n > 1 else 4.3), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(8.0, 1.0 + 2.25 * n if n > 1 else 4.3), sharex=True, squeeze=False,
+                             layout="constrained")
     axes = axes[:, 0]
     common = _common(records)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -312,8 +316,13 @@ def _timeseries(spec, records, plt):
                         linestyle=_STYLES[k % len(_STYLES)], label=_legend_label(r, common))
             else:
                 t, y = ds["time"].values, ds[var].values[:, j] * scale
+                mark = {} if len(records) == 1 else {
+                    "marker": _MARKERS[k % len(_MARKERS)], "ms": 4.5, "mfc": "none",
+                    "markevery": (0.1 * k / len(records), 0.1)}  # shifted per line: coinciding lines stay apart
                 ax.plot(t, y, color=colors[k % len(colors)], linestyle=_STYLES[k % len(_STYLES)],
-                        label=_legend_label(r, common))
+                        label=_legend_label(r, common), **mark)
+                if var in ("u", "coord") and len(records) == 1 and _dense(y):
+                    _zoom_inset(ax, t, y, colors[k % len(colors)])
                 if r.status != "ok" and len(t):
                     ax.plot([t[-1]], [y[-1]], marker="X", markersize=9, color=colors[k % len(colors)],
                             markeredgecolor="black", linestyle="none",
@@ -352,6 +361,41 @@ def _timeseries(spec, records, plt):
     return fig
 
 
+def _dense(y: np.ndarray) -> bool:
+    """A signal drawn as a solid block at the figure's width: its slope changes sign on more than a fifth of
+    the samples (a switching or chattering input)."""
+    d = np.diff(np.asarray(y, float))
+    d = d[np.isfinite(d)]
+    if d.size < 50:
+        return False
+    return float(np.mean(np.sign(d[1:]) * np.sign(d[:-1]) < 0)) > 0.2
+
+
+def _zoom_inset(ax, t: np.ndarray, y: np.ndarray, color) -> None:
+    """A zoom inset of 40 control samples around the largest jump of ``y`` (``ax.inset_axes`` and
+    ``indicate_inset_zoom``), placed at the right of the panel."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    ok = np.isfinite(y)
+    if ok.sum() < 50:
+        return
+    dt = float(np.median(np.diff(t)))
+    k = int(np.nanargmax(np.abs(np.diff(np.where(ok, y, 0.0)))))
+    half = 20 * dt
+    t0, t1 = max(t[0], t[k] - half), min(t[-1], t[k] + half)
+    sel = (t >= t0) & (t <= t1) & ok
+    ins = ax.inset_axes([0.64, 0.08, 0.34, 0.4])
+    ins.plot(t[sel], y[sel], color=color, lw=0.9, marker=".", ms=2.5)
+    lo, hi = float(np.min(y[sel])), float(np.max(y[sel]))
+    pad = 0.08 * (hi - lo) if hi > lo else 1.0
+    ins.set_xlim(t0, t1)
+    ins.set_ylim(lo - pad, hi + pad)
+    ins.tick_params(labelsize=6.5)
+    ins.set_title(f"zoom: {1e3 * (t1 - t0):.0f} ms", fontsize=7, pad=2)
+    ins.grid(True, alpha=0.3)
+    ax.indicate_inset_zoom(ins, edgecolor="0.3")
+
+
 def _trajectory_fig(spec, records, plt):
     var = spec.variable
     name, scale, unit = VARIABLES[var]
@@ -362,7 +406,7 @@ def _trajectory_fig(spec, records, plt):
     t = np.linspace(0.0, t_end, 3001)
     s = traj.evaluate(t)
     y = {"q_d": s.q, "qd_d": s.qd, "qdd_d": s.qdd}[var]
-    fig, ax = plt.subplots(1, 1, figsize=(8.0, 4.4))
+    fig, ax = plt.subplots(1, 1, figsize=(8.0, 4.4), layout="constrained")
     for j, jn in enumerate(r.joints):
         ax.plot(t, y[:, j] * scale, label=f"joint {j + 1}: {jn}")
     _end_of_move(ax, records)
@@ -381,7 +425,8 @@ def _param_value(v: Any) -> float:
 
 def _trend(spec, records, plt):
     metrics = spec.metrics
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics) + 0.4, 4.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(max(8.0, 4.2 * len(metrics) + 0.4), 4.4), squeeze=False,
+                             layout="constrained")
     axes = axes[0]
     joints = records[0].joints
     cases = list(dict.fromkeys(r.case for r in records))
@@ -401,26 +446,25 @@ def _trend(spec, records, plt):
                         linestyle=_STYLES[c_i % len(_STYLES)], label=lab)
         if spec.log_x:
             ax.set_xscale("log")
+            plain_log_axis(ax.xaxis)
         if spec.log_y:
             ax.set_yscale("log")
+            plain_log_axis(ax.yaxis)
         ax.set_xlabel(_PARAM_AXIS.get(spec.x, spec.x), fontsize=8)
         ax.set_ylabel(f"{mlab} [{unit}]")
     handles, labels = axes[0].get_legend_handles_labels()
     ncol = 3 if len(labels) % 3 == 0 else min(len(labels), 4)
-    fig.legend(handles, labels, loc="lower center", ncol=ncol, framealpha=0.9)
-    fig.suptitle(figure_title(spec, records), x=0.01, ha="left")
     rows = math.ceil(len(labels) / ncol)
     fig.set_size_inches(fig.get_size_inches()[0], fig.get_size_inches()[1] + 0.22 * rows)
-    fig._manipctl_rect = (0.015, 0.04 + 0.055 * rows, 1, 1)
+    fig.legend(handles, labels, loc="outside lower center", ncol=ncol, framealpha=0.9)  # outside the data
+    fig.suptitle(figure_title(spec, records), x=0.01, ha="left")
     return fig
 
 
 def _eta_ratio(spec, records, plt):
     """Dot plot of max |e_q,i| / eta_i per record and joint on a log axis (1: the certified radius)."""
-    from matplotlib.ticker import FuncFormatter
-
     joints = records[0].joints
-    fig, ax = plt.subplots(figsize=(8.0, 2.0 + 0.42 * max(len(records), 2)))
+    fig, ax = plt.subplots(figsize=(8.0, 2.0 + 0.42 * max(len(records), 2)), layout="constrained")
     markers = "osd^v<>"
     lo, hi = 1.0, 1.0
     for k, r in enumerate(records):
@@ -442,7 +486,7 @@ def _eta_ratio(spec, records, plt):
     ax.set_ylim(-0.7, len(records) - 0.3)
     ax.set_xscale("log")
     ax.set_xlim(min(lo, 0.05) / 2, max(hi, 1.0) * 2)
-    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    plain_log_axis(ax.xaxis)
     ax.set_xlabel("largest simulated |position error| / certified eta of that joint")
     ax.grid(True, which="both", axis="x", alpha=0.3)
     ax.legend(loc="best", ncol=2, fontsize=7)
@@ -452,7 +496,8 @@ def _eta_ratio(spec, records, plt):
 
 def _bar(spec, records, plt):
     metrics = spec.metrics
-    fig, axes = plt.subplots(1, len(metrics), figsize=(max(8.0, 4.6 * len(metrics)), 4.6), squeeze=False)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(max(8.0, 4.6 * len(metrics)), 4.6), squeeze=False,
+                             layout="constrained")
     axes = axes[0]
     joints = records[0].joints
     common = _common(records)
@@ -464,10 +509,18 @@ def _bar(spec, records, plt):
         for k, r in enumerate(records):
             vals = [(np.nan if v is None else abs(v) * scale) for v in (r.metrics.get(m) or [None] * len(joints))]
             x = np.arange(len(joints)) + (k - (len(records) - 1) / 2) * width
-            ax.bar(x, vals, width=width * 0.95, color=colors[k % len(colors)], label=_legend_label(r, common))
+            if spec.log_y:  # a bar's length means nothing on a log axis: a dot plot
+                ax.plot(x, vals, linestyle="none", marker=_MARKERS[k % len(_MARKERS)], ms=7,
+                        color=colors[k % len(colors)], label=_legend_label(r, common))
+            else:
+                ax.bar(x, vals, width=width * 0.95, color=colors[k % len(colors)], label=_legend_label(r, common))
         ax.set_xticks(np.arange(len(joints)), [f"joint {j + 1}: {jn}" for j, jn in enumerate(joints)])
         if spec.log_y:
             ax.set_yscale("log")
+            plain_log_axis(ax.yaxis)
+            ax.grid(True, which="major", axis="y", alpha=0.3)
+            for b in np.arange(len(joints) - 1) + 0.5:
+                ax.axvline(b, color="0.85", lw=0.8)
         ax.set_ylabel(f"{mlab} [{unit}]")
     axes[0].legend(loc="best", framealpha=0.9)
     fig.suptitle(figure_title(spec, records), x=0.01, ha="left")
@@ -498,13 +551,47 @@ def render_figure(spec, records: Sequence[Any], path: str | Path) -> dict:
             fig = _eta_ratio(spec, records, plt)
         else:
             fig = _bar(spec, records, plt)
-        fig.tight_layout(rect=getattr(fig, "_manipctl_rect", (0.015, 0, 1, 1)))
         tmp = path.with_name(f".{path.name}.tmp.png")
+        fig.set_dpi(DPI)  # drawn at the saved resolution: the check below measures what the PNG shows
         fig.savefig(tmp, dpi=DPI, metadata={"Software": None})
+        outside = texts_outside(fig)
         plt.close(fig)
     tmp.replace(path)
+    caption = spec.caption or _auto_caption(spec, records)
+    if spec.caption and records and records[0].kind == "simulation":
+        caption = caption.rstrip() + ("" if caption.rstrip().endswith(".") else ".") + " " + settings_text(records) + "."
     return {"file": path.name, "path": str(path), "thesis": spec.thesis, "title": figure_title(spec, records),
-            "caption": spec.caption or _auto_caption(spec, records)}
+            "caption": caption, "text_outside_canvas": outside}
+
+
+def texts_outside(fig) -> list[str]:
+    """The texts of a drawn figure (titles, labels, legend entries, annotations and the tick labels of the
+    ticks in view) whose window extent leaves the canvas (by more than a pixel): clipped text. Call after
+    ``savefig`` (the layout and the ticks are those of the saved image)."""
+    from matplotlib.text import Text
+
+    renderer = fig.canvas.get_renderer()
+    w, h = fig.bbox.width, fig.bbox.height
+    tick_labels, drawn = set(), []
+    for ax in fig.findobj(lambda a: hasattr(a, "xaxis") and hasattr(a, "yaxis")):
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                for lab in (tick.label1, tick.label2):
+                    tick_labels.add(id(lab))
+                    loc = tick.get_loc()
+                    if (loc is not None and lo - 1e-9 * abs(hi - lo) <= loc <= hi + 1e-9 * abs(hi - lo)
+                            and tick.get_visible() and lab.get_visible()):
+                        drawn.append(lab)
+    drawn += [t for t in fig.findobj(Text) if id(t) not in tick_labels]
+    out = []
+    for t in drawn:
+        if not t.get_visible() or not t.get_text().strip():
+            continue
+        bb = t.get_window_extent(renderer)
+        if bb.x0 < -1 or bb.y0 < -1 or bb.x1 > w + 1 or bb.y1 > h + 1:
+            out.append(t.get_text().replace("\n", " ")[:60])
+    return out
 
 
 def _auto_caption(spec, records) -> str:
@@ -529,16 +616,58 @@ def _auto_caption(spec, records) -> str:
         bits.append("Metrics of the runs, grouped by joint")
     if records and records[0].kind == "simulation":
         bits.append("Designs made once for the design range and never told the true payload")
-    texts = common["design_texts"]
-    if texts:
-        per_case = {}
-        for r in records:
-            per_case.setdefault(r.planned.case_label, r.design_text)
-        bits.append("; ".join(f"{k}: {v}" for k, v in per_case.items() if v))
+    if common["design_texts"]:
+        bits.append("; ".join(_design_caption(records, common)))
+    settings = settings_text(records)
+    if settings:
+        bits.append(settings)
     div = [r for r in records if r.kind == "simulation" and r.status != "ok"]
     for r in div:
         bits.append(f"{r.label}: {r.message}")
     return ". ".join(b for b in bits if b) + "."
+
+
+def _design_caption(records, common: dict) -> list[str]:
+    """Per controller: its design as the runs used it; where the figure's runs differ in a parameter, the
+    parts they share and the values they take (never the first run's value as if it were every run's)."""
+    from manipctl.studies.runner import param_text
+
+    per_case: dict[str, list[Any]] = {}
+    for r in records:
+        per_case.setdefault(r.planned.case_label, []).append(r)
+    out = []
+    for lab, rs in per_case.items():
+        texts = list(dict.fromkeys(r.design_text for r in rs if r.design_text))
+        if not texts:
+            continue
+        if len(texts) == 1:
+            out.append(f"{lab}: {texts[0]}")
+            continue
+        tokens = [t.split(", ") for t in texts]
+        shared = [tok for tok in tokens[0] if all(tok in other for other in tokens[1:])]
+        varied = []
+        for k in common["differing"]:
+            vals = list(dict.fromkeys(_key(r.params[k]) for r in rs if k in r.params))
+            if len(vals) > 1:
+                varied.append(" / ".join(param_text(k, v) for v in vals))
+        out.append(f"{lab}: {', '.join(shared)}" + (f"; one run each at {'; '.join(varied)}" if varied else
+                                                     f"; {len(texts)} designs (see legend)"))
+    return out
+
+
+def settings_text(records) -> str:
+    """The simulation settings the figure's runs used: RK4 step, control period, horizon (each value once)."""
+    scs = [r.planned.scenario for r in records if r.kind == "simulation" and r.planned.scenario is not None]
+    if not scs:
+        return ""
+
+    def vals(attr: str, scale: float, unit: str) -> str:
+        v = sorted({float(getattr(sc, attr)) for sc in scs if getattr(sc, attr, None) is not None})
+        return " / ".join(f"{x * scale:g}" for x in v) + f" {unit}" if v else ""
+
+    parts = [p for p in (f"RK4 step {vals('step', 1e3, 'ms')}", f"control period {vals('control_period', 1e3, 'ms')}",
+                         f"horizon {vals('duration', 1.0, 's')}") if not p.endswith(" ")]
+    return "Settings of these runs: " + ", ".join(parts)
 
 
 def _finite(x: float) -> bool:

@@ -11,8 +11,9 @@ A study folder written by :func:`manipctl.report.reproduce.run_studies` holds, b
 certificates (the rules of :mod:`manipctl.studies.rules`; nothing is simulated or designed), and writes
 ``metrics.csv``, ``metrics.md``, every study table (``<name>.md`` / ``.csv``), ``verdicts.json``,
 ``report.md`` and ``report.html`` again, byte-identical to the originals on the same code. When every run
-folder the figures use holds its time series (full mode, or ``--timeseries``), the figures are drawn again
-from them; otherwise the stored PNGs are kept. The folder's manifest is rewritten with the new digests.
+folder the figures use holds its time series (the default in both modes; quick mode stores those runs'
+series compressed), the figures are drawn again from them; otherwise the stored PNGs are kept. The
+summary figures are drawn from the records, always. The folder's manifest is rewritten with the new digests.
 """
 
 from __future__ import annotations
@@ -182,19 +183,22 @@ def load_results(folder: str | os.PathLike) -> tuple[list[Any], dict]:
 
 
 def _attach_series(results: Sequence[Any], folder: Path) -> bool:
-    """Give every simulation record its stored time series and every record its desired motion; False (and
-    nothing attached) when some run folder has no time series."""
+    """Give every simulation record a figure plots its stored time series and every record its desired motion;
+    False (and nothing attached) when one of those run folders has no time series."""
     from manipctl.description import load_robot
     from manipctl.results.store import read_run
+    from manipctl.studies.rules import select
     from manipctl.studies.runner import _trajectory
 
+    needed = {id(r) for res in results for spec in res.study.figures if not (res.quick and not spec.quick)
+              for r in select(res.records, spec.select) if r.kind == "simulation"}
     recs = [r for res in results for r in res.records]
-    if any(r.kind == "simulation" and not (r.run_folder and (folder / r.run_folder / "timeseries.nc").is_file())
+    if any(id(r) in needed and not (r.run_folder and (folder / r.run_folder / "timeseries.nc").is_file())
            for r in recs):
         return False
     cache: dict[str, Any] = {}
     for r in recs:
-        if r.kind == "simulation":
+        if id(r) in needed:
             if r.run_folder not in cache:
                 cache[r.run_folder] = read_run(folder / r.run_folder)
             r.result = cache[r.run_folder]

@@ -7,9 +7,10 @@ first run (a bad study file fails fast with a :class:`~manipctl.errors.ConfigErr
 runs shared between studies are computed once.
 
 Quick mode (``quick=True``) runs fewer loads (each study's ``quick.loads``; where a case lists three
-loads it keeps those the study's verdicts need) with the larger RK4 step ``quick.step`` and, by
-default, run folders without the time series (``manifest.json`` and ``metrics.json`` only; set
-``store_timeseries=True`` to keep ``timeseries.nc``).
+loads it keeps those the study's verdicts need) with the larger RK4 step ``quick.step``; its run folders
+hold ``manifest.json``, ``metrics.json`` and the time series as zlib-compressed NetCDF (``timeseries.nc``,
+so that ``manipctl report DIR`` draws the figures again from the data; ``store_timeseries=False`` leaves
+it out).
 """
 
 from __future__ import annotations
@@ -82,19 +83,55 @@ def parse_only(text: str | None) -> tuple[int, ...] | None:
     return tuple(out)
 
 
-def _light_run_folder(record: Record, folder: Path) -> None:
-    """A run folder without the time series: metrics.json and manifest.json (same keys as write_run's)."""
+def _light_run_folder(record: Record, folder: Path, timeseries: bool = True) -> None:
+    """A quick-mode run folder: metrics.json, manifest.json (same keys as write_run's) and, with
+    ``timeseries``, the run's time series as zlib-compressed NetCDF-4 (``timeseries.nc``, every variable,
+    full precision: what the figures plot and what ``manipctl report DIR`` draws them again from)."""
     from manipctl import __version__
     from manipctl.results.folders import finish_manifest
-    from manipctl.results.store import METRICS, atomic_write_json
+    from manipctl.results.store import METRICS, TIMESERIES, atomic_write, atomic_write_json
 
     res = record.result
+    files = [METRICS]
+    if timeseries:
+        ds = res.dataset
+        # one chunk per variable: without chunk sizes an in-memory NetCDF-4 is written uncompressed
+        enc = {v: {"zlib": True, "complevel": QUICK_COMPLEVEL, "shuffle": True, "chunksizes": ds[v].shape}
+               for v in ds.data_vars if ds[v].dtype.kind in "fiu" and ds[v].ndim > 0 and ds[v].size > 1}
+        data = bytes(ds.to_netcdf(engine="h5netcdf", encoding=enc))  # in memory: see results.store.netcdf_bytes
+
+        def write_nc(tmp: Path) -> None:
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+
+        atomic_write(folder / TIMESERIES, write_nc)
+        files.insert(0, TIMESERIES)
     atomic_write_json(folder / METRICS, record.metrics)
     finish_manifest(folder, "run", {
         "package": "manipctl", "version": __version__, "status": res.status, "message": res.message,
         "diverged_at": res.diverged_at, "cause_code": res.cause_code, "seed": res.seed, "robot": res.robot,
-        "design": res.design, "scenario": res.scenario, "wall_time_s": res.wall_time_s, "files": [METRICS],
-        "timeseries": "not stored (quick mode; run without --quick, or with --timeseries, to keep timeseries.nc)"})
+        "design": res.design, "scenario": res.scenario, "wall_time_s": res.wall_time_s, "files": files,
+        **({} if timeseries else {"timeseries": "not stored (run with --timeseries, or without --quick, to keep "
+                                                "timeseries.nc)"})})
+
+
+#: zlib level of the quick mode's time series (level 1-2 gives most of the size at a fraction of the time).
+QUICK_COMPLEVEL = 2
+
+
+def plotted_runs(plans: Sequence[tuple[Study, Sequence[Any]]], quick: bool) -> set[str]:
+    """The run keys the studies' figures (those drawn in this mode) select."""
+    from manipctl.studies.rules import select
+    from manipctl.studies.runner import _StubRecord
+
+    out: set[str] = set()
+    for study, planned in plans:
+        recs = [_StubRecord(p) for p in planned]
+        for f in study.figures:
+            if quick and not f.quick:
+                continue
+            out.update(r.planned.run_key for r in select(recs, f.select) if r.planned.run_key is not None)
+    return out
 
 
 def physical_runs(results: Sequence[StudyResult], robot_of: Callable[[str], Any]) -> dict:
@@ -209,7 +246,7 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
     quick : bool
         Fewer loads and the larger step of each study's ``quick`` settings.
     store_timeseries : bool, optional
-        Keep ``timeseries.nc`` in the run folders (default: yes in full mode, no in quick mode).
+        Keep ``timeseries.nc`` in the run folders (default: yes; quick mode writes it zlib-compressed).
     progress : callable, optional
         ``progress(ProgressEvent)`` for every design, run, figure and report step.
     workers : int
@@ -241,11 +278,12 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
         raise ConfigError(f"figure_workers: must be an integer >= 0 (got {figure_workers!r})")
     t0 = time.perf_counter()
     out = Path(out_dir)
-    keep_ts = (not quick) if store_timeseries is None else bool(store_timeseries)
+    keep_ts = True if store_timeseries is None else bool(store_timeseries)
     runner = Runner(samples=samples, seed=seed, workers=workers, progress=progress)
     runner._emit("plan", f"planning {len(studies)} studies")
     plans = [(s, runner.plan(s, quick)) for s in studies]
     keys = {p.run_key for _, planned in plans for p in planned if p.run_key is not None}
+    plotted = plotted_runs(plans, quick)
     from manipctl.report.summary import SUMMARY_FILES
 
     n_figs = sum(1 for s in studies for f in s.figures if not quick or f.quick) + len(SUMMARY_FILES)
@@ -269,11 +307,11 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
                 name = f"{name}-{record.planned.run_key[:8]}"
             used[name] = record.planned.run_key
             folder = run_dir / name
-            if keep_ts:
+            if keep_ts and not quick:
                 finish_manifest(folder, "run", write_run_files(record.result, folder))
-            else:
+            else:  # quick mode: the time series of the runs the figures plot, compressed
                 folder.mkdir(parents=True, exist_ok=True)
-                _light_run_folder(record, folder)
+                _light_run_folder(record, folder, timeseries=keep_ts and record.planned.run_key in plotted)
             record.run_folder = os.path.relpath(folder, tmp)
 
         results = []
@@ -320,7 +358,8 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
         wall = time.perf_counter() - t0
         meta = {"title": title, "version": __version__, "mode": "quick" if quick else "full", "n_runs": len(keys),
                 "studies": [s.id for s in studies], "wall_time_s": wall, "command": cmd_text,
-                "timeseries_stored": keep_ts, "reproducibility": repro}
+                "timeseries_stored": keep_ts, "reproducibility": repro,
+                "summary_figures": [{k: v for k, v in fi.items() if k != "path"} for fi in summary]}
         paths = write_all(results, tmp, meta, parameters=params, summary=summary)
         from manipctl.report.regenerate import write_records
 

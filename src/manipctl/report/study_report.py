@@ -658,9 +658,10 @@ def write_report_md(results: Sequence[Any], out_dir: str | Path, tables: Sequenc
         L.append(_md_table(("claim", "verdict", "deciding number", "rule", "expected", "agrees"),
                            [(_claim_cell(c, vs["part_of"]), _verdict_word(c), _decisive_text(c), c.verdict.rule_text,
                              _expect_text(c), _agree_text(c)) for c in res.claims]))
-        L += ["", "### Certificates", ""]
-        L.append(_md_table(_CERT_HEADER, [_cert_cells(r) for r, _ in _designs(res)]))
         L.append("")
+        cert_rows = [_cert_cells(r) for r, _ in _designs(res)]
+        if cert_rows:  # a study without designs (the desired motion only) has no certificates
+            L += ["### Certificates", "", _md_table(_CERT_HEADER, cert_rows), ""]
         if res.figures:
             L += ["### Figures", ""]
             for fi in res.figures:
@@ -833,8 +834,10 @@ def write_report_html(results: Sequence[Any], out_dir: str | Path, tables: Seque
                  _expect_text(c), _agree_text(c)) for c in res.claims]
         H.append(_html_table(("claim", "verdict", "deciding number", "rule", "expected", "agrees"), rows,
                              [_claim_classes(c, 6, 1, 5) for c in res.claims]))
-        H.append("<h3>Certificates</h3>")
-        H.append(_html_table(_CERT_HEADER, [_cert_cells(r) for r, _ in _designs(res)]))
+        cert_rows = [_cert_cells(r) for r, _ in _designs(res)]
+        if cert_rows:  # a study without designs (the desired motion only) has no certificates
+            H.append("<h3>Certificates</h3>")
+            H.append(_html_table(_CERT_HEADER, cert_rows))
         if res.figures:
             H.append("<h3>Figures</h3>")
             for fi in res.figures:

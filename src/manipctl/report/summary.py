@@ -343,7 +343,7 @@ def summary_data(results: Sequence[Any]) -> dict:
 def render_summary_figure(name: str, data: dict, path: str | Path) -> dict | None:
     """Draw the summary figure ``name`` (one of :data:`SUMMARY_FILES`) from :func:`summary_data` into the PNG
     ``path``; its description (``file``, ``path``, ``title``, ``caption``), or None without data."""
-    from manipctl.report.plots import DPI, _plt, _style as _rc
+    from manipctl.report.plots import DPI, _plt, _style as _rc, texts_outside
 
     import matplotlib
 
@@ -356,10 +356,13 @@ def render_summary_figure(name: str, data: dict, path: str | Path) -> dict | Non
         if fig is None:
             return None
         tmp = path.with_name(f".{path.name}.tmp.png")
+        fig.set_dpi(DPI)  # drawn at the saved resolution: the check below measures what the PNG shows
         fig.savefig(tmp, dpi=DPI, metadata={"Software": None})
+        outside = texts_outside(fig)
         plt.close(fig)
     tmp.replace(path)
-    return {"file": path.name, "path": str(path), "title": _TITLES[name], "caption": _caption(name, data, info)}
+    return {"file": path.name, "path": str(path), "title": _TITLES[name], "caption": _caption(name, data, info),
+            "text_outside_canvas": outside}
 
 
 def render_summary(results: Sequence[Any], fig_dir: str | Path) -> list[dict]:
