@@ -134,7 +134,10 @@ def add_design_options(s: argparse.ArgumentParser, *, controller_required: bool 
     s.add_argument("--error-scaling", type=float, default=20.0,
                    help="omega_c of the state scaling S = diag(1, 1/w, 1/w^2) (docs/methods.md §12.9; default 20; 1 = unscaled)")
     s.add_argument("--boundary-layer", choices=("constant", "sampled"), default="constant")
-    s.add_argument("--feedforward", action="store_true", help="add the decentralized nominal feed-forward")
+    s.add_argument("--feedforward", action="store_true", help="add a feed-forward voltage (--feedforward-model)")
+    s.add_argument("--feedforward-model", choices=("joint", "inverse-dynamics"), default="joint",
+                   help="joint: each joint's nominal feed-forward (default); inverse-dynamics: the nominal full "
+                        "model's inverse at the middle payload (implies --feedforward; docs/certificates.md)")
     s.add_argument("--coordinator-period", type=float, help="T_c of hier1/hier2, s (default 0.01)")
     s.add_argument("--control-period", type=float, default=1e-3, help="controller sample period, s")
     s.add_argument("--payload-range", help="design payload range LO,HI in kg (default: the robot file's)")
@@ -155,7 +158,8 @@ def options_from_args(args, n: int):
     from manipctl.design.options import DesignOptions
 
     kw = dict(controller=args.controller, bounds=args.bounds, boundary_layer=args.boundary_layer,
-              feedforward=args.feedforward, control_period_s=args.control_period,
+              feedforward=args.feedforward or args.feedforward_model != "joint",
+              feedforward_model=args.feedforward_model, control_period_s=args.control_period,
               coordinator_period_s=args.coordinator_period, input_coupling=args.input_coupling,
               surface=args.surface, linear_method=args.linear_method, coordinator_scaled=args.coordinator_scaled,
               coordinator_sends=args.coordinator_sends, error_scaling=args.error_scaling)

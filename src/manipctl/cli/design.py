@@ -69,6 +69,11 @@ def add_certify_parsers(sub) -> None:
                    help="payload: largest certified payload range [LO, hi]; gear: smallest uniform gear scale")
     s.add_argument("--region-margins", help="error margins Q,QD,QDD (rad, rad/s, rad/s^2) of the certificate's "
                                             "region around the desired motion (default 0.1,0.5,10)")
+    s.add_argument("--lmi-form", choices=("region", "tube"), default="region",
+                   help="region: enclose model B over boxes of the region (default); tube: the error dynamics "
+                        "along the desired motion, mean-value form (sampled bounds; docs/certificates.md §8)")
+    s.add_argument("--tube-feedback-voltage", type=float, default=10.0,
+                   help="tube form: feedback voltage range (V) its Jacobian samples assume (default 10)")
     s.add_argument("--continuous-time", action="store_true",
                    help="certify the continuous-time loop (the zero-order hold of the digital controller is "
                         "not covered; control_period 0 in the answer)")
@@ -249,7 +254,8 @@ def cmd_certify(args) -> int:
     if args.samples < 100:
         raise ConfigError(f"--samples: must be >= 100 (got {args.samples})")
     kw = dict(certificate=args.certificate, bounds_method=args.bounds_method, samples=args.samples,
-              seed=args.seed, region=args.region, continuous_time=args.continuous_time)
+              seed=args.seed, region=args.region, continuous_time=args.continuous_time, form=args.lmi_form,
+              tube_feedback_voltage=args.tube_feedback_voltage)
     if args.region_margins is not None:
         m = parse_vector(args.region_margins, "region-margins", 3)
         if not all(v > 0 for v in m):

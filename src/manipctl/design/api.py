@@ -37,7 +37,7 @@ _BUILDERS = {
 }
 
 
-def design(decomposition: Decomposition, options: DesignOptions | str, trajectory=None,
+def design(decomposition: Decomposition, options: DesignOptions | str, trajectory=None, *, model=None,
            **option_changes) -> ControllerDesign:
     """Design the controller named by ``options`` on ``decomposition`` for ``trajectory``.
 
@@ -48,6 +48,8 @@ def design(decomposition: Decomposition, options: DesignOptions | str, trajector
         A controller name is shorthand for ``DesignOptions(controller=name, **option_changes)``.
     trajectory : Trajectory, optional
         The desired motion the time-varying bound terms follow (default: the thesis move).
+    model : IntegratedModel, optional
+        The robot's model: needed (only) by ``feedforward_model='inverse-dynamics'``.
 
     Returns
     -------
@@ -74,6 +76,18 @@ def design(decomposition: Decomposition, options: DesignOptions | str, trajector
     # the robust laws read the desired jerk (trajectory term of rho, centralized n(t)); so does the feed-forward
     needs_jerk = options.controller not in ("linear", "pd", "matched-linear") or options.feedforward
     check_jerk(trajectory, needs_jerk, stacklevel=3)
+    if options.feedforward and options.feedforward_model == "inverse-dynamics":
+        if options.controller == "centralized":
+            raise ConfigError("feedforward_model: 'inverse-dynamics' is built for the decentralized and "
+                              "hierarchical laws (the centralized law has its own nominal feed-forward)")
+        if model is None:
+            raise ConfigError("feedforward_model: 'inverse-dynamics' needs the robot's model "
+                              "(design(..., model=...))")
+        from manipctl.design.feedforward import InverseDynamicsFeedforward
+
+        pr = decomposition.region.payload
+        iff = InverseDynamicsFeedforward.for_model(model, 0.5 * (float(pr[0]) + float(pr[1])))
+        return _BUILDERS[options.controller](decomposition, options, trajectory, inverse_ff=iff)
     return _BUILDERS[options.controller](decomposition, options, trajectory)
 
 
@@ -105,5 +119,5 @@ def design_for_robot(robot, options: DesignOptions | str, trajectory=None, *, pa
         else:
             raise ConfigError(f"region: must be 'trajectory' or 'limits' (got {region!r})")
         decomposition = decompose(model, reg, samples=samples, seed=seed, polish=polish, trajectory=traj)
-    d = design(decomposition, options, traj, **option_changes)
+    d = design(decomposition, options, traj, model=model, **option_changes)
     return DesignBundle(model=model, decomposition=decomposition, design=d)

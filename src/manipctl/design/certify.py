@@ -36,6 +36,10 @@ __all__ = ["CERTIFICATES", "BOUNDS_METHODS", "CERTIFIABLE", "CertifyReport", "ce
 CERTIFICATES = ("lmi", "thesis")
 BOUNDS_METHODS = ("interval", "sampled")
 CERTIFIABLE = ("linear", "local", "global", "hier2")
+#: How the LMI certificate encloses the error dynamics (see :func:`certify`).
+LMI_FORMS = ("region", "tube")
+#: Default feedback-voltage range (V) the tube form's Jacobian samples assume.
+TUBE_FEEDBACK_VOLTAGE = 10.0
 
 
 def _jsonable(v):
@@ -160,7 +164,8 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
             payload_range: tuple[float, float] | None = None, control_period: float | None = None,
             trajectory=None, region: str = "trajectory", samples: int = 20000, seed: int = 0,
             structures: tuple[str, ...] = ("block", "full"), initial_error=None,
-            margins: tuple[float, float, float] | None = None, continuous_time: bool = False) -> CertifyReport:
+            margins: tuple[float, float, float] | None = None, continuous_time: bool = False,
+            form: str = "region", tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE) -> CertifyReport:
     """Design ``options`` on ``robot`` and certify it (see the module docstring).
 
     Parameters
@@ -183,6 +188,12 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     continuous_time : bool
         Certify the continuous-time loop (``control_period`` 0 in the LMI: the zero-order hold is not
         covered, and the report says so) instead of the digital controller at its period.
+    form : {'region', 'tube'}
+        How the LMI certificate encloses the error dynamics: over boxes of the whole region (``region``), or
+        along the desired motion in the mean-value form (``tube``, :mod:`manipctl.decomposition.tube`;
+        sampled bounds only), with ``margins`` as the tube's half-widths.
+    tube_feedback_voltage : float
+        The feedback voltage range (V) the tube's Jacobian samples assume; the certificate must show it.
 
     Returns
     -------
@@ -216,7 +227,7 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     T = float(options.control_period_s)
     if certificate == "thesis":
         dec, enc = _bounds(model, reg, traj, bounds_method, samples, seed)
-        d = design(dec, options, traj)
+        d = design(dec, options, traj, model=model)
         rigorous = bool(getattr(enc, "rigorous", False)) and bounds_method == "interval"
         rep = _thesis_report(robot, d, dec, reg, traj, bounds_method, rigorous, pr, T)
     else:
@@ -226,26 +237,44 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
         from manipctl.decomposition.region import region_for_certificate
 
         dec = decompose(model, reg, samples=samples, seed=seed, trajectory=traj)
-        d = design(dec, options, traj)
+        d = design(dec, options, traj, model=model)
         creg = region_for_certificate(robot, traj, margins=margins, payload_range=pr)
         rep = certify_design(model, d, creg, traj, bounds_method=bounds_method, structures=structures,
                              initial_error=initial_error, seed=seed,
-                             control_period=0.0 if continuous_time else None)
+                             control_period=0.0 if continuous_time else None, form=form, margins=margins,
+                             tube_feedback_voltage=tube_feedback_voltage)
         rep = replace(rep, decomposition=dec)
     return replace(rep, time_s=time.perf_counter() - t0)
 
 
 def certify_design(model, design, region, trajectory, *, bounds_method: str = "interval", enclosure=None,
                    structures: tuple[str, ...] = ("block",), initial_error=None, seed: int = 0,
-                   control_period: float | None = None) -> CertifyReport:
+                   control_period: float | None = None, form: str = "region", margins=None,
+                   tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE, rates=None) -> CertifyReport:
     """The LMI certificate of an existing ``design`` over ``region`` (the study runner's entry).
 
     The design's gains may come from any decomposition: the certificate needs only an enclosure of the
-    true model over ``region`` (computed here unless ``enclosure`` is given).
+    true model over ``region`` (computed here unless ``enclosure`` is given). ``form='tube'`` encloses the
+    error dynamics along the desired motion instead (``margins``: the tube's half-widths; sampled only).
     """
     from manipctl.decomposition.enclosure import sampled_enclosure
+    from manipctl.decomposition.region import CERTIFICATE_MARGINS
 
     t0 = time.perf_counter()
+    if form not in LMI_FORMS:
+        raise ConfigError(f"--lmi-form: must be one of {LMI_FORMS} (got {form!r})")
+    if form == "tube" and enclosure is None:
+        if bounds_method != "sampled":
+            raise ConfigError("--lmi-form tube: only sampled bounds exist for the tube form (interval enclosures "
+                              "of the Jacobian of model B are not built); use --bounds-method sampled")
+        if not (math.isfinite(tube_feedback_voltage) and tube_feedback_voltage > 0):
+            raise ConfigError(f"--tube-feedback-voltage: must be a finite voltage > 0 (got {tube_feedback_voltage})")
+        from manipctl.decomposition.tube import tube_enclosure
+
+        Tt = float(design.options.control_period_s)
+        enclosure = tube_enclosure(model, design, trajectory, region,
+                                   CERTIFICATE_MARGINS if margins is None else margins,
+                                   control_period=Tt, u_feedback=tube_feedback_voltage, seed=seed)
     if enclosure is None:
         if bounds_method == "interval":
             from manipctl.decomposition.interval import enclose
@@ -258,7 +287,7 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
     rigorous = bool(enclosure.rigorous)
     T = float(design.options.control_period_s if control_period is None else control_period)
     rep = _lmi_report(model.robot, model, design, None, enclosure, region, trajectory, enclosure.method, rigorous,
-                      tuple(region.payload), T, structures, initial_error)
+                      tuple(region.payload), T, structures, initial_error, rates)
     return replace(rep, time_s=time.perf_counter() - t0)
 
 
@@ -291,13 +320,13 @@ def _thesis_report(robot, d, dec, reg, traj, bounds_method, rigorous, pr, T) -> 
 
 
 def _lmi_report(robot, model, d, dec, enc, reg, traj, bounds_method, rigorous, pr, T, structures,
-                initial_error) -> CertifyReport:
+                initial_error, rates=None) -> CertifyReport:
     from manipctl.design.lmi import certify_lmi
 
     certs = {}
     for st in structures:
         certs[st] = certify_lmi(model, d, enc, structure=st, control_period=T, trajectory=traj,
-                                initial_error=initial_error)
+                                initial_error=initial_error, rates=rates)
     main = certs[structures[0]]
     full = certs.get("full") if structures[0] != "full" else None
     inside = bool(main.region_contains_ball)
@@ -306,6 +335,9 @@ def _lmi_report(robot, model, d, dec, enc, reg, traj, bounds_method, rigorous, p
     notes = [f"{structures[0]} P: {'holds' if main.holds else 'does not hold'}"]
     if full is not None:
         notes.append(f"full P (weaker: not decentralized): {'holds' if full.holds else 'does not hold'}")
+    if getattr(enc, "form", "region") == "tube":
+        notes.append("tube form: the error dynamics enclosed along the desired motion (mean-value Jacobian and "
+                     "the feed-forward's residual at the desired state, per time segment)")
     if not rigorous:
         notes.append("bounds are sampled estimates: the certificate is not a proof")
     return CertifyReport(

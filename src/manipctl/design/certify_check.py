@@ -70,7 +70,12 @@ def check_saved_certificate(saved: dict, design=None) -> tuple[bool, list[str], 
         if not isinstance(detail, dict) or not isinstance(enc_d, dict):
             return False, ["the file has no certificate detail or no enclosure"], math.nan
         try:
-            enc = Enclosure.from_dict(enc_d)
+            if enc_d.get("form") == "tube":
+                from manipctl.decomposition.tube import TubeEnclosure
+
+                enc = TubeEnclosure.from_dict(enc_d)
+            else:
+                enc = Enclosure.from_dict(enc_d)
         except (KeyError, TypeError, ValueError) as exc:
             return False, [f"enclosure: unreadable ({exc})"], math.nan
         want = detail.get("enclosure_hash")

@@ -157,25 +157,33 @@ def block_rows(blocks: np.ndarray) -> np.ndarray:
     return out
 
 
-def trajectory_terms(stage: JointStage, times: np.ndarray, trajectory, feedforward: bool) -> dict[str, np.ndarray]:
+def trajectory_terms(stage: JointStage, times: np.ndarray, trajectory, feedforward: bool,
+                     inverse_ff=None) -> dict[str, np.ndarray]:
     """Known trajectory signals of the bounds, each (n_t, N).
 
-    ``uff``: the nominal feed-forward (qddd_d - abar . x_d)/bbar (applied only if ``feedforward``);
-    ``c_self``: delta_bar |f uff + w . x_d| + h . |x_d| + gamma + (1 - f)|uff|;
-    ``c_inter``: sum_j [g_ij . |x_dj| + B_hat_ij f |uff_j|];
+    ``uff``: the nominal feed-forward (qddd_d - abar . x_d)/bbar; ``uff_applied``: the feed-forward applied,
+    ``u_a`` (0 without ``feedforward``; ``uff`` itself, or the inverse-dynamics feed-forward ``inverse_ff``);
+    ``c_self``: delta_bar |u_a + w . x_d| + h . |x_d| + gamma + |uff - u_a| (the last term is what the applied
+    feed-forward leaves of the nominal subsystem's need: (1 - f)|uff| for the joint feed-forward);
+    ``c_inter``: sum_j [g_ij . |x_dj| + B_hat_ij |u_a,j|];
     ``xd_norm``: per joint ||x_dj||-weighted interconnection term sum_j g_ij . |x_dj| (for W_H2's d).
     """
     c = stage.constants
     s = trajectory.evaluate(times)
     xd = np.stack([s.q, s.qd, s.qdd], axis=2)  # (n_t, N, 3)
     uff = (s.qddd - np.einsum("tik,ik->ti", xd, c.a_nominal)) / c.b_nominal
-    f = 1.0 if feedforward else 0.0
+    if not feedforward:
+        ua = np.zeros_like(uff)
+    elif inverse_ff is not None:
+        ua = inverse_ff.evaluate(times, trajectory)
+    else:
+        ua = uff
     axd = np.abs(xd)
-    c_self = (c.delta_bar * np.abs(f * uff + np.einsum("tik,ik->ti", xd, c.w))
-              + np.einsum("tik,ik->ti", axd, c.h) + c.gamma + (1.0 - f) * np.abs(uff))
+    c_self = (c.delta_bar * np.abs(ua + np.einsum("tik,ik->ti", xd, c.w))
+              + np.einsum("tik,ik->ti", axd, c.h) + c.gamma + np.abs(uff - ua))
     g_xd = np.einsum("tjk,ijk->ti", axd, c.g)
-    c_inter = g_xd + f * np.abs(uff) @ stage.B_hat.T
-    return {"uff": uff, "uff_applied": f * uff, "c_self": c_self, "c_inter": c_inter, "g_xd": g_xd}
+    c_inter = g_xd + np.abs(ua) @ stage.B_hat.T
+    return {"uff": uff, "uff_applied": ua, "c_self": c_self, "c_inter": c_inter, "g_xd": g_xd}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -196,23 +204,33 @@ class DecentralizedSchedule:
     feedforward: bool
     mode: str  # linear | local | global | hier1 | hier2
     Minv: np.ndarray
+    inverse_ff: object = None  # InverseDynamicsFeedforward, or None: the joint feed-forward
 
     def to_dict(self) -> dict:
-        """Lossless JSON data: ``kind``, ``mode``, ``feedforward``, ``Minv`` and the joint stage."""
-        return {"kind": self.KIND, "mode": self.mode, "feedforward": bool(self.feedforward),
-                "Minv": ser.encode(self.Minv), "stage": self.stage.to_data()}
+        """Lossless JSON data: ``kind``, ``mode``, ``feedforward``, ``Minv``, the joint stage and, when set,
+        ``inverse_ff``."""
+        out = {"kind": self.KIND, "mode": self.mode, "feedforward": bool(self.feedforward),
+               "Minv": ser.encode(self.Minv), "stage": self.stage.to_data()}
+        if self.inverse_ff is not None:
+            out["inverse_ff"] = self.inverse_ff.to_dict()
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> "DecentralizedSchedule":
         """Rebuild from :meth:`to_dict` (ConfigError for another kind or an unknown mode)."""
         if data.get("kind") != cls.KIND or data.get("mode") not in cls.MODES:
             raise ConfigError(f"decentralized schedule: bad kind/mode {data.get('kind')!r}/{data.get('mode')!r}")
+        iff = None
+        if data.get("inverse_ff") is not None:
+            from manipctl.design.feedforward import InverseDynamicsFeedforward
+
+            iff = InverseDynamicsFeedforward.from_dict(data["inverse_ff"])
         return cls(stage=JointStage.from_data(data["stage"]), feedforward=bool(data["feedforward"]),
-                   mode=data["mode"], Minv=ser.decode(data["Minv"]))
+                   mode=data["mode"], Minv=ser.decode(data["Minv"]), inverse_ff=iff)
 
     def evaluate(self, times: np.ndarray, trajectory) -> dict[str, np.ndarray]:
         """The terms at ``times`` (s) along ``trajectory``."""
-        tt = trajectory_terms(self.stage, np.atleast_1d(times), trajectory, self.feedforward)
+        tt = trajectory_terms(self.stage, np.atleast_1d(times), trajectory, self.feedforward, self.inverse_ff)
         c0 = tt["c_self"] + tt["c_inter"]
         zeros = np.zeros_like(c0)
         r0, r0c = zeros, zeros

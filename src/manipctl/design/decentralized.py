@@ -105,7 +105,7 @@ def _eta_original(stage: JointStage, eta: float | None) -> float | None:
     return float(eta * stage.sigma_inv.max())
 
 
-def design_linear(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
+def design_linear(dec: Decomposition, opts: DesignOptions, trajectory, inverse_ff=None) -> ControllerDesign:
     """Independent-joint linear (or PD) state feedback on the nominal decoupled subsystems (methods §9.1)."""
     stage = joint_stage(dec, opts)
     n = dec.n
@@ -114,13 +114,13 @@ def design_linear(dec: Decomposition, opts: DesignOptions, trajectory) -> Contro
              f"worst real part of the true decoupled closed-loop poles over the sampled region: {worst:.4g} 1/s")
     c = Certificate(name=None, test_matrix=None, test_matrix_min_eig=None, holds=None, eta=None, eta_original=None,
                     R=None, kappa=None, eps_effective=None, notes=notes)
-    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="linear", Minv=np.eye(n))
+    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, inverse_ff=inverse_ff, mode="linear", Minv=np.eye(n))
     return ControllerDesign(**_base_kwargs(dec, opts, stage, trajectory), subsystems=stage.subsystems,
                             certificate=c, kind=LINEAR, G=np.zeros((n, n)), Gc=None, Gx=None, Bu=None, eps_c=None,
                             layer_gain_c=None, schedule=sched)
 
 
-def design_matched_linear(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
+def design_matched_linear(dec: Decomposition, opts: DesignOptions, trajectory, inverse_ff=None) -> ControllerDesign:
     """The local law's linearisation inside its boundary layer, as a linear law (the matched-gain baseline).
 
     With the sampling-aware boundary layer (``boundary_layer='sampled'``, layer gain g_i), the robust term
@@ -158,7 +158,7 @@ def design_matched_linear(dec: Decomposition, opts: DesignOptions, trajectory) -
              + "; ".join(", ".join(f"{complex(p).real:.4g}{complex(p).imag:+.4g}j" for p in ps) for ps in poles))
     c = Certificate(name=None, test_matrix=None, test_matrix_min_eig=None, holds=None, eta=None, eta_original=None,
                     R=None, kappa=None, eps_effective=None, notes=notes)
-    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="linear", Minv=np.eye(n))
+    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, inverse_ff=inverse_ff, mode="linear", Minv=np.eye(n))
     kw = _base_kwargs(dec, opts, stage, trajectory)
     kw["K_full"] = K
     return ControllerDesign(**kw, subsystems=subs, certificate=c, kind=LINEAR, G=np.zeros((n, n)),
@@ -177,14 +177,14 @@ def local_test_matrix(stage: JointStage) -> tuple[np.ndarray, np.ndarray, np.nda
     return W, C, zeta
 
 
-def design_local(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
+def design_local(dec: Decomposition, opts: DesignOptions, trajectory, inverse_ff=None) -> ControllerDesign:
     """The decentralized LOCAL Corless-Leitmann tracking controller with its W_L certificate (methods §4)."""
     stage = joint_stage(dec, opts)
     rho1 = _rho1(stage)
     Minv, rho_ok, rad, notes = rho_system(stage)
     W, C, zeta = local_test_matrix(stage)
     lam = cert.lam_min_sym(W)
-    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="local", Minv=Minv)
+    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, inverse_ff=inverse_ff, mode="local", Minv=Minv)
     r0_sup = sched.evaluate(sup_times(trajectory), trajectory)["r0"].max(axis=0)
     r, lam_eff, eps_e, lnotes = _radius(opts, stage, W, np.diag(rho1), r0_sup)
     notes = list(notes) + lnotes
@@ -211,7 +211,7 @@ def global_rho_matrix(stage: JointStage, Minv: np.ndarray) -> np.ndarray:
     return Minv @ Z
 
 
-def design_global(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
+def design_global(dec: Decomposition, opts: DesignOptions, trajectory, inverse_ff=None) -> ControllerDesign:
     """The decentralized GLOBAL controller (uses neighbours' error norms in rho; methods §5)."""
     stage = joint_stage(dec, opts)
     rho1 = _rho1(stage)
@@ -219,7 +219,7 @@ def design_global(dec: Decomposition, opts: DesignOptions, trajectory) -> Contro
     G = global_rho_matrix(stage, Minv)
     W = cert.test_matrix_global(stage.beta, stage.q)
     lam = cert.lam_min_sym(W)
-    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="global", Minv=Minv)
+    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, inverse_ff=inverse_ff, mode="global", Minv=Minv)
     r0_sup = sched.evaluate(sup_times(trajectory), trajectory)["r0"].max(axis=0)
     r, lam_eff, eps_e, lnotes = _radius(opts, stage, W, G, r0_sup)
     notes = list(notes) + lnotes

@@ -36,7 +36,7 @@ def _coordinator_gains(stage, opts: DesignOptions) -> np.ndarray:
                      for P, b, bm in zip(stage.P, stage.constants.b_nominal, stage.b_max)])
 
 
-def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
+def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory, inverse_ff=None) -> ControllerDesign:
     """Hierarchical Method 1 (methods §7.1)."""
     stage = joint_stage(dec, opts)
     n = dec.n
@@ -44,7 +44,7 @@ def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
     Minv, rho_ok, rad, notes = rho_system(stage)
     Gc = global_rho_matrix(stage, Minv)
     gains_c = _coordinator_gains(stage, opts)
-    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="hier1", Minv=Minv)
+    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, inverse_ff=inverse_ff, mode="hier1", Minv=Minv)
     r0c_sup = sched.evaluate(sup_times(trajectory), trajectory)["r0c"].max(axis=0)
     W = cert.test_matrix_global(stage.beta, stage.q)
     r, lam_eff, eps_e, lnotes = _radius(opts, stage, W, Gc, r0c_sup, gains=gains_c)
@@ -62,7 +62,7 @@ def design_hier1(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
                             eps_c=stage.eps, layer_gain_c=gains_c, schedule=sched)
 
 
-def design_hier2(dec: Decomposition, opts: DesignOptions, trajectory) -> ControllerDesign:
+def design_hier2(dec: Decomposition, opts: DesignOptions, trajectory, inverse_ff=None) -> ControllerDesign:
     """Hierarchical Method 2 (methods §7.2) with the W_H2 certificate."""
     stage = joint_stage(dec, opts)
     n = dec.n
@@ -80,7 +80,7 @@ def design_hier2(dec: Decomposition, opts: DesignOptions, trajectory) -> Control
     scale = 1.0 / (1.0 - db) if opts.coordinator_scaled else np.ones(n)
     Gx *= scale[:, None]
     Bu *= scale[:, None]
-    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, mode="hier2", Minv=np.eye(n))
+    sched = DecentralizedSchedule(stage=stage, feedforward=opts.feedforward, inverse_ff=inverse_ff, mode="hier2", Minv=np.eye(n))
     sch = sched.evaluate(sup_times(trajectory), trajectory)
     notes = []
     Bh = stage.B_hat

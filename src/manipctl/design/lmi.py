@@ -413,9 +413,11 @@ def ellipsoid_bounds(P: np.ndarray, Kv: np.ndarray, lmi_boxes: dict, what: np.nd
     rows = np.arange(n) * 3 + 2
     delta = np.zeros(n)
     ubound = np.zeros(n)
+    ufb_max = np.zeros(n)
     for Kt in Kv:
         ufb = np.array([support(Kt[j]) for j in range(n)])
         ubound = np.maximum(ubound, uff_max + ufb + v_hat)
+        ufb_max = np.maximum(ufb_max, ufb)
         # bound of the jerk error of every joint, over every box
         J = np.zeros(n)
         for b in range(len(lmi_boxes["z_lo"])):
@@ -429,7 +431,7 @@ def ellipsoid_bounds(P: np.ndarray, Kv: np.ndarray, lmi_boxes: dict, what: np.nd
             a[1::3] = k[0::3]
             a[2::3] = k[1::3]
             delta[j] = max(delta[j], T * (support(a) + np.abs(k[2::3]) @ J))
-    return {"eps": eps, "delta": delta, "u_bound": ubound, "Pinv": Pinv}
+    return {"eps": eps, "delta": delta, "u_bound": ubound, "u_feedback": ufb_max + v_hat, "Pinv": Pinv}
 
 
 def region_margins(region, grid: dict) -> np.ndarray:
@@ -456,6 +458,24 @@ def region_check(region, xd_all: np.ndarray, eps: np.ndarray, n: int) -> tuple[b
     return True, ""
 
 
+def tube_check(tube, eps: np.ndarray, u_feedback: np.ndarray, n: int) -> tuple[bool, str]:
+    """The tube form's self-consistency: the certified extents within the tube's half-widths (so the state
+    stays in the tube the Jacobian was enclosed on) and the feedback voltage |-K_theta x~(t_k)| within the
+    range the Jacobian samples assumed."""
+    marg = np.asarray(tube.margins, float)
+    for c in range(3 * n):
+        if not eps[c] <= marg[c]:
+            name = ("q", "qd", "qdd")[c % 3]
+            return False, (f"{name}_{c // 3 + 1}: certified extent {eps[c]:.4g} exceeds the tube's half-width "
+                           f"{marg[c]:.4g}")
+    ub = np.asarray(tube.u_feedback, float)
+    for j in range(n):
+        if not u_feedback[j] <= ub[j]:
+            return False, (f"joint {j + 1}: certified feedback voltage {u_feedback[j]:.4g} V exceeds the "
+                           f"{ub[j]:.4g} V the tube's Jacobian assumed")
+    return True, ""
+
+
 # -------------------------------------------------------------------------------------------------
 def _solve(prob, solvers):
     import cvxpy as cp
@@ -471,8 +491,8 @@ def _solve(prob, solvers):
         if prob.status == "optimal":  # an inaccurate solution is not taken (the checker would reject it)
             return name, prob.status
         last = f"{name}: {prob.status}"
-        if prob.status in ("infeasible", "unbounded"):
-            break  # a clear answer: no fallback solver
+        if prob.status in ("infeasible", "unbounded", "infeasible_inaccurate"):
+            break  # a clear (or nearly clear) "no": no fallback solver (a "no" is never taken as a certificate)
     return None, last
 
 
@@ -600,17 +620,29 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     grid = trajectory_grid(traj, tk, uff_k, dt)
     xd_mid = grid["xd"]
     reg = enclosure.region
-    margins = region_margins(reg, grid)
-    margin_q = margins[0::3]
-    lmi_boxes = coarse_boxes(enclosure, max_lmi_boxes)
-    pair = pairing(lmi_boxes, xd_mid, margin_q, n)
-    # a box that no desired state comes within the margin of never holds the state (once the certified
-    # extents are within the margin, which the region check requires): leave it out
-    keep = np.any(pair, axis=1)
-    lmi_boxes = {k: v[keep] for k, v in lmi_boxes.items()}
-    pair = pair[keep]
-    nb = len(lmi_boxes["z_lo"])
-    w_prime = disturbance_bounds(lmi_boxes, grid, pair)
+    tube = getattr(enclosure, "form", "region") == "tube"
+    if tube:
+        # the tube form (decomposition/tube.py): segments of the move, the mean-value Jacobian along the
+        # desired motion and the feed-forward's residual at the desired state, computed by the enclosure
+        if T > 0 and not math.isclose(float(enclosure.control_period), T, rel_tol=1e-12):
+            raise ValueError(f"tube enclosure: computed for T = {enclosure.control_period} s, certifying T = {T} s")
+        margins = np.asarray(enclosure.margins, float)
+        margin_q = margins[0::3]
+        lmi_boxes = enclosure.lmi_boxes()
+        nb = len(lmi_boxes["z_lo"])
+        w_prime = np.asarray(enclosure.w, float)
+    else:
+        margins = region_margins(reg, grid)
+        margin_q = margins[0::3]
+        lmi_boxes = coarse_boxes(enclosure, max_lmi_boxes)
+        pair = pairing(lmi_boxes, xd_mid, margin_q, n)
+        # a box that no desired state comes within the margin of never holds the state (once the certified
+        # extents are within the margin, which the region check requires): leave it out
+        keep = np.any(pair, axis=1)
+        lmi_boxes = {k: v[keep] for k, v in lmi_boxes.items()}
+        pair = pair[keep]
+        nb = len(lmi_boxes["z_lo"])
+        w_prime = disturbance_bounds(lmi_boxes, grid, pair)
     uff_max = np.abs(uff_k).max(axis=0)
     rows = np.arange(n) * 3 + 2
     Babs = np.maximum(np.abs(lmi_boxes["B_lo"]), np.abs(lmi_boxes["B_hi"]))[:, rows, :]  # (nb, N, N)
@@ -685,7 +717,10 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
         return cert
     alpha, Ps, P, mu, lam, w_hat, d_assumed, v_assumed, eb = best
     eps = eb["eps"]
-    inside, why = region_check(reg, np.concatenate([grid["xd_lo"], grid["xd_hi"]]), eps, n)
+    if tube:
+        inside, why = tube_check(enclosure, eps, eb["u_feedback"], n)
+    else:
+        inside, why = region_check(reg, np.concatenate([grid["xd_lo"], grid["xd_hi"]]), eps, n)
     u_ok = bool(np.all(eb["u_bound"] <= vl))
     reach = 0.0
     if initial_error is not None:

@@ -69,7 +69,11 @@ class DesignOptions:
     boundary_layer : {'constant', 'sampled'}
         'sampled': eps_i(t) = rho_i^2 / g_i with g_i = 1/(T (P_i B_i)_3 b_i,max) (methods §13.3).
     feedforward : bool
-        Add the decentralized nominal feed-forward u_ff,i = (qddd_di - abar_i . x_di)/bbar_i.
+        Apply a feed-forward voltage (below).
+    feedforward_model : {'joint', 'inverse-dynamics'}
+        'joint': each joint's nominal feed-forward (qddd_d - abar . x_d)/bbar (methods §4); 'inverse-dynamics':
+        the nominal full model's inverse at the middle of the decomposition's payload range
+        (:mod:`manipctl.design.feedforward`; needs the model: ``design(..., model=...)``).
     control_period_s : float
         Sample period T of the digital controller (used by the sampled boundary layer).
     coordinator_period_s : float or None
@@ -100,6 +104,7 @@ class DesignOptions:
     beta: tuple[float, ...] | None = None
     boundary_layer: str = "constant"
     feedforward: bool = False
+    feedforward_model: str = "joint"
     control_period_s: float = 1e-3
     coordinator_period_s: float | None = None
     input_coupling: str = "bound"
@@ -115,7 +120,7 @@ class DesignOptions:
             "controller": CONTROLLERS, "bounds": ("element", "ratio"), "linear_method": ("poles", "lqr"),
             "boundary_layer": ("constant", "sampled"), "input_coupling": ("bound", "neglect"),
             "surface": ("cl81", "leitmann81"), "coordinator_sends": ("correction", "rho"),
-            "central_nominal": ("minimax", "midpoint"),
+            "central_nominal": ("minimax", "midpoint"), "feedforward_model": ("joint", "inverse-dynamics"),
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -151,6 +156,8 @@ class DesignOptions:
                 raise ConfigError(f"coordinator_period_s: must be > 0 (got {self.coordinator_period_s})")
             set_("coordinator_period_s", Tc)
         set_("feedforward", bool(self.feedforward))
+        if self.feedforward_model != "joint" and not self.feedforward:
+            raise ConfigError(f"feedforward_model: {self.feedforward_model!r} needs feedforward=True")
         set_("coordinator_scaled", bool(self.coordinator_scaled))
 
     # per-joint expansions -----------------------------------------------------------------------
@@ -179,6 +186,8 @@ class DesignOptions:
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        if d["feedforward_model"] == "joint":
+            del d["feedforward_model"]  # the default is left out: designs from before the option keep their hash
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 

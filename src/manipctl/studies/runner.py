@@ -617,7 +617,7 @@ class Runner:
             t0 = time.perf_counter()
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                d = design(dec, p.options, traj)
+                d = design(dec, p.options, traj, model=self.model(p.robot_ref))
             self._design_warnings[p.design_key] = [f"{w.category.__name__}: {w.message}" for w in caught]
             self.timings["design"] += time.perf_counter() - t0
             self._designs[p.design_key] = d
