@@ -380,7 +380,9 @@ def _zoom_inset(ax, t: np.ndarray, y: np.ndarray, color) -> None:
     if ok.sum() < 50:
         return
     dt = float(np.median(np.diff(t)))
-    k = int(np.nanargmax(np.abs(np.diff(np.where(ok, y, 0.0)))))
+    jumps = np.abs(np.diff(np.where(ok, y, 0.0)))
+    jumps[:40] = 0.0  # not the start-up transient: a window that shows the switching itself
+    k = int(np.nanargmax(jumps))
     half = 20 * dt
     t0, t1 = max(t[0], t[k] - half), min(t[-1], t[k] + half)
     sel = (t >= t0) & (t <= t1) & ok
@@ -390,8 +392,12 @@ def _zoom_inset(ax, t: np.ndarray, y: np.ndarray, color) -> None:
     pad = 0.08 * (hi - lo) if hi > lo else 1.0
     ins.set_xlim(t0, t1)
     ins.set_ylim(lo - pad, hi + pad)
+    from matplotlib.ticker import MaxNLocator
+
+    ins.xaxis.set_major_locator(MaxNLocator(3))
+    ins.yaxis.set_major_locator(MaxNLocator(3))
     ins.tick_params(labelsize=6.5)
-    ins.set_title(f"zoom: {1e3 * (t1 - t0):.0f} ms", fontsize=7, pad=2)
+    ins.set_title(f"zoom: {1e3 * (t1 - t0):.0f} ms around t = {t[k]:.3g} s", fontsize=7, pad=2)
     ins.grid(True, alpha=0.3)
     ax.indicate_inset_zoom(ins, edgecolor="0.3")
 

@@ -83,36 +83,50 @@ def parse_only(text: str | None) -> tuple[int, ...] | None:
     return tuple(out)
 
 
-def _light_run_folder(record: Record, folder: Path, timeseries: bool = True) -> None:
-    """A quick-mode run folder: metrics.json, manifest.json (same keys as write_run's) and, with
-    ``timeseries``, the run's time series as zlib-compressed NetCDF-4 (``timeseries.nc``, every variable,
-    full precision: what the figures plot and what ``manipctl report DIR`` draws them again from)."""
+def _light_run_folder(record: Record, folder: Path, timeseries: bool = True) -> tuple:
+    """What a quick-mode run folder holds, as the picklable arguments of :func:`_write_light_folder`: the
+    folder, the plotted variables of the run's time series (or None), its metrics and its manifest fields."""
     from manipctl import __version__
+    from manipctl.report.plots import VARIABLES
+
+    res = record.result
+    data = None
+    if timeseries:
+        ds = res.dataset
+        data = ds[[v for v in ds.data_vars if v in VARIABLES]]  # the variables the figures plot
+    fields = {
+        "package": "manipctl", "version": __version__, "status": res.status, "message": res.message,
+        "diverged_at": res.diverged_at, "cause_code": res.cause_code, "seed": res.seed, "robot": res.robot,
+        "design": res.design, "scenario": res.scenario, "wall_time_s": res.wall_time_s,
+        **({} if timeseries else {"timeseries": "not stored (the figures do not plot this run)"})}
+    return (str(folder), data, record.metrics, fields)
+
+
+def _write_light_folder(folder: str, data, metrics: dict, fields: dict) -> str:
+    """Write a quick-mode run folder: ``metrics.json``, ``manifest.json`` (the keys of write_run's) and, when
+    ``data`` is given, those time series as zlib-compressed NetCDF-4 (``timeseries.nc``, float64: what
+    ``manipctl report DIR`` draws the figures again from). Runs in a figure worker."""
     from manipctl.results.folders import finish_manifest
     from manipctl.results.store import METRICS, TIMESERIES, atomic_write, atomic_write_json
 
-    res = record.result
+    folder_p = Path(folder)
+    folder_p.mkdir(parents=True, exist_ok=True)
     files = [METRICS]
-    if timeseries:
-        ds = res.dataset
+    if data is not None:
         # one chunk per variable: without chunk sizes an in-memory NetCDF-4 is written uncompressed
-        enc = {v: {"zlib": True, "complevel": QUICK_COMPLEVEL, "shuffle": True, "chunksizes": ds[v].shape}
-               for v in ds.data_vars if ds[v].dtype.kind in "fiu" and ds[v].ndim > 0 and ds[v].size > 1}
-        data = bytes(ds.to_netcdf(engine="h5netcdf", encoding=enc))  # in memory: see results.store.netcdf_bytes
+        enc = {v: {"zlib": True, "complevel": QUICK_COMPLEVEL, "shuffle": True, "chunksizes": data[v].shape}
+               for v in data.data_vars if data[v].dtype.kind in "fiu" and data[v].ndim > 0 and data[v].size > 1}
+        blob = bytes(data.to_netcdf(engine="h5netcdf", encoding=enc))  # in memory: see results.store.netcdf_bytes
 
         def write_nc(tmp: Path) -> None:
             with open(tmp, "wb") as fh:
-                fh.write(data)
+                fh.write(blob)
 
-        atomic_write(folder / TIMESERIES, write_nc)
+        atomic_write(folder_p / TIMESERIES, write_nc)
         files.insert(0, TIMESERIES)
-    atomic_write_json(folder / METRICS, record.metrics)
-    finish_manifest(folder, "run", {
-        "package": "manipctl", "version": __version__, "status": res.status, "message": res.message,
-        "diverged_at": res.diverged_at, "cause_code": res.cause_code, "seed": res.seed, "robot": res.robot,
-        "design": res.design, "scenario": res.scenario, "wall_time_s": res.wall_time_s, "files": files,
-        **({} if timeseries else {"timeseries": "not stored (run with --timeseries, or without --quick, to keep "
-                                                "timeseries.nc)"})})
+    atomic_write_json(folder_p / METRICS, metrics)
+    finish_manifest(folder_p, "run", {**fields, "files": files})
+    return folder
 
 
 #: zlib level of the quick mode's time series (level 1-2 gives most of the size at a fraction of the time).
@@ -309,15 +323,18 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
             folder = run_dir / name
             if keep_ts and not quick:
                 finish_manifest(folder, "run", write_run_files(record.result, folder))
-            else:  # quick mode: the time series of the runs the figures plot, compressed
-                folder.mkdir(parents=True, exist_ok=True)
-                _light_run_folder(record, folder, timeseries=keep_ts and record.planned.run_key in plotted)
+            else:  # quick mode: the time series of the runs the figures plot, compressed, written by a worker
+                job = _light_run_folder(record, folder, timeseries=keep_ts and record.planned.run_key in plotted)
+                writes.append(pool_ref[0].submit(job, _write_light_folder))
             record.run_folder = os.path.relpath(folder, tmp)
 
         results = []
         pending: list[tuple[StudyResult, Any]] = []
+        writes: list[Any] = []
+        pool_ref: list[Any] = []
         t_fig = 0.0
         with _FigurePool(figure_workers) as pool:
+            pool_ref.append(pool)
             def collect(block: bool) -> None:
                 while pending and (block or pending[0][1].done()):
                     res, fut = pending.pop(0)
@@ -343,6 +360,8 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
                             for name in SUMMARY_FILES]
             collect(block=True)
             summary = [info for info in (f.result() for f in summary_futs) if info is not None]
+            for w in writes:  # every run folder is complete before the report is written
+                w.result()
             for info in summary:
                 runner._emit("figure", info["file"], None, advance=1)
             t_fig += time.perf_counter() - tf

@@ -175,7 +175,7 @@ def certificate_cells(results: Sequence[Any]) -> tuple[list[str], list[str], dic
             if r.kind == "trajectory" or not set(r.params) <= {"payload"}:
                 continue
             c = r.certificate or {}
-            if c.get("holds") is None:
+            if r.controller is None:
                 continue
             row = law_name(r)
             col = _cert_column(r)
@@ -186,9 +186,11 @@ def certificate_cells(results: Sequence[Any]) -> tuple[list[str], list[str], dic
             if col not in cols:
                 cols.append(col)
             eta = _eta_joints(c, len(r.joints))
-            cell = cells.setdefault(key, {"holds": bool(c.get("holds")), "eta": None, "studies": set()})
+            h = c.get("holds")  # None: the law has no robust certificate (the linear laws)
+            cell = cells.setdefault(key, {"holds": h, "eta": None, "studies": set()})
             cell["studies"].add(res.study.id)
-            cell["holds"] = cell["holds"] or bool(c.get("holds"))
+            if h is not None:
+                cell["holds"] = bool(cell["holds"]) or bool(h)
             if eta is not None:
                 e = max(eta)
                 cell["eta"] = e if cell["eta"] is None else min(cell["eta"], e)
@@ -303,6 +305,8 @@ def _fig_c(data, plt):
             c = cells.get(f"{row}\t{col}")
             if c is None:
                 face, text = "#f4f4f4", "not computed"
+            elif c["holds"] is None:
+                face, text = "#e6e6e6", "no robust certificate\n(a linear law)"
             elif c["holds"]:
                 n_hold += 1
                 face = "#cfe9cf"
@@ -311,7 +315,7 @@ def _fig_c(data, plt):
                 face, text = "#f4cccc", "does not hold"
             ax.add_patch(Rectangle((j, i), 1, 1, facecolor=face, edgecolor="white", lw=2))
             ax.text(j + 0.5, i + 0.5, text, ha="center", va="center", fontsize=7.5,
-                    color="0.45" if c is None else "black")
+                    color="0.45" if c is None or c["holds"] is None else "black")
     ax.set_xlim(0, len(cols))
     ax.set_ylim(len(rows), 0)
     ax.set_xticks([j + 0.5 for j in range(len(cols))], cols, fontsize=7.5)
@@ -398,7 +402,8 @@ def _caption(name: str, data: dict, info) -> str:
                 "(chattering). Colour: the law; marker: the arm; hollow: with the decentralized feed-forward, filled: "
                 "without it.")
     n_hold, n = info
-    return (f"{n} design/arm/certificate combinations at the laws' own settings, {n_hold} certified. 'thesis "
+    return (f"{n} law/arm/certificate combinations at the laws' own settings, {n_hold} certified (the linear laws "
+            "have no robust certificate). 'thesis "
             "condition': the thesis's sufficient condition (λ_min of the test matrix > 0, docs/methods.md §11); "
             "'invariant ellipsoid': the LMI certificate of study 18 (docs/certificates.md), present only when "
             "study 18 ran. η is the certified radius of the largest joint; grey: not computed for that law.")
