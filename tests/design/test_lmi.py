@@ -124,12 +124,15 @@ def test_checker_rejects_altered_certificates(case):
     assert not ok and any("lmi_boxes" in p for p in problems)
 
 
-def test_the_hold_changes_the_answer(case):
-    """At 1 ms the zero-order hold's error enters; for this design the hold-error bound has no fixed point
-    (the argument is conservative), so the digital certificate does not hold while the continuous one does."""
+def test_the_small_gain_hold_changes_the_answer(case):
+    """At 1 ms with the hold error as a bounded input (hold='small-gain') the hold-error bound has no fixed
+    point for this design (the argument is conservative), so that digital certificate does not hold while the
+    continuous one does. (The default, the input-delay functional, is tested in test_lmi_tube.py.)"""
     b, _, enc, cert = case
-    digital = certify_lmi(b.model, b.design, enc, control_period=1e-3, rates=(20.0,), max_iterations=2)
+    digital = certify_lmi(b.model, b.design, enc, control_period=1e-3, rates=(20.0,), max_iterations=2,
+                          hold="small-gain")
     assert cert.holds and not digital.holds
+    assert digital.hold == "small-gain" and cert.hold == "none"
     assert "hold-error" in digital.failure or "infeasible" in digital.failure
 
 

@@ -25,6 +25,16 @@ OPTS = DesignOptions(controller="linear", feedforward=True, feedforward_model="i
 
 
 @pytest.fixture(scope="module")
+def digital(case):
+    """The same design and tube at its 1 ms control period, the hold covered by the input-delay functional."""
+    b = case[0]
+    traj = b.design.trajectory
+    reg = region_for_certificate(b.model.robot, traj, margins=MARGINS, payload_range=PAYLOAD)
+    return certify_design(b.model, b.design, reg, traj, bounds_method="sampled", form="tube", margins=MARGINS,
+                          rates=(10.0,))
+
+
+@pytest.fixture(scope="module")
 def case():
     b = design_for_robot("puma3", OPTS, payload_range=PAYLOAD, samples=4000)
     traj = b.design.trajectory
@@ -156,3 +166,37 @@ def test_bad_combinations_are_refused(case):
     with pytest.raises(ConfigError, match="centralized"):
         design_for_robot("puma3", DesignOptions(controller="centralized", feedforward=True,
                                                 feedforward_model="inverse-dynamics"), samples=500)
+
+
+def test_the_1ms_digital_controller_is_certified(digital, case):
+    rep = digital
+    assert rep.holds, rep.failure
+    assert rep.control_period == pytest.approx(1e-3)
+    assert rep.detail["hold"] == "functional"
+    R = np.asarray(rep.detail["R"], float)
+    mask = np.kron(np.eye(3), np.ones((3, 3)))
+    assert np.all(R * (1 - mask) == 0) and np.linalg.eigvalsh(R).min() > 0
+    assert np.all(rep.eta < MARGINS[0]) and np.all(rep.u_bound < 40.0)
+    # the hold costs little here: within 10 % of the continuous-time radii
+    assert np.all(rep.eta <= 1.1 * case[1].eta) and np.all(rep.eta >= case[1].eta * (1 - 1e-6))
+    ok, problems, _ = check_lmi_certificate(rep.detail, rep.enclosure)
+    assert ok, problems
+    bad = dict(rep.detail)
+    bad["R"] = (0.01 * R).tolist()  # a functional too weak to pay for the held feedback
+    ok2, problems2, _ = check_lmi_certificate(bad, rep.enclosure)
+    assert not ok2 and any("invariance LMI" in p for p in problems2), problems2
+    bad2 = dict(rep.detail)
+    bad2["hold"] = "none"  # claiming no hold at a 1 ms period
+    assert not check_lmi_certificate(bad2, rep.enclosure)[0]
+
+
+def test_simulated_digital_errors_lie_inside_eta(digital, case):
+    from manipctl.simulation import simulate
+    from manipctl.simulation.scenario import Scenario
+
+    b = case[0]
+    worst = np.zeros(3)
+    for m in (0.0, 1.25, 2.5):  # the controller certified: 1 ms, the 40 V supply
+        r = simulate(b.model, b.design, Scenario(payload=m, duration=2.5, step=1e-4, voltage_limit=40.0))
+        worst = np.maximum(worst, np.asarray(r.metrics()["max_e_q"], float))
+    assert np.all(worst <= digital.eta), (worst, digital.eta)

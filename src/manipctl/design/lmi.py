@@ -84,7 +84,7 @@ def _unjson(v):
 
 _ARRAYS = ("eta", "eta_velocity", "eta_acceleration", "u_bound", "voltage_limit", "P", "K_full", "S_rows",
            "sector_gain", "theta_vertices", "delta_hat", "v_hat", "w_prime", "w_hat", "mu", "lam", "margin_q",
-           "uff_k", "uff_max", "coord_Gx", "coord_Bu", "coord_const", "initial_error")
+           "uff_k", "uff_max", "coord_Gx", "coord_Bu", "coord_const", "initial_error", "R")
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,13 @@ class LmiCertificate:
     mu, lam : ndarray (n_boxes, n_vertices, n_unc) and (n_boxes, n_vertices, N)
         S-procedure multipliers (scaled units); the LMIs are rebuilt from them by the checker.
     delta_hat, v_hat : ndarray (N,)
-        Bounds of the hold error and of the coordinator term assumed in the LMIs (V).
+        Bounds of the hold error and of the coordinator term assumed in the LMIs (V); the hold error is 0
+        for ``hold='functional'`` (the held feedback is in the LMIs themselves).
+    hold : {'small-gain', 'functional'}
+        How the zero-order hold is covered (docs/certificates.md §4): the hold error as a bounded input
+        (fixed point), or the input-delay Lyapunov-Krasovskii functional with the matrix ``R``.
+    R : ndarray (3N, 3N) or None
+        The functional's weight (original units; block-diagonal for ``structure='block'``).
     w_prime, w_hat : ndarray (n_boxes, N)
         Disturbance bounds per box: without and with B (delta + v) (rad/s^3).
     failure : str
@@ -164,6 +170,8 @@ class LmiCertificate:
     solver: str = ""
     time_s: float = 0.0
     notes: tuple = ()
+    hold: str = "small-gain"
+    R: np.ndarray | None = None
 
     def __post_init__(self):
         for k in _ARRAYS:
@@ -351,6 +359,60 @@ def lmi_matrix(P_s, A0, B0, RA, RB, Kv, what, alpha_s, mu, lam, n):
     return 0.5 * (L + L.T)
 
 
+def sampled_entries(RA, RB, Kv, n):
+    """(rows, Psi (m, 6N), radii) of the uncertain entries acting on (x~(t), zeta), zeta = x~(t) - x~(t_k):
+    A's entries on x~_c(t), B's on the held feedback voltage -K_theta,j x~(t_k) = -K_theta,j (x~ - zeta)."""
+    M = 3 * n
+    rows, psis, radii = [], [], []
+    for i in range(n):
+        r = 3 * i + 2
+        for c in range(M):
+            if RA[i, c] > 0:
+                e = np.zeros(2 * M)
+                e[c] = 1.0
+                rows.append(r)
+                psis.append(e)
+                radii.append(RA[i, c])
+        for j in range(n):
+            nk = float(np.linalg.norm(Kv[j]))
+            if RB[i, j] > 0 and nk > 0:
+                rows.append(r)
+                psis.append(np.concatenate([-Kv[j], Kv[j]]) / nk)
+                radii.append(RB[i, j] * nk)
+    return np.array(rows, int), np.array(psis).reshape(len(rows), 2 * M), np.array(radii, float)
+
+
+def sampled_parts(A0, B0, Kv, rows, n):
+    """The held loop x~' = F [x~; zeta; p; w] and the selectors of the stacked vector (numpy)."""
+    M = 3 * n
+    m = len(rows)
+    E = np.zeros((M, m))
+    E[rows, np.arange(m)] = 1.0
+    Ew = np.zeros((M, n))
+    Ew[np.arange(n) * 3 + 2, np.arange(n)] = 1.0
+    F = np.hstack([A0 - B0 @ Kv, B0 @ Kv, E, Ew])
+    D = 2 * M + m + n
+    eye = np.eye(D)
+    return F, eye[:M], eye[M:2 * M], eye[2 * M:2 * M + m], eye[2 * M + m:]
+
+
+def sampled_lmi_matrix(P_s, R_s, A0, B0, RA, RB, Kv, what, alpha_s, mu, lam, n, Ts):
+    """The LMI of the input-delay functional (docs/certificates.md §4) of one box and vertex, scaled units:
+    with V = x~^T P x~ + (T - tau) int_{t_k}^t x~'^T R x~' ds,
+
+        [[Theta, Ts F^T R], [Ts R F, -Ts R]] <= -margin I,
+        Theta = sym(Ix^T P F) + alpha Ix^T P Ix - (1 - alpha Ts)/Ts Iz^T R Iz
+                + PsiD^T diag(mu r^2) PsiD - Ip^T diag(mu) Ip - alpha Iw^T diag(lam / what^2) Iw."""
+    rows, Psi, radii = sampled_entries(RA, RB, Kv, n)
+    F, Ix, Iz, Ip, Iw = sampled_parts(A0, B0, Kv, rows, n)
+    PsiD = Psi @ np.vstack([Ix, Iz])
+    Th = (Ix.T @ P_s @ F + F.T @ P_s @ Ix + alpha_s * Ix.T @ P_s @ Ix - ((1 - alpha_s * Ts) / Ts) * Iz.T @ R_s @ Iz
+          + PsiD.T @ np.diag(mu * radii**2) @ PsiD - Ip.T @ np.diag(mu) @ Ip
+          - alpha_s * Iw.T @ np.diag(lam / what**2) @ Iw)
+    L = np.block([[Th, Ts * F.T @ R_s], [Ts * R_s @ F, -Ts * R_s]])
+    return 0.5 * (L + L.T)
+
+
 def uncertain_entries(RA, RB, Kv, n):
     """(rows, psi vectors, radii) of the uncertain entries: A's jerk-row entries act on x~_c, B's on the
     feedback voltage -K_theta,j x~ (every entry with a positive radius)."""
@@ -496,18 +558,29 @@ def _solve(prob, solvers):
     return None, last
 
 
-def _sdp(data, alpha_s, what_s, structure, solvers):
-    """Solve the invariance LMIs at scaled decay alpha_s; returns (P_s, mu, lam, solver) or None."""
+def _sym_var(structure: str, n: int):
     import cvxpy as cp
 
-    n, M = data["n"], 3 * data["n"]
     if structure == "block":
         blocks = [cp.Variable((3, 3), symmetric=True) for _ in range(n)]
         Z = np.zeros((3, 3))
-        P = cp.bmat([[blocks[i] if i == j else Z for j in range(n)] for i in range(n)])
-    else:
-        P = cp.Variable((M, M), symmetric=True)
+        return cp.bmat([[blocks[i] if i == j else Z for j in range(n)] for i in range(n)])
+    return cp.Variable((3 * n, 3 * n), symmetric=True)
+
+
+def _sdp(data, alpha_s, what_s, structure, solvers, Ts: float = 0.0):
+    """Solve the invariance LMIs at scaled decay alpha_s; returns (P_s, mu, lam, solver, value, R_s) or
+    None. ``Ts`` > 0 (the scaled control period): the input-delay functional's LMIs with R (same structure
+    as P); 0: the continuous-time (or small-gain hold) LMIs."""
+    import cvxpy as cp
+
+    n, M = data["n"], 3 * data["n"]
+    P = _sym_var(structure, n)
     cons = [P >> LMI_MARGIN * np.eye(M)]
+    R = None
+    if Ts > 0:
+        R = _sym_var(structure, n)
+        cons.append(R >> LMI_MARGIN * np.eye(M))
     mus, lams = [], []
     Ew = np.zeros((M, n))
     Ew[np.arange(n) * 3 + 2, np.arange(n)] = 1.0
@@ -515,6 +588,22 @@ def _sdp(data, alpha_s, what_s, structure, solvers):
         mus.append([])
         lams.append([])
         for Kv in data["Kv_s"]:
+            if Ts > 0:
+                rows, Psi, radii = sampled_entries(RA, RB, Kv, n)
+                m = len(rows)
+                mu = cp.Variable(m, nonneg=True)
+                lam = cp.Variable(n, nonneg=True)
+                F, Ix, Iz, Ip, Iw = sampled_parts(A0, B0, Kv, rows, n)
+                PsiD = Psi @ np.vstack([Ix, Iz])
+                Th = (Ix.T @ P @ F + F.T @ P @ Ix + alpha_s * Ix.T @ P @ Ix
+                      - ((1 - alpha_s * Ts) / Ts) * Iz.T @ R @ Iz
+                      + PsiD.T @ cp.diag(cp.multiply(mu, radii**2)) @ PsiD - Ip.T @ cp.diag(mu) @ Ip
+                      - alpha_s * Iw.T @ cp.diag(cp.multiply(lam, 1.0 / what_s[b]**2)) @ Iw)
+                L = cp.bmat([[Th, Ts * F.T @ R], [Ts * R @ F, -Ts * R]])
+                cons += [0.5 * (L + L.T) << -LMI_MARGIN * np.eye(L.shape[0]), cp.sum(lam) <= 1.0]
+                mus[-1].append(mu)
+                lams[-1].append(lam)
+                continue
             rows, psis, radii = uncertain_entries(RA, RB, Kv, n)
             m = len(rows)
             mu = cp.Variable(m, nonneg=True)
@@ -543,16 +632,23 @@ def _sdp(data, alpha_s, what_s, structure, solvers):
         return None
     Pv = np.array(P.value, float)
     Pv = 0.5 * (Pv + Pv.T)
+    Rv = None
+    if R is not None:
+        Rv = np.array(R.value, float)
+        Rv = 0.5 * (Rv + Rv.T)
     if structure == "block":
-        Pv = Pv * np.kron(np.eye(n), np.ones((3, 3)))
+        mask = np.kron(np.eye(n), np.ones((3, 3)))
+        Pv = Pv * mask
+        Rv = None if Rv is None else Rv * mask
     mu_v = np.array([[np.maximum(np.asarray(m.value, float), 0.0) for m in row] for row in mus], dtype=object)
     lam_v = np.array([[np.maximum(np.asarray(l.value, float), 0.0) for l in row] for row in lams])
-    return Pv, mu_v, lam_v, f"{name} ({status})", float(prob.value)
+    return Pv, mu_v, lam_v, f"{name} ({status})", float(prob.value), Rv
 
 
 def certify_lmi(model, design, enclosure, *, structure: str = "block", control_period: float | None = None,
                 trajectory=None, initial_error=None, omega: float = OMEGA, max_lmi_boxes: int = 16,
-                rates=None, max_iterations: int = 4, solvers=("CLARABEL", "SCS")) -> LmiCertificate:
+                rates=None, max_iterations: int = 4, solvers=("CLARABEL", "SCS"),
+                hold: str = "functional") -> LmiCertificate:
     """Search an invariant-ellipsoid certificate of ``design`` over ``enclosure`` and verify it.
 
     Parameters
@@ -580,6 +676,9 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
         Candidate decay rates alpha, 1/s (default 40, 20, 10); the one with the smallest ellipsoid is kept.
     max_iterations : int
         Fixed-point iterations of the hold-error and coordinator bounds.
+    hold : {'functional', 'small-gain'}
+        How the zero-order hold is covered when T > 0: the input-delay Lyapunov-Krasovskii functional
+        (default; the held feedback is in the LMIs) or the hold error as a bounded input (a fixed point).
 
     Returns
     -------
@@ -591,6 +690,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     t0 = time.perf_counter()
     if structure not in ("block", "full"):
         raise ValueError(f"structure must be 'block' or 'full' (got {structure!r})")
+    if hold not in ("functional", "small-gain"):
+        raise ValueError(f"hold must be 'functional' or 'small-gain' (got {hold!r})")
     n = enclosure.n
     M = 3 * n
     T = float(design.options.control_period_s if control_period is None else control_period)
@@ -662,6 +763,11 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     vl = np.asarray(model.motors.voltage_limit, float) if hasattr(model, "motors") else np.full(n, np.inf)
     vl = np.where(np.isfinite(vl), vl, np.inf)
     failure = unsupported
+    functional = hold == "functional" and T > 0
+    hold_label = "none" if T <= 0 else hold
+    if functional:
+        notes.append("the zero-order hold is covered by an input-delay Lyapunov-Krasovskii functional "
+                     "(Fridman 2010; Jensen's inequality)")
     best = None
     solver_used = ""
     delta_hat = np.zeros(n)
@@ -677,7 +783,9 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
             what_s = np.maximum(what_s, 1e-9)
             found = None
             for alpha in rates:  # every rate; keep the smallest worst normalised extent
-                res = _sdp(data, alpha / omega, what_s, structure, solvers)
+                if functional and alpha * T >= 1.0:
+                    continue  # the functional needs alpha T < 1
+                res = _sdp(data, alpha / omega, what_s, structure, solvers, Ts=T * omega if functional else 0.0)
                 if res is not None and (found is None or res[4] < found[1][4]):
                     found = (alpha, res)
             if found is None:
@@ -685,13 +793,14 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
                            f"1/s) with the hold-error bound {np.round(delta_hat, 4).tolist()} V and the "
                            f"coordinator bound {np.round(v_hat, 4).tolist()} V")
                 break
-            alpha, (Ps, mu, lam, solver_used, _) = found
+            alpha, (Ps, mu, lam, solver_used, _, Rs) = found
             P = s[:, None] * Ps * s[None, :]
             P = 0.5 * (P + P.T)
-            eb = ellipsoid_bounds(P, Kv, lmi_boxes, w_hat, T, n, uff_max, v_hat)
+            R_orig = None if Rs is None else 0.5 * ((s[:, None] * Rs * s[None, :]) + (s[:, None] * Rs * s[None, :]).T)
+            eb = ellipsoid_bounds(P, Kv, lmi_boxes, w_hat, 0.0 if functional else T, n, uff_max, v_hat)
             new_delta = eb["delta"]
             new_v = coord_const + Gx @ eb["eps"] + Bu @ eb["u_bound"] if kind == HIER2 else np.zeros(n)
-            best = (alpha, Ps, P, mu, lam, w_hat, delta_hat.copy(), v_hat.copy(), eb)
+            best = (alpha, Ps, P, mu, lam, w_hat, delta_hat.copy(), v_hat.copy(), eb, R_orig)
             if np.all(new_delta <= delta_hat * (1 + 1e-9)) and np.all(new_v <= v_hat * (1 + 1e-9) + 1e-300):
                 failure = ""
                 break
@@ -713,9 +822,9 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
             initial_error=initial_error, iterations=iterations, failure=failure or "no certificate found",
             bounds_method=enclosure.method, bounds_rigorous=bool(enclosure.rigorous),
             enclosure_hash=enclosure.content_hash(), solver=solver_used, time_s=time.perf_counter() - t0,
-            notes=tuple(notes))
+            notes=tuple(notes), hold=hold_label)
         return cert
-    alpha, Ps, P, mu, lam, w_hat, d_assumed, v_assumed, eb = best
+    alpha, Ps, P, mu, lam, w_hat, d_assumed, v_assumed, eb, R_orig = best
     eps = eb["eps"]
     if tube:
         inside, why = tube_check(enclosure, eps, eb["u_feedback"], n)
@@ -736,7 +845,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
         uff_k=uff_k, uff_max=uff_max, coord_Gx=Gx, coord_Bu=Bu, coord_const=coord_const,
         lmi_boxes=_boxes_json(lmi_boxes), trajectory=traj.to_dict(), grid_dt=dt, max_lmi_boxes=max_lmi_boxes, initial_error=initial_error, iterations=iterations,
         failure=failure, bounds_method=enclosure.method, bounds_rigorous=bool(enclosure.rigorous),
-        enclosure_hash=enclosure.content_hash(), solver=solver_used, time_s=0.0, notes=tuple(notes))
+        enclosure_hash=enclosure.content_hash(), solver=solver_used, time_s=0.0, notes=tuple(notes),
+        hold=hold_label, R=R_orig)
     ok, problems, margin = verify(cert.to_dict(), enclosure)
     if not failure:
         if not inside:

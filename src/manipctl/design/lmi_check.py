@@ -77,6 +77,8 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
         traj = Trajectory.from_dict(c["trajectory"])
         dt = float(c["grid_dt"])
         max_boxes = int(c.get("max_lmi_boxes", 16))
+        hold = str(c.get("hold", "small-gain"))
+        R = None if c.get("R") is None else np.asarray(c["R"], float)
     except (KeyError, TypeError, ValueError) as exc:
         return False, [f"certificate: missing or malformed field ({exc})"], math.nan
     if not (math.isfinite(alpha) and alpha > 0) or not np.all(np.isfinite(P)):
@@ -92,11 +94,22 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
         lg = getattr(design, "layer_gain", None)
         if kind in (ROBUST, HIER2) and (lg is None or not np.array_equal(np.asarray(lg, float), gain)):
             problems.append("sector_gain: not the design's layer gain")
+    functional = hold == "functional" and T > 0
+    if hold not in ("none", "small-gain", "functional") or (T > 0 and hold == "none"):
+        problems.append(f"hold: {hold!r} does not say how the control period {T} s is covered")
+    if functional and (R is None or R.shape != (M, M) or not np.all(np.isfinite(R))):
+        return False, problems + ["R: the functional's weight is missing or malformed"], math.nan
+    if functional and alpha * T >= 1.0:
+        problems.append(f"decay_rate: alpha T = {alpha * T:.3g} >= 1 (the functional needs alpha T < 1)")
     # 0. structure and sector vertices
     if c.get("structure") == "block":
         mask = np.kron(np.eye(n), np.ones((3, 3)))
         if np.any(P * (1 - mask) != 0):
             problems.append("P: not block-diagonal, but the certificate claims a block structure")
+        if functional and np.any(R * (1 - mask) != 0):
+            problems.append("R: not block-diagonal, but the certificate claims a block structure")
+    if functional and np.any(np.abs(R - R.T) > 0):
+        problems.append("R: not symmetric")
     if np.any(np.abs(P - P.T) > 0):
         problems.append("P: not symmetric")
     want_thetas = L.theta_vertices(n, kind in (ROBUST, HIER2))
@@ -153,13 +166,19 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
     min_margin = math.inf
     if np.linalg.eigvalsh(Ps).min() <= 0:
         problems.append("P: not positive definite")
+    Rs = None
+    if functional:
+        Rs = R / (s[:, None] * s[None, :])
+        Rs = 0.5 * (Rs + Rs.T)
+        if np.linalg.eigvalsh(Rs).min() <= 0:
+            problems.append("R: not positive definite")
     Kv = L.gain_vertices(K, S_rows, gain, thetas)
     worst = None
     for b in range(nb):
         A0, B0, RA, RB = L.scaled_box(boxes, b, s, omega, n)
         for v, Kt in enumerate(Kv):
             Ks = Kt / s[None, :]
-            rws, _, _ = L.uncertain_entries(RA, RB, Ks, n)
+            rws = (L.sampled_entries if functional else L.uncertain_entries)(RA, RB, Ks, n)[0]
             m = len(rws)
             mub = mu[b, v, :m]
             lb = lam[b, v]
@@ -167,7 +186,10 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
                 problems.append(f"box {b}, vertex {v}: negative or extra multipliers")
             if lb.sum() > 1.0 + 1e-12:
                 problems.append(f"box {b}, vertex {v}: sum(lambda) = {lb.sum():.12g} > 1")
-            Lm = L.lmi_matrix(Ps, A0, B0, RA, RB, Ks, what_s[b], alpha / omega, mub, lb, n)
+            if functional:
+                Lm = L.sampled_lmi_matrix(Ps, Rs, A0, B0, RA, RB, Ks, what_s[b], alpha / omega, mub, lb, n, T * omega)
+            else:
+                Lm = L.lmi_matrix(Ps, A0, B0, RA, RB, Ks, what_s[b], alpha / omega, mub, lb, n)
             top = float(np.linalg.eigvalsh(Lm).max())
             if -top < min_margin:
                 min_margin, worst = -top, (b, v)
@@ -176,7 +198,7 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
         problems.append(f"invariance LMI of box {b}, sector vertex {v}: largest eigenvalue {-min_margin:.3e} "
                         f"> -{EIG_MARGIN:g}")
     # 4. the fixed point and the radii
-    eb = L.ellipsoid_bounds(P, Kv, boxes, w_hat, T, n, np.abs(uff_k).max(axis=0), v_hat)
+    eb = L.ellipsoid_bounds(P, Kv, boxes, w_hat, 0.0 if functional else T, n, np.abs(uff_k).max(axis=0), v_hat)
     if np.any(eb["delta"] > delta_hat * (1 + REL_TOL)):
         j = int(np.argmax(eb["delta"] - delta_hat))
         problems.append(f"hold error: the ellipsoid implies |delta_{j + 1}| <= {eb['delta'][j]:.6g} V, more than "
