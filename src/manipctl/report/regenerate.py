@@ -221,14 +221,19 @@ def regenerate_report(folder: str | os.PathLike, *, figures: bool = True) -> Reg
         If ``folder`` is not a complete study folder with stored records.
     """
     from manipctl.report.parameters import PARAMETERS_FILE
-    from manipctl.report.study_report import render_study_figures, write_all
+    from manipctl.report.study_report import write_all
     from manipctl.results.folders import finish_manifest, folder_kind, read_manifest, verify_files
 
     folder = Path(folder)
     if folder_kind(folder) != "study":
         raise ConfigError(f"{folder}: not a study folder (no manifest.json of kind 'study')")
     manifest = read_manifest(folder)
-    verify_files(folder, manifest)
+    checked = manifest
+    if figures and isinstance(manifest.get("sha256"), dict):
+        # deleted figures are allowed: they are drawn again (a missing one fails below if it cannot be)
+        checked = dict(manifest, sha256={k: v for k, v in manifest["sha256"].items()
+                                         if not (k.startswith("figures/") and not (folder / k).exists())})
+    verify_files(folder, checked)
     results, meta = load_results(folder)
     pfile = folder / PARAMETERS_FILE
     parameters = None
@@ -237,9 +242,20 @@ def regenerate_report(folder: str | os.PathLike, *, figures: bool = True) -> Reg
         parameters.pop("reproducibility", None)
     redrawn = False
     if figures and _attach_series(results, folder):
-        for res in results:
-            render_study_figures(res, folder / "figures")
+        from manipctl.report.reproduce import _FigurePool
+        from manipctl.report.study_report import figure_jobs
+
+        with _FigurePool(min(2, os.cpu_count() or 1)) as pool:  # the reproduction's figure workers
+            futures = [(res, pool.submit(job)) for res in results for job in figure_jobs(res, folder / "figures")]
+            for res in results:
+                res.figures = []
+            for res, fut in futures:
+                res.figures.append(dict(fut.result(), study=res.study.id))
         redrawn = True
+    missing = [fi["file"] for res in results for fi in res.figures if not (folder / "figures" / fi["file"]).is_file()]
+    if missing:
+        raise ConfigError(f"{folder}: figures {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''} are "
+                          "missing and cannot be drawn again (their runs' time series are not stored)")
     paths = write_all(results, folder, meta, parameters=parameters)
     m = {k: v for k, v in manifest.items() if k not in ("sha256", "kind")}
     finish_manifest(folder, "study", m)

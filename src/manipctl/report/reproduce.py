@@ -260,7 +260,9 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
     quick : bool
         Fewer loads and the larger step of each study's ``quick`` settings.
     store_timeseries : bool, optional
-        Keep ``timeseries.nc`` in the run folders (default: yes; quick mode writes it zlib-compressed).
+        Keep ``timeseries.nc`` in the run folders. Default: every run's in full mode; in quick mode those of
+        the runs the figures plot (zlib-compressed, the plotted variables); True: every run's in both modes;
+        False: none.
     progress : callable, optional
         ``progress(ProgressEvent)`` for every design, run, figure and report step.
     workers : int
@@ -324,7 +326,8 @@ def run_studies(studies: Sequence[Study], out_dir: str | os.PathLike, *, quick: 
             if keep_ts and not quick:
                 finish_manifest(folder, "run", write_run_files(record.result, folder))
             else:  # quick mode: the time series of the runs the figures plot, compressed, written by a worker
-                job = _light_run_folder(record, folder, timeseries=keep_ts and record.planned.run_key in plotted)
+                job = _light_run_folder(record, folder, timeseries=keep_ts and (
+                    store_timeseries is True or record.planned.run_key in plotted))
                 writes.append(pool_ref[0].submit(job, _write_light_folder))
             record.run_folder = os.path.relpath(folder, tmp)
 
