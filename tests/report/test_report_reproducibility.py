@@ -317,6 +317,29 @@ def test_report_command_regenerates_every_file_byte_for_byte(two_runs, tmp_path,
     assert [name for name in before if before[name] != after[name]] == []  # manifest.json included
 
 
+def test_deleted_figures_are_drawn_again_from_the_stored_series(two_runs, tmp_path):
+    """A reader deletes the figures of a folder (the manifest still lists them) and regenerates: with the time
+    series stored they come back byte for byte; without them the command says which cannot be drawn."""
+    import shutil
+
+    from manipctl.errors import ConfigError
+    from manipctl.report.regenerate import regenerate_report
+
+    for k in (1, 0):
+        folder = tmp_path / f"copy{k}"
+        shutil.copytree(two_runs[k], folder)
+        before = _files(folder)
+        for png in (folder / "figures").glob("fig*.png"):
+            png.unlink()
+        if k == 1:
+            assert regenerate_report(folder)["figures_redrawn"] is True
+            after = _files(folder)
+            assert [n for n in before if before[n] != after.get(n)] == []
+        else:
+            with pytest.raises(ConfigError, match="missing and cannot be drawn again"):
+                regenerate_report(folder)
+
+
 def test_report_command_refuses_a_folder_without_records(two_runs, tmp_path):
     import shutil
 
