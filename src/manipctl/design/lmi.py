@@ -673,7 +673,7 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     max_lmi_boxes : int
         The enclosure's boxes are merged into at most this many (interval hulls) for the SDP.
     rates : sequence of float, optional
-        Candidate decay rates alpha, 1/s (default 40, 20, 10); the one with the smallest ellipsoid is kept.
+        Candidate decay rates alpha, 1/s (default 40, 20, 10; the tube form 10, 5); the smallest ellipsoid is kept.
     max_iterations : int
         Fixed-point iterations of the hold-error and coordinator bounds.
     hold : {'functional', 'small-gain'}
@@ -773,8 +773,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     delta_hat = np.zeros(n)
     v_hat = coord_const.copy()
     iterations = 0
-    if rates is None:
-        rates = (40.0, 20.0, 10.0)
+    if rates is None:  # the tube form's slow-decay ellipsoids: 40 and 20 1/s are infeasible on puma3 (§8)
+        rates = (10.0, 5.0) if tube else (40.0, 20.0, 10.0)
     if not failure:
         for it in range(max_iterations):
             iterations = it + 1

@@ -99,7 +99,7 @@ def _certify_settings(case, quick: bool) -> dict | None:
         return None
     out = {"certificate": c["certificate"],
            "bounds_method": c["quick_bounds_method"] if quick else c["bounds_method"]}
-    for k in ("margins", "control_period"):
+    for k in ("margins", "control_period", "form"):
         if k in c:
             out[k] = c[k]
     return out
@@ -643,6 +643,13 @@ class Runner:
             creg = region_for_certificate(model.robot, d.trajectory, payload_range=dec.region.payload,
                                           **({} if margins is None else {"margins": tuple(margins)}))
             ekey = (p.robot_ref, repr(creg.describe()), p.certify["bounds_method"])
+            if p.certify.get("form") == "tube":  # the tube follows the design's feed-forward: not shared
+                rep = certify_design(model, d, creg, d.trajectory, bounds_method="sampled", form="tube",
+                                     margins=tuple(margins) if margins is not None else None, seed=self.seed,
+                                     control_period=p.certify.get("control_period"))
+                self.timings["certify"] += time.perf_counter() - t0
+                self._lmi[key] = lmi_record_fields(rep)
+                return self._lmi[key]
             if ekey not in self._enclosures:
                 if p.certify["bounds_method"] == "interval":
                     from manipctl.decomposition.interval import enclose

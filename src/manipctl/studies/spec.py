@@ -93,7 +93,7 @@ _TOP_KEYS = ("id", "name", "title", "thesis", "summary", "notes", "robot", "payl
              "horizon", "step", "control_period", "scenario", "quick", "cases", "figures", "claims", "tables")
 _CASE_KEYS = ("kind", "controller", "label", "preset", "options", "robot", "payload_range", "loads", "vary",
               "scenario", "quick", "note", "certify")
-_CERTIFY_KEYS = ("certificate", "bounds_method", "quick_bounds_method", "margins", "control_period")
+_CERTIFY_KEYS = ("certificate", "bounds_method", "quick_bounds_method", "margins", "control_period", "form")
 _FIG_KEYS = ("file", "thesis", "kind", "variable", "select", "joints", "title", "caption", "x", "metrics",
              "log_x", "log_y", "quick")
 _CLAIM_KEYS = ("id", "text", "source", "expect", "rule", "note")
@@ -484,6 +484,13 @@ def _parse_certify(data: Any, controller: str | None, path: str, problems: list[
             problems.append(f"{path}.margins: three error margins > 0 (q rad, qd rad/s, qdd rad/s^2) (got {m!r})")
         else:
             out["margins"] = [float(v) for v in m]
+    form = data.get("form", "region")
+    if form not in ("region", "tube"):
+        problems.append(f"{path}.form: must be 'region' or 'tube' (got {form!r})")
+    elif form == "tube":
+        out["form"] = "tube"
+        if out["bounds_method"] != "sampled" or out["quick_bounds_method"] != "sampled":
+            problems.append(f"{path}.form: the tube form has sampled bounds only (set bounds_method: sampled)")
     cp_ = data.get("control_period")
     if cp_ is not None:
         if not (isinstance(cp_, (int, float)) and not isinstance(cp_, bool) and 0 <= cp_ <= 1.0):

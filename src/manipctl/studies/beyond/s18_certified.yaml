@@ -7,11 +7,13 @@ summary: >
   decentralized vector Lyapunov function), found by semidefinite programming over interval enclosures of the
   arm's model-B matrices on a region that holds the desired motion plus the certified errors, for every payload
   of the range; the robust term enters by its sector bound, the Method 2 coordinator by its boundedness, the
-  1 ms zero-order hold as a bounded hold error (a fixed point). Each design is certified twice: with the hold
-  (the digital controller as it runs) and in continuous time (the hold not covered), and each certified radius
-  eta is compared with the largest error of the runs at both ends of the payload range. All laws carry the
-  decentralized nominal feed-forward (without it the disturbance bound is the whole voltage the motion needs).
-  Supply limit: the drives' 40 V (the certificate requires its voltage bound below it).
+  1 ms zero-order hold by an input-delay Lyapunov-Krasovskii functional. Designs are certified with the hold
+  (the digital controller as it runs) and some in continuous time (the hold not covered), and each certified
+  radius eta is compared with the largest error of the runs at both ends of the payload range. The region-form
+  cases carry the decentralized nominal feed-forward (without it the disturbance bound is the whole voltage the
+  motion needs); the tube-form cases (docs/certificates.md §8) carry the inverse-dynamics feed-forward and
+  enclose the error dynamics along the desired motion (sampled bounds: an estimate). Supply limit: the drives'
+  40 V (the certificate requires its voltage bound below it).
 robot: puma3
 payload_range: [0, 2.5]
 horizon: 3.0
@@ -39,6 +41,13 @@ cases:
                  label: "linear + ff, continuous-time certificate",
                  certify: {bounds_method: interval, quick_bounds_method: sampled, margins: [0.1, 0.5, 30],
                            control_period: 0}}
+  tube_linear: {controller: linear, options: {feedforward: true, feedforward_model: inverse-dynamics},
+                label: "linear + inverse-dynamics ff, tube form", loads: [0, 1.25, 2.5],
+                certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15]}}
+  tube_local: {controller: local, preset: documented,
+               options: {feedforward: true, feedforward_model: inverse-dynamics},
+               label: "local + inverse-dynamics ff, tube form", loads: [0, 2.5],
+               certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15]}}
 tables:
   - name: certificates
     title: "Invariant-ellipsoid certificates (block-diagonal P) and the simulated errors"
@@ -48,9 +57,11 @@ tables:
          values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
       - {label: "puma3-hd, 0-2.5 kg", select: {case: [hd_linear, hd_local, hd_linear_ct], payload: 2.5},
          values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
+      - {label: "puma3, 0-2.5 kg, tube form", select: {case: [tube_linear, tube_local], payload: 2.5},
+         values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
 figures:
   - {file: fig18_1_error_over_eta, kind: eta_ratio,
-     select: {case: [linear, local, hier2, linear_ct, hd_linear, hd_local, hd_linear_ct]},
+     select: {case: [linear, local, hier2, linear_ct, hd_linear, hd_local, hd_linear_ct, tube_linear, tube_local]},
      title: "Simulated error over the certified radius (where an ellipsoid was found)"}
 claims:
   - id: 18a
@@ -88,3 +99,28 @@ claims:
     source: manipctl behaviour target
     expect: none
     rule: {type: inside_eta, joints: all, op: ">=", threshold: 0.1, select: {case: [hd_linear_ct]}}
+  - id: 18g
+    text: >
+      On puma3 with its real gears and the 40 V drives, the linear law with the inverse-dynamics feed-forward is
+      certified over 0-2.5 kg with the 1 ms digital controller covered (tube form, the hold by an input-delay
+      functional, block-diagonal P; sampled bounds: an estimate, not a proof).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [tube_linear]}, require: [{field: holds, op: "==", value: true}]}
+  - id: 18h
+    text: The same for the local law (its sector from the low gain K to the layer's high gain).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [tube_local]}, require: [{field: holds, op: "==", value: true}]}
+  - id: 18i
+    text: >
+      Every simulated error of the certified tube-form design stays inside its joint's certified radius
+      (error / eta <= 1).
+    source: the certificate (a proof for the model it was computed on; this checks the implementation)
+    expect: none
+    rule: {type: inside_eta, joints: all, select: {case: [tube_linear]}}
+  - id: 18j
+    text: For the tube-form certificate, eta is within 10x of the largest simulated error of its joint (error / eta >= 0.1).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: inside_eta, joints: all, op: ">=", threshold: 0.1, select: {case: [tube_linear]}}
