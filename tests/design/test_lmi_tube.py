@@ -1,4 +1,4 @@
-"""The tube form of the LMI certificate (manipctl.decomposition.tube) with the inverse-dynamics feed-forward
+"""The tube form of the LMI certificate (manipctl.design.tube) with the inverse-dynamics feed-forward
 (manipctl.design.feedforward) on puma3, the PUMA 560's links 1-3 with their real gears, 0-2.5 kg.
 
 One certificate per module: the linear law with the inverse-dynamics feed-forward, continuous time, the tube
@@ -98,7 +98,7 @@ def test_the_checker_verifies_it_and_rejects_tampering(case):
     bad = dict(rep.detail)
     bad["P"] = (0.5 * np.asarray(rep.detail["P"], float)).tolist()
     assert not check_lmi_certificate(bad, rep.enclosure)[0]
-    from manipctl.decomposition.tube import TubeEnclosure
+    from manipctl.design.tube import TubeEnclosure
 
     d = rep.enclosure.to_dict()
     d["w"] = (2.0 * np.asarray(d["w"])).tolist()  # a larger residual than the one the SDP was given
@@ -177,8 +177,16 @@ def test_the_1ms_digital_controller_is_certified(digital, case):
     mask = np.kron(np.eye(3), np.ones((3, 3)))
     assert np.all(R * (1 - mask) == 0) and np.linalg.eigvalsh(R).min() > 0
     assert np.all(rep.eta < MARGINS[0]) and np.all(rep.u_bound < 40.0)
-    # the hold costs little here: within 10 % of the continuous-time radii
-    assert np.all(rep.eta <= 1.1 * case[1].eta) and np.all(rep.eta >= case[1].eta * (1 - 1e-6))
+    # the hold costs little here: within 10 % of the continuous-time radii; and it cannot gain anything: the
+    # functional's LMIs at zeta = 0 contain the continuous-time ones, so at the same decay rate the SDP's
+    # objective (the largest extent over the tube's half-width) is no smaller
+    assert np.all(rep.eta <= 1.1 * case[1].eta)
+
+    def worst(r):
+        ext = np.concatenate([r.eta, r.eta_velocity, r.eta_acceleration])
+        return float(np.max(ext / np.repeat(MARGINS, 3)))
+
+    assert worst(rep) >= worst(case[1]) * (1 - 1e-6)
     ok, problems, _ = check_lmi_certificate(rep.detail, rep.enclosure)
     assert ok, problems
     bad = dict(rep.detail)

@@ -28,7 +28,7 @@ def add_study_parsers(subparsers: Any) -> None:
     s.add_argument("--out", required=True, help="output folder (figures/, runs/, metrics, report.html, ...)")
     s.add_argument("--quick", action="store_true", help="the study's quick settings (fewer loads, larger step)")
     s.add_argument("--timeseries", action="store_true",
-                   help="keep timeseries.nc in the run folders also in quick mode")
+                   help="keep every run's timeseries.nc (quick mode keeps only the runs its figures plot)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--overwrite", action="store_true", help="replace an existing study folder at --out")
     s.set_defaults(func=_owned(cmd_study))
@@ -39,7 +39,7 @@ def add_study_parsers(subparsers: Any) -> None:
                    help="fewer loads and the larger RK4 step (under 3 minutes on 2 cores)")
     s.add_argument("--only", help="comma-separated study numbers, e.g. 2,4,16 (default: all 17)")
     s.add_argument("--timeseries", action="store_true",
-                   help="keep timeseries.nc in the run folders also in quick mode")
+                   help="keep every run's timeseries.nc (quick mode keeps only the runs its figures plot)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--overwrite", action="store_true", help="replace an existing study folder at --out")
     s.set_defaults(func=_owned(cmd_reproduce))
@@ -117,12 +117,12 @@ def print_summary(result) -> None:
         t.add_row(row[0], row[1], f"[{style}]{row[2]}[/{style}]", row[3], row[4],
                   f"[red]{agree}[/red]" if agree == "NO" else agree)
     con.print(t)
+    from manipctl.report.accounting import summary_line
+
     claims = result.claims
-    n_hold = sum(c.holds for c in claims)
     with_exp = [c for c in claims if c.agrees is not None]
     disagree = [c for c in with_exp if not c.agrees]
-    con.print(f"{n_hold} of {len(claims)} claims hold; {len(with_exp) - len(disagree)} of {len(with_exp)} verdicts "
-              f"with a stated expectation agree with it.")
+    con.print(summary_line(result.results))  # findings, sub-items, checks and expectations counted apart
     for c in disagree:
         con.print(f"[red]unexpected[/red]: study {c.study_id} claim {c.claim.id}: {c.verdict.summary}")
     con.print(f"wall time {result.wall_time_s:.0f} s")

@@ -190,7 +190,7 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
         covered, and the report says so) instead of the digital controller at its period.
     form : {'region', 'tube'}
         How the LMI certificate encloses the error dynamics: over boxes of the whole region (``region``), or
-        along the desired motion in the mean-value form (``tube``, :mod:`manipctl.decomposition.tube`;
+        along the desired motion in the mean-value form (``tube``, :mod:`manipctl.design.tube`;
         sampled bounds only), with ``margins`` as the tube's half-widths.
     tube_feedback_voltage : float
         The feedback voltage range (V) the tube's Jacobian samples assume; the certificate must show it.
@@ -269,7 +269,7 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
                               "of the Jacobian of model B are not built); use --bounds-method sampled")
         if not (math.isfinite(tube_feedback_voltage) and tube_feedback_voltage > 0):
             raise ConfigError(f"--tube-feedback-voltage: must be a finite voltage > 0 (got {tube_feedback_voltage})")
-        from manipctl.decomposition.tube import tube_enclosure
+        from manipctl.design.tube import tube_enclosure
 
         Tt = float(design.options.control_period_s)
         enclosure = tube_enclosure(model, design, trajectory, region,

@@ -71,7 +71,7 @@ def check_saved_certificate(saved: dict, design=None) -> tuple[bool, list[str], 
             return False, ["the file has no certificate detail or no enclosure"], math.nan
         try:
             if enc_d.get("form") == "tube":
-                from manipctl.decomposition.tube import TubeEnclosure
+                from manipctl.design.tube import TubeEnclosure
 
                 enc = TubeEnclosure.from_dict(enc_d)
             else:

@@ -723,7 +723,7 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     reg = enclosure.region
     tube = getattr(enclosure, "form", "region") == "tube"
     if tube:
-        # the tube form (decomposition/tube.py): segments of the move, the mean-value Jacobian along the
+        # the tube form (design/tube.py): segments of the move, the mean-value Jacobian along the
         # desired motion and the feed-forward's residual at the desired state, computed by the enclosure
         if T > 0 and not math.isclose(float(enclosure.control_period), T, rel_tol=1e-12):
             raise ValueError(f"tube enclosure: computed for T = {enclosure.control_period} s, certifying T = {T} s")

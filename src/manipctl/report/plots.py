@@ -285,6 +285,30 @@ _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">")
 _STYLES = ("-", (0, (5, 2)), "-.", (0, (1, 1.5)), (0, (8, 2, 2, 2)), (0, (3, 1, 1, 1, 1, 1)))
 
 
+def _certified_radius(ax, records, j: int, scale: float, unit: str) -> None:
+    """The certified radius eta of joint j where every run's certificate holds: +- eta lines when within 20x
+    of the largest error drawn, otherwise a note of its size (the lines would flatten the errors)."""
+    etas = []
+    for r in records:
+        c = r.certificate or {}
+        if not c.get("holds"):
+            return
+        e = (c.get("eta_joints") or [c.get("eta")] * len(r.joints))[j]
+        if e is None or not math.isfinite(float(e)):
+            return
+        etas.append(float(e))
+    if not etas:
+        return
+    eta = min(etas)
+    peak = max(float(np.nanmax(np.abs(r.result.dataset["e_q"].values[:, j]))) for r in records)
+    if peak > 0 and eta > 20 * peak:
+        ax.text(0.99, 0.04, f"certified η = {eta * scale:.3g} {unit}: {eta / peak:.0f} x the largest error (off the scale)",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=8, color="0.25")
+        return
+    ax.axhline(eta * scale, color="tab:red", linestyle=(0, (2, 2)), linewidth=1.0, label="certified radius ±η")
+    ax.axhline(-eta * scale, color="tab:red", linestyle=(0, (2, 2)), linewidth=1.0)
+
+
 def _timeseries(spec, records, plt):
     var = spec.variable
     name, scale, unit = VARIABLES[var]
@@ -342,6 +366,8 @@ def _timeseries(spec, records, plt):
                     ax.set_ylim(-1.15 * max(peak, 1e-9) - 0.5, 1.15 * max(peak, 1e-9) + 0.5)
                 else:
                     ax.set_ylim(-1.1 * lim, 1.1 * lim)
+        if var == "e_q":
+            _certified_radius(ax, records, j, scale, unit)
         ax.set_ylabel(f"{_SHORT[var]} [{unit}]")
         ax.set_title(f"joint {j + 1}: {joints[j]}", loc="left", fontsize=9, pad=3)
         if var.startswith("e_"):
