@@ -415,25 +415,10 @@ def sampled_lmi_matrix(P_s, R_s, A0, B0, RA, RB, Kv, what, alpha_s, mu, lam, n, 
 
 def uncertain_entries(RA, RB, Kv, n):
     """(rows, psi vectors, radii) of the uncertain entries: A's jerk-row entries act on x~_c, B's on the
-    feedback voltage -K_theta,j x~ (every entry with a positive radius)."""
-    M = 3 * n
-    rows, psis, radii = [], [], []
-    for i in range(n):
-        r = 3 * i + 2
-        for c in range(M):
-            if RA[i, c] > 0:
-                e = np.zeros(M)
-                e[c] = 1.0
-                rows.append(r)
-                psis.append(e)
-                radii.append(RA[i, c])
-        for j in range(n):
-            nk = float(np.linalg.norm(Kv[j]))
-            if RB[i, j] > 0 and nk > 0:
-                rows.append(r)
-                psis.append(-Kv[j] / nk)  # unit direction, the gain's norm moved into the radius
-                radii.append(RB[i, j] * nk)
-    return np.array(rows, int), psis, np.array(radii, float)
+    feedback voltage -K_theta,j x~ (every entry with a positive radius): :func:`sampled_entries` without the
+    held part."""
+    rows, Psi, radii = sampled_entries(RA, RB, Kv, n)
+    return rows, list(Psi[:, :3 * n]), radii
 
 
 def box_matrices(lmi_boxes: dict, b: int, n: int):
