@@ -301,9 +301,9 @@ def _certified_radius(ax, records, j: int, scale: float, unit: str) -> None:
         return
     eta = min(etas)
     peak = max(float(np.nanmax(np.abs(r.result.dataset["e_q"].values[:, j]))) for r in records)
-    if peak > 0 and eta > 20 * peak:
-        ax.text(0.99, 0.04, f"certified η = {eta * scale:.3g} {unit}: {eta / peak:.0f} x the largest error (off the scale)",
-                transform=ax.transAxes, ha="right", va="bottom", fontsize=8, color="0.25")
+    if peak > 0 and eta > 20 * peak:  # in the axes' title row, outside the data
+        ax.set_title(f"certified η = {eta * scale:.3g} {unit}: {eta / peak:.0f} x the largest error (off the scale)",
+                     loc="right", fontsize=8, color="0.25", pad=3)
         return
     ax.axhline(eta * scale, color="tab:red", linestyle=(0, (2, 2)), linewidth=1.0, label="certified radius ±η")
     ax.axhline(-eta * scale, color="tab:red", linestyle=(0, (2, 2)), linewidth=1.0)
@@ -381,7 +381,10 @@ def _timeseries(spec, records, plt):
                 handles.append(h)
                 labels.append(lab)
     ncol = 1 if len(labels) <= 4 else 2
-    axes[0].legend(handles, labels, loc="best", ncol=ncol, framealpha=0.9)
+    if len(labels) <= 4:
+        axes[0].legend(handles, labels, loc="best", ncol=ncol, framealpha=0.9)
+    else:  # many lines: below the axes, where it cannot hide a peak
+        fig.legend(handles, labels, loc="outside lower center", ncol=2, framealpha=0.9)
     joint_text = "" if n > 1 else f"joint {idx[0] + 1} ({joints[idx[0]]})"
     fig.suptitle(figure_title(spec, records, joint_text), x=0.01, ha="left")
     return fig
