@@ -142,12 +142,8 @@ class Enclosure:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Enclosure":
-        r = d["region"]
-        region = OperatingRegion(q=np.asarray(r["q"], float), qd=np.asarray(r["qd"], float),
-                                 qdd=np.asarray(r["qdd"], float), payload=tuple(r["payload"]),
-                                 origin=r.get("origin", ""))
-        return cls(region=region, boxes=tuple(BoxEnclosure.from_dict(b) for b in d["boxes"]),
-                   method=d["method"], rigorous=bool(d["rigorous"]), robot_name=d.get("robot", ""),
+        return cls(region=OperatingRegion.from_describe(d["region"]),
+                   boxes=tuple(BoxEnclosure.from_dict(b) for b in d["boxes"]), method=d["method"], rigorous=bool(d["rigorous"]), robot_name=d.get("robot", ""),
                    stats=dict(d.get("stats", {})))
 
     def content_hash(self) -> str:

@@ -99,6 +99,12 @@ class OperatingRegion:
         return {"q": self.q.tolist(), "qd": self.qd.tolist(), "qdd": self.qdd.tolist(),
                 "payload": list(self.payload), "origin": self.origin}
 
+    @classmethod
+    def from_describe(cls, d: dict) -> "OperatingRegion":
+        """The region :meth:`describe` wrote (its floats are written exactly by ``tolist``)."""
+        return cls(q=np.asarray(d["q"], float), qd=np.asarray(d["qd"], float), qdd=np.asarray(d["qdd"], float),
+                   payload=tuple(d["payload"]), origin=d.get("origin", ""))
+
 
 def region_from_trajectory(robot: Robot, trajectory, *, margin_q: float = 0.1, velocity_factor: float = 1.5,
                            acceleration_factor: float = 1.5, min_velocity: float = 0.05,

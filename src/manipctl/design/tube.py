@@ -32,18 +32,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from manipctl.decomposition.enclosure import _ro
 from manipctl.decomposition.region import OperatingRegion
 
 __all__ = ["TubeEnclosure", "tube_enclosure", "TUBE_WIDEN"]
 
 #: Sampled ranges are widened by this fraction of their width (an estimate, as in the region form).
 TUBE_WIDEN = 0.05
-
-
-def _ro(a) -> np.ndarray:
-    arr = np.array(a, dtype=float)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True)
@@ -114,12 +109,8 @@ class TubeEnclosure:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TubeEnclosure":
-        r = d["region"]
-        region = OperatingRegion(q=np.asarray(r["q"], float), qd=np.asarray(r["qd"], float),
-                                 qdd=np.asarray(r["qdd"], float), payload=tuple(r["payload"]),
-                                 origin=r.get("origin", ""))
-        return cls(region=region, **{k: _ro(d[k]) for k in ("margins", "t_lo", "t_hi", "A_lo", "A_hi", "B_lo",
-                                                             "B_hi", "w", "u_feedback")},
+        arrays = ("margins", "t_lo", "t_hi", "A_lo", "A_hi", "B_lo", "B_hi", "w", "u_feedback")
+        return cls(region=OperatingRegion.from_describe(d["region"]), **{k: _ro(d[k]) for k in arrays},
                    control_period=float(d["control_period"]), robot_name=d.get("robot", ""),
                    method=d.get("method", "sampled"), rigorous=bool(d.get("rigorous", False)),
                    stats=dict(d.get("stats", {})))
@@ -132,14 +123,10 @@ class TubeEnclosure:
 def _jerk(model, X: np.ndarray, U: np.ndarray, m: np.ndarray):
     """Jerk rows of model B at the states X (S, 3N) (model-B layout), inputs U (S, N), payloads m (S,):
     (f (S, N), B (S, N, N))."""
-    from manipctl.dynamics.modelb import coefficients_batch
+    from manipctl.dynamics.modelb import jerk_parts
 
-    Z = np.concatenate([X[:, 0::3], X[:, 1::3], X[:, 2::3], m[:, None]], axis=1)
-    A3, B, g = coefficients_batch(model, Z)
-    qd, qdd = X[:, 1::3], X[:, 2::3]
-    f = (np.einsum("sij,sj->si", A3[..., 1], qd) + np.einsum("sij,sj->si", A3[..., 2], qdd)
-         + np.einsum("sij,sj->si", B, U) + g)
-    return f, B
+    rest, B = jerk_parts(model, np.concatenate([X[:, 0::3], X[:, 1::3], X[:, 2::3], m[:, None]], axis=1))
+    return rest + np.einsum("sij,sj->si", B, U), B
 
 
 def _widen(lo: np.ndarray, hi: np.ndarray):
