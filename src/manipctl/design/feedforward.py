@@ -61,10 +61,9 @@ class InverseDynamicsFeedforward:
 
     def evaluate(self, times, trajectory) -> np.ndarray:
         """uff at ``times`` (s) along ``trajectory``, (n_t, N), V."""
-        from manipctl.dynamics.modelb import coefficients_batch
+        from manipctl.dynamics.modelb import jerk_parts
 
         s = trajectory.evaluate(np.atleast_1d(np.asarray(times, float)))
         Z = np.concatenate([s.q, s.qd, s.qdd, np.full((s.q.shape[0], 1), self.payload)], axis=1)
-        A3, B, g = coefficients_batch(self.model(), Z)
-        rest = np.einsum("tij,tj->ti", A3[..., 1], s.qd) + np.einsum("tij,tj->ti", A3[..., 2], s.qdd) + g
+        rest, B = jerk_parts(self.model(), Z)
         return np.linalg.solve(B, (s.qddd - rest)[..., None])[..., 0]

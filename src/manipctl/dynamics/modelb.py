@@ -22,7 +22,7 @@ from manipctl.dynamics.recursive import (_coriolis_factor_dot_kernel, _coriolis_
                                          factor_times_velocity, rnea_kernel)
 from manipctl.threads import for_each
 
-__all__ = ["coefficients_batch"]
+__all__ = ["coefficients_batch", "jerk_parts"]
 
 
 @njit(cache=True, nogil=True)
@@ -118,3 +118,14 @@ def coefficients_batch(model, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
 
     for_each(part, (S + chunk - 1) // chunk)
     return A3, B, g
+
+
+def jerk_parts(model, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Model B's jerk rows at the points ``Z`` (S, 3N + 1) = (q, qd, qdd, payload), split as
+    ``qddd = rest + B u``: ``rest = Psi_1 qd + Psi_2 qdd + gamma`` (S, N) and ``B_theta`` (S, N, N)."""
+    Z = np.ascontiguousarray(np.atleast_2d(Z), dtype=float)
+    n = model.n
+    A3, B, g = coefficients_batch(model, Z)
+    rest = (np.einsum("sij,sj->si", A3[..., 1], Z[:, n:2 * n]) + np.einsum("sij,sj->si", A3[..., 2], Z[:, 2 * n:3 * n])
+            + g)
+    return rest, B
