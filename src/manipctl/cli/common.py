@@ -123,6 +123,7 @@ def console(*, soft_wrap: bool = True):
 # --------------------------------------------------------------------------------------------
 def add_design_options(s: argparse.ArgumentParser, *, controller_required: bool = True) -> None:
     """The design options shared by ``design``, ``eta-table`` and ``simulate``."""
+    from manipctl.design.feedforward import FEEDFORWARD_MODELS
     from manipctl.design.options import CONTROLLERS
 
     s.add_argument("--controller", required=controller_required, choices=CONTROLLERS)
@@ -135,7 +136,7 @@ def add_design_options(s: argparse.ArgumentParser, *, controller_required: bool 
                    help="omega_c of the state scaling S = diag(1, 1/w, 1/w^2) (docs/methods.md §12.9; default 20; 1 = unscaled)")
     s.add_argument("--boundary-layer", choices=("constant", "sampled"), default="constant")
     s.add_argument("--feedforward", action="store_true", help="add a feed-forward voltage (--feedforward-model)")
-    s.add_argument("--feedforward-model", choices=("joint", "inverse-dynamics"), default="joint",
+    s.add_argument("--feedforward-model", choices=FEEDFORWARD_MODELS, default="joint",
                    help="joint: each joint's nominal feed-forward (default); inverse-dynamics: the nominal full "
                         "model's inverse at the middle payload (implies --feedforward; docs/certificates.md)")
     s.add_argument("--coordinator-period", type=float, help="T_c of hier1/hier2, s (default 0.01)")

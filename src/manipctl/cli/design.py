@@ -56,6 +56,8 @@ def add_eta_table_parser(sub) -> None:
 
 def add_certify_parsers(sub) -> None:
     """Register ``certify`` and ``check-certificate`` on the ``manipctl`` sub-parsers."""
+    from manipctl.design.certify import LMI_FORMS, TUBE_FEEDBACK_VOLTAGE
+
     s = sub.add_parser("certify", help="certify a design: proven bounds, LMI Lyapunov certificate of the "
                                        "digital controller, envelopes")
     s.add_argument("robot", help="catalog name or path to a robot YAML file")
@@ -69,11 +71,12 @@ def add_certify_parsers(sub) -> None:
                    help="payload: largest certified payload range [LO, hi]; gear: smallest uniform gear scale")
     s.add_argument("--region-margins", help="error margins Q,QD,QDD (rad, rad/s, rad/s^2) of the certificate's "
                                             "region around the desired motion (default 0.1,0.5,10)")
-    s.add_argument("--lmi-form", choices=("region", "tube"), default="region",
+    s.add_argument("--lmi-form", choices=LMI_FORMS, default="region",
                    help="region: enclose model B over boxes of the region (default); tube: the error dynamics "
                         "along the desired motion, mean-value form (sampled bounds; docs/certificates.md §8)")
-    s.add_argument("--tube-feedback-voltage", type=float, default=10.0,
-                   help="tube form: feedback voltage range (V) its Jacobian samples assume (default 10)")
+    s.add_argument("--tube-feedback-voltage", type=float, default=TUBE_FEEDBACK_VOLTAGE,
+                   help="tube form: feedback voltage range (V) its Jacobian samples assume "
+                        f"(default {TUBE_FEEDBACK_VOLTAGE:g})")
     s.add_argument("--continuous-time", action="store_true",
                    help="certify the continuous-time loop (the zero-order hold of the digital controller is "
                         "not covered; control_period 0 in the answer)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
+from manipctl.design.feedforward import FEEDFORWARD_MODELS
 from manipctl.design.linear import DEFAULT_POLES
 from manipctl.errors import ConfigError
 
@@ -120,7 +121,7 @@ class DesignOptions:
             "controller": CONTROLLERS, "bounds": ("element", "ratio"), "linear_method": ("poles", "lqr"),
             "boundary_layer": ("constant", "sampled"), "input_coupling": ("bound", "neglect"),
             "surface": ("cl81", "leitmann81"), "coordinator_sends": ("correction", "rho"),
-            "central_nominal": ("minimax", "midpoint"), "feedforward_model": ("joint", "inverse-dynamics"),
+            "central_nominal": ("minimax", "midpoint"), "feedforward_model": FEEDFORWARD_MODELS,
         }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:

@@ -463,7 +463,7 @@ def _parse_certify(data: Any, controller: str | None, path: str, problems: list[
     """The optional ``certify`` mapping of a case: the LMI certificate of its design (see docs/reproduce.md)."""
     if data is None:
         return None
-    from manipctl.design.certify import BOUNDS_METHODS, CERTIFIABLE
+    from manipctl.design.certify import BOUNDS_METHODS, CERTIFIABLE, LMI_FORMS
 
     if not isinstance(data, Mapping):
         problems.append(f"{path}: must be a mapping {{certificate, bounds_method, quick_bounds_method}} (got {data!r})")
@@ -485,8 +485,8 @@ def _parse_certify(data: Any, controller: str | None, path: str, problems: list[
         else:
             out["margins"] = [float(v) for v in m]
     form = data.get("form", "region")
-    if form not in ("region", "tube"):
-        problems.append(f"{path}.form: must be 'region' or 'tube' (got {form!r})")
+    if form not in LMI_FORMS:
+        problems.append(f"{path}.form: must be one of {', '.join(LMI_FORMS)} (got {form!r})")
     elif form == "tube":
         out["form"] = "tube"
         if out["bounds_method"] != "sampled" or out["quick_bounds_method"] != "sampled":
