@@ -505,6 +505,32 @@ def region_check(region, xd_all: np.ndarray, eps: np.ndarray, n: int) -> tuple[b
     return True, ""
 
 
+def lmi_data(enclosure, grid: dict, max_boxes: int, n: int) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The SDP's boxes, the error margins (3N,) and the disturbance bound per box (n_boxes, N) of either
+    enclosure form (the certificate and its checker both call this).
+
+    Region form: the enclosure's boxes merged into at most ``max_boxes`` cells; a cell that no desired state
+    comes within the angle margin of never holds the state (once the certified extents are within the
+    margins, which the region check requires) and is left out. Tube form (design/tube.py): the segments
+    of the move, with the residual the enclosure computed."""
+    if getattr(enclosure, "form", "region") == "tube":
+        return enclosure.lmi_boxes(), np.asarray(enclosure.margins, float), np.asarray(enclosure.w, float)
+    margins = region_margins(enclosure.region, grid)
+    boxes = coarse_boxes(enclosure, max_boxes)
+    pair = pairing(boxes, grid["xd"], margins[0::3], n)
+    keep = np.any(pair, axis=1)
+    boxes = {k: v[keep] for k, v in boxes.items()}
+    return boxes, margins, disturbance_bounds(boxes, grid, pair[keep])
+
+
+def self_consistency(enclosure, grid: dict, eps: np.ndarray, u_feedback: np.ndarray, n: int) -> tuple[bool, str]:
+    """The certified set inside what the enclosure assumed: the region (region form) or the tube and its
+    feedback-voltage range (tube form)."""
+    if getattr(enclosure, "form", "region") == "tube":
+        return tube_check(enclosure, eps, u_feedback, n)
+    return region_check(enclosure.region, np.concatenate([grid["xd_lo"], grid["xd_hi"]]), eps, n)
+
+
 def tube_check(tube, eps: np.ndarray, u_feedback: np.ndarray, n: int) -> tuple[bool, str]:
     """The tube form's self-consistency: the certified extents within the tube's half-widths (so the state
     stays in the tube the Jacobian was enclosed on) and the feedback voltage |-K_theta x~(t_k)| within the
@@ -704,31 +730,12 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     tk = np.arange(0.0, t_end + 0.5 * dt, dt)
     uff_k = np.asarray(design.schedules(tk, traj)["uff"], float)
     grid = trajectory_grid(traj, tk, uff_k, dt)
-    xd_mid = grid["xd"]
-    reg = enclosure.region
     tube = getattr(enclosure, "form", "region") == "tube"
-    if tube:
-        # the tube form (design/tube.py): segments of the move, the mean-value Jacobian along the
-        # desired motion and the feed-forward's residual at the desired state, computed by the enclosure
-        if T > 0 and not math.isclose(float(enclosure.control_period), T, rel_tol=1e-12):
-            raise ValueError(f"tube enclosure: computed for T = {enclosure.control_period} s, certifying T = {T} s")
-        margins = np.asarray(enclosure.margins, float)
-        margin_q = margins[0::3]
-        lmi_boxes = enclosure.lmi_boxes()
-        nb = len(lmi_boxes["z_lo"])
-        w_prime = np.asarray(enclosure.w, float)
-    else:
-        margins = region_margins(reg, grid)
-        margin_q = margins[0::3]
-        lmi_boxes = coarse_boxes(enclosure, max_lmi_boxes)
-        pair = pairing(lmi_boxes, xd_mid, margin_q, n)
-        # a box that no desired state comes within the margin of never holds the state (once the certified
-        # extents are within the margin, which the region check requires): leave it out
-        keep = np.any(pair, axis=1)
-        lmi_boxes = {k: v[keep] for k, v in lmi_boxes.items()}
-        pair = pair[keep]
-        nb = len(lmi_boxes["z_lo"])
-        w_prime = disturbance_bounds(lmi_boxes, grid, pair)
+    if tube and T > 0 and not math.isclose(float(enclosure.control_period), T, rel_tol=1e-12):
+        raise ValueError(f"tube enclosure: computed for T = {enclosure.control_period} s, certifying T = {T} s")
+    lmi_boxes, margins, w_prime = lmi_data(enclosure, grid, max_lmi_boxes, n)
+    margin_q = margins[0::3]
+    nb = len(lmi_boxes["z_lo"])
     uff_max = np.abs(uff_k).max(axis=0)
     rows = np.arange(n) * 3 + 2
     Babs = np.maximum(np.abs(lmi_boxes["B_lo"]), np.abs(lmi_boxes["B_hi"]))[:, rows, :]  # (nb, N, N)
@@ -811,10 +818,7 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
         return cert
     alpha, Ps, P, mu, lam, w_hat, d_assumed, v_assumed, eb, R_orig = best
     eps = eb["eps"]
-    if tube:
-        inside, why = tube_check(enclosure, eps, eb["u_feedback"], n)
-    else:
-        inside, why = region_check(reg, np.concatenate([grid["xd_lo"], grid["xd_hi"]]), eps, n)
+    inside, why = self_consistency(enclosure, grid, eps, eb["u_feedback"], n)
     u_ok = bool(np.all(eb["u_bound"] <= vl))
     reach = 0.0
     if initial_error is not None:

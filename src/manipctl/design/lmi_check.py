@@ -124,25 +124,13 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
     if T < 0:
         problems.append("control_period: negative")
     # 1. the boxes
-    reg = enclosure.region
     from manipctl.design.common import sup_times
 
     tk = np.arange(0.0, float(sup_times(traj)[-1]) + 0.5 * dt, dt)
     if uff_k.shape != (len(tk), n):
         return False, problems + [f"uff_k: shape {uff_k.shape}, expected {(len(tk), n)}"], math.nan
     grid = L.trajectory_grid(traj, tk, uff_k, dt)
-    tube = getattr(enclosure, "form", "region") == "tube"
-    if tube:
-        margins = np.asarray(enclosure.margins, float)
-        boxes = enclosure.lmi_boxes()
-    else:
-        margins = L.region_margins(reg, grid)
-        margin_q = margins[0::3]
-        boxes = L.coarse_boxes(enclosure, max_boxes)
-        pair = L.pairing(boxes, grid["xd"], margin_q, n)
-        keep = np.any(pair, axis=1)
-        boxes = {k: v[keep] for k, v in boxes.items()}
-        pair = pair[keep]
+    boxes, margins, w_prime = L.lmi_data(enclosure, grid, max_boxes, n)
     saved_boxes = c.get("lmi_boxes") or {}
     for k, v in boxes.items():
         sv = np.asarray(saved_boxes.get(k, []), float)
@@ -154,7 +142,6 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
         return False, problems + [f"multipliers: shapes {mu.shape}, {lam.shape} do not match {nb} boxes x "
                                   f"{len(thetas)} vertices"], math.nan
     # 2. disturbances
-    w_prime = np.asarray(enclosure.w, float) if tube else L.disturbance_bounds(boxes, grid, pair)
     rows = np.arange(n) * 3 + 2
     Babs = np.maximum(np.abs(boxes["B_lo"]), np.abs(boxes["B_hi"]))[:, rows, :]
     w_hat = w_prime + np.einsum("bij,j->bi", Babs, delta_hat + v_hat)
@@ -215,10 +202,7 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
             problems.append(f"{name}: saved {np.round(saved, 8).tolist()} is smaller than the verified "
                             f"{np.round(got, 8).tolist()}")
     # 5. region and drive limits
-    if tube:
-        inside, why = L.tube_check(enclosure, eb["eps"], eb["u_feedback"], n)
-    else:
-        inside, why = L.region_check(reg, np.concatenate([grid["xd_lo"], grid["xd_hi"]]), eb["eps"], n)
+    inside, why = L.self_consistency(enclosure, grid, eb["eps"], eb["u_feedback"], n)
     if not inside:
         problems.append(f"the certified ball leaves the region: {why}")
     if np.any(eb["u_bound"] > vl):
