@@ -149,3 +149,16 @@ def read_only_folder(tmp_path):
             subprocess.run(["umount", str(ro)], check=False)
         else:
             ro.chmod(0o755)
+
+
+@pytest.fixture
+def cli(capsys):
+    """``manipctl`` run in this process: ``cli(*argv) -> (exit code, stdout, stderr)`` (arguments str()-ed)."""
+    from manipctl.cli import main
+
+    def run(*argv) -> tuple[int, str, str]:
+        code = main([str(a) for a in argv])
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run

@@ -22,11 +22,6 @@ SCENARIO = ["--payload", "12.5", "--duration", "0.6", "--step", "5e-4", "--noise
             "--voltage-limit", "60"]
 
 
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
 
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
@@ -68,10 +63,10 @@ def test_run_folder_holds_the_lossless_design_and_decomposition(saved):
 
 
 @pytest.mark.parametrize("target", ["folder", "file"])
-def test_rerun_from_the_saved_design_is_bit_identical(capsys, saved, tmp_path, target):
+def test_rerun_from_the_saved_design_is_bit_identical(cli, saved, tmp_path, target):
     src = saved if target == "folder" else saved / "design.json"
     again = tmp_path / "again"
-    code, out, err = run(capsys, "simulate", "puma3", "--design", str(src), *SCENARIO, "--out", str(again), "--json")
+    code, out, err = cli("simulate", "puma3", "--design", str(src), *SCENARIO, "--out", str(again), "--json")
     assert code == 0, err
     _same_bits(saved, again)
     a, b = read_run(saved), read_run(again)
@@ -83,9 +78,9 @@ def test_rerun_from_the_saved_design_is_bit_identical(capsys, saved, tmp_path, t
         assert (again / "decomposition.json").is_file()
 
 
-def test_rerun_with_equal_design_options_is_allowed(capsys, saved, tmp_path):
+def test_rerun_with_equal_design_options_is_allowed(cli, saved, tmp_path):
     again = tmp_path / "eq"
-    code, _, err = run(capsys, "simulate", "puma3", "--design", str(saved), *DESIGN_OPTS, *SCENARIO,
+    code, _, err = cli("simulate", "puma3", "--design", str(saved), *DESIGN_OPTS, *SCENARIO,
                        "--out", str(again))
     assert code == 0, err
     _same_bits(saved, again)
@@ -109,22 +104,22 @@ def test_rerun_in_python_gives_the_same_bits(saved):
     (["--eps", "0.1,0.1,0.1"], "--eps"),
     (["--control-period", "2e-3"], "--control-period"),
 ])
-def test_differing_design_options_exit_2(capsys, saved, extra, needle):
-    code, _, err = run(capsys, "simulate", "puma3", "--design", str(saved), *extra, "--duration", "0.1")
+def test_differing_design_options_exit_2(cli, saved, extra, needle):
+    code, _, err = cli("simulate", "puma3", "--design", str(saved), *extra, "--duration", "0.1")
     assert code == 2
     lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and needle in lines[0] and "saved design" in lines[0], err
 
 
-def test_design_for_another_robot_exits_2_naming_both(capsys, saved, tmp_path):
-    code, _, err = run(capsys, "simulate", "puma3-hd", "--design", str(saved), "--duration", "0.1")
+def test_design_for_another_robot_exits_2_naming_both(cli, saved, tmp_path):
+    code, _, err = cli("simulate", "puma3-hd", "--design", str(saved), "--duration", "0.1")
     assert code == 2 and "'puma3'" in err and "'puma3-hd'" in err
     # same name, other content: a copy of puma3 with one motor changed
     data = robot_to_dict(load_robot("puma3"))
     data["joints"][1]["motor"]["resistance"] *= 1.01
     path = tmp_path / "puma3_edit.yaml"
     path.write_text(yaml.safe_dump(data))
-    code, _, err = run(capsys, "simulate", str(path), "--design", str(saved), "--duration", "0.1")
+    code, _, err = cli("simulate", str(path), "--design", str(saved), "--duration", "0.1")
     assert code == 2 and "other parameters" in err and str(path) in err
     assert len([ln for ln in err.splitlines() if ln.startswith("error:")]) == 1
 
@@ -135,9 +130,9 @@ def test_design_for_another_robot_exits_2_naming_both(capsys, saved, tmp_path):
     (lambda p: (p / "bad.json").write_text("{not json") and p / "bad.json", "invalid JSON"),
     (lambda p: (p / "other.json").write_text('{"format": "x"}') and p / "other.json", "not a manipctl design file"),
 ])
-def test_missing_or_invalid_design_file_exits_2(capsys, tmp_path, make, needle):
+def test_missing_or_invalid_design_file_exits_2(cli, tmp_path, make, needle):
     target = make(tmp_path)
-    code, _, err = run(capsys, "simulate", "puma3", "--design", str(target), "--duration", "0.1")
+    code, _, err = cli("simulate", "puma3", "--design", str(target), "--duration", "0.1")
     assert code == 2 and needle in err
     lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1, err
@@ -145,15 +140,15 @@ def test_missing_or_invalid_design_file_exits_2(capsys, tmp_path, make, needle):
         load_design(target)
 
 
-def test_edited_design_file_is_refused(capsys, saved, tmp_path):
+def test_edited_design_file_is_refused(cli, saved, tmp_path):
     data = json.loads((saved / "design.json").read_text())
     data["design"]["certificate"]["holds"] = not data["design"]["certificate"]["holds"]
     path = tmp_path / "design.json"
     path.write_text(json.dumps(data))
-    code, _, err = run(capsys, "simulate", "puma3", "--design", str(path), "--duration", "0.1")
+    code, _, err = cli("simulate", "puma3", "--design", str(path), "--duration", "0.1")
     assert code == 2 and "content hash" in err
 
 
-def test_simulate_without_controller_or_design_exits_2(capsys):
-    code, _, err = run(capsys, "simulate", "puma3", "--duration", "0.1")
+def test_simulate_without_controller_or_design_exits_2(cli):
+    code, _, err = cli("simulate", "puma3", "--duration", "0.1")
     assert code == 2 and "--controller" in err and "--design" in err

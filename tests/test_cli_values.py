@@ -15,35 +15,28 @@ import sys
 import numpy as np
 import pytest
 
-from manipctl.cli import main
 from manipctl.cli.common import join_negative_values, parse_vector
 from manipctl.cli.main import build_parser
 from manipctl.cli.simulate import parse_perturbation
 from manipctl.errors import ConfigError
 
 
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def _dynamics(capsys, *argv):
-    code, out, err = run(capsys, "dynamics", "puma3", *argv, "--payload", "5", "--json")
+def _dynamics(cli, *argv):
+    code, out, err = cli("dynamics", "puma3", *argv, "--payload", "5", "--json")
     assert code == 0, err
     return json.loads(out)
 
 
-def test_dynamics_accepts_negative_first_values_in_both_spellings(capsys):
+def test_dynamics_accepts_negative_first_values_in_both_spellings(cli):
     q, qd, qdd = "-0.5,0.2,0.1", "-.3,0,0.25", "-1e-3,0.5,-0.5"
-    spaced = _dynamics(capsys, "--q", q, "--qd", qd, "--qdd", qdd)
-    joined = _dynamics(capsys, f"--q={q}", f"--qd={qd}", f"--qdd={qdd}")
+    spaced = _dynamics(cli, "--q", q, "--qd", qd, "--qdd", qdd)
+    joined = _dynamics(cli, f"--q={q}", f"--qd={qd}", f"--qdd={qdd}")
     assert spaced == joined
     assert spaced["q"] == [-0.5, 0.2, 0.1]
     assert spaced["qd"] == [-0.3, 0.0, 0.25]
     assert spaced["qdd"] == [-1e-3, 0.5, -0.5]
     # the values really reach the model: the sign of the first acceleration changes the waist torque
-    other = _dynamics(capsys, "--q", q, "--qd", qd, "--qdd", "1e-3,0.5,-0.5")
+    other = _dynamics(cli, "--q", q, "--qd", qd, "--qdd", "1e-3,0.5,-0.5")
     assert spaced["tau"][0] != other["tau"][0]
     np.testing.assert_allclose(spaced["tau"][1:], other["tau"][1:], rtol=1e-3)
 
@@ -58,24 +51,24 @@ def test_installed_entry_point_reads_sys_argv_the_same_way():
 
 @pytest.mark.parametrize("option", ["--q", "--qd", "--qdd"])
 @pytest.mark.parametrize("value", ["0,,0", ",0,0", "0,0,", "-0.5,,0", "0, ,0"])
-def test_empty_list_item_exits_2_naming_the_option(capsys, option, value):
+def test_empty_list_item_exits_2_naming_the_option(cli, option, value):
     argv = ["dynamics", "puma3", "--q", "0,0,0"]
     argv = argv[:2] + [option, value] + (argv[2:] if option != "--q" else [])
-    code, out, err = run(capsys, *argv)
+    code, out, err = cli(*argv)
     assert code == 2
     assert out == ""
     lines = err.strip().splitlines()
     assert lines == [f"error: {option}: empty value in the comma-separated list (got {value!r})"]
 
 
-def test_empty_item_in_a_design_option_exits_2_before_any_work(capsys):
-    code, _, err = run(capsys, "design", "puma3", "--controller", "local", "--eps", "0.1,,0.2")
+def test_empty_item_in_a_design_option_exits_2_before_any_work(cli):
+    code, _, err = cli("design", "puma3", "--controller", "local", "--eps", "0.1,,0.2")
     assert code == 2
     assert err.strip() == "error: --eps: empty value in the comma-separated list (got '0.1,,0.2')"
 
 
-def test_design_poles_with_a_negative_first_value(capsys):
-    code, out, err = run(capsys, "design", "puma3-hd", "--controller", "local", "--poles", "-20,-150,-250",
+def test_design_poles_with_a_negative_first_value(cli):
+    code, out, err = cli("design", "puma3-hd", "--controller", "local", "--poles", "-20,-150,-250",
                          "--samples", "300", "--json")
     assert code in (0, 1), err  # 1: the certificate does not hold; the options were accepted either way
     assert json.loads(out)["options"]["poles"] == [-20.0, -150.0, -250.0]

@@ -29,11 +29,6 @@ from manipctl.results.folders import lock_path
 SIM = ["simulate", "planar2", "--controller", "linear", "--duration", "0.2", "--samples", "200"]
 
 
-def run(capsys, *argv) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
 
 def one_error_line(err: str) -> str:
     lines = [ln for ln in err.splitlines() if not ln.startswith("warning:")]
@@ -69,61 +64,60 @@ def _campaign_folder(tmp_path: Path) -> Path:
 # ------------------------------------------------------------------------------------------------
 # finding 1: output folders are owned, checked before computing
 # ------------------------------------------------------------------------------------------------
-def test_simulate_never_writes_into_a_campaign_folder_even_with_overwrite(tmp_path, capsys, no_computation):
+def test_simulate_never_writes_into_a_campaign_folder_even_with_overwrite(tmp_path, cli, no_computation):
     camp = _campaign_folder(tmp_path)
     before = _tree(camp)
     for extra in ([], ["--overwrite"]):
-        code, _, err = run(capsys, *SIM, "--out", camp, *extra)
+        code, _, err = cli(*SIM, "--out", camp, *extra)
         assert code == 2
         assert "is a campaign folder, not a run folder" in one_error_line(err)
     assert _tree(camp) == before
 
 
-def test_simulate_refuses_a_foreign_non_empty_folder_and_an_empty_path(tmp_path, capsys, no_computation):
+def test_simulate_refuses_a_foreign_non_empty_folder_and_an_empty_path(tmp_path, cli, no_computation):
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep")
     for extra in ([], ["--overwrite"]):
-        code, _, err = run(capsys, *SIM, "--out", mine, *extra)
+        code, _, err = cli(*SIM, "--out", mine, *extra)
         assert code == 2 and "exists and is not empty, and it is not a run folder" in one_error_line(err)
     assert _tree(mine) == {"notes.txt": b"keep"}
-    code, _, err = run(capsys, *SIM, "--out", "")
+    code, _, err = cli(*SIM, "--out", "")
     assert code == 2 and "--out: must be a non-empty path" in one_error_line(err)
     here = os.getcwd()
     os.chdir(mine)
     try:
         for text in (".", "..", str(mine)):
-            code, _, err = run(capsys, *SIM, "--out", text, "--overwrite")
+            code, _, err = cli(*SIM, "--out", text, "--overwrite")
             assert code == 2 and "is the current folder or contains it" in one_error_line(err)
     finally:
         os.chdir(here)
     assert _tree(mine) == {"notes.txt": b"keep"}
 
 
-def test_out_at_a_file_under_a_file_or_read_only_is_refused_before_the_simulation(tmp_path, capsys,
-                                                                                    no_computation,
-                                                                                    read_only_folder):
+def test_out_at_a_file_under_a_file_or_read_only_is_refused_before_the_simulation(tmp_path, cli, no_computation,
+                                                                                  read_only_folder):
     f = tmp_path / "file.txt"
     f.write_text("x")
-    code, _, err = run(capsys, *SIM, "--out", f)
+    code, _, err = cli(*SIM, "--out", f)
     assert code == 2 and "exists and is not a folder" in one_error_line(err)
-    code, _, err = run(capsys, *SIM, "--out", f / "run")
+    code, _, err = cli(*SIM, "--out", f / "run")
     assert code == 2 and "which is a file, not a folder" in one_error_line(err)
     assert f.read_text() == "x"
     ro = read_only_folder
-    code, _, err = run(capsys, *SIM, "--out", ro / "run")
+    code, _, err = cli(*SIM, "--out", ro / "run")
     assert code == 2 and f"--out: cannot write in {ro}" in one_error_line(err)
     assert list(ro.iterdir()) == []
 
 
-def test_simulate_replaces_its_own_run_folder_only_with_overwrite(tmp_path, capsys):
+def test_simulate_replaces_its_own_run_folder_only_with_overwrite(tmp_path, cli):
     out = tmp_path / "run"
-    code, _, _ = run(capsys, *SIM, "--out", out, "--payload", "0.5")
+    code, _, _ = cli(*SIM, "--out", out, "--payload", "0.5")
     assert code == 0 and read_run(out).scenario["payload"] == 0.5
-    code, _, err = run(capsys, *SIM, "--out", out, "--payload", "1.5")
+    code, _, err = cli(*SIM, "--out", out, "--payload", "1.5")
     assert code == 2 and "use --overwrite" in one_error_line(err)
     assert read_run(out).scenario["payload"] == 0.5
-    code, _, _ = run(capsys, *SIM, "--out", out, "--payload", "1.5", "--overwrite")
+    code, _, _ = cli(*SIM, "--out", out, "--payload", "1.5", "--overwrite")
     assert code == 0 and read_run(out).scenario["payload"] == 1.5
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
@@ -246,8 +240,8 @@ def small_fs(tmp_path):
     subprocess.run(["umount", str(mnt)], check=False)
 
 
-def test_full_disk_exits_2_with_one_line_and_keeps_the_old_folder(tmp_path, small_fs, capsys):
-    code, _, _ = run(capsys, *SIM, "--out", tmp_path / "old")
+def test_full_disk_exits_2_with_one_line_and_keeps_the_old_folder(tmp_path, small_fs, cli):
+    code, _, _ = cli(*SIM, "--out", tmp_path / "old")
     assert code == 0
     old = small_fs / "run"
     shutil.copytree(tmp_path / "old", old)  # the previous run, on the small file system
@@ -265,8 +259,8 @@ def test_full_disk_exits_2_with_one_line_and_keeps_the_old_folder(tmp_path, smal
 # ------------------------------------------------------------------------------------------------
 # finding 4: --debug shows the real traceback
 # ------------------------------------------------------------------------------------------------
-def test_debug_prints_the_traceback_of_the_error(capsys, monkeypatch):
-    code, _, err = run(capsys, "--debug", *SIM, "--seed=-5")
+def test_debug_prints_the_traceback_of_the_error(cli, monkeypatch):
+    code, _, err = cli("--debug", *SIM, "--seed=-5")
     assert code == 2 and "Traceback (most recent call last)" in err and "ConfigError" in err
     assert "NoneType: None" not in err
 
@@ -274,9 +268,9 @@ def test_debug_prints_the_traceback_of_the_error(capsys, monkeypatch):
         raise RuntimeError("a bug")
 
     monkeypatch.setattr(cli_model, "cmd_robots", broken)
-    code, _, err = run(capsys, "robots")
+    code, _, err = cli("robots")
     assert code == 3 and err == "internal error: RuntimeError: a bug (run with --debug for the traceback)\n"
-    code, _, err = run(capsys, "robots", "--debug")
+    code, _, err = cli("robots", "--debug")
     assert code == 3 and "Traceback (most recent call last)" in err and ", in broken\n" in err
     assert err.rstrip().endswith("RuntimeError: a bug") and "NoneType: None" not in err
 
@@ -293,13 +287,13 @@ def test_debug_prints_the_traceback_of_the_error(capsys, monkeypatch):
     (["--coordinator-period", "0.5", "--duration", "0.2"], "must not exceed the run's duration"),
     (["--payload", "1e300"], "--payload: must be in [0, 10000] (got 1e+300)"),
 ])
-def test_out_of_range_options_exit_2_before_computing(capsys, no_computation, extra, message):
-    code, _, err = run(capsys, *SIM, *extra)
+def test_out_of_range_options_exit_2_before_computing(cli, no_computation, extra, message):
+    code, _, err = cli(*SIM, *extra)
     assert code == 2 and message in one_error_line(err)
 
 
-def test_empty_list_items_are_errors(capsys):
-    code, _, err = run(capsys, "dynamics", "puma3", "--q", "0,,0,0")
+def test_empty_list_items_are_errors(cli):
+    code, _, err = cli("dynamics", "puma3", "--q", "0,,0,0")
     assert code == 2 and "--q: empty value in the comma-separated list (got '0,,0,0')" in one_error_line(err)
 
 
@@ -312,12 +306,12 @@ def _study(tmp_path: Path, **changes) -> Path:
     return p
 
 
-def test_study_file_horizon_1e308_and_deep_nesting_exit_2(tmp_path, capsys):
-    code, _, err = run(capsys, "study", _study(tmp_path, horizon=1e308), "--out", tmp_path / "o", "--no-progress")
+def test_study_file_horizon_1e308_and_deep_nesting_exit_2(tmp_path, cli):
+    code, _, err = cli("study", _study(tmp_path, horizon=1e308), "--out", tmp_path / "o", "--no-progress")
     assert code == 2 and "horizon: must be <= 3600 (got 1e+308)" in err and "Traceback" not in err
     deep = tmp_path / "deep.yaml"
     deep.write_text("a: " + "[" * 100000 + "]" * 100000 + "\n")
-    code, _, err = run(capsys, "study", deep, "--out", tmp_path / "o2", "--no-progress")
+    code, _, err = cli("study", deep, "--out", tmp_path / "o2", "--no-progress")
     assert code == 2 and "nesting deeper than 64 levels" in one_error_line(err) and str(deep) in err
     assert not (tmp_path / "o").exists() and not (tmp_path / "o2").exists()
 
@@ -336,8 +330,8 @@ def _campaign(tmp_path: Path, scenarios: dict) -> Path:
     ({"payload": {"linspace": [0.0, 2.0, 1000000000]}}, "scenarios.payload.linspace: n must be <= 100000"),
     ({"samples": 1000000000000, "payload": {"uniform": [0.0, 2.0]}}, "scenarios.samples: must be an integer <= "),
 ])
-def test_campaign_sizes_are_capped(tmp_path, capsys, scenarios, message):
-    code, _, err = run(capsys, "campaign", _campaign(tmp_path, scenarios), "--out", tmp_path / "c", "--no-progress")
+def test_campaign_sizes_are_capped(tmp_path, cli, scenarios, message):
+    code, _, err = cli("campaign", _campaign(tmp_path, scenarios), "--out", tmp_path / "c", "--no-progress")
     assert code == 2 and message in err and "Traceback" not in err and "MemoryError" not in err
     assert not (tmp_path / "c").exists()
 
@@ -350,13 +344,13 @@ def _robot_file(tmp_path: Path, change) -> Path:
     return p
 
 
-def test_robot_file_gear_ratio_1e300_is_refused_by_the_schema(tmp_path, capsys):
+def test_robot_file_gear_ratio_1e300_is_refused_by_the_schema(tmp_path, cli):
     def big(d):
         d["joints"][0]["motor"]["gear_ratio"] = 1e300
 
     f = _robot_file(tmp_path, big)
     for argv in (["describe", f], ["design", f, "--controller", "linear", "--samples", "200"]):
-        code, _, err = run(capsys, *argv)
+        code, _, err = cli(*argv)
         assert code == 2
         assert f"{f}: joints[0].motor.gear_ratio: must be <= 10000" in one_error_line(err)
 
@@ -364,8 +358,8 @@ def test_robot_file_gear_ratio_1e300_is_refused_by_the_schema(tmp_path, capsys):
 # ------------------------------------------------------------------------------------------------
 # finding 6: resource exhaustion
 # ------------------------------------------------------------------------------------------------
-def test_describe_reads_at_most_the_cap_of_an_endless_input(tmp_path, capsys):
-    code, _, err = run(capsys, "describe", "/dev/zero")
+def test_describe_reads_at_most_the_cap_of_an_endless_input(tmp_path, cli):
+    code, _, err = cli("describe", "/dev/zero")
     assert code == 2 and "/dev/zero: larger than 1048576 bytes" in one_error_line(err)
     fifo = tmp_path / "endless.yaml"
     os.mkfifo(fifo)
@@ -383,19 +377,19 @@ def test_describe_reads_at_most_the_cap_of_an_endless_input(tmp_path, capsys):
     t.start()
     try:
         t0 = time.perf_counter()
-        code, _, err = run(capsys, "describe", fifo)
+        code, _, err = cli("describe", fifo)
         assert time.perf_counter() - t0 < 30
     finally:
         stop.set()
     assert code == 2 and f"{fifo}: larger than 1048576 bytes" in one_error_line(err)
 
 
-def test_fifty_joints_are_refused_and_corners_are_no_longer_exponential(tmp_path, capsys):
+def test_fifty_joints_are_refused_and_corners_are_no_longer_exponential(tmp_path, cli):
     def fifty(d):
         j = d["joints"][1]
         d["joints"] = [dict(j, name=f"j{i}") for i in range(50)]
 
-    code, _, err = run(capsys, "design", _robot_file(tmp_path, fifty), "--controller", "linear")
+    code, _, err = cli("design", _robot_file(tmp_path, fifty), "--controller", "linear")
     assert code == 2 and "joints: at most 12 joints are supported (got 50)" in one_error_line(err)
     from manipctl.decomposition.region import SAMPLED_CORNERS, OperatingRegion
 
@@ -413,8 +407,8 @@ def test_fifty_joints_are_refused_and_corners_are_no_longer_exponential(tmp_path
 # ------------------------------------------------------------------------------------------------
 # finding 7: physical nonsense is flagged
 # ------------------------------------------------------------------------------------------------
-def test_payload_outside_the_design_range_runs_but_says_so(capsys, tmp_path):
-    code, out, err = run(capsys, "simulate", "puma3-hd", "--controller", "local", "--payload", "25",
+def test_payload_outside_the_design_range_runs_but_says_so(cli, tmp_path):
+    code, out, err = cli("simulate", "puma3-hd", "--controller", "local", "--payload", "25",
                          "--duration", "0.2", "--samples", "200", "--json", "--out", tmp_path / "run")
     d = json.loads(out)
     saved = json.loads((tmp_path / "run" / "manifest.json").read_text())["flags"]
@@ -425,8 +419,8 @@ def test_payload_outside_the_design_range_runs_but_says_so(capsys, tmp_path):
     assert "warning: payload 25 kg is outside the design's payload range [0, 2.5] kg" in err
 
 
-def test_voltage_beyond_the_drive_rating_is_flagged(capsys):
-    code, out, err = run(capsys, "simulate", "puma3", "--controller", "linear", "--payload", "1000",
+def test_voltage_beyond_the_drive_rating_is_flagged(cli):
+    code, out, err = cli("simulate", "puma3", "--controller", "linear", "--payload", "1000",
                          "--duration", "0.2", "--samples", "200", "--json")
     d = json.loads(out)
     over = d["beyond_drive_rating"]["voltage"]
@@ -434,13 +428,13 @@ def test_voltage_beyond_the_drive_rating_is_flagged(capsys):
     assert "beyond the drive's voltage rating" in err and d["payload_outside_design_range"] is True
 
 
-def test_eta_table_of_a_controller_without_certificate_is_bad_input(capsys, no_computation):
-    code, _, err = run(capsys, "eta-table", "puma3", "--controller", "linear")
+def test_eta_table_of_a_controller_without_certificate_is_bad_input(cli, no_computation):
+    code, _, err = cli("eta-table", "puma3", "--controller", "linear")
     assert code == 2 and "--controller linear: has no robust certificate" in one_error_line(err)
 
 
-def test_dynamics_json_is_strict_with_a_status_for_non_finite_values(capsys):
-    code, out, err = run(capsys, "dynamics", "planar2", "--q", "0,0", "--qd", "1e200,1e200", "--json")
+def test_dynamics_json_is_strict_with_a_status_for_non_finite_values(cli):
+    code, out, err = cli("dynamics", "planar2", "--q", "0,0", "--qd", "1e200,1e200", "--json")
 
     def no_constants(name):
         raise AssertionError(f"non-JSON token {name}")
@@ -448,7 +442,7 @@ def test_dynamics_json_is_strict_with_a_status_for_non_finite_values(capsys):
     d = json.loads(out, parse_constant=no_constants)
     assert code == 1 and d["status"] == "non-finite" and d["non_finite"]
     assert "warning: dynamics:" in err
-    code, out, _ = run(capsys, "dynamics", "planar2", "--q", "0,0", "--json")
+    code, out, _ = cli("dynamics", "planar2", "--q", "0,0", "--json")
     assert code == 0 and json.loads(out, parse_constant=no_constants)["status"] == "ok"
 
 
@@ -515,13 +509,13 @@ def test_kill_9_of_the_parent_leaves_no_worker_process(script):
     assert not survivors
 
 
-def test_campaign_into_a_folder_whose_manifest_was_removed_is_refused(tmp_path, capsys):
+def test_campaign_into_a_folder_whose_manifest_was_removed_is_refused(tmp_path, cli):
     camp = _campaign_folder(tmp_path)
     (camp / "manifest.json").unlink()
     before = _tree(camp)
     f = _campaign(tmp_path, {"samples": 5, "payload": {"uniform": [0.0, 2.0]}})
     for extra in ([], ["--overwrite"]):
-        code, _, err = run(capsys, "campaign", f, "--out", camp, "--no-progress", *extra)
+        code, _, err = cli("campaign", f, "--out", camp, "--no-progress", *extra)
         assert code == 2 and "exists and is not empty, and it is not a campaign folder" in one_error_line(err)
     assert _tree(camp) == before
 
@@ -546,16 +540,16 @@ _HOLD = textwrap.dedent("""
 """)
 
 
-def test_a_second_writer_on_one_folder_is_refused_with_one_line(tmp_path, capsys, no_computation):
+def test_a_second_writer_on_one_folder_is_refused_with_one_line(tmp_path, cli, no_computation):
     out = tmp_path / "c"
     holder = subprocess.Popen([sys.executable, "-c", _HOLD, str(out)], stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "held"
         f = _campaign(tmp_path, {"samples": 5, "payload": {"uniform": [0.0, 2.0]}})
-        code, _, err = run(capsys, "campaign", f, "--out", out, "--no-progress")
+        code, _, err = cli("campaign", f, "--out", out, "--no-progress")
         assert code == 2
         assert f"--out: {out} is being written by process {holder.pid} (lock {lock_path(out)})" in one_error_line(err)
-        code, _, err = run(capsys, *SIM, "--out", out)
+        code, _, err = cli(*SIM, "--out", out)
         assert code == 2 and f"being written by process {holder.pid}" in one_error_line(err)
     finally:
         os.kill(holder.pid, signal.SIGKILL)
@@ -563,13 +557,13 @@ def test_a_second_writer_on_one_folder_is_refused_with_one_line(tmp_path, capsys
     assert not out.exists()
 
 
-def test_campaign_report_is_refused_while_the_campaign_is_being_written(tmp_path, capsys):
+def test_campaign_report_is_refused_while_the_campaign_is_being_written(tmp_path, cli):
     out = tmp_path / "c"
     out.mkdir()
     holder = subprocess.Popen([sys.executable, "-c", _HOLD, str(out)], stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "held"
-        code, _, err = run(capsys, "campaign-report", out)
+        code, _, err = cli("campaign-report", out)
         assert code == 2
         assert f"is being written by process {holder.pid}" in one_error_line(err)
     finally:
@@ -578,25 +572,25 @@ def test_campaign_report_is_refused_while_the_campaign_is_being_written(tmp_path
     assert sorted(p.name for p in out.iterdir()) == []
 
 
-def test_scheduler_that_is_not_an_address_is_one_line(tmp_path, capsys):
+def test_scheduler_that_is_not_an_address_is_one_line(tmp_path, cli):
     f = _campaign(tmp_path, {"samples": 5, "payload": {"uniform": [0.0, 2.0]}})
-    code, _, err = run(capsys, "campaign", f, "--out", tmp_path / "c", "--scheduler", "not a url", "--no-progress")
+    code, _, err = cli("campaign", f, "--out", tmp_path / "c", "--scheduler", "not a url", "--no-progress")
     assert code == 2
     assert one_error_line(err) == ("error: --scheduler: not a scheduler address (expected tcp://HOST:PORT, got "
                                    "'not a url')")
     assert not (tmp_path / "c").exists()
 
 
-def test_study_into_an_older_study_folder_keeps_nothing_of_the_old_one(tmp_path, capsys):
+def test_study_into_an_older_study_folder_keeps_nothing_of_the_old_one(tmp_path, cli):
     out = tmp_path / "study"
     (out / "runs" / "old-run").mkdir(parents=True)
     (out / "runs" / "old-run" / "metrics.json").write_text("{}")
     (out / "verdicts.json").write_text("{}")
     (out / "manifest.json").write_text(json.dumps({"kind": "study"}))
     f = _study(tmp_path)
-    code, _, err = run(capsys, "study", f, "--out", out, "--no-progress")
+    code, _, err = cli("study", f, "--out", out, "--no-progress")
     assert code == 2 and "use --overwrite" in one_error_line(err)
-    code, _, err = run(capsys, "study", f, "--out", out, "--no-progress", "--overwrite")
+    code, _, err = cli("study", f, "--out", out, "--no-progress", "--overwrite")
     assert code == 0, err
     assert not (out / "runs" / "old-run").exists()
     manifest = json.loads((out / "manifest.json").read_text())

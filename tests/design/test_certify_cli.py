@@ -20,11 +20,6 @@ KEYS = {"controller", "certificate", "bounds_method", "bounds_rigorous", "holds"
         "eta_velocity", "eta_acceleration", "u_bound", "region_contains_ball", "control_period", "solver", "time_s"}
 
 
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
 
 @pytest.fixture(scope="module")
 def thesis_folder(tmp_path_factory):
@@ -46,31 +41,31 @@ def test_json_keys_and_the_ball_check(thesis_folder, capsys):
     assert (out / "design.json").is_file()
 
 
-def test_out_folder_is_refused_when_not_empty_before_any_computation(tmp_path, capsys):
+def test_out_folder_is_refused_when_not_empty_before_any_computation(tmp_path, cli):
     folder = tmp_path / "taken"
     folder.mkdir()
     (folder / "keep.txt").write_text("mine")
-    code, _, err = run(capsys, *THESIS, "--out", str(folder))
+    code, _, err = cli(*THESIS, "--out", str(folder))
     assert code == 2
     assert "exists and is not empty" in err and err.count("\n") == 1
     assert sorted(p.name for p in folder.iterdir()) == ["keep.txt"]
-    code, _, err = run(capsys, *THESIS, "--out", str(folder), "--overwrite")
+    code, _, err = cli(*THESIS, "--out", str(folder), "--overwrite")
     assert code == 2 and "not a certificate folder" in err
     assert (folder / "keep.txt").read_text() == "mine"
-    code, _, err = run(capsys, *THESIS, "--out", "")
+    code, _, err = cli(*THESIS, "--out", "")
     assert code == 2 and "non-empty path" in err
 
 
-def test_check_certificate_accepts_the_saved_file_as_saved(thesis_folder, capsys):
+def test_check_certificate_accepts_the_saved_file_as_saved(thesis_folder, cli):
     _, out = thesis_folder
-    code, text, _ = run(capsys, "check-certificate", str(out), "--json")
+    code, text, _ = cli("check-certificate", str(out), "--json")
     res = json.loads(text)
     # a certificate that does not hold is reported as such (exit 1), with no other problem
     assert code == 1 and res["ok"] is False
     assert res["problems"] == ["the certificate does not hold (as the file says)"]
 
 
-def test_check_certificate_rejects_a_forged_verdict(thesis_folder, tmp_path, capsys):
+def test_check_certificate_rejects_a_forged_verdict(thesis_folder, tmp_path, cli):
     _, out = thesis_folder
     saved = json.loads((out / "certificate.json").read_text())
     saved["holds"] = True
@@ -78,44 +73,44 @@ def test_check_certificate_rejects_a_forged_verdict(thesis_folder, tmp_path, cap
     W[0][0] = -abs(W[0][0]) - 1.0  # no longer positive definite
     forged = tmp_path / "certificate.json"
     forged.write_text(json.dumps(saved))
-    code, text, _ = run(capsys, "check-certificate", str(forged), "--json")
+    code, text, _ = cli("check-certificate", str(forged), "--json")
     res = json.loads(text)
     assert code == 1
     assert any("lambda_min" in p for p in res["problems"])
 
 
-def test_check_certificate_verifies_the_folder_digests(thesis_folder, tmp_path, capsys):
+def test_check_certificate_verifies_the_folder_digests(thesis_folder, tmp_path, cli):
     """A file of the folder changed after it was written (here design.json, still valid JSON and the same
     design) is caught by the manifest's SHA-256 digests: exit 1, naming the file. (This certificate does
     not hold, so the untouched folder exits 1 too, with that one problem and its digests verified.)"""
     import shutil
 
     _, out = thesis_folder
-    code, text, _ = run(capsys, "check-certificate", str(out), "--json")
+    code, text, _ = cli("check-certificate", str(out), "--json")
     res = json.loads(text)
     assert code == 1 and res["digests"] == "verified" and len(res["problems"]) == 1
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
     with open(copy / "design.json", "a", encoding="utf-8") as fh:
         fh.write("\n")
-    code, text, _ = run(capsys, "check-certificate", str(copy), "--json")
+    code, text, _ = cli("check-certificate", str(copy), "--json")
     res = json.loads(text)
     assert code == 1 and res["ok"] is False and res["digests"] == "mismatch"
     assert "design.json" in res["problems"][0] and "SHA-256 differs" in res["problems"][0]
 
 
-def test_check_certificate_bad_input(tmp_path, capsys):
-    code, _, err = run(capsys, "check-certificate", str(tmp_path))
+def test_check_certificate_bad_input(tmp_path, cli):
+    code, _, err = cli("check-certificate", str(tmp_path))
     assert code == 2 and "no certificate.json" in err
     bad = tmp_path / "certificate.json"
     bad.write_text("{not json")
-    code, _, err = run(capsys, "check-certificate", str(bad))
+    code, _, err = cli("check-certificate", str(bad))
     assert code == 2 and "not a readable certificate" in err
 
 
-def test_uncertifiable_law_and_bad_period_are_bad_input(capsys):
-    code, _, err = run(capsys, "certify", "puma3", "--controller", "centralized", "--bounds-method", "sampled")
+def test_uncertifiable_law_and_bad_period_are_bad_input(cli):
+    code, _, err = cli("certify", "puma3", "--controller", "centralized", "--bounds-method", "sampled")
     assert code == 2 and "certify supports" in err
-    code, _, err = run(capsys, *THESIS[:3], "local", "--control-period", "-1", "--bounds-method", "sampled",
+    code, _, err = cli(*THESIS[:3], "local", "--control-period", "-1", "--bounds-method", "sampled",
                        "--certificate", "thesis")
     assert code == 2 and "control_period" in err and "-1" in err

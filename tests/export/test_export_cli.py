@@ -26,11 +26,6 @@ SCENARIO = ["--payload", "5", "--duration", "0.3", "--step", "5e-4", "--control-
             "--coordinator-period", "0.01", "--delay", "--noise", "1e-5", "--seed", "3", "--voltage-limit", "60"]
 
 
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
 
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
@@ -40,9 +35,9 @@ def saved(tmp_path_factory):
 
 
 @needs_cc
-def test_export_of_a_run_folder_uses_the_runs_grid_and_replays_its_samples_bit_for_bit(capsys, saved, tmp_path):
+def test_export_of_a_run_folder_uses_the_runs_grid_and_replays_its_samples_bit_for_bit(cli, saved, tmp_path):
     out = tmp_path / "exp"
-    code, stdout, err = run(capsys, "export", str(saved), "--target", "c", "--out", str(out), "--check", "--json")
+    code, stdout, err = cli("export", str(saved), "--target", "c", "--out", str(out), "--check", "--json")
     assert code == 0, err
     info = json.loads(stdout)
     assert info["grid_from"] == "run" and info["control_period_s"] == 0.002 and info["coordinator_period_s"] == 0.01
@@ -86,11 +81,11 @@ def test_export_of_a_run_folder_uses_the_runs_grid_and_replays_its_samples_bit_f
     assert kc == len(coord_log) > 10
 
 
-def test_export_of_a_design_file_uses_the_designs_grid(capsys, saved, tmp_path):
+def test_export_of_a_design_file_uses_the_designs_grid(cli, saved, tmp_path):
     design_file = tmp_path / "design.json"
     design_file.write_bytes((saved / "design.json").read_bytes())
     out = tmp_path / "exp"
-    code, stdout, err = run(capsys, "export", str(design_file), "--target", "c", "--out", str(out),
+    code, stdout, err = cli("export", str(design_file), "--target", "c", "--out", str(out),
                             "--precision", "float", "--json")
     assert code == 0, err
     info = json.loads(stdout)
@@ -99,17 +94,17 @@ def test_export_of_a_design_file_uses_the_designs_grid(capsys, saved, tmp_path):
     assert "typedef float mc_real;" in (out / "mc_real.h").read_text()
 
 
-def test_check_without_a_compiler_exits_2_and_keeps_the_files(capsys, saved, tmp_path, monkeypatch):
+def test_check_without_a_compiler_exits_2_and_keeps_the_files(cli, saved, tmp_path, monkeypatch):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     out = tmp_path / "exp"
-    code, _stdout, err = run(capsys, "export", str(saved), "--target", "c", "--out", str(out), "--check")
+    code, _stdout, err = cli("export", str(saved), "--target", "c", "--out", str(out), "--check")
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "--check" in lines[0] and "no-such-compiler" in lines[0] and "written" in lines[0]
     assert (out / "joint_waist.c").is_file() and (out / "manifest.json").is_file()
 
 
-def test_bad_input_is_one_line_and_exit_2_with_nothing_lost(capsys, saved, tmp_path):
+def test_bad_input_is_one_line_and_exit_2_with_nothing_lost(cli, saved, tmp_path):
     run_before = {p.name: p.read_bytes() for p in saved.iterdir()}
     cases = {
         "missing": (["export", str(tmp_path / "nothing"), "--target", "c", "--out", str(tmp_path / "a")],
@@ -124,14 +119,14 @@ def test_bad_input_is_one_line_and_exit_2_with_nothing_lost(capsys, saved, tmp_p
         "no target": (["export", str(saved), "--out", str(tmp_path / "e")], "--target"),
     }
     for label, (argv, needle) in cases.items():
-        code, _out, err = run(capsys, *argv)
+        code, _out, err = cli(*argv)
         assert code == 2, (label, err)
         assert len(err.strip().splitlines()) == 1 and needle in err and "Traceback" not in err, (label, err)
     changed = tmp_path / "changed.json"
     data = json.loads((saved / "design.json").read_text())
     data["design"]["options"]["control_period_s"] = 0.005
     changed.write_text(json.dumps(data))
-    code, _out, err = run(capsys, "export", str(changed), "--target", "c", "--out", str(tmp_path / "f"))
+    code, _out, err = cli("export", str(changed), "--target", "c", "--out", str(tmp_path / "f"))
     assert code == 2 and "content hash" in err
     assert {p.name: p.read_bytes() for p in saved.iterdir()} == run_before
     assert not any((tmp_path / x).exists() for x in "abcdef")
