@@ -21,7 +21,6 @@ import yaml
 import manipctl.cli.design as cli_design
 import manipctl.cli.model as cli_model
 import manipctl.cli.simulate as cli_simulate
-from manipctl.cli import main
 from manipctl.description import load_robot, robot_to_dict
 from manipctl.results import read_run
 from manipctl.results.folders import lock_path
