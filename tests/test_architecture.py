@@ -32,6 +32,7 @@ LAYERS: dict[str, int] = {
     "description": 3,    # robot files -> Robot
     "dynamics": 4,       # Robot -> IntegratedModel, compiled kernels
     "decomposition": 5,  # regions, bounds, interval enclosures
+    "validation": 5,     # cross-checks of the model against other engines (MuJoCo's dcmotor)
     "design": 6,         # controllers and their certificates
     "simulation": 7,     # the sampled-data loop, its SimResult and metric accumulator
     "results": 8,        # run folders, stored runs, metric tables, a run's physical flags
