@@ -159,8 +159,9 @@ def test_simulated_errors_lie_inside_eta(case):
 def test_bad_combinations_are_refused(case):
     b = case[0]
     reg = region_for_certificate(b.model.robot, b.design.trajectory, margins=MARGINS, payload_range=PAYLOAD)
-    with pytest.raises(ConfigError, match="sampled"):
-        certify_design(b.model, b.design, reg, b.design.trajectory, bounds_method="interval", form="tube")
+    with pytest.raises(ConfigError, match="continuous-time"):  # the proven tube encloses the held feed-forward
+        certify_design(b.model, b.design, reg, b.design.trajectory, bounds_method="interval", form="tube",
+                       control_period=0.0)
     with pytest.raises(ConfigError, match="lmi-form"):
         certify_design(b.model, b.design, reg, b.design.trajectory, form="pipe")
     with pytest.raises(ConfigError, match="centralized"):

@@ -73,9 +73,9 @@ def add_certify_parsers(sub) -> None:
                                             "region around the desired motion (default 0.1,0.5,10)")
     s.add_argument("--lmi-form", choices=LMI_FORMS, default="region",
                    help="region: enclose model B over boxes of the region (default); tube: the error dynamics "
-                        "along the desired motion, mean-value form (sampled bounds; docs/certificates.md §8)")
+                        "along the desired motion, mean-value form (sampled or interval bounds; docs/certificates.md §8)")
     s.add_argument("--tube-feedback-voltage", type=float, default=TUBE_FEEDBACK_VOLTAGE,
-                   help="tube form: feedback voltage range (V) its Jacobian samples assume "
+                   help="tube form: feedback voltage range (V) its Jacobian enclosure assumes "
                         f"(default {TUBE_FEEDBACK_VOLTAGE:g})")
     s.add_argument("--continuous-time", action="store_true",
                    help="certify the continuous-time loop (the zero-order hold of the digital controller is "

@@ -191,9 +191,10 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     form : {'region', 'tube'}
         How the LMI certificate encloses the error dynamics: over boxes of the whole region (``region``), or
         along the desired motion in the mean-value form (``tube``, :mod:`manipctl.design.tube`;
-        sampled bounds only), with ``margins`` as the tube's half-widths.
+        sampled bounds, or interval bounds of the digital controller, :mod:`manipctl.design.tube_interval`), with
+        ``margins`` as the tube's half-widths.
     tube_feedback_voltage : float
-        The feedback voltage range (V) the tube's Jacobian samples assume; the certificate must show it.
+        The feedback voltage range (V) the tube's Jacobian enclosure assumes; the certificate must show it.
 
     Returns
     -------
@@ -255,7 +256,8 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
 
     The design's gains may come from any decomposition: the certificate needs only an enclosure of the
     true model over ``region`` (computed here unless ``enclosure`` is given). ``form='tube'`` encloses the
-    error dynamics along the desired motion instead (``margins``: the tube's half-widths; sampled only).
+    error dynamics along the desired motion instead (``margins``: the tube's half-widths; sampled
+    or interval bounds).
     """
     from manipctl.decomposition.enclosure import sampled_enclosure
     from manipctl.decomposition.region import CERTIFICATE_MARGINS
@@ -264,17 +266,29 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
     if form not in LMI_FORMS:
         raise ConfigError(f"--lmi-form: must be one of {LMI_FORMS} (got {form!r})")
     if form == "tube" and enclosure is None:
-        if bounds_method != "sampled":
-            raise ConfigError("--lmi-form tube: only sampled bounds exist for the tube form (interval enclosures "
-                              "of the Jacobian of model B are not built); use --bounds-method sampled")
         if not (math.isfinite(tube_feedback_voltage) and tube_feedback_voltage > 0):
             raise ConfigError(f"--tube-feedback-voltage: must be a finite voltage > 0 (got {tube_feedback_voltage})")
-        from manipctl.design.tube import tube_enclosure
-
         Tt = float(design.options.control_period_s)
-        enclosure = tube_enclosure(model, design, trajectory, region,
-                                   CERTIFICATE_MARGINS if margins is None else margins,
-                                   control_period=Tt, u_feedback=tube_feedback_voltage, seed=seed)
+        tube_margins = CERTIFICATE_MARGINS if margins is None else margins
+        if bounds_method == "interval":
+            from manipctl.decomposition.trajectory_interval import COVERED_PROFILES
+            from manipctl.design.tube_interval import interval_tube_enclosure
+
+            if trajectory.profile not in COVERED_PROFILES:
+                raise ConfigError(f"--lmi-form tube --bounds-method interval: the desired trajectory's profile "
+                                  f"{trajectory.profile!r} has no interval enclosure (use one of "
+                                  f"{', '.join(COVERED_PROFILES)}, or --bounds-method sampled)")
+            if control_period == 0.0:
+                raise ConfigError("--lmi-form tube --bounds-method interval: encloses the digital controller's "
+                                  "held feed-forward; --continuous-time is not supported with it")
+            enclosure = interval_tube_enclosure(model, design, trajectory, region, tube_margins, control_period=Tt)
+        elif bounds_method == "sampled":
+            from manipctl.design.tube import tube_enclosure
+
+            enclosure = tube_enclosure(model, design, trajectory, region, tube_margins, control_period=Tt,
+                                       u_feedback=tube_feedback_voltage, seed=seed)
+        else:
+            raise ConfigError(f"bounds_method: must be one of {BOUNDS_METHODS} (got {bounds_method!r})")
     if enclosure is None:
         if bounds_method == "interval":
             from manipctl.decomposition.interval import enclose

@@ -490,7 +490,8 @@ def _parse_certify(data: Any, controller: str | None, path: str, problems: list[
     elif form == "tube":
         out["form"] = "tube"
         if out["bounds_method"] != "sampled" or out["quick_bounds_method"] != "sampled":
-            problems.append(f"{path}.form: the tube form has sampled bounds only (set bounds_method: sampled)")
+            problems.append(f"{path}.form: studies run the tube form with sampled bounds only (set bounds_method: "
+                            "sampled; the proven tube is manipctl certify --lmi-form tube --bounds-method interval)")
     cp_ = data.get("control_period")
     if cp_ is not None:
         if not (isinstance(cp_, (int, float)) and not isinstance(cp_, bool) and 0 <= cp_ <= 1.0):
