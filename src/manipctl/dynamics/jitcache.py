@@ -12,17 +12,30 @@ in the index, unused; ``python -m manipctl.dynamics.jitcache --clean`` or deleti
 
 Only the key changes; where numba writes the files (``__pycache__`` next to the source, or
 ``NUMBA_CACHE_DIR``) is numba's choice as usual.
+
+Compiled once across processes
+------------------------------
+numba's cache is safe for concurrent use but does not share work: two processes that miss the same
+entry at the same time (the test suite's pytest-xdist workers, a campaign's workers on a fresh
+machine) both compile it, and ``engine.closed_loop`` alone takes about a minute. A keyed function
+therefore compiles under an advisory file lock beside its index (``<index>.nbi.lock``, POSIX
+``flock``): a process that finds the lock taken waits, then loads the entry the first one saved
+instead of compiling it again. The lock is only a shortcut: where it cannot be taken (no ``fcntl``,
+a read-only cache folder, or no release after :data:`LOCK_TIMEOUT_S`) the function simply compiles.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
+import time
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
 from numba.core.caching import FunctionCache, NullCache
 
-__all__ = ["HOT_PATH_SOURCES", "source_hash", "keyed", "keyed_all", "keyed_cfunc", "clean"]
+__all__ = ["HOT_PATH_SOURCES", "LOCK_TIMEOUT_S", "source_hash", "keyed", "keyed_all", "keyed_cfunc", "clean"]
 
 _PKG = Path(__file__).resolve().parent.parent
 
@@ -55,6 +68,55 @@ def source_hash() -> str:
     return h.hexdigest()
 
 
+#: Longest wait for another process's compilation of the same function, s (then compile anyway).
+LOCK_TIMEOUT_S = 1800.0
+
+#: Lock files this process holds -> [file descriptor, depth] (re-entered by nested compilations).
+_HELD: dict[str, list] = {}
+
+
+@contextmanager
+def _compile_lock(path: str):
+    """Hold the advisory lock file ``path`` (exclusive; re-entrant in this process; best effort)."""
+    held = _HELD.get(path)
+    if held is not None:
+        held[1] += 1
+        try:
+            yield
+        finally:
+            held[1] -= 1
+        return
+    fd = None
+    try:
+        import fcntl
+
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        deadline = time.monotonic() + LOCK_TIMEOUT_S
+        pause = 0.01
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    raise TimeoutError(path) from None
+                time.sleep(pause)
+                pause = min(2 * pause, 0.2)
+    except (ImportError, OSError):  # no flock here, a read-only cache folder, or a wait too long
+        if fd is not None:
+            os.close(fd)
+        fd = None
+    if fd is None:
+        yield
+        return
+    _HELD[path] = [fd, 1]
+    try:
+        yield
+    finally:
+        del _HELD[path]
+        os.close(fd)  # releases the flock
+
+
 class _KeyedCache(FunctionCache):
     """numba's per-function cache with :func:`source_hash` appended to every index key."""
 
@@ -64,6 +126,28 @@ class _KeyedCache(FunctionCache):
 
     def _index_key(self, sig, codegen):
         return super()._index_key(sig, codegen) + (self._extra,)
+
+    def lock_path(self) -> str:
+        """The lock file beside this function's index (held while it is loaded or compiled)."""
+        return self._cache_file._index_path + ".lock"
+
+
+def _locked_compile(dispatcher, compile_method):
+    """``dispatcher.compile`` that loads or compiles a new signature under the function's lock file."""
+    from numba.core import sigutils
+    from numba.core.compiler_lock import global_compiler_lock
+
+    def compile(sig):
+        args, _ = sigutils.normalize_signature(sig)
+        cache = dispatcher._cache
+        if tuple(args) in dispatcher.overloads or not isinstance(cache, _KeyedCache):
+            return compile_method(sig)
+        # the process's compiler lock first (numba takes it anyway): one thread here holds file locks
+        with global_compiler_lock, _compile_lock(cache.lock_path()):
+            return compile_method(sig)  # a hit in the cache if another process compiled it meanwhile
+
+    compile.__doc__ = compile_method.__doc__
+    return compile
 
 
 def keyed(dispatcher):
@@ -75,6 +159,7 @@ def keyed(dispatcher):
     if cache is None or isinstance(cache, (NullCache, _KeyedCache)) or dispatcher.overloads:
         return dispatcher
     dispatcher._cache = _KeyedCache(dispatcher.py_func, source_hash())
+    dispatcher.compile = _locked_compile(dispatcher, dispatcher.compile)
     return dispatcher
 
 
@@ -96,19 +181,23 @@ def keyed_cfunc(sig, **options):
     sig = sigutils.normalize_signature(sig)
 
     def wrap(func):
+        from numba.core.compiler_lock import global_compiler_lock
+
         res = CFunc(func, sig, locals={}, options=options)
         res._cache = _KeyedCache(func, source_hash())
-        res.compile()
+        with global_compiler_lock, _compile_lock(res._cache.lock_path()):
+            res.compile()
         return res
 
     return wrap
 
 
 def clean(root: Path | None = None) -> int:
-    """Delete numba cache files (``*.nbi``, ``*.nbc``) under the package (or ``root``); returns the count."""
+    """Delete numba cache files (``*.nbi``, ``*.nbc``, and the ``*.nbi.lock`` files) under the package
+    (or ``root``); returns the count."""
     base = _PKG if root is None else Path(root)
     count = 0
-    for pattern in ("**/__pycache__/*.nbi", "**/__pycache__/*.nbc"):
+    for pattern in ("**/__pycache__/*.nbi", "**/__pycache__/*.nbc", "**/__pycache__/*.nbi.lock"):
         for path in base.glob(pattern):
             try:
                 path.unlink()
