@@ -1,6 +1,11 @@
-"""Shared fixtures: catalog models and their decompositions (built once per test session)."""
+"""Shared fixtures: catalog models and their decompositions (built once per test session, and once for
+all the pytest-xdist workers of a session: see :func:`_once_per_run`)."""
 
 from __future__ import annotations
+
+import os
+import pickle
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -24,16 +29,46 @@ def _decomp(name: str):
     return model, dec, traj
 
 
+@contextmanager
+def _file_lock(path):
+    import fcntl
+
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _once_per_run(tmp_path_factory, name: str, build):
+    """``build()``, computed by the first pytest-xdist worker that asks and unpickled by the others (the
+    recipe of pytest-xdist's docs: a file under the workers' common temporary folder, behind a file lock);
+    plain ``build()`` without xdist. The pickle round trip is exact (floats and arrays bit for bit)."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return build()
+    root = tmp_path_factory.getbasetemp().parent
+    data = root / f"{name}.pickle"
+    with _file_lock(root / f"{name}.lock"):
+        if data.is_file():
+            return pickle.loads(data.read_bytes())
+        value = build()
+        tmp = data.with_suffix(".tmp")
+        tmp.write_bytes(pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
+        tmp.replace(data)
+        return value
+
+
 @pytest.fixture(scope="session")
-def puma3_decomposition():
+def puma3_decomposition(tmp_path_factory):
     """(model, decomposition, trajectory) of puma3 over the thesis move x [0, 20] kg."""
-    return _decomp("puma3")
+    return _once_per_run(tmp_path_factory, "puma3_decomposition", lambda: _decomp("puma3"))
 
 
 @pytest.fixture(scope="session")
-def puma3hd_decomposition():
+def puma3hd_decomposition(tmp_path_factory):
     """(model, decomposition, trajectory) of puma3-hd over the thesis move x [0, 2.5] kg."""
-    return _decomp("puma3-hd")
+    return _once_per_run(tmp_path_factory, "puma3hd_decomposition", lambda: _decomp("puma3-hd"))
 
 
 @pytest.fixture
