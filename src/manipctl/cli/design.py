@@ -75,8 +75,11 @@ def add_certify_parsers(sub) -> None:
                    help="region: enclose model B over boxes of the region (default); tube: the error dynamics "
                         "along the desired motion, mean-value form (sampled or interval bounds; docs/certificates.md §8)")
     s.add_argument("--tube-feedback-voltage", type=float, default=TUBE_FEEDBACK_VOLTAGE,
-                   help="tube form: feedback voltage range (V) its Jacobian enclosure assumes "
+                   help="tube form, sampled bounds: feedback voltage range (V) its Jacobian samples assume "
                         f"(default {TUBE_FEEDBACK_VOLTAGE:g})")
+    s.add_argument("--tube-segments", type=int, default=None,
+                   help="tube form: time segments of the move, one LMI box each (default 16 with sampled bounds, "
+                        "64 with interval bounds)")
     s.add_argument("--continuous-time", action="store_true",
                    help="certify the continuous-time loop (the zero-order hold of the digital controller is "
                         "not covered; control_period 0 in the answer)")
@@ -258,7 +261,7 @@ def cmd_certify(args) -> int:
         raise ConfigError(f"--samples: must be >= 100 (got {args.samples})")
     kw = dict(certificate=args.certificate, bounds_method=args.bounds_method, samples=args.samples,
               seed=args.seed, region=args.region, continuous_time=args.continuous_time, form=args.lmi_form,
-              tube_feedback_voltage=args.tube_feedback_voltage)
+              tube_feedback_voltage=args.tube_feedback_voltage, tube_segments=args.tube_segments)
     if args.region_margins is not None:
         m = parse_vector(args.region_margins, "region-margins", 3)
         if not all(v > 0 for v in m):

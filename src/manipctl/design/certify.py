@@ -40,6 +40,8 @@ CERTIFIABLE = ("linear", "local", "global", "hier2")
 LMI_FORMS = ("region", "tube")
 #: Default feedback-voltage range (V) the tube form's Jacobian samples assume.
 TUBE_FEEDBACK_VOLTAGE = 10.0
+#: Default time segments of the tube per bounds method (the interval enclosure needs narrower boxes: §8).
+TUBE_SEGMENTS = {"sampled": 16, "interval": 64}
 
 
 def _jsonable(v):
@@ -165,7 +167,8 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
             trajectory=None, region: str = "trajectory", samples: int = 20000, seed: int = 0,
             structures: tuple[str, ...] = ("block", "full"), initial_error=None,
             margins: tuple[float, float, float] | None = None, continuous_time: bool = False,
-            form: str = "region", tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE) -> CertifyReport:
+            form: str = "region", tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE,
+            tube_segments: int | None = None) -> CertifyReport:
     """Design ``options`` on ``robot`` and certify it (see the module docstring).
 
     Parameters
@@ -194,7 +197,11 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
         sampled bounds, or interval bounds of the digital controller, :mod:`manipctl.design.tube_interval`), with
         ``margins`` as the tube's half-widths.
     tube_feedback_voltage : float
-        The feedback voltage range (V) the tube's Jacobian enclosure assumes; the certificate must show it.
+        The feedback voltage range (V) the sampled tube's Jacobian assumes; the certificate must show it (the
+        interval tube keeps the feedback voltage out of its Jacobian and assumes none).
+    tube_segments : int
+        Time segments of the tube (one box of the LMIs each; more segments, narrower boxes, a larger SDP);
+        default :data:`TUBE_SEGMENTS` of the bounds method.
 
     Returns
     -------
@@ -243,7 +250,7 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
         rep = certify_design(model, d, creg, traj, bounds_method=bounds_method, structures=structures,
                              initial_error=initial_error, seed=seed,
                              control_period=0.0 if continuous_time else None, form=form, margins=margins,
-                             tube_feedback_voltage=tube_feedback_voltage)
+                             tube_feedback_voltage=tube_feedback_voltage, tube_segments=tube_segments)
         rep = replace(rep, decomposition=dec)
     return replace(rep, time_s=time.perf_counter() - t0)
 
@@ -251,7 +258,8 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
 def certify_design(model, design, region, trajectory, *, bounds_method: str = "interval", enclosure=None,
                    structures: tuple[str, ...] = ("block",), initial_error=None, seed: int = 0,
                    control_period: float | None = None, form: str = "region", margins=None,
-                   tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE, rates=None) -> CertifyReport:
+                   tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE, rates=None,
+                   tube_segments: int | None = None) -> CertifyReport:
     """The LMI certificate of an existing ``design`` over ``region`` (the study runner's entry).
 
     The design's gains may come from any decomposition: the certificate needs only an enclosure of the
@@ -268,6 +276,10 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
     if form == "tube" and enclosure is None:
         if not (math.isfinite(tube_feedback_voltage) and tube_feedback_voltage > 0):
             raise ConfigError(f"--tube-feedback-voltage: must be a finite voltage > 0 (got {tube_feedback_voltage})")
+        if tube_segments is None:
+            tube_segments = TUBE_SEGMENTS.get(bounds_method, 16)
+        if isinstance(tube_segments, bool) or not isinstance(tube_segments, int) or not 1 <= tube_segments <= 512:
+            raise ConfigError(f"--tube-segments: must be an integer from 1 to 512 (got {tube_segments!r})")
         Tt = float(design.options.control_period_s)
         tube_margins = CERTIFICATE_MARGINS if margins is None else margins
         if bounds_method == "interval":
@@ -281,12 +293,13 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
             if control_period == 0.0:
                 raise ConfigError("--lmi-form tube --bounds-method interval: encloses the digital controller's "
                                   "held feed-forward; --continuous-time is not supported with it")
-            enclosure = interval_tube_enclosure(model, design, trajectory, region, tube_margins, control_period=Tt)
+            enclosure = interval_tube_enclosure(model, design, trajectory, region, tube_margins, control_period=Tt,
+                                                segments=tube_segments)
         elif bounds_method == "sampled":
             from manipctl.design.tube import tube_enclosure
 
             enclosure = tube_enclosure(model, design, trajectory, region, tube_margins, control_period=Tt,
-                                       u_feedback=tube_feedback_voltage, seed=seed)
+                                       u_feedback=tube_feedback_voltage, seed=seed, segments=tube_segments)
         else:
             raise ConfigError(f"bounds_method: must be one of {BOUNDS_METHODS} (got {bounds_method!r})")
     if enclosure is None:
