@@ -326,7 +326,3 @@ def jerk_interval(kernel: IntervalKernel) -> JerkInterval:
            for a in dM for b in dM if b >= a}
     return JerkInterval(kernel=kernel, N0=N0, dN0=dN0, d2N0=d2N0, d2M=d2M)
 
-
-def ball_bounds(x) -> tuple[float, float]:
-    """Float end points (outward) of an arb ball."""
-    return _lo_hi(x)

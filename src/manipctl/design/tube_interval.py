@@ -93,13 +93,12 @@ def interval_tube_enclosure(model, design, trajectory, region: OperatingRegion, 
     import time
 
     from manipctl.decomposition import trajectory_interval as ti
-    from manipctl.decomposition.interval import _arb_interval, _flint, _lo_hi, interval_kernel
+    from manipctl.decomposition.interval import _lo_hi, interval_kernel
     from manipctl.decomposition.jerk_interval import jerk_interval
     from manipctl.design.common import sup_times
     from manipctl.design.tube import TubeEnclosure, _ro
 
     t_start = time.perf_counter()
-    arb = _flint().arb
     n = model.n
     M = 3 * n
     mq, mv, ma = (float(v) for v in margins)
