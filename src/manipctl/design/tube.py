@@ -129,6 +129,21 @@ def _jerk(model, X: np.ndarray, U: np.ndarray, m: np.ndarray):
     return rest + np.einsum("sij,sj->si", B, U), B
 
 
+def state_matrices(jlo: np.ndarray, jhi: np.ndarray, blo: np.ndarray, bhi: np.ndarray):
+    """``(A_lo, A_hi, B_lo, B_hi)`` of the error dynamics in model-B layout: the exact integrator chain, and the
+    jerk rows' intervals ``jlo, jhi`` (N, 3N) and ``blo, bhi`` (N, N)."""
+    n = jlo.shape[0]
+    M = 3 * n
+    A_lo, A_hi = np.zeros((M, M)), np.zeros((M, M))
+    B_lo, B_hi = np.zeros((M, n)), np.zeros((M, n))
+    for i in range(n):
+        A_lo[3 * i, 3 * i + 1] = A_hi[3 * i, 3 * i + 1] = 1.0
+        A_lo[3 * i + 1, 3 * i + 2] = A_hi[3 * i + 1, 3 * i + 2] = 1.0
+    A_lo[2::3], A_hi[2::3] = jlo, jhi
+    B_lo[2::3], B_hi[2::3] = blo, bhi
+    return A_lo, A_hi, B_lo, B_hi
+
+
 def _widen(lo: np.ndarray, hi: np.ndarray):
     d = TUBE_WIDEN * (hi - lo)
     return lo - d, hi + d
@@ -204,16 +219,8 @@ def tube_enclosure(model, design, trajectory, region: OperatingRegion, margins, 
             fm, _ = _jerk(model, X - e, U, m)
             J[:, :, c] = (fp - fm) / (2 * h)
         jlo, jhi = _widen(J.min(axis=0), J.max(axis=0))
-        A_lo = np.zeros((M, M))
-        A_hi = np.zeros((M, M))
-        for i in range(n):
-            A_lo[3 * i, 3 * i + 1] = A_hi[3 * i, 3 * i + 1] = 1.0
-            A_lo[3 * i + 1, 3 * i + 2] = A_hi[3 * i + 1, 3 * i + 2] = 1.0
-            A_lo[3 * i + 2], A_hi[3 * i + 2] = jlo[i], jhi[i]
         blo, bhi = _widen(Bd_lo[idx].min(axis=0), Bd_hi[idx].max(axis=0))
-        B_lo = np.zeros((M, n))
-        B_hi = np.zeros((M, n))
-        B_lo[2::3], B_hi[2::3] = blo, bhi
+        A_lo, A_hi, B_lo, B_hi = state_matrices(jlo, jhi, blo, bhi)
         out["t_lo"].append(float(tt[idx].min()))
         out["t_hi"].append(float(tt[idx].max()))
         out["A_lo"].append(A_lo)

@@ -96,7 +96,7 @@ def interval_tube_enclosure(model, design, trajectory, region: OperatingRegion, 
     from manipctl.decomposition.interval import _lo_hi, interval_kernel
     from manipctl.decomposition.jerk_interval import jerk_interval
     from manipctl.design.common import sup_times
-    from manipctl.design.tube import TubeEnclosure, _ro
+    from manipctl.design.tube import TubeEnclosure, _ro, state_matrices
 
     t_start = time.perf_counter()
     n = model.n
@@ -206,15 +206,7 @@ def interval_tube_enclosure(model, design, trajectory, region: OperatingRegion, 
                     jlo[i], jhi[i] = np.minimum(jlo[i], lo), np.maximum(jhi[i], hi)
                 n_jac += 1
         w = w_seg[s]
-        A_lo = np.zeros((M, M))
-        A_hi = np.zeros((M, M))
-        B_lo = np.zeros((M, n))
-        B_hi = np.zeros((M, n))
-        for i in range(n):
-            A_lo[3 * i, 3 * i + 1] = A_hi[3 * i, 3 * i + 1] = 1.0
-            A_lo[3 * i + 1, 3 * i + 2] = A_hi[3 * i + 1, 3 * i + 2] = 1.0
-            A_lo[3 * i + 2], A_hi[3 * i + 2] = jlo[i], jhi[i]
-            B_lo[3 * i + 2], B_hi[3 * i + 2] = Blo[i], Bhi[i]
+        A_lo, A_hi, B_lo, B_hi = state_matrices(jlo, jhi, Blo, Bhi)
         out["t_lo"].append(float(tk[idx].min()))
         out["t_hi"].append(float(tk[idx].max() + T))
         out["A_lo"].append(A_lo)
