@@ -107,6 +107,9 @@ def test_the_checker_verifies_it_and_rejects_tampering(case):
     d2 = rep.enclosure.to_dict()
     d2["margins"] = (0.1 * np.asarray(d2["margins"])).tolist()  # a tube the ellipsoid does not fit in
     assert not check_lmi_certificate(rep.detail, TubeEnclosure.from_dict(d2))[0]
+    d3 = rep.enclosure.to_dict()
+    d3["u_feedback"] = []  # dropping the sampled tube's voltage assumption does not pass as the interval form's
+    assert not check_lmi_certificate(rep.detail, TubeEnclosure.from_dict(d3))[0]
 
 
 def test_the_lyapunov_function_decreases_on_the_true_model(case):

@@ -543,7 +543,9 @@ def tube_check(tube, eps: np.ndarray, u_feedback: np.ndarray, n: int) -> tuple[b
                            f"{marg[c]:.4g}")
     ub = np.asarray(tube.u_feedback, float)
     if ub.size == 0:  # the interval tube (design/tube_interval.py) keeps the feedback voltage out of J
-        return True, ""
+        if getattr(tube, "method", "") == "interval":
+            return True, ""
+        return False, "the sampled tube states no feedback-voltage range (its Jacobian samples assume one)"
     for j in range(n):
         if not u_feedback[j] <= ub[j]:
             return False, (f"joint {j + 1}: certified feedback voltage {u_feedback[j]:.4g} V exceeds the "
