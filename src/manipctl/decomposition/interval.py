@@ -385,6 +385,13 @@ class IntervalKernel:
             rows.append(out)
         return arb_mat(rows)
 
+    def inertia(self, gens, m, cache: dict):
+        """``H = M(q, m) + diag(J_r)`` enclosed over the box of ``gens`` and the payload ball ``m``."""
+        fl = _flint()
+        Jr = fl.arb_mat([[self.motors["J_r"][i] if i == j else fl.arb(0) for j in range(self.n)]
+                         for i in range(self.n)])
+        return self._mat(self.polys["Mcs"], gens, m, cache) + Jr
+
     def evaluate(self, lo: np.ndarray, hi: np.ndarray, mean_value: bool = True) -> dict | None:
         """Ball enclosures of the model-B quantities over the box ``[lo, hi]`` (3N + 1,).
 
@@ -406,8 +413,7 @@ class IntervalKernel:
         gens, m = self._gens(lo, hi)
         vel = gens[2 * n:]
         cache: dict = {}
-        Jr = arb_mat([[self.motors["J_r"][i] if i == j else arb(0) for j in range(n)] for i in range(n)])
-        H = self._mat(self.polys["Mcs"], gens, m, cache) + Jr
+        H = self.inertia(gens, m, cache)
         try:
             Hinv = H.inv()
         except ZeroDivisionError:
@@ -417,7 +423,7 @@ class IntervalKernel:
             gens_c, m_c = self._gens(mid, mid)
             cache_c: dict = {}
             try:
-                Hinv_c = (self._mat(self.polys["Mcs"], gens_c, m_c, cache_c) + Jr).inv()
+                Hinv_c = self.inertia(gens_c, m_c, cache_c).inv()
             except ZeroDivisionError:
                 return None
             for d in self.q_dims:

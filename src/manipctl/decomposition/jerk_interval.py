@@ -101,8 +101,7 @@ class JerkInterval:
         n = self.n
         gens, m = K._gens(np.asarray(lo, float), np.asarray(hi, float))
         cache: dict = {}
-        Jr = arb_mat([[K.motors["J_r"][i] if i == j else arb(0) for j in range(n)] for i in range(n)])
-        H = K._mat(K.polys["Mcs"], gens, m, cache) + Jr
+        H = K.inertia(gens, m, cache)
         try:
             Hinv = H.inv()
         except ZeroDivisionError:
@@ -122,20 +121,27 @@ class JerkInterval:
                "B": [[Hinv[i, j] * Ku[j] for j in range(n)] for i in range(n)]}
         if not jacobian:
             return out
-        J = [[arb(0)] * (3 * n) for _ in range(n)]
         dMcs = K.polys["dMcs"]
+        Fd = {}
         for c in range(3 * n):
             j, order = divmod(c, 3)
             vals = [K.eval_pair(self.dN0[i][c], gens, cache) for i in range(n)]
             col = arb_mat([[s0 + m * s1] for s0, s1 in vals])
             if order == 0 and j in dMcs:
                 col = col - K._mat(dMcs[j], gens, m, cache) * F
-            g = Hinv * col
-            for i in range(n):
-                J[i][c] = g[i, 0] - r if (order == 2 and i == j) else g[i, 0]
+            Fd[c] = Hinv * col
+        J = self._jacobian(Fd)
         out["J"] = J
         return out
 
+
+    def _jacobian(self, Fd: dict) -> list:
+        """``J`` (N x 3N arb balls) from the state derivatives ``Fd[c]`` of ``F = H^-1 N``: ``df/dx_c = F_c``,
+        and ``-r`` more on each joint's own acceleration column."""
+        n = self.n
+        r = self.kernel.motors["r"]
+        return [[Fd[c][i, 0] - r if (c % 3 == 2 and c // 3 == i) else Fd[c][i, 0] for c in range(3 * n)]
+                for i in range(n)]
 
     def jacobian_centred(self, lo, hi, u_lo, u_hi) -> list | None:
         """Enclosure of ``J = df/dx`` over the box (as :meth:`evaluate`) in the centred (mean-value) form::
@@ -161,7 +167,7 @@ class JerkInterval:
         u_lo = np.asarray(u_lo, float)
         u_hi = np.asarray(u_hi, float)
         mid, umid = 0.5 * (lo + hi), 0.5 * (u_lo + u_hi)
-        direct = self.evaluate(lo, hi, u_lo, u_hi)
+        direct = self.evaluate(lo, hi, u_lo, u_hi, jacobian=False)
         centre = self.evaluate(mid, mid, umid, umid)
         if direct is None or centre is None:
             return None
@@ -189,6 +195,7 @@ class JerkInterval:
         Fd = {c: Hinv * (Na[c] - Ha[c] * F) if c in Ha else Hinv * Na[c] for c in range(M3)}
         Fd["m"] = direct["dfdm_mat"]
         Ku = K.motors["K_u"]
+        J_direct = self._jacobian(Fd)  # the direct form, as :meth:`evaluate` gives it
         for j in range(n):
             Fd[("u", j)] = arb_mat([[Hinv[i, j] * Ku[j]] for i in range(n)])
 
@@ -234,9 +241,9 @@ class JerkInterval:
                 acc = acc + Fab * widths[b]
             for i in range(n):
                 lo_c, hi_c = _lo_hi(acc[i, 0])
-                lo_d, hi_d = _lo_hi(direct["J"][i][a])
+                lo_d, hi_d = _lo_hi(J_direct[i][a])
                 lo_, hi_ = max(lo_c, lo_d), min(hi_c, hi_d)
-                out[i][a] = _arb_interval(arb, lo_, hi_) if lo_ <= hi_ else direct["J"][i][a]
+                out[i][a] = _arb_interval(arb, lo_, hi_) if lo_ <= hi_ else J_direct[i][a]
         return out
 
     def payload_parts(self, x_lo, x_hi, u):
