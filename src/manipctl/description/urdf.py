@@ -377,18 +377,13 @@ def robot_data_from_urdf(spec: UrdfRobotSpec, source: str, base_dir: Path) -> tu
     problems: list[str] = []
     names = chain.names
     listed = ", ".join(names)
-    for key in spec.drives:
-        if key not in names:
-            close = difflib.get_close_matches(key, names, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            problems.append(f"drives.{key}: not a moving joint of the chain from {kin.base_link!r} to "
-                            f"{kin.tip_link!r} in {shown} ({listed}){hint}")
-    for key in spec.limits:
-        if key not in names:
-            close = difflib.get_close_matches(key, names, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            problems.append(f"limits.{key}: not a moving joint of the chain from {kin.base_link!r} to "
-                            f"{kin.tip_link!r} in {shown} ({listed}){hint}")
+    for field_name, mapping in (("drives", spec.drives), ("limits", spec.limits)):
+        for key in mapping:
+            if key not in names:
+                close = difflib.get_close_matches(key, names, n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                problems.append(f"{field_name}.{key}: not a moving joint of the chain from {kin.base_link!r} to "
+                                f"{kin.tip_link!r} in {shown} ({listed}){hint}")
     joints = []
     paths: dict[str, str] = {}
     for k, name in enumerate(names):
