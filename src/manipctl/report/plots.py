@@ -586,17 +586,24 @@ def render_figure(spec, records: Sequence[Any], path: str | Path) -> dict:
             fig = _eta_ratio(spec, records, plt)
         else:
             fig = _bar(spec, records, plt)
-        tmp = path.with_name(f".{path.name}.tmp.png")
-        fig.set_dpi(DPI)  # drawn at the saved resolution: the check below measures what the PNG shows
-        fig.savefig(tmp, dpi=DPI, metadata={"Software": None})
-        outside = texts_outside(fig)
-        plt.close(fig)
-    tmp.replace(path)
+        outside = save_figure(fig, path, plt)
     caption = spec.caption or _auto_caption(spec, records)
     if spec.caption and records and records[0].kind == "simulation":
         caption = caption.rstrip() + ("" if caption.rstrip().endswith(".") else ".") + " " + settings_text(records) + "."
     return {"file": path.name, "path": str(path), "thesis": spec.thesis, "title": figure_title(spec, records),
             "caption": caption, "text_outside_canvas": outside}
+
+
+def save_figure(fig, path: Path, plt) -> list[str]:
+    """Save ``fig`` as the PNG ``path`` at :data:`DPI` (written beside it, then renamed: a reader never sees
+    half a file), close it, and return :func:`texts_outside` of what was saved."""
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.set_dpi(DPI)  # drawn at the saved resolution: the check below measures what the PNG shows
+    fig.savefig(tmp, dpi=DPI, metadata={"Software": None})
+    outside = texts_outside(fig)
+    plt.close(fig)
+    tmp.replace(path)
+    return outside
 
 
 def texts_outside(fig) -> list[str]:

@@ -347,7 +347,7 @@ def summary_data(results: Sequence[Any]) -> dict:
 def render_summary_figure(name: str, data: dict, path: str | Path) -> dict | None:
     """Draw the summary figure ``name`` (one of :data:`SUMMARY_FILES`) from :func:`summary_data` into the PNG
     ``path``; its description (``file``, ``path``, ``title``, ``caption``), or None without data."""
-    from manipctl.report.plots import DPI, _plt, _style as _rc, texts_outside
+    from manipctl.report.plots import _plt, _style as _rc, save_figure
 
     import matplotlib
 
@@ -359,12 +359,7 @@ def render_summary_figure(name: str, data: dict, path: str | Path) -> dict | Non
         fig, info = make(data, plt)
         if fig is None:
             return None
-        tmp = path.with_name(f".{path.name}.tmp.png")
-        fig.set_dpi(DPI)  # drawn at the saved resolution: the check below measures what the PNG shows
-        fig.savefig(tmp, dpi=DPI, metadata={"Software": None})
-        outside = texts_outside(fig)
-        plt.close(fig)
-    tmp.replace(path)
+        outside = save_figure(fig, path, plt)
     return {"file": path.name, "path": str(path), "title": _TITLES[name], "caption": _caption(name, data, info),
             "text_outside_canvas": outside}
 
