@@ -21,6 +21,7 @@ def scenarios():
         Scenario(payload=20.0, duration=1.0, delay=True, voltage_limit=10.0),
         Scenario(payload=5.0, duration=1.0, payload_change=(0.5, 15.0), perturbation=0.5),
         Scenario(payload=8.0, duration=1.0, parameter_scale=ParameterScale(link_mass=1.2, resistance=0.9)),
+        Scenario(payload=20.0, duration=1.0, current_limit=(10.0, 4.5, 10.0)),  # the shoulder's drive saturates
     ]
 
 
@@ -53,6 +54,8 @@ def test_batch_metrics_equal_single_runs_bit_for_bit(puma3, puma_design, scenari
         _same(a, b)
     # and the scenarios really differ
     assert len({r["max_e_q"][1] for r in rows}) == len(rows)
+    assert rows[-1]["current_limit_exceeded"] is True and rows[-1]["peak_current"][1] == 4.5
+    assert not any(r["current_limit_exceeded"] for r in rows[:-1])
     # the same model-A scenarios in lanes: round-off close to the single runs
     lanes = simulate_batch(puma3, puma_design, [sc for sc in scenarios if sc.perturbation is None], lanes=True)
     for row, single in zip(lanes, [r for r, sc in zip(rows, scenarios) if sc.perturbation is None]):

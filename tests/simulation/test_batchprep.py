@@ -15,7 +15,8 @@ from simulation_support import LinearDesign, hanging_two_link_robot
 from manipctl.description import load_robot
 from manipctl.dynamics.integrated import build_model
 from manipctl.errors import ConfigError
-from manipctl.results.metrics import (A_FINALEQ, A_FINALEQD, A_MAXEQ, A_MAXEQD, A_MAXEQDD, A_MAXU, A_N, A_NEXIT,
+from manipctl.results.metrics import (A_FINALEQ, A_FINALEQD, A_MAXEQ, A_MAXEQD, A_MAXEQDD, A_MAXI, A_MAXTAU, A_MAXU,
+                                      A_N, A_NEXIT, A_NILIM,
                                       A_NOUT, A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV, METRIC_NAMES,
                                       METRIC_UNITS, N_ACC)
 from manipctl.simulation import ParameterScale, Scenario, simulate, simulate_batch
@@ -178,7 +179,7 @@ def _reference_row(s, sc, rs, acc, st, value, h, tc, joint_names):
     values = np.stack([acc[A_MAXEQ], np.sqrt(acc[A_SSEQ] / safe), acc[A_MAXEQD], np.sqrt(acc[A_SSEQD] / safe),
                        acc[A_MAXEQDD], np.sqrt(acc[A_SSEQDD] / safe), acc[A_FINALEQ], acc[A_FINALEQD], acc[A_MAXU],
                        np.sqrt(acc[A_SSU] / safe), acc[A_NSAT] / safe, acc[A_NOUT] * tc, acc[A_NEXIT],
-                       acc[A_TV] / span])
+                       acc[A_TV] / span, acc[A_MAXI], acc[A_MAXTAU], acc[A_NILIM] / safe])
     if st[0] == 0:
         status, message, t_div = "ok", "", None
     else:
@@ -189,6 +190,8 @@ def _reference_row(s, sc, rs, acc, st, value, h, tc, joint_names):
            "n_samples": int(st[3])}
     for name, r in zip(METRIC_NAMES, values):
         row[name] = [float(v) if math.isfinite(v) else None for v in r]
+    # some joint's current at (or above) its limit at some sample
+    row["current_limit_exceeded"] = bool(np.any(acc[A_NILIM] > 0.0))
     return row
 
 

@@ -78,6 +78,7 @@ def _scenarios(duration=0.6):
     scs[3] = scs[3].with_(delay=True)
     scs[4] = scs[4].with_(voltage_limit=8.0)
     scs[5] = scs[5].with_(payload_change=(0.3, 19.0))
+    scs[6] = scs[6].with_(payload=20.0, current_limit=(10.0, 4.5, 10.0))  # the shoulder's drive saturates
     scs[LANES + 2] = scs[LANES + 2].with_(payload_change=(0.1, 0.0), noise_q=5e-5, seed=9)
     return scs
 
@@ -96,6 +97,9 @@ def test_lanes_equal_the_per_scenario_path(puma3, designs, kind):
     # the features really act in their lanes: saturation at 8 V, and nowhere without a limit
     assert max(lanes[4]["frac_saturated"]) > 0.0
     assert max(lanes[0]["frac_saturated"]) == 0.0
+    # and the current limit in its lane only
+    assert lanes[6]["current_limit_exceeded"] is True and lanes[6]["peak_current"][1] == 4.5
+    assert lanes[0]["current_limit_exceeded"] is False
     if kind in ("local", "global", "hier2"):  # the robust terms act outside their layers (in 0.6 s)
         assert any(max(r["time_outside"]) > 0.0 for r in lanes)
 

@@ -39,6 +39,10 @@ def add_simulate_parser(sub) -> None:
     s.add_argument("--step", type=float, default=1e-4, help="RK4 base step, s (default 1e-4)")
     s.add_argument("--voltage-limit", type=float, help="supply saturation |u| <= V")
     s.add_argument("--robot-voltage-limit", action="store_true", help="saturate at the robot file's voltage_limit")
+    s.add_argument("--current-limit", metavar="A|A1,A2,..|none",
+                   help="the drives' armature-current limit, A: one value for every joint or one per joint; "
+                        "'none': no limit (default: the robot file's peak_torque / torque_constant or "
+                        "current_limit; none for a joint without a rating)")
     s.add_argument("--noise", type=float, help="measurement noise std of q (rad); qd, qdd get 10x, 100x")
     s.add_argument("--delay", action="store_true", help="one-sample computation delay")
     s.add_argument("--perturbation", help="interconnection matrix E: a number, S0..S4 (methods §7.4) or rows")
@@ -48,6 +52,30 @@ def add_simulate_parser(sub) -> None:
     s.add_argument("--overwrite", action="store_true",
                    help="replace an existing run folder at --out (never a folder of another kind)")
     s.set_defaults(func=owns_out("run", cmd_simulate))
+
+
+#: Largest accepted --current-limit, A (as the robot files' current_limit).
+_MAX_CURRENT_A = 1e5
+
+
+def parse_current_limit(text: str | None, n: int | None = None):
+    """``--current-limit``: None (not given: the robot file's, ``"robot"``), ``"none"`` -> None, one current
+    (float) or one per joint (tuple of N floats), each in (0, 1e5] A. ConfigError naming the option."""
+    if text is None:
+        return "robot"
+    t = text.strip()
+    if t.lower() == "none":
+        return None
+    vals = parse_vector(t, "current-limit")
+    for v in vals:
+        if not (0.0 < v <= _MAX_CURRENT_A):
+            raise ConfigError(f"--current-limit: each current must be in (0, {_MAX_CURRENT_A:g}] A, or 'none' "
+                              f"(got {text!r})")
+    if vals.size == 1:
+        return float(vals[0])
+    if n is not None and vals.size != n:
+        raise ConfigError(f"--current-limit: expected one value or {n}, one per joint (got {vals.size}: {text!r})")
+    return tuple(float(v) for v in vals)
 
 
 def parse_perturbation(text: str | None, n: int):
@@ -120,12 +148,12 @@ def _saved_design(args, robot, given: set[str]):
         wanted = options_from_args(args, robot.n).to_dict()
         saved_opts = d.options.to_dict()
         key = {"control_period": "control_period_s", "coordinator_period": "coordinator_period_s",
-               "q_scale": "q_scale"}
+               "layer_period": "layer_period_s", "q_scale": "q_scale"}
         for dest in opt_given:
             k = key.get(dest, dest)
-            if wanted[k] != saved_opts[k]:
-                raise ConfigError(f"--design: {flag(dest)} {wanted[k]!r} differs from the saved design's "
-                                  f"{saved_opts[k]!r} ({where}); drop the option or design anew")
+            if wanted.get(k) != saved_opts.get(k):  # an option left at its default is not in to_dict
+                raise ConfigError(f"--design: {flag(dest)} {wanted.get(k)!r} differs from the saved design's "
+                                  f"{saved_opts.get(k)!r} ({where}); drop the option or design anew")
     for dest in sorted(given & set(_SIM_BUILD_DESTS)):
         value = payload_range(args, robot) if dest == "payload_range" else getattr(args, dest)
         rec = (saved.build or {}).get(dest, UNSET)
@@ -146,6 +174,14 @@ def _saved_design(args, robot, given: set[str]):
 
 
 
+def _current_limit_out(result) -> list:
+    """The run's drive current limits per joint, A (None: none)."""
+    import json
+
+    attr = result._attr("drive_currents")
+    return list((json.loads(attr) if isinstance(attr, str) else attr)["current_limit"])
+
+
 def cmd_simulate(args) -> int:
     from pathlib import Path
 
@@ -155,6 +191,11 @@ def cmd_simulate(args) -> int:
     from manipctl.simulation import Scenario, simulate
 
     given = _simulate_design_given(args)
+    parse_current_limit(args.current_limit)  # its form, before anything is computed
+    if args.design is None and args.controller is not None:
+        from manipctl.description import load_robot
+
+        parse_current_limit(args.current_limit, load_robot(args.robot).n)  # and its length, before designing
     if args.design is not None:
         from manipctl.description import load_robot
         from manipctl.dynamics.integrated import build_model
@@ -190,14 +231,17 @@ def cmd_simulate(args) -> int:
     scenario = Scenario(payload=payload, duration=args.duration, step=args.step,
                         control_period=control_period, coordinator_period=coordinator_period,
                         voltage_limit=vlim, noise_q=noise, noise_qd=10 * noise, noise_qdd=100 * noise,
-                        delay=args.delay, perturbation=parse_perturbation(args.perturbation, n), seed=args.seed)
+                        delay=args.delay, perturbation=parse_perturbation(args.perturbation, n), seed=args.seed,
+                        current_limit=parse_current_limit(args.current_limit, n))
     result = simulate(model, design, scenario, design.trajectory)
     metrics = compute_metrics(result)
     out = {
         "status": result.status, "message": result.message, "diverged_at": result.diverged_at,
         "robot": model.robot.name, "controller": design.controller, "payload": payload,
         "joints": metrics["joints"], "max_abs_error": metrics["max_e_q"], "rms_error": metrics["rms_e_q"],
-        "max_abs_voltage": metrics["max_u"], "metrics": metrics,
+        "max_abs_voltage": metrics["max_u"], "peak_current": metrics["peak_current"],
+        "peak_torque": metrics["peak_torque"], "current_limit": _current_limit_out(result),
+        "current_limit_exceeded": metrics["current_limit_exceeded"], "metrics": metrics,
         "certificate_holds": design.certificate.holds, "eta": design.certificate.eta,
         "design_hash": design.content_hash(),
     }
@@ -223,15 +267,18 @@ def cmd_simulate(args) -> int:
 
         t = Table(title="per-joint metrics")
         for col in ("joint", "max |e_q| [mrad]", "rms e_q [mrad]", "final e_q [mrad]", "max |u| [V]",
-                    "TV(u) [V/s]", "saturated"):
+                    "TV(u) [V/s]", "saturated", "peak |i_a| [A]", "current limit [A]"):
             t.add_column(col)
         for i, j in enumerate(metrics["joints"]):
             def mr(key, scale=1e3):
                 v = metrics[key][i]
                 return "-" if v is None else f"{v * scale:.4g}"
+            lim = out["current_limit"][i]
             t.add_row(j, mr("max_e_q"), mr("rms_e_q"), mr("final_e_q"), mr("max_u", 1), mr("tv_u_per_s", 1),
-                      mr("frac_saturated", 1))
+                      mr("frac_saturated", 1), mr("peak_current", 1), "none" if lim is None else f"{lim:.4g}")
         con.print(t)
+        if metrics["current_limit_exceeded"]:
+            con.print("current limit reached: some drive's current was at its limit (or above its rating)")
         if "run_folder" in out:
             con.print(f"run folder: {out['run_folder']}")
     return EXIT_ANSWER_NO if result.status != "ok" else EXIT_OK

@@ -75,7 +75,8 @@ def _robot_from_spec(spec, origin: str) -> Robot:
             motor=Motor(rotor_inertia=m.rotor_inertia, viscous_friction=m.viscous_friction,
                         torque_constant=m.torque_constant, back_emf_constant=m.back_emf_constant,
                         resistance=m.resistance, inductance=m.inductance,
-                        gear_ratio=m.gear_ratio, voltage_limit=m.voltage_limit),
+                        gear_ratio=m.gear_ratio, voltage_limit=m.voltage_limit, peak_torque=m.peak_torque,
+                        current_limit=m.current_limit),
             type=js.type,
         ))
     return Robot(
@@ -144,7 +145,8 @@ def robot_to_dict(robot: Robot) -> dict[str, Any]:
     """Plain-Python dict of a :class:`Robot` in the file schema (JSON/YAML serialisable).
 
     ``robot_from_dict(robot_to_dict(r)) == r`` for every valid robot ``r`` (``origin`` aside).
-    ``voltage_limit`` is always present (``None`` when absent).
+    ``voltage_limit`` is always present (``None`` when absent); ``peak_torque`` and ``current_limit`` only
+    when set (so the content hash of a robot without them is what it was before they existed).
     """
     joints = []
     for j in robot.joints:
@@ -179,6 +181,8 @@ def robot_to_dict(robot: Robot) -> dict[str, Any]:
                 "inductance": float(m.inductance),
                 "gear_ratio": float(m.gear_ratio),
                 "voltage_limit": None if m.voltage_limit is None else float(m.voltage_limit),
+                **({} if m.peak_torque is None else {"peak_torque": float(m.peak_torque)}),
+                **({} if m.current_limit is None else {"current_limit": float(m.current_limit)}),
             },
         })
     return {

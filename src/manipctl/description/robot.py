@@ -133,6 +133,18 @@ class Motor:
     inductance: float  # L_a, H
     gear_ratio: float  # 1/N_i
     voltage_limit: float | None = None  # V
+    peak_torque: float | None = None  # N m at the motor shaft (the motor's peak rating), optional
+    current_limit: float | None = None  # A, the drive's armature-current limit, optional
+
+    @property
+    def effective_current_limit(self) -> float | None:
+        """The drive's armature-current limit, A: ``current_limit`` if given, else
+        ``peak_torque / torque_constant`` (the current of the peak torque), else None (no limit)."""
+        if self.current_limit is not None:
+            return float(self.current_limit)
+        if self.peak_torque is not None:
+            return float(self.peak_torque) / float(self.torque_constant)
+        return None
 
     @property
     def inv_gear_ratio(self) -> float:

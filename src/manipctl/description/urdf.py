@@ -54,7 +54,7 @@ EXAMPLE_ROBOT_DATA = "example-robot-data:"
 _MOVING = ("revolute", "continuous")
 _KNOWN_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 _MOTOR_KEYS = ("rotor_inertia", "viscous_friction", "torque_constant", "back_emf_constant", "resistance",
-               "inductance", "gear_ratio", "voltage_limit")
+               "inductance", "gear_ratio", "voltage_limit", "peak_torque", "current_limit")
 
 
 @dataclass

@@ -1,6 +1,8 @@
 """Per-joint run metrics (methods §9.2) and their tables.
 
-The metrics are computed by the simulation loop's running accumulator, which lives with the loop in
+The metrics (including the drive-current metrics ``peak_current``, ``peak_torque``,
+``frac_current_limited`` and the run's ``current_limit_exceeded``) are computed by the simulation loop's
+running accumulator, which lives with the loop in
 :mod:`manipctl.simulation.metrics` (the conventions and the table of every metric are documented
 there): :func:`compute_metrics` finalises a result's accumulator, or accumulates a stored run's time
 series. They are importable from here as before; this module adds :func:`metrics_table`.
@@ -16,9 +18,12 @@ from manipctl.simulation.metrics import (
     A_MAXEQ,
     A_MAXEQD,
     A_MAXEQDD,
+    A_MAXI,
+    A_MAXTAU,
     A_MAXU,
     A_N,
     A_NEXIT,
+    A_NILIM,
     A_NOUT,
     A_NSAT,
     A_SSEQ,
@@ -40,8 +45,8 @@ from manipctl.simulation.metrics import (
 )
 
 __all__ = [
-    "A_FINALEQ", "A_FINALEQD", "A_LASTFLAG", "A_LASTU", "A_MAXEQ", "A_MAXEQD", "A_MAXEQDD", "A_MAXU", "A_N",
-    "A_NEXIT", "A_NOUT", "A_NSAT", "A_SSEQ", "A_SSEQD", "A_SSEQDD", "A_SSU", "A_TV",
+    "A_FINALEQ", "A_FINALEQD", "A_LASTFLAG", "A_LASTU", "A_MAXEQ", "A_MAXEQD", "A_MAXEQDD", "A_MAXI", "A_MAXTAU",
+    "A_MAXU", "A_N", "A_NEXIT", "A_NILIM", "A_NOUT", "A_NSAT", "A_SSEQ", "A_SSEQD", "A_SSEQDD", "A_SSU", "A_TV",
     "METRIC_NAMES",
     "METRIC_UNITS",
     "N_ACC",

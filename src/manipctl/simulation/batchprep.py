@@ -13,7 +13,7 @@ here for all scenarios at once from the same functions applied to stacked arrays
 * the scaled plant arrays (S, N) (:func:`~manipctl.simulation.scenario.scale_plant_arrays` of the stacked
   scale factors), the rigid-body arrays with the payload
   (:func:`~manipctl.dynamics.params.rigid_body_arrays`), the motor tables
-  (:func:`~manipctl.simulation.plant.motor_table` of a stacked
+  (:func:`~manipctl.simulation.plant.drive_table` of a stacked
   :class:`~manipctl.dynamics.integrated.MotorArrays`), the default current limits
   (:func:`~manipctl.simulation.scenario.default_divergence_current`);
 * per scenario only what reduces: G(q0) through the compiled RNEA (:func:`manipctl.dynamics.recursive.gravity`)
@@ -46,7 +46,7 @@ from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import ControllerArrays
 from manipctl.simulation.engine import DesignLike, _divergence_text, _settings_arrays, prepare_run, run_inputs
 from manipctl.simulation.metrics import finalize, metrics_to_dicts
-from manipctl.simulation.plant import motor_table
+from manipctl.simulation.plant import drive_table, project_current
 from manipctl.simulation.scenario import (
     ResolvedSettings,
     Scenario,
@@ -79,8 +79,8 @@ class BatchArrays:
     massS (S, N), fmS (S, N, 3), IoS (S, N, 3, 3)
         True rigid-body parameters (payload included) before the payload change; ``mass2S``, ``fm2S``,
         ``Io2S`` after it, at tick ``ctickS`` (S,) int64 (-1: never).
-    motS : (S, 8, N)
-        Motor tables. ``factored``, ``gl_nodes``, ``gl_weights``: model B's gravity form.
+    motS : (S, 11, N)
+        Motor tables (rows 8-10: current limit, the metrics' reference current, K_a). ``factored``, ``gl_nodes``, ``gl_weights``: model B's gravity form.
     kernels : DynamicsKernels or None
         The plants' compiled dynamics (None if the scenarios' differ); ``dyn_accel`` its ``accel`` (of the
         first scenario's), ``P1S``, ``P2S`` (S, n_params) the packed parameters before / after the change.
@@ -229,7 +229,9 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
                          torque_constant=v["torque_constant"], back_emf_constant=v["back_emf_constant"],
                          resistance=v["resistance"], inductance=v["inductance"], gear_ratio=m.gear_ratio,
                          voltage_limit=m.voltage_limit)
-    motS = np.ascontiguousarray(np.moveaxis(motor_table(motors), 0, 1))
+    ilimS = np.stack([st.current_limit for st in ulist]).astype(np.float64)[idx]
+    irefS = np.stack([st.current_reference for st in ulist]).astype(np.float64)[idx]
+    motS = np.ascontiguousarray(np.moveaxis(drive_table(motors, ilimS, irefS), 0, 1))
     dcurS = np.empty(S)
     for st, rows in zip(ulist, groups):
         if st.divergence_current is None:
@@ -252,6 +254,7 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
         x3[hold, :, 0] = q0
         x3[hold, :, 1] = 0.0
         x3[hold, :, 2] = G / motors.K_r[hold]
+    x0S = project_current(x0S, ilimS)  # within the drives' current limits, as prepare_run
     # -- the dynamics kernels' parameter vectors
     P1S = _pack_rows(kern, dh, grav, massS, fmS, IoS)
     P2S = P1S.copy()

@@ -21,7 +21,9 @@ the loop, in this order,
    computation delay it is ``u_cmd(t_{k-1})``, and on [t_0, t_1) the static holding voltage
    ``R_a i_a(0) + K_b n qd(0)`` (which keeps di_a/dt = 0 at t = 0);
 7. saturation: the applied voltage is clipped to +-``voltage_limit``;
-8. logs sample k and advances the plant by r RK4 steps of size h with that voltage held.
+8. logs sample k and advances the plant by r RK4 steps of size h with that voltage held (each drive's
+   armature current kept within its current limit, if it has one: :mod:`manipctl.simulation.plant`,
+   "Drive current limit").
 
 The coordinator's "last controls" ``u(t_k^-)`` are the voltages applied on [t_{k-1}, t_k) (the
 holding voltage before t_0). The last sample (t = duration) is measured, controlled and logged but
@@ -65,7 +67,8 @@ from manipctl.simulation.plant import (
     accel_a,
     current_from_accel,
     gauss,
-    motor_table,
+    drive_table,
+    project_current,
     quantize,
     rk4_step,
     rk4_step_a,
@@ -169,8 +172,9 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         True rigid-body parameters (payload included) before the payload change.
     mass2, fm2, Io2
         After the change, applied at tick ``change_tick`` (-1: never).
-    mot : (8, N)
-        Motor table of :func:`manipctl.simulation.plant.motor_table`.
+    mot : (11, N)
+        Motor table of :func:`manipctl.simulation.plant.drive_table` (rows 8-10: the current limit, the
+        current the metrics compare with, K_a).
     factored : bool
         Model B gravity in the factored form (Psi0 q) instead of the additive gamma.
     dyn_accel : numba cfunc
@@ -185,7 +189,8 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         Base step, s. ``ratio`` ticks per control sample, ``n_samples`` samples, coordinator every
         ``cratio`` samples (0: never).
     vlim : (N,)
-        Saturation limits, V (inf: none). ``noise`` (3, N) std of q, qd, qdd; ``quant`` (N,) encoder
+        Saturation limits, V (inf: none). The drives' current limits are row ``MOT_IMAX`` of ``mot``
+        (:mod:`manipctl.simulation.plant`, "Drive current limit"; model A only). ``noise`` (3, N) std of q, qd, qdd; ``quant`` (N,) encoder
         resolution (0: none); ``delay`` bool; ``seed`` int.
     div_err, div_vel, div_cur : float
         Divergence limits (rad, rad/s, A).
@@ -402,7 +407,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                     log[k, 8, i] = ucmd[i]
                     log[k, 9, i] = flags[i]
                     log[k, 10, i] = sat[i]
-            accumulate(acc, k, eq, eqd, eqdd, uapp, flags, sat)
+            accumulate(acc, k, eq, eqd, eqdd, uapp, flags, sat, ias, mot)
             status[3] = k + 1
             for i in range(n):
                 if not abs(eq[i]) <= div_err:
@@ -593,13 +598,16 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
         _ca_check(controller_arrays, n, rs.n_samples, rs.n_coord)
     p1 = runcache.rigid_params(rs.plant_robot, scenario.payload)  # frozen; memoised per (robot, payload)
     p2 = runcache.rigid_params(rs.plant_robot, rs.new_mass) if rs.change_tick >= 0 else p1
-    mot = motor_table(plant_model.motors)
+    mot = drive_table(plant_model.motors, rs.current_limit, rs.current_reference)
     if rs.initial_state is None:
         q0 = xd[0, 0].copy()
         # the plant's static holding currents K_r^{-1} G(q0) (IntegratedModel.equilibrium_current), from p1
         x0a = plant_model.stack_state(q0, np.zeros(n), recursive_gravity(p1, q0) / plant_model.motors.K_r)
     else:
         x0a = rs.initial_state.copy()
+    # a drive cannot hold more than its current limit: the initial current too is within it (a no-op,
+    # bit for bit, without a limit or within it)
+    x0a = project_current(x0a, rs.current_limit)
     plant, E, vlim, quant = _settings_arrays(rs, n)
     factored = plant_model.gravity_form == "factored"
     plant_args = (plant, np.ascontiguousarray(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
@@ -729,7 +737,12 @@ def _robot_dict(robot: Robot) -> dict:
 
 
 def _run_attrs(rs: ResolvedScenario, prep: PreparedRun, design) -> dict[str, Any]:
+    from manipctl.simulation.metrics import drive_currents_attr
+    from manipctl.simulation.plant import MOT_IMAX, MOT_IREF, MOT_KA
+
+    mot = prep.plant_args[10]
     return {
+        "drive_currents": drive_currents_attr(mot[MOT_IMAX], mot[MOT_IREF], mot[MOT_KA]),
         "control_period": rs.ratio * rs.scenario.step,
         "step": rs.scenario.step,
         "ticks_per_sample": rs.ratio,

@@ -10,8 +10,8 @@ Layout
 ------
 Per block, every per-scenario vector is stored *lane-minor*: row r of lane l at ``r * LANES + l`` --
 the plant state ``X`` (3N rows, model-A order q, qd, i_a per joint), the held voltages ``U`` (N rows),
-the parameter vector ``P`` of the generated dynamics (n_params rows) and the motor table (8 N rows, row
-``a * N + i`` = ``mot[a, i]``). This is the layout of the generated ``accel_lanes`` kernel
+the parameter vector ``P`` of the generated dynamics (n_params rows) and the motor table (11 N rows, row
+``a * N + i`` = ``mot[a, i]``; the dynamics read the first 8 N). This is the layout of the generated ``accel_lanes`` kernel
 (:mod:`manipctl.dynamics.codegen`). The sample phase keeps its errors quantity-major (row ``c * N + i``
 is quantity c = q, qd, qdd of joint i: the N rows of one metric are adjacent).
 
@@ -73,9 +73,9 @@ from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import _TINY
 from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD,
-                                         A_MAXEQDD, A_MAXU, A_N, A_NEXIT, A_NOUT, A_NSAT, A_SSEQ, A_SSEQD,
-                                         A_SSEQDD, A_SSU, A_TV, N_ACC)
-from manipctl.simulation.plant import MOT_KB, MOT_LA, MOT_RA, gauss
+                                         A_MAXEQDD, A_MAXI, A_MAXTAU, A_MAXU, A_N, A_NEXIT, A_NILIM, A_NOUT,
+                                         A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV, N_ACC)
+from manipctl.simulation.plant import MOT_IMAX, MOT_IREF, MOT_KA, MOT_KB, MOT_LA, MOT_RA, N_MOT, gauss
 from manipctl.threads import for_each
 
 __all__ = ["LANES", "LANE_KINDS", "run_blocks"]
@@ -142,9 +142,10 @@ def _mechanical_rates(nl, n, XS, QDD, K):
 
 
 @njit(**_JIT_INLINE)
-def _current_rates(nl, n, mot, XS, U, K):
+def _current_rates(nl, n, mot, XS, U, K, has_ilim):
     """Armature rows of the model-A right-hand side of every lane at ``XS`` into ``K``:
-    ``(u - R_a i_a - K_b n qd) / L_a`` (the arithmetic of :func:`manipctl.simulation.plant.rk4_step_a`)."""
+    ``(u - R_a i_a - K_b n qd) / L_a``, with ``has_ilim`` clamped at the drives' current limits (the
+    arithmetic of :func:`manipctl.simulation.plant.rk4_step_a`)."""
     for i in range(n):
         ra = _row(mot, MOT_RA * n + i)
         kb = _row(mot, MOT_KB * n + i)
@@ -155,43 +156,73 @@ def _current_rates(nl, n, mot, XS, U, K):
         ki = _row(K, 3 * i + 2)
         for l in range(nl):
             ki[l] = ((u[l] - ra[l] * ia[l]) - kb[l] * qd[l]) / la[l]
+        if has_ilim:
+            im = _row(mot, MOT_IMAX * n + i)
+            for l in range(nl):
+                d = ki[l]
+                c = ia[l]
+                lim = im[l]
+                ki[l] = 0.0 if ((c >= lim) & (d > 0.0)) | ((c <= -lim) & (d < 0.0)) else d
 
 
 @njit(**_JIT_INLINE)
-def _stage(accel, pP, pmot, pQDD, pBAD, mot, XS, U, K, QDD, BAD, BADACC, nl, n):
+def _project_lanes(nl, n, mot, XS):
+    """Every lane's currents in ``XS`` projected onto [-I_max, I_max] (plant._limit_current)."""
+    for i in range(n):
+        im = _row(mot, MOT_IMAX * n + i)
+        ia = _row(XS, 3 * i + 2)
+        for l in range(nl):
+            c = ia[l]
+            lim = im[l]
+            ia[l] = lim if c > lim else (-lim if c < -lim else c)
+
+
+@njit(**_JIT_INLINE)
+def _stage(accel, pP, pmot, pQDD, pBAD, mot, XS, U, K, QDD, BAD, BADACC, nl, n, has_ilim):
     """Model-A right-hand side of every lane at ``XS`` into ``K`` (3N rows); BADACC += BAD."""
     accel(pP, pmot, data_ptr(XS), pQDD, pBAD)
     _mechanical_rates(nl, n, XS, QDD, K)
-    _current_rates(nl, n, mot, XS, U, K)
+    _current_rates(nl, n, mot, XS, U, K, has_ilim)
     for l in range(nl):
         BADACC[l] += BAD[l]
 
 
 @njit(**_JIT)
-def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, nl, n):
+def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, nl, n,
+         has_ilim):
     """One RK4 step of every lane (the arithmetic of :func:`manipctl.simulation.plant.rk4_step_a`).
 
     With ``k1_ready`` the mechanical rows of ``K1`` already hold (qd, qdd) at ``X``. BADACC[l] > 0 after
-    the call if H lost positive definiteness at a stage of lane l.
+    the call if H lost positive definiteness at a stage of lane l. ``has_ilim``: some lane of the block has
+    a drive current limit (stage states and the new state projected, current rates clamped; without one
+    the projections are the identity and are skipped).
     """
     m = 3 * n * LANES
     hh = 0.5 * h
     if k1_ready:
-        _current_rates(nl, n, mot, X, U, K1)
+        _current_rates(nl, n, mot, X, U, K1, has_ilim)
     else:
-        _stage(accel, pP, pmot, pQDD, pBAD, mot, X, U, K1, QDD, BAD, BADACC, nl, n)
+        _stage(accel, pP, pmot, pQDD, pBAD, mot, X, U, K1, QDD, BAD, BADACC, nl, n, has_ilim)
     for r in range(m):
         XT[r] = X[r] + hh * K1[r]
-    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K2, QDD, BAD, BADACC, nl, n)
+    if has_ilim:
+        _project_lanes(nl, n, mot, XT)
+    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K2, QDD, BAD, BADACC, nl, n, has_ilim)
     for r in range(m):
         XT[r] = X[r] + hh * K2[r]
-    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K3, QDD, BAD, BADACC, nl, n)
+    if has_ilim:
+        _project_lanes(nl, n, mot, XT)
+    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K3, QDD, BAD, BADACC, nl, n, has_ilim)
     for r in range(m):
         XT[r] = X[r] + h * K3[r]
-    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K4, QDD, BAD, BADACC, nl, n)
+    if has_ilim:
+        _project_lanes(nl, n, mot, XT)
+    _stage(accel, pP, pmot, pQDD, pBAD, mot, XT, U, K4, QDD, BAD, BADACC, nl, n, has_ilim)
     h6 = h / 6.0
     for r in range(m):
         X[r] = X[r] + h6 * (K1[r] + 2.0 * K2[r] + 2.0 * K3[r] + K4[r])
+    if has_ilim:
+        _project_lanes(nl, n, mot, X)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -546,13 +577,27 @@ def _max_and_squares(nl, ACC, rmax, rss, Y, ry):
 
 
 @njit(**_JIT)
-def _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF):
+def _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF, X, mot):
     """:func:`manipctl.simulation.metrics.accumulate` for every lane; ACC row ``a * N + i`` = acc[a, i], except
     the last flag and the last voltage, kept in LASTF / LASTU (N rows), and the sample count and final
     errors, which :func:`_retire` writes (the number of samples and the last sample's ET). Counts that
     stay zero are not touched: saturations without a voltage limit in the block, layer exits and
-    outside-layer time of the LINEAR law."""
+    outside-layer time of the LINEAR law. ``X`` the plant states (their currents), ``mot`` the motor table."""
     for i in range(n):
+        ia = _row(X, 3 * i + 2)
+        ka = _row(mot, MOT_KA * n + i)
+        iref = _row(mot, MOT_IREF * n + i)
+        mx = _row(ACC, A_MAXI * n + i)
+        for l in range(nl):
+            v = abs(ia[l])
+            mx[l] = v if v > mx[l] else mx[l]
+        mt = _row(ACC, A_MAXTAU * n + i)
+        for l in range(nl):
+            v = ka[l] * abs(ia[l])
+            mt[l] = v if v > mt[l] else mt[l]
+        a = _row(ACC, A_NILIM * n + i)
+        for l in range(nl):
+            a[l] = a[l] + 1.0 if abs(ia[l]) >= iref[l] else a[l]
         _max_and_squares(nl, ACC, A_MAXEQ * n + i, A_SSEQ * n + i, ET, i)
         _max_and_squares(nl, ACC, A_MAXEQD * n + i, A_SSEQD * n + i, ET, n + i)
         _max_and_squares(nl, ACC, A_MAXEQDD * n + i, A_SSEQDD * n + i, ET, 2 * n + i)
@@ -632,6 +677,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
     has_quant = False
     has_vlim = False
     has_delay = False
+    has_ilim = False
     for l in range(LANES):
         s = first + l
         live[l] = s < S
@@ -639,9 +685,12 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
         sidx[l] = src
         for r in range(n_par):
             P[r * LANES + l] = PS1[src, r]
-        for a in range(8):
+        for a in range(N_MOT):
             for i in range(n):
                 mot[(a * n + i) * LANES + l] = motS[src, a, i]
+        for i in range(n):
+            if s < S and motS[src, MOT_IMAX, i] < np.inf:
+                has_ilim = True
         for r in range(3 * n):
             X[r * LANES + l] = x0S[src, r]
             x0L[l, r] = x0S[src, r]
@@ -737,7 +786,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                 _coordinator_lanes(nl, kind, ca_args, k // cratio, n, XE, XQ, XQDD, MQ, U, COORD, SS, XI, RHO, EPSL)
             _control_lanes(nl, kind, ca_args, k, n, XE, UC, FL, SS, XI, RHO, EPSL, COORD)
             _apply_lanes(nl, n, has_delay, has_vlim, UC, DELAY, UPEND, VLIM, V, U, SATF)
-            _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF)
+            _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF, X, mot)
             # the single run's divergence tests: flag the lanes in vector form, look closer if any
             for l in range(nl):
                 TR[l] = 0.0
@@ -783,7 +832,8 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                 break
         for l in range(LANES):
             BADACC[l] = 0.0
-        _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, nl, n)
+        _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, nl, n,
+             has_ilim)
         # the single run's post-step tests: flag the lanes in vector form, look closer if any
         for l in range(nl):
             TR[l] = BADACC[l]
@@ -849,7 +899,7 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
     n = x0S.shape[1] // 3
     n_par = PS1.shape[1]
     P = np.zeros(n_par * LANES)
-    mot = np.ones(8 * n * LANES)
+    mot = np.ones(N_MOT * n * LANES)
     m3 = 3 * n * LANES
     mn = n * LANES
     A3 = (np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3),
@@ -892,8 +942,9 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
         The plant geometry's ``accel_lanes`` (:attr:`manipctl.dynamics.codegen.DynamicsKernels.accel_lanes`).
     PS1, PS2 : (S, n_params)
         Parameter vectors of the plants before / after the payload change at tick ``changeS`` (S,) (-1: never).
-    motS : (S, 8, N)
-        Motor tables. ``x0S`` (S, 3N) initial model-A states.
+    motS : (S, 11, N)
+        Motor tables (:func:`manipctl.simulation.plant.drive_table`; row MOT_IMAX: the drives' current
+        limits). ``x0S`` (S, 3N) initial model-A states.
     h, ratio, n_samples, cratio
         The shared time grid (as :func:`manipctl.simulation.engine.closed_loop`).
     vlimS (S, N), noiseS (S, 3, N), quantS (S, N), delayS (S,) bool, seedS (S,) int64, derrS, dvelS, dcurS (S,)

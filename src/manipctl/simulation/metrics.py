@@ -32,7 +32,17 @@ name                   definition                                              u
                        starts outside counts one)
 ``tv_u_per_s``         sum_k |u_k - u_{k-1}| / ((n - 1) T): total variation    V/s
                        of u per second (a chattering measure)
+``peak_current``       max_k |i_a| (the true armature current)                 A
+``peak_torque``        max_k K_a |i_a|: the motor's torque at its shaft        N m
+``frac_current_       fraction of samples with |i_a| >= I_ref, the drive's     -
+limited``              current limit (else the robot file's rating; none: 0)
 =====================  ======================================================  ======
+
+Besides the per-joint metrics, every metrics dict has ``current_limit_exceeded`` (bool): some joint's
+current reached its drive's limit at a sample (with a limit, the current saturates there: the drive
+could not deliver what the voltage asked for), or, without a limit, exceeded its rating. The limit and
+K_a are the motor table's rows :data:`~manipctl.simulation.plant.MOT_IREF` and
+:data:`~manipctl.simulation.plant.MOT_KA`; a stored run keeps them in its ``drive_currents`` attribute.
 """
 
 from __future__ import annotations
@@ -48,6 +58,7 @@ __all__ = [
     "N_ACC",
     "accumulate",
     "compute_metrics",
+    "drive_currents_attr",
     "finalize",
     "metrics_from_series",
     "metrics_to_dict",
@@ -59,16 +70,22 @@ _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy",
 _JIT_INLINE = dict(_JIT, inline="always")  # no call boundary in the simulation loop
 
 (A_MAXEQ, A_SSEQ, A_MAXEQD, A_SSEQD, A_MAXEQDD, A_SSEQDD, A_MAXU, A_SSU, A_NSAT, A_NOUT, A_NEXIT,
- A_TV, A_LASTFLAG, A_LASTU, A_FINALEQ, A_FINALEQD, A_N) = range(17)
-N_ACC = 17
+ A_TV, A_LASTFLAG, A_LASTU, A_FINALEQ, A_FINALEQD, A_N, A_MAXI, A_MAXTAU, A_NILIM) = range(20)
+N_ACC = 20
+
+# the motor-table rows the accumulator reads (manipctl.simulation.plant.MOT_IREF, MOT_KA; not imported:
+# this module must stay free of the plant's compiled kernels)
+_MOT_IREF, _MOT_KA = 9, 10
 
 METRIC_NAMES: tuple[str, ...] = ("max_e_q", "rms_e_q", "max_e_qd", "rms_e_qd", "max_e_qdd", "rms_e_qdd",
                                  "final_e_q", "final_e_qd", "max_u", "rms_u", "frac_saturated",
-                                 "time_outside", "layer_exits", "tv_u_per_s")
+                                 "time_outside", "layer_exits", "tv_u_per_s", "peak_current", "peak_torque",
+                                 "frac_current_limited")
 METRIC_UNITS: dict[str, str] = {"max_e_q": "rad", "rms_e_q": "rad", "max_e_qd": "rad/s", "rms_e_qd": "rad/s",
                                 "max_e_qdd": "rad/s^2", "rms_e_qdd": "rad/s^2", "final_e_q": "rad",
                                 "final_e_qd": "rad/s", "max_u": "V", "rms_u": "V", "frac_saturated": "1",
-                                "time_outside": "s", "layer_exits": "1", "tv_u_per_s": "V/s"}
+                                "time_outside": "s", "layer_exits": "1", "tv_u_per_s": "V/s",
+                                "peak_current": "A", "peak_torque": "N m", "frac_current_limited": "1"}
 
 
 def new_accumulator(n: int) -> np.ndarray:
@@ -77,10 +94,16 @@ def new_accumulator(n: int) -> np.ndarray:
 
 
 @njit(**_JIT_INLINE)
-def accumulate(acc, k, eq, eqd, eqdd, u, flags, sat):
-    """Add control sample ``k`` (0, 1, ...; in order) to ``acc`` (N_ACC, N). Vectors are (N,)."""
+def accumulate(acc, k, eq, eqd, eqdd, u, flags, sat, ia, mot):
+    """Add control sample ``k`` (0, 1, ...; in order) to ``acc`` (N_ACC, N). Vectors are (N,); ``ia`` the
+    true armature currents, ``mot`` the motor table (its rows I_ref and K_a are read)."""
     n = eq.shape[0]
     for i in range(n):
+        a = abs(ia[i])
+        acc[A_MAXI, i] = max(acc[A_MAXI, i], a)
+        acc[A_MAXTAU, i] = max(acc[A_MAXTAU, i], mot[_MOT_KA, i] * a)
+        if a >= mot[_MOT_IREF, i]:
+            acc[A_NILIM, i] += 1.0
         a = abs(eq[i])
         acc[A_MAXEQ, i] = max(acc[A_MAXEQ, i], a)
         acc[A_SSEQ, i] += eq[i] * eq[i]
@@ -123,7 +146,7 @@ def finalize(acc: np.ndarray, control_period: float) -> np.ndarray:
         np.sqrt(acc[..., A_SSEQD, :] / safe), acc[..., A_MAXEQDD, :], np.sqrt(acc[..., A_SSEQDD, :] / safe),
         acc[..., A_FINALEQ, :], acc[..., A_FINALEQD, :], acc[..., A_MAXU, :], np.sqrt(acc[..., A_SSU, :] / safe),
         acc[..., A_NSAT, :] / safe, acc[..., A_NOUT, :] * control_period, acc[..., A_NEXIT, :],
-        acc[..., A_TV, :] / span], axis=-2)
+        acc[..., A_TV, :] / span, acc[..., A_MAXI, :], acc[..., A_MAXTAU, :], acc[..., A_NILIM, :] / safe], axis=-2)
     return out
 
 
@@ -156,7 +179,7 @@ def metrics_from_series(result) -> dict:
     if isinstance(result, SimResult):  # its arrays directly: no Dataset needs to be assembled
         r = result
         acc = _accumulate_arrays(r["q"] - r["q_d"], r["qd"] - r["qd_d"], r["qdd"] - r["qdd_d"], r["u"],
-                                 r["outside_layer"], r["saturated"])
+                                 r["outside_layer"], r["saturated"], r["i_a"], _drive_rows(_stored_attr(r), len(r.joints)))
         tc = float(r._attr("control_period"))
         return metrics_to_dict(finalize(acc, tc), r.joints, r.status, int(r["q"].shape[0]))
     ds = result.dataset
@@ -167,28 +190,66 @@ def metrics_from_series(result) -> dict:
 
 def accumulate_dataset(ds) -> np.ndarray:
     """Run :func:`accumulate` over a run's time series (xarray Dataset with the SimResult layout)."""
+    n = int(ds.sizes["joint"])
     return _accumulate_arrays((ds["q"] - ds["q_d"]).values, (ds["qd"] - ds["qd_d"]).values,
                               (ds["qdd"] - ds["qdd_d"]).values, ds["u"].values, ds["outside_layer"].values,
-                              ds["saturated"].values)
+                              ds["saturated"].values, ds["i_a"].values,
+                              _drive_rows(ds.attrs.get("drive_currents"), n))
 
 
-def _accumulate_arrays(eq, eqd, eqdd, u, fl, sat) -> np.ndarray:
-    """:func:`accumulate` over (n_t, N) arrays of the errors, the voltage and the two flags."""
+def drive_currents_attr(current_limit, current_reference, torque_constant) -> dict:
+    """The run attribute ``drive_currents`` (JSON-ready; None where a limit is inf): what the accumulator's
+    current metrics of a stored run are computed against."""
+    def plain(v):
+        return [None if not math.isfinite(float(x)) else float(x) for x in np.asarray(v, dtype=float).ravel()]
+
+    return {"current_limit": plain(current_limit), "current_reference": plain(current_reference),
+            "torque_constant": plain(torque_constant)}
+
+
+def _stored_attr(result):
+    try:
+        return result._attr("drive_currents")
+    except KeyError:
+        return None
+
+
+def _drive_rows(attr, n: int) -> np.ndarray:
+    """A motor-table stand-in (11, N) whose rows I_ref and K_a are the stored ``drive_currents`` attribute
+    (a dict or its JSON text; absent, from a run written before it existed: I_ref inf, K_a NaN)."""
+    import json
+
+    if isinstance(attr, (str, bytes)):
+        attr = json.loads(attr)
+    mot = np.full((11, n), np.nan)
+    mot[_MOT_IREF] = np.inf
+    if isinstance(attr, dict):
+        ref = attr.get("current_reference") or [None] * n
+        ka = attr.get("torque_constant") or [None] * n
+        mot[_MOT_IREF] = [np.inf if v is None else float(v) for v in ref]
+        mot[_MOT_KA] = [np.nan if v is None else float(v) for v in ka]
+    return mot
+
+
+def _accumulate_arrays(eq, eqd, eqdd, u, fl, sat, ia, mot) -> np.ndarray:
+    """:func:`accumulate` over (n_t, N) arrays of the errors, the voltage, the two flags and the current."""
     eq = np.ascontiguousarray(eq)
     eqd = np.ascontiguousarray(eqd)
     eqdd = np.ascontiguousarray(eqdd)
     u = np.ascontiguousarray(u, dtype=float)
     fl = np.ascontiguousarray(fl, dtype=float)
     sat = np.ascontiguousarray(sat, dtype=float)
+    ia = np.ascontiguousarray(ia, dtype=float)
+    mot = np.ascontiguousarray(mot, dtype=float)
     acc = new_accumulator(eq.shape[1])
-    _accumulate_series(acc, eq, eqd, eqdd, u, fl, sat)
+    _accumulate_series(acc, eq, eqd, eqdd, u, fl, sat, ia, mot)
     return acc
 
 
 @njit(**_JIT)
-def _accumulate_series(acc, eq, eqd, eqdd, u, fl, sat):
+def _accumulate_series(acc, eq, eqd, eqdd, u, fl, sat, ia, mot):
     for k in range(eq.shape[0]):
-        accumulate(acc, k, eq[k], eqd[k], eqdd[k], u[k], fl[k], sat[k])
+        accumulate(acc, k, eq[k], eqd[k], eqdd[k], u[k], fl[k], sat[k], ia[k], mot)
 
 
 def metrics_to_dict(values: np.ndarray, joints: list[str], status: str, n_samples: int) -> dict:
@@ -210,5 +271,6 @@ def metrics_to_dicts(values: np.ndarray, joints: list[str], statuses: list[str],
         if not finite[s]:
             vals = [[v if math.isfinite(v) else None for v in row] for row in vals]
         d.update(zip(METRIC_NAMES, vals))
+        d["current_limit_exceeded"] = any(v is not None and v > 0.0 for v in d["frac_current_limited"])
         out.append(d)
     return out

@@ -4,6 +4,20 @@ RK4 with a held input, the acceleration sensor, and a counter-based Gaussian noi
 Everything here is ``@njit(cache=True)``, fastmath off, and works on flat float64 arrays that the engine
 allocates once per run (no allocation in the per-step path).
 
+Drive current limit (model A)
+-----------------------------
+Row :data:`MOT_IMAX` of the motor table is each drive's armature-current limit I_max (inf: none). A
+drive with current limiting keeps ``|i_a| <= I_max``: the state is the projected ODE of the armature
+circuit, ``di_a/dt = 0`` where ``i_a = +I_max`` and the circuit pushes it up (or ``-I_max`` and down), so
+the drive's effective voltage is then ``R_a i_a + K_b n qd`` and the motor torque ``K_a I_max``. In RK4
+(:func:`rk4_step_a`, and the lane twin in :mod:`manipctl.simulation.lanes`) every stage state's current
+is projected onto [-I_max, I_max], every stage's current rate is clamped there, and the new state is
+projected. With I_max = inf (or a current that never reaches it) every comparison is false and the
+arithmetic is bit for bit the unlimited plant's. Rows :data:`MOT_IREF` (the current the reports compare
+with: the limit, else the motor's rating, else inf) and :data:`MOT_KA` (K_a, motor side) are read by the
+metric accumulator only. The factorised model B has no current state: a current limit is refused there
+(:meth:`manipctl.simulation.scenario.Scenario.resolve_settings`).
+
 Two model-A paths
 -----------------
 * :func:`rk4_step_a` -- the hot path of the engine: the joint acceleration comes from a compiled
@@ -52,21 +66,27 @@ from manipctl.dynamics.recursive import (chol_factor, chol_solve, data_ptr, dyna
 
 __all__ = [
     "MOT_BR",
+    "MOT_IMAX",
+    "MOT_IREF",
     "MOT_JR",
+    "MOT_KA",
     "MOT_KB",
     "MOT_KE",
     "MOT_KR",
     "MOT_KU",
     "MOT_LA",
     "MOT_RA",
+    "N_MOT",
     "PLANT_A",
     "PLANT_B",
     "accel_a",
     "chol_factor",
     "chol_solve",
     "current_from_accel",
+    "drive_table",
     "gauss",
     "motor_table",
+    "project_current",
     "quantize",
     "rhs_a",
     "rhs_b_factorised",
@@ -80,14 +100,66 @@ _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy",
 _JIT_INLINE = dict(_JIT, inline="always")
 
 MOT_JR, MOT_BR, MOT_KR, MOT_RA, MOT_LA, MOT_KB, MOT_KE, MOT_KU = range(8)
+#: Rows 8-10 of the simulator's motor table: the drive's current limit I_max (A, inf: none), the current
+#: the metrics compare with (A, inf: none) and the motor-side torque constant K_a (N m/A). The dynamics
+#: callbacks read rows 0-7 only (their (8, N) layout is the first 8 N entries).
+MOT_IMAX, MOT_IREF, MOT_KA = 8, 9, 10
+N_MOT = 11
 PLANT_A, PLANT_B = 0, 1
 
 
 def motor_table(motors) -> np.ndarray:
-    """The (8, N) motor array of :class:`~manipctl.dynamics.integrated.MotorArrays` (rows as above)."""
+    """The (8, N) motor array of :class:`~manipctl.dynamics.integrated.MotorArrays` (rows 0-7 above: what the
+    dynamics callbacks read)."""
     return np.ascontiguousarray(np.stack([
         motors.J_r, motors.B_r, motors.K_r, motors.resistance, motors.inductance,
         motors.back_emf_joint, motors.K_E, motors.K_u]), dtype=np.float64)
+
+
+def drive_table(motors, current_limit=None, current_reference=None) -> np.ndarray:
+    """The simulator's (11, N) motor table: :func:`motor_table` and the rows :data:`MOT_IMAX`,
+    :data:`MOT_IREF`, :data:`MOT_KA`. Stacked motors (arrays (S, N)) give (11, S, N).
+
+    ``current_limit`` and ``current_reference`` (N,) or (S, N), A (default inf: none).
+    """
+    ka = np.asarray(motors.torque_constant, dtype=np.float64)
+    inf = np.full(ka.shape, np.inf)
+    ilim = inf if current_limit is None else np.broadcast_to(np.asarray(current_limit, dtype=np.float64), ka.shape)
+    iref = inf if current_reference is None else np.broadcast_to(np.asarray(current_reference, dtype=np.float64),
+                                                                 ka.shape)
+    return np.ascontiguousarray(np.concatenate([motor_table(motors), np.stack([ilim, iref, ka])]), dtype=np.float64)
+
+
+def project_current(x0: np.ndarray, current_limit) -> np.ndarray:
+    """A model-A state (..., 3N) with each current clipped to [-I_max, I_max] (``current_limit`` (..., N), inf:
+    none; a no-op, bit for bit, where the current is within its limit). A new array."""
+    x = np.array(x0, dtype=np.float64, copy=True)
+    n = x.shape[-1] // 3
+    x3 = x.reshape(x.shape[:-1] + (n, 3))
+    lim = np.asarray(current_limit, dtype=np.float64)
+    x3[..., 2] = np.where(x3[..., 2] > lim, lim, np.where(x3[..., 2] < -lim, -lim, x3[..., 2]))
+    return x
+
+
+@njit(**_JIT_INLINE)
+def _limit_rate(di, ia, imax):
+    """The current rate with the drive's limit: 0 where ``i_a`` is at (or beyond) +-I_max and ``di``
+    pushes outward, else ``di`` unchanged (the projected ODE of the module notes)."""
+    if ia >= imax and di > 0.0:
+        return 0.0
+    if ia <= -imax and di < 0.0:
+        return 0.0
+    return di
+
+
+@njit(**_JIT_INLINE)
+def _limit_current(ia, imax):
+    """``i_a`` projected onto [-I_max, I_max] (unchanged within it, and NaN stays NaN)."""
+    if ia > imax:
+        return imax
+    if ia < -imax:
+        return -imax
+    return ia
 
 
 # ------------------------------------------------------------------------------------------------
@@ -341,7 +413,8 @@ def rk4_step(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weigh
     """Advance ``x`` (3N,) in place by one classical RK4 step of size ``h`` with ``u`` held.
 
     ``k1 .. k4`` (3N,) receive the stages; with ``k1_ready`` (model A only) the mechanical rows of stage 1
-    are already filled. Returns False if H lost positive definiteness at some stage.
+    are already filled. Returns False if H lost positive definiteness at some stage. No current limit here:
+    the simulator runs model B through it (no current state); its model-A path is :func:`rk4_step_a`.
     """
     m = x.shape[0]
     hh = 0.5 * h
@@ -378,8 +451,16 @@ def _stage_a(accel, p_P, p_mot, mot, xs, u, k, qdd):
     for i in range(n):
         k[3 * i] = xs[3 * i + 1]
         k[3 * i + 1] = qdd[i]
-        k[3 * i + 2] = (u[i] - mot[MOT_RA, i] * xs[3 * i + 2] - mot[MOT_KB, i] * xs[3 * i + 1]) / mot[MOT_LA, i]
+        di = (u[i] - mot[MOT_RA, i] * xs[3 * i + 2] - mot[MOT_KB, i] * xs[3 * i + 1]) / mot[MOT_LA, i]
+        k[3 * i + 2] = _limit_rate(di, xs[3 * i + 2], mot[MOT_IMAX, i])
     return True
+
+
+@njit(**_JIT_INLINE)
+def _project_stage(xs, mot, n):
+    """Stage state ``xs`` (3N,): each current projected onto its drive's limit."""
+    for i in range(n):
+        xs[3 * i + 2] = _limit_current(xs[3 * i + 2], mot[MOT_IMAX, i])
 
 
 @njit(**_JIT_INLINE)
@@ -391,7 +472,8 @@ def rk4_step_a(accel, p_P, mot, x, u, h, k1_ready, k1, k2, k3, k4, xt, qdd):
     motor table. With ``k1_ready`` the mechanical rows of ``k1``
     already hold ``(qd, qdd)`` at ``x`` (the engine's acceleration sensor computed them). ``k1 .. k4``,
     ``xt`` (3N,) and ``qdd`` (N,) are scratch. Returns False if H lost positive definiteness at a stage.
-    Same arithmetic as :func:`rk4_step` on :func:`rhs_a`.
+    Same arithmetic as :func:`rk4_step` on :func:`rhs_a`, plus the drive's current limit (row
+    :data:`MOT_IMAX`; the module notes): stage states and the new state projected, current rates clamped.
     """
     n = qdd.shape[0]
     m = x.shape[0]
@@ -399,24 +481,29 @@ def rk4_step_a(accel, p_P, mot, x, u, h, k1_ready, k1, k2, k3, k4, xt, qdd):
     p_mot = data_ptr(mot)
     if k1_ready:
         for i in range(n):
-            k1[3 * i + 2] = (u[i] - mot[MOT_RA, i] * x[3 * i + 2] - mot[MOT_KB, i] * x[3 * i + 1]) / mot[MOT_LA, i]
+            di = (u[i] - mot[MOT_RA, i] * x[3 * i + 2] - mot[MOT_KB, i] * x[3 * i + 1]) / mot[MOT_LA, i]
+            k1[3 * i + 2] = _limit_rate(di, x[3 * i + 2], mot[MOT_IMAX, i])
     elif not _stage_a(accel, p_P, p_mot, mot, x, u, k1, qdd):
         return False
     for r in range(m):
         xt[r] = x[r] + hh * k1[r]
+    _project_stage(xt, mot, n)
     if not _stage_a(accel, p_P, p_mot, mot, xt, u, k2, qdd):
         return False
     for r in range(m):
         xt[r] = x[r] + hh * k2[r]
+    _project_stage(xt, mot, n)
     if not _stage_a(accel, p_P, p_mot, mot, xt, u, k3, qdd):
         return False
     for r in range(m):
         xt[r] = x[r] + h * k3[r]
+    _project_stage(xt, mot, n)
     if not _stage_a(accel, p_P, p_mot, mot, xt, u, k4, qdd):
         return False
     h6 = h / 6.0
     for r in range(m):
         x[r] = x[r] + h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r])
+    _project_stage(x, mot, n)
     return True
 
 

@@ -266,7 +266,8 @@ class ParameterScale:
             motor = Motor(rotor_inertia=v["rotor_inertia"][i], viscous_friction=v["viscous_friction"][i],
                           torque_constant=v["torque_constant"][i], back_emf_constant=v["back_emf_constant"][i],
                           resistance=v["resistance"][i], inductance=v["inductance"][i],
-                          gear_ratio=mo.gear_ratio, voltage_limit=mo.voltage_limit)
+                          gear_ratio=mo.gear_ratio, voltage_limit=mo.voltage_limit, peak_torque=mo.peak_torque,
+                          current_limit=mo.current_limit)
             out = out.with_joint_changes(i, link=link, motor=motor)
         return out
 
@@ -311,6 +312,12 @@ class Scenario:
     voltage_limit : None, float or tuple (N,)
         Supply limit |u_i| <= limit, V (saturation of the applied voltage). None: no saturation (the
         thesis reports none, methods §10.2). Use ``model.motors.voltage_limit`` for the robot file's.
+    current_limit : "robot", None, float or tuple (N,)
+        The drives' armature-current limit |i_a| <= limit, A (docs/methods.md, "Drive current limits"): the
+        current saturates (model A). ``"robot"`` (the default): the robot file's
+        (:attr:`~manipctl.description.robot.Motor.effective_current_limit`; none for a joint without a
+        rating); None (or ``"none"``): no limit. Model B (``perturbation``) has no current state: a finite
+        limit is refused there.
     noise_q, noise_qd, noise_qdd : float or tuple (N,)
         Standard deviations of additive Gaussian measurement noise on q (rad), qd (rad/s) and the
         acceleration-sensor reading qdd (rad/s^2); 0 = none. Drawn from a counter-based generator
@@ -353,6 +360,7 @@ class Scenario:
     control_period: float | None = None
     coordinator_period: float | None = None
     voltage_limit: float | tuple[float, ...] | None = None
+    current_limit: str | float | tuple[float, ...] | None = "robot"
     noise_q: float | tuple[float, ...] = 0.0
     noise_qd: float | tuple[float, ...] = 0.0
     noise_qdd: float | tuple[float, ...] = 0.0
@@ -404,6 +412,7 @@ class Scenario:
                 _ratio(self.coordinator_period, self.step, "coordinator_period", "step")
         if self.voltage_limit is not None:
             set_("voltage_limit", _scalar_or_vector(self.voltage_limit, "voltage_limit", positive=True))
+        set_("current_limit", _current_limit_field(self.current_limit))
         for nm in ("noise_q", "noise_qd", "noise_qdd"):
             set_(nm, _scalar_or_vector(getattr(self, nm), nm, nonneg=True))
         if self.quantization is not None:
@@ -466,7 +475,8 @@ class Scenario:
             cratio=st.cratio, voltage_limit=st.voltage_limit, noise=st.noise, quantization=st.quantization,
             perturbation=st.perturbation, initial_state=st.initial_state,
             divergence_velocity=st.divergence_velocity, divergence_current=float(imax),
-            change_tick=st.change_tick, new_mass=float(self.payload if st.new_mass is None else st.new_mass))
+            change_tick=st.change_tick, new_mass=float(self.payload if st.new_mass is None else st.new_mass),
+            current_limit=st.current_limit, current_reference=st.current_reference)
 
     def resolve_settings(self, robot: Robot, design_control_period: float | None,
                          design_coordinator_period: float | None) -> ResolvedSettings:
@@ -491,11 +501,19 @@ class Scenario:
             tco = _real(tco, "coordinator_period", positive=True)
             cratio = _ratio(tco, tc, "coordinator_period", "control_period")
         vl = None if self.voltage_limit is None else _per_joint(self.voltage_limit, n, "voltage_limit")
+        ilim, iref = self._current_limits(robot)
         noise = np.stack([_per_joint(getattr(self, nm), n, nm) for nm in ("noise_q", "noise_qd", "noise_qdd")])
         quant = None if self.quantization is None else _per_joint(self.quantization, n, "quantization")
         E = None
         if self.perturbation is not None:
             E = _perturbation_matrix(self.perturbation, n)
+            if np.isfinite(ilim).any():
+                j = int(np.flatnonzero(np.isfinite(ilim))[0])
+                src = "the robot file's" if self.current_limit == "robot" else "the"
+                raise _fail("current_limit", f"{src} current limit ({ilim[j]:g} A on joint "
+                            f"{robot.joints[j].name!r}) applies to the model-A plant (state q, qd, i_a); a "
+                            "structural perturbation runs model B, which has no current state: give "
+                            "current_limit none with a perturbation", show=False)
         x0 = None
         if self.initial_state is not None:
             if len(self.initial_state) != 3 * n:
@@ -521,7 +539,26 @@ class Scenario:
             coordinator_period=tco, cratio=cratio, voltage_limit=vl, noise=noise, quantization=quant,
             perturbation=E, initial_state=x0, divergence_velocity=float(vmax),
             divergence_current=self.divergence_current, supply_limit=lim, change_tick=change_tick,
-            new_mass=new_mass)
+            new_mass=new_mass, current_limit=ilim, current_reference=iref)
+
+    def _current_limits(self, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+        """``(limit, reference)`` (N,), A, inf where none: the drives' current limits of this scenario, and the
+        current its reports compare with (the limit where there is one, else the robot file's rating).
+
+        The robot file's values are the nominal robot's (a drive's current limit is a setting in A: a
+        parameter scale of the motor constant does not move it)."""
+        n = robot.n
+        rating = np.array([np.inf if j.motor.effective_current_limit is None else j.motor.effective_current_limit
+                           for j in robot.joints], dtype=float)
+        cl = self.current_limit
+        if cl == "robot":
+            ilim = rating.copy()
+        elif cl is None:
+            ilim = np.full(n, np.inf)
+        else:
+            ilim = _per_joint(cl, n, "current_limit")
+        iref = np.where(np.isfinite(ilim), ilim, rating)
+        return ilim, iref
 
     def settings_key(self) -> tuple | None:
         """Hashable key of the fields :meth:`resolve_settings` reads (all but ``payload``,
@@ -574,6 +611,21 @@ class Scenario:
     def with_(self, **changes) -> Scenario:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
+
+
+def _current_limit_field(value):
+    """The ``current_limit`` field: ``"robot"``, None (``"none"``), a positive number or a per-joint tuple."""
+    if isinstance(value, str):
+        v = value.strip().lower()
+        if v == "robot":
+            return "robot"
+        if v == "none":
+            return None
+        raise _fail("current_limit", "must be 'robot' (the robot file's), 'none', a current in A (> 0) or a list "
+                    "of per-joint currents", value)
+    if value is None:
+        return None
+    return _scalar_or_vector(value, "current_limit", positive=True)
 
 
 def _ratio(value: float, base: float, name: str, base_name: str) -> int:
@@ -650,6 +702,8 @@ class ResolvedSettings:
     supply_limit: np.ndarray | None
     change_tick: int
     new_mass: float | None
+    current_limit: np.ndarray  # (N,), A, inf: none
+    current_reference: np.ndarray  # (N,), A, inf: none (the limit, else the robot file's rating)
 
 
 @dataclass(frozen=True)
@@ -679,6 +733,8 @@ class ResolvedScenario:
     divergence_current: float
     change_tick: int
     new_mass: float
+    current_limit: np.ndarray = None  # (N,), A, inf: none (set by Scenario.resolve)
+    current_reference: np.ndarray = None  # (N,), A, inf: none
     extra: dict = field(default_factory=dict)
 
     @property

@@ -16,6 +16,8 @@
 #     R_a = 1.0 ohm (5.8 A x 1 ohm + 33 V < 48 V), L_a = 1.0 mH, B_m = 1.0e-4 N m s/rad; motors of
 #     joints 5-7: J_m = 1.0e-5 kg m^2, K_a = K_b = 0.04 N m/A (3 A at 12 N m; 10 V back-emf at full
 #     speed), R_a = 2.0 ohm, L_a = 1.0 mH, B_m = 5.0e-5 N m s/rad.
+#   Motor peak torques (the drives' current limits, peak_torque / K_a: 5.8 A and 3 A): the published
+#     joint torques over the assumed gear ratio, 87 / 100 = 0.87 N m and 12 / 100 = 0.12 N m.
 #   Payload point at the hand's TCP (panda_hand_tcp origin, between the fingertips): the point the
 #     published payload refers to for a grasped object, assumed.
 #   Gravity: [0, 0, -9.81] m/s^2 in panda_link0 (z up).
@@ -46,6 +48,7 @@ drives:
     inductance: 1.0e-3
     gear_ratio: 100.0
     voltage_limit: 48.0
+    peak_torque: 0.87             # N m at the motor: the published 87 N m joint torque / gear ratio 100
   panda_joint2: *large
   panda_joint3: *large
   panda_joint4: *large
@@ -58,6 +61,7 @@ drives:
     inductance: 1.0e-3
     gear_ratio: 100.0
     voltage_limit: 48.0
+    peak_torque: 0.12             # N m at the motor: the published 12 N m joint torque / gear ratio 100
   panda_joint6: *small
   panda_joint7: *small
 payload:

@@ -16,6 +16,8 @@
 #     (1 ms electrical time constant), B_m = 1.0e-4 N m s/rad; motors of the wrists (28 N m):
 #     J_m = 1.2e-5 kg m^2, K_a = K_b = 0.05 N m/A (5.5 A at 28 N m; 16 V back-emf at full speed),
 #     R_a = 1.0 ohm, L_a = 1.0 mH, B_m = 5.0e-5 N m s/rad.
+#   Motor peak torques (the drives' current limits, peak_torque / K_a: 11.4 A and 5.5 A): the URDF's
+#     joint efforts over the assumed gear ratio, 150 / 101 = 1.4851 N m and 28 / 101 = 0.2772 N m.
 #   Payload point 5 cm out from the flange along the tool axis (tool0 z): an assumed compact tool.
 #   Gravity: [0, 0, -9.81] m/s^2 in base_link (z up).
 name: ur5
@@ -44,6 +46,7 @@ drives:
     inductance: 4.0e-4
     gear_ratio: 101.0
     voltage_limit: 48.0
+    peak_torque: 1.4851           # N m at the motor: the URDF's 150 N m joint effort / gear ratio 101
   shoulder_lift_joint: *large
   elbow_joint: *large
   wrist_1_joint: &small
@@ -55,6 +58,7 @@ drives:
     inductance: 1.0e-3
     gear_ratio: 101.0
     voltage_limit: 48.0
+    peak_torque: 0.2772           # N m at the motor: the URDF's 28 N m joint effort / gear ratio 101
   wrist_2_joint: *small
   wrist_3_joint: *small
 payload:
