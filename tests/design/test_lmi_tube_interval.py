@@ -3,6 +3,12 @@
 One small case keeps the suite fast: a 1 s septic move, the linear law with the inverse-dynamics
 feed-forward at a 2 ms control period, 0-2.5 kg, the tube x_d(t) +- (20 mrad, 0.4 rad/s, 60 rad/s^2) in 6
 segments (the reproduction's 2 s move at 1 ms needs 64 segments and a few minutes: docs/certificates.md §8).
+
+The local law (sampling-aware layer designed for 3 T, the same feed-forward, so the same tube) is certified
+on the same enclosure in the sector form 'layer': the ellipsoid lies inside every joint's boundary layer, so
+the robust term is the linear -g s there. (Its layer at the sampling limit, designed for T, is not certified:
+the functional's LMIs are infeasible, docs/certificates.md §8; the solver takes minutes to say so, so that
+run is not repeated here.)
 """
 
 from __future__ import annotations
@@ -35,6 +41,68 @@ def case():
     rep = certify_design(b.model, b.design, reg, traj, enclosure=tube, form="tube", margins=MARGINS,
                          rates=(10.0,), structures=("block",))
     return b, rep
+
+
+LOCAL = dict(controller="local", feedforward=True, feedforward_model="inverse-dynamics", control_period_s=T,
+             bounds="ratio", error_scaling=100.0, boundary_layer="sampled")
+
+
+@pytest.fixture(scope="module")
+def local_case(case):
+    b_lin, rep_lin = case
+    traj = b_lin.design.trajectory
+    b = design_for_robot("puma3", DesignOptions(**LOCAL, layer_period_s=3 * T), traj, payload_range=PAYLOAD,
+                         samples=2000)
+    tk = np.arange(0.0, 1.5, T)
+    # the interval tube encloses the error dynamics at the held feed-forward: the same for both laws
+    assert np.array_equal(b.design.schedules(tk, traj)["uff"], b_lin.design.schedules(tk, traj)["uff"])
+    reg = region_for_certificate(b.model.robot, traj, margins=MARGINS, payload_range=PAYLOAD)
+    rep = certify_design(b.model, b.design, reg, traj, enclosure=rep_lin.enclosure, form="tube",
+                         margins=MARGINS, rates=(10.0,), structures=("block",))
+    return b, rep
+
+
+def test_the_local_law_holds_inside_its_layer(local_case):
+    b, rep = local_case
+    assert rep.holds, rep.failure
+    assert rep.bounds_rigorous and rep.detail["sector"] == "layer"
+    assert np.array_equal(np.asarray(rep.detail["theta_vertices"]), np.ones((1, 3)))
+    ext, hw = np.asarray(rep.detail["s_extent"]), np.asarray(rep.detail["layer_halfwidth"])
+    assert np.all(ext <= hw) and np.all(hw > 0)
+    assert np.all(rep.eta < MARGINS[0]) and np.all(rep.u_bound < 40.0)
+    ok, problems, _ = check_lmi_certificate(rep.detail, rep.enclosure, b.design)
+    assert ok, problems
+
+
+def test_the_checker_rejects_a_tampered_layer_certificate(local_case):
+    b, rep = local_case
+    cases = {
+        "r0_k": lambda d: d.__setitem__("r0_k", (10.0 * np.asarray(d["r0_k"])).tolist()),  # a wider layer
+        "sector": lambda d: d.__setitem__("sector", "cube"),  # claims every sector vertex
+        "rho_gain": lambda d: d.__setitem__("rho_gain", (-np.asarray(d["rho_gain"])).tolist()),
+        "sector_gain": lambda d: d.__setitem__("sector_gain", (0.5 * np.asarray(d["sector_gain"])).tolist()),
+    }
+    for name, edit in cases.items():
+        bad = dict(rep.detail)
+        edit(bad)
+        ok, problems, _ = check_lmi_certificate(bad, rep.enclosure, b.design)
+        assert not ok, name
+    # without the design, a larger r0 is caught where it breaks the layer check: shrink it instead
+    bad = dict(rep.detail)
+    bad["r0_k"] = (0.1 * np.asarray(rep.detail["r0_k"])).tolist()
+    ok, problems, _ = check_lmi_certificate(bad, rep.enclosure)
+    assert not ok and any("boundary layer" in p for p in problems), problems
+
+
+def test_the_local_law_stays_in_its_layer_and_inside_eta(local_case):
+    from manipctl.simulation import simulate
+    from manipctl.simulation.scenario import Scenario
+
+    b, rep = local_case
+    for m in (0.0, 1.25, 2.5):
+        r = simulate(b.model, b.design, Scenario(payload=m, duration=2.0, step=1e-4, voltage_limit=40.0))
+        assert np.all(np.asarray(r.metrics()["max_e_q"], float) <= rep.eta)
+        assert not np.any(np.asarray(r["outside_layer"])), m  # the premise of sector 'layer', as simulated
 
 
 def test_it_holds_and_is_a_proof(case):

@@ -141,6 +141,9 @@ def add_design_options(s: argparse.ArgumentParser, *, controller_required: bool 
                         "model's inverse at the middle payload (implies --feedforward; docs/certificates.md)")
     s.add_argument("--coordinator-period", type=float, help="T_c of hier1/hier2, s (default 0.01)")
     s.add_argument("--control-period", type=float, default=1e-3, help="controller sample period, s")
+    s.add_argument("--layer-period", type=float,
+                   help="--boundary-layer sampled: the period its gain is designed for, s (default: the control "
+                        "period; longer lowers the gain inside the layer)")
     s.add_argument("--payload-range", help="design payload range LO,HI in kg (default: the robot file's)")
     s.add_argument("--beta", help="weights beta_i of the composite Lyapunov function")
     s.add_argument("--input-coupling", choices=("bound", "neglect"), default="bound")
@@ -163,7 +166,8 @@ def options_from_args(args, n: int):
               feedforward_model=args.feedforward_model, control_period_s=args.control_period,
               coordinator_period_s=args.coordinator_period, input_coupling=args.input_coupling,
               surface=args.surface, linear_method=args.linear_method, coordinator_scaled=args.coordinator_scaled,
-              coordinator_sends=args.coordinator_sends, error_scaling=args.error_scaling)
+              coordinator_sends=args.coordinator_sends, error_scaling=args.error_scaling,
+              layer_period_s=getattr(args, "layer_period", None))
     if args.eps is not None:
         kw["eps"] = tuple(_in_range(parse_vector(args.eps, "eps", n), "eps", *_VECTOR_RANGES["eps"]))
     if args.q_scale is not None:

@@ -80,6 +80,10 @@ def add_certify_parsers(sub) -> None:
     s.add_argument("--tube-segments", type=int, default=None,
                    help="tube form: time segments of the move, one LMI box each (default 16 with sampled bounds, "
                         "64 with interval bounds)")
+    s.add_argument("--sector", choices=("cube", "layer"), default=None,
+                   help="robust laws: cover the sector gain at every vertex of [0, 1]^N (cube) or prove the "
+                        "certified set inside the boundary layer, where the term is -g s (layer); default "
+                        "layer with --lmi-form tube, cube otherwise")
     s.add_argument("--continuous-time", action="store_true",
                    help="certify the continuous-time loop (the zero-order hold of the digital controller is "
                         "not covered; control_period 0 in the answer)")
@@ -261,7 +265,8 @@ def cmd_certify(args) -> int:
         raise ConfigError(f"--samples: must be >= 100 (got {args.samples})")
     kw = dict(certificate=args.certificate, bounds_method=args.bounds_method, samples=args.samples,
               seed=args.seed, region=args.region, continuous_time=args.continuous_time, form=args.lmi_form,
-              tube_feedback_voltage=args.tube_feedback_voltage, tube_segments=args.tube_segments)
+              tube_feedback_voltage=args.tube_feedback_voltage, tube_segments=args.tube_segments,
+              sector=args.sector)
     if args.region_margins is not None:
         m = parse_vector(args.region_margins, "region-margins", 3)
         if not all(v > 0 for v in m):

@@ -98,6 +98,9 @@ class CertifyReport:
             "control_period": self.control_period, "payload_range": list(self.payload_range),
             "solver": self.solver, "time_s": self.time_s, "failure": self.failure,
             "reach_time_s": self.reach_time_s, "envelope": self.envelope, "full_p": self.full,
+            "sector": (self.detail or {}).get("sector") if self.certificate == "lmi" else None,
+            "layer_halfwidth": (self.detail or {}).get("layer_halfwidth"),
+            "s_extent": (self.detail or {}).get("s_extent"),
             "notes": list(self.notes),
         })
 
@@ -168,7 +171,7 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
             structures: tuple[str, ...] = ("block", "full"), initial_error=None,
             margins: tuple[float, float, float] | None = None, continuous_time: bool = False,
             form: str = "region", tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE,
-            tube_segments: int | None = None) -> CertifyReport:
+            tube_segments: int | None = None, sector: str | None = None) -> CertifyReport:
     """Design ``options`` on ``robot`` and certify it (see the module docstring).
 
     Parameters
@@ -202,6 +205,10 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     tube_segments : int
         Time segments of the tube (one box of the LMIs each; more segments, narrower boxes, a larger SDP);
         default :data:`TUBE_SEGMENTS` of the bounds method.
+    sector : {'cube', 'layer'}, optional
+        How the robust laws' sector gain is covered (:mod:`manipctl.design.lmi`): every vertex of the cube,
+        or theta = 1 on an ellipsoid proven to lie inside the boundary layer. Default
+        :func:`default_sector` (layer for the tube form, cube for the region form).
 
     Returns
     -------
@@ -250,7 +257,8 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
         rep = certify_design(model, d, creg, traj, bounds_method=bounds_method, structures=structures,
                              initial_error=initial_error, seed=seed,
                              control_period=0.0 if continuous_time else None, form=form, margins=margins,
-                             tube_feedback_voltage=tube_feedback_voltage, tube_segments=tube_segments)
+                             tube_feedback_voltage=tube_feedback_voltage, tube_segments=tube_segments,
+                             sector=sector)
         rep = replace(rep, decomposition=dec)
     return replace(rep, time_s=time.perf_counter() - t0)
 
@@ -259,7 +267,7 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
                    structures: tuple[str, ...] = ("block",), initial_error=None, seed: int = 0,
                    control_period: float | None = None, form: str = "region", margins=None,
                    tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE, rates=None,
-                   tube_segments: int | None = None) -> CertifyReport:
+                   tube_segments: int | None = None, sector: str | None = None) -> CertifyReport:
     """The LMI certificate of an existing ``design`` over ``region`` (the study runner's entry).
 
     The design's gains may come from any decomposition: the certificate needs only an enclosure of the
@@ -270,9 +278,14 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
     from manipctl.decomposition.enclosure import sampled_enclosure
     from manipctl.decomposition.region import CERTIFICATE_MARGINS
 
+    from manipctl.design.lmi import SECTOR_FORMS
+
     t0 = time.perf_counter()
     if form not in LMI_FORMS:
         raise ConfigError(f"--lmi-form: must be one of {LMI_FORMS} (got {form!r})")
+    sector = default_sector(form) if sector is None else sector
+    if sector not in SECTOR_FORMS:
+        raise ConfigError(f"--sector: must be one of {SECTOR_FORMS} (got {sector!r})")
     if form == "tube" and enclosure is None:
         if not (math.isfinite(tube_feedback_voltage) and tube_feedback_voltage > 0):
             raise ConfigError(f"--tube-feedback-voltage: must be a finite voltage > 0 (got {tube_feedback_voltage})")
@@ -314,8 +327,15 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
     rigorous = bool(enclosure.rigorous)
     T = float(design.options.control_period_s if control_period is None else control_period)
     rep = _lmi_report(model.robot, model, design, None, enclosure, region, trajectory, enclosure.method, rigorous,
-                      tuple(region.payload), T, structures, initial_error, rates)
+                      tuple(region.payload), T, structures, initial_error, rates, sector)
     return replace(rep, time_s=time.perf_counter() - t0)
+
+
+def default_sector(form: str) -> str:
+    """The sector form used unless one is asked for: ``layer`` for the tube form (a certificate around the
+    desired motion, where a working robust law stays inside its boundary layer), ``cube`` for the region
+    form (errors anywhere in the region, where the term may saturate)."""
+    return "layer" if form == "tube" else "cube"
 
 
 def _thesis_report(robot, d, dec, reg, traj, bounds_method, rigorous, pr, T) -> CertifyReport:
@@ -347,13 +367,13 @@ def _thesis_report(robot, d, dec, reg, traj, bounds_method, rigorous, pr, T) -> 
 
 
 def _lmi_report(robot, model, d, dec, enc, reg, traj, bounds_method, rigorous, pr, T, structures,
-                initial_error, rates=None) -> CertifyReport:
+                initial_error, rates=None, sector: str = "cube") -> CertifyReport:
     from manipctl.design.lmi import certify_lmi
 
     certs = {}
     for st in structures:
         certs[st] = certify_lmi(model, d, enc, structure=st, control_period=T, trajectory=traj,
-                                initial_error=initial_error, rates=rates)
+                                initial_error=initial_error, rates=rates, sector=sector)
     main = certs[structures[0]]
     full = certs.get("full") if structures[0] != "full" else None
     inside = bool(main.region_contains_ball)

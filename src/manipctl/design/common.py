@@ -80,7 +80,7 @@ def _gain(opts: DesignOptions, a_row: np.ndarray, b: float) -> tuple[np.ndarray,
 
 def joint_stage(dec: Decomposition, opts: DesignOptions, layer_period: float | None = None) -> JointStage:
     """Build the per-joint stage of a design. ``layer_period`` is the sample period the sampling-aware
-    boundary layer is shaped for (default: the control period)."""
+    boundary layer is shaped for (default: the options' ``layer_period_s``, else the control period)."""
     n = dec.n
     c = dec.constants(opts.bounds)
     b_min, b_max = np.asarray(dec.b.lo), np.asarray(dec.b.hi)
@@ -96,7 +96,7 @@ def joint_stage(dec: Decomposition, opts: DesignOptions, layer_period: float | N
     qs = np.array(opts.q_for(n))
     beta = np.array(opts.beta_for(n))
     shape = np.ones(3) if opts.lyapunov_q is None else np.array(opts.lyapunov_q)
-    T = opts.control_period_s if layer_period is None else layer_period
+    T = (opts.layer_period_s or opts.control_period_s) if layer_period is None else layer_period
     subs, Ks, Ps, Pxs = [], [], [], []
     PB = np.zeros(n)
     kS = np.zeros(n)

@@ -20,7 +20,11 @@ in short:
 * **Law.** u_k = uff_k - K_theta x~(t_k) (+ v_k), with K_theta = K + Theta G_s S, Theta in [0, 1]^N: the
   sampling-aware boundary layer makes the robust term phi_i = -theta_i g_i s_i exactly (sector form of the
   Corless-Leitmann term; theta = 1 inside the layer); the linear law has Theta = 0. The LMI holds at each
-  vertex of Theta and the quadratic form is affine in Theta, so it holds on the whole cube.
+  vertex of Theta and the quadratic form is affine in Theta, so it holds on the whole cube
+  (``sector='cube'``). ``sector='layer'`` takes the single vertex Theta = I and proves instead that the
+  ellipsoid lies inside every joint's boundary layer, |S_i x~| <= rho_min,i / g_i with rho_min,i the
+  smallest r0_i(t_k) of the move (rho_i >= r0_i): in E the robust term *is* -g_i s_i, so the law is the
+  linear high-gain law K + G_s S there and E is invariant for it.
 * **Digital controller.** u is held on [t_k, t_k + T): u_k = uff_k - K_theta x~(t) + delta(t) with the hold
   error ``delta = K_theta (x~(t) - x~(t_k))``, |delta_j| <= T sup |K_theta,j x~'| over E. delta enters as
   a bounded disturbance B delta; its bound is computed from the ellipsoid it helps to define, so the
@@ -45,7 +49,8 @@ import numpy as np
 
 from manipctl.design.runtime import CENTRAL, HIER1, HIER2, LINEAR, ROBUST
 
-__all__ = ["LmiCertificate", "certify_lmi", "check_lmi_certificate", "OMEGA", "LMI_MARGIN"]
+__all__ = ["LmiCertificate", "certify_lmi", "check_lmi_certificate", "OMEGA", "LMI_MARGIN", "SECTOR_FORMS",
+           "layer_halfwidth"]
 
 #: Time scaling of the SDP (tau = omega t; the error is scaled by the region margins): keeps its entries O(1).
 OMEGA = 100.0
@@ -53,6 +58,11 @@ OMEGA = 100.0
 LMI_MARGIN = 1e-6
 #: Relative slack added to interval sums computed in floating point (round-off of the disturbance bounds).
 FLOAT_SLACK = 1e-12
+#: How the robust term's sector gain theta in [0, 1]^N is covered: every vertex of the cube, or theta = 1 on
+#: an ellipsoid proven to lie inside the boundary layer.
+SECTOR_FORMS = ("cube", "layer")
+#: The controllers' floor of the sampling-aware layer's eps (simulation/controllers.py ``_TINY``).
+_LAYER_TINY = 1e-12
 
 
 def _jsonable(v):
@@ -84,7 +94,8 @@ def _unjson(v):
 
 _ARRAYS = ("eta", "eta_velocity", "eta_acceleration", "u_bound", "voltage_limit", "P", "K_full", "S_rows",
            "sector_gain", "theta_vertices", "delta_hat", "v_hat", "w_prime", "w_hat", "mu", "lam", "margin_q",
-           "uff_k", "uff_max", "coord_Gx", "coord_Bu", "coord_const", "initial_error", "R")
+           "uff_k", "uff_max", "coord_Gx", "coord_Bu", "coord_const", "initial_error", "R", "r0_k",
+           "layer_halfwidth", "s_extent", "rho_gain")
 
 
 @dataclass(frozen=True)
@@ -118,6 +129,13 @@ class LmiCertificate:
         (fixed point), or the input-delay Lyapunov-Krasovskii functional with the matrix ``R``.
     R : ndarray (3N, 3N) or None
         The functional's weight (original units; block-diagonal for ``structure='block'``).
+    sector : {'cube', 'layer'}
+        How the robust term's sector gain is covered (module docstring); 'cube' for the linear law.
+    rho_gain, r0_k, layer_halfwidth, s_extent : ndarray or None
+        ``sector='layer'`` only: the robust bound's gain matrix G (N, N; rho = r0 + G ||xi||, it must be
+        >= 0), its state-independent part at the grid's samples (n_t, N),
+        the layer's half-width on s that it guarantees, min_k r0_k / g (N,), and the largest |S_i x~| on
+        the ellipsoid (N,), which must not exceed it.
     w_prime, w_hat : ndarray (n_boxes, N)
         Disturbance bounds per box: without and with B (delta + v) (rad/s^3).
     failure : str
@@ -172,6 +190,11 @@ class LmiCertificate:
     notes: tuple = ()
     hold: str = "small-gain"
     R: np.ndarray | None = None
+    sector: str = "cube"
+    rho_gain: np.ndarray | None = None
+    r0_k: np.ndarray | None = None
+    layer_halfwidth: np.ndarray | None = None
+    s_extent: np.ndarray | None = None
 
     def __post_init__(self):
         for k in _ARRAYS:
@@ -219,11 +242,44 @@ def scaling(margins: np.ndarray) -> np.ndarray:
     return 1.0 / np.maximum(np.asarray(margins, float), 1e-9)
 
 
-def theta_vertices(n: int, robust: bool) -> np.ndarray:
-    """Vertices of the sector cube [0, 1]^N (robust laws) or the single vertex 0 (linear law)."""
+def theta_vertices(n: int, robust: bool, sector: str = "cube") -> np.ndarray:
+    """Vertices of the sector cube [0, 1]^N (robust laws), the single vertex 1 (robust laws inside their
+    layer, ``sector='layer'``) or the single vertex 0 (linear law)."""
     if not robust:
         return np.zeros((1, n))
+    if sector == "layer":
+        return np.ones((1, n))
     return np.array(list(itertools.product((0.0, 1.0), repeat=n)))
+
+
+def layer_halfwidth(r0_k: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """The half-width on s_i of the boundary layer at every sample: rho_i >= r0_i (the state-dependent part
+    G ||xi|| is >= 0), and the sampling-aware layer is |s_i| <= rho_i / g_i (both variants), so
+    |s_i| <= min_k r0_i(t_k) / g_i keeps the term at -g_i s_i (N,; 0 where r0 reaches 0)."""
+    r0 = np.asarray(r0_k, float)
+    g = np.asarray(gain, float)
+    return np.maximum(r0.min(axis=0), 0.0) / g
+
+
+def layer_floor(r0_k: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """The smallest layer width eps_i the law computes over the move, for either variant (rho^2/g for cl81,
+    rho/g for leitmann81): it must stay above the controllers' floor, or the term is not -g s (N,)."""
+    r0 = np.maximum(np.asarray(r0_k, float).min(axis=0), 0.0)
+    g = np.asarray(gain, float)
+    return np.minimum(r0 * r0 / g, r0 / g)
+
+
+def layer_check(P: np.ndarray, S_rows: np.ndarray, halfwidth: np.ndarray) -> tuple[bool, str, np.ndarray]:
+    """The ellipsoid x~^T P x~ <= 1 inside every joint's layer: max |S_i x~| = sqrt(S_i P^-1 S_i^T)."""
+    Pinv = np.linalg.inv(P)
+    Pinv = 0.5 * (Pinv + Pinv.T)
+    ext = np.sqrt(np.maximum(np.einsum("im,mn,in->i", S_rows, Pinv, S_rows), 0.0))
+    for i in range(len(ext)):
+        if not ext[i] <= halfwidth[i]:
+            return False, (f"joint {i + 1}: the certified set reaches |s| = {ext[i]:.4g}, outside the boundary "
+                           f"layer |s| <= min rho / g = {halfwidth[i]:.4g} (sector 'layer' covers the law "
+                           f"inside its layer only; sector 'cube' covers it everywhere)"), ext
+    return True, "", ext
 
 
 def gain_vertices(K: np.ndarray, S_rows: np.ndarray, gain: np.ndarray, thetas: np.ndarray) -> np.ndarray:
@@ -641,7 +697,15 @@ def _sdp(data, alpha_s, what_s, structure, solvers, Ts: float = 0.0):
         e[c, 0] = 1.0
         cons.append(cp.bmat([[cp.reshape(t[c], (1, 1), order="C"), e.T], [e, P]]) >> 0)
     # the error is scaled by the region margins: the worst normalised extent (<= 1: inside the region)
-    prob = cp.Problem(cp.Minimize(cp.max(t)), cons)
+    worst = cp.max(t)
+    layer = data.get("layer")
+    if layer is not None:  # sector 'layer': (S_i x~ / halfwidth_i)^2 on E, <= 1 inside the layer, in the same max
+        tl = cp.Variable(n)
+        for i in range(n):
+            a = np.asarray(layer[i], float).reshape(M, 1)
+            cons.append(cp.bmat([[cp.reshape(tl[i], (1, 1), order="C"), a.T], [a, P]]) >> 0)
+        worst = cp.maximum(worst, cp.max(tl))
+    prob = cp.Problem(cp.Minimize(worst), cons)
     name, status = _solve(prob, solvers)
     if name is None:
         return None
@@ -663,7 +727,7 @@ def _sdp(data, alpha_s, what_s, structure, solvers, Ts: float = 0.0):
 def certify_lmi(model, design, enclosure, *, structure: str = "block", control_period: float | None = None,
                 trajectory=None, initial_error=None, omega: float = OMEGA, max_lmi_boxes: int = 16,
                 rates=None, max_iterations: int = 4, solvers=("CLARABEL", "SCS"),
-                hold: str = "functional") -> LmiCertificate:
+                hold: str = "functional", sector: str = "cube") -> LmiCertificate:
     """Search an invariant-ellipsoid certificate of ``design`` over ``enclosure`` and verify it.
 
     Parameters
@@ -694,6 +758,9 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     hold : {'functional', 'small-gain'}
         How the zero-order hold is covered when T > 0: the input-delay Lyapunov-Krasovskii functional
         (default; the held feedback is in the LMIs) or the hold error as a bounded input (a fixed point).
+    sector : {'cube', 'layer'}
+        Robust laws: every vertex of the sector cube (default), or theta = 1 with the proof that the
+        ellipsoid lies inside every joint's boundary layer (module docstring). Ignored for the linear law.
 
     Returns
     -------
@@ -707,6 +774,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
         raise ValueError(f"structure must be 'block' or 'full' (got {structure!r})")
     if hold not in ("functional", "small-gain"):
         raise ValueError(f"hold must be 'functional' or 'small-gain' (got {hold!r})")
+    if sector not in SECTOR_FORMS:
+        raise ValueError(f"sector must be one of {SECTOR_FORMS} (got {sector!r})")
     n = enclosure.n
     M = 3 * n
     T = float(design.options.control_period_s if control_period is None else control_period)
@@ -726,13 +795,31 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
                                       "rho^2/eps inside the layer (rho grows with the error); use the "
                                       "sampling-aware layer (boundary_layer='sampled')")
     gain = lg if robust else np.zeros(n)
-    thetas = theta_vertices(n, robust)
+    sector = sector if robust else "cube"
+    thetas = theta_vertices(n, robust, sector)
     Kv = gain_vertices(K, S_rows, gain, thetas)
     # time grid: control samples over the move and its hold, each with its held feed-forward
     dt = T if T > 0 else float(design.options.control_period_s)
     t_end = float(sup_times(traj)[-1])
     tk = np.arange(0.0, t_end + 0.5 * dt, dt)
-    uff_k = np.asarray(design.schedules(tk, traj)["uff"], float)
+    sched = design.schedules(tk, traj)
+    uff_k = np.asarray(sched["uff"], float)
+    r0_k = halfwidth = rho_G = None
+    if sector == "layer" and not unsupported:
+        r0_k = np.asarray(sched["r0"], float)
+        halfwidth = layer_halfwidth(r0_k, gain)
+        Gm = rho_G = np.asarray(design.G, float)
+        floor = layer_floor(r0_k, gain)
+        if np.any(Gm < 0):
+            unsupported = (f"{design.controller}: sector 'layer' needs rho >= r0 (a nonnegative gain matrix G); "
+                           f"G has the entry {Gm.min():.4g}")
+        elif not np.all(floor >= _LAYER_TINY):
+            i = int(np.argmin(floor))
+            unsupported = (f"{design.controller}: sector 'layer': the boundary layer of joint {i + 1} closes "
+                           f"(min r0 = {r0_k[:, i].min():.4g}: the robust term is not -g s near zero error)")
+        else:
+            notes.append("sector 'layer': the ellipsoid lies inside every joint's boundary layer, where the "
+                         "robust term is the linear -g_i s_i (theta = 1)")
     grid = trajectory_grid(traj, tk, uff_k, dt)
     tube = getattr(enclosure, "form", "region") == "tube"
     if tube and T > 0 and not math.isclose(float(enclosure.control_period), T, rel_tol=1e-12):
@@ -748,7 +835,7 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     Bu = np.zeros((n, n)) if design.Bu is None or kind != HIER2 else np.asarray(design.Bu, float)
     coord_const = np.zeros(n)
     if kind == HIER2:
-        r0c = np.asarray(design.schedules(tk, traj)["r0c"], float)
+        r0c = np.asarray(sched["r0c"], float)
         xabs = np.maximum(np.abs(grid["xd_lo"]), np.abs(grid["xd_hi"]))[::5]
         coord_const = np.max(xabs @ Gx.T + np.abs(r0c), axis=0)
         notes.append("hier2: the coordinator's correction |u_U,i| <= rho_U,i enters as a bounded input "
@@ -756,6 +843,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     s = scaling(margins)
     data = {"n": n, "boxes": [scaled_box(lmi_boxes, b, s, omega, n) for b in range(nb)],
             "Kv_s": [Kt / s[None, :] for Kt in Kv]}
+    if halfwidth is not None:  # S_i x~ = (S_i / s) xi in the SDP's scaled error xi, per unit of half-width
+        data["layer"] = (S_rows / s[None, :]) / halfwidth[:, None]
     vl = np.asarray(model.motors.voltage_limit, float) if hasattr(model, "motors") else np.full(n, np.inf)
     vl = np.where(np.isfinite(vl), vl, np.inf)
     failure = unsupported
@@ -818,11 +907,12 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
             initial_error=initial_error, iterations=iterations, failure=failure or "no certificate found",
             bounds_method=enclosure.method, bounds_rigorous=bool(enclosure.rigorous),
             enclosure_hash=enclosure.content_hash(), solver=solver_used, time_s=time.perf_counter() - t0,
-            notes=tuple(notes), hold=hold_label)
+            notes=tuple(notes), hold=hold_label, sector=sector, rho_gain=rho_G, r0_k=r0_k, layer_halfwidth=halfwidth)
         return cert
     alpha, Ps, P, mu, lam, w_hat, d_assumed, v_assumed, eb, R_orig = best
     eps = eb["eps"]
     inside, why = self_consistency(enclosure, grid, eps, eb["u_feedback"], n)
+    in_layer, why_layer, s_ext = (True, "", None) if sector != "layer" else layer_check(P, S_rows, halfwidth)
     u_ok = bool(np.all(eb["u_bound"] <= vl))
     reach = 0.0
     if initial_error is not None:
@@ -839,11 +929,13 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
         lmi_boxes=_boxes_json(lmi_boxes), trajectory=traj.to_dict(), grid_dt=dt, max_lmi_boxes=max_lmi_boxes, initial_error=initial_error, iterations=iterations,
         failure=failure, bounds_method=enclosure.method, bounds_rigorous=bool(enclosure.rigorous),
         enclosure_hash=enclosure.content_hash(), solver=solver_used, time_s=0.0, notes=tuple(notes),
-        hold=hold_label, R=R_orig)
+        hold=hold_label, R=R_orig, sector=sector, rho_gain=rho_G, r0_k=r0_k, layer_halfwidth=halfwidth, s_extent=s_ext)
     ok, problems, margin = verify(cert.to_dict(), enclosure)
     if not failure:
         if not inside:
             failure = f"certified ball leaves the region: {why}"
+        elif not in_layer:
+            failure = why_layer
         elif not u_ok:
             k = int(np.argmax(eb["u_bound"] - vl))
             failure = (f"voltage bound {eb['u_bound'][k]:.4g} V of joint {k + 1} exceeds the drive's limit "

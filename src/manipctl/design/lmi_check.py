@@ -13,7 +13,11 @@ on, :func:`check_lmi_certificate` recomputes, with numpy only:
 4. the fixed point: the hold-error and coordinator bounds that the ellipsoid implies do not exceed the
    ones the LMIs assumed;
 5. the radii, the voltage bound (within the drives' limits) and that the certified ball around the desired
-   trajectory lies in the region.
+   trajectory lies in the region;
+6. for ``sector='layer'`` (a robust law certified inside its boundary layer): that G >= 0, that the layer
+   never closes, and that the ellipsoid lies inside every joint's layer |S_i x~| <= min_k r0_i(t_k) / g_i.
+
+With the certified design given, its gains, feed-forward and robust-bound schedule must be the saved ones.
 
 A certificate altered in any number that matters fails one of these.
 """
@@ -79,6 +83,9 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
         max_boxes = int(c.get("max_lmi_boxes", 16))
         hold = str(c.get("hold", "small-gain"))
         R = None if c.get("R") is None else np.asarray(c["R"], float)
+        sector = str(c.get("sector", "cube"))
+        r0_k = None if c.get("r0_k") is None else np.asarray(c["r0_k"], float)
+        rho_G = None if c.get("rho_gain") is None else np.asarray(c["rho_gain"], float)
     except (KeyError, TypeError, ValueError) as exc:
         return False, [f"certificate: missing or malformed field ({exc})"], math.nan
     if not (math.isfinite(alpha) and alpha > 0) or not np.all(np.isfinite(P)):
@@ -112,9 +119,14 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
         problems.append("R: not symmetric")
     if np.any(np.abs(P - P.T) > 0):
         problems.append("P: not symmetric")
-    want_thetas = L.theta_vertices(n, kind in (ROBUST, HIER2))
+    robust = kind in (ROBUST, HIER2)
+    if sector not in L.SECTOR_FORMS or (sector == "layer" and not robust):
+        problems.append(f"sector: {sector!r} is not a sector form of this law")
+        sector = "cube"
+    want_thetas = L.theta_vertices(n, robust, sector)
     if thetas.shape != want_thetas.shape or not np.array_equal(thetas, want_thetas):
-        problems.append("theta_vertices: not every vertex of the sector cube")
+        problems.append("theta_vertices: not every vertex of the sector cube" if sector == "cube" else
+                        "theta_vertices: not the single vertex theta = 1 of sector 'layer'")
     if kind in (ROBUST, HIER2) and not np.all(gain > 0):
         problems.append("sector_gain: the robust term's gain must be positive (sampling-aware layer)")
     if kind not in (LINEAR, ROBUST, HIER2):
@@ -129,6 +141,22 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
     tk = np.arange(0.0, float(sup_times(traj)[-1]) + 0.5 * dt, dt)
     if uff_k.shape != (len(tk), n):
         return False, problems + [f"uff_k: shape {uff_k.shape}, expected {(len(tk), n)}"], math.nan
+    if design is not None:
+        sched = design.schedules(tk, traj)
+        if not np.allclose(np.asarray(sched["uff"], float), uff_k, rtol=1e-12, atol=0.0):
+            problems.append("uff_k: not the design's feed-forward")
+    if sector == "layer":
+        if r0_k is None or r0_k.shape != (len(tk), n) or not np.all(np.isfinite(r0_k)):
+            return False, problems + ["r0_k: the robust bound's schedule is missing or malformed"], math.nan
+        if rho_G is None or rho_G.shape != (n, n) or not np.all(rho_G >= 0):
+            problems.append("rho_gain: missing, malformed or negative (sector 'layer' needs rho >= r0)")
+        if design is not None:
+            if not np.allclose(np.asarray(sched["r0"], float), r0_k, rtol=1e-12, atol=0.0):
+                problems.append("r0_k: not the design's robust-bound schedule")
+            if rho_G is not None and not np.array_equal(np.asarray(design.G, float), rho_G):
+                problems.append("rho_gain: not the design's G")
+        if not np.all(L.layer_floor(r0_k, gain) >= L._LAYER_TINY):
+            problems.append("r0_k: the boundary layer closes (the robust term is not -g s near zero error)")
     grid = L.trajectory_grid(traj, tk, uff_k, dt)
     boxes, margins, w_prime = L.lmi_data(enclosure, grid, max_boxes, n)
     saved_boxes = c.get("lmi_boxes") or {}
@@ -210,4 +238,8 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
         problems.append(f"u_bound: {eb['u_bound'][k]:.4g} V on joint {k + 1} exceeds the drive's {vl[k]:.4g} V")
     if bool(c.get("region_contains_ball")) and not inside:
         problems.append("region_contains_ball: claimed true, verified false")
+    if sector == "layer" and r0_k is not None:
+        in_layer, why, _ = L.layer_check(P, S_rows, L.layer_halfwidth(r0_k, gain))
+        if not in_layer:
+            problems.append(why)
     return not problems, problems, float(min_margin)

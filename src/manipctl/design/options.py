@@ -77,6 +77,11 @@ class DesignOptions:
         (:mod:`manipctl.design.feedforward`; needs the model: ``design(..., model=...)``).
     control_period_s : float
         Sample period T of the digital controller (used by the sampled boundary layer).
+    layer_period_s : float or None
+        The period the sampling-aware boundary layer's gain g_i = 1/(T_layer (P_i B_i)_3 b_i,max) is designed
+        for (None: ``control_period_s``, the gain at the sampling limit). A longer one lowers the gain inside
+        the layer by T / T_layer; the LMI certificate of the digital controller covers such a layer where it
+        cannot cover the one at the sampling limit (docs/certificates.md §8).
     coordinator_period_s : float or None
         T_c of the hierarchical coordinator (None: 0.01 s).
     input_coupling : {'bound', 'neglect'}
@@ -107,6 +112,7 @@ class DesignOptions:
     feedforward: bool = False
     feedforward_model: str = "joint"
     control_period_s: float = 1e-3
+    layer_period_s: float | None = None
     coordinator_period_s: float | None = None
     input_coupling: str = "bound"
     surface: str = "cl81"
@@ -151,6 +157,15 @@ class DesignOptions:
         if not math.isfinite(T) or T <= 0:
             raise ConfigError(f"control_period_s: must be > 0 (got {self.control_period_s})")
         set_("control_period_s", T)
+        if self.layer_period_s is not None:
+            TL = float(self.layer_period_s)
+            if not math.isfinite(TL) or TL < T:
+                raise ConfigError(f"layer_period_s: must be finite and >= the control period {T:g} s (a shorter "
+                                  f"one puts the layer's gain past the sampling limit; got {self.layer_period_s})")
+            if self.boundary_layer != "sampled":
+                raise ConfigError("layer_period_s: sets the sampling-aware layer's gain; it needs "
+                                  "boundary_layer='sampled'")
+            set_("layer_period_s", TL)
         if self.coordinator_period_s is not None:
             Tc = float(self.coordinator_period_s)
             if not math.isfinite(Tc) or Tc <= 0:
@@ -189,6 +204,8 @@ class DesignOptions:
         d = asdict(self)
         if d["feedforward_model"] == "joint":
             del d["feedforward_model"]  # the default is left out: designs from before the option keep their hash
+        if d["layer_period_s"] is None:
+            del d["layer_period_s"]  # likewise
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
 
