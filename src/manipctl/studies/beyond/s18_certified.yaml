@@ -48,6 +48,10 @@ cases:
                options: {feedforward: true, feedforward_model: inverse-dynamics},
                label: "local + inverse-dynamics ff, tube form", loads: [0, 2.5],
                certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15]}}
+  tube_local_tl2: {controller: local, preset: documented,
+                   options: {feedforward: true, feedforward_model: inverse-dynamics, layer_period_s: 2.0e-3},
+                   label: "local + inverse-dynamics ff, layer designed for 2 ms, tube form", loads: [0, 2.5],
+                   certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15]}}
 tables:
   - name: certificates
     title: "Invariant-ellipsoid certificates (block-diagonal P) and the simulated errors"
@@ -57,11 +61,12 @@ tables:
          values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
       - {label: "puma3-hd, 0-2.5 kg", select: {case: [hd_linear, hd_local, hd_linear_ct], payload: 2.5},
          values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
-      - {label: "puma3, 0-2.5 kg, tube form", select: {case: [tube_linear, tube_local], payload: 2.5},
+      - {label: "puma3, 0-2.5 kg, tube form", select: {case: [tube_linear, tube_local, tube_local_tl2], payload: 2.5},
          values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
 figures:
   - {file: fig18_1_error_over_eta, kind: eta_ratio,
-     select: {case: [linear, local, hier2, linear_ct, hd_linear, hd_local, hd_linear_ct, tube_linear, tube_local]},
+     select: {case: [linear, local, hier2, linear_ct, hd_linear, hd_local, hd_linear_ct, tube_linear, tube_local,
+                     tube_local_tl2]},
      title: "Simulated error over the certified radius (where an ellipsoid was found)"}
 claims:
   - id: 18a
@@ -108,10 +113,25 @@ claims:
     expect: none
     rule: {type: certificate, select: {case: [tube_linear]}, require: [{field: holds, op: "==", value: true}]}
   - id: 18h
-    text: The same for the local law (its sector from the low gain K to the layer's high gain).
+    text: >
+      The same for the local law with its sampling-aware layer at the sampling limit (the documented design),
+      certified inside its boundary layer (sector 'layer': the ellipsoid inside every joint's layer, where the
+      robust term is the linear -g s).
     source: manipctl behaviour target
     expect: none
     rule: {type: certificate, select: {case: [tube_local]}, require: [{field: holds, op: "==", value: true}]}
+  - id: 18k
+    text: >
+      The same for the local law whose layer gain is designed for 2 ms (half the gain at the 1 ms sampling limit),
+      inside its boundary layer (with interval bounds this design is a proof: docs/certificates.md §8).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [tube_local_tl2]}, require: [{field: holds, op: "==", value: true}]}
+  - id: 18l
+    text: Every simulated error of that local design stays inside its joint's certified radius (error / eta <= 1).
+    source: the certificate (a proof for the model it was computed on; this checks the implementation)
+    expect: none
+    rule: {type: inside_eta, joints: all, select: {case: [tube_local_tl2]}}
   - id: 18i
     text: >
       Every simulated error of the certified tube-form design stays inside its joint's certified radius
