@@ -29,10 +29,13 @@ chromium:
 	bash scripts/ensure-chromium.sh
 
 # the suite on TEST_WORKERS processes (pytest-xdist; a test file stays on one worker, so its module
-# fixtures are built once); TEST_WORKERS=0 runs it in this process
+# fixtures are built once); TEST_WORKERS=0 runs it in this process. First scripts/warm_kernels.py compiles
+# the two largest shared kernels (closed loop, lane batch) side by side into numba's cache, which both
+# workers would otherwise need at once (one compiling, the other waiting on its lock); it never fails the target
 TEST_WORKERS ?= 2
 
 test: venv-python $(STAMP) chromium
+	$(PY) scripts/warm_kernels.py
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 bench: venv-python $(STAMP)

@@ -18,6 +18,7 @@ from manipctl.export.c_source import cdef
 from manipctl.export.loop import CLaw
 from manipctl.simulation import Scenario, simulate, simulate_reference
 from manipctl.simulation.controllers import control_law, coordinator_update
+from manipctl.simulation.engine import _normalised
 
 pytestmark = pytest.mark.skipif(not any(shutil.which(c) for c in ("cc", "gcc", "clang")),
                                 reason="these tests need a C compiler (cc, gcc or clang); none is on PATH")
@@ -116,12 +117,15 @@ def test_c_step_equals_the_compiled_law_bit_for_bit_on_10000_random_inputs(expor
     steps = [getattr(lib, f"mc_{c}_step") for c in laws.c_names]
     msg = ffi.new("mc_message *") if laws.hierarchical else None
     u_sim, fl_sim = np.empty(n), np.empty(n)
+    # the law's arrays as the simulator passes them (writable float64 copies, the same values): one compiled
+    # specialisation of control_law for every design instead of one per combination of read-only flags
+    args = _normalised(ca.kernel_args())
     mismatches, outside, saturated = 0, 0, 0
     vlim = laws.voltage_limit
     for r in range(count):
         kk = min(int(k[r]), laws.n_samples - 1)
         xt = x[r] - laws.xd[kk].T.reshape(-1)  # the engine's measured error x_m - x_d(t_k)
-        control_law(ca.kind, *ca.kernel_args(), int(k[r]), xt, x[r], coord[r], u_sim, fl_sim)
+        control_law(ca.kind, *args, int(k[r]), xt, x[r], coord[r], u_sim, fl_sim)
         if msg is not None:
             for j in range(n):
                 msg.value[j] = coord[r, j]
@@ -165,6 +169,7 @@ def test_c_coordinator_equals_the_compiled_coordinator_bit_for_bit(exports, labe
     xb, ub = ffi.new(f"mc_real[{3 * n}]"), ffi.new(f"mc_real[{n}]")
     xcd = laws.coordinator_xd()
     out = np.empty(n)
+    args = _normalised(ca.kernel_args())  # as the simulator passes them (see the control-law test above)
     bad = 0
     for _ in range(count):
         kc = int(rng.integers(0, laws.n_coord + 5))
@@ -172,7 +177,7 @@ def test_c_coordinator_equals_the_compiled_coordinator_bit_for_bit(exports, labe
         x = (xcd[min(kc, laws.n_coord - 1)].T + err).reshape(-1)
         xt = x - xcd[min(kc, laws.n_coord - 1)].T.reshape(-1)
         u_prev = rng.uniform(-40, 40, n)
-        coordinator_update(ca.kind, *ca.kernel_args(), kc, xt, x, u_prev, out)
+        coordinator_update(ca.kind, *args, kc, xt, x, u_prev, out)
         st.kc = kc
         for m in range(3 * n):
             xb[m] = x[m]
@@ -188,15 +193,16 @@ class CompiledLaw:
 
     def __init__(self, ca):
         self.ca, self.n = ca, ca.n
+        self.args = _normalised(ca.kernel_args())  # as the simulator passes them (one specialisation)
 
     def coordinator(self, kc, xt, x, u_prev):
         out = np.empty(self.n)
-        coordinator_update(self.ca.kind, *self.ca.kernel_args(), kc, xt, x, u_prev, out)
+        coordinator_update(self.ca.kind, *self.args, kc, xt, x, u_prev, out)
         return out
 
     def control(self, k, xt, x, coord):
         u, fl = np.empty(self.n), np.empty(self.n)
-        control_law(self.ca.kind, *self.ca.kernel_args(), k, xt, x, np.asarray(coord, float), u, fl)
+        control_law(self.ca.kind, *self.args, k, xt, x, np.asarray(coord, float), u, fl)
         return u, fl
 
 

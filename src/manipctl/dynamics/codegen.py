@@ -91,7 +91,7 @@ from typing import Any
 import numpy as np
 from numba import carray, njit, types
 
-from manipctl.dynamics.jitcache import keyed_cfunc
+from manipctl.dynamics.jitcache import _compile_lock, keyed_cfunc
 from manipctl.dynamics.params import RigidBodyParams
 from manipctl.dynamics.recursive import chol_factor, chol_solve, dynamics_terms
 from manipctl.errors import ConfigError
@@ -499,15 +499,29 @@ def _dynamics_kernels(params: RigidBodyParams, method: str) -> DynamicsKernels:
         if key in _LOADED:
             return _LOADED[key]
         path = cache_dir() / f"manipctl_dyn_{method}_{key}.py"
-        if not path.exists():
-            _write_atomic(path, generate_source(dh, grav, method, key))
-        module = _import_generated(path)
+        # generated and compiled once across processes: another process asking for the same geometry
+        # meanwhile waits, then imports the source and loads the compiled code from numba's cache
+        with _compile_lock(_generation_lock_path(path)):
+            if not path.exists():
+                _write_atomic(path, generate_source(dh, grav, method, key))
+            module = _import_generated(path)
         pm = None if module.P_MATRIX is None else np.array(module.P_MATRIX, dtype=float)
         kern = DynamicsKernels(method=method, n=n, key=key, accel=module.accel, terms=module.terms,
                                n_params=int(module.N_PARAMS), source_path=path, accel_lanes=module.accel_lanes,
                                p_matrix=pm, dh=dh, gravity=grav)
         _LOADED[key] = kern
         return kern
+
+
+def _generation_lock_path(path: Path) -> str:
+    """The advisory lock file of one generated source (in ``__pycache__`` beside it, where numba keeps its
+    compiled code: the cache folder itself holds only the sources)."""
+    d = path.parent / "__pycache__"
+    try:
+        d.mkdir(exist_ok=True)
+    except OSError:  # then the lock cannot be taken and the kernels are simply generated (see jitcache)
+        pass
+    return str(d / f"{path.stem}.generate.lock")
 
 
 def geometry_key(dh: np.ndarray, gravity: np.ndarray, method: str) -> str:

@@ -61,6 +61,7 @@ from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.kinematics import check_q
 from manipctl.dynamics.lagrange import velocity_factor
 from manipctl.dynamics.params import RigidBodyParams
@@ -1304,3 +1305,8 @@ def torque_rate(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray, qdd: np.
     """
     _, dtau = rnea_directional(params, q, qd, qdd, qd, qdd, qddd, True)
     return dtau
+
+
+# the source-keyed cache and its cross-process compile lock (manipctl.dynamics.jitcache): the test suite's
+# two workers (and a campaign's) would otherwise both compile the same specialisations of these kernels
+keyed_all(globals())

@@ -1,0 +1,83 @@
+"""Compile the simulator's large shared numba kernels before the test suite starts (``make test``).
+
+On a fresh clone every cache is empty, and the first tests of both pytest-xdist workers need the same big
+compiled kernels: the sampled closed loop (``engine.closed_loop``) and the lane-blocked batch
+(``lanes._block``), each about a minute of numba. jitcache's file lock makes them compile once, but the
+worker that does not hold the lock waits idle for that minute (and a test file stays on its worker, so the
+wait is not filled). Here the two are compiled *at the same time*, one per process, into numba's on-disk
+cache; the workers then load them in milliseconds. The kernels shared by both jobs (the recursive
+dynamics, the generated puma3 kernels, the plant) compile once under the same locks.
+
+Nothing here is a test: a failure is reported and ``make test`` goes on (the tests then compile what they
+need themselves, as without this step). ``--jobs 1`` runs the jobs one after the other in this process.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+#: name -> source run in a fresh interpreter (each job is one process).
+JOBS = {
+    # the one-scenario closed loop (simulate, and the per-scenario batch that runs the same kernel)
+    "closed-loop": """
+from manipctl.design import design_for_robot
+from manipctl.simulation import Scenario, simulate, simulate_batch
+b = design_for_robot("puma3", "linear", samples=500, polish=False)
+simulate(b.model, b.design, Scenario(payload=1.0, duration=0.01))
+simulate_batch(b.model, b.design, [Scenario(payload=1.0, duration=0.01)], lanes=False)
+""",
+    # the lane-blocked batch (its own loop with the plant vectorised across lanes), with a hand-made linear
+    # law (no decomposition: that part compiles in the other job meanwhile), then planar2's generated kernels
+    "lanes": """
+import numpy as np
+from manipctl.description import load_robot
+from manipctl.dynamics.codegen import dynamics_kernels
+from manipctl.dynamics.integrated import build_model
+from manipctl.dynamics.params import rigid_body_params
+from manipctl.simulation import Scenario, simulate_batch
+from manipctl.simulation.controllers import linear_arrays
+
+class Linear:
+    name = controller = "linear"
+    control_period_s = 1e-3
+    coordinator_period_s = None
+
+    def controller_arrays(self, sample_times, coordinator_times, trajectory):
+        return linear_arrays(np.tile([400.0, 40.0, 0.2], (3, 1)), np.zeros((len(sample_times), 3)))
+
+    def to_dict(self):
+        return {"name": self.name, "controller": self.controller}
+
+simulate_batch(build_model(load_robot("puma3")), Linear(), [Scenario(payload=1.0, duration=0.01)], lanes=True)
+dynamics_kernels(rigid_body_params(load_robot("planar2"), 0.0))
+""",
+}
+
+
+def main(argv: list[str]) -> int:
+    jobs = 1 if "--jobs" in argv and argv[argv.index("--jobs") + 1] == "1" else len(JOBS)
+    t0 = time.perf_counter()
+    procs = []
+    for name, src in JOBS.items():
+        if jobs == 1:
+            code = subprocess.run([sys.executable, "-c", src]).returncode
+            procs.append((name, None, code))
+        else:
+            procs.append((name, subprocess.Popen([sys.executable, "-c", src]), None))
+    failed = []
+    for name, proc, code in procs:
+        code = proc.wait() if proc is not None else code
+        if code != 0:
+            failed.append(f"{name} (exit {code})")
+    took = time.perf_counter() - t0
+    if failed:
+        sys.stdout.write(f"warm-up: {', '.join(failed)} failed after {took:.0f} s; the tests compile what they need\n")
+    else:
+        sys.stdout.write(f"warm-up: kernels compiled in {took:.0f} s ({', '.join(JOBS)})\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
