@@ -11,7 +11,9 @@ Values
 ------
 ``value`` names a per-joint metric (``max_e_q``, ``tv_u_per_s``, ... in SI units; the effort split's
 ``rms_u_robust``, ``tv_feedback_per_s``, ``hf_feedback_fraction``, ... of :mod:`manipctl.results.effort`; or a trajectory
-metric of a ``trajectory`` case: ``peak_qd``, ``continuity_q``, ...) or a certificate field
+metric of a ``trajectory`` case: ``peak_qd``, ``continuity_q``, ...; the pick-up metrics
+``max_e_q_after_change``, ``recovery_time``, ``recovery_tol`` of :mod:`manipctl.results.pickup` for a run
+whose scenario has a ``payload_change``) or a certificate field
 ``cert.<field>`` (``cert.eta``, ``cert.test_matrix_min_eig``, ``cert.input_gain_kappa``, ...).
 ``abs: true`` takes absolute values (for the signed ``final_e_q``). ``joints`` is ``all`` (every
 joint is its own item; the default), ``worst`` (the largest value over the joints) or a list of

@@ -161,6 +161,8 @@ def param_text(key: str, value: Any) -> str:
         return "unscaled" if value is None else f"ω_c = {value:g} rad/s"
     if key == "voltage_limit":
         return "no supply limit" if value is None else f"±{value:g} V"
+    if key == "payload_change":
+        return f"picks up {value[1]:g} kg at t = {value[0]:g} s"
     if key == "feedforward":
         return "with feed-forward" if value else "no feed-forward"
     if isinstance(value, float):
@@ -516,6 +518,18 @@ def _cert_dict(cert) -> dict:
             "spectral_radius": f(cert.spectral_radius), "notes": list(cert.notes)}
 
 
+def payload_change_metrics(res, t_change: float) -> dict:
+    """:func:`manipctl.results.pickup.pickup_metrics` of a run's ``e_q`` (default tolerance); None per
+    joint when the run has no finite samples from ``t_change`` on (it diverged before the change)."""
+    from manipctl.results.pickup import PICKUP_NAMES, pickup_metrics
+
+    t = np.asarray(res.time, float)
+    e = np.asarray(res["e_q"], float) if len(t) else np.zeros((0, len(res.joints)))
+    if len(t) == 0 or t[-1] < t_change or not np.all(np.isfinite(e)):
+        return {k: [None] * len(res.joints) for k in PICKUP_NAMES}
+    return pickup_metrics(t, e, t_change)
+
+
 def trajectory_metrics(traj, horizon: float, step: float = TRAJECTORY_GRID_STEP) -> dict:
     """The per-joint metrics of :data:`~manipctl.studies.spec.TRAJECTORY_METRICS` on a grid of ``step``."""
     n_t = int(round(horizon / step)) + 1
@@ -706,6 +720,8 @@ class Runner:
             if len(res.time) > 1:  # the effort split (u_ff / u_linear / u_robust) and the chattering measure
                 metrics.update({k: v for k, v in effort_metrics(res, self._designs[p.design_key]).items()
                                 if k != "joints"})
+            if getattr(p.scenario, "payload_change", None) is not None:  # the pick-up metrics (results.pickup)
+                metrics.update(payload_change_metrics(res, p.scenario.payload_change[0]))
             self._results[p.run_key] = (res, metrics, wall)
             self._emit("run", f"study {study.id}: {p.label}", study.id, advance=1)
         records = []

@@ -271,8 +271,9 @@ def _design_fields() -> tuple[str, ...]:
 def _value_names() -> tuple[str, ...]:
     from manipctl.results.effort import EFFORT_NAMES
     from manipctl.results.metrics import METRIC_NAMES
+    from manipctl.results.pickup import PICKUP_NAMES
 
-    return tuple(METRIC_NAMES) + TRAJECTORY_METRICS + EFFORT_NAMES
+    return tuple(METRIC_NAMES) + TRAJECTORY_METRICS + EFFORT_NAMES + PICKUP_NAMES
 
 
 def _num(v: Any, path: str, problems: list[str], *, positive: bool = False, nonneg: bool = False,
