@@ -44,9 +44,11 @@ cases:
   tube_linear: {controller: linear, options: {feedforward: true, feedforward_model: inverse-dynamics},
                 label: "linear + inverse-dynamics ff, tube form", loads: [0, 1.25, 2.5],
                 certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15]}}
+  # the documented layer at the 1 ms sampling limit: its LMIs are infeasible, and the solver takes about 8 minutes
+  # to say so (sampled tube, measured on 2 cores), so the quick mode leaves it out
   tube_local: {controller: local, preset: documented,
                options: {feedforward: true, feedforward_model: inverse-dynamics},
-               label: "local + inverse-dynamics ff, tube form", loads: [0, 2.5],
+               label: "local + inverse-dynamics ff, tube form", loads: [0, 2.5], quick: false,
                certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15]}}
   tube_local_tl2: {controller: local, preset: documented,
                    options: {feedforward: true, feedforward_model: inverse-dynamics, layer_period_s: 2.0e-3},
