@@ -60,6 +60,7 @@ from manipctl.simulation.controllers import (
     coordinator_update_into,
 )
 from manipctl.simulation.plant import (
+    MOT_IMAX,
     MOT_KB,
     MOT_RA,
     PLANT_A,
@@ -300,6 +301,10 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
             return
         for i in range(n):
             x[3 * i + 2] = qdd[i]
+    has_ilim = False  # some drive has a current limit (else the plant's projections are skipped)
+    for i in range(n):
+        if mot[MOT_IMAX, i] < np.inf:
+            has_ilim = True
     n_ticks = ratio * (n_samples - 1)
     kc = 0
     for tick in range(n_ticks + 1):
@@ -433,7 +438,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
             if k == n_samples - 1:
                 break
         if plant == 0:
-            ok = rk4_step_a(dyn_accel, p_P, mot, x, uapp, h, k1_ready, k1, k2, k3, k4, xrk, qdd)
+            ok = rk4_step_a(dyn_accel, p_P, mot, x, uapp, h, k1_ready, k1, k2, k3, k4, xrk, qdd, has_ilim)
         else:
             ok = rk4_step(plant, dh, wm, wfm, wIo, grav, mot, E, factored, gl_nodes, gl_weights, x, uapp, h,
                           False, k1, k2, k3, k4, xrk, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v)

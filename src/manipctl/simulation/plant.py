@@ -443,7 +443,7 @@ def rk4_step(plant, dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weigh
 
 
 @njit(**_JIT_INLINE)
-def _stage_a(accel, p_P, p_mot, mot, xs, u, k, qdd):
+def _stage_a(accel, p_P, p_mot, mot, xs, u, k, qdd, has_ilim):
     """Model-A right-hand side at ``xs`` into ``k`` (3N,) with the acceleration from ``accel``."""
     n = qdd.shape[0]
     if not accel(p_P, p_mot, data_ptr(xs), data_ptr(qdd)):
@@ -452,7 +452,7 @@ def _stage_a(accel, p_P, p_mot, mot, xs, u, k, qdd):
         k[3 * i] = xs[3 * i + 1]
         k[3 * i + 1] = qdd[i]
         di = (u[i] - mot[MOT_RA, i] * xs[3 * i + 2] - mot[MOT_KB, i] * xs[3 * i + 1]) / mot[MOT_LA, i]
-        k[3 * i + 2] = _limit_rate(di, xs[3 * i + 2], mot[MOT_IMAX, i])
+        k[3 * i + 2] = _limit_rate(di, xs[3 * i + 2], mot[MOT_IMAX, i]) if has_ilim else di
     return True
 
 
@@ -464,7 +464,7 @@ def _project_stage(xs, mot, n):
 
 
 @njit(**_JIT_INLINE)
-def rk4_step_a(accel, p_P, mot, x, u, h, k1_ready, k1, k2, k3, k4, xt, qdd):
+def rk4_step_a(accel, p_P, mot, x, u, h, k1_ready, k1, k2, k3, k4, xt, qdd, has_ilim):
     """One classical RK4 step of model A, ``x`` (3N,) advanced in place with ``u`` (N,) held.
 
     ``accel`` is a dynamics callback (:data:`manipctl.dynamics.codegen.ACCEL_SIG`) and ``p_P`` the data
@@ -474,6 +474,7 @@ def rk4_step_a(accel, p_P, mot, x, u, h, k1_ready, k1, k2, k3, k4, xt, qdd):
     ``xt`` (3N,) and ``qdd`` (N,) are scratch. Returns False if H lost positive definiteness at a stage.
     Same arithmetic as :func:`rk4_step` on :func:`rhs_a`, plus the drive's current limit (row
     :data:`MOT_IMAX`; the module notes): stage states and the new state projected, current rates clamped.
+    ``has_ilim``: some joint has a finite limit (without one the projections are the identity, skipped).
     """
     n = qdd.shape[0]
     m = x.shape[0]
@@ -482,28 +483,32 @@ def rk4_step_a(accel, p_P, mot, x, u, h, k1_ready, k1, k2, k3, k4, xt, qdd):
     if k1_ready:
         for i in range(n):
             di = (u[i] - mot[MOT_RA, i] * x[3 * i + 2] - mot[MOT_KB, i] * x[3 * i + 1]) / mot[MOT_LA, i]
-            k1[3 * i + 2] = _limit_rate(di, x[3 * i + 2], mot[MOT_IMAX, i])
-    elif not _stage_a(accel, p_P, p_mot, mot, x, u, k1, qdd):
+            k1[3 * i + 2] = _limit_rate(di, x[3 * i + 2], mot[MOT_IMAX, i]) if has_ilim else di
+    elif not _stage_a(accel, p_P, p_mot, mot, x, u, k1, qdd, has_ilim):
         return False
     for r in range(m):
         xt[r] = x[r] + hh * k1[r]
-    _project_stage(xt, mot, n)
-    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k2, qdd):
+    if has_ilim:
+        _project_stage(xt, mot, n)
+    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k2, qdd, has_ilim):
         return False
     for r in range(m):
         xt[r] = x[r] + hh * k2[r]
-    _project_stage(xt, mot, n)
-    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k3, qdd):
+    if has_ilim:
+        _project_stage(xt, mot, n)
+    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k3, qdd, has_ilim):
         return False
     for r in range(m):
         xt[r] = x[r] + h * k3[r]
-    _project_stage(xt, mot, n)
-    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k4, qdd):
+    if has_ilim:
+        _project_stage(xt, mot, n)
+    if not _stage_a(accel, p_P, p_mot, mot, xt, u, k4, qdd, has_ilim):
         return False
     h6 = h / 6.0
     for r in range(m):
         x[r] = x[r] + h6 * (k1[r] + 2.0 * k2[r] + 2.0 * k3[r] + k4[r])
-    _project_stage(x, mot, n)
+    if has_ilim:
+        _project_stage(x, mot, n)
     return True
 
 
