@@ -71,10 +71,10 @@ def test_layer_check_is_the_support_function_of_the_ellipsoid():
     P = np.diag([4.0, 9.0, 1.0, 16.0, 25.0, 1.0])
     S = np.array([[1.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 3.0, 0.0, 0.0]])
     ext_want = np.array([np.sqrt(1 / 4 + 1 / 9), 3.0 / 4.0])  # max |S_i x| on x^T P x <= 1
-    ok, why, ext = layer_check(P, S, ext_want * 1.001)
+    ok, why, ext = layer_check(np.linalg.inv(P), S, ext_want * 1.001)
     assert ok and why == ""
     np.testing.assert_allclose(ext, ext_want, rtol=1e-14)
-    ok, why, _ = layer_check(P, S, np.array([1.0, 0.7]))
+    ok, why, _ = layer_check(np.linalg.inv(P), S, np.array([1.0, 0.7]))
     assert not ok and "joint 2" in why and "boundary layer" in why
     r0 = np.array([[2.0, 5.0], [1.0, 6.0], [3.0, 4.0]])
     np.testing.assert_allclose(layer_halfwidth(r0, np.array([10.0, 2.0])), [0.1, 2.0])

@@ -392,6 +392,14 @@ class IntervalKernel:
                          for i in range(self.n)])
         return self._mat(self.polys["Mcs"], gens, m, cache) + Jr
 
+    def inertia_inverse(self, gens, m, cache: dict):
+        """An enclosure of ``H^-1`` over the box (:meth:`inertia`), or None if ``H`` cannot be proven
+        invertible there (the ball matrix's inversion meets a singular member)."""
+        try:
+            return self.inertia(gens, m, cache).inv()
+        except ZeroDivisionError:
+            return None
+
     def evaluate(self, lo: np.ndarray, hi: np.ndarray, mean_value: bool = True) -> dict | None:
         """Ball enclosures of the model-B quantities over the box ``[lo, hi]`` (3N + 1,).
 
@@ -413,18 +421,15 @@ class IntervalKernel:
         gens, m = self._gens(lo, hi)
         vel = gens[2 * n:]
         cache: dict = {}
-        H = self.inertia(gens, m, cache)
-        try:
-            Hinv = H.inv()
-        except ZeroDivisionError:
+        Hinv = self.inertia_inverse(gens, m, cache)
+        if Hinv is None:
             return None
         dims = []
         if mean_value:
             gens_c, m_c = self._gens(mid, mid)
             cache_c: dict = {}
-            try:
-                Hinv_c = self.inertia(gens_c, m_c, cache_c).inv()
-            except ZeroDivisionError:
+            Hinv_c = self.inertia_inverse(gens_c, m_c, cache_c)
+            if Hinv_c is None:
                 return None
             for d in self.q_dims:
                 if hi[d] > lo[d]:

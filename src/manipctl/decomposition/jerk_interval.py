@@ -101,10 +101,8 @@ class JerkInterval:
         n = self.n
         gens, m = K._gens(np.asarray(lo, float), np.asarray(hi, float))
         cache: dict = {}
-        H = K.inertia(gens, m, cache)
-        try:
-            Hinv = H.inv()
-        except ZeroDivisionError:
+        Hinv = K.inertia_inverse(gens, m, cache)
+        if Hinv is None:
             return None
         u = [_arb_interval(arb, float(a), float(b)) for a, b in zip(u_lo, u_hi)]
         Ku = K.motors["K_u"]

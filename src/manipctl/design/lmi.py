@@ -269,10 +269,9 @@ def layer_floor(r0_k: np.ndarray, gain: np.ndarray) -> np.ndarray:
     return np.minimum(r0 * r0 / g, r0 / g)
 
 
-def layer_check(P: np.ndarray, S_rows: np.ndarray, halfwidth: np.ndarray) -> tuple[bool, str, np.ndarray]:
-    """The ellipsoid x~^T P x~ <= 1 inside every joint's layer: max |S_i x~| = sqrt(S_i P^-1 S_i^T)."""
-    Pinv = np.linalg.inv(P)
-    Pinv = 0.5 * (Pinv + Pinv.T)
+def layer_check(Pinv: np.ndarray, S_rows: np.ndarray, halfwidth: np.ndarray) -> tuple[bool, str, np.ndarray]:
+    """The ellipsoid x~^T P x~ <= 1 inside every joint's layer: max |S_i x~| = sqrt(S_i P^-1 S_i^T)
+    (``Pinv``: the symmetrised P^-1 of :func:`ellipsoid_bounds`)."""
     ext = np.sqrt(np.maximum(np.einsum("im,mn,in->i", S_rows, Pinv, S_rows), 0.0))
     for i in range(len(ext)):
         if not ext[i] <= halfwidth[i]:
@@ -912,7 +911,7 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     alpha, Ps, P, mu, lam, w_hat, d_assumed, v_assumed, eb, R_orig = best
     eps = eb["eps"]
     inside, why = self_consistency(enclosure, grid, eps, eb["u_feedback"], n)
-    in_layer, why_layer, s_ext = (True, "", None) if sector != "layer" else layer_check(P, S_rows, halfwidth)
+    in_layer, why_layer, s_ext = (True, "", None) if sector != "layer" else layer_check(eb["Pinv"], S_rows, halfwidth)
     u_ok = bool(np.all(eb["u_bound"] <= vl))
     reach = 0.0
     if initial_error is not None:

@@ -239,7 +239,7 @@ def check_lmi_certificate(cert: dict, enclosure, design=None) -> tuple[bool, lis
     if bool(c.get("region_contains_ball")) and not inside:
         problems.append("region_contains_ball: claimed true, verified false")
     if sector == "layer" and r0_k is not None:
-        in_layer, why, _ = L.layer_check(P, S_rows, L.layer_halfwidth(r0_k, gain))
+        in_layer, why, _ = L.layer_check(eb["Pinv"], S_rows, L.layer_halfwidth(r0_k, gain))
         if not in_layer:
             problems.append(why)
     return not problems, problems, float(min_margin)
