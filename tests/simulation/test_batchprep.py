@@ -44,6 +44,7 @@ def _random_scale(rng, n):
 def _random_scenarios(n: int, count: int, seed: int, step=1e-4) -> list[Scenario]:
     """Scenarios on one time grid exercising every field of Scenario that reaches the kernels."""
     rng = np.random.default_rng(seed)
+    srng = np.random.default_rng(seed + 7919)  # the sensing fields: the other draws stay as they were
     out = []
     for j in range(count):
         kw = dict(duration=DURATION, step=step, name=f"s{j}", seed=int(rng.integers(0, 2**40)),
@@ -70,6 +71,11 @@ def _random_scenarios(n: int, count: int, seed: int, step=1e-4) -> list[Scenario
             kw["divergence_velocity"] = float(rng.uniform(1.0, 50.0))
         if rng.random() < 0.3:
             kw["divergence_current"] = float(rng.uniform(10.0, 500.0))
+        if srng.random() < 0.25 and "noise_qd" not in kw and "noise_qdd" not in kw:  # an encoder (its own draws)
+            kw.pop("quantization", None)
+            kw.update(sensing="encoder", observer="filtered-difference", encoder_counts=int(srng.integers(100, 10**6)),
+                      encoder_side="motor" if srng.random() < 0.5 else "link",
+                      observer_cutoff=float(srng.uniform(10.0, 300.0)))
         out.append(Scenario(**kw))
     # settings shared with an earlier scenario (the memoised path), other payload / scale / seed / name
     for j in range(0, count, 4):
@@ -100,7 +106,8 @@ def _same_bits(a, b, what):
 _PLANT = ("plantS", "dh", "massS", "fmS", "IoS", "grav", "mass2S", "fm2S", "Io2S", "ctickS", "motS", "ES", "factored",
           "gl_nodes", "gl_weights")
 _RUN = ("x0S", "h", "ratio", "n_samples", "cratio", "vlimS", "noiseS", "quantS", "delayS", "seedS", "derrS", "dvelS",
-        "dcurS", "xd")
+        "dcurS", "mticks", "estS", "EFS", "EGS", "EHS", "xd")
+_EST = ("EFS", "EGS", "EHS")  # (1, N, m, m) / (1, N, m) per run; the batch's rows zero-padded to its largest m
 
 
 def _assert_equals_prepare_run(model, design, scs, traj, dynamics):
@@ -119,8 +126,15 @@ def _assert_equals_prepare_run(model, design, scs, traj, dynamics):
         for name, ref in zip(_PLANT, prep.plant_args):
             got = getattr(b, name)
             _same_bits(got[s] if name.endswith("S") else got, ref, (s, name))
+        assert len(_RUN) == len(prep.run_args)
         for name, ref in zip(_RUN, prep.run_args):
             got = getattr(b, name)
+            if name in _EST:
+                m = ref.shape[2]
+                pad = got[s:s + 1]
+                _same_bits(np.ascontiguousarray(pad[:, :, :m, :m] if name == "EFS" else pad[:, :, :m]), ref, (s, name))
+                assert not pad[:, :, m:].any() and (name != "EFS" or not pad[:, :, :, m:].any())
+                continue
             _same_bits(got[s] if name.endswith("S") else got, ref, (s, name))
         accel, P1, P2 = prep.dyn_args
         assert b.dyn_accel is accel and b.kernels is prep.kernels

@@ -44,7 +44,8 @@ from manipctl.dynamics.params import RigidBodyParams, rigid_body_arrays
 from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import ControllerArrays
-from manipctl.simulation.engine import DesignLike, _divergence_text, _settings_arrays, prepare_run, run_inputs
+from manipctl.simulation.engine import (DesignLike, _divergence_text, _settings_arrays, prepare_run, run_estimator,
+                                       run_inputs)
 from manipctl.simulation.metrics import finalize, metrics_to_dicts
 from manipctl.simulation.plant import drive_table, project_current
 from manipctl.simulation.scenario import (
@@ -94,6 +95,10 @@ class BatchArrays:
         Divergence limits, rad, rad/s, A.
     xd : (n_samples, 4, N)
         Desired trajectory at the control samples; ``ca`` the design's controller arrays (shared).
+    mticks : int
+        The measurement delay in ticks (shared by the batch).
+    estS (S,) bool, EFS (S, N, m, m), EGS, EHS (S, N, m)
+        Each scenario's estimator (:mod:`manipctl.simulation.sensing`), zero-padded to the batch's largest m.
     """
 
     scenarios: tuple
@@ -131,6 +136,25 @@ class BatchArrays:
     dcurS: np.ndarray
     xd: np.ndarray
     ca: ControllerArrays
+    mticks: int = 0
+    estS: np.ndarray | None = None
+    EFS: np.ndarray | None = None
+    EGS: np.ndarray | None = None
+    EHS: np.ndarray | None = None
+
+
+def _stack_estimators(ests: Sequence, idx: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
+    """(estS, EFS, EGS, EHS) of the estimators ``ests`` gathered by ``idx``, zero-padded to the largest m."""
+    m = max(e.m for e in ests)
+    F = np.zeros((len(ests), n, m, m))
+    G = np.zeros((len(ests), n, m))
+    H = np.zeros((len(ests), n, m))
+    for u, e in enumerate(ests):
+        F[u, :, :e.m, :e.m] = e.F
+        G[u, :, :e.m] = e.G
+        H[u, :, :e.m] = e.H
+    act = np.array([e.active for e in ests], dtype=np.bool_)
+    return (act[idx], np.ascontiguousarray(F[idx]), np.ascontiguousarray(G[idx]), np.ascontiguousarray(H[idx]))
 
 
 def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequence[Scenario],
@@ -205,6 +229,8 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
         groups[u].append(j)
         idx[j] = u
     per = [_settings_arrays(st, n) for st in ulist]
+    estS, EFS, EGS, EHS = _stack_estimators(
+        [run_estimator(design, st, scs[rows[0]], n) for st, rows in zip(ulist, groups)], idx, n)
     plantS = np.array([p[0] for p in per], dtype=np.int64)[idx]
     ES = np.ascontiguousarray(np.stack([p[1] for p in per]).astype(np.float64)[idx])
     vlimS = np.ascontiguousarray(np.stack([p[2] for p in per]).astype(np.float64)[idx])
@@ -267,7 +293,8 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
         n_samples=int(r0.n_samples), cratio=int(r0.cratio), vlimS=vlimS, noiseS=noiseS, quantS=quantS,
         delayS=np.array([sc.delay for sc in scs], dtype=np.bool_),
         seedS=np.array([sc.seed for sc in scs], dtype=np.int64),
-        derrS=np.array([sc.divergence_error for sc in scs], dtype=float), dvelS=dvelS, dcurS=dcurS, xd=xd, ca=ca)
+        derrS=np.array([sc.divergence_error for sc in scs], dtype=float), dvelS=dvelS, dcurS=dcurS, xd=xd, ca=ca,
+        mticks=int(r0.measurement_ticks), estS=estS, EFS=EFS, EGS=EGS, EHS=EHS)
 
 
 def _check_one_grid(scs: Sequence[Scenario], grids: Sequence) -> None:
@@ -279,7 +306,8 @@ def _check_one_grid(scs: Sequence[Scenario], grids: Sequence) -> None:
         if g is g0:  # the same settings: the same step (part of their key) and grid
             continue
         for fld, a, b in (("step", scs[j].step, step0), ("control_period", g.ratio, g0.ratio),
-                          ("duration", g.n_samples, g0.n_samples), ("coordinator_period", g.cratio, g0.cratio)):
+                          ("duration", g.n_samples, g0.n_samples), ("coordinator_period", g.cratio, g0.cratio),
+                          ("measurement_delay", g.measurement_ticks, g0.measurement_ticks)):
             if a != b:
                 raise ConfigError(f"scenarios[{j}].{fld}: a batch shares one time grid; differs from scenarios[0]")
 
@@ -335,7 +363,7 @@ def _prepare_per_scenario(model: IntegratedModel, design: DesignLike, scs: tuple
     _check_one_grid(scs, resolved)
     r0 = resolved[0]
     xd, ca = run_inputs(design, trajectory, r0, model.n)
-    pa, ra, dyn = [], [], []
+    pa, ra, dyn, ests = [], [], [], []
     kerns = {}
     for sc, rs in zip(scs, resolved):  # keep only the small per-scenario arrays (xd and ca are shared)
         prep = prepare_run(model, design, sc, trajectory, controller_arrays=ca, resolved=rs, dynamics=dynamics,
@@ -343,6 +371,7 @@ def _prepare_per_scenario(model: IntegratedModel, design: DesignLike, scs: tuple
         pa.append(prep.plant_args)
         ra.append(prep.run_args)
         dyn.append(prep.dyn_args)
+        ests.append(prep.estimator)
         kerns[id(prep.kernels)] = prep.kernels
         del prep
 
@@ -360,7 +389,8 @@ def _prepare_per_scenario(model: IntegratedModel, design: DesignLike, scs: tuple
         dyn_accel=dyn[0][0], P1S=stack(dyn, 1), P2S=stack(dyn, 2), x0S=stack(ra, 0), h=ra[0][1], ratio=ra[0][2],
         n_samples=ra[0][3], cratio=ra[0][4], vlimS=stack(ra, 5), noiseS=stack(ra, 6), quantS=stack(ra, 7),
         delayS=scalars(ra, 8, np.bool_), seedS=scalars(ra, 9, np.int64), derrS=scalars(ra, 10, float),
-        dvelS=scalars(ra, 11, float), dcurS=scalars(ra, 12, float), xd=xd, ca=ca)
+        dvelS=scalars(ra, 11, float), dcurS=scalars(ra, 12, float), xd=xd, ca=ca, mticks=int(ra[0][13]),
+        **dict(zip(("estS", "EFS", "EGS", "EHS"), _stack_estimators(ests, np.arange(len(ests)), model.n))))
 
 
 def batch_rows(b: BatchArrays, joints: Sequence[str], accS: np.ndarray, statusS: np.ndarray,

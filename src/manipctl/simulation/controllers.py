@@ -40,7 +40,8 @@ from manipctl.dynamics.jitcache import keyed_all
 
 __all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "KIND_NAMES", "ControllerArrays",
            "control_law", "coordinator_update", "control_law_into", "coordinator_update_into",
-           "control_law_reference", "coordinator_update_reference", "linear_arrays"]
+           "control_law_reference", "coordinator_update_reference", "linear_arrays", "estimator_start",
+           "estimator_update"]
 
 _TINY = 1e-12
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
@@ -185,6 +186,42 @@ def control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, varian
         flags[i] = fl
         if kind == 3:
             u_out[i] += coord[i]
+
+
+# ------------------------------------------------------------------------------------------------
+# the per-joint estimators' per-sample update (manipctl.simulation.sensing), written once: the single run
+# and the lane blocks both call it
+# ------------------------------------------------------------------------------------------------
+@njit(**_JIT_INLINE)
+def estimator_start(Z, zoff, zs, m, y):
+    """z(0) = (y, 0, 0[, 0]) at ``Z[zoff + r * zs]``, r < m; returns the estimates (q^, qd^, qdd^)."""
+    Z[zoff] = y
+    for r in range(1, m):
+        Z[zoff + r * zs] = 0.0
+    return y, 0.0, 0.0
+
+
+@njit(**_JIT_INLINE)
+def estimator_update(F, G, H, l, i, Z, zoff, zs, y, u):
+    """z(k) = F z(k-1) + g y(k) + h u(k-1) for joint i (arrays of lane/run ``l``: ``F[l, i]`` (m, m),
+    ``G[l, i]``, ``H[l, i]`` (m,)), the state at ``Z[zoff + r * zs]``; returns (q^, qd^, qdd^).
+
+    Each row sums in one order, ``((((F_r0 z0 + F_r1 z1) + F_r2 z2) + F_r3 z3) + g_r y) + h_r u``, in every
+    path that calls it (the same bits for the same inputs)."""
+    m = F.shape[2]
+    z0 = Z[zoff]
+    z1 = Z[zoff + zs]
+    z2 = Z[zoff + 2 * zs]
+    z3 = Z[zoff + 3 * zs] if m > 3 else 0.0
+    for r in range(m):
+        v = F[l, i, r, 0] * z0 + F[l, i, r, 1] * z1
+        v = v + F[l, i, r, 2] * z2
+        if m > 3:
+            v = v + F[l, i, r, 3] * z3
+        v = v + G[l, i, r] * y
+        v = v + H[l, i, r] * u
+        Z[zoff + r * zs] = v
+    return Z[zoff], Z[zoff + zs], Z[zoff + 2 * zs]
 
 
 keyed_all(globals())

@@ -12,7 +12,13 @@ the loop, in this order,
 2. measures: ``q_m = Q(q + n_q)``, ``qd_m = qd + n_qd``, ``qdd_m = qdd + n_qdd``, where qdd is the
    acceleration-sensor reading computed from the plant's true current (methods §2.5; model A:
    ``H^{-1}(K_r i_a - B_r qd - coriolis - G)``; factorised model B: its qdd state), n are the
-   scenario's seeded Gaussian noises and Q the encoder quantisation;
+   scenario's seeded Gaussian noises and Q the encoder quantisation. With a measurement delay of D ticks
+   (``Scenario.measurement_delay``) the sensors read the state of tick ``k r - D`` instead (a ring
+   buffer of past states; the initial state before t = 0). With a per-joint estimator
+   (``Scenario.observer``, :mod:`manipctl.simulation.sensing`) only ``q_m`` is read: the law gets each
+   joint's estimate (q^, qd^, qdd^) = z_i(k), ``z_i(k) = F_i z_i(k-1) + g_i q_m,i + h_i u_i(k-1)``
+   (:func:`~manipctl.simulation.controllers.estimator_update`), u(k-1) the voltage applied on
+   [t_{k-1}, t_k);
 3. forms the error ``xt = x_m - x_d(t_k)`` with ``x_d = (q_d, qd_d, qdd_d)`` (the jerk reaches the
    controller only through the design's schedules);
 4. at coordinator samples runs ``coordinator_update`` (its output is held until the next one);
@@ -58,6 +64,8 @@ from manipctl.simulation.controllers import (
     ControllerArrays,
     control_law_into,
     coordinator_update_into,
+    estimator_start,
+    estimator_update,
 )
 from manipctl.simulation.plant import (
     MOT_IMAX,
@@ -75,6 +83,7 @@ from manipctl.simulation.plant import (
     rk4_step_a,
 )
 from manipctl.simulation.scenario import ResolvedScenario, Scenario
+from manipctl.simulation.sensing import EstimatorArrays, estimator_arrays
 from manipctl.trajectory import Trajectory, sample_grid, thesis_move
 
 __all__ = [
@@ -162,7 +171,8 @@ def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord, xi):
 @njit(**_JIT)
 def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot, E, factored,
                 gl_nodes, gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant,
-                delay, seed, div_err, div_vel, div_cur, xd, kind, ca_args, do_log, log, clog, acc, status, value):
+                delay, seed, div_err, div_vel, div_cur, mticks, est, EF, EG, EH, xd, kind, ca_args, do_log, log,
+                clog, acc, status, value):
     """One closed-loop run (see the module docstring for the timing).
 
     Parameters (all float64 arrays C-contiguous unless noted)
@@ -195,6 +205,13 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         resolution (0: none); ``delay`` bool; ``seed`` int.
     div_err, div_vel, div_cur : float
         Divergence limits (rad, rad/s, A).
+    mticks : int
+        Measurement delay in ticks (0: none): the sensors read the plant state of tick ``k ratio - mticks``
+        (the initial state before t = 0), kept in a ring buffer of ``mticks // ratio + 1`` past states.
+    est : bool
+        Per-joint estimator (:mod:`manipctl.simulation.sensing`) with arrays ``EF`` (1, N, m, m), ``EG``,
+        ``EH`` (1, N, m): the law reads its (q^, qd^, qdd^) from the measured angle instead of the measured
+        qd and qdd.
     xd : (n_samples, 4, N)
         Desired q, qd, qdd, qddd at the control samples.
     kind : int
@@ -225,26 +242,31 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
     ws_nn = np.zeros((8, n, n))
     ws_nc = np.zeros((2, n, nc))
     ws_v = np.zeros((8, n))
+    nb = mticks // ratio + 1 if mticks > 0 else 1
+    XB = np.zeros((nb, m3))  # the delayed measurement's ring buffer: states, and their accelerations
+    QB = np.zeros((nb, n))
+    ZE = np.zeros(n * max(EF.shape[2], 1))  # the estimators' states, joint-major
     # Everything below runs on borrowed views (no reference counting in the per-step path): the
     # owners (arguments and the arrays above) stay alive until _closed_loop_body returns.
     _closed_loop_body(
         plant, borrow(dh), borrow(wm), borrow(wfm), borrow(wIo), borrow(grav), borrow(mass2), borrow(fm2),
         borrow(Io2), change_tick, borrow(mot), borrow(E), factored, borrow(gl_nodes), borrow(gl_weights),
         dyn_accel, borrow(P1), borrow(P2), borrow(x0a), h, ratio, n_samples, cratio, borrow(vlim), borrow(noise),
-        borrow(quant), delay, seed, div_err, div_vel, div_cur, borrow(xd), kind, borrow_tuple(ca_args), do_log,
+        borrow(quant), delay, seed, div_err, div_vel, div_cur, mticks, est, borrow(EF), borrow(EG), borrow(EH),
+        borrow(XB), borrow(QB), borrow(ZE), borrow(xd), kind, borrow_tuple(ca_args), do_log,
         borrow(log), borrow(clog), borrow(acc), borrow(status), borrow(value), borrow(vec), borrow(vecn),
         borrow(M), borrow(L), borrow(Psi), borrow(ws_nn), borrow(ws_nc), borrow(ws_v))
 
 
 _N_VEC3 = 8
-_N_VECN = 21
+_N_VECN = 24
 
 
 @njit(**_JIT)
 def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tick, mot, E, factored, gl_nodes,
                       gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant, delay,
-                      seed, div_err, div_vel, div_cur, xd, kind, ca_args, do_log, log, clog, acc, status, value,
-                      vec, vecn, M, L, Psi, ws_nn, ws_nc, ws_v):
+                      seed, div_err, div_vel, div_cur, mticks, est, EF, EG, EH, XB, QB, ZE, xd, kind, ca_args,
+                      do_log, log, clog, acc, status, value, vec, vecn, M, L, Psi, ws_nn, ws_nc, ws_v):
     n = wm.shape[0]
     x = vec[0]
     k1 = vec[1]
@@ -275,6 +297,11 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
     eqdd = vecn[18]
     cs = vecn[19]  # controller scratch
     cxi = vecn[20]
+    qm = vecn[21]  # the delayed sensors' q, qd, qdd
+    qdm = vecn[22]
+    qddm = vecn[23]
+    nb = XB.shape[0]
+    me = EF.shape[2]
     for r in range(3 * n):
         x[r] = x0a[r]
     Pc = P1  # the dynamics callback's parameters of the current plant
@@ -301,6 +328,20 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
             return
         for i in range(n):
             x[3 * i + 2] = qdd[i]
+    if mticks > 0:  # before t = 0 the sensors read the initial state
+        if not est:
+            if plant == 0:
+                if not dyn_accel(p_P, p_mot, p_x, data_ptr(QB[0])):
+                    status[0] = 5
+                    return
+            else:
+                for i in range(n):
+                    QB[0, i] = x[3 * i + 2]
+        for b in range(nb):
+            for r in range(3 * n):
+                XB[b, r] = x[r]
+            for i in range(n):
+                QB[b, i] = QB[0, i]
     has_ilim = False  # some drive has a current limit (else the plant's projections are skipped)
     for i in range(n):
         if mot[MOT_IMAX, i] < np.inf:
@@ -330,6 +371,19 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                     return
                 for i in range(n):
                     x[3 * i + 2] = qdd[i]
+        if mticks > 0 and (tick + mticks) % ratio == 0:  # the state sample (tick + mticks) / ratio will read
+            b = ((tick + mticks) // ratio) % nb
+            for r in range(3 * n):
+                XB[b, r] = x[r]
+            if not est:  # the acceleration sensor of this state (model B: its qdd state)
+                if plant == 0:
+                    if not dyn_accel(p_P, p_mot, p_x, data_ptr(QB[b])):
+                        status[0] = 5
+                        status[1] = tick
+                        return
+                else:
+                    for i in range(n):
+                        QB[b, i] = x[3 * i + 2]
         k1_ready = False
         if tick % ratio == 0:
             k = tick // ratio
@@ -351,22 +405,40 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                 for i in range(n):
                     qdds[i] = x[3 * i + 2]
                 current_from_accel(dh, wm, wfm, wIo, grav, mot, qs, qds, qdds, M, bias, ias)
+            # what the sensors read: the state now, or mticks ticks ago
+            if mticks > 0:
+                b = k % nb
+                for i in range(n):
+                    qm[i] = XB[b, 3 * i]
+                    qdm[i] = XB[b, 3 * i + 1]
+                    qddm[i] = QB[b, i]
+            else:
+                for i in range(n):
+                    qm[i] = qs[i]
+                    qdm[i] = qds[i]
+                    qddm[i] = qdds[i]
             # true errors and the measurement
             for i in range(n):
                 eq[i] = qs[i] - xd[k, 0, i]
                 eqd[i] = qds[i] - xd[k, 1, i]
                 eqdd[i] = qdds[i] - xd[k, 2, i]
-                vq = qs[i]
+                vq = qm[i]
                 if noise[0, i] > 0.0:
                     vq = vq + noise[0, i] * gauss(seed, k, i)
                 if quant[i] > 0.0:
                     vq = quantize(vq, quant[i])
-                vqd = qds[i]
-                if noise[1, i] > 0.0:
-                    vqd = vqd + noise[1, i] * gauss(seed, k, n + i)
-                vqdd = qdds[i]
-                if noise[2, i] > 0.0:
-                    vqdd = vqdd + noise[2, i] * gauss(seed, k, 2 * n + i)
+                if est:  # the joint's estimator: its angle and the voltage applied on [t_k-1, t_k)
+                    if k == 0:
+                        vq, vqd, vqdd = estimator_start(ZE, i * me, 1, me, vq)
+                    else:
+                        vq, vqd, vqdd = estimator_update(EF, EG, EH, 0, i, ZE, i * me, 1, vq, uprev[i])
+                else:
+                    vqd = qdm[i]
+                    if noise[1, i] > 0.0:
+                        vqd = vqd + noise[1, i] * gauss(seed, k, n + i)
+                    vqdd = qddm[i]
+                    if noise[2, i] > 0.0:
+                        vqdd = vqdd + noise[2, i] * gauss(seed, k, 2 * n + i)
                 xm[3 * i] = vq
                 xm[3 * i + 1] = vqd
                 xm[3 * i + 2] = vqdd
@@ -497,6 +569,7 @@ class PreparedRun:
     run_args: tuple  # x0a .. xd  (after dyn_args)
     kernels: DynamicsKernels | None = None  # the plant's compiled dynamics (model-A hot path)
     dyn_args: tuple = ()  # (accel callback, P1, P2)  (after plant_args)
+    estimator: EstimatorArrays | None = None  # the per-joint estimator (sensing), as plain data
 
     def kernel_args(self) -> tuple:
         ca = self.ca
@@ -614,6 +687,7 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     # bit for bit, without a limit or within it)
     x0a = project_current(x0a, rs.current_limit)
     plant, E, vlim, quant = _settings_arrays(rs, n)
+    est = run_estimator(design, rs, scenario, n)
     factored = plant_model.gravity_form == "factored"
     plant_args = (plant, np.ascontiguousarray(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
                   np.array(p1.inertia_origin), np.array(p1.gravity), np.array(p2.mass), np.array(p2.first_moment),
@@ -621,13 +695,22 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     run_args = _normalised((np.ascontiguousarray(x0a, float), float(h), int(rs.ratio), int(rs.n_samples),
                             int(rs.cratio), vlim, np.ascontiguousarray(rs.noise), quant, bool(scenario.delay),
                             int(scenario.seed), float(scenario.divergence_error), float(rs.divergence_velocity),
-                            float(rs.divergence_current))) + (xd,)  # xd: shared, not copied
+                            float(rs.divergence_current), int(rs.measurement_ticks), bool(est.active),
+                            est.F[None], est.G[None], est.H[None])) + (xd,)  # xd: shared, not copied
     kern = dynamics_kernels(p1, dynamics)
     P1 = kern.pack(p1)
     P2 = kern.pack(p2) if rs.change_tick >= 0 else P1.copy()
     return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
                        x0a=x0a, plant_args=_normalised(plant_args), run_args=run_args,
-                       kernels=kern, dyn_args=(kern.accel, P1, P2))
+                       kernels=kern, dyn_args=(kern.accel, P1, P2), estimator=est)
+
+
+def run_estimator(design: DesignLike, rs, scenario: Scenario, n: int) -> EstimatorArrays:
+    """The estimator arrays of a scenario with its resolved settings ``rs`` (:class:`ResolvedScenario` or
+    :class:`~manipctl.simulation.scenario.ResolvedSettings`): :func:`manipctl.simulation.sensing.estimator_arrays`
+    at the run's control period (``none``: empty arrays)."""
+    return estimator_arrays(rs.observer, n, rs.ratio * scenario.step, design, rs.measurement_variance,
+                            scenario.observer_cutoff, scenario.observer_jerk)
 
 
 def _settings_arrays(rs, n: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
@@ -746,7 +829,17 @@ def _run_attrs(rs: ResolvedScenario, prep: PreparedRun, design) -> dict[str, Any
     from manipctl.simulation.plant import MOT_IMAX, MOT_IREF, MOT_KA
 
     mot = prep.plant_args[10]
+    sensing = {}
+    sc = rs.scenario
+    if sc.sensing != "ideal" or rs.observer != "none" or rs.measurement_ticks > 0:
+        sensing = {"sensing": {
+            "sensing": sc.sensing, "encoder_counts": sc.encoder_counts if sc.sensing == "encoder" else None,
+            "encoder_side": sc.encoder_side if sc.sensing == "encoder" else None,
+            "encoder_resolution": None if rs.encoder_resolution is None else rs.encoder_resolution.tolist(),
+            "measurement_delay": rs.measurement_ticks * sc.step, "measurement_delay_ticks": rs.measurement_ticks,
+            "estimator": None if prep.estimator is None else prep.estimator.to_dict()}}
     return {
+        **sensing,
         "drive_currents": drive_currents_attr(mot[MOT_IMAX], mot[MOT_IREF], mot[MOT_KA]),
         "control_period": rs.ratio * rs.scenario.step,
         "step": rs.scenario.step,

@@ -31,8 +31,8 @@ which ~130 are RK4 with its four accelerations (the first is the sensor's), ~35 
 Per sample
 ----------
 1. the acceleration sensor for all lanes at once (``accel_lanes`` at ``X``; also RK4's first stage);
-2. the single run's sample phase (:func:`manipctl.simulation.engine.closed_loop`: measurement with noise
-   and quantisation, the coordinator at coordinator samples, the control law, delay, saturation, the
+2. the single run's sample phase (:func:`manipctl.simulation.engine.closed_loop`: measurement with noise,
+   quantisation, the measurement delay's ring buffer and the per-joint estimators, the coordinator at coordinator samples, the control law, delay, saturation, the
    metric accumulator) statement by statement in lane form, each statement a loop over the lanes, then
    its divergence tests (flagged in vector form; the per-lane details only for a flagged lane);
 3. RK4 of all lanes with the voltages held (stages 2-4 vectorised; at ticks between samples all four),
@@ -71,7 +71,7 @@ from manipctl.dynamics.codegen import LANES
 from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
 from manipctl.errors import ConfigError
-from manipctl.simulation.controllers import _TINY
+from manipctl.simulation.controllers import _TINY, estimator_start, estimator_update
 from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD,
                                          A_MAXEQDD, A_MAXI, A_MAXTAU, A_MAXU, A_N, A_NEXIT, A_NILIM, A_NOUT,
                                          A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV, N_ACC)
@@ -232,11 +232,17 @@ def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT
 # many run-time alias checks). tests/simulation/test_lanes.py checks the bits against single runs.
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT)
-def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ET, XM, XE):
-    """The measured state's error XE and, with noise or quantisation in the block, the true error ET and
-    the measured state XM (3N rows each, quantity-major: row ``c * N + i`` is quantity c = q, qd, qdd of
-    joint i). Without noise and quantisation the measurement is the state and the caller passes XE as ET
-    (the same numbers as the single run's copy)."""
+def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ET, XM, XE, measured, SX, SQDD,
+                   has_est, ESTL, EF, EG, EH, ZL, U):
+    """The measured state's error XE and, when the block measures anything but the exact state (noise,
+    quantisation, an estimator or a measurement delay: ``measured``), the true error ET and the measured
+    state XM (3N rows each, quantity-major: row ``c * N + i`` is quantity c = q, qd, qdd of joint i).
+    Otherwise the measurement is the state and the caller passes XE as ET (the same numbers as the single
+    run's copy). The sensors read ``SX`` (3N state rows) and ``SQDD`` (N acceleration rows): the plant now
+    (``X``, ``QDD``) or its delayed states. Lanes with ``ESTL`` set replace (q, qd, qdd) by their
+    estimator's (q^, qd^, qdd^) (:func:`manipctl.simulation.controllers.estimator_update`, the single run's
+    helper; state ``ZL`` row ``i * m + r``, the voltages ``U`` applied on [t_k-1, t_k))."""
+    me = EF.shape[2]
     for i in range(n):
         xq = xd[k, 0, i]
         xqd = xd[k, 1, i]
@@ -247,7 +253,7 @@ def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT,
         eq = _row(XE, i)
         eqd = _row(XE, n + i)
         eqdd = _row(XE, 2 * n + i)
-        if not (has_noise or has_quant):
+        if not measured:
             for l in range(nl):
                 eq[l] = sq[l] - xq
             for l in range(nl):
@@ -267,6 +273,9 @@ def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT,
         mq = _row(XM, i)
         mqd = _row(XM, n + i)
         mqdd = _row(XM, 2 * n + i)
+        sq = _row(SX, 3 * i)  # what the sensors read
+        sqd = _row(SX, 3 * i + 1)
+        sqdd = _row(SQDD, i)
         if has_noise:
             for c, src, dst in ((0, sq, mq), (1, sqd, mqd), (2, sqdd, mqdd)):
                 nz = _row(NZ, c * n + i)
@@ -285,6 +294,18 @@ def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT,
             v = mq[l]
             res = qu[l]
             mq[l] = res * math.floor(v / res + 0.5) if res > 0.0 else v
+        if has_est:
+            u_ = _row(U, i)
+            for l in range(nl):
+                if ESTL[l] != 0.0:
+                    zo = i * me * LANES + l
+                    if k == 0:
+                        a, b, c = estimator_start(ZL, zo, LANES, me, mq[l])
+                    else:
+                        a, b, c = estimator_update(EF, EG, EH, l, i, ZL, zo, LANES, mq[l], u_[l])
+                    mq[l] = a
+                    mqd[l] = b
+                    mqdd[l] = c
         for l in range(nl):
             eq[l] = mq[l] - xq
         for l in range(nl):
@@ -659,14 +680,20 @@ def _retire(l, s, nvalid, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, 
 
 @njit(**_JIT)
 def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS,
-                quantS, delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS,
-                P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, live, sidx):
+                quantS, delayS, seedS, derrS, dvelS, dcurS, mticks, estS, EFS, EGS, EHS, xd, kind, ca_args, accS,
+                statusS, valueS, P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, live, sidx,
+                SENS):
     n = x0S.shape[1] // 3
     n_par = PS1.shape[1]
     # separate allocations (rows of one 2D array would look like possible overlaps to LLVM)
     X, K1, K2, K3, K4, XT, XM, XE, ETS = A3
     U, QDD, UC, FL, SS, XI, RHO, UPEND, V, SATF, QUANT, VLIM, LASTF, LASTU, EPSL, COORD = AN
     TR, DERR, DVEL, DCUR = AL
+    XBL, QBL, SX, SQDD, QDD2, BAD2, ZL, ESTL, EF, EG, EH = SENS  # measurement delay and estimators
+    nb = XBL.shape[0] // (3 * n * LANES)
+    me = EFS.shape[2]
+    has_est = False
+    all_est = True
     # the lane loops of the sample phase take their trip count from an array's shape: a constant
     # LANES would let LLVM unroll them fully, and the unrolled code is not vectorised (it cannot prove
     # that the lane arrays do not overlap); a run-time count keeps them loops, vectorised with a
@@ -714,16 +741,27 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                 has_vlim = True
         if s < S and delayS[src]:
             has_delay = True
+        ESTL[l] = 1.0 if estS[src] else 0.0
+        if s < S and estS[src]:
+            has_est = True
+        if s < S and not estS[src]:
+            all_est = False
+        for i in range(n):
+            for r in range(me):
+                EG[l, i, r] = EGS[src, i, r]
+                EH[l, i, r] = EHS[src, i, r]
+                for c in range(me):
+                    EF[l, i, r, c] = EFS[src, i, r, c]
         for r in range(N_ACC * n):
             ACC[r * LANES + l] = 0.0
         if s < S:
             for r in range(4):
                 statusS[s, r] = 0
             valueS[s, 0] = 0.0
-    # the true error: its own rows with noise or quantisation, else the measured error itself
-    ET = ETS if (has_noise or has_quant) else XE
+    # the true error: its own rows when the measurement is not the state, else the measured error itself
+    measured = has_noise or has_quant or has_est or mticks > 0
+    ET = ETS if measured else XE
     # the coordinator's measured state: row MQ[c, j] of XQ (q, qd) or XQDD (qdd)
-    measured = has_noise or has_quant
     XQ = XM if measured else X
     XQDD = XM if measured else QDD
     MQ = np.empty((3, n), dtype=np.int64)
@@ -735,6 +773,16 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
     pmot = data_ptr(mot)
     pQDD = data_ptr(QDD)
     pBAD = data_ptr(BAD)
+    # the measurement delay: before t = 0 the sensors read the initial state (and its acceleration)
+    need_qdd = mticks > 0 and not all_est
+    if mticks > 0:
+        if need_qdd:
+            accel(pP, pmot, data_ptr(X), data_ptr(QDD2), data_ptr(BAD2))
+        for b in range(nb):
+            for r in range(3 * n * LANES):
+                XBL[b * 3 * n * LANES + r] = X[r]
+            for r in range(n * LANES):
+                QBL[b * n * LANES + r] = QDD2[r]
     n_ticks = ratio * (n_samples - 1)
     n_live = 0
     next_change = n_ticks + 1  # the earliest payload change still to come in this block
@@ -758,6 +806,25 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                         P[r * LANES + l] = PS2[sidx[l], r]
                 elif live[l] and tick < c < next_change:
                     next_change = c
+        if mticks > 0 and (tick + mticks) % ratio == 0:  # the state a later sample's sensors read
+            b = ((tick + mticks) // ratio) % nb
+            for r in range(3 * n * LANES):
+                XBL[b * 3 * n * LANES + r] = X[r]
+            if need_qdd:
+                accel(pP, pmot, data_ptr(X), data_ptr(QDD2), data_ptr(BAD2))
+                for r in range(n * LANES):
+                    QBL[b * n * LANES + r] = QDD2[r]
+                if _flagged(BAD2):
+                    for l in range(LANES):
+                        if live[l] and BAD2[l] != 0.0 and ESTL[l] == 0.0:
+                            s = sidx[l]
+                            statusS[s, 0] = 5
+                            statusS[s, 1] = tick
+                            _retire(l, s, (tick + ratio - 1) // ratio, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU,
+                                    ET, accS, statusS)
+                            n_live -= 1
+                    if n_live == 0:
+                        break
         k1_ready = False
         if tick % ratio == 0:
             k = tick // ratio
@@ -781,7 +848,17 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                                 rn = (c * n + i) * LANES + l
                                 if NOISE[rn] > 0.0:
                                     NZ[rn] = NOISE[rn] * gauss(seed, k, c * n + i)
-            _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ETS, XM, XE)
+            if mticks > 0:
+                b = k % nb
+                for r in range(3 * n * LANES):
+                    SX[r] = XBL[b * 3 * n * LANES + r]
+                for r in range(n * LANES):
+                    SQDD[r] = QBL[b * n * LANES + r]
+                _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ETS, XM, XE, measured,
+                               SX, SQDD, has_est, ESTL, EF, EG, EH, ZL, U)
+            else:
+                _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ETS, XM, XE, measured,
+                               X, QDD, has_est, ESTL, EF, EG, EH, ZL, U)
             if (kind == 2 or kind == 3) and cratio > 0 and k % cratio == 0:  # held until the next one
                 _coordinator_lanes(nl, kind, ca_args, k // cratio, n, XE, XQ, XQDD, MQ, U, COORD, SS, XI, RHO, EPSL)
             _control_lanes(nl, kind, ca_args, k, n, XE, UC, FL, SS, XI, RHO, EPSL, COORD)
@@ -894,7 +971,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
 
 @njit(**_JIT)
 def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
-           seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS):
+           seedS, derrS, dvelS, dcurS, mticks, estS, EFS, EGS, EHS, xd, kind, ca_args, accS, statusS, valueS):
     """Run block ``b`` (scenarios ``b * LANES ...``): allocate its lane arrays, run on borrowed views."""
     n = x0S.shape[1] // 3
     n_par = PS1.shape[1]
@@ -918,12 +995,18 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
     u0L = np.zeros((LANES, n))
     live = np.zeros(LANES, dtype=np.bool_)
     sidx = np.zeros(LANES, dtype=np.int64)
+    nb = mticks // ratio + 1 if mticks > 0 else 1
+    me = EFS.shape[2]
+    SENS = (np.zeros(nb * m3), np.zeros(nb * mn), np.zeros(m3), np.zeros(mn), np.zeros(mn), np.zeros(LANES),
+            np.zeros(max(me, 1) * mn), np.zeros(LANES), np.zeros((LANES, n, me, me)), np.zeros((LANES, n, me)),
+            np.zeros((LANES, n, me)))
     _block_body(b * LANES, S, accel, borrow(PS1), borrow(PS2), borrow(changeS), borrow(motS), borrow(x0S), h, ratio,
                 n_samples, cratio, borrow(vlimS), borrow(noiseS), borrow(quantS), borrow(delayS), borrow(seedS),
-                borrow(derrS), borrow(dvelS), borrow(dcurS), borrow(xd), kind, borrow_tuple(ca_args), borrow(accS),
+                borrow(derrS), borrow(dvelS), borrow(dcurS), mticks, borrow(estS), borrow(EFS), borrow(EGS),
+                borrow(EHS), borrow(xd), kind, borrow_tuple(ca_args), borrow(accS),
                 borrow(statusS), borrow(valueS), borrow(P), borrow(mot), borrow_tuple(A3), borrow_tuple(AN), borrow_tuple(AL),
                 borrow(NOISE), borrow(NZ), borrow(ACC), borrow(BAD), borrow(BADACC), borrow(DELAY), borrow(x0L), borrow(u0L),
-                borrow(live), borrow(sidx))
+                borrow(live), borrow(sidx), borrow_tuple(SENS))
 
 
 keyed_all(globals())
@@ -933,7 +1016,9 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
                x0S: np.ndarray, h: float, ratio: int, n_samples: int, cratio: int, vlimS: np.ndarray,
                noiseS: np.ndarray, quantS: np.ndarray, delayS: np.ndarray, seedS: np.ndarray, derrS: np.ndarray,
                dvelS: np.ndarray, dcurS: np.ndarray, xd: np.ndarray, kind: int, ca_args: tuple,
-               accS: np.ndarray, statusS: np.ndarray, valueS: np.ndarray, parallel: bool = True) -> None:
+               accS: np.ndarray, statusS: np.ndarray, valueS: np.ndarray, parallel: bool = True, *,
+               mticks: int = 0, estS: np.ndarray | None = None, EFS: np.ndarray | None = None,
+               EGS: np.ndarray | None = None, EHS: np.ndarray | None = None) -> None:
     """Run S scenarios of model A in blocks of :data:`LANES` (outputs ``accS``, ``statusS``, ``valueS``).
 
     Parameters
@@ -953,6 +1038,10 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
         Desired trajectory at the control samples; ``kind``, ``ca_args`` the shared controller.
     accS : (S, N_ACC, N), statusS : (S, 4) int64, valueS : (S, 1)
         Outputs, as for S single runs.
+    mticks : int
+        The batch's measurement delay in ticks (shared).
+    estS (S,) bool, EFS (S, N, m, m), EGS, EHS (S, N, m)
+        Each scenario's estimator (:mod:`manipctl.simulation.sensing`); None: none.
 
     Raises
     ------
@@ -966,9 +1055,16 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
         raise ConfigError(f"lanes: controller kind {kind} has no lane form (only {LANE_KINDS})")
     S = PS1.shape[0]
     n_blocks = (S + LANES - 1) // LANES
+    n = x0S.shape[1] // 3
+    if estS is None:
+        estS = np.zeros(S, dtype=np.bool_)
+        EFS = np.zeros((S, n, 0, 0))
+        EGS = np.zeros((S, n, 0))
+        EHS = np.zeros((S, n, 0))
 
     def block(b: int) -> None:
         _block(b, S, accel_lanes, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
-               delayS, seedS, derrS, dvelS, dcurS, xd, kind, ca_args, accS, statusS, valueS)
+               delayS, seedS, derrS, dvelS, dcurS, int(mticks), estS, EFS, EGS, EHS, xd, kind, ca_args, accS,
+               statusS, valueS)
 
     for_each(block, n_blocks, parallel=parallel)

@@ -352,6 +352,29 @@ class Scenario:
         Scalings of the plant's parameters (the design does not see them).
     name : str
         Free label for reports.
+    sensing : {"ideal", "encoder"}
+        ``ideal`` (the default): the controller reads q, qd and the acceleration sensor's qdd (with the
+        noise, ``quantization`` and delays above). ``encoder``: only the joint angle is measured, by an
+        encoder of ``encoder_counts`` counts per revolution (quantised to its resolution); qd and qdd
+        come from the ``observer`` (docs/methods.md, "Sensing and estimators").
+    encoder_counts : int
+        Counts per revolution of the encoder shaft (default 8000 = 2,000 lines x 4), in [1, 1e9].
+    encoder_side : {"motor", "link"}
+        Where the encoder sits: on the motor shaft (link-angle resolution ``2 pi / (counts x gear_ratio)``,
+        the robot file's gear ratios; the default) or on the link (``2 pi / counts``).
+    observer : None or {"none", "filtered-difference", "kalman", "kalman-disturbance"}
+        Each joint's estimator of (q, qd, qdd) from its own measured angle (and the voltage it applied):
+        :mod:`manipctl.simulation.sensing`. None: :data:`~manipctl.simulation.sensing.DEFAULT_OBSERVER` with
+        encoder sensing, ``none`` with ideal sensing. With an observer the measured qd and qdd are not read
+        (``noise_qd`` / ``noise_qdd`` must be 0).
+    observer_cutoff : float or None
+        The filtered-difference estimator's low-pass cutoff, Hz (None: 300 Hz).
+    observer_jerk : float or None
+        The Kalman observers' process-noise std on the jerk per sample, rad/s^3 (None: their default).
+    measurement_delay : float
+        Sensor delay d, s (default 0): the measurement used at t_k is the plant's at t_k - d (before t = 0:
+        the initial state). An integer multiple of ``step`` (the RK4 grid holds the past states exactly),
+        at most the duration.
     """
 
     payload: float = 0.0
@@ -375,6 +398,13 @@ class Scenario:
     divergence_current: float | None = None
     parameter_scale: ParameterScale | None = None
     name: str = ""
+    sensing: str = "ideal"
+    encoder_counts: int = 8000
+    encoder_side: str = "motor"
+    observer: str | None = None
+    observer_cutoff: float | None = None
+    observer_jerk: float | None = None
+    measurement_delay: float = 0.0
 
     def __post_init__(self):
         from manipctl.limits import MAX_DURATION_S, MAX_PAYLOAD_KG, MAX_RK4_STEPS, MAX_RUN_SAMPLES
@@ -452,6 +482,63 @@ class Scenario:
             set_("parameter_scale", None if ps.is_identity else ps)
         if not isinstance(self.name, str):
             raise _fail("name", "must be a string", self.name)
+        self._check_sensing(set_)
+
+    def _check_sensing(self, set_) -> None:
+        from manipctl.simulation.sensing import ENCODER_SIDES, OBSERVERS, SENSING
+
+        for nm, allowed in (("sensing", SENSING), ("encoder_side", ENCODER_SIDES)):
+            v = getattr(self, nm)
+            if not isinstance(v, str) or v.strip().lower() not in allowed:
+                raise _fail(nm, f"must be one of {', '.join(allowed)}", v)
+            set_(nm, v.strip().lower())
+        c = self.encoder_counts
+        if isinstance(c, float) and c.is_integer():
+            c = int(c)
+        if not isinstance(c, numbers.Integral) or isinstance(c, bool) or not 1 <= c <= 10**9:
+            raise _fail("encoder_counts", "must be an integer in [1, 1e9] (counts per revolution)", c)
+        set_("encoder_counts", int(c))
+        if self.observer is not None:
+            v = self.observer
+            if not isinstance(v, str) or v.strip().lower() not in OBSERVERS:
+                raise _fail("observer", f"must be one of {', '.join(OBSERVERS)}", v)
+            set_("observer", v.strip().lower())
+        for nm in ("observer_cutoff", "observer_jerk"):
+            if getattr(self, nm) is not None:
+                x = _real(getattr(self, nm), nm, positive=True)
+                if x > 1e9:
+                    raise _fail(nm, "must be <= 1e9", x)
+                set_(nm, x)
+        d = _real(self.measurement_delay, "measurement_delay", nonneg=True)
+        if d > self.duration:
+            raise _fail("measurement_delay", f"must not exceed the duration ({self.duration:g} s)", d)
+        if d > 0.0:
+            r = d / self.step
+            if abs(r - round(r)) > 1e-6 * max(1.0, r):
+                raise _fail("measurement_delay", f"must be an integer multiple of the step ({self.step!r} s): "
+                            "the delayed measurement is a past state of the RK4 grid", d)
+        set_("measurement_delay", d + 0.0)  # no negative zero
+        obs = self.resolved_observer()
+        if self.sensing == "encoder":
+            if self.quantization is not None:
+                raise _fail("quantization", "is set by the encoder with sensing 'encoder' (encoder_counts, "
+                            "encoder_side); give one of them", self.quantization)
+            if obs == "none":
+                raise _fail("observer", "sensing 'encoder' measures the angle only: qd and qdd need an "
+                            "observer (filtered-difference, kalman or kalman-disturbance)", self.observer)
+        if obs != "none":
+            for nm in ("noise_qd", "noise_qdd"):
+                if np.any(np.asarray(getattr(self, nm)) > 0.0):
+                    raise _fail(nm, f"there is no velocity or acceleration sensor with observer {obs!r} (only "
+                                "the angle is read): leave it 0", getattr(self, nm))
+
+    def resolved_observer(self) -> str:
+        """The observer this scenario runs: ``observer``, else the default of its ``sensing``."""
+        from manipctl.simulation.sensing import DEFAULT_OBSERVER
+
+        if self.observer is not None:
+            return self.observer
+        return DEFAULT_OBSERVER if self.sensing == "encoder" else "none"
 
     # -- combination with a model and a design ------------------------------------------------
     def resolve(self, robot: Robot, design_control_period: float | None,
@@ -476,7 +563,9 @@ class Scenario:
             perturbation=st.perturbation, initial_state=st.initial_state,
             divergence_velocity=st.divergence_velocity, divergence_current=float(imax),
             change_tick=st.change_tick, new_mass=float(self.payload if st.new_mass is None else st.new_mass),
-            current_limit=st.current_limit, current_reference=st.current_reference)
+            current_limit=st.current_limit, current_reference=st.current_reference, observer=st.observer,
+            measurement_ticks=st.measurement_ticks, measurement_variance=st.measurement_variance,
+            encoder_resolution=st.encoder_resolution)
 
     def resolve_settings(self, robot: Robot, design_control_period: float | None,
                          design_coordinator_period: float | None) -> ResolvedSettings:
@@ -504,6 +593,18 @@ class Scenario:
         ilim, iref = self._current_limits(robot)
         noise = np.stack([_per_joint(getattr(self, nm), n, nm) for nm in ("noise_q", "noise_qd", "noise_qdd")])
         quant = None if self.quantization is None else _per_joint(self.quantization, n, "quantization")
+        enc_res = None
+        if self.sensing == "encoder":
+            from manipctl.simulation.sensing import encoder_resolution
+
+            quant = enc_res = encoder_resolution(self.encoder_counts, self.encoder_side,
+                                                 robot.motor_array("gear_ratio"))
+        observer = self.resolved_observer()
+        mvar = None
+        if observer != "none":
+            from manipctl.simulation.sensing import measurement_variance
+
+            mvar = measurement_variance(quant, noise[0])
         E = None
         if self.perturbation is not None:
             E = _perturbation_matrix(self.perturbation, n)
@@ -539,7 +640,9 @@ class Scenario:
             coordinator_period=tco, cratio=cratio, voltage_limit=vl, noise=noise, quantization=quant,
             perturbation=E, initial_state=x0, divergence_velocity=float(vmax),
             divergence_current=self.divergence_current, supply_limit=lim, change_tick=change_tick,
-            new_mass=new_mass, current_limit=ilim, current_reference=iref)
+            new_mass=new_mass, current_limit=ilim, current_reference=iref, observer=observer,
+            measurement_ticks=int(round(self.measurement_delay / self.step)), measurement_variance=mvar,
+            encoder_resolution=enc_res)
 
     def _current_limits(self, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
         """``(limit, reference)`` (N,), A, inf where none: the drives' current limits of this scenario, and the
@@ -582,6 +685,8 @@ class Scenario:
         out = {}
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name in _SENSING_DEFAULTS and v == _SENSING_DEFAULTS[f.name]:
+                continue  # the records of runs with today's sensors stay as they were
             if isinstance(v, ParameterScale):
                 v = v.to_dict()
             elif isinstance(v, tuple):
@@ -645,6 +750,10 @@ def _has_negative_zero(v) -> bool:
 
 
 _SCALE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ParameterScale))
+#: The sensing fields and their defaults: :meth:`Scenario.to_dict` leaves them out at these values.
+_SENSING_DEFAULTS: dict[str, Any] = {"sensing": "ideal", "encoder_counts": 8000, "encoder_side": "motor",
+                                     "observer": None, "observer_cutoff": None, "observer_jerk": None,
+                                     "measurement_delay": 0.0}
 #: Scenario fields :meth:`Scenario.resolve_settings` depends on.
 _SETTINGS_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Scenario)
                                           if f.name not in ("payload", "parameter_scale", "seed", "name"))
@@ -704,6 +813,10 @@ class ResolvedSettings:
     new_mass: float | None
     current_limit: np.ndarray  # (N,), A, inf: none
     current_reference: np.ndarray  # (N,), A, inf: none (the limit, else the robot file's rating)
+    observer: str = "none"  # the estimator (sensing.OBSERVERS)
+    measurement_ticks: int = 0  # the measurement delay in ticks of the step
+    measurement_variance: np.ndarray | None = None  # (N,), rad^2, for the observer
+    encoder_resolution: np.ndarray | None = None  # (N,), rad (sensing 'encoder')
 
 
 @dataclass(frozen=True)
@@ -735,6 +848,10 @@ class ResolvedScenario:
     new_mass: float
     current_limit: np.ndarray = None  # (N,), A, inf: none (set by Scenario.resolve)
     current_reference: np.ndarray = None  # (N,), A, inf: none
+    observer: str = "none"
+    measurement_ticks: int = 0
+    measurement_variance: np.ndarray | None = None
+    encoder_resolution: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
     @property
