@@ -45,6 +45,21 @@ def add_simulate_parser(sub) -> None:
                         "current_limit; none for a joint without a rating)")
     s.add_argument("--noise", type=float, help="measurement noise std of q (rad); qd, qdd get 10x, 100x")
     s.add_argument("--delay", action="store_true", help="one-sample computation delay")
+    s.add_argument("--sensing", choices=("ideal", "encoder"), default="ideal",
+                   help="ideal: q, qd, qdd measured (default); encoder: the quantised angle only, qd and qdd from "
+                        "the --observer")
+    s.add_argument("--encoder-counts", metavar="N", default="8000",
+                   help="encoder counts per revolution (default 8000 = 2,000 lines x 4)")
+    s.add_argument("--encoder-side", choices=("motor", "link"), default="motor",
+                   help="encoder on the motor shaft (resolution 2 pi / (counts x gear ratio); default) or the link")
+    s.add_argument("--observer", choices=("none", "filtered-difference", "kalman", "kalman-disturbance"),
+                   help="each joint's estimator of qd, qdd from its angle (default: kalman-disturbance with "
+                        "--sensing encoder, none with ideal sensing)")
+    s.add_argument("--observer-cutoff", metavar="HZ", help="the filtered-difference low-pass cutoff, Hz (default 300)")
+    s.add_argument("--observer-jerk", metavar="STD",
+                   help="the Kalman observers' process-noise std on the jerk, rad/s^3 per sample")
+    s.add_argument("--measurement-delay", metavar="S", default="0",
+                   help="sensor delay, s: the law at t_k reads the plant at t_k - S (a multiple of --step; default 0)")
     s.add_argument("--perturbation", help="interconnection matrix E: a number, S0..S4 (methods §7.4) or rows")
     s.add_argument("--out", help="write the run folder (timeseries.nc, manifest.json, metrics.json, design.json, "
                                  "decomposition.json) here")
@@ -76,6 +91,51 @@ def parse_current_limit(text: str | None, n: int | None = None):
     if n is not None and vals.size != n:
         raise ConfigError(f"--current-limit: expected one value or {n}, one per joint (got {vals.size}: {text!r})")
     return tuple(float(v) for v in vals)
+
+
+#: Scenario fields of the sensing options -> their flags (a scenario's error names the flag).
+_SENSING_FLAGS = {"sensing": "--sensing", "encoder_counts": "--encoder-counts", "encoder_side": "--encoder-side",
+                  "observer": "--observer", "observer_cutoff": "--observer-cutoff",
+                  "observer_jerk": "--observer-jerk", "measurement_delay": "--measurement-delay",
+                  "noise_qd": "--noise", "noise_qdd": "--noise"}
+
+
+def _number(text, flag_name: str, kind=float):
+    """A number option given as text: ConfigError naming the flag if it is not one."""
+    if text is None:
+        return None
+    try:
+        v = kind(text)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{flag_name}: expected {'an integer' if kind is int else 'a number'} (got {text!r})") \
+            from None
+    if kind is float and not math.isfinite(v):
+        raise ConfigError(f"{flag_name}: must be finite (got {text!r})")
+    return v
+
+
+def sensing_options(args) -> dict:
+    """The scenario fields of the sensing flags (``--sensing`` .. ``--measurement-delay``)."""
+    return {"sensing": args.sensing, "encoder_counts": _number(args.encoder_counts, "--encoder-counts", int),
+            "encoder_side": args.encoder_side, "observer": args.observer,
+            "observer_cutoff": _number(args.observer_cutoff, "--observer-cutoff"),
+            "observer_jerk": _number(args.observer_jerk, "--observer-jerk"),
+            "measurement_delay": _number(args.measurement_delay, "--measurement-delay")}
+
+
+def build_scenario(**fields):
+    """``Scenario(**fields)``; a sensing field's error names its flag."""
+    from manipctl.simulation import Scenario
+
+    try:
+        return Scenario(**fields)
+    except ConfigError as exc:
+        text = str(exc)
+        for fld, fl in _SENSING_FLAGS.items():
+            head = f"scenario field '{fld}': "
+            if text.startswith(head):
+                raise ConfigError(f"{fl}: {text[len(head):]}") from None
+        raise
 
 
 def parse_perturbation(text: str | None, n: int):
@@ -192,6 +252,10 @@ def cmd_simulate(args) -> int:
 
     given = _simulate_design_given(args)
     parse_current_limit(args.current_limit)  # its form, before anything is computed
+    sensing = sensing_options(args)
+    noise0 = 0.0 if args.noise is None else args.noise
+    observed = sensing["observer"] not in (None, "none") or sensing["sensing"] == "encoder"
+    build_scenario(duration=args.duration, step=args.step, noise_q=noise0, **sensing)  # bad values: before designing
     if args.design is None and args.controller is not None:
         from manipctl.description import load_robot
 
@@ -228,11 +292,13 @@ def cmd_simulate(args) -> int:
         v = model.motors.voltage_limit
         vlim = None if not np.all(np.isfinite(v)) else tuple(float(x) for x in v)
     noise = 0.0 if args.noise is None else args.noise
-    scenario = Scenario(payload=payload, duration=args.duration, step=args.step,
-                        control_period=control_period, coordinator_period=coordinator_period,
-                        voltage_limit=vlim, noise_q=noise, noise_qd=10 * noise, noise_qdd=100 * noise,
-                        delay=args.delay, perturbation=parse_perturbation(args.perturbation, n), seed=args.seed,
-                        current_limit=parse_current_limit(args.current_limit, n))
+    # with an observer only the angle is measured: --noise is the angle's
+    nqd, nqdd = (0.0, 0.0) if observed else (10 * noise, 100 * noise)
+    scenario = build_scenario(payload=payload, duration=args.duration, step=args.step,
+                              control_period=control_period, coordinator_period=coordinator_period,
+                              voltage_limit=vlim, noise_q=noise, noise_qd=nqd, noise_qdd=nqdd,
+                              delay=args.delay, perturbation=parse_perturbation(args.perturbation, n), seed=args.seed,
+                              current_limit=parse_current_limit(args.current_limit, n), **sensing)
     result = simulate(model, design, scenario, design.trajectory)
     metrics = compute_metrics(result)
     out = {

@@ -1,0 +1,64 @@
+"""``manipctl simulate`` with realistic sensing: ``--sensing``, ``--encoder-counts``, ``--encoder-side``,
+``--observer``, ``--observer-cutoff``, ``--observer-jerk``, ``--measurement-delay``."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+FAST = ["--samples", "1000"]
+RUN = ["simulate", "puma3", "--controller", "linear", "--payload", "5", "--duration", "0.3", "--json", *FAST]
+
+
+def test_encoder_and_observer_run_and_are_recorded(cli, tmp_path):
+    code, out, err = cli(*RUN, "--sensing", "encoder", "--encoder-counts", "4096", "--observer", "kalman",
+                         "--measurement-delay", "2e-4", "--out", tmp_path / "run")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["status"] == "ok" and max(d["max_abs_error"]) < 0.05
+    manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
+    text = json.dumps(manifest)
+    assert '"sensing": "encoder"' in text and '"encoder_counts": 4096' in text and "measurement_delay" in text
+
+
+@pytest.mark.parametrize(("args", "text"), [
+    (["--sensing", "sonar"], "--sensing: invalid choice"),
+    (["--encoder-counts", "-3"], "--encoder-counts: must be an integer in [1, 1e9]"),
+    (["--encoder-counts", "lots"], "--encoder-counts: expected an integer"),
+    (["--encoder-side", "belt"], "--encoder-side: invalid choice"),
+    (["--observer", "magic"], "--observer: invalid choice"),
+    (["--sensing", "encoder", "--observer", "none"], "--observer: sensing 'encoder' measures the angle only"),
+    (["--observer-cutoff", "0"], "--observer-cutoff: must be > 0"),
+    (["--observer-jerk", "x"], "--observer-jerk: expected a number"),
+    (["--measurement-delay", "1.5e-4"], "--measurement-delay: must be an integer multiple of the step"),
+    (["--measurement-delay", "-1"], "--measurement-delay: must be >= 0"),
+    (["--measurement-delay", "9"], "--measurement-delay: must not exceed the duration"),
+])
+def test_bad_sensing_options_exit_2_with_one_line(cli, args, text):
+    code, out, err = cli("simulate", "puma3", "--controller", "linear", "--duration", "0.3", *FAST,
+                         *args)  # a negative value is taken as the option's (cli.common.join_negative_values)
+    assert code == 2 and out == ""
+    assert text in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_campaign_simulation_block_takes_the_sensing_fields():
+    from pathlib import Path
+
+    import yaml
+
+    from manipctl.errors import ConfigError
+    from manipctl.studies.campaign_spec import parse_campaign_text
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "campaign_puma3.yaml").read_text()
+    data = yaml.safe_load(text)
+    data["simulation"].update(sensing="encoder", encoder_counts=4096, encoder_side="link",
+                              observer="filtered-difference", observer_cutoff=250.0, measurement_delay=2e-4)
+    c = parse_campaign_text(yaml.safe_dump(data))
+    sc = c.base_scenario()
+    assert (sc.sensing, sc.encoder_counts, sc.encoder_side, sc.observer, sc.observer_cutoff, sc.measurement_delay) == \
+        ("encoder", 4096, "link", "filtered-difference", 250.0, 2e-4)
+    data["simulation"]["encoder_counts"] = 0
+    with pytest.raises(ConfigError, match=r"simulation\.encoder_counts: must be an integer in \[1, 1e9\]"):
+        parse_campaign_text(yaml.safe_dump(data))
