@@ -30,8 +30,11 @@ Two bounding modes (methods §12.5):
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import importlib
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
@@ -41,6 +44,7 @@ from manipctl.decomposition.region import OperatingRegion
 from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.dynamics.modelb import coefficients_batch
 from manipctl.errors import ConfigError, DesignError
+from manipctl.threads import for_each
 
 __all__ = ["Interval", "Decomposition", "SubsystemConstants", "decompose", "coefficients_at",
            "BOUNDS_MODES"]
@@ -393,10 +397,52 @@ def _split(n: int, v: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
+def _openblas_thread_setters() -> list:
+    """``openblas_set_num_threads_local`` of every OpenBLAS loaded in this process (numpy's and scipy's
+    wheels each bundle one; OpenBLAS >= 0.3.27), or none where they cannot be found (not Linux, another BLAS)."""
+    try:
+        maps = Path("/proc/self/maps").read_text()
+    except OSError:
+        return []
+    paths = sorted({parts[5] for parts in (line.split(maxsplit=5) for line in maps.splitlines())
+                    if len(parts) == 6 and "openblas" in parts[5].lower() and ".so" in parts[5]})
+    setters = []
+    for path in paths:
+        try:
+            fn = ctypes.CDLL(path).openblas_set_num_threads_local
+        except (OSError, AttributeError):
+            continue
+        fn.argtypes, fn.restype = [ctypes.c_int], ctypes.c_int
+        setters.append(fn)
+    return setters
+
+
+@contextlib.contextmanager
+def single_thread_blas(setters: list | None = None):
+    """Run the body with one BLAS thread *in the calling thread* (other threads keep their setting).
+
+    ``setters`` are those of :func:`_openblas_thread_setters`, found anew when not given.
+
+    scipy's L-BFGS-B (1.15+) calls LAPACK on its small limited-memory matrices for every iterate; OpenBLAS
+    hands those to its thread pool, and on a loaded 2-core machine the hand-over costs about 20 x the work
+    (17.7 ms against 0.4 ms per L-BFGS-B call in 22 variables, measured). The arithmetic is the same: OpenBLAS
+    splits none of these small problems, so the iterates are the same bits.
+    """
+    setters = _openblas_thread_setters() if setters is None else setters
+    previous = [fn(1) for fn in setters]
+    try:
+        yield
+    finally:
+        for fn, n in zip(setters, previous):
+            fn(n)
+
+
 def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx=None, maxiter=40):
     """Refine min and max of each selected coefficient by L-BFGS-B from the best sample.
 
-    The gradient is a forward difference whose 3N + 2 points are evaluated in one compiled batch.
+    The gradient is a forward difference whose 3N + 2 points are evaluated in one compiled batch. The
+    optimisations are independent: they run on threads (:func:`manipctl.threads.for_each`; the batch kernel
+    releases the GIL), each with one BLAS thread, and every extreme is the same bits in any order.
     """
     lo_box, hi_box = region.lower, region.upper
     span = np.where(hi_box > lo_box, hi_box - lo_box, 1.0)
@@ -405,30 +451,38 @@ def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx
     step = 1e-7
     vmin = values.min(axis=0).copy()
     vmax = values.max(axis=0).copy()
-    for e in idx:
+    # structurally zero columns (e.g. a^i_31 in the additive form) have nothing to refine
+    tasks = [(int(e), sign) for e in idx if not np.all(values[:, e] == 0.0) for sign in (+1.0, -1.0)]
+    found = np.full(len(tasks), np.nan)
+    setters = _openblas_thread_setters()
+
+    def run(t: int) -> None:
+        e, sign = tasks[t]
         col = values[:, e]
-        if np.all(col == 0.0):
-            continue  # structurally zero (e.g. a^i_31 in the additive form)
-        for sign in (+1.0, -1.0):
-            k = int(np.argmin(sign * col))
-            x0 = (samples[k] - lo_box) / span
+        k = int(np.argmin(sign * col))
+        x0 = (samples[k] - lo_box) / span
 
-            def fg(x, e=e, sign=sign):
-                xs = np.vstack([x, x + step * np.eye(d)])
-                xs = np.minimum(xs, 1.0 + step)
-                Zs = lo_box + np.where(fixed, 0.0, xs) * span
-                v = sign * _flat(model, Zs, rbar, bbar, abar)[:, e]
-                grad = (v[1:] - v[0]) / step
-                grad[fixed] = 0.0
-                return v[0], grad
+        def fg(x):
+            xs = np.vstack([x, x + step * np.eye(d)])
+            xs = np.minimum(xs, 1.0 + step)
+            Zs = lo_box + np.where(fixed, 0.0, xs) * span
+            v = sign * _flat(model, Zs, rbar, bbar, abar)[:, e]
+            grad = (v[1:] - v[0]) / step
+            grad[fixed] = 0.0
+            return v[0], grad
 
+        with single_thread_blas(setters):
             res = minimize(fg, x0, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * d,
                            options={"maxiter": maxiter})
-            if np.isfinite(res.fun):
-                if sign > 0:
-                    vmin[e] = min(vmin[e], res.fun)
-                else:
-                    vmax[e] = max(vmax[e], -res.fun)
+        found[t] = res.fun
+
+    for_each(run, len(tasks))
+    for (e, sign), fun in zip(tasks, found):
+        if np.isfinite(fun):
+            if sign > 0:
+                vmin[e] = min(vmin[e], fun)
+            else:
+                vmax[e] = max(vmax[e], -fun)
     return vmin, vmax
 
 
