@@ -22,8 +22,17 @@ def test_encoder_and_observer_run_and_are_recorded(cli, tmp_path):
     assert '"sensing": "encoder"' in text and '"encoder_counts": 4096' in text and "measurement_delay" in text
 
 
+def test_bumpless_start_from_the_command_line(cli):
+    _, out, _ = cli(*RUN)
+    code, out2, err = cli(*RUN, "--start", "bumpless")
+    assert code == 0, err
+    rest, bump = json.loads(out), json.loads(out2)
+    assert bump["max_abs_error"][1] < rest["max_abs_error"][1]  # the shoulder's start-up sag is gone
+
+
 @pytest.mark.parametrize(("args", "text"), [
     (["--sensing", "sonar"], "--sensing: invalid choice"),
+    (["--start", "hot"], "--start: invalid choice"),
     (["--encoder-counts", "-3"], "--encoder-counts: must be an integer in [1, 1e9]"),
     (["--encoder-counts", "lots"], "--encoder-counts: expected an integer"),
     (["--encoder-side", "belt"], "--encoder-side: invalid choice"),

@@ -106,8 +106,8 @@ def _same_bits(a, b, what):
 _PLANT = ("plantS", "dh", "massS", "fmS", "IoS", "grav", "mass2S", "fm2S", "Io2S", "ctickS", "motS", "ES", "factored",
           "gl_nodes", "gl_weights")
 _RUN = ("x0S", "h", "ratio", "n_samples", "cratio", "vlimS", "noiseS", "quantS", "delayS", "seedS", "derrS", "dvelS",
-        "dcurS", "mticks", "estS", "EFS", "EGS", "EHS", "xd")
-_EST = ("EFS", "EGS", "EHS")  # (1, N, m, m) / (1, N, m) per run; the batch's rows zero-padded to its largest m
+        "dcurS", "mticks", "estS", "EFS", "EGS", "EHS", "EZ0S", "bumpS", "U0S", "xd")
+_EST = ("EFS", "EGS", "EHS", "EZ0S")  # (1, N, m, m) / (1, N, m) per run; the batch's rows zero-padded to its largest m
 
 
 def _assert_equals_prepare_run(model, design, scs, traj, dynamics):

@@ -34,7 +34,7 @@ def _run_estimator(F, g, h, y, u):
     Fa, Ga, Ha = F[None, None].copy(), g[None, None].copy(), h[None, None].copy()
     Z = np.zeros(m)
     out = np.empty((len(y), 3))
-    out[0] = estimator_start(Z, 0, 1, m, float(y[0]))
+    out[0] = estimator_start(Z, 0, 1, m, float(y[0]), np.zeros((1, 1, m)), 0, 0)
     for k in range(1, len(y)):
         out[k] = estimator_update(Fa, Ga, Ha, 0, 0, Z, 0, 1, float(y[k]), float(u[k - 1]))
     return out
@@ -300,3 +300,65 @@ def test_bad_sensing_fields_name_the_field(fields, text):
     with pytest.raises(ConfigError) as exc:
         Scenario(duration=1.0, **fields)
     assert text in str(exc.value)
+
+
+# ---------------------------------------------------------------------------------------------- start
+@pytest.fixture(scope="module")
+def documented_local_septic(puma3_decomposition):
+    """The documented local law + feed-forward on the jerk-continuous septic move (the cycloidal move's desired
+    jerk steps at t = 0: its feed-forward steps there, a start-up transient of the trajectory, not of the drive)."""
+    from manipctl.design import design
+    from manipctl.design.options import DesignOptions
+    from manipctl.trajectory import thesis_move
+
+    return design(puma3_decomposition[1], DesignOptions(controller="local", bounds="ratio", error_scaling=100.0,
+                                                        boundary_layer="sampled", feedforward=True),
+                  thesis_move(3, "septic"))
+
+
+def _split_max(r, name, t_split=0.02):
+    t = np.asarray(r.dataset["time"].values)
+    e = np.abs(r.dataset[name].values)
+    return e[t < t_split].max(axis=0), e[t >= t_split].max(axis=0)
+
+
+@pytest.mark.parametrize("sensing", [{}, {"sensing": "encoder"}])
+@pytest.mark.parametrize("payload", [2.5, 20.0])
+def test_bumpless_start_has_no_start_up_spike(puma3, documented_local_septic, sensing, payload):
+    """From rest the law's first outputs leave the holding current: an acceleration error spike in the first
+    ms (10 kg, ideal, cycloidal: 3.4 rad/s^2 on the shoulder against 0.79 in the rest of the run). With the
+    bumpless start the first 20 ms are no worse than the rest, on every joint."""
+    d = documented_local_septic
+    sc = Scenario(payload=payload, duration=3.0, **sensing)
+    rest = simulate(puma3, d, sc, d.trajectory)
+    bump = simulate(puma3, d, sc.with_(start="bumpless"), d.trajectory)
+    assert rest.status == bump.status == "ok"
+    first, later = _split_max(bump, "e_qdd")
+    assert np.all(first <= later), (first, later)
+    if not sensing:  # from rest the shoulder's start-up spike is the run's largest (with the encoder's estimates
+        first_rest, later_rest = _split_max(rest, "e_qdd")  # their noise can be larger later)
+        assert first_rest[1] > later_rest[1]
+    # the controller started from the drives' holding voltages
+    u0 = puma3.motors.resistance * rest.dataset["i_a"].values[0]
+    np.testing.assert_allclose(bump.dataset["u_cmd"].values[0] - rest.dataset["u_cmd"].values[0], u0,
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_bumpless_start_in_lanes_and_batches(puma3, documented_local):
+    from manipctl.results.metrics import compute_metrics
+
+    scs = [Scenario(payload=p, duration=0.3, start="bumpless", **kw)
+           for p, kw in ((0.0, {}), (10.0, {"sensing": "encoder"}), (20.0, {"sensing": "encoder", "observer": "kalman"}))]
+    scs.append(Scenario(payload=10.0, duration=0.3))
+    traj = documented_local.trajectory
+    lanes = simulate_batch(puma3, documented_local, scs, traj, lanes=True)
+    per = simulate_batch(puma3, documented_local, scs, traj, lanes=False)
+    for j, sc in enumerate(scs):
+        single = compute_metrics(simulate(puma3, documented_local, sc, traj))
+        np.testing.assert_array_equal(_values(per[j]), _values(single))
+        np.testing.assert_allclose(_values(lanes[j]), _values(per[j]), rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True)
+
+
+def test_bad_start_is_named():
+    with pytest.raises(ConfigError, match="'start': must be one of rest, bumpless"):
+        Scenario(start="warm")

@@ -58,6 +58,9 @@ def add_simulate_parser(sub) -> None:
     s.add_argument("--observer-cutoff", metavar="HZ", help="the filtered-difference low-pass cutoff, Hz (default 300)")
     s.add_argument("--observer-jerk", metavar="STD",
                    help="the Kalman observers' process-noise std on the jerk, rad/s^3 per sample")
+    s.add_argument("--start", choices=("rest", "bumpless"), default="rest",
+                   help="rest: the law's output from t = 0 as it is (default); bumpless: offset by the voltage that "
+                        "held the arm at t = 0 (the drives' currents read once), observers started at rest")
     s.add_argument("--measurement-delay", metavar="S", default="0",
                    help="sensor delay, s: the law at t_k reads the plant at t_k - S (a multiple of --step; default 0)")
     s.add_argument("--perturbation", help="interconnection matrix E: a number, S0..S4 (methods §7.4) or rows")
@@ -96,7 +99,7 @@ def parse_current_limit(text: str | None, n: int | None = None):
 #: Scenario fields of the sensing options -> their flags (a scenario's error names the flag).
 _SENSING_FLAGS = {"sensing": "--sensing", "encoder_counts": "--encoder-counts", "encoder_side": "--encoder-side",
                   "observer": "--observer", "observer_cutoff": "--observer-cutoff",
-                  "observer_jerk": "--observer-jerk", "measurement_delay": "--measurement-delay",
+                  "observer_jerk": "--observer-jerk", "measurement_delay": "--measurement-delay", "start": "--start",
                   "noise_qd": "--noise", "noise_qdd": "--noise"}
 
 
@@ -120,7 +123,7 @@ def sensing_options(args) -> dict:
             "encoder_side": args.encoder_side, "observer": args.observer,
             "observer_cutoff": _number(args.observer_cutoff, "--observer-cutoff"),
             "observer_jerk": _number(args.observer_jerk, "--observer-jerk"),
-            "measurement_delay": _number(args.measurement_delay, "--measurement-delay")}
+            "measurement_delay": _number(args.measurement_delay, "--measurement-delay"), "start": args.start}
 
 
 def build_scenario(**fields):

@@ -133,7 +133,7 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
         run_blocks(b.kernels.accel_lanes, b.P1S, b.P2S, b.ctickS, b.motS, b.x0S, b.h, b.ratio, b.n_samples, b.cratio,
                    b.vlimS, b.noiseS, b.quantS, b.delayS, b.seedS, b.derrS, b.dvelS, b.dcurS, b.xd, int(ca.kind),
                    _normalised(ca.kernel_args()), accS, statusS, valueS, parallel=parallel, mticks=b.mticks,
-                   estS=b.estS, EFS=b.EFS, EGS=b.EGS, EHS=b.EHS)
+                   estS=b.estS, EFS=b.EFS, EGS=b.EGS, EHS=b.EHS, EZ0S=b.EZ0S, bumpS=b.bumpS, U0S=b.U0S)
     else:
         ca_args = _normalised(ca.kernel_args())
         kind = int(ca.kind)
@@ -148,7 +148,8 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
                         b.dyn_accel, b.P1S[s], b.P2S[s], b.x0S[s], b.h, b.ratio, b.n_samples, b.cratio, b.vlimS[s],
                         b.noiseS[s], b.quantS[s], bool(b.delayS[s]), int(b.seedS[s]), float(b.derrS[s]),
                         float(b.dvelS[s]), float(b.dcurS[s]), int(b.mticks), bool(b.estS[s]), b.EFS[s:s + 1],
-                        b.EGS[s:s + 1], b.EHS[s:s + 1], b.xd, kind, ca_args, False, log, clog, accS[s],
+                        b.EGS[s:s + 1], b.EHS[s:s + 1], b.EZ0S[s:s + 1], bool(b.bumpS[s]), b.U0S[s], b.xd, kind,
+                        ca_args, False, log, clog, accS[s],
                         statusS[s], valueS[s])
 
         for_each(one, S, parallel=parallel)

@@ -45,7 +45,7 @@ from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import ControllerArrays
 from manipctl.simulation.engine import (DesignLike, _divergence_text, _settings_arrays, prepare_run, run_estimator,
-                                       run_inputs)
+                                       run_inputs, start_offsets)
 from manipctl.simulation.metrics import finalize, metrics_to_dicts
 from manipctl.simulation.plant import drive_table, project_current
 from manipctl.simulation.scenario import (
@@ -97,8 +97,11 @@ class BatchArrays:
         Desired trajectory at the control samples; ``ca`` the design's controller arrays (shared).
     mticks : int
         The measurement delay in ticks (shared by the batch).
-    estS (S,) bool, EFS (S, N, m, m), EGS, EHS (S, N, m)
-        Each scenario's estimator (:mod:`manipctl.simulation.sensing`), zero-padded to the batch's largest m.
+    estS (S,) bool, EFS (S, N, m, m), EGS, EHS, EZ0S (S, N, m)
+        Each scenario's estimator (:mod:`manipctl.simulation.sensing`) and its initial state, zero-padded to the
+        batch's largest m.
+    bumpS (S,) bool, U0S (S, N)
+        Bumpless starts and their voltage offsets (:func:`~manipctl.simulation.engine.start_offsets`).
     """
 
     scenarios: tuple
@@ -141,20 +144,26 @@ class BatchArrays:
     EFS: np.ndarray | None = None
     EGS: np.ndarray | None = None
     EHS: np.ndarray | None = None
+    EZ0S: np.ndarray | None = None
+    bumpS: np.ndarray | None = None
+    U0S: np.ndarray | None = None
 
 
 def _stack_estimators(ests: Sequence, idx: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
-    """(estS, EFS, EGS, EHS) of the estimators ``ests`` gathered by ``idx``, zero-padded to the largest m."""
+    """(estS, EFS, EGS, EHS, ZuS) of the estimators ``ests`` gathered by ``idx``, zero-padded to the largest m."""
     m = max(e.m for e in ests)
     F = np.zeros((len(ests), n, m, m))
     G = np.zeros((len(ests), n, m))
     H = np.zeros((len(ests), n, m))
+    Zu = np.zeros((len(ests), n, m))
     for u, e in enumerate(ests):
         F[u, :, :e.m, :e.m] = e.F
         G[u, :, :e.m] = e.G
         H[u, :, :e.m] = e.H
+        Zu[u, :, :e.m] = e.Zu
     act = np.array([e.active for e in ests], dtype=np.bool_)
-    return (act[idx], np.ascontiguousarray(F[idx]), np.ascontiguousarray(G[idx]), np.ascontiguousarray(H[idx]))
+    return (act[idx], np.ascontiguousarray(F[idx]), np.ascontiguousarray(G[idx]), np.ascontiguousarray(H[idx]),
+            np.ascontiguousarray(Zu[idx]))
 
 
 def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequence[Scenario],
@@ -229,7 +238,7 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
         groups[u].append(j)
         idx[j] = u
     per = [_settings_arrays(st, n) for st in ulist]
-    estS, EFS, EGS, EHS = _stack_estimators(
+    estS, EFS, EGS, EHS, ZuS = _stack_estimators(
         [run_estimator(design, st, scs[rows[0]], n) for st, rows in zip(ulist, groups)], idx, n)
     plantS = np.array([p[0] for p in per], dtype=np.int64)[idx]
     ES = np.ascontiguousarray(np.stack([p[1] for p in per]).astype(np.float64)[idx])
@@ -281,6 +290,8 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
         x3[hold, :, 1] = 0.0
         x3[hold, :, 2] = G / motors.K_r[hold]
     x0S = project_current(x0S, ilimS)  # within the drives' current limits, as prepare_run
+    bumpS = np.array([sc.start == "bumpless" for sc in scs], dtype=np.bool_)
+    U0S, EZ0S = start_offsets(drive_table(m), x0S, ZuS, bumpS)
     # -- the dynamics kernels' parameter vectors
     P1S = _pack_rows(kern, dh, grav, massS, fmS, IoS)
     P2S = P1S.copy()
@@ -294,7 +305,7 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
         delayS=np.array([sc.delay for sc in scs], dtype=np.bool_),
         seedS=np.array([sc.seed for sc in scs], dtype=np.int64),
         derrS=np.array([sc.divergence_error for sc in scs], dtype=float), dvelS=dvelS, dcurS=dcurS, xd=xd, ca=ca,
-        mticks=int(r0.measurement_ticks), estS=estS, EFS=EFS, EGS=EGS, EHS=EHS)
+        mticks=int(r0.measurement_ticks), estS=estS, EFS=EFS, EGS=EGS, EHS=EHS, EZ0S=EZ0S, bumpS=bumpS, U0S=U0S)
 
 
 def _check_one_grid(scs: Sequence[Scenario], grids: Sequence) -> None:
@@ -390,7 +401,17 @@ def _prepare_per_scenario(model: IntegratedModel, design: DesignLike, scs: tuple
         n_samples=ra[0][3], cratio=ra[0][4], vlimS=stack(ra, 5), noiseS=stack(ra, 6), quantS=stack(ra, 7),
         delayS=scalars(ra, 8, np.bool_), seedS=scalars(ra, 9, np.int64), derrS=scalars(ra, 10, float),
         dvelS=scalars(ra, 11, float), dcurS=scalars(ra, 12, float), xd=xd, ca=ca, mticks=int(ra[0][13]),
-        **dict(zip(("estS", "EFS", "EGS", "EHS"), _stack_estimators(ests, np.arange(len(ests)), model.n))))
+        **dict(zip(("estS", "EFS", "EGS", "EHS"), _stack_estimators(ests, np.arange(len(ests)), model.n)[:4])),
+        EZ0S=_pad_stack([a[18][0] for a in ra]), bumpS=scalars(ra, 19, np.bool_), U0S=stack(ra, 20))
+
+
+def _pad_stack(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """(S, N, m) from (N, m_s) arrays, zero-padded to the largest m."""
+    m = max(a.shape[1] for a in arrays)
+    out = np.zeros((len(arrays), arrays[0].shape[0], m))
+    for s, a in enumerate(arrays):
+        out[s, :, :a.shape[1]] = a
+    return out
 
 
 def batch_rows(b: BatchArrays, joints: Sequence[str], accS: np.ndarray, statusS: np.ndarray,

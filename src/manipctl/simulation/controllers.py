@@ -193,12 +193,13 @@ def control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, varian
 # and the lane blocks both call it
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT_INLINE)
-def estimator_start(Z, zoff, zs, m, y):
-    """z(0) = (y, 0, 0[, 0]) at ``Z[zoff + r * zs]``, r < m; returns the estimates (q^, qd^, qdd^)."""
+def estimator_start(Z, zoff, zs, m, y, Z0, l, i):
+    """z(0) = (y, Z0[l, i, 1], .., Z0[l, i, m-1]) at ``Z[zoff + r * zs]``, r < m (Z0: the rest of the initial
+    state, zero from rest); returns the estimates (q^, qd^, qdd^)."""
     Z[zoff] = y
     for r in range(1, m):
-        Z[zoff + r * zs] = 0.0
-    return y, 0.0, 0.0
+        Z[zoff + r * zs] = Z0[l, i, r]
+    return y, Z[zoff + zs], Z[zoff + 2 * zs]
 
 
 @njit(**_JIT_INLINE)

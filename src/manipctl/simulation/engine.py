@@ -171,8 +171,8 @@ def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord, xi):
 @njit(**_JIT)
 def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot, E, factored,
                 gl_nodes, gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant,
-                delay, seed, div_err, div_vel, div_cur, mticks, est, EF, EG, EH, xd, kind, ca_args, do_log, log,
-                clog, acc, status, value):
+                delay, seed, div_err, div_vel, div_cur, mticks, est, EF, EG, EH, EZ0, bump, U0, xd, kind, ca_args,
+                do_log, log, clog, acc, status, value):
     """One closed-loop run (see the module docstring for the timing).
 
     Parameters (all float64 arrays C-contiguous unless noted)
@@ -211,7 +211,9 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
     est : bool
         Per-joint estimator (:mod:`manipctl.simulation.sensing`) with arrays ``EF`` (1, N, m, m), ``EG``,
         ``EH`` (1, N, m): the law reads its (q^, qd^, qdd^) from the measured angle instead of the measured
-        qd and qdd.
+        qd and qdd. ``EZ0`` (1, N, m): the estimators' initial states but their first entry (the angle).
+    bump : bool
+        Bumpless start: the law's output is offset by ``U0`` (N,), V (the voltage that held the arm at t = 0).
     xd : (n_samples, 4, N)
         Desired q, qd, qdd, qddd at the control samples.
     kind : int
@@ -253,7 +255,7 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         borrow(Io2), change_tick, borrow(mot), borrow(E), factored, borrow(gl_nodes), borrow(gl_weights),
         dyn_accel, borrow(P1), borrow(P2), borrow(x0a), h, ratio, n_samples, cratio, borrow(vlim), borrow(noise),
         borrow(quant), delay, seed, div_err, div_vel, div_cur, mticks, est, borrow(EF), borrow(EG), borrow(EH),
-        borrow(XB), borrow(QB), borrow(ZE), borrow(xd), kind, borrow_tuple(ca_args), do_log,
+        borrow(EZ0), bump, borrow(U0), borrow(XB), borrow(QB), borrow(ZE), borrow(xd), kind, borrow_tuple(ca_args), do_log,
         borrow(log), borrow(clog), borrow(acc), borrow(status), borrow(value), borrow(vec), borrow(vecn),
         borrow(M), borrow(L), borrow(Psi), borrow(ws_nn), borrow(ws_nc), borrow(ws_v))
 
@@ -265,7 +267,8 @@ _N_VECN = 24
 @njit(**_JIT)
 def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tick, mot, E, factored, gl_nodes,
                       gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant, delay,
-                      seed, div_err, div_vel, div_cur, mticks, est, EF, EG, EH, XB, QB, ZE, xd, kind, ca_args,
+                      seed, div_err, div_vel, div_cur, mticks, est, EF, EG, EH, EZ0, bump, U0, XB, QB, ZE, xd, kind,
+                      ca_args,
                       do_log, log, clog, acc, status, value, vec, vecn, M, L, Psi, ws_nn, ws_nc, ws_v):
     n = wm.shape[0]
     x = vec[0]
@@ -429,7 +432,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                     vq = quantize(vq, quant[i])
                 if est:  # the joint's estimator: its angle and the voltage applied on [t_k-1, t_k)
                     if k == 0:
-                        vq, vqd, vqdd = estimator_start(ZE, i * me, 1, me, vq)
+                        vq, vqd, vqdd = estimator_start(ZE, i * me, 1, me, vq, EZ0, 0, i)
                     else:
                         vq, vqd, vqdd = estimator_update(EF, EG, EH, 0, i, ZE, i * me, 1, vq, uprev[i])
                 else:
@@ -452,6 +455,9 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                         clog[kc, i] = coord[i]
                 kc += 1
             _control(kind, ca_args, k, xe, xm, coord, ucmd, flags, cs, cxi)
+            if bump:  # the bumpless start's offset: the voltage that held the arm at t = 0
+                for i in range(n):
+                    ucmd[i] = ucmd[i] + U0[i]
             bad_u = False
             for i in range(n):
                 if delay:
@@ -688,6 +694,7 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     x0a = project_current(x0a, rs.current_limit)
     plant, E, vlim, quant = _settings_arrays(rs, n)
     est = run_estimator(design, rs, scenario, n)
+    u0, ez0 = start_offsets(drive_table(model.motors), x0a[None], est.Zu[None], scenario.start == "bumpless")
     factored = plant_model.gravity_form == "factored"
     plant_args = (plant, np.ascontiguousarray(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
                   np.array(p1.inertia_origin), np.array(p1.gravity), np.array(p2.mass), np.array(p2.first_moment),
@@ -696,13 +703,26 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
                             int(rs.cratio), vlim, np.ascontiguousarray(rs.noise), quant, bool(scenario.delay),
                             int(scenario.seed), float(scenario.divergence_error), float(rs.divergence_velocity),
                             float(rs.divergence_current), int(rs.measurement_ticks), bool(est.active),
-                            est.F[None], est.G[None], est.H[None])) + (xd,)  # xd: shared, not copied
+                            est.F[None], est.G[None], est.H[None], ez0, scenario.start == "bumpless", u0[0])) + (xd,)
+    # xd: shared, not copied
     kern = dynamics_kernels(p1, dynamics)
     P1 = kern.pack(p1)
     P2 = kern.pack(p2) if rs.change_tick >= 0 else P1.copy()
     return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
                        x0a=x0a, plant_args=_normalised(plant_args), run_args=run_args,
                        kernels=kern, dyn_args=(kern.accel, P1, P2), estimator=est)
+
+
+def start_offsets(mot_nominal: np.ndarray, x0S: np.ndarray, ZuS: np.ndarray, bumpless) -> tuple[np.ndarray, np.ndarray]:
+    """A bumpless start's voltage offsets ``u0 = R_a i_a(0) + K_b n qd(0)`` (S, N) from the initial states
+    ``x0S`` (S, 3N) and the robot file's motor table (the controller's values), and the estimators' initial
+    states ``Zu * u0`` (S, N, m); zeros where ``bumpless`` (bool or (S,)) is false. Elementwise: a batch row
+    equals the single run's."""
+    b = np.broadcast_to(np.asarray(bumpless, dtype=bool), (x0S.shape[0],))
+    u0 = mot_nominal[MOT_RA] * x0S[:, 2::3] + mot_nominal[MOT_KB] * x0S[:, 1::3]
+    u0 = np.ascontiguousarray(np.where(b[:, None], u0, 0.0))
+    ez0 = np.ascontiguousarray(np.where(b[:, None, None], ZuS * u0[:, :, None], 0.0))
+    return u0, ez0
 
 
 def run_estimator(design: DesignLike, rs, scenario: Scenario, n: int) -> EstimatorArrays:

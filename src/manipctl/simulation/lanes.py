@@ -233,7 +233,7 @@ def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT
 # ------------------------------------------------------------------------------------------------
 @njit(**_JIT)
 def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ET, XM, XE, measured, SX, SQDD,
-                   has_est, ESTL, EF, EG, EH, ZL, U):
+                   has_est, ESTL, EF, EG, EH, EZ0, ZL, U):
     """The measured state's error XE and, when the block measures anything but the exact state (noise,
     quantisation, an estimator or a measurement delay: ``measured``), the true error ET and the measured
     state XM (3N rows each, quantity-major: row ``c * N + i`` is quantity c = q, qd, qdd of joint i).
@@ -300,7 +300,7 @@ def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT,
                 if ESTL[l] != 0.0:
                     zo = i * me * LANES + l
                     if k == 0:
-                        a, b, c = estimator_start(ZL, zo, LANES, me, mq[l])
+                        a, b, c = estimator_start(ZL, zo, LANES, me, mq[l], EZ0, l, i)
                     else:
                         a, b, c = estimator_update(EF, EG, EH, l, i, ZL, zo, LANES, mq[l], u_[l])
                     mq[l] = a
@@ -680,8 +680,8 @@ def _retire(l, s, nvalid, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, 
 
 @njit(**_JIT)
 def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS,
-                quantS, delayS, seedS, derrS, dvelS, dcurS, mticks, estS, EFS, EGS, EHS, xd, kind, ca_args, accS,
-                statusS, valueS, P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, live, sidx,
+                quantS, delayS, seedS, derrS, dvelS, dcurS, mticks, estS, EFS, EGS, EHS, EZ0S, bumpS, U0S, xd, kind,
+                ca_args, accS, statusS, valueS, P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, live, sidx,
                 SENS):
     n = x0S.shape[1] // 3
     n_par = PS1.shape[1]
@@ -689,7 +689,8 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
     X, K1, K2, K3, K4, XT, XM, XE, ETS = A3
     U, QDD, UC, FL, SS, XI, RHO, UPEND, V, SATF, QUANT, VLIM, LASTF, LASTU, EPSL, COORD = AN
     TR, DERR, DVEL, DCUR = AL
-    XBL, QBL, SX, SQDD, QDD2, BAD2, ZL, ESTL, EF, EG, EH = SENS  # measurement delay and estimators
+    XBL, QBL, SX, SQDD, QDD2, BAD2, ZL, ESTL, EF, EG, EH, EZ0, U0L, BUMPL = SENS  # delay, estimators, start
+    has_bump = False
     nb = XBL.shape[0] // (3 * n * LANES)
     me = EFS.shape[2]
     has_est = False
@@ -746,8 +747,13 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
             has_est = True
         if s < S and not estS[src]:
             all_est = False
+        BUMPL[l] = 1.0 if bumpS[src] else 0.0
+        if s < S and bumpS[src]:
+            has_bump = True
         for i in range(n):
+            U0L[i * LANES + l] = U0S[src, i]
             for r in range(me):
+                EZ0[l, i, r] = EZ0S[src, i, r]
                 EG[l, i, r] = EGS[src, i, r]
                 EH[l, i, r] = EHS[src, i, r]
                 for c in range(me):
@@ -855,13 +861,19 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
                 for r in range(n * LANES):
                     SQDD[r] = QBL[b * n * LANES + r]
                 _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ETS, XM, XE, measured,
-                               SX, SQDD, has_est, ESTL, EF, EG, EH, ZL, U)
+                               SX, SQDD, has_est, ESTL, EF, EG, EH, EZ0, ZL, U)
             else:
                 _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ETS, XM, XE, measured,
-                               X, QDD, has_est, ESTL, EF, EG, EH, ZL, U)
+                               X, QDD, has_est, ESTL, EF, EG, EH, EZ0, ZL, U)
             if (kind == 2 or kind == 3) and cratio > 0 and k % cratio == 0:  # held until the next one
                 _coordinator_lanes(nl, kind, ca_args, k // cratio, n, XE, XQ, XQDD, MQ, U, COORD, SS, XI, RHO, EPSL)
             _control_lanes(nl, kind, ca_args, k, n, XE, UC, FL, SS, XI, RHO, EPSL, COORD)
+            if has_bump:  # the bumpless start's offset (the single run's statement)
+                for i in range(n):
+                    uc_ = _row(UC, i)
+                    u0_ = _row(U0L, i)
+                    for l in range(nl):
+                        uc_[l] = uc_[l] + u0_[l] if BUMPL[l] != 0.0 else uc_[l]
             _apply_lanes(nl, n, has_delay, has_vlim, UC, DELAY, UPEND, VLIM, V, U, SATF)
             _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF, X, mot)
             # the single run's divergence tests: flag the lanes in vector form, look closer if any
@@ -971,7 +983,8 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
 
 @njit(**_JIT)
 def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
-           seedS, derrS, dvelS, dcurS, mticks, estS, EFS, EGS, EHS, xd, kind, ca_args, accS, statusS, valueS):
+           seedS, derrS, dvelS, dcurS, mticks, estS, EFS, EGS, EHS, EZ0S, bumpS, U0S, xd, kind, ca_args, accS, statusS,
+           valueS):
     """Run block ``b`` (scenarios ``b * LANES ...``): allocate its lane arrays, run on borrowed views."""
     n = x0S.shape[1] // 3
     n_par = PS1.shape[1]
@@ -999,11 +1012,11 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
     me = EFS.shape[2]
     SENS = (np.zeros(nb * m3), np.zeros(nb * mn), np.zeros(m3), np.zeros(mn), np.zeros(mn), np.zeros(LANES),
             np.zeros(max(me, 1) * mn), np.zeros(LANES), np.zeros((LANES, n, me, me)), np.zeros((LANES, n, me)),
-            np.zeros((LANES, n, me)))
+            np.zeros((LANES, n, me)), np.zeros((LANES, n, me)), np.zeros(mn), np.zeros(LANES))
     _block_body(b * LANES, S, accel, borrow(PS1), borrow(PS2), borrow(changeS), borrow(motS), borrow(x0S), h, ratio,
                 n_samples, cratio, borrow(vlimS), borrow(noiseS), borrow(quantS), borrow(delayS), borrow(seedS),
                 borrow(derrS), borrow(dvelS), borrow(dcurS), mticks, borrow(estS), borrow(EFS), borrow(EGS),
-                borrow(EHS), borrow(xd), kind, borrow_tuple(ca_args), borrow(accS),
+                borrow(EHS), borrow(EZ0S), borrow(bumpS), borrow(U0S), borrow(xd), kind, borrow_tuple(ca_args), borrow(accS),
                 borrow(statusS), borrow(valueS), borrow(P), borrow(mot), borrow_tuple(A3), borrow_tuple(AN), borrow_tuple(AL),
                 borrow(NOISE), borrow(NZ), borrow(ACC), borrow(BAD), borrow(BADACC), borrow(DELAY), borrow(x0L), borrow(u0L),
                 borrow(live), borrow(sidx), borrow_tuple(SENS))
@@ -1018,7 +1031,8 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
                dvelS: np.ndarray, dcurS: np.ndarray, xd: np.ndarray, kind: int, ca_args: tuple,
                accS: np.ndarray, statusS: np.ndarray, valueS: np.ndarray, parallel: bool = True, *,
                mticks: int = 0, estS: np.ndarray | None = None, EFS: np.ndarray | None = None,
-               EGS: np.ndarray | None = None, EHS: np.ndarray | None = None) -> None:
+               EGS: np.ndarray | None = None, EHS: np.ndarray | None = None, EZ0S: np.ndarray | None = None,
+               bumpS: np.ndarray | None = None, U0S: np.ndarray | None = None) -> None:
     """Run S scenarios of model A in blocks of :data:`LANES` (outputs ``accS``, ``statusS``, ``valueS``).
 
     Parameters
@@ -1040,8 +1054,10 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
         Outputs, as for S single runs.
     mticks : int
         The batch's measurement delay in ticks (shared).
-    estS (S,) bool, EFS (S, N, m, m), EGS, EHS (S, N, m)
-        Each scenario's estimator (:mod:`manipctl.simulation.sensing`); None: none.
+    estS (S,) bool, EFS (S, N, m, m), EGS, EHS, EZ0S (S, N, m)
+        Each scenario's estimator (:mod:`manipctl.simulation.sensing`) and its initial state; None: none.
+    bumpS (S,) bool, U0S (S, N)
+        Bumpless starts and their voltage offsets; None: every run starts from rest.
 
     Raises
     ------
@@ -1061,10 +1077,15 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
         EFS = np.zeros((S, n, 0, 0))
         EGS = np.zeros((S, n, 0))
         EHS = np.zeros((S, n, 0))
+    if EZ0S is None:
+        EZ0S = np.zeros(EHS.shape)
+    if bumpS is None:
+        bumpS = np.zeros(S, dtype=np.bool_)
+        U0S = np.zeros((S, n))
 
     def block(b: int) -> None:
         _block(b, S, accel_lanes, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
-               delayS, seedS, derrS, dvelS, dcurS, int(mticks), estS, EFS, EGS, EHS, xd, kind, ca_args, accS,
-               statusS, valueS)
+               delayS, seedS, derrS, dvelS, dcurS, int(mticks), estS, EFS, EGS, EHS, EZ0S, bumpS, U0S, xd, kind,
+               ca_args, accS, statusS, valueS)
 
     for_each(block, n_blocks, parallel=parallel)

@@ -371,6 +371,12 @@ class Scenario:
         The filtered-difference estimator's low-pass cutoff, Hz (None: 300 Hz).
     observer_jerk : float or None
         The Kalman observers' process-noise std on the jerk per sample, rad/s^3 (None: their default).
+    start : {"rest", "bumpless"}
+        ``rest`` (the default, as before): the law's output is applied from t = 0 as it is, against the
+        plant's static holding current. ``bumpless``: the controller reads the drives' currents once at
+        t = 0 and offsets its output by the voltage that held the arm, ``u0 = R_a i_a(0) + K_b n qd(0)``
+        (the robot file's R_a, K_b), for the whole run; a disturbance observer starts at the jerk the
+        nominal model sees at rest (d = -b u0), every other estimator state at the measured state.
     measurement_delay : float
         Sensor delay d, s (default 0): the measurement used at t_k is the plant's at t_k - d (before t = 0:
         the initial state). An integer multiple of ``step`` (the RK4 grid holds the past states exactly),
@@ -405,6 +411,7 @@ class Scenario:
     observer_cutoff: float | None = None
     observer_jerk: float | None = None
     measurement_delay: float = 0.0
+    start: str = "rest"
 
     def __post_init__(self):
         from manipctl.limits import MAX_DURATION_S, MAX_PAYLOAD_KG, MAX_RK4_STEPS, MAX_RUN_SAMPLES
@@ -487,7 +494,7 @@ class Scenario:
     def _check_sensing(self, set_) -> None:
         from manipctl.simulation.sensing import ENCODER_SIDES, OBSERVERS, SENSING
 
-        for nm, allowed in (("sensing", SENSING), ("encoder_side", ENCODER_SIDES)):
+        for nm, allowed in (("sensing", SENSING), ("encoder_side", ENCODER_SIDES), ("start", ("rest", "bumpless"))):
             v = getattr(self, nm)
             if not isinstance(v, str) or v.strip().lower() not in allowed:
                 raise _fail(nm, f"must be one of {', '.join(allowed)}", v)
@@ -753,7 +760,7 @@ _SCALE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ParameterScale))
 #: The sensing fields and their defaults: :meth:`Scenario.to_dict` leaves them out at these values.
 _SENSING_DEFAULTS: dict[str, Any] = {"sensing": "ideal", "encoder_counts": 8000, "encoder_side": "motor",
                                      "observer": None, "observer_cutoff": None, "observer_jerk": None,
-                                     "measurement_delay": 0.0}
+                                     "measurement_delay": 0.0, "start": "rest"}
 #: Scenario fields :meth:`Scenario.resolve_settings` depends on.
 _SETTINGS_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Scenario)
                                           if f.name not in ("payload", "parameter_scale", "seed", "name"))

@@ -169,7 +169,9 @@ def filtered_difference_arrays(T: float, cutoff_hz: float) -> tuple[np.ndarray, 
 @dataclass(frozen=True, eq=False)
 class EstimatorArrays:
     """The per-joint estimator of a run, as plain data: ``F`` (N, m, m), ``G`` (N, m), ``H`` (N, m)
-    (``kind`` ``none``: m = 0), and the Kalman gains ``L`` (N, m) (None otherwise)."""
+    (``kind`` ``none``: m = 0), the Kalman gains ``L`` (N, m) (None otherwise), and ``Zu`` (N, m): the initial
+    state per volt of a bumpless start's voltage offset u0 (``z(0) = (y, Zu[1:] u0)``; the disturbance
+    observer starts at d = -b u0, the jerk the nominal model would see at rest; zeros otherwise)."""
 
     kind: str
     F: np.ndarray
@@ -177,6 +179,11 @@ class EstimatorArrays:
     H: np.ndarray
     L: np.ndarray | None = None
     params: dict | None = None
+    Zu: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.Zu is None:
+            object.__setattr__(self, "Zu", np.zeros(self.G.shape))
 
     @property
     def active(self) -> bool:
@@ -237,6 +244,10 @@ def estimator_arrays(kind: str, n: int, T: float, design=None, R: np.ndarray | N
     sj = DEFAULT_JERK_STD[kind] if jerk_std is None else float(jerk_std)
     out = [kalman_arrays(A[i], b[i], T, float(R[i]), sj, kind == "kalman-disturbance") for i in range(n)]
     F, G, H, L = (np.ascontiguousarray(np.stack([o[j] for o in out])) for j in range(4))
-    return EstimatorArrays(kind, F, G, H, L, params={"jerk_std": sj, "measurement_variance": np.asarray(R).tolist()})
+    Zu = np.zeros(G.shape)
+    if kind == "kalman-disturbance":
+        Zu[:, 3] = -b
+    return EstimatorArrays(kind, F, G, H, L, params={"jerk_std": sj, "measurement_variance": np.asarray(R).tolist()},
+                           Zu=Zu)
 
 
