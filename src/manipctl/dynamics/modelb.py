@@ -32,7 +32,9 @@ def _batch_range(lo, hi, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL,
         _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam)
 
 
-@njit(cache=True)
+# inlined into _batch_range, its only caller: compiled on its own as well, it would be optimised and
+# compiled to machine code twice (numba re-optimises every function a caller links)
+@njit(cache=True, inline="always")
 def _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
     n = dh.shape[0]
     nc = n * (n + 1) // 2

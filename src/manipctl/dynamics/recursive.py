@@ -47,9 +47,14 @@ the flat arrays and can be called from other compiled code.
 Speed: the public kernels (a) re-bind their array arguments as *borrowed* views without a
 reference-counted owner, because numba's atomic reference counting of ~10 arrays cost ~100 ns
 per call, and (b) keep their per-link scratch on the stack for N <= ``MAX_STACK_JOINTS`` (one
-heap allocation per call beyond). Pass the read-only arrays of :class:`RigidBodyParams` as they
-are: numba compiles one specialisation per argument type (read-only vs writable, contiguous vs
-strided are different types), each taking a few seconds the first time.
+heap allocation per call beyond). Compile time: numba compiles one specialisation per argument
+type (read-only vs writable, contiguous vs strided, a literal ``True`` vs a ``bool`` are different
+types), each taking seconds the first time, and every compiled caller re-optimises the code it links.
+So :func:`dynamics_terms`, :func:`rnea_kernel`, :func:`crba_kernel` and
+:func:`rnea_directional_kernel` are inlined into their callers and only pass *writable-typed*
+borrowed views of their arrays (and the gravity flag as a float) to one compiled recursion each,
+which picks stack or heap scratch itself: read-only parameters (:class:`RigidBodyParams`) and
+writable ones share that one specialisation per array layout.
 """
 
 from __future__ import annotations
@@ -157,6 +162,24 @@ def _borrow(typingctx, arr):
 #: Public name of :func:`_borrow` for other compiled modules (same contract: the caller keeps the owner
 #: alive for as long as the view is used; never return or store it).
 borrow = _borrow
+
+
+@intrinsic
+def _view(typingctx, arr):
+    """:func:`_borrow` typed as a *writable* array whatever the flag of ``arr`` (the same data model: only
+    numba's type differs). The recursive kernels take their arguments through it, so that read-only and
+    writable callers share one compiled specialisation; the kernels never write to their inputs."""
+    if not isinstance(arr, types.Array):
+        return None
+    sig = arr.copy(readonly=False)(arr)
+
+    def codegen(context, builder, signature, args):
+        ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        ary.parent = cgutils.get_null_value(ary.parent.type)
+        return ary._getvalue()
+
+    return sig, codegen
 
 
 @intrinsic
@@ -708,27 +731,29 @@ def _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf):
     _crba_core(dh, mass, fm, Io, M_out, buf)
 
 
+# The compiled kernels below come in two layers. The public kernels (dynamics_terms, rnea_kernel, crba_kernel,
+# rnea_directional_kernel) are inlined into their callers: they only re-bind their arguments as writable
+# borrowed views (_view) and call one ``_*_impl`` function, which holds the recursion and picks its scratch
+# (stack for N <= MAX_STACK_JOINTS, else one heap allocation). So an impl compiles once per array layout,
+# whatever the caller passes: read-only or writable arrays, a literal True/False flag or a bool.
 @njit(**_JIT)
-def _dynamics_terms_stack(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
+def _dynamics_terms_impl(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
+    n = q.shape[0]
     if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        if n <= MAX_STACK_JOINTS:
+            buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        else:
+            buf = np.empty((n, _W))
         _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
     else:
-        fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        if n <= MAX_STACK_JOINTS:
+            fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        else:
+            fbuf = np.empty((n, _WF))
         _dynamics_terms_frames(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, fbuf)
 
 
-@njit(**_JIT)
-def _dynamics_terms_heap(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
-    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        buf = np.empty((q.shape[0], _W))
-        _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
-    else:
-        fbuf = np.empty((q.shape[0], _WF))
-        _dynamics_terms_frames(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, fbuf)
-
-
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def dynamics_terms(dh, mass, first_moment, inertia_origin, gravity, q, qd, M_out, bias_out):
     """Mass matrix and bias torque at one state, into preallocated outputs (hot path).
 
@@ -755,39 +780,30 @@ def dynamics_terms(dh, mass, first_moment, inertia_origin, gravity, q, qd, M_out
         Filled with ``coriolis + gravity`` (RNEA with qdd = 0), N m.
     """
     # borrowed views: no atomic reference counting below this line
-    args = (_borrow(dh), _borrow(mass), _borrow(first_moment), _borrow(inertia_origin),
-            _borrow(gravity), _borrow(q), _borrow(qd), _borrow(M_out), _borrow(bias_out))
-    if q.shape[0] <= MAX_STACK_JOINTS:
-        _dynamics_terms_stack(*args)
-    else:
-        _dynamics_terms_heap(*args)
+    _dynamics_terms_impl(_view(dh), _view(mass), _view(first_moment), _view(inertia_origin), _view(gravity),
+                         _view(q), _view(qd), _view(M_out), _view(bias_out))
 
 
 @njit(**_JIT)
-def _rnea_stack(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
+def _rnea_impl(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
+    n = q.shape[0]
     if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        if n <= MAX_STACK_JOINTS:
+            buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        else:
+            buf = np.empty((n, _W))
         _fill_trig(dh, q, buf)
         _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
     else:
-        fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        if n <= MAX_STACK_JOINTS:
+            fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        else:
+            fbuf = np.empty((n, _WF))
         _fill_frames(dh, q, fbuf)
         _rnea_frames_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, fbuf)
 
 
-@njit(**_JIT)
-def _rnea_heap(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
-    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        buf = np.empty((q.shape[0], _W))
-        _fill_trig(dh, q, buf)
-        _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
-    else:
-        fbuf = np.empty((q.shape[0], _WF))
-        _fill_frames(dh, q, fbuf)
-        _rnea_frames_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, fbuf)
-
-
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def rnea_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd, with_gravity,
                 tau_out):
     """Recursive Newton-Euler inverse dynamics ``tau = M qdd + coriolis (+ gravity)``.
@@ -806,54 +822,40 @@ def rnea_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd, wit
         Filled with the joint torques, N m.
     """
     gs = 1.0 if with_gravity else 0.0
-    args = (_borrow(dh), _borrow(mass), _borrow(first_moment), _borrow(inertia_origin),
-            _borrow(gravity), gs, _borrow(q), _borrow(qd), _borrow(qdd), _borrow(tau_out))
-    if q.shape[0] <= MAX_STACK_JOINTS:
-        _rnea_stack(*args)
-    else:
-        _rnea_heap(*args)
+    _rnea_impl(_view(dh), _view(mass), _view(first_moment), _view(inertia_origin), _view(gravity), gs, _view(q),
+               _view(qd), _view(qdd), _view(tau_out))
 
 
 @njit(**_JIT)
-def _crba_stack(dh, mass, fm, Io, q, M):
+def _crba_impl(dh, mass, fm, Io, q, M):
+    n = q.shape[0]
     if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        if n <= MAX_STACK_JOINTS:
+            buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+        else:
+            buf = np.empty((n, _W))
         _fill_trig(dh, q, buf)
         _crba_core(dh, mass, fm, Io, M, buf)
     else:
-        fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        if n <= MAX_STACK_JOINTS:
+            fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        else:
+            fbuf = np.empty((n, _WF))
         _fill_frames(dh, q, fbuf)
         _crba_frames_core(dh, mass, fm, Io, M, fbuf)
 
 
-@njit(**_JIT)
-def _crba_heap(dh, mass, fm, Io, q, M):
-    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        buf = np.empty((q.shape[0], _W))
-        _fill_trig(dh, q, buf)
-        _crba_core(dh, mass, fm, Io, M, buf)
-    else:
-        fbuf = np.empty((q.shape[0], _WF))
-        _fill_frames(dh, q, fbuf)
-        _crba_frames_core(dh, mass, fm, Io, M, fbuf)
-
-
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def crba_kernel(dh, mass, first_moment, inertia_origin, q, M_out):
     """Composite-rigid-body mass matrix into ``M_out`` (N, N), kg m^2 (allocation-free for
     ``N <= MAX_STACK_JOINTS``)."""
-    args = (_borrow(dh), _borrow(mass), _borrow(first_moment), _borrow(inertia_origin),
-            _borrow(q), _borrow(M_out))
-    if q.shape[0] <= MAX_STACK_JOINTS:
-        _crba_stack(*args)
-    else:
-        _crba_heap(*args)
+    _crba_impl(_view(dh), _view(mass), _view(first_moment), _view(inertia_origin), _view(q), _view(M_out))
 
 
 # ------------------------------------------------------------------------------------------------
 # forward-mode (dual-number) RNEA
 # ------------------------------------------------------------------------------------------------
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def rnea_directional_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd,
                             dq, dqd, dqdd, with_gravity, tau_out, dtau_out):
     """RNEA and its exact directional derivative (forward-mode AD, dual numbers).
@@ -863,37 +865,26 @@ def rnea_directional_kernel(dh, mass, first_moment, inertia_origin, gravity, q, 
     ``N <= MAX_STACK_JOINTS``.
     """
     gs = 1.0 if with_gravity else 0.0
-    args = (_borrow(dh), _borrow(mass), _borrow(first_moment), _borrow(inertia_origin),
-            _borrow(gravity), _borrow(q), _borrow(qd), _borrow(qdd), _borrow(dq), _borrow(dqd),
-            _borrow(dqdd), gs, _borrow(tau_out), _borrow(dtau_out))
-    if q.shape[0] <= MAX_STACK_JOINTS:
-        _rnea_directional_stack(*args)
-    else:
-        _rnea_directional_heap(*args)
+    _rnea_directional_impl(_view(dh), _view(mass), _view(first_moment), _view(inertia_origin), _view(gravity),
+                           _view(q), _view(qd), _view(qdd), _view(dq), _view(dqd), _view(dqdd), gs,
+                           _view(tau_out), _view(dtau_out))
 
 
 @njit(**_JIT)
-def _rnea_directional_stack(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
-                            tau_out, dtau_out):
+def _rnea_directional_impl(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs, tau_out, dtau_out):
+    n = q.shape[0]
     if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WD))
+        if n <= MAX_STACK_JOINTS:
+            buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WD))
+        else:
+            buf = np.empty((n, _WD))
         _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                                tau_out, dtau_out, buf)
     else:
-        fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
-        _rnea_directional_frames_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
-                                      tau_out, dtau_out, fbuf)
-
-
-@njit(**_JIT)
-def _rnea_directional_heap(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
-                           tau_out, dtau_out):
-    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        buf = np.empty((q.shape[0], _WD))
-        _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
-                               tau_out, dtau_out, buf)
-    else:
-        fbuf = np.empty((q.shape[0], _WF))
+        if n <= MAX_STACK_JOINTS:
+            fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
+        else:
+            fbuf = np.empty((n, _WF))
         _rnea_directional_frames_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
                                       tau_out, dtau_out, fbuf)
 
@@ -985,9 +976,10 @@ def _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd,
 
 
 # ------------------------------------------------------------------------------------------------
-# derived exact quantities (compiled loops over directional derivatives)
+# derived exact quantities (compiled loops over directional derivatives); the four that
+# manipctl.dynamics.modelb evaluates per point are inlined there (one compilation, not one per caller)
 # ------------------------------------------------------------------------------------------------
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
     """D(q) of methods §1.4: column (k,k) = c(e_k) = h_kk, column (k,m) = d c(e_k)[e_m] = 2 h_km."""
     n = q.shape[0]
@@ -1010,7 +1002,7 @@ def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
         ek[k] = 0.0
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
     """Ddot = sum_j dD/dq_j qd_j, by polarisation of c(v) and AD along dq = qd."""
     n = q.shape[0]
@@ -1043,7 +1035,7 @@ def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
             col += 1
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _mass_matrix_dot_kernel(dh, mass, fm, Io, g, q, qd, Md):
     """Mdot: column j = d/dt (M e_j) = directional derivative of RNEA(q, 0, e_j) along dq = qd."""
     n = q.shape[0]
@@ -1101,7 +1093,7 @@ def _rnea_jacobians_kernel(dh, mass, fm, Io, g, q, qd, qdd, with_gravity, Jq, Jq
         e[j] = 0.0
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _gravity_jacobian_kernel(dh, mass, fm, Io, g, q, Gq):
     """G_q: column j = directional derivative of RNEA(q, 0, 0) with gravity along dq = e_j."""
     n = q.shape[0]
