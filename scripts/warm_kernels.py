@@ -30,6 +30,7 @@ simulate_batch(b.model, b.design, [Scenario(payload=1.0, duration=0.01)], lanes=
 """,
     # the lane-blocked batch (its own loop with the plant vectorised across lanes), with a hand-made linear
     # law (no decomposition: that part compiles in the other job meanwhile), then planar2's generated kernels
+    # (with its lane kernel)
     "lanes": """
 import numpy as np
 from manipctl.description import load_robot
@@ -51,7 +52,7 @@ class Linear:
         return {"name": self.name, "controller": self.controller}
 
 simulate_batch(build_model(load_robot("puma3")), Linear(), [Scenario(payload=1.0, duration=0.01)], lanes=True)
-dynamics_kernels(rigid_body_params(load_robot("planar2"), 0.0))
+dynamics_kernels(rigid_body_params(load_robot("planar2"), 0.0)).accel_lanes  # the lane kernel compiles on first use
 """,
 }
 

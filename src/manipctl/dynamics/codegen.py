@@ -44,7 +44,7 @@ C signatures (all arrays float64, C order, passed as pointers)
     H is not positive definite (then ``qdd`` is not written).
 ``terms(P, q, qd, M, bias)``
     ``M`` (N, N) and ``bias = coriolis + gravity`` (N,).
-``accel_lanes(P, mot, X, QDD, BAD)`` (generated methods only)
+``accel_lanes(P, mot, X, QDD, BAD)`` (generated methods only; compiled on first use)
     ``accel`` for :data:`LANES` scenarios at once, in lane-minor layout: row r of lane l is element
     ``r * LANES + l`` of ``P`` (n_params rows), ``mot`` (8 N rows: row ``a * N + i`` is ``mot[a, i]``),
     ``X`` (3N rows) and ``QDD`` (N rows); ``BAD[l]`` = 1.0 where H is not positive definite (that lane's
@@ -114,7 +114,7 @@ __all__ = [
 ]
 
 #: Bump when the generated code's contract changes (the key also hashes this file's source).
-CODEGEN_VERSION = 2
+CODEGEN_VERSION = 3
 #: Scenarios per lane block of :data:`LANES_SIG` kernels (two AVX2 vectors of 4 doubles, unrolled twice:
 #: LLVM's loop vectoriser needs the constant trip count and the constant row strides).
 LANES = 64
@@ -303,7 +303,8 @@ class DynamicsKernels:
         numba ``cfunc`` objects (:data:`ACCEL_SIG`, :data:`TERMS_SIG`); pass them to compiled code.
     accel_lanes
         ``cfunc`` (:data:`LANES_SIG`) computing ``accel`` for :data:`LANES` scenarios at once (generated
-        methods only; ``None`` for ``'recursive'``).
+        methods only; ``None`` for ``'recursive'``). Compiled (or loaded from numba's cache) on first access:
+        it is the largest of the three kernels and only the lane-blocked batch uses it.
     n_params : int
         Length of the parameter vector P.
     source_path : Path or None
@@ -317,10 +318,19 @@ class DynamicsKernels:
     terms: Any
     n_params: int
     source_path: Path | None = None
-    accel_lanes: Any = None  # LANES_SIG cfunc of the generated methods; None for the recursive kernels
+    # the generated module, whose accel_lanes_py becomes the LANES_SIG cfunc accel_lanes on first access; None
+    # for the recursive kernels (no lane kernel)
+    lanes_module: Any = field(default=None, repr=False, compare=False)
     p_matrix: np.ndarray | None = field(default=None, repr=False)  # (n_params, 10 N); None: P = pi
     dh: np.ndarray | None = field(default=None, repr=False)
     gravity: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def accel_lanes(self) -> Any:
+        """The :data:`LANES_SIG` cfunc (see the class notes), compiled on first access; None for 'recursive'."""
+        if self.lanes_module is None:
+            return None
+        return _lanes_cfunc(self.lanes_module, self.source_path)
 
     def pack(self, params: RigidBodyParams) -> np.ndarray:
         """The parameter vector P (n_params,) of ``params`` (their geometry must be this kernel's).
@@ -507,13 +517,34 @@ def _dynamics_kernels(params: RigidBodyParams, method: str) -> DynamicsKernels:
             module = _import_generated(path)
         pm = None if module.P_MATRIX is None else np.array(module.P_MATRIX, dtype=float)
         kern = DynamicsKernels(method=method, n=n, key=key, accel=module.accel, terms=module.terms,
-                               n_params=int(module.N_PARAMS), source_path=path, accel_lanes=module.accel_lanes,
+                               n_params=int(module.N_PARAMS), source_path=path, lanes_module=module,
                                p_matrix=pm, dh=dh, gravity=grav)
         _LOADED[key] = kern
         return kern
 
 
-def _generation_lock_path(path: Path) -> str:
+def _lanes_cfunc(module, path: Path):
+    """The lane kernel of a generated module: ``cfunc(LANES_SIG)`` of its ``accel_lanes_py`` with the module's
+    own options (numba's on-disk cache beside the source), compiled once per process and, under a lock file
+    beside the source's, once across processes."""
+    got = module.__dict__.get("accel_lanes")
+    if got is not None:
+        return got
+    from numba import cfunc
+
+    with _LANES_LOCK:
+        got = module.__dict__.get("accel_lanes")
+        if got is None:
+            with _compile_lock(_generation_lock_path(path, "lanes")):
+                got = cfunc(LANES_SIG, **module._OPT)(module.accel_lanes_py)
+            module.accel_lanes = got
+    return got
+
+
+_LANES_LOCK = threading.Lock()
+
+
+def _generation_lock_path(path: Path, what: str = "generate") -> str:
     """The advisory lock file of one generated source (in ``__pycache__`` beside it, where numba keeps its
     compiled code: the cache folder itself holds only the sources)."""
     d = path.parent / "__pycache__"
@@ -521,7 +552,7 @@ def _generation_lock_path(path: Path) -> str:
         d.mkdir(exist_ok=True)
     except OSError:  # then the lock cannot be taken and the kernels are simply generated (see jitcache)
         pass
-    return str(d / f"{path.stem}.generate.lock")
+    return str(d / f"{path.stem}.{what}.lock")
 
 
 def geometry_key(dh: np.ndarray, gravity: np.ndarray, method: str) -> str:
@@ -1191,8 +1222,8 @@ def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str =
     lines.append(f"{ind}return True")
     lines.append("")
     lines.append("")
-    lines.append("@cfunc(types.void(_PTR, _PTR, _PTR, _PTR, _PTR), **_OPT)")
-    lines.append("def accel_lanes(Pp, motp, Xp, QDDp, BADp):")
+    lines.append("# compiled on first use as cfunc(LANES_SIG, **_OPT) named accel_lanes (manipctl.dynamics.codegen)")
+    lines.append("def accel_lanes_py(Pp, motp, Xp, QDDp, BADp):")
     lines.append(f"{ind}P = carray(Pp, (N_PARAMS * LANES,))")
     lines.append(f"{ind}mot = carray(motp, (8 * N * LANES,))")
     lines.append(f"{ind}X = carray(Xp, (3 * N * LANES,))")
