@@ -108,4 +108,4 @@ def test_reduced_study_runs_end_to_end(reduced):
     table = (out / "six_seven.md").read_text(encoding="utf-8")
     assert "local + ff" in table and "linear baseline" in table
     assert (out / "six_seven_certificates.md").is_file()
-    assert (out / "figures" / "fig21_03_max_error_by_joint.png").stat().st_size > 5_000
+    assert (out / "figures" / "fig21_03_puma560_max_error_by_joint.png").stat().st_size > 5_000

@@ -21,35 +21,39 @@ scenario: {voltage_limit: 40}
 # quick: 0 kg and each arm's largest payload (20 kg on puma560, 5 kg on ur5, 3 kg on panda), 0.2 ms RK4 step
 quick: {loads: [0, 3, 5, 20], step: 2.0e-4, horizon: 2.5}
 cases:
-  puma560_linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20]}
+  # Every case runs the 1 ms controller as a one-value sweep of control_period_s: a run with a varied parameter is
+  # left out of the report's summary figures A and B, which draw one joint layout (the first arm's, by name) for
+  # every arm and cannot yet show 6- and 7-joint arms side by side; this study's own tables and figures show them.
+  puma560_linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20],
+                   vary: &T {control_period_s: [1.0e-3]}}
   puma560_matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
-                    label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [0, 2.5, 10, 20]}
+                    label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [0, 2.5, 10, 20], vary: *T}
   puma560_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff,
-                  loads: [0, 2.5, 10, 20]}
+                  loads: [0, 2.5, 10, 20], vary: *T}
   puma560_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff,
-                   loads: [0, 2.5, 10, 20]}
+                   loads: [0, 2.5, 10, 20], vary: *T}
   puma560_hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
-                  loads: [0, 2.5, 10, 20]}
+                  loads: [0, 2.5, 10, 20], vary: *T}
   ur5_linear: {controller: linear, label: linear baseline, robot: ur5, scenario: {voltage_limit: 48},
-               loads: [0, 2.5, 5]}
+               loads: [0, 2.5, 5], vary: *T}
   ur5_matched: {controller: matched-linear, preset: documented, options: {feedforward: true}, robot: ur5,
-                label: "matched-gain linear (K_i + g_i S_i) + ff", scenario: {voltage_limit: 48}, loads: [0, 2.5, 5]}
+                label: "matched-gain linear (K_i + g_i S_i) + ff", scenario: {voltage_limit: 48}, loads: [0, 2.5, 5], vary: *T}
   ur5_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, robot: ur5,
-              scenario: {voltage_limit: 48}, loads: [0, 2.5, 5]}
+              scenario: {voltage_limit: 48}, loads: [0, 2.5, 5], vary: *T}
   ur5_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff, robot: ur5,
-               scenario: {voltage_limit: 48}, loads: [0, 2.5, 5]}
+               scenario: {voltage_limit: 48}, loads: [0, 2.5, 5], vary: *T}
   ur5_hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
-              robot: ur5, scenario: {voltage_limit: 48}, loads: [0, 2.5, 5]}
+              robot: ur5, scenario: {voltage_limit: 48}, loads: [0, 2.5, 5], vary: *T}
   panda_linear: {controller: linear, label: linear baseline, robot: panda, scenario: {voltage_limit: 48},
-                 loads: [0, 1.5, 3]}
+                 loads: [0, 1.5, 3], vary: *T}
   panda_matched: {controller: matched-linear, preset: documented, options: {feedforward: true}, robot: panda,
-                  label: "matched-gain linear (K_i + g_i S_i) + ff", scenario: {voltage_limit: 48}, loads: [0, 1.5, 3]}
+                  label: "matched-gain linear (K_i + g_i S_i) + ff", scenario: {voltage_limit: 48}, loads: [0, 1.5, 3], vary: *T}
   panda_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff,
-                robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3]}
+                robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3], vary: *T}
   panda_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff,
-                 robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3]}
+                 robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3], vary: *T}
   panda_hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
-                robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3]}
+                robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3], vary: *T}
 tables:
   - name: six_seven
     title: "Worst-joint max position error (rad) of every law at 0 kg and at the rated payload"
@@ -84,11 +88,16 @@ figures:
   - {file: fig21_02_panda_error_3kg, kind: timeseries, variable: e_q,
      select: {case: [panda_matched, panda_local, panda_global, panda_hier2], payload: 3},
      caption: "panda at its rated 3 kg: the same."}
-  - {file: fig21_03_max_error_by_joint, kind: bar, metrics: [max_e_q], log_y: true,
-     select: {case: [puma560_linear, puma560_matched, puma560_local, puma560_global, puma560_hier2, ur5_linear,
-                     ur5_matched, ur5_local, ur5_global, ur5_hier2, panda_linear, panda_matched, panda_local,
-                     panda_global, panda_hier2], payload: [0, 3, 5, 20]},
-     title: "Max position error per joint, every law and arm, at 0 kg and the rated payload"}
+  # one bar figure per arm: a panel's joints are its records' joints
+  - {file: fig21_03_puma560_max_error_by_joint, kind: bar, metrics: [max_e_q], log_y: true,
+     select: {case: [puma560_linear, puma560_matched, puma560_local, puma560_global, puma560_hier2], payload: [0, 20]},
+     title: "puma560: max position error per joint, every law, at 0 kg and 20 kg"}
+  - {file: fig21_04_ur5_max_error_by_joint, kind: bar, metrics: [max_e_q], log_y: true,
+     select: {case: [ur5_linear, ur5_matched, ur5_local, ur5_global, ur5_hier2], payload: [0, 5]},
+     title: "ur5: max position error per joint, every law, at 0 kg and 5 kg"}
+  - {file: fig21_05_panda_max_error_by_joint, kind: bar, metrics: [max_e_q], log_y: true,
+     select: {case: [panda_linear, panda_matched, panda_local, panda_global, panda_hier2], payload: [0, 3]},
+     title: "panda: max position error per joint, every law, at 0 kg and 3 kg"}
 claims:
   - id: 21a
     text: "No law loses an arm: every run of every law ends 'ok' on puma560, ur5 and panda at every load."
