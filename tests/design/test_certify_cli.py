@@ -114,3 +114,7 @@ def test_uncertifiable_law_and_bad_period_are_bad_input(cli):
     code, _, err = cli(*THESIS[:3], "local", "--control-period", "-1", "--bounds-method", "sampled",
                        "--certificate", "thesis")
     assert code == 2 and "control_period" in err and "-1" in err
+    code, _, err = cli("certify", "puma3", "--controller", "linear", "--bounds-method", "sampled", "--workers", "0")
+    assert code == 2 and "--workers: must be an integer >= 1 (got 0)" in err
+    code, _, err = cli("certify", "puma3", "--controller", "linear", "--objective", "smallest")
+    assert code == 2 and "--objective" in err and "smallest" in err

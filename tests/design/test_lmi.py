@@ -148,3 +148,31 @@ def test_simulated_errors_stay_inside_eta(case):
         e = np.abs(res.dataset["e_q"].values).max(axis=0)
         assert np.all(e <= cert.eta), (e, cert.eta)
         print(f"payload {m} kg: max|e| / eta = {np.round(e / cert.eta, 4).tolist()}")
+
+
+def test_rates_solved_in_worker_processes_give_the_same_certificate(case):
+    """The SDPs of two decay rates solved side by side in two spawned workers (design/sdp_pool.py) give the
+    certificate of the serial solve, bit for bit (only the timing differs)."""
+    from manipctl.design.sdp_pool import sdp_pool
+
+    b, _, enc, _ = case
+    serial = certify_lmi(b.model, b.design, enc, control_period=0.0, rates=(20.0, 10.0)).to_dict()
+    with sdp_pool(2, 2) as pool:
+        assert pool is not None
+        pooled = certify_lmi(b.model, b.design, enc, control_period=0.0, rates=(20.0, 10.0), pool=pool).to_dict()
+    for d in (serial, pooled):
+        d.pop("time_s")
+    assert serial["holds"]
+    assert pooled == serial
+
+
+def test_worker_counts_are_checked():
+    from manipctl.design.sdp_pool import check_workers, sdp_pool
+    from manipctl.errors import ConfigError
+
+    for bad in (0, -2, 1.5, True, "2"):
+        with pytest.raises(ConfigError, match="--workers"):
+            check_workers(bad)
+    assert check_workers(None) >= 1
+    with sdp_pool(4, 1) as pool:  # a single task is solved in the calling process
+        assert pool is None

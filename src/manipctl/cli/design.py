@@ -87,6 +87,12 @@ def add_certify_parsers(sub) -> None:
     s.add_argument("--continuous-time", action="store_true",
                    help="certify the continuous-time loop (the zero-order hold of the digital controller is "
                         "not covered; control_period 0 in the answer)")
+    s.add_argument("--objective", choices=("worst", "eta"), default=None,
+                   help="what the SDP minimises: eta, the certified angle radii with every extent inside "
+                        "(default with --lmi-form tube); worst, the largest normalised extent (default otherwise)")
+    s.add_argument("--workers", type=int, default=None,
+                   help="worker processes that solve the SDPs (one per decay rate and LMI structure) side by "
+                        "side (default: every available core; 1: in this process; the certificate is the same)")
     s.add_argument("--json", action="store_true")
     s.add_argument("--out", help="write certificate.json and design.json (and the envelope) into this new folder")
     s.add_argument("--overwrite", action="store_true", help="replace an existing certificate folder")
@@ -256,6 +262,7 @@ def _fmt_float(v, digits=4):
 def cmd_certify(args) -> int:
     from manipctl.description import load_robot
     from manipctl.design.certify import certify, gear_envelope, payload_envelope
+    from manipctl.design.sdp_pool import check_workers
 
     out = None if args.out is None else Path(args.out)  # checked (and locked) by owns_out before this
     robot = load_robot(args.robot)
@@ -266,7 +273,7 @@ def cmd_certify(args) -> int:
     kw = dict(certificate=args.certificate, bounds_method=args.bounds_method, samples=args.samples,
               seed=args.seed, region=args.region, continuous_time=args.continuous_time, form=args.lmi_form,
               tube_feedback_voltage=args.tube_feedback_voltage, tube_segments=args.tube_segments,
-              sector=args.sector)
+              sector=args.sector, workers=check_workers(args.workers), objective=args.objective)
     if args.region_margins is not None:
         m = parse_vector(args.region_margins, "region-margins", 3)
         if not all(v > 0 for v in m):

@@ -99,6 +99,7 @@ class CertifyReport:
             "solver": self.solver, "time_s": self.time_s, "failure": self.failure,
             "reach_time_s": self.reach_time_s, "envelope": self.envelope, "full_p": self.full,
             "sector": (self.detail or {}).get("sector") if self.certificate == "lmi" else None,
+            "objective": (self.detail or {}).get("objective") if self.certificate == "lmi" else None,
             "layer_halfwidth": (self.detail or {}).get("layer_halfwidth"),
             "s_extent": (self.detail or {}).get("s_extent"),
             "notes": list(self.notes),
@@ -171,7 +172,8 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
             structures: tuple[str, ...] = ("block", "full"), initial_error=None,
             margins: tuple[float, float, float] | None = None, continuous_time: bool = False,
             form: str = "region", tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE,
-            tube_segments: int | None = None, sector: str | None = None) -> CertifyReport:
+            tube_segments: int | None = None, sector: str | None = None,
+            workers: int | None = 1, objective: str | None = None) -> CertifyReport:
     """Design ``options`` on ``robot`` and certify it (see the module docstring).
 
     Parameters
@@ -209,6 +211,13 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
         How the robust laws' sector gain is covered (:mod:`manipctl.design.lmi`): every vertex of the cube,
         or theta = 1 on an ellipsoid proven to lie inside the boundary layer. Default
         :func:`default_sector` (layer for the tube form, cube for the region form).
+    workers : int or None
+        Worker processes that solve the certificate's SDPs (one per candidate decay rate and LMI structure)
+        side by side; None: every available core; 1 (default): in this process, one after the other. The
+        certificate is the same either way.
+    objective : {'worst', 'eta'}, optional
+        What the SDP minimises among the invariant ellipsoids (:data:`manipctl.design.lmi.OBJECTIVES`); default
+        :func:`default_objective` (``eta`` for the tube form, ``worst`` for the region form).
 
     Returns
     -------
@@ -258,7 +267,7 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
                              initial_error=initial_error, seed=seed,
                              control_period=0.0 if continuous_time else None, form=form, margins=margins,
                              tube_feedback_voltage=tube_feedback_voltage, tube_segments=tube_segments,
-                             sector=sector)
+                             sector=sector, workers=workers, objective=objective)
         rep = replace(rep, decomposition=dec)
     return replace(rep, time_s=time.perf_counter() - t0)
 
@@ -267,18 +276,21 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
                    structures: tuple[str, ...] = ("block",), initial_error=None, seed: int = 0,
                    control_period: float | None = None, form: str = "region", margins=None,
                    tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE, rates=None,
-                   tube_segments: int | None = None, sector: str | None = None) -> CertifyReport:
+                   tube_segments: int | None = None, sector: str | None = None,
+                   workers: int | None = 1, objective: str | None = None) -> CertifyReport:
     """The LMI certificate of an existing ``design`` over ``region`` (the study runner's entry).
 
     The design's gains may come from any decomposition: the certificate needs only an enclosure of the
     true model over ``region`` (computed here unless ``enclosure`` is given). ``form='tube'`` encloses the
     error dynamics along the desired motion instead (``margins``: the tube's half-widths; sampled
-    or interval bounds).
+    or interval bounds). ``workers``: processes that solve the SDPs side by side (None: every available core;
+    1: here, one after the other; the results are the same). ``objective``: what the SDP minimises
+    (:data:`manipctl.design.lmi.OBJECTIVES`; default :func:`default_objective` of the form).
     """
     from manipctl.decomposition.enclosure import sampled_enclosure
     from manipctl.decomposition.region import CERTIFICATE_MARGINS
 
-    from manipctl.design.lmi import SECTOR_FORMS
+    from manipctl.design.lmi import OBJECTIVES, SECTOR_FORMS
 
     t0 = time.perf_counter()
     if form not in LMI_FORMS:
@@ -286,6 +298,9 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
     sector = default_sector(form) if sector is None else sector
     if sector not in SECTOR_FORMS:
         raise ConfigError(f"--sector: must be one of {SECTOR_FORMS} (got {sector!r})")
+    objective = default_objective(form) if objective is None else objective
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"--objective: must be one of {OBJECTIVES} (got {objective!r})")
     if form == "tube" and enclosure is None:
         if not (math.isfinite(tube_feedback_voltage) and tube_feedback_voltage > 0):
             raise ConfigError(f"--tube-feedback-voltage: must be a finite voltage > 0 (got {tube_feedback_voltage})")
@@ -327,8 +342,15 @@ def certify_design(model, design, region, trajectory, *, bounds_method: str = "i
     rigorous = bool(enclosure.rigorous)
     T = float(design.options.control_period_s if control_period is None else control_period)
     rep = _lmi_report(model.robot, model, design, None, enclosure, region, trajectory, enclosure.method, rigorous,
-                      tuple(region.payload), T, structures, initial_error, rates, sector)
+                      tuple(region.payload), T, structures, initial_error, rates, sector, workers, objective)
     return replace(rep, time_s=time.perf_counter() - t0)
+
+
+def default_objective(form: str) -> str:
+    """What the SDP minimises unless asked: ``eta`` (the certified angle radii, every extent kept inside) for
+    the tube form, whose certificates hold and are read for their radii; ``worst`` (the largest normalised
+    extent) for the region form, whose answer on a realistic arm is how far the ellipsoid is from fitting."""
+    return "eta" if form == "tube" else "worst"
 
 
 def default_sector(form: str) -> str:
@@ -367,13 +389,26 @@ def _thesis_report(robot, d, dec, reg, traj, bounds_method, rigorous, pr, T) -> 
 
 
 def _lmi_report(robot, model, d, dec, enc, reg, traj, bounds_method, rigorous, pr, T, structures,
-                initial_error, rates=None, sector: str = "cube") -> CertifyReport:
-    from manipctl.design.lmi import certify_lmi
+                initial_error, rates=None, sector: str = "cube", workers: int | None = 1,
+                objective: str = "worst") -> CertifyReport:
+    from concurrent.futures import ThreadPoolExecutor
 
-    certs = {}
-    for st in structures:
-        certs[st] = certify_lmi(model, d, enc, structure=st, control_period=T, trajectory=traj,
-                                initial_error=initial_error, rates=rates, sector=sector)
+    from manipctl.design.lmi import certify_lmi
+    from manipctl.design.sdp_pool import sdp_pool
+
+    def one(st, pool):
+        return certify_lmi(model, d, enc, structure=st, control_period=T, trajectory=traj,
+                           initial_error=initial_error, rates=rates, sector=sector, pool=pool, objective=objective)
+
+    # every (structure, rate) SDP is independent: the structures on threads that hand their rates' SDPs to
+    # one pool of worker processes (the same results as one after the other, sooner on several cores)
+    with sdp_pool(workers, len(structures) * (len(rates) if rates else 3)) as pool:
+        if pool is None or len(structures) < 2:
+            certs = {st: one(st, pool) for st in structures}
+        else:
+            with ThreadPoolExecutor(len(structures)) as threads:
+                futures = {st: threads.submit(one, st, pool) for st in structures}
+                certs = {st: f.result() for st, f in futures.items()}
     main = certs[structures[0]]
     full = certs.get("full") if structures[0] != "full" else None
     inside = bool(main.region_contains_ball)

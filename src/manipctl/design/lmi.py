@@ -48,9 +48,10 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from manipctl.design.runtime import CENTRAL, HIER1, HIER2, LINEAR, ROBUST
+from manipctl.design.sdp_pool import solve_all
 
 __all__ = ["LmiCertificate", "certify_lmi", "check_lmi_certificate", "OMEGA", "LMI_MARGIN", "SECTOR_FORMS",
-           "layer_halfwidth"]
+           "OBJECTIVES", "layer_halfwidth"]
 
 #: Time scaling of the SDP (tau = omega t; the error is scaled by the region margins): keeps its entries O(1).
 OMEGA = 100.0
@@ -61,6 +62,15 @@ FLOAT_SLACK = 1e-12
 #: How the robust term's sector gain theta in [0, 1]^N is covered: every vertex of the cube, or theta = 1 on
 #: an ellipsoid proven to lie inside the boundary layer.
 SECTOR_FORMS = ("cube", "layer")
+#: What the SDP minimises among the invariant ellipsoids: ``worst``, the largest normalised squared extent
+#: (of every error component and, with sector 'layer', of every joint's layer use: how far the ellipsoid is
+#: from leaving what it must stay in); ``eta``, the sum of the normalised squared angle radii (the certified
+#: tracking radii), with the worst normalised squared extent held below :data:`EXTENT_CAP` by an exact penalty.
+OBJECTIVES = ("worst", "eta")
+#: Weight of the exact penalty on a worst normalised squared extent above :data:`EXTENT_CAP` (``eta``).
+EXTENT_PENALTY = 1e3
+#: The ``eta`` objective keeps every normalised squared extent below this (a 1 % margin on the extents).
+EXTENT_CAP = 0.98
 #: The controllers' floor of the sampling-aware layer's eps (simulation/controllers.py ``_TINY``).
 _LAYER_TINY = 1e-12
 
@@ -140,6 +150,8 @@ class LmiCertificate:
         Disturbance bounds per box: without and with B (delta + v) (rad/s^3).
     failure : str
         "" when it holds; otherwise which inequality fails and by how much.
+    objective : {'worst', 'eta'}
+        What the SDP minimised (:data:`OBJECTIVES`; the checker does not depend on it).
     """
 
     controller: str
@@ -195,6 +207,7 @@ class LmiCertificate:
     r0_k: np.ndarray | None = None
     layer_halfwidth: np.ndarray | None = None
     s_extent: np.ndarray | None = None
+    objective: str = "worst"
 
     def __post_init__(self):
         for k in _ARRAYS:
@@ -704,7 +717,11 @@ def _sdp(data, alpha_s, what_s, structure, solvers, Ts: float = 0.0):
             a = np.asarray(layer[i], float).reshape(M, 1)
             cons.append(cp.bmat([[cp.reshape(tl[i], (1, 1), order="C"), a.T], [a, P]]) >> 0)
         worst = cp.maximum(worst, cp.max(tl))
-    prob = cp.Problem(cp.Minimize(worst), cons)
+    if data.get("objective", "worst") == "eta":  # the angle radii, with every extent kept inside (exact penalty)
+        goal = cp.sum(t[0::3]) + EXTENT_PENALTY * cp.pos(worst - EXTENT_CAP)
+    else:
+        goal = worst
+    prob = cp.Problem(cp.Minimize(goal), cons)
     name, status = _solve(prob, solvers)
     if name is None:
         return None
@@ -726,7 +743,8 @@ def _sdp(data, alpha_s, what_s, structure, solvers, Ts: float = 0.0):
 def certify_lmi(model, design, enclosure, *, structure: str = "block", control_period: float | None = None,
                 trajectory=None, initial_error=None, omega: float = OMEGA, max_lmi_boxes: int = 16,
                 rates=None, max_iterations: int = 4, solvers=("CLARABEL", "SCS"),
-                hold: str = "functional", sector: str = "cube") -> LmiCertificate:
+                hold: str = "functional", sector: str = "cube", pool=None,
+                objective: str = "worst") -> LmiCertificate:
     """Search an invariant-ellipsoid certificate of ``design`` over ``enclosure`` and verify it.
 
     Parameters
@@ -760,6 +778,12 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     sector : {'cube', 'layer'}
         Robust laws: every vertex of the sector cube (default), or theta = 1 with the proof that the
         ellipsoid lies inside every joint's boundary layer (module docstring). Ignored for the linear law.
+    objective : {'worst', 'eta'}
+        What the SDP minimises (:data:`OBJECTIVES`): the worst normalised extent (default), or the certified
+        angle radii with every extent kept inside.
+    pool : concurrent.futures.Executor, optional
+        Solve the candidate rates' SDPs side by side on this process pool (:mod:`manipctl.design.sdp_pool`;
+        the same results as solving them here one after the other).
 
     Returns
     -------
@@ -775,6 +799,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
         raise ValueError(f"hold must be 'functional' or 'small-gain' (got {hold!r})")
     if sector not in SECTOR_FORMS:
         raise ValueError(f"sector must be one of {SECTOR_FORMS} (got {sector!r})")
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {OBJECTIVES} (got {objective!r})")
     n = enclosure.n
     M = 3 * n
     T = float(design.options.control_period_s if control_period is None else control_period)
@@ -842,6 +868,7 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     s = scaling(margins)
     data = {"n": n, "boxes": [scaled_box(lmi_boxes, b, s, omega, n) for b in range(nb)],
             "Kv_s": [Kt / s[None, :] for Kt in Kv]}
+    data["objective"] = objective
     if halfwidth is not None:  # S_i x~ = (S_i / s) xi in the SDP's scaled error xi, per unit of half-width
         data["layer"] = (S_rows / s[None, :]) / halfwidth[:, None]
     vl = np.asarray(model.motors.voltage_limit, float) if hasattr(model, "motors") else np.full(n, np.inf)
@@ -866,10 +893,9 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
             what_s = w_hat * s[rows][None, :] / omega
             what_s = np.maximum(what_s, 1e-9)
             found = None
-            for alpha in rates:  # every rate; keep the smallest worst normalised extent
-                if functional and alpha * T >= 1.0:
-                    continue  # the functional needs alpha T < 1
-                res = _sdp(data, alpha / omega, what_s, structure, solvers, Ts=T * omega if functional else 0.0)
+            tried = [a for a in rates if not (functional and a * T >= 1.0)]  # the functional needs alpha T < 1
+            tasks = [(data, a / omega, what_s, structure, solvers, T * omega if functional else 0.0) for a in tried]
+            for alpha, res in zip(tried, solve_all(_sdp, tasks, pool)):  # every rate; keep the smallest extent
                 if res is not None and (found is None or res[4] < found[1][4]):
                     found = (alpha, res)
             if found is None:
@@ -906,7 +932,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
             initial_error=initial_error, iterations=iterations, failure=failure or "no certificate found",
             bounds_method=enclosure.method, bounds_rigorous=bool(enclosure.rigorous),
             enclosure_hash=enclosure.content_hash(), solver=solver_used, time_s=time.perf_counter() - t0,
-            notes=tuple(notes), hold=hold_label, sector=sector, rho_gain=rho_G, r0_k=r0_k, layer_halfwidth=halfwidth)
+            notes=tuple(notes), hold=hold_label, sector=sector, rho_gain=rho_G, r0_k=r0_k, layer_halfwidth=halfwidth,
+            objective=objective)
         return cert
     alpha, Ps, P, mu, lam, w_hat, d_assumed, v_assumed, eb, R_orig = best
     eps = eb["eps"]
@@ -928,7 +955,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
         lmi_boxes=_boxes_json(lmi_boxes), trajectory=traj.to_dict(), grid_dt=dt, max_lmi_boxes=max_lmi_boxes, initial_error=initial_error, iterations=iterations,
         failure=failure, bounds_method=enclosure.method, bounds_rigorous=bool(enclosure.rigorous),
         enclosure_hash=enclosure.content_hash(), solver=solver_used, time_s=0.0, notes=tuple(notes),
-        hold=hold_label, R=R_orig, sector=sector, rho_gain=rho_G, r0_k=r0_k, layer_halfwidth=halfwidth, s_extent=s_ext)
+        hold=hold_label, R=R_orig, sector=sector, rho_gain=rho_G, r0_k=r0_k, layer_halfwidth=halfwidth, s_extent=s_ext,
+        objective=objective)
     ok, problems, margin = verify(cert.to_dict(), enclosure)
     if not failure:
         if not inside:

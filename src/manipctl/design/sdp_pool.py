@@ -1,0 +1,65 @@
+"""Solving a certificate's semidefinite programs side by side, in worker processes.
+
+A certificate solves several independent SDPs: one per candidate decay rate, for each LMI structure
+(block-diagonal and full P). Each is a single-threaded CVXPY canonicalisation followed by a Clarabel solve
+(the interior-point iterations of a 16-box tube certificate take one to two minutes of CPU each), so on a
+machine with several cores they are solved at the same time, one per worker process.
+
+The workers are started with ``spawn`` (a fresh interpreter: nothing is inherited from a process that
+may hold numba or BLAS threads) and receive the SDP's plain data (numpy arrays). Each one builds and
+solves exactly the problem the calling process would have built, with the same solver, so the results
+are the same bits as a serial solve (tested); only the wall time changes.
+
+:func:`sdp_pool` is the context manager the callers use; ``workers=1`` (or a single task) solves in the
+calling process without starting anything.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import contextmanager
+
+from manipctl.errors import ConfigError
+
+__all__ = ["available_cores", "check_workers", "sdp_pool", "solve_all"]
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the platform says, else the CPU count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def check_workers(workers) -> int:
+    """``workers`` as a count of processes: ``None`` -> :func:`available_cores`; else an integer >= 1."""
+    if workers is None:
+        return available_cores()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"--workers: must be an integer >= 1 (got {workers!r})")
+    return workers
+
+
+@contextmanager
+def sdp_pool(workers: int | None, tasks: int) -> Iterator[Executor | None]:
+    """A process pool of ``min(workers, tasks)`` workers for :func:`solve_all`, or None (solve here) when
+    that is one. ``workers`` None: every available core."""
+    n = min(check_workers(workers), max(1, int(tasks)))
+    if n <= 1:
+        yield None
+        return
+    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield pool
+
+
+def solve_all(fn: Callable, tasks: Sequence[tuple], pool: Executor | None) -> list:
+    """``[fn(*t) for t in tasks]``, in that order: on ``pool`` side by side, or here one after the other.
+    ``fn`` must be a module-level function (it is sent to the workers by name)."""
+    if pool is None or len(tasks) < 2:
+        return [fn(*t) for t in tasks]
+    futures = [pool.submit(fn, *t) for t in tasks]
+    return [f.result() for f in futures]
