@@ -154,3 +154,23 @@ def test_simulated_errors_lie_inside_eta(case):
         r = simulate(b.model, b.design, Scenario(payload=m, duration=2.0, step=1e-4, voltage_limit=40.0))
         worst = np.maximum(worst, np.asarray(r.metrics()["max_e_q"], float))
     assert np.all(worst <= rep.eta), (worst, rep.eta)
+
+
+def test_the_eta_objective_gives_tighter_radii_than_the_worst_extent(case):
+    """The tube form's default objective ``eta`` minimises the certified angle radii (the sum of their
+    normalised squares) with every extent kept below the cap; the ``worst`` objective (the largest
+    normalised extent) is one point of the same feasible set whenever its worst extent is below the cap, so
+    the ``eta`` answer's sum is at most its sum (to the solver's tolerance). Both verify."""
+    from manipctl.design.lmi import EXTENT_CAP
+
+    b, rep = case
+    assert rep.detail["objective"] == "eta"
+    worst = certify_design(b.model, b.design, rep.enclosure.region, b.design.trajectory, enclosure=rep.enclosure,
+                           form="tube", margins=MARGINS, rates=(10.0,), structures=("block",), objective="worst")
+    assert worst.holds and worst.detail["objective"] == "worst"
+    assert check_lmi_certificate(worst.detail, worst.enclosure)[0]
+    def norm(r):
+        return np.concatenate([r.eta / MARGINS[0], r.eta_velocity / MARGINS[1], r.eta_acceleration / MARGINS[2]])
+    assert np.max(norm(worst)) ** 2 <= EXTENT_CAP
+    assert np.max(norm(rep)) ** 2 <= EXTENT_CAP * (1 + 1e-6)
+    assert np.sum((rep.eta / MARGINS[0]) ** 2) <= np.sum((worst.eta / MARGINS[0]) ** 2) * (1 + 1e-5)
