@@ -118,3 +118,45 @@ def test_unknown_robot_fails_at_planning(tmp_path):
     with pytest.raises(ConfigError) as exc:
         Runner().plan(s)
     assert "cases.linear: robot 'puma99'" in str(exc.value)
+
+
+def test_tube_certificates_take_interval_bounds_in_full_mode_and_refuse_them_in_continuous_time(tmp_path):
+    """A tube-form case may be proven (interval bounds) in the full run and estimated (sampled) in quick mode;
+    the plan hands each mode its bounds method. The interval tube encloses the held feed-forward, so a
+    continuous-time (control_period 0) tube case with interval bounds is refused by name."""
+    from manipctl.studies.runner import plan_study
+
+    tube = ('linear: {controller: linear, options: {feedforward: true, feedforward_model: inverse-dynamics}, '
+            'loads: [10], certify: {form: tube, bounds_method: interval, quick_bounds_method: sampled}}')
+    text = GOOD.replace("linear: {controller: linear, loads: [10]}", tube)
+    study = load_study(write(tmp_path, text))
+    for quick, method in ((False, "interval"), (True, "sampled")):
+        planned = [p for p in plan_study(study, quick) if p.case == "linear"]
+        assert planned and all(p.certify == {"certificate": "lmi", "bounds_method": method, "form": "tube"}
+                               for p in planned)
+    bad = text.replace("quick_bounds_method: sampled}", "quick_bounds_method: sampled, control_period: 0}")
+    msg = problems_of(tmp_path, bad)
+    assert "cases.linear.certify.control_period" in msg and "continuous-time tube" in msg
+
+
+def test_claims_on_full_mode_cases_only_are_left_to_the_full_run(tmp_path):
+    """A claim whose every selected case is ``quick: false`` is not checked or decided in quick mode (its
+    runs are not made there) and the result says so; in the full mode it is decided as usual."""
+    from manipctl.studies.runner import check_plan, decide_claims, full_mode_claims, plan_study
+
+    text = GOOD.replace("local: {controller: local, preset: documented, loads: [10]}",
+                        "local: {controller: local, preset: documented, loads: [10], quick: false}")
+    text += """\
+  - id: t2
+    text: the local law tracks to 10 mrad
+    rule: {type: bound, value: max_e_q, select: {case: local}, op: "<=", threshold: 0.01}
+"""
+    study = load_study(write(tmp_path, text))
+    assert full_mode_claims(study) == ("t2",)  # t1 also selects the quick-mode case 'linear'
+    quick = plan_study(study, True)
+    assert {p.case for p in quick} == {"linear"}
+    assert any("t2" in p for p in check_plan(study, quick))  # checked as usual it could not be evaluated
+    problems = check_plan(study, quick, quick=True)
+    assert not any("t2" in p for p in problems)
+    assert [c.claim.id for c in decide_claims(study, [], quick=True)] == ["t1"]
+    assert [c.claim.id for c in decide_claims(study, [])] == ["t1", "t2"]

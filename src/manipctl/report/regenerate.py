@@ -175,8 +175,9 @@ def load_results(folder: str | os.PathLike) -> tuple[list[Any], dict]:
                                   joints=tuple(rd["joints"]), status=rd["status"], message=rd["message"],
                                   metrics=rd["metrics"], certificate=rd["certificate"], design_text=rd["design_text"],
                                   run_folder=rd["run_folder"], wall_time_s=rd["wall_time_s"]))
-        res = StudyResult(study=study, quick=st["quick"], records=records, claims=decide_claims(study, records),
-                          notes=list(st["notes"]), wall_time_s=st["wall_time_s"])
+        res = StudyResult(study=study, quick=st["quick"], records=records,
+                          claims=decide_claims(study, records, st["quick"]), notes=list(st["notes"]),
+                          wall_time_s=st["wall_time_s"])
         res.figures = [dict(fi, path=str(folder / "figures" / fi["file"])) for fi in st["figures"]]
         results.append(res)
     return results, doc["meta"]

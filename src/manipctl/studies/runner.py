@@ -52,6 +52,7 @@ __all__ = [
     "StudyResult",
     "check_plan",
     "decide_claims",
+    "full_mode_claims",
     "options_text",
     "param_text",
     "plan_study",
@@ -328,11 +329,15 @@ def _record_label(case: Case, params: dict) -> str:
     return ", ".join(parts)
 
 
-def check_plan(study: Study, planned: Sequence[PlannedRun]) -> list[str]:
-    """Problems that would make a claim, figure or table of ``study`` impossible on ``planned``."""
+def check_plan(study: Study, planned: Sequence[PlannedRun], quick: bool = False) -> list[str]:
+    """Problems that would make a claim, figure or table of ``study`` impossible on ``planned`` (in quick mode
+    the claims of :func:`full_mode_claims` are not decided, so not checked)."""
     recs = [_StubRecord(p) for p in planned]
     out = []
+    skip = set(full_mode_claims(study)) if quick else set()
     for c in study.claims:
+        if c.id in skip:
+            continue
         for prob in check_rule(c.rule, recs):
             out.append(f"claims[{c.id}]: {prob}")
     for f in study.figures:
@@ -469,9 +474,31 @@ class StudyResult:
         return all(c.holds for c in self.claims)
 
 
-def decide_claims(study: Study, records: Sequence[Record]) -> list[ClaimResult]:
-    """Evaluate every claim of ``study`` on its records."""
-    return [ClaimResult(study.id, c, evaluate_rule(c.rule, records)) for c in study.claims]
+def decide_claims(study: Study, records: Sequence[Record], quick: bool = False) -> list[ClaimResult]:
+    """Evaluate every claim of ``study`` on its records (in quick mode, those of :func:`full_mode_claims`
+    are left undecided: their runs are not made)."""
+    skip = set(full_mode_claims(study)) if quick else set()
+    return [ClaimResult(study.id, c, evaluate_rule(c.rule, records)) for c in study.claims if c.id not in skip]
+
+
+def _rule_selections(rule) -> list:
+    if rule.num is not None or rule.den is not None:  # ratio rules: the two sides (and any reference)
+        sels = [rule.num, rule.den, rule.reference]
+    else:
+        sels = [rule.select, rule.reference]
+    return [s for s in sels + [r[0] for r in rule.references] if s is not None]
+
+
+def full_mode_claims(study: Study) -> tuple[str, ...]:
+    """Ids of the claims decided in the full run only: every case they select is left out of quick mode
+    (``quick: false``, e.g. a certificate that takes minutes to solve)."""
+    excluded = {c.name for c in study.cases if not c.quick}
+    out = []
+    for c in study.claims:
+        sels = _rule_selections(c.rule)
+        if sels and all(s.cases is not None and set(s.cases) <= excluded for s in sels):
+            out.append(c.id)
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -591,7 +618,7 @@ class Runner:
     def plan(self, study: Study, quick: bool = False) -> list[PlannedRun]:
         """Plan ``study`` and check that its claims, figures and tables can be evaluated (ConfigError if not)."""
         planned = plan_study(study, quick, robots=self.robots, samples=self.samples, seed=self.seed)
-        problems = check_plan(study, planned)
+        problems = check_plan(study, planned, quick)
         if problems:
             raise ConfigError("\n".join(problems))
         return planned
@@ -658,9 +685,10 @@ class Runner:
                                           **({} if margins is None else {"margins": tuple(margins)}))
             ekey = (p.robot_ref, repr(creg.describe()), p.certify["bounds_method"])
             if p.certify.get("form") == "tube":  # the tube follows the design's feed-forward: not shared
-                rep = certify_design(model, d, creg, d.trajectory, bounds_method="sampled", form="tube",
-                                     margins=tuple(margins) if margins is not None else None, seed=self.seed,
-                                     control_period=p.certify.get("control_period"))
+                rep = certify_design(model, d, creg, d.trajectory, bounds_method=p.certify["bounds_method"],
+                                     form="tube", margins=tuple(margins) if margins is not None else None,
+                                     seed=self.seed, control_period=p.certify.get("control_period"),
+                                     workers=self.workers)
                 self.timings["certify"] += time.perf_counter() - t0
                 self._lmi[key] = lmi_record_fields(rep)
                 return self._lmi[key]
@@ -672,7 +700,7 @@ class Runner:
                 else:
                     self._enclosures[ekey] = sampled_enclosure(model, creg, seed=self.seed)
             rep = certify_design(model, d, creg, d.trajectory, enclosure=self._enclosures[ekey],
-                                 control_period=p.certify.get("control_period"))
+                                 control_period=p.certify.get("control_period"), workers=self.workers)
             self.timings["certify"] += time.perf_counter() - t0
             self._lmi[key] = lmi_record_fields(rep)
         return self._lmi[key]
@@ -784,8 +812,12 @@ class Runner:
         t0 = time.perf_counter()
         planned = self.plan(study, quick) if planned is None else planned
         records = self.execute(study, planned, on_run=on_run)
-        claims = decide_claims(study, records)
+        claims = decide_claims(study, records, quick)
         notes = sorted(self.warnings.get(study.slug, set()))
+        later = full_mode_claims(study) if quick else ()
+        if later:
+            notes.append(f"quick mode: claim{'s' if len(later) > 1 else ''} {', '.join(later)} "
+                         "decided in the full run only (its cases are left out of quick mode)")
         self._emit("study", f"study {study.id} decided", study.id)
         return StudyResult(study=study, quick=quick, records=records, claims=claims, notes=notes,
                            wall_time_s=time.perf_counter() - t0)

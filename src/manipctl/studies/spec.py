@@ -490,9 +490,10 @@ def _parse_certify(data: Any, controller: str | None, path: str, problems: list[
         problems.append(f"{path}.form: must be one of {', '.join(LMI_FORMS)} (got {form!r})")
     elif form == "tube":
         out["form"] = "tube"
-        if out["bounds_method"] != "sampled" or out["quick_bounds_method"] != "sampled":
-            problems.append(f"{path}.form: studies run the tube form with sampled bounds only (set bounds_method: "
-                            "sampled; the proven tube is manipctl certify --lmi-form tube --bounds-method interval)")
+        cp0 = data.get("control_period")
+        if cp0 == 0 and "interval" in (out["bounds_method"], out["quick_bounds_method"]):
+            problems.append(f"{path}.control_period: the interval tube encloses the digital controller's held "
+                            "feed-forward; a continuous-time tube certificate needs sampled bounds (got 0)")
     cp_ = data.get("control_period")
     if cp_ is not None:
         if not (isinstance(cp_, (int, float)) and not isinstance(cp_, bool) and 0 <= cp_ <= 1.0):

@@ -12,8 +12,10 @@ summary: >
   radius eta is compared with the largest error of the runs at both ends of the payload range. The region-form
   cases carry the decentralized nominal feed-forward (without it the disturbance bound is the whole voltage the
   motion needs); the tube-form cases (docs/certificates.md §8) carry the inverse-dynamics feed-forward and
-  enclose the error dynamics along the desired motion (sampled bounds: an estimate). Supply limit: the drives'
-  40 V (the certificate requires its voltage bound below it).
+  enclose the error dynamics along the desired motion: the tube_* cases on sampled bounds (an estimate), the
+  proof_* cases on interval bounds (a proof; a few minutes of solving each, so they run in the full reproduction
+  only, and the claims on them are decided there). Supply limit: the drives' 40 V (the certificate requires its
+  voltage bound below it).
 robot: puma3
 payload_range: [0, 2.5]
 horizon: 3.0
@@ -54,6 +56,16 @@ cases:
                    options: {feedforward: true, feedforward_model: inverse-dynamics, layer_period_s: 2.0e-3},
                    label: "local + inverse-dynamics ff, layer designed for 2 ms, tube form", loads: [0, 2.5],
                    certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15]}}
+  # the proofs: the same tube form on interval bounds (docs/certificates.md §8), 64 segments, the tube
+  # 10 mrad / 0.2 rad/s / 32 rad/s^2; a few minutes of solving each, so the full run only
+  proof_linear: {controller: linear, options: {feedforward: true, feedforward_model: inverse-dynamics},
+                 label: "linear + inverse-dynamics ff, tube form, interval bounds", loads: [0, 1.25, 2.5],
+                 quick: false, certify: {bounds_method: interval, form: tube, margins: [0.01, 0.2, 32]}}
+  proof_local: {controller: local, preset: documented,
+                options: {feedforward: true, feedforward_model: inverse-dynamics, layer_period_s: 3.0e-3},
+                label: "local + inverse-dynamics ff, layer designed for 3 ms, tube form, interval bounds",
+                loads: [0, 1.25, 2.5], quick: false,
+                certify: {bounds_method: interval, form: tube, margins: [0.01, 0.2, 32]}}
 tables:
   - name: certificates
     title: "Invariant-ellipsoid certificates (block-diagonal P) and the simulated errors"
@@ -63,18 +75,39 @@ tables:
          values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
       - {label: "puma3-hd, 0-2.5 kg", select: {case: [hd_linear, hd_local, hd_linear_ct], payload: 2.5},
          values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
-      - {label: "puma3, 0-2.5 kg, tube form", select: {case: [tube_linear, tube_local, tube_local_tl2], payload: 2.5},
-         values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
+      - {label: "puma3, 0-2.5 kg, tube form",
+         select: {case: [tube_linear, tube_local, tube_local_tl2, proof_linear, proof_local], payload: 2.5},
+         values: [cert.holds, cert.bounds_rigorous, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
 figures:
   - {file: fig18_1_error_over_eta, kind: eta_ratio,
      select: {case: [linear, local, hier2, linear_ct, hd_linear, hd_local, hd_linear_ct, tube_linear, tube_local,
-                     tube_local_tl2]},
+                     tube_local_tl2, proof_linear, proof_local]},
      title: "Simulated error over the certified radius (where an ellipsoid was found)"}
 claims:
   - id: 18a
     text: >
       On puma3 with its real gears the linear and local laws are certified over the rated payload 0-2.5 kg, with
-      proven bounds and the 1 ms digital controller covered (block-diagonal P, the certified set inside the region).
+      proven bounds and the 1 ms digital controller covered (tube form on interval bounds, block-diagonal P, the
+      local law inside its boundary layer, the certified set inside the tube; full run only).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [proof_linear, proof_local]},
+           require: [{field: holds, op: "==", value: true}, {field: bounds_rigorous, op: "==", value: true}]}
+  - id: 18m
+    text: >
+      Every simulated error of the proven designs stays inside its joint's certified radius (error / eta <= 1).
+    source: the certificate (a proof for the model it was computed on; this checks the implementation)
+    expect: none
+    rule: {type: inside_eta, joints: all, select: {case: [proof_linear, proof_local]}}
+  - id: 18n
+    text: For the proven designs, eta is within 10x of the largest simulated error of its joint (error / eta >= 0.1).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: inside_eta, joints: all, op: ">=", threshold: 0.1, select: {case: [proof_linear, proof_local]}}
+  - id: 18o
+    text: >
+      In the region form (the errors anywhere in the region around the motion, with the decentralized feed-forward)
+      the linear and local laws are certified over 0-2.5 kg with proven bounds and the 1 ms controller covered.
     source: manipctl behaviour target
     expect: none
     rule: {type: certificate, select: {case: [linear, local]},
