@@ -118,3 +118,17 @@ def test_uncertifiable_law_and_bad_period_are_bad_input(cli):
     assert code == 2 and "--workers: must be an integer >= 1 (got 0)" in err
     code, _, err = cli("certify", "puma3", "--controller", "linear", "--objective", "smallest")
     assert code == 2 and "--objective" in err and "smallest" in err
+
+
+def test_interval_bounds_on_a_urdf_arm_are_refused_before_any_work(cli):
+    """The interval closed forms come from a D-H table: a URDF arm (joint placements) with the default
+    interval bounds is bad input, named at once (not an internal error after the decomposition)."""
+    code, _, err = cli("certify", "ur5", "--controller", "linear")
+    assert code == 2 and "--bounds-method interval" in err and "'ur5'" in err and "sampled" in err
+    from manipctl.decomposition.interval import interval_kernel
+    from manipctl.description import load_robot
+    from manipctl.dynamics.integrated import build_model
+    from manipctl.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="joint placements"):
+        interval_kernel(build_model(load_robot("ur5")))

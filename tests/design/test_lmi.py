@@ -176,3 +176,22 @@ def test_worker_counts_are_checked():
     assert check_workers(None) >= 1
     with sdp_pool(4, 1) as pool:  # a single task is solved in the calling process
         assert pool is None
+
+
+def test_an_sdp_beyond_the_size_limit_is_refused_with_its_size(case, monkeypatch):
+    """Before building the SDP its size is counted (LMIs, dimension, entries: sdp_entries); beyond
+    MAX_SDP_ENTRIES the certificate does not hold and says how large the problem was (a six-joint region
+    certificate, 335k entries, was killed for memory at over 10 GB before this guard)."""
+    import manipctl.design.lmi as lmi
+
+    b, _, enc, cert = case
+    n = 3
+    data = {"n": n, "boxes": [(np.zeros((9, 9)), np.zeros((9, 3)), np.ones((3, 9)), np.ones((3, 3)))],
+            "Kv_s": [np.ones((3, 9))]}
+    count, d, entries = lmi.sdp_entries(data, 0.0)
+    assert (count, d) == (1, 9 + 27 + 9 + 3) and entries == d * (d + 1) // 2  # 27 A entries, 9 B entries
+    count, d, _ = lmi.sdp_entries(data, 1.0)
+    assert d == 27 + 27 + 9 + 3  # the functional's (x, zeta, p, w) plus the R block
+    monkeypatch.setattr(lmi, "MAX_SDP_ENTRIES", 10)
+    big = certify_lmi(b.model, b.design, enc, control_period=0.0, rates=(20.0,))
+    assert not big.holds and "the SDP is too large" in big.failure and "matrix entries" in big.failure

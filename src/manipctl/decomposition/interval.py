@@ -513,6 +513,10 @@ def interval_kernel(model) -> IntervalKernel:
     """
     if model.gravity_form != "additive":
         raise ConfigError("interval enclosures support the additive gravity form only")
+    if getattr(model.robot, "kinematics", "dh") != "dh":
+        raise ConfigError(f"--bounds-method interval: robot {model.robot.name!r} has joint placements (URDF form); "
+                          "the interval closed forms are built from a D-H table (use --bounds-method sampled, "
+                          "an estimate)")
     arb = _flint().arb
     n = model.n
     base, unit = model.params(0.0), model.params(1.0)

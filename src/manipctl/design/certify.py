@@ -236,6 +236,9 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     if bounds_method not in BOUNDS_METHODS:
         raise ConfigError(f"--bounds-method: must be one of {BOUNDS_METHODS} (got {bounds_method!r})")
     robot = load_robot(robot)
+    if bounds_method == "interval" and robot.kinematics != "dh":  # before the minutes of decomposition
+        raise ConfigError(f"--bounds-method interval: robot {robot.name!r} has joint placements (URDF form); the "
+                          "interval closed forms are built from a D-H table (use --bounds-method sampled, an estimate)")
     if isinstance(options, str):
         options = DesignOptions(controller=options)
     if options.controller not in CERTIFIABLE:

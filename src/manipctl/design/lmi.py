@@ -71,6 +71,12 @@ OBJECTIVES = ("worst", "eta")
 EXTENT_PENALTY = 1e3
 #: The ``eta`` objective keeps every normalised squared extent below this (a 1 % margin on the extents).
 EXTENT_CAP = 0.98
+#: Largest SDP attempted, in entries of its LMI matrices (sum of d (d + 1) / 2). CVXPY + Clarabel take about
+#: 30 kB per entry (measured: puma3's 16-segment tube, 32k entries, 0.9 GB; a six-joint region certificate,
+#: 335k entries, over 10 GB before it was killed), so this is about 12 GB; beyond it the certificate says so.
+MAX_SDP_ENTRIES = 400_000
+#: Bytes per LMI entry assumed when deciding how many SDPs to solve at once (:func:`solve_all`).
+BYTES_PER_ENTRY = 30_000
 #: The controllers' floor of the sampling-aware layer's eps (simulation/controllers.py ``_TINY``).
 _LAYER_TINY = 1e-12
 
@@ -641,6 +647,19 @@ def _solve(prob, solvers):
     return None, last
 
 
+def sdp_entries(data: dict, Ts: float) -> tuple[int, int, int]:
+    """``(LMIs, largest LMI dimension, matrix entries)`` of the SDP :func:`_sdp` builds from ``data`` (its
+    size before it is built: what the solver's memory grows with)."""
+    n, M = data["n"], 3 * data["n"]
+    count = dmax = total = 0
+    for A0, B0, RA, RB in data["boxes"]:
+        for Kv in data["Kv_s"]:
+            m = len((sampled_entries if Ts > 0 else uncertain_entries)(RA, RB, Kv, n)[0])
+            d = 3 * M + m + n if Ts > 0 else M + m + n
+            count, dmax, total = count + 1, max(dmax, d), total + d * (d + 1) // 2
+    return count, dmax, total
+
+
 def _sym_var(structure: str, n: int):
     import cvxpy as cp
 
@@ -887,6 +906,13 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     if rates is None:  # the tube form's slow-decay ellipsoids: 40 and 20 1/s are infeasible on puma3 (§8)
         rates = (10.0, 5.0) if tube else (40.0, 20.0, 10.0)
     if not failure:
+        count, dmax, entries = sdp_entries(data, T * omega if functional else 0.0)
+        if entries > MAX_SDP_ENTRIES:
+            failure = (f"the SDP is too large to solve here: {count} LMIs ({nb} boxes x {len(Kv)} sector vertices) "
+                       f"of dimension up to {dmax}, {entries:,} matrix entries (about "
+                       f"{entries * BYTES_PER_ENTRY / 1e9:.0f} GB for the solver; the limit is {MAX_SDP_ENTRIES:,}); "
+                       "fewer boxes or sector vertices (--sector layer) make it smaller")
+    if not failure:
         for it in range(max_iterations):
             iterations = it + 1
             w_hat = w_prime + np.einsum("bij,j->bi", Babs, delta_hat + v_hat)
@@ -895,7 +921,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
             found = None
             tried = [a for a in rates if not (functional and a * T >= 1.0)]  # the functional needs alpha T < 1
             tasks = [(data, a / omega, what_s, structure, solvers, T * omega if functional else 0.0) for a in tried]
-            for alpha, res in zip(tried, solve_all(_sdp, tasks, pool)):  # every rate; keep the smallest extent
+            results = solve_all(_sdp, tasks, pool, task_bytes=entries * BYTES_PER_ENTRY)
+            for alpha, res in zip(tried, results):  # every rate; keep the best objective
                 if res is not None and (found is None or res[4] < found[1][4]):
                     found = (alpha, res)
             if found is None:

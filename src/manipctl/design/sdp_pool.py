@@ -20,11 +20,12 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 
-from manipctl.errors import ConfigError
+from manipctl.errors import ConfigError, DesignError
 
-__all__ = ["available_cores", "check_workers", "sdp_pool", "solve_all"]
+__all__ = ["available_cores", "available_memory", "check_workers", "sdp_pool", "solve_all"]
 
 
 def available_cores() -> int:
@@ -56,10 +57,32 @@ def sdp_pool(workers: int | None, tasks: int) -> Iterator[Executor | None]:
         yield pool
 
 
-def solve_all(fn: Callable, tasks: Sequence[tuple], pool: Executor | None) -> list:
+def available_memory() -> int | None:
+    """Bytes of memory available to new processes (``MemAvailable`` of /proc/meminfo), or None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def solve_all(fn: Callable, tasks: Sequence[tuple], pool: Executor | None, *, task_bytes: int = 0) -> list:
     """``[fn(*t) for t in tasks]``, in that order: on ``pool`` side by side, or here one after the other.
-    ``fn`` must be a module-level function (it is sent to the workers by name)."""
+    ``fn`` must be a module-level function (it is sent to the workers by name). ``task_bytes``: the memory one
+    task needs; when the tasks do not fit in the available memory side by side they are solved here one
+    after the other. A worker that dies (killed for memory, say) is a DesignError naming the cause."""
     if pool is None or len(tasks) < 2:
         return [fn(*t) for t in tasks]
+    free = available_memory()
+    width = min(len(tasks), getattr(pool, "_max_workers", len(tasks)))
+    if free is not None and task_bytes * width > free:
+        return [fn(*t) for t in tasks]
     futures = [pool.submit(fn, *t) for t in tasks]
-    return [f.result() for f in futures]
+    try:
+        return [f.result() for f in futures]
+    except BrokenProcessPool:
+        raise DesignError("an SDP worker process died before it answered (killed for lack of memory?); "
+                          "--workers 1 solves the SDPs one after the other in this process") from None
