@@ -1,7 +1,13 @@
 """The six- and seven-joint catalog arms end to end from the command line: ``describe``, ``dynamics``,
 ``design``, ``simulate`` (a design saved with ``--out`` and rerun with ``--design``), ``campaign`` and
 ``certify`` on ``puma560`` (D-H), ``ur5`` and ``panda`` (URDF), with short runs and small decompositions;
-and every law designed and simulated on each arm from the saved decomposition."""
+and every law designed and simulated from a saved decomposition.
+
+Every command runs on at least one six- or seven-joint arm, the URDF arms first; the costly ones (a
+decomposition, a Dask worker, a certificate: 10-90 s each on a 2-core machine) on one arm each, so the file
+stays within the suite's time budget (all arms everywhere took 9 min): ``describe`` and ``dynamics`` on the
+three, ``simulate`` with a saved design on ur5 and panda, every law on panda (seven joints), ``design``,
+``campaign`` and ``certify`` on ur5."""
 
 from __future__ import annotations
 
@@ -18,13 +24,16 @@ ARMS = {"puma560": (6, 20.0), "ur5": (6, 5.0), "panda": (7, 3.0)}
 FAST = ["--samples", "300"]
 DOC = ["--bounds", "ratio", "--error-scaling", "100", "--boundary-layer", "sampled"]
 LAWS = ("linear", "pd", "local", "global", "centralized", "hier1", "hier2", "matched-linear")
+#: the arms simulated from a saved design (both URDF arms; the D-H puma560 runs in tests/simulation)
+SAVED = ("ur5", "panda")
 
 
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
     """Per arm: ``simulate ARM --controller local (documented, + ff) --out DIR`` at the rated payload, 0.3 s."""
     out = {}
-    for arm, (_, rated) in ARMS.items():
+    for arm in SAVED:
+        rated = ARMS[arm][1]
         d = tmp_path_factory.mktemp(f"run_{arm}")
         code = main(["simulate", arm, "--controller", "local", *DOC, "--feedforward", *FAST, "--payload", str(rated),
                      "--duration", "0.3", "--step", "2e-4", "--robot-voltage-limit", "--out", str(d / "run"),
@@ -56,7 +65,7 @@ def test_dynamics_at_rest_is_gravity(cli, arm):
     np.testing.assert_allclose(d["coriolis"], 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("arm", list(ARMS))
+@pytest.mark.parametrize("arm", SAVED)
 def test_simulate_saved_design_and_rerun_same_bits(saved, cli, arm):
     code, run = saved[arm]
     assert code == 0
@@ -74,7 +83,7 @@ def test_simulate_saved_design_and_rerun_same_bits(saved, cli, arm):
     assert max(again["max_abs_error"]) < 0.02
 
 
-@pytest.mark.parametrize("arm", list(ARMS))
+@pytest.mark.parametrize("arm", ["panda"])
 def test_every_law_designs_and_runs_on_the_saved_decomposition(saved, arm):
     from manipctl import Scenario, build_model, load_robot, simulate
     from manipctl.design import design
@@ -99,7 +108,7 @@ def test_every_law_designs_and_runs_on_the_saved_decomposition(saved, arm):
         assert np.all(np.isfinite(r.metrics()["max_e_q"]))
 
 
-@pytest.mark.parametrize("arm", list(ARMS))
+@pytest.mark.parametrize("arm", ["ur5"])
 def test_design_cli_reports_a_failed_certificate_with_exit_1(cli, arm):
     code, out, err = cli("design", arm, "--controller", "hier2", *DOC, "--feedforward", *FAST, "--json")
     assert code == 1, err  # W_H2 does not hold: an answer, not an error
@@ -135,7 +144,7 @@ metrics: [max_abs_error, status]
 """
 
 
-@pytest.mark.parametrize("arm", list(ARMS))
+@pytest.mark.parametrize("arm", ["ur5"])
 def test_campaign(cli, tmp_path, arm):
     f = tmp_path / "c.yaml"
     f.write_text(CAMPAIGN.format(arm=arm, rated=ARMS[arm][1]), encoding="utf-8")
@@ -145,7 +154,7 @@ def test_campaign(cli, tmp_path, arm):
     assert summary["complete"] and summary["done"] == 2
 
 
-@pytest.mark.parametrize("arm", list(ARMS))
+@pytest.mark.parametrize("arm", ["ur5"])
 def test_certify_thesis_with_sampled_bounds_says_why_it_fails(cli, arm):
     """``certify --certificate thesis --bounds-method sampled`` on the six- and seven-joint arms: the thesis's
     local test does not hold, and the report names the failing test and its numbers (exit 1, not an error)."""
