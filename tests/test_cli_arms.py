@@ -1,13 +1,14 @@
 """The six- and seven-joint catalog arms end to end from the command line: ``describe``, ``dynamics``,
 ``design``, ``simulate`` (a design saved with ``--out`` and rerun with ``--design``), ``campaign`` and
-``certify`` on ``puma560`` (D-H), ``ur5`` and ``panda`` (URDF), with short runs and small decompositions;
-and every law designed and simulated from a saved decomposition.
+``certify`` on the catalog's ``puma560`` (D-H), ``ur5`` and ``panda`` (URDF), with short runs and small
+decompositions; and every law designed and simulated from a saved decomposition.
 
 Every command runs on at least one six- or seven-joint arm, the URDF arms first; the costly ones (a
 decomposition, a Dask worker, a certificate: 10-90 s each on a 2-core machine) on one arm each, so the file
 stays within the suite's time budget (all arms everywhere took 9 min): ``describe`` and ``dynamics`` on the
-three, ``simulate`` with a saved design on ur5 and panda, every law on panda (seven joints), ``design``,
-``campaign`` and ``certify`` on ur5."""
+three, ``simulate`` with a saved design, every law, ``design``, ``campaign`` and ``certify`` on ur5 (a fresh
+clone compiles each arm's generated kernels: 170 s of set-up for ur5 and panda together on a loaded 2-core
+machine; panda's seven joints run in docs/reproduce.md's study 21)."""
 
 from __future__ import annotations
 
@@ -24,8 +25,9 @@ ARMS = {"puma560": (6, 20.0), "ur5": (6, 5.0), "panda": (7, 3.0)}
 FAST = ["--samples", "300"]
 DOC = ["--bounds", "ratio", "--error-scaling", "100", "--boundary-layer", "sampled"]
 LAWS = ("linear", "pd", "local", "global", "centralized", "hier1", "hier2", "matched-linear")
-#: the arms simulated from a saved design (both URDF arms; the D-H puma560 runs in tests/simulation)
-SAVED = ("ur5", "panda")
+#: the arm simulated from a saved design (a URDF arm; the D-H puma560 runs in tests/simulation and the
+#: study 21 test)
+SAVED = ("ur5",)
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +85,7 @@ def test_simulate_saved_design_and_rerun_same_bits(saved, cli, arm):
     assert max(again["max_abs_error"]) < 0.02
 
 
-@pytest.mark.parametrize("arm", ["panda"])
+@pytest.mark.parametrize("arm", SAVED)
 def test_every_law_designs_and_runs_on_the_saved_decomposition(saved, arm):
     from manipctl import Scenario, build_model, load_robot, simulate
     from manipctl.design import design
