@@ -72,8 +72,9 @@ EXTENT_PENALTY = 1e3
 #: The ``eta`` objective keeps every normalised squared extent below this (a 1 % margin on the extents).
 EXTENT_CAP = 0.98
 #: Largest SDP attempted, in entries of its LMI matrices (sum of d (d + 1) / 2). CVXPY + Clarabel take about
-#: 30 kB per entry (measured: puma3's 16-segment tube, 32k entries, 0.9 GB; a six-joint region certificate,
-#: 335k entries, over 10 GB before it was killed), so this is about 12 GB; beyond it the certificate says so.
+#: 30 kB per entry (measured: puma3's 16-segment tube, 32k entries, 0.9 GB per worker; a six-joint region
+#: certificate, about 335k entries by this count, over 10 GB before it was killed for memory), so this is about
+#: 12 GB; beyond it the certificate says so.
 MAX_SDP_ENTRIES = 400_000
 #: Bytes per LMI entry assumed when deciding how many SDPs to solve at once (:func:`solve_all`).
 BYTES_PER_ENTRY = 30_000

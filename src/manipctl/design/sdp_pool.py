@@ -2,8 +2,9 @@
 
 A certificate solves several independent SDPs: one per candidate decay rate, for each LMI structure
 (block-diagonal and full P). Each is a single-threaded CVXPY canonicalisation followed by a Clarabel solve
-(the interior-point iterations of a 16-box tube certificate take one to two minutes of CPU each), so on a
-machine with several cores they are solved at the same time, one per worker process.
+(puma3's 64-segment tube certificate: 64 LMIs of dimension 63, 49 interior-point iterations, about 45 s of
+CPU for the block P), so on a machine with several cores they are solved at the same time, one per worker
+process.
 
 The workers are started with ``spawn`` (a fresh interpreter: nothing is inherited from a process that
 may hold numba or BLAS threads) and receive the SDP's plain data (numpy arrays). Each one builds and
