@@ -136,6 +136,15 @@ def _stack_scratch(typingctx):
     return sig, codegen
 
 
+def _ownerless(context, builder, signature, args):
+    """Codegen of :func:`_borrow` and :func:`_view`: the array struct of ``args[0]`` with no owner (null
+    meminfo and parent), so the reference-count updates on it are no-ops."""
+    ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
+    ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+    ary.parent = cgutils.get_null_value(ary.parent.type)
+    return ary._getvalue()
+
+
 @intrinsic
 def _borrow(typingctx, arr):
     """A view of ``arr`` without a reference-counted owner (NULL meminfo).
@@ -148,15 +157,7 @@ def _borrow(typingctx, arr):
     """
     if not isinstance(arr, types.Array):
         return None
-    sig = arr(arr)
-
-    def codegen(context, builder, signature, args):
-        ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
-        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
-        ary.parent = cgutils.get_null_value(ary.parent.type)
-        return ary._getvalue()
-
-    return sig, codegen
+    return arr(arr), _ownerless
 
 
 #: Public name of :func:`_borrow` for other compiled modules (same contract: the caller keeps the owner
@@ -171,15 +172,7 @@ def _view(typingctx, arr):
     writable callers share one compiled specialisation; the kernels never write to their inputs."""
     if not isinstance(arr, types.Array):
         return None
-    sig = arr.copy(readonly=False)(arr)
-
-    def codegen(context, builder, signature, args):
-        ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
-        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
-        ary.parent = cgutils.get_null_value(ary.parent.type)
-        return ary._getvalue()
-
-    return sig, codegen
+    return arr.copy(readonly=False)(arr), _ownerless
 
 
 @intrinsic
