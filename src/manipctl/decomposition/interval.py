@@ -505,6 +505,13 @@ class IntervalKernel:
                             H_lo, H_hi)
 
 
+def require_dh(robot) -> None:
+    """ConfigError unless ``robot`` is written as a D-H table: the interval closed forms are built from one."""
+    if robot.kinematics != "dh":
+        raise ConfigError(f"--bounds-method interval: robot {robot.name!r} has joint placements (URDF form); the "
+                          "interval closed forms are built from a D-H table (use --bounds-method sampled, an estimate)")
+
+
 def interval_kernel(model) -> IntervalKernel:
     """Build (sympy closed forms, then arb coefficients) the interval evaluator of ``model``.
 
@@ -513,10 +520,7 @@ def interval_kernel(model) -> IntervalKernel:
     """
     if model.gravity_form != "additive":
         raise ConfigError("interval enclosures support the additive gravity form only")
-    if getattr(model.robot, "kinematics", "dh") != "dh":
-        raise ConfigError(f"--bounds-method interval: robot {model.robot.name!r} has joint placements (URDF form); "
-                          "the interval closed forms are built from a D-H table (use --bounds-method sampled, "
-                          "an estimate)")
+    require_dh(model.robot)
     arb = _flint().arb
     n = model.n
     base, unit = model.params(0.0), model.params(1.0)

@@ -236,9 +236,10 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     if bounds_method not in BOUNDS_METHODS:
         raise ConfigError(f"--bounds-method: must be one of {BOUNDS_METHODS} (got {bounds_method!r})")
     robot = load_robot(robot)
-    if bounds_method == "interval" and robot.kinematics != "dh":  # before the minutes of decomposition
-        raise ConfigError(f"--bounds-method interval: robot {robot.name!r} has joint placements (URDF form); the "
-                          "interval closed forms are built from a D-H table (use --bounds-method sampled, an estimate)")
+    if bounds_method == "interval":  # before the minutes of decomposition
+        from manipctl.decomposition.interval import require_dh
+
+        require_dh(robot)
     if isinstance(options, str):
         options = DesignOptions(controller=options)
     if options.controller not in CERTIFIABLE:
@@ -396,7 +397,7 @@ def _lmi_report(robot, model, d, dec, enc, reg, traj, bounds_method, rigorous, p
                 objective: str = "worst") -> CertifyReport:
     from concurrent.futures import ThreadPoolExecutor
 
-    from manipctl.design.lmi import certify_lmi
+    from manipctl.design.lmi import certify_lmi, default_rates
     from manipctl.design.sdp_pool import sdp_pool
 
     def one(st, pool):
@@ -405,7 +406,8 @@ def _lmi_report(robot, model, d, dec, enc, reg, traj, bounds_method, rigorous, p
 
     # every (structure, rate) SDP is independent: the structures on threads that hand their rates' SDPs to
     # one pool of worker processes (the same results as one after the other, sooner on several cores)
-    with sdp_pool(workers, len(structures) * (len(rates) if rates else 3)) as pool:
+    n_rates = len(default_rates(getattr(enc, "form", "region") == "tube") if rates is None else rates)
+    with sdp_pool(workers, len(structures) * n_rates) as pool:
         if pool is None or len(structures) < 2:
             certs = {st: one(st, pool) for st in structures}
         else:

@@ -648,6 +648,12 @@ def _solve(prob, solvers):
     return None, last
 
 
+def default_rates(tube: bool) -> tuple[float, ...]:
+    """The candidate decay rates (1/s) tried unless given: 10 and 5 for the tube form (its slow-decay
+    ellipsoids: 40 and 20 1/s are infeasible on puma3, docs/certificates.md §8), else 40, 20 and 10."""
+    return (10.0, 5.0) if tube else (40.0, 20.0, 10.0)
+
+
 def sdp_entries(data: dict, Ts: float) -> tuple[int, int, int]:
     """``(LMIs, largest LMI dimension, matrix entries)`` of the SDP :func:`_sdp` builds from ``data`` (its
     size before it is built: what the solver's memory grows with)."""
@@ -904,8 +910,8 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     delta_hat = np.zeros(n)
     v_hat = coord_const.copy()
     iterations = 0
-    if rates is None:  # the tube form's slow-decay ellipsoids: 40 and 20 1/s are infeasible on puma3 (§8)
-        rates = (10.0, 5.0) if tube else (40.0, 20.0, 10.0)
+    if rates is None:
+        rates = default_rates(tube)
     if not failure:
         count, dmax, entries = sdp_entries(data, T * omega if functional else 0.0)
         if entries > MAX_SDP_ENTRIES:
