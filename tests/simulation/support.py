@@ -131,3 +131,20 @@ def hanging_two_link_robot() -> Robot:
                link=Link(3.0, np.array([-0.2, 0.0, 0.0]), np.diag([0.01, 0.04, 0.04])), motor=_motor())
     return Robot(name="hang", description="", source="test", gravity=np.array([-9.81, 0.0, 0.0]), joints=(j1, j2),
                  payload=Payload((0.0, 2.0), np.zeros(3)))
+
+
+#: Lane blocks against the per-scenario path (tests/simulation/test_lanes.py's module docstring): relative
+#: tolerance of the metrics, and an absolute floor for metrics that are ~0 (e.g. final errors).
+LANE_RTOL = 1e-9
+LANE_ATOL = 1e-12
+
+
+def metric_values(row) -> np.ndarray:
+    """A batch row's metrics (METRIC_NAMES order) as one float array, None as nan, for comparisons."""
+    from manipctl.results.metrics import METRIC_NAMES
+
+    out = []
+    for name in METRIC_NAMES:
+        v = row[name]
+        out.append([np.nan if x is None else x for x in (v if isinstance(v, list) else [v])])
+    return np.array(out, dtype=float)

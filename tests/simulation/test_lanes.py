@@ -14,39 +14,27 @@ import math
 
 import numpy as np
 import pytest
-from simulation_support import LinearDesign
+from simulation_support import LANE_ATOL, LANE_RTOL, LinearDesign, metric_values
 
 from manipctl.design import design
 from manipctl.design.options import DesignOptions
 from manipctl.dynamics.codegen import LANES, dynamics_kernels
 from manipctl.dynamics.params import rigid_body_params
 from manipctl.errors import ConfigError
-from manipctl.results.metrics import METRIC_NAMES
 from manipctl.simulation import ParameterScale, Scenario, simulate_batch
 from manipctl.simulation.plant import motor_table
 from manipctl.trajectory import thesis_move
-
-LANE_RTOL = 1e-9
-LANE_ATOL = 1e-12  # metrics that are ~0 (e.g. final errors): absolute floor
-
-
-def _values(row):
-    out = []
-    for name in METRIC_NAMES:
-        v = row[name]
-        out.append([np.nan if x is None else x for x in (v if isinstance(v, list) else [v])])
-    return np.array(out, dtype=float)
 
 
 def _assert_close(a, b):
     assert a["status"] == b["status"], (a["message"], b["message"])
     assert a["n_samples"] == b["n_samples"] and a["diverged_at"] == b["diverged_at"]
-    np.testing.assert_allclose(_values(a), _values(b), rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True)
+    np.testing.assert_allclose(metric_values(a), metric_values(b), rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True)
 
 
 def _assert_same(a, b):
     assert a["status"] == b["status"] and a["n_samples"] == b["n_samples"] and a["message"] == b["message"]
-    np.testing.assert_array_equal(_values(a), _values(b))
+    np.testing.assert_array_equal(metric_values(a), metric_values(b))
 
 
 @pytest.fixture(scope="module")

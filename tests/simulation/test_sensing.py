@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from simulation_support import LinearDesign
+from simulation_support import LANE_ATOL, LANE_RTOL, LinearDesign, metric_values
 
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import estimator_start, estimator_update
@@ -226,18 +226,6 @@ def test_documented_local_law_tracks_with_an_encoder_and_observer(puma3, puma_de
     assert np.all(qd_err > 0) and np.all(qd_err < 0.05)
 
 
-LANE_RTOL = 1e-9
-LANE_ATOL = 1e-12
-
-
-def _values(row):
-    from manipctl.results.metrics import METRIC_NAMES
-
-    out = []
-    for name in METRIC_NAMES:
-        v = row[name]
-        out.append([np.nan if x is None else x for x in (v if isinstance(v, list) else [v])])
-    return np.array(out, dtype=float)
 
 
 def _sensing_scenarios():
@@ -263,12 +251,12 @@ def test_lanes_and_single_runs_agree_with_encoders_and_observers(puma3, document
     for j, sc in enumerate(scs):
         single = compute_metrics(simulate(puma3, documented_local, sc, traj))
         assert per[j]["status"] == single["status"] == lanes[j]["status"] == "ok"
-        np.testing.assert_array_equal(_values(per[j]), _values(single))
-        np.testing.assert_allclose(_values(lanes[j]), _values(per[j]), rtol=LANE_RTOL, atol=LANE_ATOL,
+        np.testing.assert_array_equal(metric_values(per[j]), metric_values(single))
+        np.testing.assert_allclose(metric_values(lanes[j]), metric_values(per[j]), rtol=LANE_RTOL, atol=LANE_ATOL,
                                    equal_nan=True)
     # the sensing really acts: every row differs from the ideal one
     for j in range(1, 5):
-        assert not np.array_equal(_values(per[j]), _values(simulate_batch(puma3, documented_local, [
+        assert not np.array_equal(metric_values(per[j]), metric_values(simulate_batch(puma3, documented_local, [
             scs[j].with_(sensing="ideal", observer=None, observer_cutoff=None, observer_jerk=None, noise_q=0.0,
                          encoder_side="motor", encoder_counts=8000)], traj, lanes=False)[0]))
 
@@ -355,8 +343,8 @@ def test_bumpless_start_in_lanes_and_batches(puma3, documented_local):
     per = simulate_batch(puma3, documented_local, scs, traj, lanes=False)
     for j, sc in enumerate(scs):
         single = compute_metrics(simulate(puma3, documented_local, sc, traj))
-        np.testing.assert_array_equal(_values(per[j]), _values(single))
-        np.testing.assert_allclose(_values(lanes[j]), _values(per[j]), rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True)
+        np.testing.assert_array_equal(metric_values(per[j]), metric_values(single))
+        np.testing.assert_allclose(metric_values(lanes[j]), metric_values(per[j]), rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True)
 
 
 def test_bad_start_is_named():
