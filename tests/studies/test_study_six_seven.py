@@ -35,6 +35,8 @@ def test_plans_every_law_on_every_arm(quick):
     planned = plan_study(s, quick=quick)
     assert check_plan(s, planned) == []
     assert all(p.kind == "simulation" for p in planned)
+    # ordinary cases: no varied parameter besides the payload, so the summary figures A and B draw them
+    assert all(set(p.params) == {"payload"} for p in planned)
     seen = {}
     for p in planned:
         arm, law = p.case.split("_", 1)

@@ -530,34 +530,44 @@ def _eta_ratio(spec, records, plt):
 
 
 def _bar(spec, records, plt):
+    """One panel per metric; records of arms with different joints (a 3-, a 6- and a 7-joint arm) get one row
+    of panels per joint layout, each with its own joints and legend."""
     metrics = spec.metrics
-    fig, axes = plt.subplots(1, len(metrics), figsize=(max(8.0, 4.6 * len(metrics)), 4.6), squeeze=False,
+    layouts: dict[tuple, list] = {}
+    for r in records:
+        layouts.setdefault(tuple(r.joints), []).append(r)
+    rows = list(layouts.items())
+    fig, axes = plt.subplots(len(rows), len(metrics),
+                             figsize=(max(8.0, 4.6 * len(metrics)), 4.6 + (4.0 * (len(rows) - 1))), squeeze=False,
                              layout="constrained")
-    axes = axes[0]
-    joints = records[0].joints
-    common = _common(records)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    width = 0.8 / max(len(records), 1)
-    for a, m in enumerate(metrics):
-        ax = axes[a]
-        mlab, scale, unit = METRIC_LABELS.get(m, (m, 1.0, ""))
-        for k, r in enumerate(records):
-            vals = [(np.nan if v is None else abs(v) * scale) for v in (r.metrics.get(m) or [None] * len(joints))]
-            x = np.arange(len(joints)) + (k - (len(records) - 1) / 2) * width
-            if spec.log_y:  # a bar's length means nothing on a log axis: a dot plot
-                ax.plot(x, vals, linestyle="none", marker=_MARKERS[k % len(_MARKERS)], ms=7,
-                        color=colors[k % len(colors)], label=_legend_label(r, common))
-            else:
-                ax.bar(x, vals, width=width * 0.95, color=colors[k % len(colors)], label=_legend_label(r, common))
-        ax.set_xticks(np.arange(len(joints)), [f"joint {j + 1}: {jn}" for j, jn in enumerate(joints)])
-        if spec.log_y:
-            ax.set_yscale("log")
-            plain_log_axis(ax.yaxis)
-            ax.grid(True, which="major", axis="y", alpha=0.3)
-            for b in np.arange(len(joints) - 1) + 0.5:
-                ax.axvline(b, color="0.85", lw=0.8)
-        ax.set_ylabel(f"{mlab} [{unit}]")
-    axes[0].legend(loc="best", framealpha=0.9)
+    for i, (joints, recs) in enumerate(rows):
+        common = _common(recs)
+        width = 0.8 / max(len(recs), 1)
+        for a, m in enumerate(metrics):
+            ax = axes[i, a]
+            mlab, scale, unit = METRIC_LABELS.get(m, (m, 1.0, ""))
+            for k, r in enumerate(recs):
+                vals = [(np.nan if v is None else abs(v) * scale) for v in (r.metrics.get(m) or [None] * len(joints))]
+                x = np.arange(len(joints)) + (k - (len(recs) - 1) / 2) * width
+                if spec.log_y:  # a bar's length means nothing on a log axis: a dot plot
+                    ax.plot(x, vals, linestyle="none", marker=_MARKERS[k % len(_MARKERS)], ms=7,
+                            color=colors[k % len(colors)], label=_legend_label(r, common))
+                else:
+                    ax.bar(x, vals, width=width * 0.95, color=colors[k % len(colors)], label=_legend_label(r, common))
+            ax.set_xticks(np.arange(len(joints)), [f"joint {j + 1}: {jn}" for j, jn in enumerate(joints)])
+            if len(joints) > 4:
+                ax.tick_params(axis="x", labelrotation=30, labelsize=7.5)
+            if spec.log_y:
+                ax.set_yscale("log")
+                plain_log_axis(ax.yaxis)
+                ax.grid(True, which="major", axis="y", alpha=0.3)
+                for b in np.arange(len(joints) - 1) + 0.5:
+                    ax.axvline(b, color="0.85", lw=0.8)
+            ax.set_ylabel(f"{mlab} [{unit}]")
+            if len(rows) > 1:
+                ax.set_title(", ".join(common["robots"]) + f" ({len(joints)} joints)", loc="left", fontsize=9)
+        axes[i, 0].legend(loc="best", framealpha=0.9)
     fig.suptitle(figure_title(spec, records), x=0.01, ha="left")
     return fig
 

@@ -41,7 +41,7 @@ _LAW_ORDER = tuple(_LAW_STYLE)
 _LAW_NAME = {"linear": "linear baseline", "matched-linear": "matched-gain linear", "local": "local",
              "global": "global", "hier1": "hierarchical M1", "hier2": "hierarchical M2",
              "centralized": "centralized"}
-_ROBOT_MARK = ("o", "s", "^", "D")
+_ROBOT_MARK = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "h")
 
 
 def _style(controller: str | None) -> tuple[str, str]:
@@ -208,30 +208,58 @@ def _log_axis(ax, which: str) -> None:
     plain_log_axis(ax.yaxis if which == "y" else ax.xaxis)
 
 
+#: Panels per row of summary A when an arm has more joints than this: its joints wrap onto further rows.
+_FIG_A_COLUMNS = 4
+
+
+def _fig_a_layout(blocks: list[tuple[tuple, list[str]]]) -> tuple[int, list[int]]:
+    """(columns, first panel row of each block) for blocks of (arm, its joint names): every arm gets its own
+    joint layout; with at most :data:`_FIG_A_COLUMNS` joints on every arm one row per arm (as many columns as
+    the largest arm has joints), otherwise :data:`_FIG_A_COLUMNS` columns and an arm's joints wrap."""
+    most = max(len(j) for _, j in blocks)
+    ncols = most if most <= _FIG_A_COLUMNS else _FIG_A_COLUMNS
+    starts, row = [], 0
+    for _, joints in blocks:
+        starts.append(row)
+        row += max(1, math.ceil(len(joints) / ncols))
+    return ncols, starts + [row]
+
+
 def _fig_a(data, plt):
     groups = data["groups"]
     rows = list(dict.fromkeys((g["robot"], g["range"]) for g in groups))
     if not rows:
         return None, 0
-    joints = groups[0]["joints"]
-    fig, axes = plt.subplots(len(rows), len(joints), figsize=(11.0, 1.2 + 2.9 * len(rows)), squeeze=False,
-                             layout="constrained", sharey="row")
+    # each arm (and design range) is drawn with its own joints: a report may hold 3-, 6- and 7-joint arms
+    blocks = []
+    for key in rows:
+        gs = [g for g in groups if (g["robot"], g["range"]) == key]
+        blocks.append((key, max((g["joints"] for g in gs), key=len)))
+    ncols, starts = _fig_a_layout(blocks)
+    nrows = starts[-1]
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(11.0, 2.6 * ncols + 2.6), 1.2 + 2.9 * nrows), squeeze=False,
+                             layout="constrained")
+    used = set()
     seen_eta = False
     n_lines = 0
-    for i, (robot, rng) in enumerate(rows):
+    for b, ((robot, rng), joints) in enumerate(blocks):
         gs = [g for g in groups if (g["robot"], g["range"]) == (robot, rng)]
         certified = [g for g in gs if g["eta"] is not None]
+        panels = [axes[starts[b] + j // ncols, j % ncols] for j in range(len(joints))]
         for j, jn in enumerate(joints):
-            ax = axes[i, j]
+            ax = panels[j]
+            used.add(id(ax))
+            if j:
+                ax.sharey(panels[0])  # one error scale per arm
             for k, g in enumerate(gs):
                 color, marker = _style(g["controller"])
-                xs = sorted(g["points"])
+                xs = sorted(x for x in g["points"] if j < len(g["points"][x]))
                 if not xs:
                     continue
                 ys = [g["points"][x][j] * 1e3 for x in xs]
                 ax.plot(xs, ys, color=color, marker=marker, ms=6 - 0.4 * (k % 4), mfc="none" if g["ff"] else color,
                         linestyle="-" if g["ff"] else "--", lw=1.1, label=g["label"])
-                if g["eta"] is not None and g["range"] is not None:
+                if g["eta"] is not None and g["range"] is not None and j < len(g["eta"]):
                     ax.hlines(g["eta"][j] * 1e3, g["range"][0], g["range"][1], colors=color, linestyles=":", lw=1.6,
                               label=f"certified η, {g['label']}")
                     seen_eta = True
@@ -243,15 +271,24 @@ def _fig_a(data, plt):
             head = (f"{robot}, designed for {rng[0]:g}–{rng[1]:g} kg\n" if rng else f"{robot}\n") if j == 0 else "\n"
             ax.set_title(f"{head}joint {j + 1}: {jn}", fontsize=8.5, loc="left")
             ax.set_xlabel("true payload [kg]")
-            if j == 0:
+            if j % ncols == 0:
                 ax.set_ylabel("max |position error| [mrad]")
+            else:
+                ax.tick_params(labelleft=False)  # the scale of the row's first panel
             if j == len(joints) - 1 and not certified:
                 ax.text(0.98, 0.03, "no certificate holds", transform=ax.transAxes, ha="right", va="bottom",
                         fontsize=7.5, color="0.3")
-        h, lab = axes[i, 0].get_legend_handles_labels()
+        h, lab = panels[0].get_legend_handles_labels()
         n_lines += len(lab)
-        axes[i, -1].legend(h, lab, loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=7, framealpha=0.95,
-                           borderaxespad=0.0)  # outside the data, right of the row
+        if len(joints) < ncols:  # in the free cell beside the arm's last joint
+            axes[starts[b], len(joints)].legend(h, lab, loc="upper left", bbox_to_anchor=(0.0, 1.0), fontsize=7,
+                                                framealpha=0.95, borderaxespad=0.0)
+        else:  # outside the data, right of the arm's first row
+            axes[starts[b], -1].legend(h, lab, loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=7,
+                                       framealpha=0.95, borderaxespad=0.0)
+    for ax in axes.flat:
+        if id(ax) not in used:
+            ax.set_axis_off()  # an arm with fewer joints than the columns (its legend may still sit here)
     fig.suptitle("Summary A: max |position error| per joint against the true payload, every law and baseline"
                  + ("\ndotted: the certified radius η over the design range, where a certificate holds"
                     if seen_eta else ""), x=0.01, ha="left", fontsize=10)

@@ -21,39 +21,35 @@ scenario: {voltage_limit: 40}
 # quick: 0 kg and each arm's largest payload (20 kg on puma560, 5 kg on ur5, 3 kg on panda), 0.2 ms RK4 step
 quick: {loads: [0, 3, 5, 20], step: 2.0e-4, horizon: 2.5}
 cases:
-  # Every case runs the 1 ms controller as a one-value sweep of control_period_s: a run with a varied parameter is
-  # left out of the report's summary figures A and B, which draw one joint layout (the first arm's, by name) for
-  # every arm and cannot yet show 6- and 7-joint arms side by side; this study's own tables and figures show them.
-  puma560_linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20],
-                   vary: &T {control_period_s: [1.0e-3]}}
+  puma560_linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20]}
   puma560_matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
-                    label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [0, 2.5, 10, 20], vary: *T}
+                    label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [0, 2.5, 10, 20]}
   puma560_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff,
-                  loads: [0, 2.5, 10, 20], vary: *T}
+                  loads: [0, 2.5, 10, 20]}
   puma560_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff,
-                   loads: [0, 2.5, 10, 20], vary: *T}
+                   loads: [0, 2.5, 10, 20]}
   puma560_hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
-                  loads: [0, 2.5, 10, 20], vary: *T}
+                  loads: [0, 2.5, 10, 20]}
   ur5_linear: {controller: linear, label: linear baseline, robot: ur5, scenario: {voltage_limit: 48},
-               loads: [0, 2.5, 5], vary: *T}
+               loads: [0, 2.5, 5]}
   ur5_matched: {controller: matched-linear, preset: documented, options: {feedforward: true}, robot: ur5,
-                label: "matched-gain linear (K_i + g_i S_i) + ff", scenario: {voltage_limit: 48}, loads: [0, 2.5, 5], vary: *T}
+                label: "matched-gain linear (K_i + g_i S_i) + ff", scenario: {voltage_limit: 48}, loads: [0, 2.5, 5]}
   ur5_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, robot: ur5,
-              scenario: {voltage_limit: 48}, loads: [0, 2.5, 5], vary: *T}
+              scenario: {voltage_limit: 48}, loads: [0, 2.5, 5]}
   ur5_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff, robot: ur5,
-               scenario: {voltage_limit: 48}, loads: [0, 2.5, 5], vary: *T}
+               scenario: {voltage_limit: 48}, loads: [0, 2.5, 5]}
   ur5_hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
-              robot: ur5, scenario: {voltage_limit: 48}, loads: [0, 2.5, 5], vary: *T}
+              robot: ur5, scenario: {voltage_limit: 48}, loads: [0, 2.5, 5]}
   panda_linear: {controller: linear, label: linear baseline, robot: panda, scenario: {voltage_limit: 48},
-                 loads: [0, 1.5, 3], vary: *T}
+                 loads: [0, 1.5, 3]}
   panda_matched: {controller: matched-linear, preset: documented, options: {feedforward: true}, robot: panda,
-                  label: "matched-gain linear (K_i + g_i S_i) + ff", scenario: {voltage_limit: 48}, loads: [0, 1.5, 3], vary: *T}
+                  label: "matched-gain linear (K_i + g_i S_i) + ff", scenario: {voltage_limit: 48}, loads: [0, 1.5, 3]}
   panda_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff,
-                robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3], vary: *T}
+                robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3]}
   panda_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff,
-                 robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3], vary: *T}
+                 robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3]}
   panda_hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: hierarchical M2 + ff,
-                robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3], vary: *T}
+                robot: panda, scenario: {voltage_limit: 48}, loads: [0, 1.5, 3]}
 tables:
   - name: six_seven
     title: "Worst-joint max position error (rad) of every law at 0 kg and at the rated payload"
