@@ -437,17 +437,63 @@ def single_thread_blas(setters: list | None = None):
             fn(n)
 
 
-def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx=None, maxiter=40):
+#: Which coordinates of z = (q, qd, qdd, payload) each coefficient of model B depends on, in the additive
+#: gravity form (the coefficients of :func:`coefficients_batch`; docs/decomposition.md, methods §3.1):
+#: Psi_1 on all of them; Psi_2 = -H^-1 (B_r + R_L J_r + R_L M + Mdot + D V(qd)) not on qdd; B_theta = H^-1 K_u
+#: and gamma = -H^-1 R_L G on q and the payload only; Psi_0 = 0.
+_DEPENDS = {"all": (True, True, True), "no_qdd": (True, True, False), "q_only": (True, False, False)}
+
+
+def _column_kinds(n: int) -> list[tuple[str, tuple, str]]:
+    """Per column of :func:`_flat` (with the ratio residual H): (part, index, dependency class of _DEPENDS)."""
+    k_class = ("q_only", "all", "no_qdd")  # Psi_0 (zero in the additive form), Psi_1, Psi_2
+    out = []
+    for part, shape in (("A3", (n, n, 3)), ("B", (n, n)), ("g", (n,)), ("RA", (n, n, 3)), ("RB", (n, n)),
+                        ("RG", (n,)), ("H", (n, 3))):
+        for index in np.ndindex(*shape):
+            cls = k_class[index[-1]] if part in ("A3", "RA", "H") else "q_only"
+            out.append((part, index, cls))
+    return out
+
+
+def _column(part: str, index: tuple, A3, B, g, rbar, bbar, abar) -> np.ndarray:
+    """Column ``(part, index)`` of :func:`_flat` from the coefficients at the same points: the same operations
+    on the same numbers (element-wise), hence the same bits, without forming the other columns."""
+    if part == "A3":
+        return A3[(slice(None),) + index]
+    if part == "B":
+        return B[(slice(None),) + index]
+    if part == "g":
+        return g[:, index[0]]
+    i = index[0]
+    bd = B[:, i, i]
+    if part == "RA":
+        return A3[(slice(None),) + index] / bd
+    if part == "RB":
+        return B[(slice(None),) + index] / bd
+    if part == "RG":
+        return g[:, i] / bd
+    k = index[1]
+    return (A3[:, i, i, k] - abar[i, k] - (bd - bbar[i]) * rbar[i, k]) / bbar[i]
+
+
+def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx=None, maxiter=40, reduced=True):
     """Refine min and max of each selected coefficient by L-BFGS-B from the best sample.
 
-    The gradient is a forward difference whose 3N + 2 points are evaluated in one compiled batch. The
-    optimisations are independent: they run on threads (:func:`manipctl.threads.for_each`; the batch kernel
-    releases the GIL), each with one BLAS thread, and every extreme is the same bits in any order.
+    The gradient is a forward difference whose points are evaluated in one compiled batch. In the additive
+    gravity form only the coordinates a coefficient depends on are perturbed (:data:`_DEPENDS`: 2N + 1 of
+    the 3N + 1 for Psi_2, N + 1 for B_theta and gamma; fixed coordinates never) and only its column is formed:
+    along the others the forward difference is exactly 0 (the perturbed point gives the same bits), so the
+    iterates are the same bits as with every coordinate perturbed (``reduced=False``, the reference the tests
+    hold it to), at up to 2.5 x fewer model evaluations.
+    The optimisations are independent: they run on threads (:func:`manipctl.threads.for_each`; the batch
+    kernel releases the GIL), each with one BLAS thread, and every extreme is the same bits in any order.
     """
     lo_box, hi_box = region.lower, region.upper
     span = np.where(hi_box > lo_box, hi_box - lo_box, 1.0)
     fixed = hi_box <= lo_box
     d = lo_box.size
+    n = model.n
     step = 1e-7
     vmin = values.min(axis=0).copy()
     vmax = values.max(axis=0).copy()
@@ -455,20 +501,34 @@ def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx
     tasks = [(int(e), sign) for e in idx if not np.all(values[:, e] == 0.0) for sign in (+1.0, -1.0)]
     found = np.full(len(tasks), np.nan)
     setters = _openblas_thread_setters()
+    compiled = model.gravity_form == "additive" and reduced
+    kinds = _column_kinds(n) if compiled else None
+    coord = np.repeat(np.arange(4), [n, n, n, 1])  # 0 q, 1 qd, 2 qdd, 3 payload
 
     def run(t: int) -> None:
         e, sign = tasks[t]
         col = values[:, e]
         k = int(np.argmin(sign * col))
         x0 = (samples[k] - lo_box) / span
+        if compiled:
+            part, index, cls = kinds[e]
+            q_, qd_, qdd_ = _DEPENDS[cls]
+            keep = np.array([q_, qd_, qdd_, True])[coord]
+        else:
+            keep = np.ones(d, dtype=bool)
+        moved = np.flatnonzero(keep & ~fixed)  # the coordinates whose difference is formed
+        eye = np.eye(d)[moved]
 
         def fg(x):
-            xs = np.vstack([x, x + step * np.eye(d)])
+            xs = np.vstack([x, x + step * eye])
             xs = np.minimum(xs, 1.0 + step)
             Zs = lo_box + np.where(fixed, 0.0, xs) * span
-            v = sign * _flat(model, Zs, rbar, bbar, abar)[:, e]
-            grad = (v[1:] - v[0]) / step
-            grad[fixed] = 0.0
+            if compiled:
+                v = sign * _column(part, index, *coefficients_batch(model, Zs), rbar, bbar, abar)
+            else:
+                v = sign * _flat(model, Zs, rbar, bbar, abar)[:, e]
+            grad = np.zeros(d)
+            grad[moved] = (v[1:] - v[0]) / step
             return v[0], grad
 
         with single_thread_blas(setters):
