@@ -22,6 +22,16 @@ therefore compiles under an advisory file lock beside its index (``<index>.nbi.l
 ``flock``): a process that finds the lock taken waits, then loads the entry the first one saved
 instead of compiling it again. The lock is only a shortcut: where it cannot be taken (no ``fcntl``,
 a read-only cache folder, or no release after :data:`LOCK_TIMEOUT_S`) the function simply compiles.
+
+One specialisation per flag type
+--------------------------------
+numba types a call inside a compiled function as soon as its arguments have *some* type, and compiles the
+callee for it: a flag set ``has_noise = False`` before a loop that may set it ``True`` is first seen as
+the constant ``Literal[bool](False)``, then as ``bool``, and the callee is compiled for both (the lane
+kernels' ``_measure_lanes`` four times, once per partial guess, for one variant that is used).
+:func:`plain_bools` makes a dispatcher compile every literal bool argument as a plain ``bool``: the one
+specialisation the finished caller calls. The compiled arithmetic is the same (only a branch on the flag is
+decided when the code runs instead of when it compiles).
 """
 
 from __future__ import annotations
@@ -35,7 +45,8 @@ from pathlib import Path
 
 from numba.core.caching import FunctionCache, NullCache
 
-__all__ = ["HOT_PATH_SOURCES", "LOCK_TIMEOUT_S", "source_hash", "keyed", "keyed_all", "keyed_cfunc", "clean"]
+__all__ = ["HOT_PATH_SOURCES", "LOCK_TIMEOUT_S", "source_hash", "keyed", "keyed_all", "keyed_cfunc", "plain_bools",
+           "clean"]
 
 _PKG = Path(__file__).resolve().parent.parent
 
@@ -160,6 +171,32 @@ def keyed(dispatcher):
         return dispatcher
     dispatcher._cache = _KeyedCache(dispatcher.py_func, source_hash())
     dispatcher.compile = _locked_compile(dispatcher, dispatcher.compile)
+    return dispatcher
+
+
+def plain_bools(dispatcher):
+    """Decorator (above ``@njit``): compile literal bool arguments (``Literal[bool](False)``) as ``bool``.
+
+    A literal is only a partial guess of numba's type inference in a caller (see the module docstring); the
+    ``bool`` specialisation takes it too (numba converts the literal). If the function does not compile
+    with a plain ``bool`` (a branch that only types once pruned), the literal signature is compiled as asked.
+    """
+    from numba.core import errors, sigutils, types
+
+    compile_method = dispatcher.compile
+
+    def compile(sig):
+        args, return_type = sigutils.normalize_signature(sig)
+        if any(isinstance(a, types.BooleanLiteral) for a in args):
+            plain = tuple(types.boolean if isinstance(a, types.BooleanLiteral) else a for a in args)
+            try:
+                return compile_method(plain if return_type is None else return_type(*plain))
+            except errors.TypingError:
+                pass
+        return compile_method(sig)
+
+    compile.__doc__ = compile_method.__doc__
+    dispatcher.compile = compile
     return dispatcher
 
 

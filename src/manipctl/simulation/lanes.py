@@ -68,7 +68,7 @@ from numba.extending import intrinsic
 from numba.np.arrayobj import populate_array
 
 from manipctl.dynamics.codegen import LANES
-from manipctl.dynamics.jitcache import keyed_all
+from manipctl.dynamics.jitcache import keyed_all, plain_bools
 from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import _TINY, estimator_start, estimator_update
@@ -187,6 +187,7 @@ def _stage(accel, pP, pmot, pQDD, pBAD, mot, XS, U, K, QDD, BAD, BADACC, nl, n, 
         BADACC[l] += BAD[l]
 
 
+@plain_bools  # its flags: one bool specialisation, not one per partial type of the caller's
 @njit(**_JIT)
 def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT, QDD, BAD, BADACC, nl, n,
          has_ilim):
@@ -231,6 +232,7 @@ def _rk4(accel, pP, pmot, pQDD, pBAD, mot, X, U, h, k1_ready, K1, K2, K3, K4, XT
 # loop over the lanes. Each loop writes one array (LLVM's vectoriser gives up on loops that would need
 # many run-time alias checks). tests/simulation/test_lanes.py checks the bits against single runs.
 # ------------------------------------------------------------------------------------------------
+@plain_bools  # its flags: one bool specialisation, not one per partial type of the caller's
 @njit(**_JIT)
 def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT, ET, XM, XE, measured, SX, SQDD,
                    has_est, ESTL, EF, EG, EH, EZ0, ZL, U):
@@ -553,6 +555,7 @@ def _control_lanes(nl, kind, ca_args, k, n, XE, UC, FL, SS, XI, RHO, EPSL, COORD
                 uc[l] = uc[l] + co[l]
 
 
+@plain_bools  # its flags: one bool specialisation, not one per partial type of the caller's
 @njit(**_JIT)
 def _apply_lanes(nl, n, has_delay, has_vlim, UC, DELAY, UPEND, VLIM, V, U, SATF):
     """Delay and saturation (as engine._closed_loop_body): V the voltage before clipping, U the applied one,
@@ -597,6 +600,7 @@ def _max_and_squares(nl, ACC, rmax, rss, Y, ry):
         ss[l] += y[l] * y[l]
 
 
+@plain_bools  # its flags: one bool specialisation, not one per partial type of the caller's
 @njit(**_JIT)
 def _accumulate_lanes(nl, kind, has_vlim, ACC, LASTF, LASTU, k, n, ET, U, FL, SATF, X, mot):
     """:func:`manipctl.simulation.metrics.accumulate` for every lane; ACC row ``a * N + i`` = acc[a, i], except
