@@ -16,7 +16,7 @@ RTOL_KERNEL = 1e-12
 
 def _flat(model, payload):
     p = model.params(payload)
-    return (np.ascontiguousarray(p.dh), np.array(p.mass), np.array(p.first_moment), np.array(p.inertia_origin),
+    return (np.array(p.dh), np.array(p.mass), np.array(p.first_moment), np.array(p.inertia_origin),
             np.array(p.gravity), P.motor_table(model.motors))
 
 
