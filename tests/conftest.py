@@ -59,6 +59,43 @@ def _once_per_run(tmp_path_factory, name: str, build):
         return value
 
 
+# ------------------------------------------------------------------------------------------------
+# the order of the files on pytest-xdist workers (``make test``: --dist loadfile --no-loadscope-reorder)
+# ------------------------------------------------------------------------------------------------
+#: The files whose run takes longest from a fresh clone (empty numba and kernel caches), longest first,
+#: as measured by ``make test`` with ``--durations=0`` on 2 workers (README). Under xdist they are queued
+#: first (longest processing time first), so that a long file does not start last and leave the other
+#: worker idle at the end; every other file follows, the files with more tests first (xdist's own order).
+#: A file missing here, or gone, only changes the order.
+SLOW_FILES: tuple[str, ...] = (
+    "tests/test_cli_arms.py",
+    "tests/report/test_reproduce_report.py",
+    "tests/studies/test_study_certify.py",
+    "tests/test_faults.py",
+    "tests/campaign/test_campaign_dask.py",
+    "tests/perf_kernels/test_generated_kernels.py",
+    "tests/design/test_lmi_tube_interval.py",
+    "tests/design/test_lmi_tube.py",
+    "tests/export/test_export_c.py",
+    "tests/results/test_folders.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist, order the collected tests file by file: :data:`SLOW_FILES` first, in that order,
+    then the other files by their number of tests (most first); a file's own tests keep their order. The
+    same deterministic order on every worker (xdist requires identical collections). Without xdist the
+    order is pytest's."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    files: dict[str, list] = {}
+    for item in items:
+        files.setdefault(item.nodeid.split("::", 1)[0], []).append(item)
+    rank = {name: r for r, name in enumerate(SLOW_FILES)}
+    order = sorted(files, key=lambda f: (rank.get(f, len(rank)), -len(files[f]) if f not in rank else 0))
+    items[:] = [item for f in order for item in files[f]]
+
+
 @pytest.fixture(scope="session")
 def puma3_decomposition(tmp_path_factory):
     """(model, decomposition, trajectory) of puma3 over the thesis move x [0, 20] kg."""
