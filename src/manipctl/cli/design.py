@@ -176,7 +176,7 @@ def cmd_design(args) -> int:
 
 
 #: Controllers without a robust certificate (no eta to tabulate).
-_NO_CERTIFICATE = ("linear", "pd", "matched-linear")
+_NO_CERTIFICATE = ("linear", "pd", "matched-linear", "pd-gravity", "computed-torque")
 
 
 def cmd_eta_table(args) -> int:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from manipctl.decomposition import decompose, region_from_limits, region_from_trajectory
 from manipctl.decomposition.bounds import Decomposition
 from manipctl.description import load_robot
+from manipctl.design.baselines import check_model_baseline, design_computed_torque, design_pd_gravity
 from manipctl.design.centralized import design_centralized
 from manipctl.design.decentralized import design_global, design_linear, design_local, design_matched_linear
 from manipctl.design.hierarchical import design_hier1, design_hier2
@@ -35,6 +36,8 @@ _BUILDERS = {
     "centralized": design_centralized, "hier1": design_hier1, "hier2": design_hier2,
     "matched-linear": design_matched_linear,
 }
+#: The model-based baselines (manipctl.design.baselines): their builders take the robot's model.
+_MODEL_BUILDERS = {"pd-gravity": design_pd_gravity, "computed-torque": design_computed_torque}
 
 
 def design(decomposition: Decomposition, options: DesignOptions | str, trajectory=None, *, model=None,
@@ -49,7 +52,8 @@ def design(decomposition: Decomposition, options: DesignOptions | str, trajector
     trajectory : Trajectory, optional
         The desired motion the time-varying bound terms follow (default: the thesis move).
     model : IntegratedModel, optional
-        The robot's model: needed (only) by ``feedforward_model='inverse-dynamics'``.
+        The robot's model: needed by ``feedforward_model='inverse-dynamics'`` and the model-based baselines
+        ``pd-gravity`` and ``computed-torque``.
 
     Returns
     -------
@@ -73,9 +77,13 @@ def design(decomposition: Decomposition, options: DesignOptions | str, trajector
         raise ConfigError(f"trajectory has {trajectory.n} joints, the decomposition {decomposition.n}")
     from manipctl.trajectory import check_jerk
 
+    if options.controller in _MODEL_BUILDERS:  # bad options before any warning about the trajectory
+        check_model_baseline(decomposition, options, model)
     # the robust laws read the desired jerk (trajectory term of rho, centralized n(t)); so does the feed-forward
-    needs_jerk = options.controller not in ("linear", "pd", "matched-linear") or options.feedforward
+    needs_jerk = options.controller not in ("linear", "pd", "matched-linear", "pd-gravity") or options.feedforward
     check_jerk(trajectory, needs_jerk, stacklevel=3)
+    if options.controller in _MODEL_BUILDERS:  # evaluate the nominal model at the measured state (methods §9.3)
+        return _MODEL_BUILDERS[options.controller](decomposition, options, trajectory, model=model)
     if options.feedforward and options.feedforward_model == "inverse-dynamics":
         if options.controller == "centralized":
             raise ConfigError("feedforward_model: 'inverse-dynamics' is built for the decentralized and "

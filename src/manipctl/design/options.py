@@ -11,7 +11,8 @@ from manipctl.errors import ConfigError
 
 __all__ = ["DesignOptions", "CONTROLLERS", "THESIS_EPS", "THESIS_EPS_SETS", "default_eps"]
 
-CONTROLLERS = ("linear", "pd", "local", "global", "centralized", "hier1", "hier2", "matched-linear")
+CONTROLLERS = ("linear", "pd", "local", "global", "centralized", "hier1", "hier2", "matched-linear", "pd-gravity",
+               "computed-torque")
 #: The thesis's boundary-layer sets (methods §0.2, §9.2); the first is the default of Ch. 4.
 THESIS_EPS = (0.25, 0.2, 0.54)
 THESIS_EPS_SETS = ((0.25, 0.2, 0.54), (0.2, 0.15, 0.5), (0.6, 0.3, 0.7), (0.4, 0.15, 0.5), (0.4, 0.3, 0.5))
@@ -47,7 +48,7 @@ class DesignOptions:
 
     Parameters
     ----------
-    controller : {'linear', 'pd', 'local', 'global', 'centralized', 'hier1', 'hier2', 'matched-linear'}
+    controller : {'linear', 'pd', 'local', 'global', 'centralized', 'hier1', 'hier2', 'matched-linear', 'pd-gravity', 'computed-torque'}
     bounds : {'element', 'ratio'}
         Bounding mode of the decomposition (methods §12.5).
     poles : 3 floats

@@ -237,7 +237,8 @@ def schedule_from_data(data: dict):
     """The schedule of a design from its data: a tagged union on ``data["kind"]``.
 
     ``"decentralized"``: :class:`manipctl.design.common.DecentralizedSchedule` (linear, pd, local, global,
-    hier1, hier2); ``"central"``: :class:`manipctl.design.centralized.CentralSchedule`.
+    hier1, hier2); ``"central"``: :class:`manipctl.design.centralized.CentralSchedule`; ``"model"``:
+    :class:`manipctl.design.baselines.ModelSchedule` (pd-gravity, computed-torque).
 
     Raises
     ------
@@ -253,7 +254,11 @@ def schedule_from_data(data: dict):
         from manipctl.design.centralized import CentralSchedule
 
         return CentralSchedule.from_dict(data)
-    raise ConfigError(f"design schedule: unknown kind {kind!r} (expected 'decentralized' or 'central')")
+    if kind == "model":
+        from manipctl.design.baselines import ModelSchedule
+
+        return ModelSchedule.from_dict(data)
+    raise ConfigError(f"design schedule: unknown kind {kind!r} (expected 'decentralized', 'central' or 'model')")
 
 
 _ARRAY_FIELDS = ("K_full", "S_rows", "sigma", "G", "eps", "layer_gain", "Gc", "Gx", "Bu", "eps_c", "layer_gain_c")
@@ -333,7 +338,10 @@ class ControllerDesign:
         if coordinator_times is not None and len(coordinator_times) and self.kind in (2, 3):
             r0c = self.schedules(coordinator_times, trajectory)["r0c"]
         variant = 0 if self.options.surface == "cl81" else 1
-        return ControllerArrays(
+        model = self.schedule.model_arrays() if hasattr(self.schedule, "model_arrays") else {}
+        if "m_xd" in sch:
+            model["m_xd"] = sch["m_xd"]
+        return ControllerArrays(**model,
             kind=self.kind, K=self.K_full, S_rows=self.S_rows, sigma=self.sigma, G=self.G, r0=sch["r0"],
             uff=sch["uff"], eps=self.eps, layer_gain=self.layer_gain, variant=variant, Gc=self.Gc, r0c=r0c,
             Gx=self.Gx, Bu=self.Bu, eps_c=self.eps_c,

@@ -121,6 +121,9 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     lane_ok = (b.kernels is not None and b.kernels.accel_lanes is not None and bool(np.all(b.plantS == PLANT_A))
                and int(ca.kind) in LANE_KINDS)
     if lanes and not lane_ok:
+        if int(ca.kind) not in LANE_KINDS:
+            raise ConfigError(f"lanes: the {design.controller} law has no lane form (it evaluates the nominal arm "
+                              "model at the measured state every sample); its batches run one scenario per thread")
         raise ConfigError("lanes: this batch cannot run in lanes (it needs model-A plants -- no structural "
                           "perturbation -- and generated dynamics kernels; dynamics='recursive' has none)")
     use_lanes = lane_ok if lanes is None else bool(lanes)

@@ -27,6 +27,13 @@ Laws (``kind``):
   coordinator's boundary layer sampling-aware as well (gain layer_gain_c on s inside it).
 * ``CENTRAL``: u = uff[k] - K xt + p, mu = rho S_rows xt (N-vector), p = -rho mu/||mu|| outside the layer,
   -rho mu/eps inside; rho = G[0, 0] ||sigma * xt|| + r0[k, 0] (scalar, methods §6).
+* ``PD_GRAVITY``: u = uff[k] - K xt + R_a K_r^-1 g(q_m), the PD law plus the steady-state voltage of the
+  nominal gravity torque at the measured angle (methods §9.3).
+* ``COMPUTED_TORQUE``: u = uff[k] - K xt (zero: K = 0, uff = 0) + R_a i + K_b n qd_m + L_a di/dt with the
+  commanded current i = K_r^-1 (H(q_m) v + B_r qd_m + C(q_m, qd_m) qd_m + g(q_m)), v = qdd_d - K_p e_q - K_d e_qd,
+  and its exact rate along the measured motion (methods §9.3). Both evaluate the nominal model ``m_*`` of the
+  :class:`ControllerArrays` (one RNEA with its directional derivative, the kernel the factorised model-B
+  plant already uses) at the measured state, every sample.
 """
 
 from __future__ import annotations
@@ -34,13 +41,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from manipctl.design.runtime import (CENTRAL, HIER1, HIER2, KIND_NAMES, LINEAR, ROBUST, ControllerArrays,
-                                     linear_arrays)
+from manipctl.design.runtime import (CENTRAL, COMPUTED_TORQUE, HIER1, HIER2, KIND_NAMES, LINEAR, PD_GRAVITY, ROBUST,
+                                     ControllerArrays, linear_arrays)
 from manipctl.dynamics.jitcache import keyed_all
+from manipctl.dynamics.recursive import rnea_directional_kernel
 
-__all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "KIND_NAMES", "ControllerArrays",
-           "control_law", "coordinator_update", "control_law_into", "coordinator_update_into",
-           "control_law_reference", "coordinator_update_reference", "linear_arrays", "estimator_start",
+__all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "PD_GRAVITY", "COMPUTED_TORQUE", "KIND_NAMES",
+           "ControllerArrays",
+           "control_law", "coordinator_update", "control_law_into", "model_term_into", "coordinator_update_into",
+           "control_law_reference", "coordinator_update_reference", "model_voltage_reference", "linear_arrays", "estimator_start",
            "estimator_update"]
 
 _TINY = 1e-12
@@ -78,7 +87,8 @@ def _sat_term(rho, s, eps, gain, variant):
 
 @njit(**_JIT)
 def coordinator_update(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
-                       coord_mode, layer_gain_c, kc, xt, x, u_prev, coord):
+                       coord_mode, layer_gain_c, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd, kc, xt, x,
+                       u_prev, coord):
     """Upper level of HIER1 / HIER2 at coordinator sample ``kc``: fills ``coord`` (N,), held until the next."""
     xi = np.empty(K.shape[0])
     coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu,
@@ -118,17 +128,71 @@ def coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain,
 
 @njit(**_JIT)
 def control_law(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
-                coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags):
+                coord_mode, layer_gain_c, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd, k, xt, x, coord,
+                u_out, flags):
     """Control voltages at control sample ``k`` into ``u_out`` (N,); ``flags`` (N,) = 1 outside the layer."""
     n = K.shape[0]
     control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                      coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, np.empty(n), np.empty(n))
+    if kind == 5 or kind == 6:
+        model_term_into(kind, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd, k, xt, x, u_out,
+                        np.empty((8, n)))
+
+
+@njit(**_JIT_INLINE)
+def model_term_into(kind, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd, k, xt, x, u_out, cw):
+    """The nominal-model voltage of PD_GRAVITY (kind 5) and COMPUTED_TORQUE (kind 6), added to ``u_out``.
+
+    One RNEA with its directional derivative on the controller's nominal model at the measured state:
+    ``tau = M(q) v + C(q, qd) qd + g(q)`` and ``dtau`` its derivative along (qd, qdd, v_dot); the commanded
+    current ``i = K_r^-1 (tau + J_r v + B_r qd)``, its rate ``di = K_r^-1 (dtau + J_r v_dot + B_r qdd)`` and the
+    armature voltage ``R_a i + K_b n qd + L_a di``. PD_GRAVITY: qd = v = 0 and zero directions (the steady
+    gravity voltage R_a K_r^-1 g(q)); COMPUTED_TORQUE: v = qdd_d - K_p e_q - K_d e_qd and
+    v_dot = qddd_d - K_p e_qd - K_d e_qdd (e = measured - desired). ``cw`` (8, N) is scratch.
+
+    The caller adds it after :func:`control_law_into` (which stops after the linear part for these kinds):
+    two calls, each under CPython's 30-argument limit of a plain call (beyond it a call compiles to
+    ``f(*args)``, which numba's inliner refuses).
+    """
+    n = m_mass.shape[0]
+    kk = min(k, m_xd.shape[0] - 1)
+    q = cw[0]
+    qd = cw[1]
+    v = cw[2]
+    dq = cw[3]
+    dqd = cw[4]
+    dv = cw[5]
+    tau = cw[6]
+    dtau = cw[7]
+    for i in range(n):
+        q[i] = x[3 * i]
+        if kind == 6:
+            kp = m_gain[i, 0]
+            kd = m_gain[i, 1]
+            qd[i] = x[3 * i + 1]
+            v[i] = (m_xd[kk, 0, i] - kp * xt[3 * i]) - kd * xt[3 * i + 1]
+            dq[i] = x[3 * i + 1]
+            dqd[i] = x[3 * i + 2]
+            dv[i] = (m_xd[kk, 1, i] - kp * xt[3 * i + 1]) - kd * xt[3 * i + 2]
+        else:
+            qd[i] = 0.0
+            v[i] = 0.0
+            dq[i] = 0.0
+            dqd[i] = 0.0
+            dv[i] = 0.0
+    rnea_directional_kernel(m_dh, m_mass, m_fm, m_Io, m_grav, q, qd, v, dq, dqd, dv, True, tau, dtau)
+    for i in range(n):
+        kr = m_mot[2, i]
+        cur = ((tau[i] + m_mot[0, i] * v[i]) + m_mot[1, i] * qd[i]) / kr
+        dcur = ((dtau[i] + m_mot[0, i] * dv[i]) + m_mot[1, i] * dqd[i]) / kr
+        u_out[i] += (m_mot[3, i] * cur + m_mot[5, i] * qd[i]) + m_mot[4, i] * dcur
 
 
 @njit(**_JIT_INLINE)
 def control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                      coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, s, xi):
-    """:func:`control_law` with the scratch vectors ``s``, ``xi`` (N,) supplied (no allocation per sample)."""
+    """:func:`control_law` with the scratch vectors ``s``, ``xi`` (N,) supplied (no allocation per sample).
+    The model-based kinds stop after the linear part: their caller adds :func:`model_term_into`."""
     n = K.shape[0]
     k = min(k, r0.shape[0] - 1)
     for i in range(n):
@@ -138,6 +202,8 @@ def control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, varian
         u_out[i] = acc
         flags[i] = 0.0
     if kind == 0:
+        return
+    if kind == 5 or kind == 6:  # the model-based baselines: the caller adds model_term_into
         return
     for i in range(n):
         acc = 0.0
@@ -266,6 +332,8 @@ def control_law_reference(ca: ControllerArrays, k: int, xt, x, coord) -> tuple[n
     flags = np.zeros(n)
     if ca.kind == LINEAR:
         return u, flags
+    if ca.kind in (PD_GRAVITY, COMPUTED_TORQUE):
+        return u + model_voltage_reference(ca, k, xt, x), flags
     s = ca.S_rows @ xt
     if ca.kind == CENTRAL:
         rho = ca.G[0, 0] * np.linalg.norm(ca.sigma.ravel() * xt) + ca.r0[k, 0]
@@ -291,3 +359,36 @@ def control_law_reference(ca: ControllerArrays, k: int, xt, x, coord) -> tuple[n
     if ca.kind == HIER2:
         u = u + np.asarray(coord)
     return u, flags
+
+
+def model_voltage_reference(ca: ControllerArrays, k: int, xt, x) -> np.ndarray:
+    """Plain-numpy twin of the model term of PD_GRAVITY / COMPUTED_TORQUE (:func:`model_term_into`), on the
+    Lagrange-Euler formulas of :mod:`manipctl.dynamics.lagrange` (an independent computation of M, C qd and g;
+    D-H geometry only) with the torque's rate by a fourth-order central difference along (qd, qdd, v_dot)."""
+    from manipctl.dynamics import lagrange
+    from manipctl.dynamics.params import RigidBodyParams
+
+    n = ca.n
+    xt = np.asarray(xt, float).reshape(n, 3)
+    x = np.asarray(x, float).reshape(n, 3)
+    p = RigidBodyParams(dh=ca.m_dh, mass=ca.m_mass, first_moment=ca.m_fm, inertia_origin=ca.m_Io,
+                        gravity=ca.m_grav)
+    Jr, Br, Kr, Ra, La, Kb = (ca.m_mot[r] for r in range(6))
+    q = x[:, 0]
+    if ca.kind == PD_GRAVITY:
+        return Ra * lagrange.gravity(p, q) / Kr
+    kk = min(k, ca.m_xd.shape[0] - 1)
+    kp, kd = ca.m_gain[:, 0], ca.m_gain[:, 1]
+    qd, qdd = x[:, 1], x[:, 2]
+    v = ca.m_xd[kk, 0] - kp * xt[:, 0] - kd * xt[:, 1]
+    dv = ca.m_xd[kk, 1] - kp * xt[:, 1] - kd * xt[:, 2]
+
+    def torque(e):
+        qq, vv, aa = q + e * qd, qd + e * qdd, v + e * dv
+        return lagrange.mass_matrix(p, qq) @ aa + lagrange.coriolis(p, qq, vv) + lagrange.gravity(p, qq)
+
+    h = 1e-4
+    dtau = (8.0 * (torque(h) - torque(-h)) - (torque(2 * h) - torque(-2 * h))) / (12.0 * h)
+    cur = (torque(0.0) + Jr * v + Br * qd) / Kr
+    dcur = (dtau + Jr * dv + Br * qdd) / Kr
+    return Ra * cur + Kb * qd + La * dcur

@@ -66,6 +66,7 @@ from manipctl.simulation.controllers import (
     coordinator_update_into,
     estimator_start,
     estimator_update,
+    model_term_into,
 )
 from manipctl.simulation.plant import (
     MOT_IMAX,
@@ -153,17 +154,19 @@ class DesignLike(Protocol):
 # The controller's arguments are the tuple ControllerArrays.kernel_args() (unpacked here: numba's
 # IR inliner does not take *args, and an out-of-line call per sample costs ~100 ns of argument traffic).
 @njit(**_JIT_INLINE)
-def _control(kind, ca_args, k, xt, x, coord, u_out, flags, s, xi):
+def _control(kind, ca_args, k, xt, x, coord, u_out, flags, s, xi, cw):
     (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
-     layer_gain_c) = ca_args
+     layer_gain_c, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd) = ca_args
     control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                      coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, s, xi)
+    if kind == 5 or kind == 6:  # the model-based baselines (PD_GRAVITY, COMPUTED_TORQUE)
+        model_term_into(kind, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd, k, xt, x, u_out, cw)
 
 
 @njit(**_JIT_INLINE)
 def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord, xi):
     (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
-     layer_gain_c) = ca_args
+     layer_gain_c, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd) = ca_args
     coordinator_update_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                             coord_mode, layer_gain_c, kc, xt, x, u_prev, coord, xi)
 
@@ -261,7 +264,7 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
 
 
 _N_VEC3 = 8
-_N_VECN = 24
+_N_VECN = 32  # rows 24-31: the model-based laws' scratch (controllers.model_term_into)
 
 
 @njit(**_JIT)
@@ -303,6 +306,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
     qm = vecn[21]  # the delayed sensors' q, qd, qdd
     qdm = vecn[22]
     qddm = vecn[23]
+    cw = vecn[24:32]  # the model-based laws' scratch (8, N)
     nb = XB.shape[0]
     me = EF.shape[2]
     for r in range(3 * n):
@@ -454,7 +458,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                     for i in range(n):
                         clog[kc, i] = coord[i]
                 kc += 1
-            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags, cs, cxi)
+            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags, cs, cxi, cw)
             if bump:  # the bumpless start's offset: the voltage that held the arm at t = 0
                 for i in range(n):
                     ucmd[i] = ucmd[i] + U0[i]

@@ -80,8 +80,9 @@ from manipctl.threads import for_each
 
 __all__ = ["LANES", "LANE_KINDS", "run_blocks"]
 
-#: Controller kinds whose sample phase runs in lane form (manipctl.design.runtime: all of them --
-#: LINEAR, ROBUST, HIER1, HIER2, CENTRAL).
+#: Controller kinds whose sample phase runs in lane form (manipctl.design.runtime: LINEAR, ROBUST, HIER1,
+#: HIER2, CENTRAL). The model-based baselines (PD_GRAVITY, COMPUTED_TORQUE) evaluate the nominal arm model
+#: at the measured state every sample and have no lane form: their batches run one scenario per thread.
 LANE_KINDS = (0, 1, 2, 3, 4)
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
@@ -432,7 +433,7 @@ def _coordinator_lanes(nl, kind, ca_args, kc, n, XE, XQ, XQDD, MQ, U, COORD, SS,
     ``MQ[c, j]`` of ``XQ`` (c = 0, 1) or ``XQDD`` (c = 2): the measured rows, or without noise and
     quantisation the plant state and the acceleration-sensor rows."""
     (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
-     layer_gain_c) = ca_args
+     layer_gain_c, _m_dh, _m_mass, _m_fm, _m_Io, _m_grav, _m_mot, _m_gain, _m_xd) = ca_args
     kc = min(kc, r0c.shape[0] - 1)
     _s_rows(nl, n, S_rows, XE, SS)
     if kind == 2:
@@ -473,7 +474,7 @@ def _control_lanes(nl, kind, ca_args, k, n, XE, UC, FL, SS, XI, RHO, EPSL, COORD
     output (HIER1, HIER2). XE is quantity-major (row ``c * N + j``); the gain sums take the error rows of
     up to three joints per pass over the lanes (:func:`_gain_rows`)."""
     (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
-     layer_gain_c) = ca_args
+     layer_gain_c, _m_dh, _m_mass, _m_fm, _m_Io, _m_grav, _m_mot, _m_gain, _m_xd) = ca_args
     k = min(k, r0.shape[0] - 1)
     for i in range(n):
         for j in range(0, n, 3):
