@@ -1,5 +1,6 @@
 """A study case with ``certify:`` end to end: the LMI certificate in the records, per-joint eta in the
-``inside_eta`` rule, the ``eta_ratio`` figure and the certificate columns of a table."""
+``inside_eta`` rule, the ``eta_ratio`` figure and the certificate columns of a table; the certified payload
+envelope a case asks for (``certify.envelope``) with the case's own settings."""
 
 from __future__ import annotations
 
@@ -21,10 +22,11 @@ horizon: 1.0
 step: 2.0e-4
 cases:
   lin: {controller: linear, options: {feedforward: true}, label: linear + ff, loads: [2.5],
-        certify: {bounds_method: sampled, margins: [0.1, 0.5, 30], control_period: 0}}
+        certify: {bounds_method: sampled, margins: [0.1, 0.5, 30], control_period: 0, envelope: [0, 5]}}
 tables:
   - {name: certs, title: certificates, rows: case_label,
-     columns: [{label: hd, select: {case: lin}, values: [cert.holds, cert.decay_rate, cert.eta, max_e_q]}]}
+     columns: [{label: hd, select: {case: lin},
+                values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.envelope_hi]}]}
 figures:
   - {file: fig9_01_eta_ratio, kind: eta_ratio, select: {case: lin}}
 claims:
@@ -39,12 +41,45 @@ claims:
 """
 
 
+#: the envelope searches run by the study (payload_envelope's own search is tested in
+#: tests/design/test_envelope.py; each of its evaluations is a whole certificate, so it is recorded here)
+ENVELOPE_CALLS: list = []
+
+
+def _recorded_envelope(robot, options, **kw):
+    ENVELOPE_CALLS.append((robot, options, kw))
+    rows = [{"value": 5.0, "holds": False, "eta": None, "decay_rate": None, "failure": "no"},
+            {"value": 0.0, "holds": True, "eta": [1e-3] * 3, "decay_rate": 20.0, "failure": ""},
+            {"value": 2.5, "holds": True, "eta": [2e-3] * 3, "decay_rate": 20.0, "failure": ""}]
+    return {"kind": "payload", "lo": kw["lo"], "hi": 3.125, "searched": [kw["lo"], kw["hi"]], "limited": True,
+            "rows": rows}
+
+
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
+    import manipctl.design.certify as certify_mod
+
     d = tmp_path_factory.mktemp("cert_study")
     f = d / "study.yaml"
     f.write_text(STUDY, encoding="utf-8")
-    return run_study_file(f, d / "out", figure_workers=0, store_timeseries=False), d / "out"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(certify_mod, "payload_envelope", _recorded_envelope)
+        return run_study_file(f, d / "out", figure_workers=0, store_timeseries=False), d / "out"
+
+
+def test_the_envelope_is_searched_with_the_case_settings(result):
+    res, _ = result
+    assert len(ENVELOPE_CALLS) == 1  # once per design, not per record
+    robot, options, kw = ENVELOPE_CALLS[0]
+    rec = res.results[0].records[0]
+    assert robot.name == "puma3-hd" and options.controller == "linear" and options.feedforward
+    assert (kw["lo"], kw["hi"]) == (0.0, 5.0)
+    assert kw["bounds_method"] == "sampled" and kw["form"] == "region" and kw["margins"] == (0.1, 0.5, 30.0)
+    assert kw["continuous_time"] is True and kw["control_period"] is None  # control_period: 0
+    assert kw["trajectory"].n == 3 and kw["samples"] > 0 and kw["workers"] is not None
+    cert = rec.certificate
+    assert (cert["envelope_lo"], cert["envelope_hi"], cert["envelope_limited"]) == (0.0, 3.125, True)
+    assert cert["envelope_searched"] == [0.0, 5.0] and len(cert["envelope_rows"]) == 3
 
 
 def test_records_carry_the_lmi_certificate(result):
@@ -77,3 +112,4 @@ def test_figure_and_table_are_written(result):
     assert verdicts
     table = (out / "certs.md").read_text(encoding="utf-8")
     assert "holds" in table and "eta" in table and "linear + ff" in table
+    assert "cert.envelope_hi" in table and "3.125" in table

@@ -472,6 +472,7 @@ def payload_envelope(robot, options, *, lo: float | None = None, hi: float | Non
     from manipctl.description import load_robot
 
     robot = load_robot(robot)
+    kw.setdefault("structures", ("block",))  # the block P decides ``holds``; the full P would only add time
     r_lo, r_hi = robot.payload.mass_range
     lo = float(r_lo if lo is None else lo)
     hi = float(r_hi if hi is None else hi)
@@ -502,6 +503,7 @@ def gear_envelope(robot, options, *, lo: float = 0.25, hi: float = 4.0, tol: flo
     from manipctl.description import load_robot
 
     robot = load_robot(robot)
+    kw.setdefault("structures", ("block",))  # the block P decides ``holds``
     rows = []
 
     def holds_at(s):

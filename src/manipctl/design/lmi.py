@@ -34,7 +34,7 @@ in short:
   which the desired trajectory is within the region's margin of the box); the S-procedure with weights
   lambda_i, sum lambda_i <= 1, gives the invariance.
 
-The SDP (CVXPY with Clarabel, SCS as fallback) only *finds* P and the multipliers; :mod:`manipctl.design.
+The SDP (CVXPY with Clarabel; SCS if Clarabel fails to run) only *finds* P and the multipliers; :mod:`manipctl.design.
 lmi_check` then re-verifies everything without a solver and ``holds`` is its verdict.
 """
 
@@ -642,9 +642,11 @@ def _solve(prob, solvers):
             continue
         if prob.status == "optimal":  # an inaccurate solution is not taken (the checker would reject it)
             return name, prob.status
-        last = f"{name}: {prob.status}"
-        if prob.status in ("infeasible", "unbounded", "infeasible_inaccurate"):
-            break  # a clear (or nearly clear) "no": no fallback solver (a "no" is never taken as a certificate)
+        # any status is the solver's answer: the next solver is a fallback for a solver that failed to run
+        # (raised), not a second opinion. A "no" is never taken as a certificate, and after Clarabel's
+        # "optimal_inaccurate" SCS (first order) was measured to take 178 s on puma3's sampled tube to end
+        # "optimal_inaccurate" too (Clarabel: 12 s)
+        return None, f"{name}: {prob.status}"
     return None, last
 
 

@@ -100,7 +100,9 @@ _CERT_FIELDS = ("test_matrix_min_eig", "effective_min_eig", "eta", "eta_original
                 "rho_system_ok", "input_gain_kappa", "kappa", "R", "spectral_radius",
                 # the LMI certificate of a case with ``certify`` (eta is then the largest joint's radius)
                 "decay_rate", "region_contains_ball", "bounds_rigorous", "u_bound_max", "thesis_holds",
-                "thesis_eta")
+                "thesis_eta",
+                # its certified payload envelope (``certify.envelope``)
+                "envelope_lo", "envelope_hi", "envelope_limited")
 #: Parameters whose single value is a vector (a flat list in a selection is one value).
 VECTOR_PARAMS = ("eps", "poles", "beta", "lyapunov_q", "perturbation")
 #: Relative tolerance of parameter equality in selections (payloads, eps values, periods).
@@ -866,7 +868,9 @@ def evaluate_rule(rule: Rule, records: Sequence[RecordLike]) -> Verdict:
             for f, fop, val in rule.require:
                 got = r.certificate.get(f) if r.certificate else None
                 if got is None:
-                    items.append(Item(_join(r.label, f), None, False, "not reported by the design"))
+                    note = (f"{f}: none (e.g. an envelope with no certified range)" if r.certificate and f in r.certificate
+                            else "not reported by the design")
+                    items.append(Item(_join(r.label, f), None, False, note))
                     continue
                 if isinstance(val, bool) or isinstance(got, bool):
                     ok = _compare(bool(got), fop, bool(val)) if fop in ("==", "!=") else False

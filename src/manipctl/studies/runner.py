@@ -100,7 +100,7 @@ def _certify_settings(case, quick: bool) -> dict | None:
         return None
     out = {"certificate": c["certificate"],
            "bounds_method": c["quick_bounds_method"] if quick else c["bounds_method"]}
-    for k in ("margins", "control_period", "form"):
+    for k in ("margins", "control_period", "form", "envelope"):
         if k in c:
             out[k] = c[k]
     return out
@@ -690,7 +690,7 @@ class Runner:
                                      seed=self.seed, control_period=p.certify.get("control_period"),
                                      workers=self.workers)
                 self.timings["certify"] += time.perf_counter() - t0
-                self._lmi[key] = lmi_record_fields(rep)
+                self._lmi[key] = lmi_record_fields(rep) | self._envelope(p, d, model)
                 return self._lmi[key]
             if ekey not in self._enclosures:
                 if p.certify["bounds_method"] == "interval":
@@ -702,8 +702,34 @@ class Runner:
             rep = certify_design(model, d, creg, d.trajectory, enclosure=self._enclosures[ekey],
                                  control_period=p.certify.get("control_period"), workers=self.workers)
             self.timings["certify"] += time.perf_counter() - t0
-            self._lmi[key] = lmi_record_fields(rep)
+            self._lmi[key] = lmi_record_fields(rep) | self._envelope(p, d, model)
         return self._lmi[key]
+
+    def _envelope(self, p: PlannedRun, d, model) -> dict:
+        """The certified payload envelope of ``p``'s law when its ``certify`` asks for one (``envelope: [lo,
+        hi]`` or ``[lo, hi, tol]``): :func:`manipctl.design.certify.payload_envelope`, the same law designed
+        and certified (the same form, bounds, margins, period, trajectory, samples and seed) on [lo, h] for
+        the h of a bisection to ``tol`` kg; {} otherwise. Record fields ``envelope_lo``, ``envelope_hi``
+        (None: not even [lo, lo]), ``envelope_limited`` (False: it holds on the whole [lo, hi] searched),
+        ``envelope_searched`` and ``envelope_rows`` (every evaluation)."""
+        env = p.certify.get("envelope")
+        if env is None:
+            return {}
+        from manipctl.design.certify import payload_envelope
+
+        t0 = time.perf_counter()
+        cp_ = p.certify.get("control_period")
+        kw = dict(certificate="lmi", bounds_method=p.certify["bounds_method"], form=p.certify.get("form", "region"),
+                  trajectory=d.trajectory, samples=self.samples, seed=self.seed, workers=self.workers,
+                  continuous_time=cp_ == 0.0, control_period=cp_ if cp_ else None)
+        if p.certify.get("margins") is not None:
+            kw["margins"] = tuple(p.certify["margins"])
+        if len(env) == 3:
+            kw["tol"] = env[2]
+        e = payload_envelope(model.robot, d.options, lo=env[0], hi=env[1], **kw)
+        self.timings["certify"] += time.perf_counter() - t0
+        return {"envelope_lo": e["lo"], "envelope_hi": e["hi"], "envelope_limited": bool(e["limited"]),
+                "envelope_searched": list(e["searched"]), "envelope_rows": e["rows"]}
 
     def _note(self, study_slug: str, caught) -> None:
         for w in caught:

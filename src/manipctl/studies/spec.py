@@ -93,7 +93,8 @@ _TOP_KEYS = ("id", "name", "title", "thesis", "summary", "notes", "robot", "payl
              "horizon", "step", "control_period", "scenario", "quick", "cases", "figures", "claims", "tables")
 _CASE_KEYS = ("kind", "controller", "label", "preset", "options", "robot", "payload_range", "loads", "vary",
               "scenario", "quick", "note", "certify")
-_CERTIFY_KEYS = ("certificate", "bounds_method", "quick_bounds_method", "margins", "control_period", "form")
+_CERTIFY_KEYS = ("certificate", "bounds_method", "quick_bounds_method", "margins", "control_period", "form",
+                 "envelope")
 _FIG_KEYS = ("file", "thesis", "kind", "variable", "select", "joints", "title", "caption", "x", "metrics",
              "log_x", "log_y", "quick")
 _CLAIM_KEYS = ("id", "text", "source", "expect", "rule", "note")
@@ -500,6 +501,15 @@ def _parse_certify(data: Any, controller: str | None, path: str, problems: list[
             problems.append(f"{path}.control_period: 0 (continuous-time certificate) or a period in s (got {cp_!r})")
         else:
             out["control_period"] = float(cp_)
+    env = data.get("envelope")
+    if env is not None:  # the certified payload envelope: the largest [lo, h], h <= hi, on which it holds
+        if not (isinstance(env, list) and len(env) in (2, 3)
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in env)
+                and 0 <= env[0] < env[1] and (len(env) == 2 or 0 < env[2] <= env[1] - env[0])):
+            problems.append(f"{path}.envelope: [lo, hi] or [lo, hi, tol] (kg, 0 <= lo < hi, 0 < tol <= hi - lo): "
+                            f"the payload range searched for the largest certified [lo, h], to tol (got {env!r})")
+        else:
+            out["envelope"] = [float(v) for v in env]
     if controller is not None and controller not in CERTIFIABLE:
         problems.append(f"{path}: the LMI certificate exists for {', '.join(CERTIFIABLE)} (got {controller!r})")
     return out

@@ -66,7 +66,43 @@ cases:
                 label: "local + inverse-dynamics ff, layer designed for 3 ms, tube form, interval bounds",
                 loads: [0, 1.25, 2.5], quick: false,
                 certify: {bounds_method: interval, form: tube, margins: [0.01, 0.2, 32]}}
+  # the certified payload envelopes: each law designed and certified on [0, h] for the h of a bisection (to
+  # 0.5 kg) up to the robot file's 20 kg; the tube form on sampled bounds (an estimate: the interval tube takes
+  # minutes per evaluation), block P; about 8 certificates each, so the full run only
+  env_linear: {controller: linear, options: {feedforward: true, feedforward_model: inverse-dynamics},
+               label: "linear + inverse-dynamics ff, payload envelope", loads: [2.5], quick: false,
+               certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15], envelope: [0, 20, 0.5]}}
+  env_local: {controller: local, preset: documented,
+              options: {feedforward: true, feedforward_model: inverse-dynamics, layer_period_s: 2.0e-3},
+              label: "local (layer for 2 ms) + inverse-dynamics ff, payload envelope", loads: [2.5], quick: false,
+              certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15], envelope: [0, 20, 0.5]}}
+  env_global: {controller: global, preset: documented,
+               options: {feedforward: true, feedforward_model: inverse-dynamics, layer_period_s: 2.0e-3},
+               label: "global (layer for 2 ms) + inverse-dynamics ff, payload envelope", loads: [2.5], quick: false,
+               certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15], envelope: [0, 20, 0.5]}}
+  env_hier2: {controller: hier2, preset: documented,
+              options: {feedforward: true, feedforward_model: inverse-dynamics, layer_period_s: 2.0e-3},
+              label: "hierarchical M2 (layer for 2 ms) + inverse-dynamics ff, payload envelope", loads: [2.5],
+              quick: false,
+              certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15], envelope: [0, 20, 0.5]}}
+  env_hd_linear: {controller: linear, options: {feedforward: true, feedforward_model: inverse-dynamics},
+                  robot: puma3-hd, label: "linear + inverse-dynamics ff, payload envelope", loads: [2.5],
+                  quick: false,
+                  certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15], envelope: [0, 20, 0.5]}}
+  env_hd_local: {controller: local, preset: documented, robot: puma3-hd,
+                 options: {feedforward: true, feedforward_model: inverse-dynamics, layer_period_s: 2.0e-3},
+                 label: "local (layer for 2 ms) + inverse-dynamics ff, payload envelope", loads: [2.5],
+                 quick: false,
+                 certify: {bounds_method: sampled, form: tube, margins: [0.01, 0.3, 15], envelope: [0, 20, 0.5]}}
 tables:
+  - name: envelopes
+    title: "Certified payload envelopes: the largest [0, h] kg (h <= 20) on which each law, designed for [0, h], is certified (tube form, sampled bounds: an estimate)"
+    rows: case_label
+    columns:
+      - {label: puma3, select: {case: [env_linear, env_local, env_global, env_hier2]},
+         values: [cert.envelope_hi, cert.envelope_limited, cert.holds, cert.eta]}
+      - {label: puma3-hd, select: {case: [env_hd_linear, env_hd_local]},
+         values: [cert.envelope_hi, cert.envelope_limited, cert.holds, cert.eta]}
   - name: certificates
     title: "Invariant-ellipsoid certificates (block-diagonal P) and the simulated errors"
     rows: case_label
@@ -84,6 +120,20 @@ figures:
                      tube_local_tl2, proof_linear, proof_local]},
      title: "Simulated error over the certified radius (where an ellipsoid was found)"}
 claims:
+  - id: 18p
+    text: >
+      The linear law's certified payload envelope on puma3 reaches the rated 2.5 kg (the law designed and
+      certified on [0, h], tube form, sampled bounds, the 1 ms controller covered; full run only).
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, select: {case: [env_linear]}, require: [{field: envelope_hi, op: ">=", value: 2.5}]}
+  - id: 18q
+    text: "Stretch: some law's certified envelope covers puma3's whole 0-20 kg range, or puma3-hd's."
+    source: manipctl behaviour target
+    expect: none
+    rule: {type: certificate, quantifier: any,
+           select: {case: [env_linear, env_local, env_global, env_hier2, env_hd_linear, env_hd_local]},
+           require: [{field: envelope_hi, op: ">=", value: 20}]}
   - id: 18a
     text: >
       On puma3 with its real gears the linear and local laws are certified over the rated payload 0-2.5 kg, with

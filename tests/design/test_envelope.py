@@ -1,0 +1,79 @@
+"""The envelope searches of ``manipctl.design.certify`` (``certify --envelope``): the bisection finds the
+boundary of a monotone verdict to its tolerance, records every evaluation, solves the block P only, and says
+when the whole searched range holds or nothing does.
+
+``certify`` itself is replaced by a verdict with a known boundary (a real certificate takes tens of seconds
+per evaluation and is tested in test_lmi*.py); what is tested here is the search around it."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import manipctl.design.certify as certify_mod
+
+
+def _fake_certify(holds, calls):
+    def fake(robot, options, **kw):
+        calls.append(kw)
+        ok = holds(kw)
+        return SimpleNamespace(holds=ok, eta=np.full(robot.n, 1e-3) if ok else None, decay_rate=10.0 if ok else None,
+                               failure="" if ok else "the invariance LMIs are infeasible")
+    return fake
+
+
+@pytest.mark.parametrize("boundary", [0.0, 3.7, 12.25])
+def test_payload_envelope_finds_the_boundary(monkeypatch, boundary):
+    calls = []
+    monkeypatch.setattr(certify_mod, "certify", _fake_certify(lambda kw: kw["payload_range"][1] <= boundary, calls))
+    env = certify_mod.payload_envelope("puma3", "linear", lo=0.0, hi=20.0, tol=0.1, bounds_method="sampled")
+    assert env["kind"] == "payload" and env["searched"] == [0.0, 20.0] and env["limited"] is True
+    assert env["hi"] <= boundary < env["hi"] + 0.1 + 1e-12  # the largest certified end, within the tolerance
+    # every evaluation is a row, with the verdict the certificate gave there; all start at lo
+    assert len(env["rows"]) == len(calls) >= 3
+    assert [r["holds"] for r in env["rows"]] == [c["payload_range"][1] <= boundary for c in calls]
+    assert all(c["payload_range"][0] == 0.0 for c in calls)
+    # the block P decides the verdict: the envelope does not pay for the full P; other settings pass through
+    assert all(c["structures"] == ("block",) and c["bounds_method"] == "sampled" for c in calls)
+
+
+def test_payload_envelope_whole_range_and_nothing(monkeypatch):
+    calls = []
+    monkeypatch.setattr(certify_mod, "certify", _fake_certify(lambda kw: True, calls))
+    env = certify_mod.payload_envelope("puma3", "linear", lo=0.0, hi=2.5)
+    assert (env["hi"], env["limited"], len(calls)) == (2.5, False, 1)
+    calls.clear()
+    monkeypatch.setattr(certify_mod, "certify", _fake_certify(lambda kw: False, calls))
+    env = certify_mod.payload_envelope("puma3", "linear", lo=1.0, hi=2.5)
+    assert env["hi"] is None and env["limited"] is True
+    assert [c["payload_range"] for c in calls] == [(1.0, 2.5), (1.0, 1.0)]
+
+
+def test_payload_envelope_keeps_an_asked_structure(monkeypatch):
+    calls = []
+    monkeypatch.setattr(certify_mod, "certify", _fake_certify(lambda kw: True, calls))
+    certify_mod.payload_envelope("puma3", "linear", lo=0.0, hi=2.5, structures=("block", "full"))
+    assert calls[0]["structures"] == ("block", "full")
+
+
+@pytest.mark.parametrize("smallest", [0.6, 1.0, 2.9])
+def test_gear_envelope_finds_the_smallest_scale(monkeypatch, smallest):
+    gears = []
+
+    def fake(robot, options, **kw):
+        g = robot.joints[0].motor.gear_ratio
+        gears.append(g)
+        ok = g >= smallest * base - 1e-9
+        return SimpleNamespace(holds=ok, eta=None, decay_rate=None, failure="" if ok else "no")
+
+    from manipctl.description import load_robot
+
+    base = load_robot("puma3").joints[0].motor.gear_ratio
+    monkeypatch.setattr(certify_mod, "certify", fake)
+    env = certify_mod.gear_envelope("puma3", "linear", lo=0.25, hi=4.0, tol=0.02)
+    assert env["kind"] == "gear" and env["limited"] is True
+    assert env["scale"] >= smallest - 1e-9 and env["scale"] - 0.02 - 1e-9 <= smallest
+    assert len(env["rows"]) == len(gears)
+    assert [r["value"] for r in env["rows"]] == pytest.approx([g / base for g in gears])
