@@ -4,7 +4,9 @@ Every peer is built from manipctl's :class:`~manipctl.description.robot.Robot` a
 parameters of the scenario (payload included, :func:`manipctl.dynamics.params.rigid_body_params`), via
 the D-H table: joint i turns about its own z axis; the fixed part of D-H row i,
 ``T_i = Rot_z(offset_i) Trans_z(d_i) Trans_x(a_i) Rot_x(alpha_i)``, places joint i+1 in joint i's frame,
-and link i's inertial (given in D-H frame i) is moved into joint i's frame through ``T_i``.
+and link i's inertial (given in D-H frame i) is moved into joint i's frame through ``T_i``. A URDF arm
+(placement form, :mod:`manipctl.dynamics.frames`) gives each joint's placement in its parent's frame and its
+axis directly, and its link inertials in the joint frames already: the peers take them as they are.
 
 Two plants are simulated:
 
@@ -50,8 +52,13 @@ def dh_fixed(row) -> tuple[np.ndarray, np.ndarray]:
     return R, p
 
 
+def _is_dh(params: RigidBodyParams) -> bool:
+    return np.asarray(params.dh).ndim == 2
+
+
 def link_inertials(params: RigidBodyParams) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """Per link: ``(mass, com, inertia about the com)`` in the link's *joint* frame (before T_i)."""
+    """Per link: ``(mass, com, inertia about the com)`` in the link's *joint* frame (before T_i; in the
+    placement form (URDF arms) link i's frame is its joint frame already)."""
     out = []
     for i in range(params.n):
         m = float(params.mass[i])
@@ -59,9 +66,26 @@ def link_inertials(params: RigidBodyParams) -> list[tuple[float, np.ndarray, np.
         Io = np.asarray(params.inertia_origin[i], float)
         c = h / m if m > 0 else np.zeros(3)
         Ic = Io - m * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
-        R, p = dh_fixed(params.dh[i])
-        out.append((m, R @ c + p, R @ Ic @ R.T))
+        if _is_dh(params):
+            R, p = dh_fixed(params.dh[i])
+            out.append((m, R @ c + p, R @ Ic @ R.T))
+        else:
+            out.append((m, c, Ic))
     return out
+
+
+def joint_placements(params: RigidBodyParams) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per joint: ``(R, p, axis)`` of its frame in the parent joint's frame and its axis (joint-frame
+    coordinates). D-H: joint 1 at the base origin, joint i+1 at ``T_i`` of D-H row i, every axis z (the
+    frames :func:`link_inertials` uses); placements (URDF arms): the table's own rows."""
+    G = np.asarray(params.dh, float)
+    if _is_dh(params):
+        out, R, p = [], np.eye(3), np.zeros(3)
+        for i in range(params.n):
+            out.append((R, p, np.array([0.0, 0.0, 1.0])))
+            R, p = dh_fixed(G[i])
+        return out
+    return [(G[i, 0:3].copy(), G[i, 3].copy(), G[i, 4].copy()) for i in range(params.n)]
 
 
 def motor_arrays(model) -> dict[str, np.ndarray]:
@@ -110,17 +134,16 @@ def make_law(ca):
 # Pinocchio
 # ------------------------------------------------------------------------------------------------
 def pinocchio_model(params: RigidBodyParams, armature: np.ndarray):
-    """A Pinocchio model of the arm (revolute-Z joints, D-H placements, inertials, armature J_r)."""
+    """A Pinocchio model of the arm (revolute joints at their placements: D-H or the URDF arm's placement
+    table; inertials; armature J_r)."""
     import pinocchio as pin
 
     model = pin.Model()
     parent = 0
-    placement = pin.SE3.Identity()
-    for i, (m, c, Ic) in enumerate(link_inertials(params)):
-        jid = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{i + 1}")
+    for i, ((m, c, Ic), (R, p, axis)) in enumerate(zip(link_inertials(params), joint_placements(params))):
+        jm = pin.JointModelRZ() if np.array_equal(axis, [0.0, 0.0, 1.0]) else pin.JointModelRevoluteUnaligned(axis)
+        jid = model.addJoint(parent, jm, pin.SE3(R, p), f"joint{i + 1}")
         model.appendBodyToJoint(jid, pin.Inertia(m, c, Ic), pin.SE3.Identity())
-        R, p = dh_fixed(params.dh[i])
-        placement = pin.SE3(R, p)
         parent = jid
     model.gravity = pin.Motion(np.asarray(params.gravity, float), np.zeros(3))
     model.armature = np.asarray(armature, float).copy()
@@ -275,7 +298,8 @@ def _quat(R: np.ndarray) -> np.ndarray:
 
 def mjcf(params: RigidBodyParams, Jr: np.ndarray, Br: np.ndarray, kp: np.ndarray, kv: np.ndarray, h: float,
          gravcomp: bool = True) -> str:
-    """MJCF of the arm: nested bodies at the D-H placements, hinge joints about z, the inertials
+    """MJCF of the arm: nested bodies at the joint placements (D-H or the placement table), hinge joints about
+    their axes (z in D-H), the inertials
     (``fullinertia`` about the COM in the joint frame), ``armature = J_r``, ``damping = B_r``, body
     ``gravcomp``, one position (kp) and one velocity (kv) actuator per joint, RK4 at step h, no contacts."""
     fmt = lambda v: " ".join(repr(float(x)) for x in v)  # noqa: E731
@@ -283,18 +307,16 @@ def mjcf(params: RigidBodyParams, Jr: np.ndarray, Br: np.ndarray, kp: np.ndarray
              f'  <option timestep="{float(h)!r}" integrator="RK4" gravity="{fmt(params.gravity)}">',
              '    <flag contact="disable"/>', "  </option>", "  <worldbody>"]
     inert = link_inertials(params)
-    R_prev, p_prev = np.eye(3), np.zeros(3)
     indent = "    "
-    for i, (m, c, Ic) in enumerate(inert):
+    for i, ((m, c, Ic), (R_prev, p_prev, axis)) in enumerate(zip(inert, joint_placements(params))):
         m_eff = max(m, 1e-9)  # MuJoCo needs a positive body mass (puma3's link 1 has m = 0; its com is on the axis)
         full = [Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2], Ic[1, 2]]
         full = [max(v, 1e-12) if k < 3 else v for k, v in enumerate(full)]
         gc = ' gravcomp="1"' if gravcomp else ""
         lines.append(f'{indent}<body name="link{i + 1}" pos="{fmt(p_prev)}" quat="{fmt(_quat(R_prev))}"{gc}>')
-        lines.append(f'{indent}  <joint name="j{i + 1}" type="hinge" axis="0 0 1" armature="{float(Jr[i])!r}" '
+        lines.append(f'{indent}  <joint name="j{i + 1}" type="hinge" axis="{fmt(axis)}" armature="{float(Jr[i])!r}" '
                      f'damping="{float(Br[i])!r}" limited="false"/>')
         lines.append(f'{indent}  <inertial pos="{fmt(c)}" mass="{m_eff!r}" fullinertia="{fmt(full)}"/>')
-        R_prev, p_prev = dh_fixed(params.dh[i])
         indent += "  "
     for i in range(len(inert) - 1, -1, -1):
         indent = indent[:-2]

@@ -1,13 +1,16 @@
-"""manipctl against its peers: one closed-loop run of puma3 and puma560, batches, compile and start-up.
+"""manipctl against its peers: one closed-loop run of puma3, puma560 and panda, batches, compile and start-up.
 
     .venv/bin/python benchmarks/run.py                 # what `make bench` runs; writes benchmarks/results.json
     .venv/bin/python benchmarks/run.py --quick         # fewer repetitions, no cold-compile measurement
+    .venv/bin/python benchmarks/run.py --section arms  # only the single runs of puma3, puma560 and panda
 
 The scenario (issue 6): a 5 s run, control period 1 ms, one RK4 step of 1 ms per sample, plant model A
 (links + reflected rotor inertia + viscous friction + armature circuit), payload 10 kg, the `local`
 decentralized robust controller (puma3: ``DesignOptions(controller="local", bounds="ratio",
-error_scaling=100.0, boundary_layer="sampled")``; puma560: ``"local"`` on the default 0.5 rad cycloidal
-move). What is timed (medians over repetitions in this one run):
+error_scaling=100.0, boundary_layer="sampled")``; puma560 and panda: ``"local"`` on the default 0.5 rad
+cycloidal move; panda, a URDF arm, at its rated 3 kg with the documented local law as in study 21: ratio
+bounds, omega_c = 100, the sampled boundary layer and the decentralized feed-forward, since the literal one
+diverges there). What is timed (medians over repetitions in this one run):
 
 * ``manipctl_ms``: the compiled closed loop of :func:`manipctl.simulation.simulate` (its
   ``SimResult.wall_time_s``: measurement, controller, ZOH, RK4, logging of every sample);
@@ -56,6 +59,8 @@ sys.path.insert(0, str(HERE))
 import peers  # noqa: E402
 
 PAYLOAD = 10.0
+#: Arms whose rated payload is below PAYLOAD run at their rated payload.
+PAYLOADS = {"panda": 3.0}
 DURATION = 5.0
 STEP = 1e-3
 #: Peers simulate the same plant and law: only round-off separates the trajectories.
@@ -63,7 +68,8 @@ AGREE_RAD = 1e-9
 #: The issue's accuracy requirement against the 0.1 ms reference.
 ACCURACY_RAD = 1e-4
 TARGETS = {"puma3": {"manipctl_ms": 3.0, "pinocchio": 50.0, "mujoco": 10.0},
-           "puma560": {"pinocchio": 10.0, "mujoco": 3.0}, "batch_per_s": 3000.0, "start_s": 2.0,
+           "puma560": {"pinocchio": 10.0, "mujoco": 3.0}, "panda": {"pinocchio": 30.0, "mujoco": 5.0},
+           "batch_per_s": 3000.0, "start_s": 2.0,
            "batch_rss_mib": 2048.0}
 
 
@@ -129,10 +135,21 @@ def build_designs(log):
     except Exception as exc:  # noqa: BLE001 - reported, not hidden
         log(f"puma560 local design FAILED: {exc}")
         b6 = None
-    return b3, b3lin, b6, traj6
+    t0, c0 = time.perf_counter(), time.process_time()
+    traj7 = default_trajectory(7)
+    try:
+        # the literal local law diverges on panda (docs/reproduce.md, study 21): the documented one, as in study 21
+        b7 = design_for_robot("panda", DesignOptions(controller="local", bounds="ratio", error_scaling=100.0,
+                                                     boundary_layer="sampled", feedforward=True), trajectory=traj7)
+        log(f"panda local design built in {time.perf_counter() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU "
+            f"(certificate holds: {b7.design.certificate.holds})")
+    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+        log(f"panda local design FAILED: {exc}")
+        b7 = None
+    return b3, b3lin, b6, traj6, b7, traj7
 
 
-def case(name, bundle, design, traj, reps, log, with_rtb=True):
+def case(name, bundle, design, traj, reps, log, with_rtb=True, payload=PAYLOAD):
     """Time manipctl and the peers on one robot; returns the results dict of the case."""
     from manipctl.dynamics.params import rigid_body_params
     from manipctl.dynamics.recursive import bias
@@ -141,13 +158,15 @@ def case(name, bundle, design, traj, reps, log, with_rtb=True):
 
     model = bundle.model
     n = model.n
-    sc = Scenario(payload=PAYLOAD, duration=DURATION, step=STEP, control_period=STEP)
-    res = {"n_joints": n, "controller": design.controller, "payload_kg": PAYLOAD, "duration_s": DURATION,
+    sc = Scenario(payload=payload, duration=DURATION, step=STEP, control_period=STEP)
+    res = {"n_joints": n, "controller": design.controller, "payload_kg": payload, "duration_s": DURATION,
            "step_s": STEP}
     # ---- manipctl (warm up: compile or load the caches; not timed)
     r = simulate(model, design, sc, traj)
     if r.status != "ok":
         log(f"{name}: manipctl run status {r.status}: {r.message}")
+        res.update(status=r.status, message=r.message)
+        return res  # nothing to compare a diverged run with
     walls, totals = [], []
     for _ in range(reps):
         t0 = time.perf_counter()
@@ -169,7 +188,7 @@ def case(name, bundle, design, traj, reps, log, with_rtb=True):
     res["max_abs_dev_rad"] = float(np.abs(q_m - np.asarray(ref["q"])).max())
     res["max_tracking_error_rad"] = float(np.abs(q_m - np.asarray(r.dataset["q_d"].values)).max())
     # ---- peers on model A with the same law
-    p = rigid_body_params(prep.plant_model.robot, PAYLOAD)
+    p = rigid_body_params(prep.plant_model.robot, payload)
     mot = peers.motor_arrays(prep.plant_model)
     law = peers.make_law(prep.ca)
     ns = prep.resolved.n_samples
@@ -439,18 +458,19 @@ def memory(bundle, design, n_scen: int) -> dict:
 
 # ------------------------------------------------------------------------------------------------
 def table(results: dict) -> str:
-    rows = [("manipctl (compiled loop, generated kernels)", "manipctl_ms", None),
+    rows = [("manipctl (compiled loop, its default kernels: generated for D-H arms)", "manipctl_ms", None),
             ("manipctl simulate() end to end", "manipctl_simulate_ms", None),
             ("manipctl, recursive kernels", "manipctl_recursive_ms", None),
             ("Pinocchio `aba`, Python RK4 loop", "pinocchio_loop_ms", "pinocchio_loop_ratio"),
             ("Robotics Toolbox `accel`, Python RK4 loop", "rtb_loop_ms", "rtb_loop_ratio"),
             ("MuJoCo `mj_step` RK4, Python loop (no motor states)", "mujoco_step_loop_ms", "mujoco_step_loop_ratio"),
             ("MuJoCo `rollout`, C loop (no motor states)", "mujoco_rollout_ms", "mujoco_rollout_ratio")]
-    lines = ["| method | puma3 5 s run | x manipctl | puma560 5 s run | x manipctl |",
-             "| --- | ---: | ---: | ---: | ---: |"]
+    robots = [r for r in ("puma3", "puma560", "panda") if results.get(r)]
+    lines = ["| method | " + " | ".join(f"{r} 5 s run | x manipctl" for r in robots) + " |",
+             "| --- | " + " | ".join("---: | ---:" for _ in robots) + " |"]
     for label, key, rkey in rows:
         cells = [label]
-        for robot in ("puma3", "puma560"):
+        for robot in robots:
             r = results.get(robot) or {}
             v = r.get(key)
             cells.append("-" if v is None else f"{v:,.2f} ms" if v < 100 else f"{v:,.0f} ms")
@@ -491,7 +511,17 @@ def verdicts(res: dict) -> list[str]:
     if s:
         v(s["second_process_total_s"] <= T["start_s"], f"second process: first simulation done {s['second_process_total_s']:.2f} s "
           f"after launch (imports {s['second_process_import_s']:.2f} s, first simulate {s['second_process_first_simulate_s']:.2f} s)")
-    for robot, r in (("puma3", p3), ("puma560", p6)):
+    p7 = res.get("panda") or {}
+    if p7:
+        v(p7.get("pinocchio_loop_ratio", 0) >= T["panda"]["pinocchio"],
+          f"panda {p7.get('pinocchio_loop_ratio', 0):.0f}x Pinocchio loop >= {T['panda']['pinocchio']:g}x "
+          f"({p7.get('dynamics_kernels', '?')} kernels)")
+        v(p7.get("mujoco_rollout_ratio", 0) >= T["panda"]["mujoco"],
+          f"panda {p7.get('mujoco_rollout_ratio', 0):.1f}x MuJoCo rollout >= {T['panda']['mujoco']:g}x")
+        dev7 = p7.get("max_abs_dev_rad", float("inf"))
+        v(dev7 <= ACCURACY_RAD, f"panda accuracy {dev7:.2e} rad <= 1e-4 rad"
+          + (f" (run {p7['status']})" if p7.get("status") else ""))
+    for robot, r in (("puma3", p3), ("puma560", p6), ("panda", p7)):
         for key in ("pinocchio_vs_manipctl_max_dq_rad", "rtb_vs_manipctl_max_dq_rad", "mujoco_vs_pinocchio_torque_max_dq_rad"):
             if key in r:
                 v(r[key] <= AGREE_RAD, f"{robot} same trajectory: {key} = {r[key]:.1e} rad <= {AGREE_RAD:g}")
@@ -570,6 +600,49 @@ def readme_section(res: dict) -> str:
         st_imp=s["second_process_import_s"], st_first=s["second_process_first_simulate_s"], cold=cold)
 
 
+def _panda(b7, traj7, reps, log):
+    if b7 is None:
+        return None
+    log("panda ...")
+    # the Robotics Toolbox peer is built from a D-H table: a URDF arm has none
+    return case("panda", b7, b7.design, traj7, reps, log, with_rtb=False, payload=PAYLOADS["panda"])
+
+
+def _arms_section(args, reps, log) -> int:
+    """``--section arms``: the single closed-loop runs of puma3, puma560 and panda in one run (the other keys of
+    --json are kept; the verdicts are recomputed)."""
+    from manipctl import simd
+
+    path = Path(args.json)
+    results = json.loads(path.read_text()) if path.exists() else {}
+    c0 = time.process_time()
+    load0 = os.getloadavg()[0]
+    b3, b3lin, b6, traj6, b7, traj7 = build_designs(log)
+    log("puma3 ...")
+    results["puma3"] = case("puma3", b3, b3.design, None, reps, log, with_rtb=not args.no_rtb)
+    lin = case("puma3-linear", b3lin, b3lin.design, None, max(5, reps // 3), log, with_rtb=False)
+    results["puma3_linear"] = {k: lin[k] for k in ("manipctl_ms", "manipctl_simulate_ms", "manipctl_recursive_ms",
+                                                   "max_abs_dev_rad", "pinocchio_loop_ms", "pinocchio_loop_ratio",
+                                                   "pinocchio_vs_manipctl_max_dq_rad") if k in lin}
+    if b6 is not None:
+        log("puma560 ...")
+        results["puma560"] = case("puma560", b6, b6.design, traj6, reps, log, with_rtb=not args.no_rtb)
+    results["panda"] = _panda(b7, traj7, reps, log)
+    results["arms_conditions"] = {"machine": machine(), "versions": versions(), "vector_width": simd.status(),
+                                  "load_average_1min": [load0, os.getloadavg()[0]],
+                                  "cpu_s": time.process_time() - c0,
+                                  "note": "puma3, puma560 and panda in one run (benchmarks/run.py --section arms)"}
+    results["targets"] = TARGETS
+    results["verdicts"] = verdicts(results)
+    path.write_text(json.dumps(results, indent=2) + "\n")
+    log("")
+    log(table(results))
+    for line in results["verdicts"]:
+        log(line)
+    log(f"wrote {args.json} (puma3, puma3_linear, puma560, panda)")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, no cold-compile measurement")
@@ -580,7 +653,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-rtb", action="store_true", help="skip the Robotics Toolbox (slowest peer)")
     ap.add_argument("--json", default=str(HERE / "results.json"), help="output file")
     ap.add_argument("--readme", default=str(HERE / "README_SECTION.md"), help="README 'Performance' section")
-    ap.add_argument("--section", choices=("batch_by_law",), default=None,
+    ap.add_argument("--section", choices=("batch_by_law", "arms"), default=None,
                     help="run only this section and update its key in --json (the other keys are kept)")
     args = ap.parse_args(argv)
     reps = args.reps or (7 if args.quick else 21)
@@ -609,10 +682,13 @@ def main(argv=None) -> int:
         log(f"wrote {args.json} (batch_by_law)")
         return 0
 
+    if args.section == "arms":
+        return _arms_section(args, reps, log)
+
     results = {"machine": machine(), "versions": versions(),
                "note": "medians over repetitions in one run; *_ratio = peer time / manipctl_ms"}
     log(f"machine: {results['machine']}")
-    b3, b3lin, b6, traj6 = build_designs(log)
+    b3, b3lin, b6, traj6, b7, traj7 = build_designs(log)
     log("puma3 ...")
     results["puma3"] = case("puma3", b3, b3.design, None, reps, log, with_rtb=not args.no_rtb)
     lin = case("puma3-linear", b3lin, b3lin.design, None, max(5, reps // 3), log, with_rtb=False)
@@ -624,6 +700,7 @@ def main(argv=None) -> int:
         results["puma560"] = case("puma560", b6, b6.design, traj6, reps, log, with_rtb=not args.no_rtb)
     else:
         results["puma560"] = None
+    results["panda"] = _panda(b7, traj7, reps, log)
     log("batch ...")
     nb = args.batch if not args.quick else min(args.batch, 400)
     results["batch"] = batch_isolated(b3, nb, 5, log)
