@@ -96,7 +96,9 @@ def test_runs_shared_between_studies_are_planned_once(studies, runner):
     keys = [p.run_key for s in studies for p in runner.plan(s, False) if p.run_key]
     # the linear baseline at 10/20 kg is used by studies 2, 3, 4, 8, 12, 13, 14, 15, 17
     assert len(set(keys)) < len(keys)
-    assert 120 <= len(set(keys)) <= 140  # ~105, and 28 of study 17's payload sweep (0, 2.5, 5, 15 kg)
+    # ~105, 28 of study 17's payload sweep (0, 2.5, 5, 15 kg) and its 12 runs of the model-based baselines
+    # (pd-gravity and computed torque at 0, 2.5, 5, 10, 15, 20 kg): 145 planned today
+    assert 132 <= len(set(keys)) <= 152
 
 
 def test_claims_accounting_in_the_packaged_studies():

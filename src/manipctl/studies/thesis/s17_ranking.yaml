@@ -8,7 +8,9 @@ summary: >
   T_c = 0.01 s) on puma3 at 10 and 20 kg, and on the heavy-drive puma3-hd at 0 and 2.5 kg, where every design
   has a certificate, so the simulated error can be checked against the certified radius eta. The puma3
   laws also run at 0, 2.5, 5 and 15 kg (the sweep_ cases, same designs, same labels), so the summary figure of
-  the report shows every law and baseline over the whole payload range 0-20 kg.
+  the report shows every law and baseline over the whole payload range 0-20 kg. Two model-based baselines
+  join them on puma3 (docs/methods.md §9.3): PD plus gravity compensation and computed torque on the nominal
+  model (10 kg, the middle of the design range), error poles at the linear baseline's bandwidth (-20, double).
 robot: puma3
 payload_range: [0, 20]
 horizon: 3.0
@@ -26,6 +28,8 @@ cases:
   linear: {controller: linear, label: linear baseline, loads: [10, 20]}
   matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
             label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [10, 20]}
+  pdg: {controller: pd-gravity, label: PD + gravity compensation, loads: [10, 20]}
+  ct: {controller: computed-torque, label: computed torque (nominal 10 kg), loads: [10, 20]}
   sweep_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff,
                 loads: [0, 2.5, 5, 15]}
   sweep_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff,
@@ -39,6 +43,8 @@ cases:
   sweep_linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 5, 15]}
   sweep_matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
                   label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [0, 2.5, 5, 15]}
+  sweep_pdg: {controller: pd-gravity, label: PD + gravity compensation, loads: [0, 2.5, 5, 15]}
+  sweep_ct: {controller: computed-torque, label: computed torque (nominal 10 kg), loads: [0, 2.5, 5, 15]}
   hd_local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, robot: puma3-hd,
              payload_range: [0, 2.5], loads: [0, 2.5]}
   hd_global: {controller: global, preset: documented, options: {feedforward: true}, label: global + ff, robot: puma3-hd,
@@ -57,7 +63,7 @@ tables:
     title: "Ranking of the methods: worst-joint max position error"
     rows: case_label
     columns:
-      - {label: "puma3, 20 kg", select: {case: [local, global, hier1, hier2, central, matched, linear], payload: 20},
+      - {label: "puma3, 20 kg", select: {case: [local, global, hier1, hier2, central, matched, linear, pdg, ct], payload: 20},
          values: [max_e_q]}
       - {label: "puma3-hd, 2.5 kg", select: {case: [hd_local, hd_global, hd_hier1, hd_hier2, hd_central, hd_matched, hd_linear],
                                              payload: 2.5}, values: [max_e_q, cert.eta]}
@@ -119,3 +125,15 @@ claims:
                                 [hd_local, hd_matched], [hd_global, hd_matched], [hd_hier1, hd_matched],
                                 [hd_hier2, hd_matched], [hd_central, hd_matched]],
            value: max_e_q, op: ">=", threshold: 0.5}
+  - id: 17h
+    text: "Judged against computed torque at the linear baseline's bandwidth (nominal model at 10 kg): away from its nominal payload (0, 2.5, 5, 15 and 20 kg) the local law (+ ff) is at least 10 x better on every joint. Measured (quick mode; full mode the same to 3 digits at 0, 2.5, 10, 20 kg): local / computed torque 0.0015-0.044, the largest on the shoulder at 15 kg (computed torque 7-18 mrad on the shoulder from 5-10 kg of payload mismatch). At its nominal 10 kg computed torque tracks to 0.07 / 0.14 / 0.23 mrad: 2.1 x better than the local law on the shoulder, 4.4 x and 2.2 x worse on the waist and elbow."
+    source: manipctl measurement (docs/methods.md §9.3)
+    expect: holds
+    rule: {type: ratio, num: {case: [local, sweep_local], payload: [0, 2.5, 5, 15, 20]},
+           den: {case: [ct, sweep_ct], payload: [0, 2.5, 5, 15, 20]}, match: [payload],
+           value: max_e_q, op: "<=", threshold: 0.1}
+  - id: 17i
+    text: "PD plus gravity compensation is no remedy for the low-gain baseline: it does not beat the linear baseline by a factor 2 on any joint at any load (its error is the dynamic lag of a 20 1/s loop without feed-forward). Measured (full mode): pd-gravity / linear 0.79-0.83 on the shoulder, 1.00 on the waist, 1.02-1.04 on the elbow."
+    source: manipctl measurement (docs/methods.md §9.3)
+    expect: holds
+    rule: {type: ratio, pairs: [[pdg, linear], [sweep_pdg, sweep_linear]], value: max_e_q, op: ">=", threshold: 0.5}
