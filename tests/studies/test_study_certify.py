@@ -29,6 +29,7 @@ tables:
                 values: [cert.holds, cert.decay_rate, cert.eta, max_e_q, cert.envelope_hi]}]}
 figures:
   - {file: fig9_01_eta_ratio, kind: eta_ratio, select: {case: lin}}
+  - {file: fig9_02_envelope, kind: envelope, select: {case: lin}}
 claims:
   - id: c1
     text: the simulated error of every joint is below its certified radius
@@ -108,6 +109,9 @@ def test_claims_use_per_joint_radii_and_the_voltage_bound(result):
 def test_figure_and_table_are_written(result):
     _, out = result
     assert (out / "figures" / "fig9_01_eta_ratio.png").stat().st_size > 10_000
+    assert (out / "figures" / "fig9_02_envelope.png").stat().st_size > 10_000
+    report = (out / "report.md").read_text(encoding="utf-8") if (out / "report.md").exists() else ""
+    assert "fig9_02_envelope.png" in report and "Certified payload envelope of each law" in report
     verdicts = json.loads((out / "verdicts.json").read_text(encoding="utf-8"))
     assert verdicts
     table = (out / "certs.md").read_text(encoding="utf-8")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["envelope_figure", "eta_ratio_figure"]
+__all__ = ["envelope_figure", "envelope_rows_figure", "eta_ratio_figure"]
 
 DPI = 110
 
@@ -92,3 +92,47 @@ def eta_ratio_figure(rows: list[dict], path: str | Path, *, title: str = "") -> 
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
+
+
+def envelope_rows_figure(records, plt, title: str):
+    """A study's certified payload envelopes (records whose certificate carries ``envelope_*``): one row per
+    law and arm, the certified range [lo, h] as a bar and every evaluation of the bisection as a dot (the
+    certificate holds on [lo, value]) or a cross (it does not). Returns the figure (the caller saves it)."""
+    rows, seen = [], set()
+    for r in records:
+        cert = r.certificate or {}
+        if "envelope_searched" not in cert:
+            continue
+        key = (r.robot_name, r.planned.case_label)
+        if key in seen:
+            continue
+        seen.add(key)
+        rows.append((f"{r.robot_name}: {r.planned.case_label}", cert))
+    fig, ax = plt.subplots(figsize=(8.6, 1.8 + 0.5 * max(len(rows), 2)), layout="constrained")
+    top = 0.0
+    for k, (label, cert) in enumerate(rows):
+        lo, hi = cert["envelope_searched"]
+        top = max(top, hi)
+        ax.plot([lo, hi], [k, k], color="0.85", lw=6, solid_capstyle="butt",
+                label="searched range" if k == 0 else None)
+        if cert.get("envelope_hi") is not None:
+            ax.plot([cert["envelope_lo"], cert["envelope_hi"]], [k, k], color="C2", lw=6, solid_capstyle="butt",
+                    label="certified range [lo, h]" if k == 0 else None)
+            ax.annotate(f"h = {cert['envelope_hi']:.3g} kg", (cert["envelope_hi"], k), xytext=(6, 6),
+                        textcoords="offset points", fontsize=7)
+        else:
+            ax.annotate("not certified even at the lower end", (lo, k), xytext=(6, 6), textcoords="offset points",
+                        fontsize=7, color="0.35")
+        ok = [e["value"] for e in cert.get("envelope_rows") or [] if e["holds"]]
+        no = [e["value"] for e in cert.get("envelope_rows") or [] if not e["holds"]]
+        ax.plot(ok, [k] * len(ok), "o", color="C2", mec="k", ms=6, label="holds on [lo, value]" if k == 0 else None)
+        ax.plot(no, [k] * len(no), "x", color="C3", ms=7, mew=2, label="does not hold" if k == 0 else None)
+    ax.set_yticks(range(len(rows)), [lab for lab, _ in rows], fontsize=7)
+    ax.set_ylim(-0.7, max(len(rows), 1) - 0.3)
+    ax.set_xlim(-0.02 * max(top, 1.0), 1.12 * max(top, 1.0))
+    ax.set_xlabel("upper end h of the design and certificate payload range [0, h] [kg]")
+    ax.grid(True, axis="x", alpha=0.3)
+    if rows:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=4, fontsize=7, frameon=False)
+    fig.suptitle(title, x=0.01, ha="left")
+    return fig

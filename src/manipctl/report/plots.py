@@ -594,6 +594,10 @@ def render_figure(spec, records: Sequence[Any], path: str | Path) -> dict:
             fig = _trend(spec, records, plt)
         elif spec.kind == "eta_ratio":
             fig = _eta_ratio(spec, records, plt)
+        elif spec.kind == "envelope":
+            from manipctl.report.certificate_plots import envelope_rows_figure
+
+            fig = envelope_rows_figure(records, plt, figure_title(spec, records))
         else:
             fig = _bar(spec, records, plt)
         outside = save_figure(fig, path, plt)
@@ -664,6 +668,10 @@ def _auto_caption(spec, records) -> str:
                           for c in certs})
         bits.append("Largest simulated position error of each joint over its certified radius eta "
                     f"({'; '.join(methods)}); 1 is the edge of the certified ball, 0.1 the 10x tightness target")
+    elif spec.kind == "envelope":
+        bits.append("Certified payload envelope of each law: the largest [lo, h] on which the law, designed for "
+                    "[lo, h], is certified, found by bisection (dots: evaluations where it holds, crosses: where it "
+                    "does not)")
     else:
         bits.append("Metrics of the runs, grouped by joint")
     if records and records[0].kind == "simulation":

@@ -72,7 +72,7 @@ __all__ = [
 ]
 
 CASE_KINDS = ("simulation", "design", "trajectory")
-FIGURE_KINDS = ("timeseries", "response", "trajectory", "trend", "bar", "eta_ratio")
+FIGURE_KINDS = ("timeseries", "response", "trajectory", "trend", "bar", "eta_ratio", "envelope")
 #: Time-series variables a figure can plot (SimResult dataset names; ``q``/``qd``/``qdd`` with the desired
 #: motion for ``response`` figures, ``q_d``/``qd_d``/``qdd_d`` for ``trajectory`` figures).
 FIGURE_VARIABLES = ("e_q", "e_qd", "e_qdd", "u", "q", "qd", "qdd", "i_a", "coord", "q_d", "qd_d", "qdd_d")

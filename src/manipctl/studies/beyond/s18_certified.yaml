@@ -115,6 +115,9 @@ tables:
          select: {case: [tube_linear, tube_local, tube_local_tl2, proof_linear, proof_local], payload: 2.5},
          values: [cert.holds, cert.bounds_rigorous, cert.decay_rate, cert.eta, max_e_q, cert.u_bound_max]}
 figures:
+  - {file: fig18_2_payload_envelopes, kind: envelope, quick: false,
+     select: {case: [env_linear, env_local, env_global, env_hier2, env_hd_linear, env_hd_local]},
+     title: "Certified payload envelopes (tube form, sampled bounds, block P, the 1 ms controller covered)"}
   - {file: fig18_1_error_over_eta, kind: eta_ratio,
      select: {case: [linear, local, hier2, linear_ct, hd_linear, hd_local, hd_linear_ct, tube_linear, tube_local,
                      tube_local_tl2, proof_linear, proof_local]},
