@@ -43,6 +43,9 @@ def test_pd_gravity_holds_the_arm_at_a_static_equilibrium(baselines):
     m0 = pdg.extra["nominal_payload"]
     assert m0 == 10.0 and pdg.kind == PD_GRAVITY
     ca = pdg.controller_arrays(np.arange(0.0, 1.0, 1e-3), None, traj)
+    from manipctl.simulation.plant import motor_table
+
+    np.testing.assert_array_equal(ca.m_mot, motor_table(model.motors))  # the simulator's motor-table layout
     rng = np.random.default_rng(3)
     mot = model.motors
     for _ in range(20):

@@ -38,10 +38,11 @@ def small():
 
 @pytest.fixture(scope="module")
 def designs(small):
-    _, _, dec, traj = small
+    _, model, dec, traj = small
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return {c: design(dec, c, traj, **TUNED) for c in CONTROLLERS}
+        # the model: for the model-based baselines (pd-gravity, computed-torque); the others do not read it
+        return {c: design(dec, c, traj, model=model, **TUNED) for c in CONTROLLERS}
 
 
 def _json_trip(data):

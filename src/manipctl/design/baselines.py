@@ -30,7 +30,7 @@ in the law).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -66,7 +66,10 @@ class ModelSchedule:
     robot: dict
     payload: float
     gains: np.ndarray  # (N, 2): (K_p, K_d) of computed torque (zeros for pd-gravity)
-    _cache: list = field(default_factory=list, repr=False, compare=False)
+
+    def __post_init__(self):
+        # the built model's arrays, memoised (not a field: not part of the data, its equality or its hash)
+        object.__setattr__(self, "_cache", [])
 
     def to_dict(self) -> dict:
         return {"kind": self.KIND, "mode": self.mode, "robot": self.robot, "payload": float(self.payload),
@@ -84,13 +87,16 @@ class ModelSchedule:
         if not self._cache:
             from manipctl.description import Robot
             from manipctl.dynamics.integrated import build_model
-            from manipctl.simulation.plant import motor_table
 
             model = build_model(Robot.from_dict(self.robot))
             p = model.params(self.payload)
+            m = model.motors
+            # rows J_r, B_r, K_r, R_a, L_a, K_b n, K_E, K_u: the layout of manipctl.simulation.plant.motor_table
+            mot = np.ascontiguousarray(np.stack([m.J_r, m.B_r, m.K_r, m.resistance, m.inductance, m.back_emf_joint,
+                                                 m.K_E, m.K_u]), dtype=np.float64)
             self._cache.append({"m_dh": np.asarray(p.dh, float), "m_mass": np.asarray(p.mass, float),
                                 "m_fm": np.asarray(p.first_moment, float), "m_Io": np.asarray(p.inertia_origin, float),
-                                "m_grav": np.asarray(p.gravity, float), "m_mot": motor_table(model.motors),
+                                "m_grav": np.asarray(p.gravity, float), "m_mot": mot,
                                 "m_gain": np.asarray(self.gains, float)})
         return {k: v.copy() for k, v in self._cache[0].items()}
 
