@@ -212,3 +212,14 @@ def test_cli_bad_input_names_the_field(cli):
     assert code == 2
     assert "feedforward" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1 and err.startswith("error: ")
+
+
+def test_cli_a_saved_design_reruns_to_the_bit(cli, tmp_path):
+    out = tmp_path / "run"
+    code, first, err = cli("simulate", "puma3", "--controller", "computed-torque", "--samples", "1000", "--payload",
+                           "20", "--duration", "0.3", "--out", out, "--json")
+    assert code == 0, err
+    code, again, err = cli("simulate", "puma3", "--design", out, "--payload", "20", "--duration", "0.3", "--json")
+    assert code == 0, err
+    a, b = json.loads(first), json.loads(again)
+    assert a["design_hash"] == b["design_hash"] and a["max_abs_error"] == b["max_abs_error"]

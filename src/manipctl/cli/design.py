@@ -130,7 +130,7 @@ def print_design_report(bundle) -> None:
     if c.input_gain_kappa is not None:
         con.print(f"input-gain uncertainty kappa = {fmt(c.input_gain_kappa)} (must be < 1)")
     if c.holds is None:
-        con.print("certificate: none (the linear baseline has no robust certificate)")
+        con.print(f"certificate: none ({d.controller} is a baseline without a robust certificate)")
     else:
         verdict = "[green]HOLDS[/green]" if c.holds else "[red]DOES NOT HOLD[/red]"
         con.print(f"certificate: {verdict}; eta = {fmt(c.eta)} (scaled coordinates; bounds every position "
