@@ -132,3 +132,24 @@ def test_interval_bounds_on_a_urdf_arm_are_refused_before_any_work(cli):
 
     with pytest.raises(ConfigError, match="joint placements"):
         interval_kernel(build_model(load_robot("ur5")))
+
+
+def test_structures_reach_the_certificate(cli, monkeypatch):
+    """``--structures``: the LMI structures solved (the block P decides the verdict; the full P is the
+    separate weaker result), passed to ``certify`` as given; another value is bad input."""
+    import manipctl.design.certify as certify_mod
+    from manipctl.errors import ConfigError
+
+    seen = []
+
+    def stop(robot, options, **kw):  # the structures are all this test needs; stop before any solving
+        seen.append(kw["structures"])
+        raise ConfigError("stopped by the test")
+
+    monkeypatch.setattr(certify_mod, "certify", stop)
+    for flag, want in ((["--structures", "block"], ("block",)), ([], ("block", "full"))):
+        code, _, err = cli("certify", "puma3", "--controller", "linear", "--bounds-method", "sampled", *flag)
+        assert code == 2 and "stopped by the test" in err
+        assert seen[-1] == want
+    code, _, err = cli("certify", "puma3", "--controller", "linear", "--structures", "full,block")
+    assert code == 2 and "--structures" in err and len(seen) == 2

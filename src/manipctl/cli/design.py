@@ -90,6 +90,10 @@ def add_certify_parsers(sub) -> None:
     s.add_argument("--objective", choices=("worst", "eta"), default=None,
                    help="what the SDP minimises: eta, the certified angle radii with every extent inside "
                         "(default with --lmi-form tube); worst, the largest normalised extent (default otherwise)")
+    s.add_argument("--structures", choices=("block,full", "block"), default="block,full",
+                   help="LMI structures solved: the block-diagonal P (decentralized; it decides the verdict) "
+                        "and, as a separate weaker result, a full P (default), or the block P only (its SDPs "
+                        "are the cheaper ones: on puma3's sampled tube about a sixth of the full P's)")
     s.add_argument("--workers", type=int, default=None,
                    help="worker processes that solve the SDPs (one per decay rate and LMI structure) side by "
                         "side (default: every available core; 1: in this process; the certificate is the same)")
@@ -273,7 +277,8 @@ def cmd_certify(args) -> int:
     kw = dict(certificate=args.certificate, bounds_method=args.bounds_method, samples=args.samples,
               seed=args.seed, region=args.region, continuous_time=args.continuous_time, form=args.lmi_form,
               tube_feedback_voltage=args.tube_feedback_voltage, tube_segments=args.tube_segments,
-              sector=args.sector, workers=check_workers(args.workers), objective=args.objective)
+              sector=args.sector, workers=check_workers(args.workers), objective=args.objective,
+              structures=tuple(args.structures.split(",")))
     if args.region_margins is not None:
         m = parse_vector(args.region_margins, "region-margins", 3)
         if not all(v > 0 for v in m):
