@@ -509,8 +509,16 @@ def _rnea_directional_frames_core(G, mass, fm, Io, gravity, q, qd, qdd, dq, dqd,
     ``dE_i = E_i [a_i]x dq_i``, so ``d(E^T v) = E^T dv - dq a x (E^T v)`` and
     ``d(E v) = E dv + dq E (a x v)``.
     """
-    n = q.shape[0]
     _fill_frames(G, q, buf)
+    _rnea_directional_frames_filled(G, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs, tau_out, dtau_out, buf)
+
+
+@njit(**_JIT)
+def _rnea_directional_frames_filled(G, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                                    tau_out, dtau_out, buf):
+    """:func:`_rnea_directional_frames_core` with ``E_i`` of this ``q`` already in ``buf[:, 0:9]`` (the pass
+    writes only ``buf[:, 9:21]``, so many passes at one q share one :func:`_fill_frames`)."""
+    n = q.shape[0]
     w = (0.0, 0.0, 0.0)
     dw = (0.0, 0.0, 0.0)
     wd = (0.0, 0.0, 0.0)
@@ -972,10 +980,33 @@ def _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd,
 # derived exact quantities (compiled loops over directional derivatives); the four that
 # manipctl.dynamics.modelb evaluates per point are inlined there (one compilation, not one per caller)
 # ------------------------------------------------------------------------------------------------
+@njit(**_JIT)  # not inlined: numba prunes the branch on dh.ndim of a function's own argument
+def _frames_once(dh, q):
+    """Placement form: the joint rotations ``E_i`` at ``q`` for many directional passes at the same ``q``
+    (:func:`_directional_at`); D-H: an unused placeholder (its passes compute their trigonometry as before)."""
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
+        return np.empty((1, _WF))
+    buf = np.empty((q.shape[0], _WF))
+    _fill_frames(dh, q, buf)
+    return buf
+
+
+@njit(**_JIT)
+def _directional_at(dh, fbuf, mass, fm, Io, g, q, qd, qdd, dq, dqd, dqdd, with_gravity, tau, dtau):
+    """:func:`rnea_directional_kernel` at the ``q`` of ``fbuf = _frames_once(dh, q)``: the same operations on
+    the same numbers (hence the same bits) without recomputing the rotations in placement form."""
+    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
+        rnea_directional_kernel(dh, mass, fm, Io, g, q, qd, qdd, dq, dqd, dqdd, with_gravity, tau, dtau)
+    else:
+        gs = 1.0 if with_gravity else 0.0
+        _rnea_directional_frames_filled(dh, mass, fm, Io, g, q, qd, qdd, dq, dqd, dqdd, gs, tau, dtau, fbuf)
+
+
 @njit(**_JIT_INLINE)
 def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
     """D(q) of methods §1.4: column (k,k) = c(e_k) = h_kk, column (k,m) = d c(e_k)[e_m] = 2 h_km."""
     n = q.shape[0]
+    fb = _frames_once(dh, q)
     z = np.zeros(n)
     ek = np.zeros(n)
     em = np.zeros(n)
@@ -987,7 +1018,7 @@ def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
         for m in range(k, n):
             em[m] = 1.0
             # c(v) = sum_km h_km v_k v_m is quadratic: its derivative at e_k along e_m is 2 h_km
-            rnea_directional_kernel(dh, mass, fm, Io, g, q, ek, z, z, em, z, False, tau, dtau)
+            _directional_at(dh, fb, mass, fm, Io, g, q, ek, z, z, em, z, False, tau, dtau)
             for i in range(n):
                 D[i, col] = tau[i] if m == k else dtau[i]
             em[m] = 0.0
@@ -999,6 +1030,7 @@ def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
 def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
     """Ddot = sum_j dD/dq_j qd_j, by polarisation of c(v) and AD along dq = qd."""
     n = q.shape[0]
+    fb = _frames_once(dh, q)
     z = np.zeros(n)
     v = np.zeros(n)
     tau = np.empty(n)
@@ -1006,7 +1038,7 @@ def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
     dtau = np.empty(n)
     for k in range(n):
         v[k] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, g, q, v, z, qd, z, z, False, tau, dtau)
+        _directional_at(dh, fb, mass, fm, Io, g, q, v, z, qd, z, z, False, tau, dtau)
         for i in range(n):
             dk[k, i] = dtau[i]
         v[k] = 0.0
@@ -1019,7 +1051,7 @@ def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
             else:
                 v[k] = 1.0
                 v[m] = 1.0
-                rnea_directional_kernel(dh, mass, fm, Io, g, q, v, z, qd, z, z, False, tau, dtau)
+                _directional_at(dh, fb, mass, fm, Io, g, q, v, z, qd, z, z, False, tau, dtau)
                 # 2 h_km = c(e_k + e_m) - c(e_k) - c(e_m)  (algebraically exact)
                 for i in range(n):
                     Dd[i, col] = dtau[i] - dk[k, i] - dk[m, i]
@@ -1032,13 +1064,14 @@ def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
 def _mass_matrix_dot_kernel(dh, mass, fm, Io, g, q, qd, Md):
     """Mdot: column j = d/dt (M e_j) = directional derivative of RNEA(q, 0, e_j) along dq = qd."""
     n = q.shape[0]
+    fb = _frames_once(dh, q)
     z = np.zeros(n)
     e = np.zeros(n)
     tau = np.empty(n)
     dtau = np.empty(n)
     for j in range(n):
         e[j] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, g, q, z, e, qd, z, z, False, tau, dtau)
+        _directional_at(dh, fb, mass, fm, Io, g, q, z, e, qd, z, z, False, tau, dtau)
         for i in range(n):
             Md[i, j] = dtau[i]
         e[j] = 0.0
@@ -1090,13 +1123,14 @@ def _rnea_jacobians_kernel(dh, mass, fm, Io, g, q, qd, qdd, with_gravity, Jq, Jq
 def _gravity_jacobian_kernel(dh, mass, fm, Io, g, q, Gq):
     """G_q: column j = directional derivative of RNEA(q, 0, 0) with gravity along dq = e_j."""
     n = q.shape[0]
+    fb = _frames_once(dh, q)
     z = np.zeros(n)
     e = np.zeros(n)
     tau = np.empty(n)
     dtau = np.empty(n)
     for j in range(n):
         e[j] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, g, q, z, z, e, z, z, True, tau, dtau)
+        _directional_at(dh, fb, mass, fm, Io, g, q, z, z, e, z, z, True, tau, dtau)
         for i in range(n):
             Gq[i, j] = dtau[i]
         e[j] = 0.0
