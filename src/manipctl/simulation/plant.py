@@ -60,7 +60,7 @@ import math
 import numpy as np
 from numba import njit, uint64
 
-from manipctl.dynamics.jitcache import keyed_all
+from manipctl.dynamics.jitcache import keyed_all, plain_bools
 from manipctl.dynamics.recursive import (chol_factor, chol_solve, data_ptr, dynamics_terms, factor_times_velocity,
                                          rnea_directional_kernel)
 
@@ -195,7 +195,10 @@ def current_from_accel(dh, mass, fm, Io, grav, mot, q, qd, qdd, M, bias, ia):
         ia[i] = t / mot[MOT_KR, i]
 
 
-@njit(**_JIT_INLINE)
+# Not inlined: its one caller, rk4_step, is the model-B path of the engine (model A runs on rk4_step_a), and
+# four inlined copies in every rk4_step specialisation cost compile time for code the engine never runs
+@plain_bools
+@njit(**_JIT)
 def rhs_a(dh, mass, fm, Io, grav, mot, x, u, out, q, qd, ia, qdd, M, bias, L, mech_ready):
     """Model A right-hand side ``out = f(x, u)`` (3N,).
 
