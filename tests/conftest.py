@@ -70,14 +70,17 @@ def _once_per_run(tmp_path_factory, name: str, build):
 SLOW_FILES: tuple[str, ...] = (
     "tests/test_cli_arms.py",
     "tests/report/test_reproduce_report.py",
-    "tests/studies/test_study_certify.py",
     "tests/test_faults.py",
+    "tests/studies/test_study_certify.py",
     "tests/campaign/test_campaign_dask.py",
+    "tests/export/test_export_c.py",
     "tests/perf_kernels/test_generated_kernels.py",
     "tests/design/test_lmi_tube_interval.py",
     "tests/design/test_lmi_tube.py",
-    "tests/export/test_export_c.py",
+    "tests/simulation/test_lanes.py",
+    "tests/test_simd.py",
     "tests/results/test_folders.py",
+    "tests/campaign/test_campaign_report.py",
 )
 
 
