@@ -54,8 +54,24 @@ def sdp_pool(workers: int | None, tasks: int) -> Iterator[Executor | None]:
     if n <= 1:
         yield None
         return
-    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
         yield pool
+
+
+def _exit_with_parent(parent: int, period_s: float = 1.0) -> None:
+    """Worker initializer: a daemon thread ends the worker once ``parent`` is gone (its parent process
+    changed). A worker is busy inside one long solver call and would otherwise finish it, for minutes, after
+    the command that asked for it was killed (measured: two orphaned workers still running 30 min later)."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(period_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def available_memory() -> int | None:
