@@ -223,3 +223,16 @@ def test_cli_a_saved_design_reruns_to_the_bit(cli, tmp_path):
     assert code == 0, err
     a, b = json.loads(first), json.loads(again)
     assert a["design_hash"] == b["design_hash"] and a["max_abs_error"] == b["max_abs_error"]
+
+
+def test_export_refuses_a_model_based_law_by_name(cli, tmp_path):
+    """No per-joint C law carries the nominal model: exporting a saved pd-gravity run is bad input that says
+    why (exit 2, one line), not an internal 'unknown law kind'."""
+    run = tmp_path / "run"
+    code, _, err = cli("simulate", "puma3", "--controller", "pd-gravity", "--samples", "1000", "--duration", "0.05",
+                       "--out", run, "--json")
+    assert code == 0, err
+    code, _, err = cli("export", run, "--target", "c", "--out", tmp_path / "exp")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "'pd-gravity'" in err and "nominal model" in err and "unknown law kind" not in err
+    assert not (tmp_path / "exp").exists()

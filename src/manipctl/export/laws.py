@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manipctl.design.runtime import CENTRAL, HIER1, HIER2, LINEAR, ROBUST, ControllerArrays
+from manipctl.design.runtime import CENTRAL, HIER1, HIER2, LINEAR, MODEL_KINDS, ROBUST, ControllerArrays
 from manipctl.errors import ConfigError
 
 __all__ = ["ExportedLaws", "exported_laws", "c_identifier"]
@@ -141,6 +141,10 @@ def exported_laws(model, design, scenario, trajectory=None) -> ExportedLaws:
     for name in ("K", "S_rows", "sigma", "G", "r0", "uff", "eps", "layer_gain", "Gc", "r0c", "Gx", "Bu",
                  "eps_c", "layer_gain_c"):
         _check_finite(name, getattr(ca, name))
+    if ca.kind in MODEL_KINDS:
+        raise ConfigError(f"export: {design.controller!r} evaluates the arm's nominal model (gravity, or the whole "
+                          "inverse dynamics) at the measured state, which no per-joint C law carries; export "
+                          "exists for linear, pd, matched-linear, local, global, centralized, hier1 and hier2")
     if ca.kind not in (LINEAR, ROBUST, HIER1, HIER2, CENTRAL):  # pragma: no cover - a programming error
         raise ConfigError(f"export: unknown law kind {ca.kind}")
     needs_all = ca.kind == CENTRAL or (ca.kind == ROBUST and bool(np.any(ca.G != np.diag(np.diag(ca.G)))))
