@@ -188,3 +188,14 @@ def test_bar_figure_of_one_arm_is_one_row(mixed):
     assert len(ax.get_xticklabels()) == 7 and ax.get_title(loc="left") == ""
     assert len(ax.patches) == len(sel) * 7  # one bar per run and joint
     plt.close(fig)
+
+
+def test_every_controller_has_a_summary_style_and_name():
+    """Each law the designs know is drawn in its own colour and marker and named in the legends (a law
+    without one was drawn as an unnamed black star)."""
+    from manipctl.design.options import CONTROLLERS
+    from manipctl.report import summary
+
+    assert set(CONTROLLERS) <= set(summary._LAW_STYLE) and set(CONTROLLERS) <= set(summary._LAW_NAME)
+    styles = [summary._LAW_STYLE[c] for c in CONTROLLERS]
+    assert len(set(styles)) == len(styles)
