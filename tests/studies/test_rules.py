@@ -348,3 +348,15 @@ def test_accounting_counts_findings_sub_items_and_checks_apart():
     assert summary_line(results) == ("7 claims: 3 findings (2 hold, 1 do not hold), 3 sub-items of those findings, "
                                      "1 checks of the implementation (1 pass); 2 stated expectations, 2 agree with "
                                      "the verdict.")
+
+
+def test_an_empty_envelope_is_named_as_such():
+    """An envelope search that certified nothing (envelope_hi None beside its searched range) fails a
+    requirement on envelope_hi with that reason, not as a field the design does not report."""
+    c = {"holds": False, "envelope_lo": 0.0, "envelope_hi": None, "envelope_searched": [0.0, 20.0]}
+    r = rule({"type": "certificate", "select": {"case": "a"},
+              "require": [{"field": "envelope_hi", "op": ">=", "value": 2.5}]})
+    v = evaluate_rule(r, [Rec("a", {"payload": 0.0}, {}, c)])
+    assert not v.holds and "no certified range" in v.summary and "not reported" not in v.summary
+    c["envelope_hi"] = 3.0
+    assert evaluate_rule(r, [Rec("a", {"payload": 0.0}, {}, c)]).holds

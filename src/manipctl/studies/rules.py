@@ -868,8 +868,8 @@ def evaluate_rule(rule: Rule, records: Sequence[RecordLike]) -> Verdict:
             for f, fop, val in rule.require:
                 got = r.certificate.get(f) if r.certificate else None
                 if got is None:
-                    note = (f"{f}: none (e.g. an envelope with no certified range)" if r.certificate and f in r.certificate
-                            else "not reported by the design")
+                    note = ("no certified range: not even [lo, lo] holds" if f == "envelope_hi" and r.certificate
+                            and "envelope_searched" in r.certificate else "not reported by the design")
                     items.append(Item(_join(r.label, f), None, False, note))
                     continue
                 if isinstance(val, bool) or isinstance(got, bool):
