@@ -24,7 +24,7 @@ def _fake_certify(holds, calls):
     return fake
 
 
-@pytest.mark.parametrize("boundary", [0.0, 3.7, 12.25])
+@pytest.mark.parametrize("boundary", [0.1, 3.7, 12.25])
 def test_payload_envelope_finds_the_boundary(monkeypatch, boundary):
     calls = []
     monkeypatch.setattr(certify_mod, "certify", _fake_certify(lambda kw: kw["payload_range"][1] <= boundary, calls))
@@ -46,9 +46,10 @@ def test_payload_envelope_whole_range_and_nothing(monkeypatch):
     assert (env["hi"], env["limited"], len(calls)) == (2.5, False, 1)
     calls.clear()
     monkeypatch.setattr(certify_mod, "certify", _fake_certify(lambda kw: False, calls))
-    env = certify_mod.payload_envelope("puma3", "linear", lo=1.0, hi=2.5)
+    env = certify_mod.payload_envelope("puma3", "linear", lo=1.0, hi=2.5, tol=0.25)
     assert env["hi"] is None and env["limited"] is True
-    assert [c["payload_range"] for c in calls] == [(1.0, 2.5), (1.0, 1.0)]
+    # the narrowest range resolved is [lo, lo + tol] (a zero-width range is a degenerate SDP)
+    assert [c["payload_range"] for c in calls] == [(1.0, 2.5), (1.0, 1.25)]
 
 
 def test_payload_envelope_keeps_an_asked_structure(monkeypatch):

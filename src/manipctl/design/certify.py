@@ -467,7 +467,7 @@ def payload_envelope(robot, options, *, lo: float | None = None, hi: float | Non
 
     Assumes the answer is monotone in h (a larger range contains a smaller one, so its bounds are wider).
     Returns a dict with ``kind='payload'``, ``lo``, ``hi`` (the largest certified upper end, None if even
-    [lo, lo] fails), ``searched`` ([lo, hi]) and ``rows`` (every evaluation).
+    [lo, lo + tol] fails), ``searched`` ([lo, hi]) and ``rows`` (every evaluation).
     """
     from manipctl.description import load_robot
 
@@ -487,10 +487,14 @@ def payload_envelope(robot, options, *, lo: float | None = None, hi: float | Non
     ok_hi, _ = holds_at(hi)
     if ok_hi:
         return {"kind": "payload", "lo": lo, "hi": hi, "searched": [lo, hi], "limited": False, "rows": rows}
-    ok_lo, _ = holds_at(lo)
+    # the narrowest range the search resolves, [lo, lo + tol]: a zero-width range is a degenerate SDP (the
+    # disturbance bound vanishes with the feed-forward's payload error, and puma3's linear tube certificate
+    # is infeasible on [0, 0] while it holds on [0, 0.5] and [0, 2.5])
+    first = min(lo + tol, hi)
+    ok_lo, _ = holds_at(first)
     if not ok_lo:
         return {"kind": "payload", "lo": lo, "hi": None, "searched": [lo, hi], "limited": True, "rows": rows}
-    good, _, _ = _bisect(holds_at, lo, hi, tol)
+    good, _, _ = _bisect(holds_at, first, hi, tol)
     return {"kind": "payload", "lo": lo, "hi": good, "searched": [lo, hi], "limited": True, "rows": rows}
 
 

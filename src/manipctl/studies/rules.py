@@ -868,7 +868,7 @@ def evaluate_rule(rule: Rule, records: Sequence[RecordLike]) -> Verdict:
             for f, fop, val in rule.require:
                 got = r.certificate.get(f) if r.certificate else None
                 if got is None:
-                    note = ("no certified range: not even [lo, lo] holds" if f == "envelope_hi" and r.certificate
+                    note = ("no certified range: not even [lo, lo + tol] holds" if f == "envelope_hi" and r.certificate
                             and "envelope_searched" in r.certificate else "not reported by the design")
                     items.append(Item(_join(r.label, f), None, False, note))
                     continue

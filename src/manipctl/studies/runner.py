@@ -710,7 +710,7 @@ class Runner:
         hi]`` or ``[lo, hi, tol]``): :func:`manipctl.design.certify.payload_envelope`, the same law designed
         and certified (the same form, bounds, margins, period, trajectory, samples and seed) on [lo, h] for
         the h of a bisection to ``tol`` kg; {} otherwise. Record fields ``envelope_lo``, ``envelope_hi``
-        (None: not even [lo, lo]), ``envelope_limited`` (False: it holds on the whole [lo, hi] searched),
+        (None: not even [lo, lo + tol]), ``envelope_limited`` (False: it holds on the whole [lo, hi] searched),
         ``envelope_searched`` and ``envelope_rows`` (every evaluation)."""
         env = p.certify.get("envelope")
         if env is None:
