@@ -125,11 +125,12 @@ figures:
 claims:
   - id: 18p
     text: >
-      The linear law's certified payload envelope on puma3 reaches the rated 2.5 kg (the law designed and
-      certified on [0, h], tube form, sampled bounds, the 1 ms controller covered; full run only).
+      The linear law's certified payload envelope on puma3 reaches at least 2 kg (the law designed and certified
+      on [0, h], tube form, sampled bounds, the 1 ms controller covered; the bisection resolves 0.5 kg, so the
+      rated 2.5 kg itself is claim 18g's; full run only).
     source: manipctl behaviour target
     expect: none
-    rule: {type: certificate, select: {case: [env_linear]}, require: [{field: envelope_hi, op: ">=", value: 2.5}]}
+    rule: {type: certificate, select: {case: [env_linear]}, require: [{field: envelope_hi, op: ">=", value: 2.0}]}
   - id: 18q
     text: "Stretch: some law's certified envelope covers puma3's whole 0-20 kg range, or puma3-hd's."
     source: manipctl behaviour target
