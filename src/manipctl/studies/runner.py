@@ -689,18 +689,16 @@ class Runner:
                                      form="tube", margins=tuple(margins) if margins is not None else None,
                                      seed=self.seed, control_period=p.certify.get("control_period"),
                                      workers=self.workers)
-                self.timings["certify"] += time.perf_counter() - t0
-                self._lmi[key] = lmi_record_fields(rep) | self._envelope(p, d, model)
-                return self._lmi[key]
-            if ekey not in self._enclosures:
-                if p.certify["bounds_method"] == "interval":
-                    from manipctl.decomposition.interval import enclose
+            else:
+                if ekey not in self._enclosures:
+                    if p.certify["bounds_method"] == "interval":
+                        from manipctl.decomposition.interval import enclose
 
-                    self._enclosures[ekey] = enclose(model, creg)
-                else:
-                    self._enclosures[ekey] = sampled_enclosure(model, creg, seed=self.seed)
-            rep = certify_design(model, d, creg, d.trajectory, enclosure=self._enclosures[ekey],
-                                 control_period=p.certify.get("control_period"), workers=self.workers)
+                        self._enclosures[ekey] = enclose(model, creg)
+                    else:
+                        self._enclosures[ekey] = sampled_enclosure(model, creg, seed=self.seed)
+                rep = certify_design(model, d, creg, d.trajectory, enclosure=self._enclosures[ekey],
+                                     control_period=p.certify.get("control_period"), workers=self.workers)
             self.timings["certify"] += time.perf_counter() - t0
             self._lmi[key] = lmi_record_fields(rep) | self._envelope(p, d, model)
         return self._lmi[key]
