@@ -142,9 +142,12 @@ def exported_laws(model, design, scenario, trajectory=None) -> ExportedLaws:
                  "eps_c", "layer_gain_c"):
         _check_finite(name, getattr(ca, name))
     if ca.kind in MODEL_KINDS:
+        from manipctl.design.baselines import MODEL_BASELINES
+        from manipctl.design.options import CONTROLLERS
+
         raise ConfigError(f"export: {design.controller!r} evaluates the arm's nominal model (gravity, or the whole "
                           "inverse dynamics) at the measured state, which no per-joint C law carries; export "
-                          "exists for linear, pd, matched-linear, local, global, centralized, hier1 and hier2")
+                          f"exists for {', '.join(c for c in CONTROLLERS if c not in MODEL_BASELINES)}")
     if ca.kind not in (LINEAR, ROBUST, HIER1, HIER2, CENTRAL):  # pragma: no cover - a programming error
         raise ConfigError(f"export: unknown law kind {ca.kind}")
     needs_all = ca.kind == CENTRAL or (ca.kind == ROBUST and bool(np.any(ca.G != np.diag(np.diag(ca.G)))))
