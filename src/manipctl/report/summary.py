@@ -34,12 +34,13 @@ __all__ = ["SUMMARY_FILES", "certificate_cells", "effort_points", "payload_group
 SUMMARY_FILES = ("summary_a_error_vs_payload.png", "summary_b_error_vs_effort.png", "summary_c_certificates.png")
 
 #: One colour and marker per law (the baselines in grey and brown).
-_LAW_STYLE = {"linear": ("0.45", "v"), "pd": ("0.65", "h"), "matched-linear": ("tab:brown", "D"), "local": ("tab:blue", "o"),
-              "global": ("tab:orange", "s"), "hier1": ("tab:green", "^"), "hier2": ("tab:red", "P"),
-              "centralized": ("tab:purple", "X"), "pd-gravity": ("0.2", "<"), "computed-torque": ("tab:olive", ">")}
+_LAW_STYLE = {"linear": ("0.45", "v"), "pd": ("0.65", "h"), "matched-linear": ("tab:brown", "D"),
+              "local": ("tab:blue", "o"), "global": ("tab:orange", "s"), "hier1": ("tab:green", "^"),
+              "hier2": ("tab:red", "P"), "centralized": ("tab:purple", "X"), "pd-gravity": ("0.2", "<"),
+              "computed-torque": ("tab:olive", ">")}
 _LAW_ORDER = tuple(_LAW_STYLE)
-_LAW_NAME = {"linear": "linear baseline", "pd": "PD baseline", "matched-linear": "matched-gain linear", "local": "local",
-             "global": "global", "hier1": "hierarchical M1", "hier2": "hierarchical M2",
+_LAW_NAME = {"linear": "linear baseline", "pd": "PD baseline", "matched-linear": "matched-gain linear",
+             "local": "local", "global": "global", "hier1": "hierarchical M1", "hier2": "hierarchical M2",
              "centralized": "centralized", "pd-gravity": "PD + gravity", "computed-torque": "computed torque"}
 _ROBOT_MARK = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "h")
 
