@@ -608,15 +608,9 @@ def _panda(b7, traj7, reps, log):
     return case("panda", b7, b7.design, traj7, reps, log, with_rtb=False, payload=PAYLOADS["panda"])
 
 
-def _arms_section(args, reps, log) -> int:
-    """``--section arms``: the single closed-loop runs of puma3, puma560 and panda in one run (the other keys of
-    --json are kept; the verdicts are recomputed)."""
-    from manipctl import simd
-
-    path = Path(args.json)
-    results = json.loads(path.read_text()) if path.exists() else {}
-    c0 = time.process_time()
-    load0 = os.getloadavg()[0]
+def _single_runs(results: dict, args, reps, log):
+    """The single closed-loop runs against their peers (puma3, puma3 with the linear law, puma560 when its
+    design builds, panda) into ``results``; returns puma3's design bundle (the batch sections use it)."""
     b3, b3lin, b6, traj6, b7, traj7 = build_designs(log)
     log("puma3 ...")
     results["puma3"] = case("puma3", b3, b3.design, None, reps, log, with_rtb=not args.no_rtb)
@@ -628,6 +622,19 @@ def _arms_section(args, reps, log) -> int:
         log("puma560 ...")
         results["puma560"] = case("puma560", b6, b6.design, traj6, reps, log, with_rtb=not args.no_rtb)
     results["panda"] = _panda(b7, traj7, reps, log)
+    return b3
+
+
+def _arms_section(args, reps, log) -> int:
+    """``--section arms``: the single closed-loop runs of puma3, puma560 and panda in one run (the other keys of
+    --json are kept; the verdicts are recomputed)."""
+    from manipctl import simd
+
+    path = Path(args.json)
+    results = json.loads(path.read_text()) if path.exists() else {}
+    c0 = time.process_time()
+    load0 = os.getloadavg()[0]
+    _single_runs(results, args, reps, log)
     results["arms_conditions"] = {"machine": machine(), "versions": versions(), "vector_width": simd.status(),
                                   "load_average_1min": [load0, os.getloadavg()[0]],
                                   "cpu_s": time.process_time() - c0,
@@ -688,19 +695,8 @@ def main(argv=None) -> int:
     results = {"machine": machine(), "versions": versions(),
                "note": "medians over repetitions in one run; *_ratio = peer time / manipctl_ms"}
     log(f"machine: {results['machine']}")
-    b3, b3lin, b6, traj6, b7, traj7 = build_designs(log)
-    log("puma3 ...")
-    results["puma3"] = case("puma3", b3, b3.design, None, reps, log, with_rtb=not args.no_rtb)
-    lin = case("puma3-linear", b3lin, b3lin.design, None, max(5, reps // 3), log, with_rtb=False)
-    results["puma3_linear"] = {k: lin[k] for k in ("manipctl_ms", "manipctl_simulate_ms", "manipctl_recursive_ms",
-                                                   "max_abs_dev_rad", "pinocchio_loop_ms", "pinocchio_loop_ratio",
-                                                   "pinocchio_vs_manipctl_max_dq_rad") if k in lin}
-    if b6 is not None:
-        log("puma560 ...")
-        results["puma560"] = case("puma560", b6, b6.design, traj6, reps, log, with_rtb=not args.no_rtb)
-    else:
-        results["puma560"] = None
-    results["panda"] = _panda(b7, traj7, reps, log)
+    b3 = _single_runs(results, args, reps, log)
+    results.setdefault("puma560", None)  # no puma560 design: its row stays empty
     log("batch ...")
     nb = args.batch if not args.quick else min(args.batch, 400)
     results["batch"] = batch_isolated(b3, nb, 5, log)
