@@ -147,9 +147,10 @@ def test_structures_reach_the_certificate(cli, monkeypatch):
         raise ConfigError("stopped by the test")
 
     monkeypatch.setattr(certify_mod, "certify", stop)
-    for flag, want in ((["--structures", "block"], ("block",)), ([], ("block", "full"))):
+    for flag, want in ((["--structures", "block"], ("block",)), (["--structures", "block,full"], ("block", "full")),
+                       ([], ("auto",))):
         code, _, err = cli("certify", "puma3", "--controller", "linear", "--bounds-method", "sampled", *flag)
         assert code == 2 and "stopped by the test" in err
         assert seen[-1] == want
     code, _, err = cli("certify", "puma3", "--controller", "linear", "--structures", "full,block")
-    assert code == 2 and "--structures" in err and len(seen) == 2
+    assert code == 2 and "--structures" in err and len(seen) == 3

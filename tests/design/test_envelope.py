@@ -57,6 +57,40 @@ def test_payload_envelope_keeps_an_asked_structure(monkeypatch):
     monkeypatch.setattr(certify_mod, "certify", _fake_certify(lambda kw: True, calls))
     certify_mod.payload_envelope("puma3", "linear", lo=0.0, hi=2.5, structures=("block", "full"))
     assert calls[0]["structures"] == ("block", "full")
+    # 'auto' (the CLI's default) would solve the full P at every failing evaluation: block P instead
+    calls.clear()
+    certify_mod.payload_envelope("puma3", "linear", lo=0.0, hi=2.5, structures=("auto",))
+    assert calls[0]["structures"] == ("block",)
+
+
+@pytest.mark.parametrize("block_holds", [True, False])
+def test_auto_structures_solve_the_full_p_only_where_the_block_p_fails(monkeypatch, block_holds):
+    """``structures=('auto',)``: the block P decides; the full P (the weaker result) is solved only when the
+    block P does not hold, since a block-diagonal P is a full P."""
+    import manipctl.design.lmi as lmi_mod
+
+    solved = []
+
+    def fake_lmi(model, d, enc, *, structure, **kw):
+        solved.append(structure)
+        ok = block_holds or structure == "full"
+        return SimpleNamespace(holds=ok, region_contains_ball=True, failure="" if ok else "infeasible",
+                               bounds_rigorous=False, decay_rate=10.0 if ok else float("nan"),
+                               eta=np.full(3, 1e-3), eta_velocity=np.full(3, 1e-2), eta_acceleration=np.ones(3),
+                               u_bound=np.ones(3), solver="fake", reach_time_s=0.1,
+                               to_dict=lambda: {"structure": structure, "holds": ok})
+
+    monkeypatch.setattr(lmi_mod, "certify_lmi", fake_lmi)
+    robot = SimpleNamespace(name="fake")
+    rep = certify_mod._lmi_report(robot, None, SimpleNamespace(controller="linear"), None,
+                                  SimpleNamespace(form="tube"), None, None, "sampled", False, (0.0, 2.5), 1e-3,
+                                  ("auto",), None, rates=(10.0,))
+    assert rep.holds is block_holds  # the block P's verdict, whatever the full P says
+    if block_holds:
+        assert solved == ["block"] and rep.full is None
+        assert any("full P not solved" in n for n in rep.notes)
+    else:
+        assert solved == ["block", "full"] and rep.full == {"structure": "full", "holds": True}
 
 
 @pytest.mark.parametrize("smallest", [0.6, 1.0, 2.9])

@@ -90,10 +90,11 @@ def add_certify_parsers(sub) -> None:
     s.add_argument("--objective", choices=("worst", "eta"), default=None,
                    help="what the SDP minimises: eta, the certified angle radii with every extent inside "
                         "(default with --lmi-form tube); worst, the largest normalised extent (default otherwise)")
-    s.add_argument("--structures", choices=("block,full", "block"), default="block,full",
+    s.add_argument("--structures", choices=("auto", "block,full", "block"), default="auto",
                    help="LMI structures solved: the block-diagonal P (decentralized; it decides the verdict) "
-                        "and, as a separate weaker result, a full P (default), or the block P only (its SDPs "
-                        "are the cheaper ones: on puma3's sampled tube about a sixth of the full P's)")
+                        "and, as a separate weaker result, a full P; auto (default): the full P only when the "
+                        "block P fails (where the block P holds, so does the full one); block,full: both; "
+                        "block: the block P only (on puma3's sampled tube a full-P SDP costs about six block ones)")
     s.add_argument("--workers", type=int, default=None,
                    help="worker processes that solve the SDPs (one per decay rate and LMI structure) side by "
                         "side (default: every available core; 1: in this process; the certificate is the same)")

@@ -169,7 +169,7 @@ def _bounds(model, region, trajectory, bounds_method: str, samples: int, seed: i
 def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "interval",
             payload_range: tuple[float, float] | None = None, control_period: float | None = None,
             trajectory=None, region: str = "trajectory", samples: int = 20000, seed: int = 0,
-            structures: tuple[str, ...] = ("block", "full"), initial_error=None,
+            structures: tuple[str, ...] = ("auto",), initial_error=None,
             margins: tuple[float, float, float] | None = None, continuous_time: bool = False,
             form: str = "region", tube_feedback_voltage: float = TUBE_FEEDBACK_VOLTAGE,
             tube_segments: int | None = None, sector: str | None = None,
@@ -186,8 +186,9 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     bounds_method : {'interval', 'sampled'}
     payload_range : (lo, hi), optional
         Default: the robot file's.
-    structures : tuple of {'block', 'full'}
-        LMI structures to solve; the first decides ``holds``.
+    structures : tuple of {'block', 'full'}, or ``('auto',)``
+        LMI structures to solve; the first decides ``holds``. ``('auto',)`` (default): the block P, and the
+        full P (a separate, weaker result) only when the block P does not hold.
     initial_error : (3N,) array, optional
         Initial tracking error for the reaching time (default: zero).
     margins : (q, qd, qdd), optional
@@ -404,24 +405,32 @@ def _lmi_report(robot, model, d, dec, enc, reg, traj, bounds_method, rigorous, p
         return certify_lmi(model, d, enc, structure=st, control_period=T, trajectory=traj,
                            initial_error=initial_error, rates=rates, sector=sector, pool=pool, objective=objective)
 
+    # 'auto': the block P, and the full P only where the block P fails (a block-diagonal P is a full P, so
+    # where the block P holds the full one holds too and would only add its several times dearer SDPs)
+    auto = tuple(structures) == ("auto",)
+    solve = ("block",) if auto else tuple(structures)
     # every (structure, rate) SDP is independent: the structures on threads that hand their rates' SDPs to
     # one pool of worker processes (the same results as one after the other, sooner on several cores)
     n_rates = len(default_rates(getattr(enc, "form", "region") == "tube") if rates is None else rates)
-    with sdp_pool(workers, len(structures) * n_rates) as pool:
-        if pool is None or len(structures) < 2:
-            certs = {st: one(st, pool) for st in structures}
+    with sdp_pool(workers, len(solve) * n_rates) as pool:
+        if pool is None or len(solve) < 2:
+            certs = {st: one(st, pool) for st in solve}
         else:
-            with ThreadPoolExecutor(len(structures)) as threads:
-                futures = {st: threads.submit(one, st, pool) for st in structures}
+            with ThreadPoolExecutor(len(solve)) as threads:
+                futures = {st: threads.submit(one, st, pool) for st in solve}
                 certs = {st: f.result() for st, f in futures.items()}
-    main = certs[structures[0]]
-    full = certs.get("full") if structures[0] != "full" else None
+        if auto and not certs["block"].holds:
+            certs["full"] = one("full", pool)
+    main = certs[solve[0]]
+    full = certs.get("full") if solve[0] != "full" else None
     inside = bool(main.region_contains_ball)
     holds = bool(main.holds) and inside
     failure = main.failure or ("" if inside else "certified ball leaves the region")
-    notes = [f"{structures[0]} P: {'holds' if main.holds else 'does not hold'}"]
+    notes = [f"{solve[0]} P: {'holds' if main.holds else 'does not hold'}"]
     if full is not None:
         notes.append(f"full P (weaker: not decentralized): {'holds' if full.holds else 'does not hold'}")
+    elif auto:
+        notes.append("full P not solved: the block P holds, and a block-diagonal P is a full P")
     if getattr(enc, "form", "region") == "tube":
         notes.append("tube form: the error dynamics enclosed along the desired motion (mean-value Jacobian and "
                      "the feed-forward's residual at the desired state, per time segment)")
@@ -461,6 +470,13 @@ def _row(value, rep) -> dict:
             "decay_rate": rep.decay_rate, "failure": rep.failure}
 
 
+def _block_for_envelopes(kw: dict) -> None:
+    """An envelope's evaluations solve the block P (it decides ``holds``) unless another structure is asked:
+    the full P would only add time, and ``auto`` would add it exactly where the bisection fails."""
+    if tuple(kw.get("structures", ("auto",))) == ("auto",):
+        kw["structures"] = ("block",)
+
+
 def payload_envelope(robot, options, *, lo: float | None = None, hi: float | None = None, tol: float | None = None,
                      **kw) -> dict:
     """The largest payload range [lo, h] (h <= ``hi``) on which the certificate holds, by bisection on h.
@@ -472,7 +488,7 @@ def payload_envelope(robot, options, *, lo: float | None = None, hi: float | Non
     from manipctl.description import load_robot
 
     robot = load_robot(robot)
-    kw.setdefault("structures", ("block",))  # the block P decides ``holds``; the full P would only add time
+    _block_for_envelopes(kw)
     r_lo, r_hi = robot.payload.mass_range
     lo = float(r_lo if lo is None else lo)
     hi = float(r_hi if hi is None else hi)
@@ -507,7 +523,7 @@ def gear_envelope(robot, options, *, lo: float = 0.25, hi: float = 4.0, tol: flo
     from manipctl.description import load_robot
 
     robot = load_robot(robot)
-    kw.setdefault("structures", ("block",))  # the block P decides ``holds``
+    _block_for_envelopes(kw)
     rows = []
 
     def holds_at(s):

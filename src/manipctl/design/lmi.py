@@ -638,6 +638,11 @@ def _solve(prob, solvers):
         try:
             prob.solve(solver=name, verbose=False, **opts)
         except (cp.error.SolverError, ValueError, ArithmeticError) as exc:  # noqa: PERF203
+            if _solver_ran(exc, name):
+                # the solver ran and ended in its own error status (Clarabel: numerical trouble or no progress):
+                # that is its answer, as below. SCS after it was measured to take 39 s on a puma3-hd sampled
+                # region certificate (Clarabel: 0.5 s) to end "optimal_inaccurate", which is not taken either
+                return None, f"{name}: solver error (it ran and did not converge)"
             last = f"{name}: {exc}"
             continue
         if prob.status == "optimal":  # an inaccurate solution is not taken (the checker would reject it)
@@ -648,6 +653,14 @@ def _solve(prob, solvers):
         # "optimal_inaccurate" too (Clarabel: 12 s)
         return None, f"{name}: {prob.status}"
     return None, last
+
+
+def _solver_ran(exc: Exception, name: str) -> bool:
+    """Whether ``exc`` is CVXPY's report that solver ``name`` ran and returned an error status (as opposed to
+    a solver that is missing or could not take the problem, for which the next solver is the fallback)."""
+    import cvxpy as cp
+
+    return isinstance(exc, cp.error.SolverError) and str(exc).startswith(f"Solver '{name}' failed.")
 
 
 def default_rates(tube: bool) -> tuple[float, ...]:
