@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from manipctl.dynamics.recursive import geometry_array
+
 __all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "PD_GRAVITY", "COMPUTED_TORQUE", "MODEL_KINDS",
            "KIND_NAMES", "ControllerArrays", "linear_arrays"]
 
@@ -112,10 +114,13 @@ class ControllerArrays:
         return self.r0.shape[0]
 
     def kernel_args(self) -> tuple:
-        """The positional arguments of :func:`control_law` / :func:`coordinator_update` after ``kind``."""
+        """The positional arguments of :func:`control_law` / :func:`coordinator_update` after ``kind`` (the
+        nominal geometry as the 3-D array of :func:`~manipctl.dynamics.recursive.geometry_array`: one compiled
+        law for D-H and URDF arms)."""
         return (self.K, self.S_rows, self.sigma, self.G, self.r0, self.uff, self.eps, self.layer_gain,
                 self.variant, self.Gc, self.r0c, self.Gx, self.Bu, self.eps_c, self.coord_mode, self.layer_gain_c,
-                self.m_dh, self.m_mass, self.m_fm, self.m_Io, self.m_grav, self.m_mot, self.m_gain, self.m_xd)
+                geometry_array(self.m_dh), self.m_mass, self.m_fm, self.m_Io, self.m_grav, self.m_mot, self.m_gain,
+                self.m_xd)
 
 
 def linear_arrays(K_blocks: np.ndarray, uff: np.ndarray) -> ControllerArrays:

@@ -93,7 +93,7 @@ from numba import carray, njit, types
 
 from manipctl.dynamics.jitcache import _compile_lock, keyed_cfunc
 from manipctl.dynamics.params import RigidBodyParams
-from manipctl.dynamics.recursive import chol_factor, chol_solve, dynamics_terms
+from manipctl.dynamics.recursive import chol_factor, chol_solve, dynamics_terms, is_dh_table
 from manipctl.errors import ConfigError
 
 __all__ = [
@@ -160,7 +160,7 @@ def inertial_vector(params: RigidBodyParams) -> np.ndarray:
 def _recursive_pack(params: RigidBodyParams) -> np.ndarray:
     n = params.n
     # P[0] = N for a D-H table (N, 4), -N for a placement table (N, 5, 3) (URDF form)
-    head = float(n) if params.dh.ndim == 2 else -float(n)
+    head = float(n) if is_dh_table(params.dh) else -float(n)
     return np.ascontiguousarray(np.concatenate([
         [head], np.asarray(params.dh, float).ravel(), params.mass, np.asarray(params.first_moment).ravel(),
         np.asarray(params.inertia_origin).ravel(), params.gravity]), dtype=np.float64)
@@ -493,7 +493,7 @@ _BY_GEOMETRY: dict[tuple, DynamicsKernels] = {}
 
 def _dynamics_kernels(params: RigidBodyParams, method: str) -> DynamicsKernels:
     n = params.n
-    if params.dh.ndim != 2:  # joint placements (URDF form): the generated kernels need a D-H table
+    if not is_dh_table(params.dh):  # joint placements (URDF form): the generated kernels need a D-H table
         if method not in ("auto", "recursive"):
             raise ConfigError(f"dynamics method {method!r} needs a D-H table; robots with joint placements "
                               "(URDF form) use the recursive kernels")

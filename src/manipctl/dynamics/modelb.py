@@ -19,7 +19,7 @@ from numba import njit
 from manipctl.dynamics.jitcache import keyed_all
 from manipctl.dynamics.recursive import (_coriolis_factor_dot_kernel, _coriolis_factor_kernel,
                                          _gravity_jacobian_kernel, _mass_matrix_dot_kernel, crba_kernel,
-                                         factor_times_velocity, rnea_kernel)
+                                         factor_times_velocity, geometry_array, rnea_kernel)
 from manipctl.threads import for_each
 
 __all__ = ["coefficients_batch", "jerk_parts"]
@@ -110,8 +110,9 @@ def coefficients_batch(model, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     B = np.empty((S, n, n))
     g = np.empty((S, n))
     c = np.ascontiguousarray
-    args = (c(base.dh), c(base.mass), c(base.first_moment), c(base.inertia_origin), c(unit.mass - base.mass),
-            c(unit.first_moment - base.first_moment), c(unit.inertia_origin - base.inertia_origin), c(base.gravity),
+    # the geometry as a 3-D array (a D-H table as (N, 1, 4)): one compiled batch for D-H and URDF arms
+    args = (geometry_array(base.dh), c(base.mass), c(base.first_moment), c(base.inertia_origin),
+            c(unit.mass - base.mass), c(unit.first_moment - base.first_moment), c(unit.inertia_origin - base.inertia_origin), c(base.gravity),
             c(mo.J_r), c(mo.B_r), c(mo.R_L), c(mo.K_E), c(mo.K_u), Z, A3, B, g)
     chunk = 256  # points per call: threads for large batches, one call for small ones
 

@@ -8,7 +8,11 @@ Two geometry forms are accepted wherever a kernel takes ``dh``: a standard D-H t
 so ``E_i = R_i Rot(a_i, q_i)`` maps frame i to frame i-1 and link i's inertials are in the joint frame.
 The kernels test ``dh.ndim``, which numba turns into a constant and prunes: the D-H specialisations
 hold only the D-H code, and the placement recursions (``_rnea_frames_core``, ``_crba_frames_core``,
-``_rnea_directional_frames_core``) compile only for robots that use them.
+``_rnea_directional_frames_core``) compile only for robots that use them. A third form is a D-H table
+carried as a 3-D array (N, 1, 4) (:func:`geometry_array`): the large compiled callers (the simulator's
+closed loop, model B's batch) take every arm's geometry as a 3-D array, so they compile once for D-H and
+URDF arms alike; each kernel sends that form, at run time, to its D-H specialisation (the same code and
+bits as a 2-D table).
 
 Frames and conventions are those of :mod:`manipctl.dynamics.kinematics`; row ``i`` (0-based) of
 every array is joint/link ``i + 1`` of methods §1. Let ``R_i`` be the rotation of ``A_i^{i-1}``; the
@@ -103,6 +107,8 @@ __all__ = [
     "MAX_STACK_JOINTS",
     "DH_COLUMNS",
     "FRAME_ROWS",
+    "geometry_array",
+    "is_dh_table",
 ]
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
@@ -122,6 +128,18 @@ DH_COLUMNS = 4
 #: Rows of one joint of a placement-form geometry table (N, 5, 3): the fixed rotation R of the joint frame
 #: in the parent link's frame (3 rows), its translation p, then the unit joint axis a in the joint frame.
 FRAME_ROWS = 5
+
+
+def is_dh_table(dh) -> bool:
+    """Whether a geometry array is a D-H table, (N, 4) or (N, 1, 4), rather than a placement table (N, 5, 3)."""
+    return np.shape(dh)[-1] == DH_COLUMNS
+
+
+def geometry_array(dh) -> np.ndarray:
+    """The geometry as the 3-D array the large compiled callers take for every arm: a D-H table (N, 4) as
+    (N, 1, 4) (a view of the same numbers), a placement table (N, 5, 3) as it is (C-contiguous float64)."""
+    g = np.ascontiguousarray(dh, dtype=np.float64)
+    return g.reshape(g.shape[0], 1, DH_COLUMNS) if g.ndim == 2 else g
 
 
 @intrinsic
@@ -738,14 +756,25 @@ def _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf):
 # (stack for N <= MAX_STACK_JOINTS, else one heap allocation). So an impl compiles once per array layout,
 # whatever the caller passes: read-only or writable arrays, a literal True/False flag or a bool.
 @njit(**_JIT)
+def _dynamics_terms_dh(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
+    n = q.shape[0]
+    if n <= MAX_STACK_JOINTS:
+        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+    else:
+        buf = np.empty((n, _W))
+    _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
+
+
+# Each impl below: a D-H table (N, 4) takes the D-H code and a placement table (N, 5, 3) the placement code
+# (numba prunes the other branch on dh.ndim); a D-H table carried as (N, 1, 4) (geometry_array) takes the
+# D-H code at run time, on a 2-D view of its numbers.
+@njit(**_JIT)
 def _dynamics_terms_impl(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out):
     n = q.shape[0]
-    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        if n <= MAX_STACK_JOINTS:
-            buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
-        else:
-            buf = np.empty((n, _W))
-        _dynamics_terms_buf(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out, buf)
+    if dh.ndim == 2:
+        _dynamics_terms_dh(dh, mass, fm, Io, gvec, q, qd, M_out, bias_out)
+    elif dh.shape[2] == DH_COLUMNS:
+        _dynamics_terms_dh(dh.reshape((n, DH_COLUMNS)), mass, fm, Io, gvec, q, qd, M_out, bias_out)
     else:
         if n <= MAX_STACK_JOINTS:
             fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
@@ -786,15 +815,23 @@ def dynamics_terms(dh, mass, first_moment, inertia_origin, gravity, q, qd, M_out
 
 
 @njit(**_JIT)
+def _rnea_dh(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
+    n = q.shape[0]
+    if n <= MAX_STACK_JOINTS:
+        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+    else:
+        buf = np.empty((n, _W))
+    _fill_trig(dh, q, buf)
+    _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
+
+
+@njit(**_JIT)
 def _rnea_impl(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau):
     n = q.shape[0]
-    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        if n <= MAX_STACK_JOINTS:
-            buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
-        else:
-            buf = np.empty((n, _W))
-        _fill_trig(dh, q, buf)
-        _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, True, tau, buf)
+    if dh.ndim == 2:
+        _rnea_dh(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, tau)
+    elif dh.shape[2] == DH_COLUMNS:
+        _rnea_dh(dh.reshape((n, DH_COLUMNS)), mass, fm, Io, gvec, gscale, q, qd, qdd, tau)
     else:
         if n <= MAX_STACK_JOINTS:
             fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
@@ -828,15 +865,23 @@ def rnea_kernel(dh, mass, first_moment, inertia_origin, gravity, q, qd, qdd, wit
 
 
 @njit(**_JIT)
+def _crba_dh(dh, mass, fm, Io, q, M):
+    n = q.shape[0]
+    if n <= MAX_STACK_JOINTS:
+        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
+    else:
+        buf = np.empty((n, _W))
+    _fill_trig(dh, q, buf)
+    _crba_core(dh, mass, fm, Io, M, buf)
+
+
+@njit(**_JIT)
 def _crba_impl(dh, mass, fm, Io, q, M):
     n = q.shape[0]
-    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        if n <= MAX_STACK_JOINTS:
-            buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _W))
-        else:
-            buf = np.empty((n, _W))
-        _fill_trig(dh, q, buf)
-        _crba_core(dh, mass, fm, Io, M, buf)
+    if dh.ndim == 2:
+        _crba_dh(dh, mass, fm, Io, q, M)
+    elif dh.shape[2] == DH_COLUMNS:
+        _crba_dh(dh.reshape((n, DH_COLUMNS)), mass, fm, Io, q, M)
     else:
         if n <= MAX_STACK_JOINTS:
             fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
@@ -872,15 +917,23 @@ def rnea_directional_kernel(dh, mass, first_moment, inertia_origin, gravity, q, 
 
 
 @njit(**_JIT)
+def _rnea_directional_dh(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs, tau_out, dtau_out):
+    n = q.shape[0]
+    if n <= MAX_STACK_JOINTS:
+        buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WD))
+    else:
+        buf = np.empty((n, _WD))
+    _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs, tau_out, dtau_out, buf)
+
+
+@njit(**_JIT)
 def _rnea_directional_impl(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs, tau_out, dtau_out):
     n = q.shape[0]
-    if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
-        if n <= MAX_STACK_JOINTS:
-            buf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WD))
-        else:
-            buf = np.empty((n, _WD))
-        _rnea_directional_core(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
-                               tau_out, dtau_out, buf)
+    if dh.ndim == 2:
+        _rnea_directional_dh(dh, mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs, tau_out, dtau_out)
+    elif dh.shape[2] == DH_COLUMNS:
+        _rnea_directional_dh(dh.reshape((n, DH_COLUMNS)), mass, fm, Io, gravity, q, qd, qdd, dq, dqd, dqdd, gs,
+                             tau_out, dtau_out)
     else:
         if n <= MAX_STACK_JOINTS:
             fbuf = carray(_stack_scratch(), (MAX_STACK_JOINTS, _WF))
@@ -986,6 +1039,8 @@ def _frames_once(dh, q):
     (:func:`_directional_at`); D-H: an unused placeholder (its passes compute their trigonometry as before)."""
     if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         return np.empty((1, _WF))
+    if dh.shape[2] == DH_COLUMNS:  # a D-H table carried as (N, 1, 4) (geometry_array)
+        return np.empty((1, _WF))
     buf = np.empty((q.shape[0], _WF))
     _fill_frames(dh, q, buf)
     return buf
@@ -997,6 +1052,9 @@ def _directional_at(dh, fbuf, mass, fm, Io, g, q, qd, qdd, dq, dqd, dqdd, with_g
     the same numbers (hence the same bits) without recomputing the rotations in placement form."""
     if dh.ndim == 2:  # D-H table; a placement table is 3-D (numba prunes the other branch)
         rnea_directional_kernel(dh, mass, fm, Io, g, q, qd, qdd, dq, dqd, dqdd, with_gravity, tau, dtau)
+    elif dh.shape[2] == DH_COLUMNS:  # a D-H table carried as (N, 1, 4) (geometry_array)
+        rnea_directional_kernel(dh.reshape((q.shape[0], DH_COLUMNS)), mass, fm, Io, g, q, qd, qdd, dq, dqd, dqdd,
+                                with_gravity, tau, dtau)
     else:
         gs = 1.0 if with_gravity else 0.0
         _rnea_directional_frames_filled(dh, mass, fm, Io, g, q, qd, qdd, dq, dqd, dqdd, gs, tau, dtau, fbuf)

@@ -58,7 +58,7 @@ from manipctl.simulation.metrics import accumulate, new_accumulator
 from manipctl.simulation.result import SimResult, build_result
 from manipctl.dynamics.codegen import DynamicsKernels, dynamics_kernels
 from manipctl.dynamics.jitcache import keyed_all
-from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
+from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr, geometry_array
 from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.simulation.controllers import (
     ControllerArrays,
@@ -700,7 +700,8 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     est = run_estimator(design, rs, scenario, n)
     u0, ez0 = start_offsets(drive_table(model.motors), x0a[None], est.Zu[None], scenario.start == "bumpless")
     factored = plant_model.gravity_form == "factored"
-    plant_args = (plant, np.ascontiguousarray(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
+    # the geometry as a 3-D array for every arm (a D-H table as (N, 1, 4)): one compiled loop for D-H and URDF
+    plant_args = (plant, geometry_array(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
                   np.array(p1.inertia_origin), np.array(p1.gravity), np.array(p2.mass), np.array(p2.first_moment),
                   np.array(p2.inertia_origin), int(rs.change_tick), mot, E, bool(factored), _GL_NODES, _GL_WEIGHTS)
     run_args = _normalised((np.ascontiguousarray(x0a, float), float(h), int(rs.ratio), int(rs.n_samples),
