@@ -133,7 +133,7 @@ def test_the_small_gain_hold_changes_the_answer(case):
                           hold="small-gain")
     assert cert.holds and not digital.holds
     assert digital.hold == "small-gain" and cert.hold == "none"
-    assert "hold-error" in digital.failure or "infeasible" in digital.failure
+    assert "hold-error" in digital.failure or "no solution at any decay rate" in digital.failure
 
 
 def test_simulated_errors_stay_inside_eta(case):
@@ -195,3 +195,17 @@ def test_an_sdp_beyond_the_size_limit_is_refused_with_its_size(case, monkeypatch
     monkeypatch.setattr(lmi, "MAX_SDP_ENTRIES", 10)
     big = certify_lmi(b.model, b.design, enc, control_period=0.0, rates=(20.0,))
     assert not big.holds and "the SDP is too large" in big.failure and "matrix entries" in big.failure
+
+
+def test_a_certificate_without_solution_names_each_rates_solver_status(case, monkeypatch):
+    """Where no decay rate gives an optimal solution, the failure gives the solver's status at each rate: a
+    solver error or an inaccurate solution is "no solution found", not "infeasible"."""
+    import manipctl.design.lmi as lmi_mod
+
+    b, _, enc, _ = case
+    said = ("CLARABEL: infeasible", "CLARABEL: solver error (it ran and did not converge)")
+    monkeypatch.setattr(lmi_mod, "solve_all", lambda fn, tasks, pool, task_bytes=0: list(said[:len(tasks)]))
+    cert = certify_lmi(b.model, b.design, enc, rates=(20.0, 10.0), max_iterations=1)
+    assert not cert.holds
+    assert "no solution at any decay rate tried" in cert.failure
+    assert "20 1/s: CLARABEL: infeasible; 10 1/s: CLARABEL: solver error" in cert.failure

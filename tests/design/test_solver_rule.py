@@ -49,3 +49,4 @@ def test_scs_runs_where_clarabel_cannot(cannot_run):
     prob = FakeProblem({"CLARABEL": cannot_run, "SCS": FAILED})  # neither: the last reason is kept
     name, why = _solve(prob, ("CLARABEL",))
     assert name is None and str(cannot_run) in why
+

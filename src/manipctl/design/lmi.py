@@ -765,7 +765,7 @@ def _sdp(data, alpha_s, what_s, structure, solvers, Ts: float = 0.0):
     prob = cp.Problem(cp.Minimize(goal), cons)
     name, status = _solve(prob, solvers)
     if name is None:
-        return None
+        return status  # why there is no solution: the solver's status ("CLARABEL: infeasible", ...)
     Pv = np.array(P.value, float)
     Pv = 0.5 * (Pv + Pv.T)
     Rv = None
@@ -945,11 +945,14 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
             tasks = [(data, a / omega, what_s, structure, solvers, T * omega if functional else 0.0) for a in tried]
             results = solve_all(_sdp, tasks, pool, task_bytes=entries * BYTES_PER_ENTRY)
             for alpha, res in zip(tried, results):  # every rate; keep the best objective
-                if res is not None and (found is None or res[4] < found[1][4]):
+                if isinstance(res, tuple) and (found is None or res[4] < found[1][4]):
                     found = (alpha, res)
             if found is None:
-                failure = (f"the invariance LMIs are infeasible at every decay rate tried ({', '.join(f'{a:g}' for a in rates)} "
-                           f"1/s) with the hold-error bound {np.round(delta_hat, 4).tolist()} V and the "
+                # the solver's own words per rate: "infeasible" is a proof of infeasibility, a solver error or
+                # an inaccurate solution is only "no certificate found"
+                why = "; ".join(f"{a:g} 1/s: {r}" for a, r in zip(tried, results))
+                failure = (f"the invariance LMIs have no solution at any decay rate tried ({why or 'none tried'}) "
+                           f"with the hold-error bound {np.round(delta_hat, 4).tolist()} V and the "
                            f"coordinator bound {np.round(v_hat, 4).tolist()} V")
                 break
             alpha, (Ps, mu, lam, solver_used, _, Rs) = found
