@@ -209,3 +209,46 @@ def test_a_certificate_without_solution_names_each_rates_solver_status(case, mon
     assert not cert.holds
     assert "no solution at any decay rate tried" in cert.failure
     assert "20 1/s: CLARABEL: infeasible; 10 1/s: CLARABEL: solver error" in cert.failure
+
+
+def _reported_as_inaccurate(monkeypatch, perturb=None):
+    """Make every SDP report 'optimal_inaccurate' (after a real solve), optionally perturbing its solution."""
+    import manipctl.design.lmi as lmi_mod
+
+    real = lmi_mod._solve
+    rng = np.random.default_rng(20261224)
+
+    def solve(prob, solvers):
+        name, status = real(prob, solvers)
+        if perturb is not None:
+            for v in prob.variables():
+                v.value = perturb(np.asarray(v.value, float), rng)
+        return name, "optimal_inaccurate"
+
+    monkeypatch.setattr(lmi_mod, "_solve", solve)
+
+
+def test_an_inaccurate_solution_is_a_proposal_that_the_check_decides(case, monkeypatch):
+    """A solution at reduced accuracy is taken as a proposal: it is a certificate when the solver-free check
+    passes (here the solution is in fact accurate), and the report names the solver's status."""
+    b, _, enc, cert = case
+    _reported_as_inaccurate(monkeypatch)
+    again = certify_lmi(b.model, b.design, enc, control_period=0.0, rates=(20.0,))
+    assert again.holds, again.failure
+    assert "optimal_inaccurate" in again.solver
+    assert np.array_equal(again.P, cert.P)  # the same solution as the optimal run
+    ok, problems, _ = check_lmi_certificate(again.to_dict(), enc)
+    assert ok, problems
+
+
+def test_an_inaccurate_solution_that_fails_the_check_is_not_a_certificate(case, monkeypatch):
+    b, _, enc, _ = case
+    # a proposal 30 % off in every number: its LMIs no longer verify with the margin
+    def off(v, rng):
+        w = v * (1.0 + 0.3 * rng.standard_normal(v.shape))
+        return 0.5 * (w + w.T) if w.ndim == 2 and w.shape[0] == w.shape[1] else w  # P stays symmetric
+
+    _reported_as_inaccurate(monkeypatch, off)
+    bad = certify_lmi(b.model, b.design, enc, control_period=0.0, rates=(20.0,), max_iterations=1)
+    assert not bad.holds
+    assert bad.failure.startswith("solver-free check")

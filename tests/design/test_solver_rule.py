@@ -1,6 +1,7 @@
-"""The SDP solver rule of docs/certificates.md §3: Clarabel's answer is final (an optimal solution is taken,
-any other status, its own error status included, is "not certified at this rate"); SCS runs only where
-Clarabel cannot run (missing, or refusing the problem)."""
+"""The SDP solver rule of docs/certificates.md §3: Clarabel's answer is final (an optimal solution, or one at
+reduced accuracy, is a proposal that the solver-free check accepts or rejects; any other status, its own
+error status included, is "not certified at this rate"); SCS runs only where Clarabel cannot run (missing,
+or refusing the problem)."""
 
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ FAILED = cp.error.SolverError("Solver 'CLARABEL' failed. Try another solver, or 
 
 @pytest.mark.parametrize("clarabel, want", [
     ("optimal", ("CLARABEL", "optimal")),
-    ("optimal_inaccurate", (None, "CLARABEL: optimal_inaccurate")),
+    ("optimal_inaccurate", ("CLARABEL", "optimal_inaccurate")),  # a proposal: the solver-free check decides
     ("infeasible", (None, "CLARABEL: infeasible")),
     (FAILED, (None, "CLARABEL: solver error (it ran and did not converge)")),
 ])

@@ -645,14 +645,20 @@ def _solve(prob, solvers):
                 return None, f"{name}: solver error (it ran and did not converge)"
             last = f"{name}: {exc}"
             continue
-        if prob.status == "optimal":  # an inaccurate solution is not taken (the checker would reject it)
+        if prob.status in PROPOSAL_STATUSES:
+            # a proposal, optimal or at reduced accuracy: the solver-free check of certify_lmi decides whether
+            # it is a certificate (its LMIs with a margin, the fixed point, the radii), so an inaccurate
+            # solution that passes is as good as an optimal one, and one that does not is rejected there
             return name, prob.status
         # any status is the solver's answer: the next solver is a fallback for a solver that failed to run
-        # (raised), not a second opinion. A "no" is never taken as a certificate, and after Clarabel's
-        # "optimal_inaccurate" SCS (first order) was measured to take 178 s on puma3's sampled tube to end
-        # "optimal_inaccurate" too (Clarabel: 12 s)
+        # (raised), not a second opinion; after Clarabel's "optimal_inaccurate" SCS (first order) was measured
+        # to take 178 s on puma3's sampled tube to end "optimal_inaccurate" too (Clarabel: 12 s)
         return None, f"{name}: {prob.status}"
     return None, last
+
+
+#: Solver statuses whose solution is taken as a proposal (then verified without the solver).
+PROPOSAL_STATUSES = ("optimal", "optimal_inaccurate")
 
 
 def _solver_ran(exc: Exception, name: str) -> bool:
@@ -766,6 +772,8 @@ def _sdp(data, alpha_s, what_s, structure, solvers, Ts: float = 0.0):
     name, status = _solve(prob, solvers)
     if name is None:
         return status  # why there is no solution: the solver's status ("CLARABEL: infeasible", ...)
+    if P.value is None or not np.all(np.isfinite(P.value)):
+        return f"{name}: {status} without a finite P"
     Pv = np.array(P.value, float)
     Pv = 0.5 * (Pv + Pv.T)
     Rv = None
