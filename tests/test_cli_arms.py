@@ -7,8 +7,9 @@ Every command runs on at least one six- or seven-joint arm, the URDF arms first;
 decomposition, a Dask worker, a certificate: 10-90 s each on a 2-core machine) on one arm each, so the file
 stays within the suite's time budget (all arms everywhere took 9 min): ``describe`` and ``dynamics`` on the
 three, ``simulate`` with a saved design, every law, ``design``, ``campaign`` and ``certify`` on ur5 (a fresh
-clone compiles each arm's generated kernels: 170 s of set-up for ur5 and panda together on a loaded 2-core
-machine; panda's seven joints run in docs/reproduce.md's study 21)."""
+clone compiles ur5's kernels here: the saved-design set-up took 127 s on an idle 2-core machine while a URDF
+arm compiled its own closed loop, 33 s since the loop takes every arm's geometry in one form; panda's seven
+joints run in docs/reproduce.md's study 21)."""
 
 from __future__ import annotations
 
