@@ -47,8 +47,14 @@ claims:
 ENVELOPE_CALLS: list = []
 
 
+#: the runner's progress events (a 'certify' event per certificate and per envelope evaluation)
+EVENTS: list = []
+
+
 def _recorded_envelope(robot, options, **kw):
     ENVELOPE_CALLS.append((robot, options, kw))
+    for h in (5.0, 0.0, 2.5):
+        kw["on_evaluation"](h)
     rows = [{"value": 5.0, "holds": False, "eta": None, "decay_rate": None, "failure": "no"},
             {"value": 0.0, "holds": True, "eta": [1e-3] * 3, "decay_rate": 20.0, "failure": ""},
             {"value": 2.5, "holds": True, "eta": [2e-3] * 3, "decay_rate": 20.0, "failure": ""}]
@@ -65,7 +71,7 @@ def result(tmp_path_factory):
     f.write_text(STUDY, encoding="utf-8")
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(certify_mod, "payload_envelope", _recorded_envelope)
-        return run_study_file(f, d / "out", figure_workers=0, store_timeseries=False), d / "out"
+        return run_study_file(f, d / "out", figure_workers=0, store_timeseries=False, progress=EVENTS.append), d / "out"
 
 
 def test_the_envelope_is_searched_with_the_case_settings(result):
@@ -81,6 +87,14 @@ def test_the_envelope_is_searched_with_the_case_settings(result):
     cert = rec.certificate
     assert (cert["envelope_lo"], cert["envelope_hi"], cert["envelope_limited"]) == (0.0, 3.125, True)
     assert cert["envelope_searched"] == [0.0, 5.0] and len(cert["envelope_rows"]) == 3
+
+
+def test_certificates_and_envelope_evaluations_report_progress(result):
+    """A certificate or an envelope search sits minutes on one case: each certificate and each evaluation of
+    the search is a 'certify' progress event."""
+    texts = [e.text for e in EVENTS if e.phase == "certify"]
+    assert texts[0] == "study 42: certificate of linear + ff (sampled, region form)"
+    assert texts[1:] == [f"study 42: linear + ff: envelope, certificate on [0, {h}] kg" for h in ("5", "0", "2.5")]
 
 
 def test_records_carry_the_lmi_certificate(result):

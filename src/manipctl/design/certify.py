@@ -478,12 +478,13 @@ def _block_for_envelopes(kw: dict) -> None:
 
 
 def payload_envelope(robot, options, *, lo: float | None = None, hi: float | None = None, tol: float | None = None,
-                     **kw) -> dict:
+                     on_evaluation=None, **kw) -> dict:
     """The largest payload range [lo, h] (h <= ``hi``) on which the certificate holds, by bisection on h.
 
     Assumes the answer is monotone in h (a larger range contains a smaller one, so its bounds are wider).
     Returns a dict with ``kind='payload'``, ``lo``, ``hi`` (the largest certified upper end, None if even
-    [lo, lo + tol] fails), ``searched`` ([lo, hi]) and ``rows`` (every evaluation).
+    [lo, lo + tol] fails), ``searched`` ([lo, hi]) and ``rows`` (every evaluation). ``on_evaluation(h)``, if
+    given, is called before each certificate (progress).
     """
     from manipctl.description import load_robot
 
@@ -496,6 +497,8 @@ def payload_envelope(robot, options, *, lo: float | None = None, hi: float | Non
     rows = []
 
     def holds_at(h):
+        if on_evaluation is not None:
+            on_evaluation(h)
         rep = certify(robot, options, payload_range=(lo, h), **kw)
         rows.append(_row(h, rep))
         return rep.holds, rep

@@ -112,7 +112,8 @@ def coefficients_batch(model, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     c = np.ascontiguousarray
     # the geometry as a 3-D array (a D-H table as (N, 1, 4)): one compiled batch for D-H and URDF arms
     args = (geometry_array(base.dh), c(base.mass), c(base.first_moment), c(base.inertia_origin),
-            c(unit.mass - base.mass), c(unit.first_moment - base.first_moment), c(unit.inertia_origin - base.inertia_origin), c(base.gravity),
+            c(unit.mass - base.mass), c(unit.first_moment - base.first_moment),
+            c(unit.inertia_origin - base.inertia_origin), c(base.gravity),
             c(mo.J_r), c(mo.B_r), c(mo.R_L), c(mo.K_E), c(mo.K_u), Z, A3, B, g)
     chunk = 256  # points per call: threads for large batches, one call for small ones
 

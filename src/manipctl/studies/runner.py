@@ -503,8 +503,10 @@ def full_mode_claims(study: Study) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class ProgressEvent:
-    """A progress report: ``phase`` ('plan', 'design', 'run', 'figure', 'report', 'study'), work units
-    ``done`` of ``total`` (over the whole job), and a short ``text``."""
+    """A progress report: ``phase`` ('plan', 'design', 'run', 'certify', 'figure', 'report', 'study'), work
+    units ``done`` of ``total`` (over the whole job), and a short ``text``. 'certify' events come at the start
+    of each case's certificate and of each evaluation of its envelope search (no work units: a certificate
+    takes seconds to minutes, and the search's length is not known in advance)."""
 
     phase: str
     done: int
@@ -666,11 +668,13 @@ class Runner:
             self.warnings.setdefault(study_slug, set()).add(msg)
         return self._designs[p.design_key]
 
-    def lmi_certificate(self, p: PlannedRun) -> dict:
+    def lmi_certificate(self, p: PlannedRun, study_id: int | None = None) -> dict:
         """The LMI certificate of ``p``'s design (computed once per design and bounds method), as the
         scalar fields a record's ``certificate`` holds."""
         key = (p.design_key, json.dumps(p.certify, sort_keys=True))
         if key not in self._lmi:
+            self._emit("certify", f"study {study_id}: certificate of {p.case_label} "
+                                  f"({p.certify['bounds_method']}, {p.certify.get('form', 'region')} form)", study_id)
             from manipctl.design.certify import certify_design
             from manipctl.decomposition.enclosure import sampled_enclosure
 
@@ -700,10 +704,10 @@ class Runner:
                 rep = certify_design(model, d, creg, d.trajectory, enclosure=self._enclosures[ekey],
                                      control_period=p.certify.get("control_period"), workers=self.workers)
             self.timings["certify"] += time.perf_counter() - t0
-            self._lmi[key] = lmi_record_fields(rep) | self._envelope(p, d, model)
+            self._lmi[key] = lmi_record_fields(rep) | self._envelope(p, d, model, study_id)
         return self._lmi[key]
 
-    def _envelope(self, p: PlannedRun, d, model) -> dict:
+    def _envelope(self, p: PlannedRun, d, model, study_id: int | None = None) -> dict:
         """The certified payload envelope of ``p``'s law when its ``certify`` asks for one (``envelope: [lo,
         hi]`` or ``[lo, hi, tol]``): :func:`manipctl.design.certify.payload_envelope`, the same law designed
         and certified (the same form, bounds, margins, period, trajectory, samples and seed) on [lo, h] for
@@ -724,7 +728,11 @@ class Runner:
             kw["margins"] = tuple(p.certify["margins"])
         if len(env) == 3:
             kw["tol"] = env[2]
-        e = payload_envelope(model.robot, d.options, lo=env[0], hi=env[1], **kw)
+        def evaluating(h: float) -> None:
+            self._emit("certify", f"study {study_id}: {p.case_label}: envelope, certificate on "
+                                  f"[{env[0]:g}, {h:.4g}] kg", study_id)
+
+        e = payload_envelope(model.robot, d.options, lo=env[0], hi=env[1], on_evaluation=evaluating, **kw)
         self.timings["certify"] += time.perf_counter() - t0
         return {"envelope_lo": e["lo"], "envelope_hi": e["hi"], "envelope_limited": bool(e["limited"]),
                 "envelope_searched": list(e["searched"]), "envelope_rows": e["rows"]}
@@ -805,7 +813,7 @@ class Runner:
         d = self._designs[p.design_key]
         cert = _cert_dict(d.certificate)
         if p.certify is not None:
-            cert = self.lmi_certificate(p) | {"thesis_holds": cert["holds"], "thesis_eta": cert["eta"]}
+            cert = self.lmi_certificate(p, study.id) | {"thesis_holds": cert["holds"], "thesis_eta": cert["eta"]}
         text = options_text(p.options)
         if p.kind == "design":
             return Record(planned=p, robot_name=robot.name, joints=joints, status="ok", message="", metrics={},
