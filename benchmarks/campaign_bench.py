@@ -67,13 +67,13 @@ def main(argv=None) -> int:
     import yaml
 
     from manipctl.simulation import simulate_batch
-    from manipctl.studies.campaign import (
+    from manipctl.campaigns.engine import (
         make_design,
         read_results,
         run_campaign,
         scenario_for_draw,
     )
-    from manipctl.studies.campaign_spec import load_campaign
+    from manipctl.campaigns.spec import load_campaign
 
     out: dict = {"samples": args.samples, "duration_s": args.duration, "step_s": args.step,
                  "workers": args.workers, "chunk_size": args.chunk_size, "design_samples": args.design_samples,

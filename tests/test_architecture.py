@@ -1,7 +1,7 @@
 """Import direction: every module under src/manipctl imports only its own layer or the layers below it.
 
 The pipeline, bottom to top: foundation -> description -> dynamics -> decomposition -> design ->
-simulation -> results -> studies -> report -> cli. A module may import ``manipctl.*`` modules of its
+simulation -> results -> studies / campaigns -> report -> cli. A module may import ``manipctl.*`` modules of its
 own layer and of lower layers, never of a higher one. Every import statement counts: absolute and
 relative, at module level, inside functions and under ``if TYPE_CHECKING``. ``manipctl/__init__.py``
 (the public-API facade, whose names load lazily) is exempt as an importer.
@@ -36,7 +36,8 @@ LAYERS: dict[str, int] = {
     "design": 6,         # controllers and their certificates
     "simulation": 7,     # the sampled-data loop, its SimResult and metric accumulator
     "results": 8,        # run folders, stored runs, metric tables, a run's physical flags
-    "studies": 9,        # case studies, rules, campaigns
+    "studies": 9,        # case studies, rules
+    "campaigns": 9,      # robustness campaigns on Dask (spec, engine, chunk store, campaign report)
     "export": 9,         # a saved design's laws as C for the drives (reads run folders, writes its own)
     "report": 10,        # figures, reports, reproduce (runs studies and writes their report)
     "cli": 11,           # the command line

@@ -58,7 +58,7 @@ def test_campaign_simulation_block_takes_the_sensing_fields():
     import yaml
 
     from manipctl.errors import ConfigError
-    from manipctl.studies.campaign_spec import parse_campaign_text
+    from manipctl.campaigns.spec import parse_campaign_text
 
     text = (Path(__file__).resolve().parents[1] / "examples" / "campaign_puma3.yaml").read_text()
     data = yaml.safe_load(text)

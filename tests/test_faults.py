@@ -479,7 +479,7 @@ _POOL_PARENT = textwrap.dedent("""
 
 _CLUSTER_PARENT = textwrap.dedent("""
     import time
-    from manipctl.studies.campaign import _connect
+    from manipctl.campaigns.engine import _connect
     client, cluster, _ = _connect(None, 1, 30.0)
     print("up", flush=True)
     time.sleep(120)
@@ -520,7 +520,7 @@ def test_campaign_into_a_folder_whose_manifest_was_removed_is_refused(tmp_path, 
 
 
 def test_chunk_files_not_listed_as_done_are_removed_never_read(tmp_path):
-    from manipctl.studies.campaign import _remove_unlisted_chunks
+    from manipctl.campaigns.engine import _remove_unlisted_chunks
 
     camp = _campaign_folder(tmp_path)
     (camp / "chunks" / "chunk-00001.parquet").write_bytes(b"listed")

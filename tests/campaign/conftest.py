@@ -38,7 +38,7 @@ def contexts_for():
     from dataclasses import replace
 
     from manipctl.description import robot_to_dict
-    from manipctl.studies.campaign import make_decomposition, make_design
+    from manipctl.campaigns.engine import make_decomposition, make_design
 
     decs, designs = {}, {}
 
@@ -61,7 +61,7 @@ def contexts_for():
 @pytest.fixture(scope="session")
 def serial_reference(reference_cache, contexts_for):
     """``serial_reference(campaign)`` -> the table computed in-process without Dask (the reference)."""
-    from manipctl.studies.campaign import compute_campaign
+    from manipctl.campaigns.engine import compute_campaign
 
     def get(campaign):
         key = campaign.sha256
@@ -77,8 +77,8 @@ def numba_warm(contexts_for):
     """Compile (or load) the simulation kernels in this process first, so that numba's on-disk cache is
     fresh before any worker process starts: workers then load it instead of compiling it again, all at
     once, on two cores (which matters while the simulation sources change)."""
-    from manipctl.studies.campaign import simulate_chunk
-    from manipctl.studies.campaign_spec import campaign_from_dict
+    from manipctl.campaigns.engine import simulate_chunk
+    from manipctl.campaigns.spec import campaign_from_dict
 
     c = campaign_from_dict(S.campaign_data())
     for ctx in contexts_for(c).values():

@@ -17,8 +17,8 @@ import pandas as pd
 import pytest
 
 from manipctl import cli
-from manipctl.studies.campaign import read_manifest, read_results, run_campaign
-from manipctl.studies.campaign_spec import load_campaign
+from manipctl.campaigns.engine import read_manifest, read_results, run_campaign
+from manipctl.campaigns.spec import load_campaign
 
 #: Seconds the subprocess tests wait for a chunk to finish / for the interrupted process to exit.
 WAIT_S = 180.0

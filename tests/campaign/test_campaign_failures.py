@@ -9,9 +9,9 @@ import pytest
 
 from manipctl import cli
 from manipctl.errors import SimulationError
-from manipctl.studies import campaign as campaign_module
-from manipctl.studies.campaign import read_manifest, read_results, run_campaign
-from manipctl.studies.campaign_spec import load_campaign
+from manipctl.campaigns import engine as campaign_module
+from manipctl.campaigns.engine import read_manifest, read_results, run_campaign
+from manipctl.campaigns.spec import load_campaign
 
 
 @pytest.fixture

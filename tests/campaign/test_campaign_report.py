@@ -12,13 +12,13 @@ import pandas as pd
 import pytest
 
 from manipctl import cli
-from manipctl.report.campaign_report import REPLAY_RTOL, campaign_statistics, write_campaign_report
+from manipctl.campaigns.report import REPLAY_RTOL, campaign_statistics, write_campaign_report
 from manipctl.results.store import read_run
-from manipctl.studies.campaign import (
+from manipctl.campaigns.engine import (
     result_columns,
     run_campaign,
 )
-from manipctl.studies.campaign_spec import campaign_from_dict, load_campaign
+from manipctl.campaigns.spec import campaign_from_dict, load_campaign
 
 
 def _manifest_for(campaign) -> dict:
@@ -74,7 +74,7 @@ def test_report_statistics_equal_the_table(reported, capsys):
     assert code == 0, err
     summary = json.loads(printed)
     assert summary == json.loads((out / "report" / "summary.json").read_text())
-    from manipctl.studies.campaign import read_results
+    from manipctl.campaigns.engine import read_results
 
     table = read_results(out)
     for name in ("local", "linear"):
@@ -104,7 +104,7 @@ def test_report_html_is_self_contained_and_worst_cases_replay(reported):
     assert {"error_vs_payload", "hist_max_error", "metric_hists", "worst_local", "worst_linear"} <= set(rep.figures)
     for p in rep.figures.values():
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    from manipctl.studies.campaign import read_results
+    from manipctl.campaigns.engine import read_results
 
     table = read_results(out)
     for name in ("local", "linear"):

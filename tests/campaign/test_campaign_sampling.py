@@ -9,13 +9,13 @@ import campaign_support as S
 import numpy as np
 import pandas as pd
 
-from manipctl.studies.campaign import (
+from manipctl.campaigns.engine import (
     compute_campaign,
     plan_chunks,
     scenario_for_draw,
     simulate_chunk,
 )
-from manipctl.studies.campaign_spec import campaign_from_dict
+from manipctl.campaigns.spec import campaign_from_dict
 
 N_JOINTS = 3
 

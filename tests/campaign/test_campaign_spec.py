@@ -11,7 +11,7 @@ import yaml
 
 from manipctl import cli
 from manipctl.errors import ConfigError
-from manipctl.studies.campaign_spec import load_campaign, parse_campaign_text
+from manipctl.campaigns.spec import load_campaign, parse_campaign_text
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "campaign_puma3.yaml"
 

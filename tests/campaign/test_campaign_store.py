@@ -12,9 +12,9 @@ import pytest
 
 from manipctl import cli
 from manipctl.errors import ConfigError
-from manipctl.studies.campaign import read_manifest, read_results, run_campaign
-from manipctl.studies.campaign_spec import load_campaign
-from manipctl.studies.campaign_store import chunk_relpath, sha256_file
+from manipctl.campaigns.engine import read_manifest, read_results, run_campaign
+from manipctl.campaigns.spec import load_campaign
+from manipctl.campaigns.store import chunk_relpath, sha256_file
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ error or chunks that failed for good (rerun to retry them); 130 interrupted (rer
 resume). One line per problem on stderr, no traceback unless ``--debug``.
 
 The progress bar (rich, on stderr) shows done, diverged, failed and remaining scenario runs and the rate.
-Everything numeric is done by :mod:`manipctl.studies.campaign` and :mod:`manipctl.report.campaign_report`.
+Everything numeric is done by :mod:`manipctl.campaigns.engine` and :mod:`manipctl.campaigns.report`.
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ def add_campaign_parsers(subparsers) -> None:
 
 # ------------------------------------------------------------------------------------------------
 class _Bar:
-    """A rich progress bar fed by :class:`~manipctl.studies.campaign.CampaignProgress` reports."""
+    """A rich progress bar fed by :class:`~manipctl.campaigns.engine.CampaignProgress` reports."""
 
     def __init__(self, title: str):
         from rich.console import Console
@@ -131,7 +131,7 @@ class _Bar:
 def cmd_campaign(args) -> int:
     """``manipctl campaign FILE --out DIR [--scheduler ADDRESS] [--workers N]``."""
     from manipctl.results.folders import check_out, hold
-    from manipctl.studies.campaign import check_scheduler_address, load_campaign
+    from manipctl.campaigns.engine import check_scheduler_address, load_campaign
 
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
@@ -148,7 +148,7 @@ def cmd_campaign(args) -> int:
 
 
 def _cmd_campaign(args, campaign) -> int:
-    from manipctl.studies.campaign import run_campaign
+    from manipctl.campaigns.engine import run_campaign
 
     show = not args.no_progress and not args.json
     try:
@@ -185,7 +185,7 @@ def _cmd_campaign(args, campaign) -> int:
 
 def cmd_campaign_report(args) -> int:
     """``manipctl campaign-report DIR``."""
-    from manipctl.report.campaign_report import DEFAULT_TOLERANCE, write_campaign_report
+    from manipctl.campaigns.report import DEFAULT_TOLERANCE, write_campaign_report
 
     tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
     rep = write_campaign_report(args.folder, tolerance=tol, replay=not args.no_replay, allow_partial=args.partial)

@@ -1,6 +1,7 @@
 """Reports: plots (matplotlib with the Agg backend, imported lazily, never shown) and HTML / Markdown reports.
 
-Import the submodules directly (``manipctl.report.campaign_report``); this package imports nothing.
+Import the submodules directly (``manipctl.report.plots``); this package imports nothing. A campaign's
+report is :mod:`manipctl.campaigns.report`.
 
 ``plots`` draws the case studies' figures; ``study_report`` writes their metrics, tables, verdicts,
 ``report.md`` and the self-contained ``report.html``; ``reproduce`` runs studies end to end (the

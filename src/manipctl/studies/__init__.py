@@ -1,6 +1,7 @@
-"""Studies: thesis case studies as data, parameter sweeps and robustness campaigns (Monte Carlo on Dask).
+"""Studies: thesis case studies as data and parameter sweeps (the robustness campaigns are
+:mod:`manipctl.campaigns`).
 
-Import the submodules directly (``manipctl.studies.campaign``); this package imports nothing, so that
+Import the submodules directly (``manipctl.studies.runner``); this package imports nothing, so that
 ``import manipctl.studies`` stays cheap and free of side effects.
 
 Case studies (docs/reproduce.md)

@@ -39,8 +39,8 @@ from typing import Any
 import numpy as np
 
 from manipctl.errors import ConfigError, ManipctlError
-from manipctl.studies import campaign_store as store
-from manipctl.studies.campaign_spec import (
+from manipctl.campaigns import store
+from manipctl.campaigns.spec import (
     FORMAT,
     SCALE_PARAMETERS,
     Campaign,
@@ -625,7 +625,7 @@ def campaign_from_manifest(manifest: dict) -> Campaign:
         If the re-read campaign does not hash to the manifest's ``campaign_sha256``.
     """
     from manipctl.description import robot_from_dict
-    from manipctl.studies.campaign_spec import parse_campaign_text
+    from manipctl.campaigns.spec import parse_campaign_text
 
     robot = robot_from_dict(manifest["campaign"]["robot_description"], source="manifest robot_description")
     c = parse_campaign_text(manifest["campaign_text"], source=manifest.get("campaign_file", "<manifest>"),

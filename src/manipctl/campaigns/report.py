@@ -1,6 +1,6 @@
 """Campaign reports: statistics per design, plots, and the worst case of each design replayed in full.
 
-``write_campaign_report(DIR)`` reads a finished campaign folder (:func:`manipctl.studies.campaign.read_results`)
+``write_campaign_report(DIR)`` reads a finished campaign folder (:func:`manipctl.campaigns.engine.read_results`)
 and writes ``DIR/report/``::
 
     report.html                 self-contained (figures embedded as PNG data URIs)
@@ -99,7 +99,7 @@ def campaign_statistics(table, manifest: dict, tolerance: float = DEFAULT_TOLERA
     Parameters
     ----------
     table : pandas.DataFrame
-        As returned by :func:`manipctl.studies.campaign.read_results`.
+        As returned by :func:`manipctl.campaigns.engine.read_results`.
     manifest : dict
     tolerance : float
         rad.
@@ -173,7 +173,7 @@ def replay_scenario(campaign, design_name: str, scenario_id: int, context=None):
     (SimResult, ChunkContext)
     """
     from manipctl.simulation import simulate
-    from manipctl.studies.campaign import _design_contexts, scenario_for_draw
+    from manipctl.campaigns.engine import _design_contexts, scenario_for_draw
 
     ctx = context if context is not None else _design_contexts(campaign, [design_name])[design_name]
     draw = campaign.space.draw(int(scenario_id), campaign.robot.n)
@@ -352,7 +352,7 @@ def write_campaign_report(folder: str | Path, *, tolerance: float = DEFAULT_TOLE
     Parameters
     ----------
     folder : path
-        A campaign folder written by :func:`manipctl.studies.campaign.run_campaign`.
+        A campaign folder written by :func:`manipctl.campaigns.engine.run_campaign`.
     tolerance : float
         rad, for ``fraction_within_tolerance``.
     replay : bool
@@ -367,7 +367,7 @@ def write_campaign_report(folder: str | Path, *, tolerance: float = DEFAULT_TOLE
     """
     from manipctl.results.metrics import compute_metrics
     from manipctl.results.store import atomic_write_json, atomic_write_text, write_run
-    from manipctl.studies.campaign import (
+    from manipctl.campaigns.engine import (
         campaign_from_manifest,
         read_manifest,
         read_results,

@@ -137,7 +137,7 @@ def read_manifest(folder: str | Path) -> dict | None:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise ConfigError(f"{path}: unreadable campaign manifest ({exc}); use another --out folder or --restart")
-    from manipctl.studies.campaign_spec import FORMAT
+    from manipctl.campaigns.spec import FORMAT
 
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ConfigError(f"{path}: not a campaign manifest of format {FORMAT!r}; use another --out folder")
