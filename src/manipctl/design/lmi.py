@@ -699,9 +699,10 @@ def _sym_var(structure: str, n: int):
 
 
 def _sdp(data, alpha_s, what_s, structure, solvers, Ts: float = 0.0):
-    """Solve the invariance LMIs at scaled decay alpha_s; returns (P_s, mu, lam, solver, value, R_s) or
-    None. ``Ts`` > 0 (the scaled control period): the input-delay functional's LMIs with R (same structure
-    as P); 0: the continuous-time (or small-gain hold) LMIs."""
+    """Solve the invariance LMIs at scaled decay alpha_s; returns (P_s, mu, lam, solver, value, R_s), or the
+    solver's status (a str such as "CLARABEL: infeasible") where there is no solution to propose. ``Ts`` > 0
+    (the scaled control period): the input-delay functional's LMIs with R (same structure as P); 0: the
+    continuous-time (or small-gain hold) LMIs."""
     import cvxpy as cp
 
     n, M = data["n"], 3 * data["n"]
