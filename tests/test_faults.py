@@ -600,3 +600,26 @@ def test_study_into_an_older_study_folder_keeps_nothing_of_the_old_one(tmp_path,
     runs = [p for p in (out / "runs").iterdir()]
     assert runs and all(json.loads((r / "manifest.json").read_text())["kind"] == "run" for r in runs)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["study", "study.yaml"]
+
+
+def test_torque_and_payload_beyond_the_arms_rating_are_flagged(cli, tmp_path):
+    # puma3 at the thesis's 20 kg: the shoulder motor holds about 1.1 N m against its 0.9 N m rating, and
+    # 20 kg is beyond the PUMA's rated 2.5 kg; the drive is not limited (the rating is reported, not enforced)
+    code, out, err = cli("simulate", "puma3", "--controller", "linear", "--payload", "20",
+                         "--duration", "0.2", "--samples", "200", "--json", "--out", tmp_path / "run")
+    d = json.loads(out)
+    rating = d["drive_rating"]
+    assert rating["torque_rating"] == [0.9, 0.9, 0.9]
+    shoulder = d["joints"].index("shoulder")
+    assert rating["max_abs_torque"][shoulder] == pytest.approx(0.228 * rating["max_abs_current"][shoulder])
+    assert rating["max_abs_torque"][shoulder] > 0.9 and d["beyond_drive_rating"]["torque"] == ["shoulder"]
+    assert d["payload_beyond_rating"] is True and d["rated_payload"] == 2.5
+    assert d["current_limit_exceeded"] is False  # flagged, not enforced
+    assert "beyond the motor's rating on shoulder" in err and "beyond the arm's rated payload 2.5 kg" in err
+    saved = json.loads((tmp_path / "run" / "manifest.json").read_text())["flags"]
+    assert saved["payload_beyond_rating"] is True and saved["beyond_drive_rating"]["torque"] == ["shoulder"]
+    code, out, err = cli("simulate", "puma3", "--controller", "linear", "--payload", "2.5",
+                         "--duration", "0.2", "--samples", "200", "--json")
+    d = json.loads(out)  # at the rated payload: within both ratings
+    assert d["payload_beyond_rating"] is False and d["beyond_drive_rating"]["torque"] == []
+    assert "rated payload" not in err and "motor's rating" not in err

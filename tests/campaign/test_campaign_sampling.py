@@ -8,6 +8,7 @@ import zlib
 import campaign_support as S
 import numpy as np
 import pandas as pd
+import pytest
 
 from manipctl.campaigns.engine import (
     compute_campaign,
@@ -16,6 +17,7 @@ from manipctl.campaigns.engine import (
     simulate_chunk,
 )
 from manipctl.campaigns.spec import campaign_from_dict
+from manipctl.errors import ConfigError
 
 N_JOINTS = 3
 
@@ -188,3 +190,24 @@ def test_design_context_survives_cloudpickle(contexts_for):
     ids = [0, 5, 11]
     pd.testing.assert_frame_equal(simulate_chunk(back, ids).to_pandas(), simulate_chunk(ctx, ids).to_pandas(),
                                   check_exact=True)  # (Arrow's Table.equals says NaN != NaN)
+
+
+def test_the_simulation_block_sets_the_drives_current_limit(serial_reference):
+    """``simulation.current_limit`` reaches every run of the campaign: the armature current saturates at it
+    (a limit below the shoulder's holding current at 10-20 kg, about 3.9-4.9 A on puma3) and the metrics
+    report it; without it (puma3's file has no rating) no run is limited."""
+    base = dict(S.campaign_data(designs=[S.BASE_CAMPAIGN["designs"][1]]),
+                scenarios={"samples": 4, "seed": 3, "payload": {"uniform": [10.0, 20.0]}},
+                metrics=["peak_current", "frac_current_limited", "status"])
+    free = serial_reference(campaign_from_dict(base))
+    limited = serial_reference(campaign_from_dict(dict(base, simulation=dict(base["simulation"],
+                                                                             current_limit=3.5))))
+    assert (free["frac_current_limited"] == 0.0).all() and (free["peak_current[shoulder]"] > 3.5).all()
+    ok = limited[limited["status"] == "ok"]  # measured: all four (0.5 s is too short for the sag to diverge)
+    assert len(ok) > 0
+    assert (limited["frac_current_limited[shoulder]"].fillna(1.0) > 0.0).all()
+    assert (ok["peak_current"] <= 3.5 * (1 + 1e-12)).all()
+    bad = S.campaign_data()
+    bad["simulation"] = dict(bad["simulation"], current_limit=-1.0)
+    with pytest.raises(ConfigError, match=r"simulation\.current_limit: "):
+        campaign_from_dict(bad)

@@ -159,12 +159,35 @@ def test_robot_parameters_equal_the_robot_file(runner_result):
         m = j.motor
         assert row == [j.name, fmt(m.resistance), fmt(m.inductance), fmt(m.torque_constant),
                        fmt(m.back_emf_constant), fmt(m.rotor_inertia), fmt(m.viscous_friction), fmt(m.gear_ratio),
-                       fmt(m.voltage_limit)]
+                       fmt(m.voltage_limit), fmt(m.torque_rating)]
     links = _table(tables, "Robot puma3: links (standard D-H)")
     for row, j in zip(links["rows"], robot.joints):
         assert row[1:6] == [fmt(j.dh.a), fmt(j.dh.alpha), fmt(j.dh.d), fmt(j.dh.offset), fmt(j.link.mass)]
         assert row[7] == ", ".join(fmt(j.link.inertia[k, k]) for k in range(3))
     assert "payload 0 .. 20 kg" in links["note"]
+
+
+def test_payloads_against_the_arms_ratings(runner_result):
+    """The ratings table: one row per payload of the study (0 and 10 kg), its peak motor torques the largest of the
+    finished runs' own peak_torque metrics, and 10 kg beyond puma3's rated 2.5 kg (while the shoulder motor, at a
+    measured 0.78 N m peak, stays within its 0.9 N m rating: the torque verdict comes from the runs)."""
+    _, res, params = runner_result
+    rows = {d["payload"]: d for d in params["ratings"]}
+    assert sorted(rows) == [0.0, 10.0]
+    for payload, d in rows.items():
+        recs = {r.planned.run_key: r for r in res.records if r.kind == "simulation" and r.planned.scenario.payload
+                == payload}
+        assert d["runs"] == len(recs) and d["rated_payload"] == 2.5 and d["rating"] == [0.9, 0.9, 0.9]
+        ok = [r for r in recs.values() if r.status == "ok"]
+        assert d["runs_ok"] == len(ok) > 0
+        for k in range(3):
+            assert d["peak_torque"][k] == max(r.metrics["peak_torque"][k] for r in ok)
+        beyond = sum(any(t > 0.9 * (1 + 1e-9) for t in r.metrics["peak_torque"]) for r in ok)
+        assert d["runs_beyond"] == beyond
+    table = _table(parameter_tables(params), "Payloads against the arm's ratings")
+    verdicts = {row[1]: row[-1] for row in table["rows"]}
+    assert verdicts["10"].startswith("beyond the rated payload 2.5 kg")
+    assert not verdicts["0"].startswith("beyond the rated payload")
 
 
 def test_design_parameters_equal_the_designs(runner_result):

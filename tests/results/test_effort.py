@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -30,7 +31,8 @@ def runs(puma3_decomposition):
 def test_the_parts_add_up_and_the_linear_law_has_no_robust_part(runs):
     for label, (d, r) in runs.items():
         p = effort_split(r, d)
-        np.testing.assert_allclose(p["u_ff"] + p["u_linear"] + p["u_robust"], p["u_cmd"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(p["u_ff"] + p["u_start"] + p["u_linear"] + p["u_robust"], p["u_cmd"], rtol=0,
+                                   atol=1e-9)
     d, r = runs["linear"]
     p = effort_split(r, d)
     assert np.abs(p["u_robust"]).max() <= 1e-9 * np.abs(p["u_cmd"]).max()
@@ -50,6 +52,25 @@ def test_inside_the_layer_the_robust_part_is_minus_g_s(runs):
     # without feed-forward the robust (high-gain) term carries most of the feedback: measured 7.7/14/5.0 V RMS
     # against 0.47/0.67/0.29 V for K_i x~
     assert all(rr > 5 * rl for rr, rl in zip(m["rms_u_robust"], m["rms_u_linear"]))
+
+
+def test_a_bumpless_start_offset_is_its_own_part_not_robust_effort(puma3_decomposition, runs):
+    # the bumpless start adds the constant u0 = R_a i_a(0) + K_b n qd(0) to every output: the linear law still
+    # has no robust part, and u_start is that voltage, computed here from the run's own initial state
+    model, _, traj = puma3_decomposition
+    d = runs["linear"][0]
+    r = simulate(model, d, dataclasses.replace(SC, start="bumpless", duration=0.5), traj)
+    p = effort_split(r, d)
+    m = model.motors
+    u0 = (np.asarray(m.resistance) * np.asarray(r["i_a"])[0] + np.asarray(m.back_emf_joint) * np.asarray(r["qd"])[0])
+    assert np.abs(u0).max() > 1.0  # measured 0 / 4.97 / 0.26 V at 10 kg: the shoulder is held against gravity
+    np.testing.assert_allclose(p["u_start"], np.broadcast_to(u0, p["u_cmd"].shape), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(p["u_ff"] + p["u_start"] + p["u_linear"] + p["u_robust"], p["u_cmd"], rtol=0,
+                               atol=1e-9)
+    assert np.abs(p["u_robust"]).max() <= 1e-9 * np.abs(p["u_cmd"]).max()
+    em = effort_metrics(r, d)
+    np.testing.assert_allclose(em["peak_u_start"], np.abs(u0), rtol=1e-12)
+    assert not any(effort_metrics(*runs["linear"][::-1])["peak_u_start"])  # a start at rest has none
 
 
 def test_feed_forward_takes_over_the_effort(runs):

@@ -71,11 +71,15 @@ def test_quick_mode_drops_loads_but_keeps_the_verdicts_inputs(studies, runner):
     quick = {s.id: runner.plan(s, True) for s in studies}
     for sid in full:
         assert len(quick[sid]) <= len(full[sid])
-    # studies 4, 8, 14 list three loads and keep 0 and 20 kg in quick mode; study 2 keeps all three
+    # the payload studies 2, 4, 8, 14 run 0, 2.5 (the PUMA's rated payload), 10 and 20 kg in full; 4, 8, 14 keep
+    # 0 and 20 kg in quick mode, study 2 keeps all four
+    for sid in (2, 4, 8, 14):
+        loads = {p.params.get("payload") for p in full[sid] if p.kind == "simulation"}
+        assert loads == {0.0, 2.5, 10.0, 20.0}, sid
     for sid in (4, 8, 14):
         loads = {p.params.get("payload") for p in quick[sid] if p.kind == "simulation"}
         assert loads == {0.0, 20.0}, sid
-    assert {p.params["payload"] for p in quick[2]} == {0.0, 10.0, 20.0}
+    assert {p.params["payload"] for p in quick[2]} == {0.0, 2.5, 10.0, 20.0}
     assert all(p.scenario.step == 2e-4 for s in quick.values() for p in s if p.scenario is not None)
     assert all(p.scenario.step == 1e-4 for s in full.values() for p in s if p.scenario is not None)
 
@@ -97,8 +101,9 @@ def test_runs_shared_between_studies_are_planned_once(studies, runner):
     # the linear baseline at 10/20 kg is used by studies 2, 3, 4, 8, 12, 13, 14, 15, 17
     assert len(set(keys)) < len(keys)
     # ~105, 28 of study 17's payload sweep (0, 2.5, 5, 15 kg) and its 12 runs of the model-based baselines
-    # (pd-gravity and computed torque at 0, 2.5, 5, 10, 15, 20 kg): 145 planned today
-    assert 132 <= len(set(keys)) <= 152
+    # (pd-gravity and computed torque at 0, 2.5, 5, 10, 15, 20 kg), and the rated 2.5 kg of the payload studies 2, 4,
+    # 8, 14 (most shared with study 17): 153 planned today
+    assert 140 <= len(set(keys)) <= 160
 
 
 def test_claims_accounting_in_the_packaged_studies():

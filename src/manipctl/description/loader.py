@@ -76,7 +76,7 @@ def _robot_from_spec(spec, origin: str) -> Robot:
                         torque_constant=m.torque_constant, back_emf_constant=m.back_emf_constant,
                         resistance=m.resistance, inductance=m.inductance,
                         gear_ratio=m.gear_ratio, voltage_limit=m.voltage_limit, peak_torque=m.peak_torque,
-                        current_limit=m.current_limit),
+                        current_limit=m.current_limit, rated_torque=m.rated_torque),
             type=js.type,
         ))
     return Robot(
@@ -86,7 +86,7 @@ def _robot_from_spec(spec, origin: str) -> Robot:
         gravity=spec.gravity,
         joints=tuple(joints),
         payload=Payload(mass_range=(spec.payload.mass_range[0], spec.payload.mass_range[1]),
-                        com=spec.payload.com),
+                        com=spec.payload.com, rated_mass=spec.payload.rated_mass),
         origin=origin,
     )
 
@@ -145,8 +145,9 @@ def robot_to_dict(robot: Robot) -> dict[str, Any]:
     """Plain-Python dict of a :class:`Robot` in the file schema (JSON/YAML serialisable).
 
     ``robot_from_dict(robot_to_dict(r)) == r`` for every valid robot ``r`` (``origin`` aside).
-    ``voltage_limit`` is always present (``None`` when absent); ``peak_torque`` and ``current_limit`` only
-    when set (so the content hash of a robot without them is what it was before they existed).
+    ``voltage_limit`` is always present (``None`` when absent); ``peak_torque``, ``current_limit``,
+    ``rated_torque`` and the payload's ``rated_mass`` only when set (so the content hash of a robot without
+    them is what it was before they existed).
     """
     joints = []
     for j in robot.joints:
@@ -183,6 +184,7 @@ def robot_to_dict(robot: Robot) -> dict[str, Any]:
                 "voltage_limit": None if m.voltage_limit is None else float(m.voltage_limit),
                 **({} if m.peak_torque is None else {"peak_torque": float(m.peak_torque)}),
                 **({} if m.current_limit is None else {"current_limit": float(m.current_limit)}),
+                **({} if m.rated_torque is None else {"rated_torque": float(m.rated_torque)}),
             },
         })
     return {
@@ -192,7 +194,8 @@ def robot_to_dict(robot: Robot) -> dict[str, Any]:
         "gravity": [float(x) for x in robot.gravity],
         "joints": joints,
         "payload": {"mass_range": [float(x) for x in robot.payload.mass_range],
-                    "com": [float(x) for x in robot.payload.com]},
+                    "com": [float(x) for x in robot.payload.com],
+                    **({} if robot.payload.rated_mass is None else {"rated_mass": float(robot.payload.rated_mass)})},
     }
 
 

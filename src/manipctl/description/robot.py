@@ -135,6 +135,7 @@ class Motor:
     voltage_limit: float | None = None  # V
     peak_torque: float | None = None  # N m at the motor shaft (the motor's peak rating), optional
     current_limit: float | None = None  # A, the drive's armature-current limit, optional
+    rated_torque: float | None = None  # N m at the motor shaft: the rating runs are judged against, not enforced
 
     @property
     def effective_current_limit(self) -> float | None:
@@ -145,6 +146,14 @@ class Motor:
         if self.peak_torque is not None:
             return float(self.peak_torque) / float(self.torque_constant)
         return None
+
+    @property
+    def torque_rating(self) -> float | None:
+        """The torque a run's peak ``K_a |i_a|`` is judged against, N m at the motor: ``rated_torque`` if
+        given, else ``peak_torque``, else None (no rating)."""
+        if self.rated_torque is not None:
+            return float(self.rated_torque)
+        return None if self.peak_torque is None else float(self.peak_torque)
 
     @property
     def inv_gear_ratio(self) -> float:
@@ -171,10 +180,12 @@ class Joint:
 
 @dataclass(frozen=True)
 class Payload:
-    """Unknown payload: a point mass in ``mass_range`` at ``com`` (last link frame, m)."""
+    """Unknown payload: a point mass in ``mass_range`` at ``com`` (last link frame, m); ``rated_mass`` (kg,
+    optional) is the arm's rated payload (the maker's rating; a heavier payload is beyond the arm's rating)."""
 
     mass_range: tuple[float, float]
     com: np.ndarray
+    rated_mass: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "com", _ro(self.com))

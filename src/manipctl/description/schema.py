@@ -27,20 +27,25 @@ The file format (SI units only, standard D-H, one entry per joint from base to t
           peak_torque: 0.9                # N m at the motor shaft, optional: the drive's current limit is
                                           #   peak_torque / torque_constant unless current_limit is given
           current_limit: 3.9              # A, optional (null or > 0): the drive's armature-current limit
+          rated_torque: 0.9               # N m at the motor shaft, optional: the rating a run's peak torque
+                                          #   is judged against (reported and flagged, not enforced)
     payload:
       mass_range: [0.0, 20.0]             # kg, 0 <= lower <= upper
       com: [0.0, 0.0, 0.4318]             # m, point mass in the last link's frame
+      rated_mass: 2.5                     # kg, optional: the arm's rated payload (heavier is beyond it)
 
 Every number has a physical range (lengths |x| <= 100 m, link masses <= 1e4 kg, inertias |I| <= 1e4 kg m^2,
 rotor inertia <= 10 kg m^2, torque and back-emf constants <= 100, resistance in (0, 1e4] ohm, inductance in
-(0, 10] H, gear ratio in (0, 1e4], voltage limit <= 1e5 V, peak torque in (0, 1e4] N m, current limit in
-(0, 1e5] A, payload <= 1e4 kg, |gravity| <= 100 m/s^2)
+(0, 10] H, gear ratio in (0, 1e4], voltage limit <= 1e5 V, peak and rated torque in (0, 1e4] N m, current
+limit in (0, 1e5] A, payload and rated payload <= 1e4 kg, |gravity| <= 100 m/s^2)
 and a robot has at most :data:`manipctl.limits.MAX_JOINTS` (12) joints: the design's cost grows steeply with
 N (and nothing beyond these ranges is a manipulator; outside them the dynamics overflow).
 
 Every key is required except ``motor.voltage_limit``, ``motor.peak_torque`` and ``motor.current_limit``
 (the drive's current limit: ``current_limit`` in A, else ``peak_torque / torque_constant``, else none; see
-:attr:`manipctl.description.robot.Motor.effective_current_limit`); unknown keys are errors (there are no
+:attr:`manipctl.description.robot.Motor.effective_current_limit`), ``motor.rated_torque`` (the torque rating
+runs are judged against, else ``peak_torque``: :attr:`manipctl.description.robot.Motor.torque_rating`) and
+``payload.rated_mass``; unknown keys are errors (there are no
 ``*_deg`` fields: degrees are not accepted anywhere). Numbers must be finite; an int is accepted
 where a float is expected, a bool or a string is not.
 
@@ -275,6 +280,7 @@ class MotorSpec(_Strict):
     voltage_limit: _bounded(0.0, 1.0e5, lo_open=True) | None = None
     peak_torque: _bounded(0.0, 1.0e4, lo_open=True) | None = None  # N m at the motor shaft (rating)
     current_limit: _bounded(0.0, 1.0e5, lo_open=True) | None = None  # A, the drive's current limit
+    rated_torque: _bounded(0.0, 1.0e4, lo_open=True) | None = None  # N m at the motor: judged against, not enforced
 
 
 class JointSpec(_Strict):
@@ -293,6 +299,7 @@ class PayloadSpec(_Strict):
 
     mass_range: MassRange
     com: Vector3
+    rated_mass: _bounded(0.0, 1.0e4) | None = None  # kg, the arm's rated payload (optional)
 
 
 class RobotSpec(_Strict):

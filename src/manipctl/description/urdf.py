@@ -54,7 +54,7 @@ EXAMPLE_ROBOT_DATA = "example-robot-data:"
 _MOVING = ("revolute", "continuous")
 _KNOWN_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 _MOTOR_KEYS = ("rotor_inertia", "viscous_friction", "torque_constant", "back_emf_constant", "resistance",
-               "inductance", "gear_ratio", "voltage_limit", "peak_torque", "current_limit")
+               "inductance", "gear_ratio", "voltage_limit", "peak_torque", "current_limit", "rated_torque")
 
 
 @dataclass
@@ -444,7 +444,8 @@ def robot_data_from_urdf(spec: UrdfRobotSpec, source: str, base_dir: Path) -> tu
         "source": spec.source,
         "gravity": list(spec.gravity),
         "joints": joints,
-        "payload": {"mass_range": list(spec.payload.mass_range), "com": [float(x) for x in com]},
+        "payload": {"mass_range": list(spec.payload.mass_range), "com": [float(x) for x in com],
+                    **({} if spec.payload.rated_mass is None else {"rated_mass": float(spec.payload.rated_mass)})},
     }
     return data, paths
 

@@ -126,7 +126,62 @@ def collect_parameters(results: Sequence[Any], robot_of: Callable[[str], Any], d
             if did not in g["designs"]:
                 g["designs"].append(did)
         scenarios += list(groups.values())
-    return {"robots": robots, "designs": list(designs.values()), "scenarios": scenarios}
+    return {"robots": robots, "designs": list(designs.values()), "scenarios": scenarios,
+            "ratings": _rating_rows(results, robot_of)}
+
+
+def _rating_rows(results: Sequence[Any], robot_of: Callable[[str], Any]) -> list[dict]:
+    """Per robot and true payload: the runs, the largest peak motor torque ``K_a |i_a|`` per joint over the runs
+    that finished (``ok``), and how many of those exceed a motor's torque rating (``rated_torque``, else
+    ``peak_torque``: :attr:`~manipctl.description.robot.Motor.torque_rating`); a run shared by several
+    studies counts once."""
+    import math
+
+    seen: set = set()
+    rows: dict[tuple, dict] = {}
+    for res in results:
+        for r in res.records:
+            p = r.planned
+            if r.kind != "simulation" or p.scenario is None or p.run_key in seen:
+                continue
+            seen.add(p.run_key)
+            robot = robot_of(p.robot_ref)
+            payload = float(p.scenario.payload)
+            row = rows.setdefault((robot.name, payload), {
+                "robot": robot.name, "payload": payload, "rated_payload": robot.payload.rated_mass,
+                "joints": [j.name for j in robot.joints], "rating": [j.motor.torque_rating for j in robot.joints],
+                "runs": 0, "runs_ok": 0, "runs_beyond": 0, "peak_torque": [None] * robot.n})
+            row["runs"] += 1
+            if r.status != "ok":
+                continue
+            row["runs_ok"] += 1
+            peaks = r.metrics.get("peak_torque") or []
+            beyond = False
+            for k, v in enumerate(peaks[:robot.n]):
+                if v is None or not math.isfinite(float(v)):
+                    continue
+                cur = row["peak_torque"][k]
+                row["peak_torque"][k] = float(v) if cur is None else max(cur, float(v))
+                lim = row["rating"][k]
+                beyond = beyond or (lim is not None and float(v) > lim * (1 + 1e-9))
+            row["runs_beyond"] += int(beyond)
+    return sorted(rows.values(), key=lambda d: (d["robot"], d["payload"]))
+
+
+def _rating_verdict(d: dict) -> str:
+    parts = []
+    rated = d.get("rated_payload")
+    if rated is not None and d["payload"] > rated * (1 + 1e-12):
+        parts.append(f"beyond the rated payload {fmt(rated)} kg")
+    over = [j for j, t, lim in zip(d["joints"], d["peak_torque"], d["rating"])
+            if t is not None and lim is not None and t > lim * (1 + 1e-9)]
+    if over:
+        parts.append(f"motor torque beyond its rating on {', '.join(over)} in {d['runs_beyond']} of "
+                     f"{d['runs_ok']} finished runs")
+    if not parts:
+        known = rated is not None or any(lim is not None for lim in d["rating"])
+        return "within the ratings" if known else "no rating in the robot file"
+    return "; ".join(parts)
 
 
 def design_ids(parameters: dict, study_id: int) -> list[str]:
@@ -173,7 +228,8 @@ def _robot_tables(name: str, rob: dict) -> list[dict]:
                           _range_text(lim.get("q")), _range_text(lim.get("qd"))])
         motor_rows.append([j.get("name", ""), mot.get("resistance"), mot.get("inductance"), mot.get("torque_constant"),
                            mot.get("back_emf_constant"), mot.get("rotor_inertia"), mot.get("viscous_friction"),
-                           mot.get("gear_ratio"), mot.get("voltage_limit")])
+                           mot.get("gear_ratio"), mot.get("voltage_limit"),
+                           mot.get("rated_torque", mot.get("peak_torque"))])
     pay = rob.get("payload") or {}
     extra = [f"{k} = {fmt_vector(v) if isinstance(v, (list, tuple)) else fmt(v)}" for k, v in pay.items()
              if k not in ("mass_range", "com")]
@@ -190,8 +246,8 @@ def _robot_tables(name: str, rob: dict) -> list[dict]:
          "rows": _column_format(link_rows, (1, 2, 3, 4, 5))},
         {"title": f"Robot {name}: motors and gears", "note": "",
          "header": ("joint", "R_a [Ω]", "L_a [H]", "K_t [N m/A]", "K_b [V s/rad]", "J_m [kg m²]", "B_m [N m s/rad]",
-                    "gear ratio", "voltage limit [V]"),
-         "rows": _column_format(motor_rows, tuple(range(1, 9)))},
+                    "gear ratio", "voltage limit [V]", "torque rating [N m]"),
+         "rows": _column_format(motor_rows, tuple(range(1, 10)))},
     ]
 
 
@@ -320,6 +376,20 @@ def parameter_tables(parameters: dict) -> list[dict]:
                         "none" if pert is None else (fmt_matrix(pert) if isinstance(pert, (list, tuple)) else fmt(pert)),
                         sc.get("divergence_error"), sc.get("seed"),
                         "; ".join(f"{k} = {json.dumps(v)}" for k, v in other.items()) or "–"])
+    rating_rows = [[d["robot"], fmt(d["payload"]), "–" if d["rated_payload"] is None else fmt(d["rated_payload"]),
+                    f"{d['runs_ok']} / {d['runs']}", fmt_vector(d["peak_torque"]), fmt_vector(d["rating"]),
+                    _rating_verdict(d)] for d in parameters.get("ratings") or []]
+    if rating_rows:
+        tables.append({"title": "Payloads against the arm's ratings",
+                       "header": ("robot", "payload [kg]", "rated payload [kg]", "finished / runs",
+                                  "largest peak motor torque [N m]", "motor torque rating [N m]", "verdict"),
+                       "rows": rating_rows,
+                       "note": "Per robot and true payload, over every run of the report (finished runs only for "
+                               "the torques): the largest peak motor torque K_a |i_a| per joint against the motor's "
+                               "rating (the robot file's rated_torque, else peak_torque) and the payload against the "
+                               "arm's rated payload. The ratings are reported, not enforced: the thesis's case "
+                               "studies assume an unlimited drive, so their 10 and 20 kg runs on the PUMA arms are "
+                               "beyond the arm's rating (docs/robot-files.md)."})
     if sc_rows:
         tables.append({"title": "Scenarios", "header": ("study", "cases", "designs", "payloads [kg]", "step [s]",
                                                          "control period [s]", "coordinator period [s]", "horizon [s]",

@@ -16,8 +16,11 @@ def physical_flags(model, design, result, metrics: dict, payload: float) -> dict
     * ``payload_outside_design_range``: the true payload lies outside the payload range the design was
       bounded for; then the design's certificate says nothing about this run (``certificate_applies``
       false, ``certificate_holds`` null; the design's own verdict stays in ``design_certificate_holds``);
-    * ``beyond_drive_rating``: joints whose peak |u| exceeds the robot file's ``voltage_limit``, or whose
-      peak |i_a| exceeds the stall current at that voltage (``voltage_limit / resistance``).
+    * ``beyond_drive_rating``: joints whose peak |u| exceeds the robot file's ``voltage_limit``, whose
+      peak |i_a| exceeds the stall current at that voltage (``voltage_limit / resistance``), or whose peak
+      motor torque ``K_a |i_a|`` exceeds the motor's torque rating (``rated_torque``, else ``peak_torque``);
+    * ``payload_beyond_rating``: the payload is heavier than the arm's rated payload (``payload.rated_mass``;
+      false when the file gives none), with ``rated_payload``.
     """
     region = (getattr(design, "decomposition_summary", None) or {}).get("region") or {}
     pr = region.get("payload")
@@ -43,10 +46,26 @@ def physical_flags(model, design, result, metrics: dict, payload: float) -> dict
         imax = np.full(len(joints), np.nan)
     over_v = [j for j, u, v in zip(joints, umax, vlim) if np.isfinite(v) and np.isfinite(u) and u > v * (1 + 1e-9)]
     over_i = [j for j, i, c in zip(joints, imax, ilim) if np.isfinite(c) and np.isfinite(i) and i > c * (1 + 1e-9)]
+    robot = model.robot
+    trat = np.array([np.nan if j.motor.torque_rating is None else j.motor.torque_rating for j in robot.joints])
+    tmax = imax * np.array([float(j.motor.torque_constant) for j in robot.joints])
+    over_t = [j for j, t, r in zip(joints, tmax, trat) if np.isfinite(r) and np.isfinite(t) and t > r * (1 + 1e-9)]
     flags["drive_rating"] = {"voltage_limit": [float(v) if np.isfinite(v) else None for v in vlim],
                              "stall_current": [float(c) if np.isfinite(c) else None for c in ilim],
-                             "max_abs_current": [float(i) if np.isfinite(i) else None for i in imax]}
-    flags["beyond_drive_rating"] = {"voltage": over_v, "current": over_i}
+                             "max_abs_current": [float(i) if np.isfinite(i) else None for i in imax],
+                             "torque_rating": [float(r) if np.isfinite(r) else None for r in trat],
+                             "max_abs_torque": [float(t) if np.isfinite(t) else None for t in tmax]}
+    flags["beyond_drive_rating"] = {"voltage": over_v, "current": over_i, "torque": over_t}
+    rated = robot.payload.rated_mass
+    flags["rated_payload"] = None if rated is None else float(rated)
+    flags["payload_beyond_rating"] = rated is not None and payload > float(rated) * (1 + 1e-12)
+    if flags["payload_beyond_rating"]:
+        warnings.warn(f"payload {payload:g} kg is beyond the arm's rated payload {float(rated):g} kg "
+                      f"(the robot file's payload.rated_mass)", UserWarning, stacklevel=2)
+    if over_t:
+        k = joints.index(over_t[0])
+        warnings.warn(f"motor torque K_a |i_a| beyond the motor's rating on {', '.join(over_t)} (e.g. {over_t[0]}: "
+                      f"{tmax[k]:.4g} N m > {trat[k]:.4g} N m)", UserWarning, stacklevel=2)
     if over_v:
         k = joints.index(over_v[0])
         warnings.warn(f"|u| beyond the drive's voltage rating on {', '.join(over_v)} (e.g. {over_v[0]}: "

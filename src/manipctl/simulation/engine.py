@@ -580,6 +580,7 @@ class PreparedRun:
     kernels: DynamicsKernels | None = None  # the plant's compiled dynamics (model-A hot path)
     dyn_args: tuple = ()  # (accel callback, P1, P2)  (after plant_args)
     estimator: EstimatorArrays | None = None  # the per-joint estimator (sensing), as plain data
+    start_offset: np.ndarray | None = None  # (N,) V: a bumpless start's constant offset u0 (None: start at rest)
 
     def kernel_args(self) -> tuple:
         ca = self.ca
@@ -715,7 +716,8 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     P2 = kern.pack(p2) if rs.change_tick >= 0 else P1.copy()
     return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
                        x0a=x0a, plant_args=_normalised(plant_args), run_args=run_args,
-                       kernels=kern, dyn_args=(kern.accel, P1, P2), estimator=est)
+                       kernels=kern, dyn_args=(kern.accel, P1, P2), estimator=est,
+                       start_offset=u0[0].copy() if scenario.start == "bumpless" else None)
 
 
 def start_offsets(mot_nominal: np.ndarray, x0S: np.ndarray, ZuS: np.ndarray, bumpless) -> tuple[np.ndarray, np.ndarray]:
@@ -863,8 +865,10 @@ def _run_attrs(rs: ResolvedScenario, prep: PreparedRun, design) -> dict[str, Any
             "encoder_resolution": None if rs.encoder_resolution is None else rs.encoder_resolution.tolist(),
             "measurement_delay": rs.measurement_ticks * sc.step, "measurement_delay_ticks": rs.measurement_ticks,
             "estimator": None if prep.estimator is None else prep.estimator.to_dict()}}
+    start = {} if prep.start_offset is None else {"start_offset": [float(v) for v in prep.start_offset]}
     return {
         **sensing,
+        **start,
         "drive_currents": drive_currents_attr(mot[MOT_IMAX], mot[MOT_IREF], mot[MOT_KA]),
         "control_period": rs.ratio * rs.scenario.step,
         "step": rs.scenario.step,

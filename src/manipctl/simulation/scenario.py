@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from manipctl.description.robot import Link, Motor, Robot
+from manipctl.description.robot import Link, Robot
 from manipctl.errors import ConfigError
 
 __all__ = [
@@ -263,11 +263,10 @@ class ParameterScale:
         for i, jt in enumerate(robot.joints):
             lk, mo = jt.link, jt.motor
             link = Link(mass=v["link_mass"][i], com=lk.com, inertia=v["link_inertia"][i])
-            motor = Motor(rotor_inertia=v["rotor_inertia"][i], viscous_friction=v["viscous_friction"][i],
-                          torque_constant=v["torque_constant"][i], back_emf_constant=v["back_emf_constant"][i],
-                          resistance=v["resistance"][i], inductance=v["inductance"][i],
-                          gear_ratio=mo.gear_ratio, voltage_limit=mo.voltage_limit, peak_torque=mo.peak_torque,
-                          current_limit=mo.current_limit)
+            motor = replace(  # the ratings and limits stay the robot file's
+                mo, rotor_inertia=v["rotor_inertia"][i], viscous_friction=v["viscous_friction"][i],
+                torque_constant=v["torque_constant"][i], back_emf_constant=v["back_emf_constant"][i],
+                resistance=v["resistance"][i], inductance=v["inductance"][i])
             out = out.with_joint_changes(i, link=link, motor=motor)
         return out
 

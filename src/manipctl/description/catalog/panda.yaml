@@ -66,4 +66,5 @@ drives:
   panda_joint7: *small
 payload:
   mass_range: [0.0, 3.0]
+  rated_mass: 3.0              # kg, the published rated payload
   com: [0.0, 0.0, 0.0]

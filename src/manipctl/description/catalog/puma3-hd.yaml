@@ -14,7 +14,8 @@
 # Why: the reflected motor inertia J_m / N_i^2 then dominates the link inertia M, which shrinks
 # the inertial coupling and the spread of the input gains b_i over the operating region, so the
 # decentralized test matrices can be positive definite (docs/methods.md §13.5 reports lambda_min(W_L) > 0).
-# K_a, K_b, B_m, R_a, L_a, D-H, link inertials, limits and gravity are unchanged.
+# K_a, K_b, B_m, R_a, L_a, D-H, link inertials, limits, gravity and the ratings (motor rated_torque
+# 0.9 N m, rated payload 2.5 kg: puma3.yaml's, flagged, not enforced) are unchanged.
 name: puma3-hd
 description: >-
   Heavy-drive PUMA-3 (docs/methods.md §13.5): puma3 links with gear ratios x1.5, J_m = 1.8e-3 kg m^2 on
@@ -48,6 +49,7 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 93.91665          # 62.6111 x 1.5
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
   - name: shoulder
     type: revolute
     dh: {a: 0.4318, alpha: 0.0, d: 0.0, offset: 0.0}
@@ -67,6 +69,7 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 161.7225          # 107.815 x 1.5
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
   - name: elbow
     type: revolute
     dh: {a: 0.0203, alpha: -1.5707963267948966, d: 0.15005, offset: 0.0}
@@ -86,6 +89,8 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 80.55945          # 53.7063 x 1.5
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
 payload:
   mass_range: [0.0, 2.5]        # puma3: [0, 20]
+  rated_mass: 2.5              # kg, the PUMA 560's rated payload
   com: [0.0, 0.0, 0.4318]

@@ -33,6 +33,11 @@
 #   Payload: 0-20 kg point mass at the wrist centre, (0, 0, 0.4318) m in frame 3 (d_4 of the
 #     PUMA), the thesis's load range (docs/methods.md §10.1). The wrist links 4-6 are omitted, as in the
 #     toolbox's 3-axis model.
+#   Ratings (reported and flagged, never enforced: the thesis's case studies assume an unlimited drive):
+#     motor rated_torque 0.9 N m at the motor shaft on joints 1-3: tau_max of the PUMA joint-2 motor in Corke's
+#     "Robotics, Vision and Control" independent-joint example (the source of K_a), assumed for joints 1
+#     and 3 too; rated payload 2.5 kg, the PUMA 560's published rating (commonly cited; not checked here
+#     against a Unimation datasheet). Heavier payloads, e.g. the thesis's 10 and 20 kg, are beyond it.
 #   Gravity: [0, 0, -9.81] m/s^2, base z up.
 name: puma3
 description: >-
@@ -47,7 +52,8 @@ source: >-
   0.0075 kg m^2 to M_11). K_a = K_b = 0.228 from Corke's Robotics, Vision and Control (joint 2,
   assumed for all). R_a = 1.6 ohm, L_a = 4.8 mH are placeholders (docs/methods.md §10.2).
   qd limits +-3 rad/s and the 40 V supply limit are manipctl choices. Payload 0-20 kg at the
-  wrist centre (0, 0, 0.4318) m in frame 3 (thesis load range).
+  wrist centre (0, 0, 0.4318) m in frame 3 (thesis load range). Ratings, flagged and not enforced:
+  motor rated torque 0.9 N m (tau_max of Corke's RVC, assumed for all three), rated payload 2.5 kg.
 gravity: [0.0, 0.0, -9.81]
 joints:
   - name: waist
@@ -69,6 +75,7 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 62.6111
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
   - name: shoulder
     type: revolute
     dh: {a: 0.4318, alpha: 0.0, d: 0.0, offset: 0.0}
@@ -88,6 +95,7 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 107.815
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
   - name: elbow
     type: revolute
     dh: {a: 0.0203, alpha: -1.5707963267948966, d: 0.15005, offset: 0.0}
@@ -107,6 +115,8 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 53.7063
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
 payload:
   mass_range: [0.0, 20.0]
+  rated_mass: 2.5              # kg, the PUMA 560's rated payload
   com: [0.0, 0.0, 0.4318]

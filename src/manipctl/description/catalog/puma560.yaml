@@ -24,6 +24,11 @@
 #   Payload: 0-20 kg (the thesis's load range) point mass at the frame-6 origin, (0, 0, 0) m in
 #     frame 6. With d_5 = d_6 = 0 that point is the wrist centre, the same physical point as
 #     puma3's payload (0, 0, 0.4318) in frame 3. No tool offset is modelled.
+#   Ratings (reported and flagged, never enforced: the thesis's case studies assume an unlimited drive):
+#     motor rated_torque 0.9 N m at the motor shaft on joints 1-3: tau_max of the PUMA joint-2 motor in Corke's
+#     "Robotics, Vision and Control" independent-joint example (the source of K_a), assumed for joints 1
+#     and 3 too; rated payload 2.5 kg, the PUMA 560's published rating (commonly cited; not checked here
+#     against a Unimation datasheet). Heavier payloads, e.g. the thesis's 10 and 20 kg, are beyond it.
 #   Gravity: [0, 0, -9.81] m/s^2, base z up.
 name: puma560
 description: >-
@@ -38,7 +43,8 @@ source: >-
   K_a = K_b = 0.228 (Corke's RVC), R_a = 1.6 ohm, L_a = 4.8 mH placeholders (docs/methods.md
   §10.2). Motors 4-6: K_a = K_b = 0.07, R_a = 3.0 ohm, L_a = 3.0 mH placeholders. qd limits
   +-3 rad/s and the 40 V supply are manipctl choices. Payload 0-20 kg at the frame-6 origin
-  (the wrist centre).
+  (the wrist centre). Ratings, flagged and not enforced: motors 1-3 rated torque 0.9 N m (Corke's
+  RVC tau_max), wrist motors unrated, rated payload 2.5 kg.
 gravity: [0.0, 0.0, -9.81]
 joints:
   - name: waist
@@ -60,6 +66,7 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 62.6111
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
   - name: shoulder
     type: revolute
     dh: {a: 0.4318, alpha: 0.0, d: 0.0, offset: 0.0}
@@ -79,6 +86,7 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 107.815
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
   - name: elbow
     type: revolute
     dh: {a: 0.0203, alpha: -1.5707963267948966, d: 0.15005, offset: 0.0}
@@ -98,6 +106,7 @@ joints:
       inductance: 4.8e-3
       gear_ratio: 53.7063
       voltage_limit: 40.0
+      rated_torque: 0.9             # N m at the motor (Corke's RVC tau_max), judged against, not enforced
   - name: wrist_roll
     type: revolute
     dh: {a: 0.0, alpha: 1.5707963267948966, d: 0.4318, offset: 0.0}
@@ -157,4 +166,5 @@ joints:
       voltage_limit: 40.0
 payload:
   mass_range: [0.0, 20.0]
+  rated_mass: 2.5              # kg, the PUMA 560's rated payload
   com: [0.0, 0.0, 0.0]

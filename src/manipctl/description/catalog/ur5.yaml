@@ -63,4 +63,5 @@ drives:
   wrist_3_joint: *small
 payload:
   mass_range: [0.0, 5.0]
+  rated_mass: 5.0              # kg, the published rated payload
   com: [0.0, 0.0, 0.05]

@@ -5,17 +5,18 @@ title: Linear baseline under payload change
 thesis: {section: "4.5.2", figures: "4.5-4.6"}
 summary: >
   The independent-joint linear state feedback u_i = -K_i x~_i (poles -20, -150, -250 on each nominal
-  decoupled subsystem; no robust term, no feed-forward) tracks the thesis move at 0, 10 and 20 kg. It is
-  the yardstick of every robust law. docs/methods.md §13.1 gives the numbers an independent prototype measured.
+  decoupled subsystem; no robust term, no feed-forward) tracks the thesis move at 0, 2.5 (the PUMA's rated
+  payload), 10 and 20 kg. It is the yardstick of every robust law. docs/methods.md §13.1 gives the numbers an
+  independent prototype measured.
 robot: puma3
 payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
 scenario: {voltage_limit: 40}
-quick: {step: 2.0e-4}   # all three loads: the §13.1 reference check needs 10 kg too
+quick: {step: 2.0e-4}   # every load: the §13.1 reference check needs 10 kg too
 cases:
-  linear: {controller: linear, label: linear baseline, loads: [0, 10, 20]}
+  linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20]}
 figures:
   - {file: fig4_05_linear_error_0kg, thesis: "4.5", kind: timeseries, variable: e_q,
      select: {case: linear, payload: 0}}

@@ -4,7 +4,7 @@ name: local_load
 title: Local decentralized controller under payload change
 thesis: {section: "4.5.3.1", figures: "4.12-4.19"}
 summary: >
-  The local law is designed once for 0-20 kg and tested at 0, 10 and 20 kg without being told the payload.
+  The local law is designed once for 0-20 kg and tested at 0, 2.5 (the rated payload), 10 and 20 kg without being told the payload.
   Compared with the linear baseline (same K_i), with and without the decentralized nominal feed-forward
   u_ff,i = (qddd_di - abar_i . x_di) / bbar_i, and with the literal thesis configuration.
 robot: puma3
@@ -15,15 +15,15 @@ control_period: 1.0e-3
 scenario: {voltage_limit: 40}
 quick: {loads: [0, 20], step: 2.0e-4, horizon: 2.5}
 cases:
-  local: {controller: local, preset: documented, label: local, loads: [0, 10, 20]}
+  local: {controller: local, preset: documented, label: local, loads: [0, 2.5, 10, 20]}
   local_ff: {controller: local, preset: documented, options: {feedforward: true}, label: local + feed-forward,
-             loads: [0, 10, 20]}
-  linear: {controller: linear, label: linear baseline, loads: [0, 10, 20]}
-  linear_ff: {controller: linear, options: {feedforward: true}, label: linear + feed-forward, loads: [0, 10, 20]}
-  matched: {controller: matched-linear, preset: documented, label: "matched-gain linear (K_i + g_i S_i)", loads: [0, 10, 20]}
+             loads: [0, 2.5, 10, 20]}
+  linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20]}
+  linear_ff: {controller: linear, options: {feedforward: true}, label: linear + feed-forward, loads: [0, 2.5, 10, 20]}
+  matched: {controller: matched-linear, preset: documented, label: "matched-gain linear (K_i + g_i S_i)", loads: [0, 2.5, 10, 20]}
   matched_ff: {controller: matched-linear, preset: documented, options: {feedforward: true},
-               label: "matched-gain linear (K_i + g_i S_i) + feed-forward", loads: [0, 10, 20]}
-  literal: {controller: local, preset: literal, label: "local, literal thesis options", loads: [0, 10, 20]}
+               label: "matched-gain linear (K_i + g_i S_i) + feed-forward", loads: [0, 2.5, 10, 20]}
+  literal: {controller: local, preset: literal, label: "local, literal thesis options", loads: [0, 2.5, 10, 20]}
 figures:
   - {file: fig4_12_local_error_joint1_loads, thesis: "4.12", kind: timeseries, variable: e_q, select: {case: local},
      joints: [waist]}

@@ -4,7 +4,7 @@ name: global_load
 title: Global decentralized controller under payload change
 thesis: {section: "5.4.2", figures: "5.8-5.15"}
 summary: >
-  As study 4 for the global law (thesis Ch. 5): designed once for 0-20 kg, tested at 0, 10 and 20 kg, with and
+  As study 4 for the global law (thesis Ch. 5): designed once for 0-20 kg, tested at 0, 2.5, 10 and 20 kg, with and
   without the feed-forward, against the linear baseline and the literal thesis configuration.
 robot: puma3
 payload_range: [0, 20]
@@ -14,15 +14,15 @@ control_period: 1.0e-3
 scenario: {voltage_limit: 40}
 quick: {loads: [0, 20], step: 2.0e-4, horizon: 2.5}
 cases:
-  global: {controller: global, preset: documented, label: global, loads: [0, 10, 20]}
+  global: {controller: global, preset: documented, label: global, loads: [0, 2.5, 10, 20]}
   global_ff: {controller: global, preset: documented, options: {feedforward: true}, label: global + feed-forward,
-              loads: [0, 10, 20]}
-  linear: {controller: linear, label: linear baseline, loads: [0, 10, 20]}
-  linear_ff: {controller: linear, options: {feedforward: true}, label: linear + feed-forward, loads: [0, 10, 20]}
-  matched: {controller: matched-linear, preset: documented, label: "matched-gain linear (K_i + g_i S_i)", loads: [0, 10, 20]}
+              loads: [0, 2.5, 10, 20]}
+  linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20]}
+  linear_ff: {controller: linear, options: {feedforward: true}, label: linear + feed-forward, loads: [0, 2.5, 10, 20]}
+  matched: {controller: matched-linear, preset: documented, label: "matched-gain linear (K_i + g_i S_i)", loads: [0, 2.5, 10, 20]}
   matched_ff: {controller: matched-linear, preset: documented, options: {feedforward: true},
-               label: "matched-gain linear (K_i + g_i S_i) + feed-forward", loads: [0, 10, 20]}
-  literal: {controller: global, preset: literal, label: "global, literal thesis options", loads: [0, 10, 20]}
+               label: "matched-gain linear (K_i + g_i S_i) + feed-forward", loads: [0, 2.5, 10, 20]}
+  literal: {controller: global, preset: literal, label: "global, literal thesis options", loads: [0, 2.5, 10, 20]}
 figures:
   - {file: fig5_08_global_error_joint1_loads, thesis: "5.8", kind: timeseries, variable: e_q, select: {case: global},
      joints: [waist]}

@@ -4,8 +4,8 @@ name: hier_load
 title: Hierarchical methods 1 and 2 under payload change
 thesis: {section: "6.5.3", figures: "6.15-6.24"}
 summary: >
-  Methods 1 and 2 (§13.3 options, feed-forward, T_c = 0.01 s) designed once for 0-20 kg and tested at 0, 10 and
-  20 kg, against the linear baseline.
+  Methods 1 and 2 (§13.3 options, feed-forward, T_c = 0.01 s) designed once for 0-20 kg and tested at 0, 2.5
+  (the rated payload), 10 and 20 kg, against the linear baseline.
 robot: puma3
 payload_range: [0, 20]
 horizon: 3.0
@@ -15,10 +15,10 @@ scenario: {voltage_limit: 40}
 quick: {loads: [0, 20], step: 2.0e-4, horizon: 2.5}
 cases:
   hier1: {controller: hier1, preset: documented, options: {feedforward: true, coordinator_period_s: 0.01},
-          label: "hierarchical M1 + ff", loads: [0, 10, 20]}
+          label: "hierarchical M1 + ff", loads: [0, 2.5, 10, 20]}
   hier2: {controller: hier2, preset: documented, options: {feedforward: true, coordinator_period_s: 0.01},
-          label: "hierarchical M2 + ff", loads: [0, 10, 20]}
-  linear: {controller: linear, label: linear baseline, loads: [0, 10, 20]}
+          label: "hierarchical M2 + ff", loads: [0, 2.5, 10, 20]}
+  linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20]}
 figures:
   - {file: fig6_15_hier1_error_joint1_loads, thesis: "6.15", kind: timeseries, variable: e_q, select: {case: hier1},
      joints: [waist]}
