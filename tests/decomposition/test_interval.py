@@ -156,3 +156,32 @@ def test_decompose_interval_contains_sampled_extremes(planar2):
     d = dec.to_dict()
     assert d["bounds_label"] == "proven" and d["rigorous"] is True
     assert ref.to_dict()["bounds_label"] == "estimate"
+
+
+def test_poly_matrix_product_equals_the_term_by_term_sum(puma3):
+    """A PolyMatrix is evaluated as one product of its coefficient matrices with the monomial vector; each entry
+    encloses what the term-by-term sum encloses, with a radius equal to it up to flint's rounding (measured:
+    within 1e-7 relative on puma3), and an all-zero matrix is zero."""
+    from manipctl.decomposition.interval import PolyMatrix
+
+    model, kernel = puma3
+    lo = np.r_[-0.1, -0.1, -0.9, -1.5, -1.2, -1.2, -2.3, -1.8, -1.8, 0.0]
+    hi = np.r_[0.2, 0.1, -0.6, -1.0, -0.9, -1.0, -2.0, -1.5, -1.6, 2.5]
+    gens, m = kernel._gens(lo, hi)
+    mats = [kernel.polys["Mcs"], *kernel.polys["dMcs"].values(), kernel.polys["RLG"][0]]
+    mats += [pm for name in ("X1", "X2p") for pm, _ in kernel.polys[name].values()]
+    checked = 0
+    for pm in mats:
+        S0, S1 = kernel.pair_mats(pm, gens, {})
+        rows, cols = pm.shape
+        assert (S0.nrows(), S0.ncols()) == (rows, cols)
+        for i in range(rows):
+            for j in range(cols):
+                for got, ref in zip((S0[i, j], S1[i, j]), kernel.eval_pair(pm[i][j], gens, {})):
+                    assert got.overlaps(ref)
+                    assert abs(float(got.rad()) - float(ref.rad())) <= 1e-6 * float(ref.rad()) + 1e-300
+                    assert abs(float(got.mid()) - float(ref.mid())) <= 1e-6 * float(ref.rad()) + 1e-300
+                    checked += 1
+    assert checked >= 300  # 348 intervals on puma3
+    Z0, Z1 = kernel.pair_mats(PolyMatrix([[{}, {}], [{}, {}]]), gens, {})
+    assert all(Z0[i, j].is_zero() and Z1[i, j].is_zero() for i in range(2) for j in range(2))

@@ -20,7 +20,8 @@ How the enclosures are computed
    formed in ball arithmetic), and the payload interval enters every entry once.
 3. **Ball arithmetic.** On a sub-box, each polynomial is evaluated in python-flint ``arb`` arithmetic
    (outward rounding; constants are the exact values of the robot file's floats, ``cos alpha`` and
-   ``sin alpha`` are arb enclosures). ``cos`` and ``sin`` of an angle interval are their exact ranges
+   ``sin alpha`` are arb enclosures); the entries of a matrix of polynomials (:class:`PolyMatrix`) are
+   evaluated together as the product of their coefficient matrices with the ball vector of their monomials. ``cos`` and ``sin`` of an angle interval are their exact ranges
    (end values and the extrema at multiples of pi/2 inside the interval). ``H = M + diag(J_r)`` is
    inverted by ``arb_mat.inv`` (a rigorous enclosure of the inverse of every matrix in the interval
    matrix), then::
@@ -47,6 +48,7 @@ whose every interval is the hull over the sub-boxes of a rigorous per-box interv
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -57,7 +59,7 @@ from manipctl.decomposition.enclosure import BoxEnclosure, Enclosure, _model_b_p
 from manipctl.decomposition.region import OperatingRegion
 from manipctl.errors import ConfigError, DesignError
 
-__all__ = ["enclose", "decompose_interval", "IntervalKernel", "interval_kernel"]
+__all__ = ["enclose", "decompose_interval", "IntervalKernel", "PolyMatrix", "interval_kernel"]
 
 
 def _flint():
@@ -243,9 +245,8 @@ def _lo_hi(x) -> tuple[float, float]:
     """Float bounds of an arb ball, rounded outward (nan balls give -inf, inf)."""
     if not x.is_finite():
         return -np.inf, np.inf
-    lo = float(x.lower())
-    hi = float(x.upper())
-    return float(np.nextafter(lo, -np.inf)), float(np.nextafter(hi, np.inf))
+    # math.nextafter: the same float as np.nextafter, without numpy's per-call overhead (a hot path)
+    return math.nextafter(float(x.lower()), -math.inf), math.nextafter(float(x.upper()), math.inf)
 
 
 def _trig_range(arb, lo: float, hi: float, offset: float):
@@ -303,6 +304,63 @@ def _intersect_mat(arb_mat, a, b):
     return arb_mat(rows)
 
 
+class PolyMatrix:
+    """A matrix of polynomials (rows of the dicts of :class:`IntervalKernel`), evaluated over a box as one
+    product: the distinct monomials of all its entries form one ball vector ``v``, and ``S0 = C0 v``,
+    ``S1 = C1 v`` with the coefficient matrices ``C0``, ``C1`` (arb, one row per entry), in flint's C code
+    instead of a Python loop over the terms of every entry.
+
+    The rows are the dicts themselves (indexing and iterating give them, as for a nested list). The
+    coefficient matrices are built on the first evaluation and kept: entries changed after it are not seen
+    (build a new PolyMatrix). Each entry's value is an enclosure like the term-by-term sum (flint rounds the
+    dot product once instead of term by term; on puma3 the radii agree to 1e-7 relative).
+    """
+
+    __slots__ = ("rows", "_compiled")
+
+    def __init__(self, rows):
+        self.rows = [list(r) for r in rows]
+        self._compiled = None
+
+    def __getitem__(self, i):
+        return self.rows[i]
+
+    def __iter__(self):
+        return iter(self.rows)
+
+    def __len__(self):
+        return len(self.rows)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.rows), (len(self.rows[0]) if self.rows else 0)
+
+    def compiled(self):
+        """``(monomials, C0, C1)``: the exponent tuples in vector order and the arb coefficient matrices
+        (None for both when every entry is zero)."""
+        if self._compiled is None:
+            fl = _flint()
+            entries = [p for row in self.rows for p in row]
+            monos = sorted({e for p in entries for e in p})
+            if not monos:
+                self._compiled = ((), None, None)
+            else:
+                col = {e: k for k, e in enumerate(monos)}
+                zero = fl.arb(0)
+                c0 = [[zero] * len(monos) for _ in entries]
+                c1 = [[zero] * len(monos) for _ in entries]
+                for r, p in enumerate(entries):
+                    for e, (a, b) in p.items():
+                        c0[r][col[e]] = a
+                        c1[r][col[e]] = b
+                self._compiled = (tuple(monos), fl.arb_mat(c0), fl.arb_mat(c1))
+        return self._compiled
+
+
+def _as_poly_matrix(polys) -> PolyMatrix:
+    return polys if isinstance(polys, PolyMatrix) else PolyMatrix(polys)
+
+
 @dataclass
 class IntervalKernel:
     """The interval evaluator of model B for one model (built by :func:`interval_kernel`).
@@ -316,7 +374,7 @@ class IntervalKernel:
         value ``P0 + m P1``: ``Mcs`` (N x N, M), ``dMcs`` ({d: dM/dq_d}), ``X2p`` and ``X1`` ({velocity
         exponents (2N,): (N x N polynomials in (c, s), {d: their d/dq_d})}: the bracketed matrices of
         Psi_2 and Psi_1 in the module docstring split by monomials of qd, qdd), ``RLG`` (R_L G, N x 1,
-        with its angle derivatives).
+        with its angle derivatives); each matrix a :class:`PolyMatrix`.
     motors : dict
         arb constants: ``J_r``, ``B_r``, ``R_L``, ``K_E``, ``K_u`` (lists of N), ``r`` (the scalar split
         off R_L).
@@ -357,33 +415,46 @@ class IntervalKernel:
         s0 = arb(0)
         s1 = arb(0)
         for e, (a, b) in p.items():
-            mono = cache.get(e)
-            if mono is None:
-                mono = arb(1)
-                for g, k in enumerate(e):
-                    if k:
-                        key = (g, k)
-                        pw = cache.get(key)
-                        if pw is None:
-                            pw = _pow_tight(gens[g], k)
-                            cache[key] = pw
-                        mono = mono * pw
-                cache[e] = mono
+            mono = self._monomial(e, gens, cache)
             s0 += a * mono
             s1 += b * mono
         return s0, s1
 
-    def _mat(self, polys, gens, m, cache, part: str = "value"):
-        """arb_mat of a nested list of polynomials: ``value`` (S0 + m S1) or ``dm`` (S1)."""
+    def _monomial(self, e, gens, cache):
+        """The ball of the monomial with exponents ``e`` over the box of ``gens`` (kept in ``cache``)."""
+        mono = cache.get(e)
+        if mono is None:
+            mono = _flint().arb(1)
+            for g, k in enumerate(e):
+                if k:
+                    key = (g, k)
+                    pw = cache.get(key)
+                    if pw is None:
+                        pw = _pow_tight(gens[g], k)
+                        cache[key] = pw
+                    mono = mono * pw
+            cache[e] = mono
+        return mono
+
+    def pair_mats(self, polys, gens, cache):
+        """``(S0, S1)`` (arb_mat of the matrix's shape) with every entry ``p = S0 + m S1`` enclosed over the box
+        of ``gens``: :class:`PolyMatrix` (or a nested list of polynomials)."""
         arb_mat = _flint().arb_mat
-        rows = []
-        for row in polys:
-            out = []
-            for p in row:
-                s0, s1 = self.eval_pair(p, gens, cache)
-                out.append(s0 + m * s1 if part == "value" else s1)
-            rows.append(out)
-        return arb_mat(rows)
+        pm = _as_poly_matrix(polys)
+        rows, cols = pm.shape
+        monos, C0, C1 = pm.compiled()
+        if C0 is None:
+            return arb_mat(rows, cols), arb_mat(rows, cols)
+        v = arb_mat([[self._monomial(e, gens, cache)] for e in monos])
+        S0, S1 = C0 * v, C1 * v
+        return (arb_mat([[S0[i * cols + j, 0] for j in range(cols)] for i in range(rows)]),
+                arb_mat([[S1[i * cols + j, 0] for j in range(cols)] for i in range(rows)]))
+
+    def _mat(self, polys, gens, m, cache, part: str = "value"):
+        """arb_mat of a matrix of polynomials (:class:`PolyMatrix` or nested list): ``value`` (S0 + m S1) or
+        ``dm`` (S1)."""
+        S0, S1 = self.pair_mats(polys, gens, cache)
+        return S0 + S1 * m if part == "value" else S1
 
     def inertia(self, gens, m, cache: dict):
         """``H = M(q, m) + diag(J_r)`` enclosed over the box of ``gens`` and the payload ball ``m``."""
@@ -634,17 +705,17 @@ def interval_kernel(model) -> IntervalKernel:
         for v in keys:
             part = [[{e[:2 * n] + (0,) * (2 * n): ab for e, ab in mat[i][j].items() if e[2 * n:] == v}
                      for j in range(cols)] for i in range(rows)]
-            out[v] = (part, {d: [[_pdq(part[i][j], d, n) for j in range(cols)] for i in range(rows)]
-                             for d in q_dims})
+            out[v] = (PolyMatrix(part), {d: PolyMatrix([[_pdq(part[i][j], d, n) for j in range(cols)]
+                                                        for i in range(rows)]) for d in q_dims})
         return out
 
     RLG = [[_pscale(G[i], motors["R_L"][i])] for i in range(n)]
     polys = {
-        "Mcs": Mp,
-        "dMcs": {d: [[_pdq(Mp[i][j], d, n) for j in range(n)] for i in range(n)] for d in q_dims},
+        "Mcs": PolyMatrix(Mp),
+        "dMcs": {d: PolyMatrix([[_pdq(Mp[i][j], d, n) for j in range(n)] for i in range(n)]) for d in q_dims},
         "X2p": by_velocity(X2p),
         "X1": by_velocity(X1),
-        "RLG": (RLG, {d: [[_pdq(RLG[i][0], d, n)] for i in range(n)] for d in q_dims}),
+        "RLG": (PolyMatrix(RLG), {d: PolyMatrix([[_pdq(RLG[i][0], d, n)] for i in range(n)]) for d in q_dims}),
     }
     return IntervalKernel(n=n, polys=polys, motors=motors, q_dependent=dep,
                           offsets=np.asarray(dh[:, 3], float))

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from manipctl.decomposition.interval import (IntervalKernel, _arb_interval, _flint, _lo_hi, _padd, _pdq,
-                                             _pscale, _pshift)
+from manipctl.decomposition.interval import (IntervalKernel, PolyMatrix, _arb_interval, _flint, _lo_hi, _padd,
+                                             _pdq, _pscale, _pshift)
 
 __all__ = ["JerkInterval", "jerk_interval"]
 
@@ -86,6 +86,14 @@ class JerkInterval:
     d2N0: list | None = None
     d2M: dict | None = None
 
+    def __post_init__(self):
+        # the same polynomials as N x 1 matrices, each evaluated as one product (interval.PolyMatrix)
+        n = len(self.N0)
+        self._N0m = PolyMatrix([[p] for p in self.N0])
+        self._dN0m = [PolyMatrix([[self.dN0[i][c]] for i in range(n)]) for c in range(3 * n)]
+        self._d2N0m = None if self.d2N0 is None else {
+            key: PolyMatrix([[self.d2N0[i][key]] for i in range(n)]) for key in self.d2N0[0]}
+
     @property
     def n(self) -> int:
         return self.kernel.n
@@ -106,9 +114,8 @@ class JerkInterval:
             return None
         u = [_arb_interval(arb, float(a), float(b)) for a, b in zip(u_lo, u_hi)]
         Ku = K.motors["K_u"]
-        pairs = [K.eval_pair(p, gens, cache) for p in self.N0]
-        N = arb_mat([[s0 + m * s1 + Ku[i] * u[i]] for i, (s0, s1) in enumerate(pairs)])
-        Ndm = arb_mat([[s1] for _, s1 in pairs])
+        S0, Ndm = K.pair_mats(self._N0m, gens, cache)
+        N = arb_mat([[S0[i, 0] + m * Ndm[i, 0] + Ku[i] * u[i]] for i in range(n)])
         F = Hinv * N
         qdd = gens[3 * n:]
         r = K.motors["r"]
@@ -123,8 +130,8 @@ class JerkInterval:
         Fd = {}
         for c in range(3 * n):
             j, order = divmod(c, 3)
-            vals = [K.eval_pair(self.dN0[i][c], gens, cache) for i in range(n)]
-            col = arb_mat([[s0 + m * s1] for s0, s1 in vals])
+            S0, S1 = K.pair_mats(self._dN0m[c], gens, cache)
+            col = arb_mat([[S0[i, 0] + m * S1[i, 0]] for i in range(n)])
             if order == 0 and j in dMcs:
                 col = col - K._mat(dMcs[j], gens, m, cache) * F
             Fd[c] = Hinv * col
@@ -174,9 +181,9 @@ class JerkInterval:
         Hinv, F = direct["Hinv"], direct["F"]
         dMcs = K.polys["dMcs"]
 
-        def vec(polys):  # N x 1 of S0 + m S1 and of S1
-            pr = [K.eval_pair(p, gens, cache) for p in polys]
-            return arb_mat([[a + m * b] for a, b in pr]), arb_mat([[b] for _, b in pr])
+        def vec(pm):  # N x 1 of S0 + m S1 and of S1
+            S0, S1 = K.pair_mats(pm, gens, cache)
+            return arb_mat([[S0[i, 0] + m * S1[i, 0]] for i in range(n)]), S1
 
         def mat(polys, part="value"):
             return K._mat(polys, gens, m, cache, part=part)
@@ -185,7 +192,7 @@ class JerkInterval:
         dims = list(range(M3)) + ["m"] + [("u", j) for j in range(n)]
         Na, Na_m, Ha, Ha_m = {}, {}, {}, {}
         for c in range(M3):
-            Na[c], Na_m[c] = vec([self.dN0[i][c] for i in range(n)])
+            Na[c], Na_m[c] = vec(self._dN0m[c])
             j, order = divmod(c, 3)
             if order == 0 and j in dMcs:
                 Ha[c], Ha_m[c] = mat(dMcs[j]), mat(dMcs[j], part="dm")
@@ -225,7 +232,7 @@ class JerkInterval:
                     Fab = Hinv * rhs
                 else:
                     key = (min(a, b), max(a, b))
-                    Nab, _ = vec([self.d2N0[i][key] for i in range(n)])
+                    Nab, _ = vec(self._d2N0m[key])
                     rhs = Nab
                     ja, oa = divmod(a, 3)
                     jb, ob = divmod(b, 3)
@@ -254,18 +261,12 @@ class JerkInterval:
         n = self.n
         gens, _ = K._gens(np.r_[np.asarray(x_lo, float), 0.0], np.r_[np.asarray(x_hi, float), 0.0])
         cache: dict = {}
-        H0, H1 = [], []
-        for row in K.polys["Mcs"]:
-            pr = [K.eval_pair(p, gens, cache) for p in row]
-            H0.append([a for a, _ in pr])
-            H1.append([b for _, b in pr])
-        H0 = arb_mat(H0)
+        H0, H1 = K.pair_mats(K.polys["Mcs"], gens, cache)
         for i in range(n):
             H0[i, i] += K.motors["J_r"][i]
-        pr = [K.eval_pair(p, gens, cache) for p in self.N0]
-        Na = arb_mat([[a + K.motors["K_u"][i] * arb(float(u[i]))] for i, (a, _) in enumerate(pr)])
-        Nb = arb_mat([[b] for _, b in pr])
-        return H0, arb_mat(H1), Na, Nb, gens[3 * n:]
+        A0, Nb = K.pair_mats(self._N0m, gens, cache)
+        Na = arb_mat([[A0[i, 0] + K.motors["K_u"][i] * arb(float(u[i]))] for i in range(n)])
+        return H0, H1, Na, Nb, gens[3 * n:]
 
     def f_over_payload(self, x_lo, x_hi, u, m_lo: float, m_hi: float, pieces: int = 8) -> list | None:
         """Enclosures of ``f(x, u, m)`` for x in ``[x_lo, x_hi]`` (3N, kernel layout; a point or a small box),
@@ -327,7 +328,7 @@ def jerk_interval(kernel: IntervalKernel) -> JerkInterval:
     dN0 = [[_deriv(N0[i], c, n) for c in range(3 * n)] for i in range(n)]
     d2N0 = [{(a, b): _deriv(dN0[i][a], b, n) for a in range(3 * n) for b in range(a, 3 * n)} for i in range(n)]
     dM = P["dMcs"]
-    d2M = {(a, b): [[_pdq(dM[a][i][j], b, n) for j in range(n)] for i in range(n)]
+    d2M = {(a, b): PolyMatrix([[_pdq(dM[a][i][j], b, n) for j in range(n)] for i in range(n)])
            for a in dM for b in dM if b >= a}
     return JerkInterval(kernel=kernel, N0=N0, dN0=dN0, d2N0=d2N0, d2M=d2M)
 
