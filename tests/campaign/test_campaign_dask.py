@@ -91,7 +91,9 @@ def test_worker_killed_mid_chunk_costs_only_a_recomputation(tmp_path_factory, tm
                     return
                 addr = min(busy)
                 done = [e["id"] for e in read_manifest(tmp_path / "out")["chunks"] if e["state"] == "done"]
-                killed.update(address=addr, tasks=[str(k) for k in busy[addr]], done_before=done)
+                # its chunk tasks only: a design or summary task it may hold has no chunk id in its key
+                held = [str(k) for k in busy[addr] if "campaign-chunk" in str(k)]
+                killed.update(address=addr, tasks=held, done_before=done)
                 cl.kill(name_of[addr])
 
             outcome = run_campaign(c, tmp_path / "out", client=client, progress=progress)
