@@ -21,8 +21,9 @@ How the enclosures are computed
 3. **Ball arithmetic.** On a sub-box, each polynomial is evaluated in python-flint ``arb`` arithmetic
    (outward rounding; constants are the exact values of the robot file's floats, ``cos alpha`` and
    ``sin alpha`` are arb enclosures); the entries of a matrix of polynomials (:class:`PolyMatrix`) are
-   evaluated together as the product of their coefficient matrices with the ball vector of their monomials. ``cos`` and ``sin`` of an angle interval are their exact ranges
-   (end values and the extrema at multiples of pi/2 inside the interval). ``H = M + diag(J_r)`` is
+   evaluated together as the product of their coefficient matrices with the ball vector of their monomials.
+   ``cos`` and ``sin`` of an angle interval are their exact ranges (end values and the extrema at multiples
+   of pi/2 inside the interval). ``H = M + diag(J_r)`` is
    inverted by ``arb_mat.inv`` (a rigorous enclosure of the inverse of every matrix in the interval
    matrix), then::
 

@@ -28,8 +28,8 @@ from manipctl.design.linear import closed_loop_poles
 
 __all__ = ["EFFORT_NAMES", "effort_split", "effort_metrics", "servo_bandwidth_hz", "start_offset"]
 
-EFFORT_NAMES = ("rms_u_ff", "peak_u_ff", "peak_u_start", "rms_u_linear", "peak_u_linear", "rms_u_robust", "peak_u_robust",
-                "tv_feedback_per_s", "hf_feedback_fraction", "servo_bandwidth_hz")
+EFFORT_NAMES = ("rms_u_ff", "peak_u_ff", "peak_u_start", "rms_u_linear", "peak_u_linear", "rms_u_robust",
+                "peak_u_robust", "tv_feedback_per_s", "hf_feedback_fraction", "servo_bandwidth_hz")
 
 
 def servo_bandwidth_hz(design) -> np.ndarray:
