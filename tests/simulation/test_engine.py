@@ -249,3 +249,18 @@ def test_bad_combinations_raise_config_error(puma3, puma_design):
         simulate(puma3, wrong_n, Scenario(duration=0.01))
     with pytest.raises(ConfigError, match="'control_period': must be an integer multiple of step"):
         simulate(puma3, puma_design, Scenario(duration=0.012, step=3e-4))
+
+
+@pytest.mark.parametrize(("fields", "named"), [
+    ({"current_limit": 3.0}, "current_limit"),
+    ({"sensing": "encoder", "observer": "filtered-difference"}, "sensing / observer"),
+    ({"measurement_delay": 2e-4}, "measurement_delay"),
+    ({"start": "bumpless"}, "start (a bumpless start)"),
+])
+def test_the_reference_refuses_what_it_does_not_model(puma3, puma_design, fields, named):
+    """The numpy twin has no current limit, encoder, estimator, measurement delay or bumpless start: it says so
+    instead of running a different loop than the engine's."""
+    sc = Scenario(payload=5.0, duration=0.01, **fields)
+    with pytest.raises(ConfigError, match="simulate_reference models the ideal-sensing loop") as info:
+        simulate_reference(puma3, puma_design, sc, method="rk4")
+    assert named in str(info.value)

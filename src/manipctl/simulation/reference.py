@@ -95,6 +95,7 @@ def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: De
     model = as_model(model_or_robot)
     prep = prepare_run(model, design, scenario, trajectory)
     rs, ca, pm = prep.resolved, prep.ca, prep.plant_model
+    _refuse_what_it_does_not_model(rs, scenario)
     n, h, ratio = model.n, scenario.step, rs.ratio
     xd = prep.xd
     E = rs.perturbation
@@ -231,6 +232,25 @@ def simulate_reference(model_or_robot: IntegratedModel | Robot | str, design: De
         scenario=scenario.to_dict(), design=_design_dict(design), robot=_robot_dict(model.robot),
         seed=scenario.seed, wall_time_s=time.perf_counter() - t_start,
         attrs=_run_attrs(rs, prep, design) | {"reference_method": method, "reference_rtol": rtol})
+
+
+def _refuse_what_it_does_not_model(rs, scenario: Scenario) -> None:
+    """The reference twin models the ideal-sensing loop with an unlimited drive: a scenario with a drive current
+    limit, encoder sensing or an estimator, a measurement delay or a bumpless start is refused by name rather
+    than run without it."""
+    missing = []
+    lim = np.asarray(rs.current_limit, dtype=float) if rs.current_limit is not None else np.array([np.inf])
+    if np.isfinite(lim).any():
+        missing.append("current_limit (a drive current limit; give current_limit=None)")
+    if scenario.sensing != "ideal" or rs.observer != "none":
+        missing.append("sensing / observer (encoder sensing and estimators)")
+    if rs.measurement_ticks:
+        missing.append("measurement_delay")
+    if scenario.start != "rest":
+        missing.append("start (a bumpless start)")
+    if missing:
+        raise ConfigError("simulate_reference models the ideal-sensing loop with an unlimited drive; not "
+                          "covered: " + "; ".join(missing) + " (manipctl.simulation.simulate covers them)")
 
 
 def _state_check(x: np.ndarray, model_a: bool, rs) -> tuple[int, int, float]:
