@@ -45,7 +45,7 @@ bench: venv-python $(STAMP)
 	$(PY) benchmarks/export_bench.py
 
 clean-cache:
-	$(PY) -m manipctl.dynamics.jitcache --clean
+	$(PY) scripts/clean_cache.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

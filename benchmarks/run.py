@@ -279,7 +279,7 @@ def batch(bundle, design, n_scen, reps, log):
     model = bundle.model
     scs = batch_scenarios(model, n_scen)
     simulate_batch(model, design, scs[:4])  # warm-up (cache load)
-    from manipctl import simd
+    from manipctl._jit import simd
 
     out = {"n_scenarios": n_scen, "scenario": "puma3 local, 5 s at 1 ms, payload U(0, 20) kg x link-mass scale U(0.9, 1.1)",
            "vector_width_bits": simd.vector_width(), "vector_width": simd.status()}
@@ -568,7 +568,7 @@ Machine: {machine}; {versions}.
   linear / robust sample phase vectorised across scenarios), {lsp:.2f} x the one-scenario-per-thread
   path ({pps:,.0f}/s) in the same run. Of each scenario's {bper:.3f} ms (all threads), {prep:.3f} ms is
   the Python preparation and the result rows (`manipctl.simulation.batchprep`: the single run's formulas
-  on stacked arrays), the rest compiled. Vector width: {vw} (`manipctl.simd`; `MANIPCTL_SIMD=256`
+  on stacked arrays), the rest compiled. Vector width: {vw} (`manipctl._jit.simd`; `MANIPCTL_SIMD=256`
   keeps LLVM's default).
 * **Start-up.** numba's compiled code and the generated kernels are cached on disk. A new process
   with a saved design has its first 5 s simulation done {st_total:.2f} s after launch ({st_imp:.2f} s of it
@@ -628,7 +628,7 @@ def _single_runs(results: dict, args, reps, log):
 def _arms_section(args, reps, log) -> int:
     """``--section arms``: the single closed-loop runs of puma3, puma560 and panda in one run (the other keys of
     --json are kept; the verdicts are recomputed)."""
-    from manipctl import simd
+    from manipctl._jit import simd
 
     path = Path(args.json)
     results = json.loads(path.read_text()) if path.exists() else {}
@@ -679,7 +679,7 @@ def main(argv=None) -> int:
         results = json.loads(path.read_text()) if path.exists() else {}
         nb = args.batch if not args.quick else min(args.batch, 400)
         results["batch_by_law"] = batch_by_law(b3, nb, 3, log)
-        from manipctl import simd
+        from manipctl._jit import simd
 
         # this section may run on another machine than the rest of the file: say where and how
         results["batch_by_law_conditions"] = {"machine": machine(), "vector_width": simd.status(),

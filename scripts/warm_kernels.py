@@ -2,7 +2,7 @@
 
 On a fresh clone every cache is empty, and the first tests of both pytest-xdist workers need the same big
 compiled kernels: the sampled closed loop (``engine.closed_loop``) and the lane-blocked batch
-(``lanes._block``), each about a minute of numba. jitcache's file lock makes them compile once, but the
+(``lanes._block``), each about a minute of numba. manipctl._jit.cache's file lock makes them compile once, but the
 worker that does not hold the lock waits idle for that minute (and a test file stays on its worker, so the
 wait is not filled). Here the two are compiled *at the same time*, one per process, into numba's on-disk
 cache; the workers then load them in milliseconds. The kernels shared by both jobs (the recursive

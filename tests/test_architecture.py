@@ -23,9 +23,8 @@ PACKAGE = SRC / "manipctl"
 LAYERS: dict[str, int] = {
     "errors": 0,         # the exception classes; imports nothing of manipctl
     "serialization": 0,  # canonical JSON and content hashes; imports nothing of manipctl
-    "threads": 0,        # the thread pool of the parallel batches; imports nothing of manipctl
+    "_jit": 0,           # numba plumbing: cache keys and compile lock, intrinsics, vector width, thread pool
     "children": 0,       # child processes that die with their parent; imports nothing of manipctl
-    "simd": 0,           # numba's vector width (configure_simd); imports nothing of manipctl
     "limits": 1,         # the stated ranges of every input and their checks; imports errors
     "trajectory": 1,     # desired motions; imports errors and serialization
     "yamlio": 2,         # the YAML reader with limits; imports errors and limits

@@ -1,4 +1,4 @@
-"""manipctl.simd: 512-bit vectors for numba's kernels on AVX-512 CPUs, on request, never against the user's settings.
+"""manipctl._jit.simd: 512-bit vectors for numba's kernels on AVX-512 CPUs, on request, never against the user's settings.
 
 Each case runs in a fresh interpreter: numba fixes its code generator's CPU features once per process.
 On a CPU without AVX-512F the 512-bit path is still exercised: ``FAKE_AVX512`` makes llvmlite report
@@ -37,7 +37,7 @@ before = dict(os.environ)
 import manipctl
 assert dict(os.environ) == before, "import manipctl changed os.environ"
 {call}
-from manipctl import simd
+from manipctl._jit import simd
 import numba
 from numba.core.registry import cpu_target
 
@@ -77,8 +77,8 @@ def test_import_manipctl_leaves_the_environment_and_numba_alone(fake):
 import os, sys
 before = dict(os.environ)
 import manipctl
-from manipctl import simd
-import manipctl.simd
+from manipctl._jit import simd
+import manipctl._jit.simd
 print(dict(os.environ) == before, "numba" in sys.modules, "llvmlite" in sys.modules and not {fake}, simd.status())
 """.format(fake=fake)
     same, numba_loaded, llvm_loaded, status = _python(code).strip().split(" ", 3)
@@ -143,7 +143,7 @@ def test_the_cli_configures_at_start_up():
 import os
 from manipctl.cli import main
 code = main(["robots", "--json"])
-from manipctl import simd
+from manipctl._jit import simd
 print(code, simd.vector_width(), os.environ.get("NUMBA_CPU_FEATURES", "-").endswith(",-prefer-256-bit"))
 """
     assert _python(code).strip().splitlines()[-1] == "0 512 True"

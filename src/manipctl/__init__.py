@@ -7,7 +7,7 @@ robot file -> Robot -> IntegratedModel -> Decomposition -> ControllerDesign + Ce
 The public API is importable from here (``from manipctl import load_robot, simulate``); each name is
 loaded on first use, so ``import manipctl`` itself stays cheap (no numba, no scipy) and changes
 nothing: no environment variables, no numba settings. For 512-bit vectors on AVX-512 CPUs call
-:func:`configure_simd` first (the ``manipctl`` command does; see :mod:`manipctl.simd`).
+:func:`configure_simd` first (the ``manipctl`` command does; see :mod:`manipctl._jit.simd`).
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ _LAZY = {
     "SimResult": ("manipctl.results", "SimResult"),
     "read_run": ("manipctl.results", "read_run"),
     "write_run": ("manipctl.results", "write_run"),
-    "configure_simd": ("manipctl.simd", "configure_simd"),
+    "configure_simd": ("manipctl._jit.simd", "configure_simd"),
+    "simd_status": ("manipctl._jit.simd", "status"),
 }
 
 __all__ = [
@@ -55,7 +56,8 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time the names come from
     from manipctl.design import DesignOptions, design_for_robot
     from manipctl.dynamics.integrated import build_model
     from manipctl.results import SimResult, read_run, write_run
-    from manipctl.simd import configure_simd
+    from manipctl._jit.simd import configure_simd
+    from manipctl._jit.simd import status as simd_status
     from manipctl.simulation import Scenario, simulate, simulate_batch
     from manipctl.trajectory import thesis_move
 

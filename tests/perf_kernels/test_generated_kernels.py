@@ -14,7 +14,7 @@ import pytest
 from manipctl.description import load_robot
 from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
 from manipctl.dynamics import codegen as cg
-from manipctl.dynamics import jitcache
+from manipctl._jit import cache as jitcache
 from manipctl.dynamics.integrated import build_model
 from manipctl.dynamics.params import rigid_body_params
 from manipctl.dynamics.recursive import bias as recursive_bias

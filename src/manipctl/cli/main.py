@@ -49,7 +49,7 @@ def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> i
     Start-up, before anything compiles: :func:`manipctl.configure_simd` (512-bit vectors on AVX-512
     CPUs; also written to ``os.environ``, so the Dask workers of a local campaign cluster inherit it).
     """
-    from manipctl.simd import configure_simd
+    from manipctl._jit.simd import configure_simd
 
     configure_simd()
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -44,7 +44,7 @@ from manipctl.decomposition.region import OperatingRegion
 from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.dynamics.modelb import coefficients_batch
 from manipctl.errors import ConfigError, DesignError
-from manipctl.threads import for_each
+from manipctl._jit.threads import for_each
 
 __all__ = ["Interval", "Decomposition", "SubsystemConstants", "decompose", "coefficients_at",
            "BOUNDS_MODES"]
@@ -486,7 +486,7 @@ def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx
     along the others the forward difference is exactly 0 (the perturbed point gives the same bits), so the
     iterates are the same bits as with every coordinate perturbed (``reduced=False``, the reference the tests
     hold it to), at up to 2.5 x fewer model evaluations.
-    The optimisations are independent: they run on threads (:func:`manipctl.threads.for_each`; the batch
+    The optimisations are independent: they run on threads (:func:`manipctl._jit.threads.for_each`; the batch
     kernel releases the GIL), each with one BLAS thread, and every extreme is the same bits in any order.
     """
     lo_box, hi_box = region.lower, region.upper

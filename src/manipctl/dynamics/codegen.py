@@ -91,7 +91,7 @@ from typing import Any
 import numpy as np
 from numba import carray, njit, types
 
-from manipctl.dynamics.jitcache import _compile_lock, keyed_cfunc
+from manipctl._jit.cache import _compile_lock, keyed_cfunc
 from manipctl.dynamics.params import RigidBodyParams
 from manipctl.dynamics.recursive import chol_factor, chol_solve, dynamics_terms, is_dh_table
 from manipctl.errors import ConfigError
@@ -550,7 +550,7 @@ def _generation_lock_path(path: Path, what: str = "generate") -> str:
     d = path.parent / "__pycache__"
     try:
         d.mkdir(exist_ok=True)
-    except OSError:  # then the lock cannot be taken and the kernels are simply generated (see jitcache)
+    except OSError:  # then the lock cannot be taken and the kernels are simply generated (see manipctl._jit.cache)
         pass
     return str(d / f"{path.stem}.{what}.lock")
 

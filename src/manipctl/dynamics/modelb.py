@@ -16,11 +16,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from manipctl.dynamics.jitcache import keyed_all
+from manipctl._jit.cache import keyed_all
 from manipctl.dynamics.recursive import (_coriolis_factor_dot_kernel, _coriolis_factor_kernel,
                                          _gravity_jacobian_kernel, _mass_matrix_dot_kernel, crba_kernel,
                                          factor_times_velocity, geometry_array, rnea_kernel)
-from manipctl.threads import for_each
+from manipctl._jit.threads import for_each
 
 __all__ = ["coefficients_batch", "jerk_parts"]
 

@@ -70,7 +70,9 @@ from numba import carray, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from manipctl.dynamics.jitcache import keyed_all
+from manipctl._jit.cache import keyed_all
+from manipctl._jit.intrinsics import borrow as _borrow
+from manipctl._jit.intrinsics import view as _view
 from manipctl.dynamics.kinematics import check_q
 from manipctl.dynamics.lagrange import velocity_factor
 from manipctl.dynamics.params import RigidBodyParams
@@ -95,9 +97,6 @@ __all__ = [
     "torque_rate",
     # compiled kernels on flat arrays
     "dynamics_terms",
-    "borrow",
-    "borrow_tuple",
-    "data_ptr",
     "rnea_kernel",
     "crba_kernel",
     "rnea_directional_kernel",
@@ -150,84 +149,6 @@ def _stack_scratch(typingctx):
 
     def codegen(context, builder, signature, args):
         return cgutils.alloca_once(builder, context.get_value_type(types.float64), size=size)
-
-    return sig, codegen
-
-
-def _ownerless(context, builder, signature, args):
-    """Codegen of :func:`_borrow` and :func:`_view`: the array struct of ``args[0]`` with no owner (null
-    meminfo and parent), so the reference-count updates on it are no-ops."""
-    ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
-    ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
-    ary.parent = cgutils.get_null_value(ary.parent.type)
-    return ary._getvalue()
-
-
-@intrinsic
-def _borrow(typingctx, arr):
-    """A view of ``arr`` without a reference-counted owner (NULL meminfo).
-
-    Numba updates reference counts with atomic instructions whenever an array is bound or passed
-    on; for the ~10 arrays of a dynamics kernel that is ~100 ns per call, more than half the
-    arithmetic for N = 3. A borrowed view makes those updates no-ops. It must not outlive the
-    call that received ``arr`` (the caller keeps the owner alive), so it is never returned or
-    stored.
-    """
-    if not isinstance(arr, types.Array):
-        return None
-    return arr(arr), _ownerless
-
-
-#: Public name of :func:`_borrow` for other compiled modules (same contract: the caller keeps the owner
-#: alive for as long as the view is used; never return or store it).
-borrow = _borrow
-
-
-@intrinsic
-def _view(typingctx, arr):
-    """:func:`_borrow` typed as a *writable* array whatever the flag of ``arr`` (the same data model: only
-    numba's type differs). The recursive kernels take their arguments through it, so that read-only and
-    writable callers share one compiled specialisation; the kernels never write to their inputs."""
-    if not isinstance(arr, types.Array):
-        return None
-    return arr.copy(readonly=False)(arr), _ownerless
-
-
-@intrinsic
-def borrow_tuple(typingctx, tup):
-    """:func:`borrow` applied to every array member of a (heterogeneous) tuple; other members pass."""
-    if not isinstance(tup, types.BaseTuple):
-        return None
-    sig = tup(tup)
-
-    def codegen(context, builder, signature, args):
-        ttype = signature.args[0]
-        val = args[0]
-        for k, ty in enumerate(ttype):
-            if isinstance(ty, types.Array):
-                item = builder.extract_value(val, k)
-                ary = cgutils.create_struct_proxy(ty)(context, builder, value=item)
-                ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
-                ary.parent = cgutils.get_null_value(ary.parent.type)
-                val = builder.insert_value(val, ary._getvalue(), k)
-        return val
-
-    return sig, codegen
-
-
-@intrinsic
-def data_ptr(typingctx, arr):
-    """The data pointer of an array as ``CPointer(dtype)`` (no reference counting; for C callbacks).
-
-    Valid while the array's owner is alive and the array is not reallocated.
-    """
-    if not isinstance(arr, types.Array):
-        return None
-    sig = types.CPointer(arr.dtype)(arr)
-
-    def codegen(context, builder, signature, args):
-        ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
-        return ary.data
 
     return sig, codegen
 
@@ -1384,6 +1305,6 @@ def torque_rate(params: RigidBodyParams, q: np.ndarray, qd: np.ndarray, qdd: np.
     return dtau
 
 
-# the source-keyed cache and its cross-process compile lock (manipctl.dynamics.jitcache): the test suite's
+# the source-keyed cache and its cross-process compile lock (manipctl._jit.cache): the test suite's
 # two workers (and a campaign's) would otherwise both compile the same specialisations of these kernels
 keyed_all(globals())

@@ -37,7 +37,7 @@ from manipctl.simulation.lanes import LANE_KINDS, run_blocks
 from manipctl.simulation.metrics import N_ACC
 from manipctl.simulation.plant import PLANT_A
 from manipctl.simulation.scenario import ParameterScale, Scenario
-from manipctl.threads import for_each
+from manipctl._jit.threads import for_each
 from manipctl.trajectory import Trajectory, thesis_move
 
 __all__ = ["simulate_batch"]
@@ -88,7 +88,7 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
         Per-scenario plant scalings (replace the scenarios' own ``parameter_scale``).
     parallel : bool
         Run the scenarios (or lane blocks) on numba's thread count of Python threads
-        (:func:`manipctl.threads.for_each`; the kernels run without the GIL), or one after the other.
+        (:func:`manipctl._jit.threads.for_each`; the kernels run without the GIL), or one after the other.
         Both call the same compiled kernel: the results are identical.
     dynamics : {'auto', 'expanded', 'unrolled', 'recursive'}
         Compiled plant dynamics (as :func:`manipctl.simulation.engine.simulate`).

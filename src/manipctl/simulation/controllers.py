@@ -43,7 +43,7 @@ from numba import njit
 
 from manipctl.design.runtime import (CENTRAL, COMPUTED_TORQUE, HIER1, HIER2, KIND_NAMES, LINEAR, PD_GRAVITY, ROBUST,
                                      ControllerArrays, linear_arrays)
-from manipctl.dynamics.jitcache import keyed_all
+from manipctl._jit.cache import keyed_all
 from manipctl.dynamics.recursive import rnea_directional_kernel
 
 __all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "PD_GRAVITY", "COMPUTED_TORQUE", "KIND_NAMES",

@@ -57,8 +57,9 @@ from manipctl.errors import ConfigError, SimulationError
 from manipctl.simulation.metrics import accumulate, new_accumulator
 from manipctl.simulation.result import SimResult, build_result
 from manipctl.dynamics.codegen import DynamicsKernels, dynamics_kernels
-from manipctl.dynamics.jitcache import keyed_all
-from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr, geometry_array
+from manipctl._jit.cache import keyed_all
+from manipctl._jit.intrinsics import borrow, borrow_tuple, data_ptr
+from manipctl.dynamics.recursive import geometry_array
 from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.simulation.controllers import (
     ControllerArrays,

@@ -68,15 +68,15 @@ from numba.extending import intrinsic
 from numba.np.arrayobj import populate_array
 
 from manipctl.dynamics.codegen import LANES
-from manipctl.dynamics.jitcache import keyed_all, plain_bools
-from manipctl.dynamics.recursive import borrow, borrow_tuple, data_ptr
+from manipctl._jit.cache import keyed_all, plain_bools
+from manipctl._jit.intrinsics import borrow, borrow_tuple, data_ptr
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import _TINY, estimator_start, estimator_update
 from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD,
                                          A_MAXEQDD, A_MAXI, A_MAXTAU, A_MAXU, A_N, A_NEXIT, A_NILIM, A_NOUT,
                                          A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV, N_ACC)
 from manipctl.simulation.plant import MOT_IMAX, MOT_IREF, MOT_KA, MOT_KB, MOT_LA, MOT_RA, N_MOT, gauss
-from manipctl.threads import for_each
+from manipctl._jit.threads import for_each
 
 __all__ = ["LANES", "LANE_KINDS", "run_blocks"]
 
@@ -1069,7 +1069,7 @@ def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarra
     ConfigError
         If ``kind`` is not in :data:`LANE_KINDS`.
     parallel : bool
-        Blocks on :func:`manipctl.threads.for_each`'s threads (numba's thread count; ``_block`` runs
+        Blocks on :func:`manipctl._jit.threads.for_each`'s threads (numba's thread count; ``_block`` runs
         without the GIL) or one after the other: the same compiled ``_block``, so the same bits.
     """
     if int(kind) not in LANE_KINDS:

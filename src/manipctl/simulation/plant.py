@@ -60,8 +60,9 @@ import math
 import numpy as np
 from numba import njit, uint64
 
-from manipctl.dynamics.jitcache import keyed_all, plain_bools
-from manipctl.dynamics.recursive import (chol_factor, chol_solve, data_ptr, dynamics_terms, factor_times_velocity,
+from manipctl._jit.cache import keyed_all, plain_bools
+from manipctl._jit.intrinsics import data_ptr
+from manipctl.dynamics.recursive import (chol_factor, chol_solve, dynamics_terms, factor_times_velocity,
                                          rnea_directional_kernel)
 
 __all__ = [
@@ -471,7 +472,7 @@ def rk4_step_a(accel, p_P, mot, x, u, h, k1_ready, k1, k2, k3, k4, xt, qdd, has_
     """One classical RK4 step of model A, ``x`` (3N,) advanced in place with ``u`` (N,) held.
 
     ``accel`` is a dynamics callback (:data:`manipctl.dynamics.codegen.ACCEL_SIG`) and ``p_P`` the data
-    pointer of its parameter vector (:func:`manipctl.dynamics.recursive.data_ptr`); ``mot`` the (8, N)
+    pointer of its parameter vector (:func:`manipctl._jit.intrinsics.data_ptr`); ``mot`` the (8, N)
     motor table. With ``k1_ready`` the mechanical rows of ``k1``
     already hold ``(qd, qdd)`` at ``x`` (the engine's acceleration sensor computed them). ``k1 .. k4``,
     ``xt`` (3N,) and ``qdd`` (N,) are scratch. Returns False if H lost positive definiteness at a stage.

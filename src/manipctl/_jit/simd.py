@@ -7,14 +7,14 @@ this project's benchmark machine 512-bit vectors make its compiled part about 20
 by ``benchmarks/run.py``, which reports the width it ran with).
 
 Nothing happens on import: ``import manipctl`` leaves ``os.environ`` and numba's settings alone. The
-set-up is one explicit call, :func:`configure_simd` (also ``manipctl.configure_simd``). The
-``manipctl`` command makes it at start-up; a Python user who wants 512-bit vectors makes it first,
-before anything compiles or imports manipctl's kernels::
+set-up is one explicit call, :func:`configure_simd` (also ``manipctl.configure_simd``; :func:`status` is
+``manipctl.simd_status``). The ``manipctl`` command makes it at start-up; a Python user who wants
+512-bit vectors makes it first, before anything compiles or imports manipctl's kernels::
 
     import manipctl
 
     manipctl.configure_simd()        # first: numba fixes its CPU features once per process
-    print(manipctl.simd.status())    # "512-bit vectors: AVX-512F: ..." on an AVX-512 CPU
+    print(manipctl.simd_status())    # "512-bit vectors: AVX-512F: ..." on an AVX-512 CPU
     rows = manipctl.simulate_batch(...)
 
 (or sets ``NUMBA_CPU_FEATURES`` to the host's feature string plus ``,-prefer-256-bit`` before
@@ -36,7 +36,7 @@ on-disk cache keys contain the feature string, so code compiled with the other s
 reused. With ``export=True`` (the default) the setting also goes into ``os.environ``, so worker
 processes started from this one afterwards (the local Dask cluster of a campaign, process pools)
 compile the same way. Dask workers started elsewhere (``dask worker tcp://...``) get it with
-``--preload manipctl.simd`` (:func:`dask_setup`).
+``--preload manipctl._jit.simd`` (:func:`dask_setup`).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ from __future__ import annotations
 import os
 import sys
 
-__all__ = ["configure_simd", "configure", "vector_width", "status", "dask_setup"]
+__all__ = ["configure_simd", "vector_width", "status", "dask_setup"]
 
 _FLAG = "-prefer-256-bit"
 _MARK = "MANIPCTL_SIMD_FEATURES"
@@ -107,10 +107,6 @@ def configure_simd(*, export: bool = True) -> str:
     return status()
 
 
-#: The former name (kept for callers of ``manipctl.simd.configure``).
-configure = configure_simd
-
-
 def _current() -> tuple[int, str]:
     if _STATE["width"] is not None:
         return int(_STATE["width"]), str(_STATE["reason"])
@@ -132,5 +128,5 @@ def status() -> str:
 
 
 def dask_setup(worker=None) -> None:
-    """Dask preload hook: ``dask worker ADDRESS --preload manipctl.simd`` configures each worker."""
+    """Dask preload hook: ``dask worker ADDRESS --preload manipctl._jit.simd`` configures each worker."""
     configure_simd()

@@ -7,7 +7,7 @@ plant. This module closes that hole without depending on ``NUMBA_CACHE_DIR``: :f
 dispatcher a cache whose index key also contains :func:`source_hash`, the SHA-256 of the source of
 every module whose compiled code the hot path is built from (:data:`HOT_PATH_SOURCES`). Editing any
 of them makes every keyed function miss its old entries and compile afresh (the stale entries stay
-in the index, unused; ``python -m manipctl.dynamics.jitcache --clean`` or deleting the
+in the index, unused; ``make clean-cache`` (:func:`clean`) or deleting the
 ``__pycache__/*.nbi|*.nbc`` files removes them).
 
 Only the key changes; where numba writes the files (``__pycache__`` next to the source, or
@@ -52,7 +52,8 @@ _PKG = Path(__file__).resolve().parent.parent
 
 #: Package-relative paths of the modules whose compiled code the simulator's hot path is made of.
 HOT_PATH_SOURCES: tuple[str, ...] = (
-    "dynamics/jitcache.py",
+    "_jit/cache.py",
+    "_jit/intrinsics.py",
     "dynamics/recursive.py",
     "dynamics/codegen.py",
     "dynamics/modelb.py",
@@ -242,16 +243,3 @@ def clean(root: Path | None = None) -> int:
             except OSError:  # pragma: no cover - concurrent removal
                 pass
     return count
-
-
-if __name__ == "__main__":  # pragma: no cover - maintenance entry point
-    import sys
-
-    if "--clean" in sys.argv[1:]:
-        removed = clean()
-        from manipctl.dynamics.codegen import clear_cache
-
-        removed_gen = clear_cache()
-        sys.stdout.write(f"removed {removed} numba cache files and {removed_gen} generated kernel files\n")
-    else:
-        sys.stdout.write(f"hot-path source hash {source_hash()}\n")
