@@ -102,8 +102,9 @@ def test_runs_shared_between_studies_are_planned_once(studies, runner):
     assert len(set(keys)) < len(keys)
     # ~105, 28 of study 17's payload sweep (0, 2.5, 5, 15 kg) and its 12 runs of the model-based baselines
     # (pd-gravity and computed torque at 0, 2.5, 5, 10, 15, 20 kg), and the rated 2.5 kg of the payload studies 2, 4,
-    # 8, 14 (most shared with study 17): 153 planned today
-    assert 140 <= len(set(keys)) <= 160
+    # 8, 14 (most shared with study 17), and study 15's linear + ff and matched-gain baselines on the perturbed
+    # plants S0-S3 (8 runs; the unperturbed ones of studies 12-14 are shared with studies 4 and 17): 161 planned today
+    assert 150 <= len(set(keys)) <= 170
 
 
 def test_claims_accounting_in_the_packaged_studies():

@@ -19,6 +19,9 @@ cases:
   hier1: {controller: hier1, preset: documented, options: {feedforward: true, coordinator_period_s: 0.01},
           label: "hierarchical M1 + ff", loads: [10]}
   linear: {controller: linear, label: linear baseline, loads: [10]}
+  linear_ff: {controller: linear, options: {feedforward: true}, label: linear + ff, loads: [10]}
+  matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
+            label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [10]}
 figures:
   - {file: fig6_05_hier1_position_response_10kg, thesis: "6.5", kind: response, variable: q, select: {case: hier1}}
   - {file: fig6_06_hier1_error_10kg, thesis: "6.6", kind: timeseries, variable: e_q, select: {case: hier1}}
@@ -43,3 +46,13 @@ claims:
     source: thesis §6.3 (no formal guarantee with sampling)
     expect: none
     rule: {type: certificate, part_of: 3e, select: {case: hier1}, require: [{field: holds, op: "==", value: true}]}
+  - id: 12d
+    text: "12a judged against the linear law with the same feed-forward (linear + ff) instead of the baseline without it: Method 1's max position error is still at most half of it on every joint. Measured (full mode): 0.385 / 0.325 / 0.350 (waist / shoulder / elbow), against 0.008-0.067 of the baseline without feed-forward (12a)."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier1}, den: {case: linear_ff}, value: max_e_q, op: "<=", threshold: 0.5}
+  - id: 12e
+    text: "Judged against a linear law of the same gain: the matched-gain linear law (the local law's K_i + g_i S_i, + the same ff, applied every 1 ms control period) tracks better than Method 1 on every joint. Method 1's robust term is computed by its coordinator and held for T_c = 0.01 s; measured (full mode): Method 1's error is 6.60 / 7.17 / 6.85 x the matched law's."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier1}, den: {case: matched}, value: max_e_q, op: ">", threshold: 1.0}

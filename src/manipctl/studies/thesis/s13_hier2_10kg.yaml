@@ -18,6 +18,9 @@ cases:
   hier2: {controller: hier2, preset: documented, options: {feedforward: true, coordinator_period_s: 0.01},
           label: "hierarchical M2 + ff", loads: [10]}
   linear: {controller: linear, label: linear baseline, loads: [10]}
+  linear_ff: {controller: linear, options: {feedforward: true}, label: linear + ff, loads: [10]}
+  matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
+            label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [10]}
 figures:
   - {file: fig6_10_hier2_position_response_10kg, thesis: "6.10", kind: response, variable: q, select: {case: hier2}}
   - {file: fig6_11_hier2_error_10kg, thesis: "6.11", kind: timeseries, variable: e_q, select: {case: hier2}}
@@ -46,3 +49,18 @@ claims:
       type: certificate
       select: {case: hier2}
       require: [{field: test_matrix_min_eig, op: ">", value: 0}, {field: holds, op: "==", value: true}]
+  - id: 13d
+    text: "13a judged against the linear law with the same feed-forward (linear + ff): Method 2's max position error is at most 0.1 x of it on every joint. Measured (full mode): 0.053 / 0.043 / 0.047."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier2}, den: {case: linear_ff}, value: max_e_q, op: "<=", threshold: 0.1}
+  - id: 13e
+    text: "Judged against a linear law of the same gain: Method 2 beats the matched-gain linear law (K_i + g_i S_i, + the same ff, every 1 ms) on every joint. Measured (full mode): 0.914 / 0.940 / 0.913 of its error."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier2}, den: {case: matched}, value: max_e_q, op: "<", threshold: 1.0}
+  - id: 13f
+    text: "Method 2's advantage over the matched-gain linear law is under 10 % on every joint (13e's ratios within 1 +- 0.1): the high gain does the work, the coordinator (T_c = 0.01 s) adds the last few per cent."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier2}, den: {case: matched}, value: max_e_q, op: within, threshold: 0.1}

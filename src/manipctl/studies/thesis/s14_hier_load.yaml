@@ -19,6 +19,9 @@ cases:
   hier2: {controller: hier2, preset: documented, options: {feedforward: true, coordinator_period_s: 0.01},
           label: "hierarchical M2 + ff", loads: [0, 2.5, 10, 20]}
   linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20]}
+  linear_ff: {controller: linear, options: {feedforward: true}, label: linear + ff, loads: [0, 2.5, 10, 20]}
+  matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
+            label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [0, 2.5, 10, 20]}
 figures:
   - {file: fig6_15_hier1_error_joint1_loads, thesis: "6.15", kind: timeseries, variable: e_q, select: {case: hier1},
      joints: [waist]}
@@ -59,5 +62,23 @@ claims:
     source: manipctl behaviour target (threshold)
     expect: none
     rule: {type: bound, select: {case: [hier1, hier2]}, value: tv_u_per_s, op: "<=", threshold: 50.0}
+  - id: 14e
+    text: "14c judged against the linear law with the same feed-forward (linear + ff): both methods keep the max error at or below half of it at every load, on every joint. Measured (full mode): Method 1 0.32-0.39, Method 2 0.042-0.055."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: [hier1, hier2]}, den: {case: linear_ff}, match: [payload], value: max_e_q, op: "<=",
+           threshold: 0.5}
+  - id: 14f
+    text: "Judged against a linear law of the same gain: at every load Method 2 is within 10 % of the matched-gain linear law (K_i + g_i S_i, + the same ff) on every joint. Measured (full mode): 0.913-0.975."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier2}, den: {case: matched}, match: [payload], value: max_e_q, op: within,
+           threshold: 0.1}
+  - id: 14g
+    text: "Judged against a linear law of the same gain: at every load the matched-gain linear law tracks better than Method 1 on every joint (Method 1's robust term is held for T_c = 0.01 s). Measured (full mode): Method 1's error is 6.5-7.3 x the matched law's."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier1}, den: {case: matched}, match: [payload], value: max_e_q, op: ">",
+           threshold: 1.0}
 notes:
   - "Figure numbers inside the group follow docs/methods.md §9.2 ('responses and errors per joint; inputs at 0 and 20 kg')."

@@ -22,6 +22,10 @@ cases:
   hier2: {controller: hier2, preset: documented, options: {feedforward: true}, label: "hierarchical M2 + ff",
           loads: [20], vary: {perturbation: [S0, S1, S2, S3, S4]}}
   linear: {controller: linear, label: linear baseline, loads: [20]}
+  linear_ff: {controller: linear, options: {feedforward: true}, label: linear + ff, loads: [20],
+              vary: {perturbation: [S0, S1, S2, S3]}}
+  matched: {controller: matched-linear, preset: documented, options: {feedforward: true},
+            label: "matched-gain linear (K_i + g_i S_i) + ff", loads: [20], vary: {perturbation: [S0, S1, S2, S3]}}
   hd_hier1: {controller: hier1, preset: documented, options: {feedforward: true}, robot: puma3-hd,
              payload_range: [0, 2.5], label: "M1 + ff on puma3-hd", loads: [2.5],
              vary: {perturbation: [S0, S1, S2, S3, S4]}}
@@ -67,3 +71,21 @@ claims:
     source: docs/methods.md §7.4 [C] (exploratory)
     expect: none
     rule: {type: status, select: {case: [hier1, hier2], perturbation: S4}}
+  - id: 15e
+    text: "15b judged against the linear law with the same feed-forward on the same perturbed plant (linear + ff, S0-S3, 20 kg): both methods keep the errors at or below half of it on every joint. Measured (full mode): Method 1 0.32-0.48 (the largest: S3, elbow), Method 2 0.042-0.054."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: [hier1, hier2], perturbation: [S0, S1, S2, S3]}, den: {case: linear_ff},
+           match: [perturbation], value: max_e_q, op: "<=", threshold: 0.5}
+  - id: 15f
+    text: "Judged against a linear law of the same gain on the same perturbed plant: for every E in [0, 1] Method 2 is within 10 % of the matched-gain linear law (K_i + g_i S_i, + the same ff) on every joint. Measured (full mode): 0.913-0.942."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier2, perturbation: [S0, S1, S2, S3]}, den: {case: matched}, match: [perturbation],
+           value: max_e_q, op: within, threshold: 0.1}
+  - id: 15g
+    text: "Judged against a linear law of the same gain on the same perturbed plant: for every E in [0, 1] the matched-gain linear law tracks better than Method 1 on every joint (Method 1's robust term is held for T_c = 0.01 s). Measured (full mode): Method 1's error is 6.5-8.9 x the matched law's."
+    source: manipctl behaviour target (the matched-gain comparison)
+    expect: holds
+    rule: {type: ratio, num: {case: hier1, perturbation: [S0, S1, S2, S3]}, den: {case: matched}, match: [perturbation],
+           value: max_e_q, op: ">", threshold: 1.0}
