@@ -5,7 +5,10 @@ single runs bit for bit, tests/simulation/test_batch.py): statuses, divergence t
 exactly, metrics to round-off. Round-off only, because the lane kernel evaluates sin/cos with its own
 branch-free kernel (within a few ulp of libm) and LLVM forms fused multiply-adds differently in vector
 code: ~1e-16 relative per dynamics call. LANE_RTOL bounds what the closed loop makes of that over a
-run (measured: below 1e-11 on these scenarios).
+run (measured: below 1e-11 on these scenarios), except on a run that itself amplifies round-off: the
+centralized law with a constant layer against an 8 V supply turns a 1-ulp change of the payload into a
+1e-8 relative change of its metrics. Such a run is held to its own conditioning instead
+(:func:`_assert_close_or_ill_conditioned`), measured in the same test.
 """
 
 from __future__ import annotations
@@ -30,6 +33,29 @@ def _assert_close(a, b):
     assert a["status"] == b["status"], (a["message"], b["message"])
     assert a["n_samples"] == b["n_samples"] and a["diverged_at"] == b["diverged_at"]
     np.testing.assert_allclose(metric_values(a), metric_values(b), rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True)
+
+
+#: A lane run may differ from the per-scenario run by at most this many times what a 1-ulp change of the
+#: payload does to the per-scenario run (the run's own sensitivity to round-off).
+ROUNDOFF_FACTOR = 10.0
+
+
+def _assert_close_or_ill_conditioned(model, design_, scenario, a, b):
+    """:func:`_assert_close`, or, where the metrics differ by more than LANE_RTOL, the same statuses and ticks
+    and metrics within ROUNDOFF_FACTOR x the change that a 1-ulp larger payload makes in the per-scenario
+    path; that change must itself exceed LANE_RTOL / ROUNDOFF_FACTOR (a well-conditioned run gets no
+    allowance)."""
+    try:
+        _assert_close(a, b)
+        return
+    except AssertionError:
+        assert a["status"] == b["status"] and a["n_samples"] == b["n_samples"] and a["diverged_at"] == b["diverged_at"]
+    (c,) = simulate_batch(model, design_, [scenario.with_(payload=float(np.nextafter(scenario.payload, np.inf)))],
+                          lanes=False)
+    va, vb, vc = metric_values(a), metric_values(b), metric_values(c)
+    sensitivity = float(np.nanmax(np.abs(vc - vb) / np.maximum(np.abs(vb), LANE_ATOL)))
+    assert sensitivity > LANE_RTOL / ROUNDOFF_FACTOR, f"a well-conditioned run (sensitivity {sensitivity:.1e}) differs"
+    np.testing.assert_allclose(va, vb, rtol=ROUNDOFF_FACTOR * sensitivity, atol=LANE_ATOL, equal_nan=True)
 
 
 def _assert_same(a, b):
@@ -80,8 +106,8 @@ def test_lanes_equal_the_per_scenario_path(puma3, designs, kind):
     lanes = simulate_batch(puma3, designs[kind], scs, lanes=True)
     ref = simulate_batch(puma3, designs[kind], scs, lanes=False)
     assert len(lanes) == len(scs)
-    for a, b in zip(lanes, ref):
-        _assert_close(a, b)
+    for sc, a, b in zip(scs, lanes, ref):
+        _assert_close_or_ill_conditioned(puma3, designs[kind], sc, a, b)
     # the features really act in their lanes: saturation at 8 V, and nowhere without a limit
     assert max(lanes[4]["frac_saturated"]) > 0.0
     assert max(lanes[0]["frac_saturated"]) == 0.0

@@ -57,6 +57,7 @@ HOT_PATH_SOURCES: tuple[str, ...] = (
     "dynamics/recursive.py",
     "dynamics/codegen.py",
     "dynamics/modelb.py",
+    "dynamics/motor_table.py",
     "simulation/plant.py",
     "simulation/controllers.py",
     "simulation/engine.py",

@@ -91,7 +91,7 @@ class ModelSchedule:
             model = build_model(Robot.from_dict(self.robot))
             p = model.params(self.payload)
             m = model.motors
-            # rows J_r, B_r, K_r, R_a, L_a, K_b n, K_E, K_u: the layout of manipctl.simulation.plant.motor_table
+            # rows J_r, B_r, K_r, R_a, L_a, K_b n, K_E, K_u: the layout of manipctl.dynamics.motor_table.motor_table
             mot = np.ascontiguousarray(np.stack([m.J_r, m.B_r, m.K_r, m.resistance, m.inductance, m.back_emf_joint,
                                                  m.K_E, m.K_u]), dtype=np.float64)
             self._cache.append({"m_dh": np.asarray(p.dh, float), "m_mass": np.asarray(p.mass, float),

@@ -41,7 +41,7 @@ class ControllerArrays:
     The model-based kinds (PD_GRAVITY, COMPUTED_TORQUE) also carry the controller's nominal arm model: the
     flat rigid-body arrays ``m_dh`` (N, 4) (or a placement table (N, 5, 3)), ``m_mass`` (N,), ``m_fm`` (N, 3),
     ``m_Io`` (N, 3, 3), ``m_grav`` (3,) (:class:`~manipctl.dynamics.params.RigidBodyParams` at the nominal
-    payload), the motor table ``m_mot`` (8, N) (:func:`manipctl.simulation.plant.motor_table` of the robot
+    payload), the motor table ``m_mot`` (8, N) (:func:`manipctl.dynamics.motor_table.motor_table` of the robot
     file's motors), the error gains ``m_gain`` (N, 2) = (K_p, K_d) of COMPUTED_TORQUE, and the schedule
     ``m_xd`` (n_s, 2, N) of the desired acceleration and jerk at the control samples. Other kinds get small
     zero arrays (never read).

@@ -40,7 +40,7 @@ C signatures (all arrays float64, C order, passed as pointers)
 ``accel(P, mot, x, qdd) -> bool``
     Model-A joint acceleration ``qdd = H^{-1} (K_r i_a - B_r qd - coriolis - G)`` at the model-A
     state ``x = (q, qd, i_a per joint)`` (3N,), with ``H = M + diag(J_r)`` and ``mot`` the (8, N)
-    motor table of :func:`manipctl.simulation.plant.motor_table` (rows J_r, B_r, K_r, ...). False if
+    motor table of :func:`manipctl.dynamics.motor_table.motor_table` (rows J_r, B_r, K_r, ...). False if
     H is not positive definite (then ``qdd`` is not written).
 ``terms(P, q, qd, M, bias)``
     ``M`` (N, N) and ``bias = coriolis + gravity`` (N,).

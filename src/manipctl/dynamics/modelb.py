@@ -1,14 +1,16 @@
-"""Compiled evaluation of the model-B coefficients at many points (used by the decomposition).
+"""Model B's coefficients (methods §2.4): ONE compiled kernel, at one point or at many.
 
-For each point ``z = (q, qd, qdd, payload)`` it computes, exactly as
-:meth:`manipctl.dynamics.integrated.IntegratedModel.matrices_b` in the additive-gravity form::
+:func:`model_b_matrices` computes, at ``(q, qd, qdd)``, exactly the grouping of
+:meth:`manipctl.dynamics.integrated.IntegratedModel.matrices_b` (the numpy reference the tests hold it to)::
 
     Psi_1 = -H^-1 (R_L B_r + K_E + R_L Dbar + D~ + G_q),   Psi_2 = -H^-1 (B_r + R_L J_r + R_L M + C~)
-    B_theta = H^-1 K_u,   gamma = -H^-1 R_L G
+    B_theta = H^-1 K_u,   gamma = -H^-1 R_L G                     (additive gravity; Psi_0 = 0)
 
-with ``Dbar = D V(qd)``, ``C~ = Mdot + D V(qd)``, ``D~ = Ddot V(qd) + D V(qdd)`` from the exact
-(forward-mode) kernels of :mod:`manipctl.dynamics.recursive`. The numpy method is the reference the
-tests hold this kernel to.
+(the factored form: Psi_0 = -H^-1 R_L Gbar with the mean-value factor Gbar and gamma = 0), with
+``Dbar = D V(qd)``, ``C~ = Mdot + D V(qd)``, ``D~ = Ddot V(qd) + D V(qdd)`` from exact forward-mode
+directional derivatives of the Newton-Euler recursion (:mod:`manipctl.dynamics.recursive`). The simulator's
+factorised model B with structural perturbation (:func:`manipctl.simulation.plant.rhs_b_factorised`) calls it
+at every RK4 stage; :func:`coefficients_batch` calls it at the many points of a decomposition's bounds.
 """
 
 from __future__ import annotations
@@ -17,77 +19,211 @@ import numpy as np
 from numba import njit
 
 from manipctl._jit.cache import keyed_all
-from manipctl.dynamics.recursive import (_coriolis_factor_dot_kernel, _coriolis_factor_kernel,
-                                         _gravity_jacobian_kernel, _mass_matrix_dot_kernel, crba_kernel,
-                                         factor_times_velocity, geometry_array, rnea_kernel)
 from manipctl._jit.threads import for_each
+from manipctl.dynamics.motor_table import MOT_BR, MOT_JR, MOT_KE, MOT_KU, MOT_LA, MOT_RA, motor_table
+from manipctl.dynamics.recursive import (chol_factor, chol_solve, dynamics_terms, factor_times_velocity, geometry_array,
+                                         rnea_directional_kernel)
 
-__all__ = ["coefficients_batch", "jerk_parts"]
+__all__ = ["model_b_matrices", "coefficients_batch", "jerk_parts"]
 
-
-@njit(cache=True, nogil=True)
-def _batch_range(lo, hi, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
-    """Points ``lo <= s < hi`` (run on several threads at once by :func:`coefficients_batch`)."""
-    for s in range(lo, hi):
-        _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam)
+_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
 
 
-# inlined into _batch_range, its only caller: compiled on its own as well, it would be optimised and
-# compiled to machine code twice (numba re-optimises every function a caller links)
-@njit(cache=True, inline="always")
-def _point(s, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, Jr, Br, RL, KE, Ku, Z, A3, Bth, gam):
+@njit(**_JIT)
+def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes, gl_weights,
+                     Psi0, Psi1, Psi2, Bth, gamma, ws_nn, ws_nc, ws_v):
+    """Psi0, Psi1, Psi2, B_theta (N, N) and gamma (N,) of model B at ``(q, qd, qdd)`` (methods §2.4).
+
+    Scratch: ``ws_nn`` (8, N, N), ``ws_nc`` (2, N, N(N+1)/2), ``ws_v`` (8, N). Returns False if H is not
+    positive definite. ``factored``: gravity as Psi0 q with the mean-value factor
+    ``Gbar = sum_s w_s G_q(s q)`` (nodes/weights on [0, 1]) and gamma = 0; else Psi0 = 0.
+    """
+    n = q.shape[0]
+    M = ws_nn[0]
+    L = ws_nn[1]
+    Md = ws_nn[2]
+    Gq = ws_nn[3]
+    Dbar = ws_nn[4]
+    DdV = ws_nn[5]
+    DVa = ws_nn[6]
+    Gb = ws_nn[7]
+    D = ws_nc[0]
+    Dd = ws_nc[1]
+    z = ws_v[0]
+    e1 = ws_v[1]
+    e2 = ws_v[2]
+    tau = ws_v[3]
+    dtau = ws_v[4]
+    G = ws_v[5]
+    dk = ws_v[6]
+    col_rhs = ws_v[7]
+    for i in range(n):
+        z[i] = 0.0
+        e1[i] = 0.0
+        e2[i] = 0.0
+    # mass matrix (the bias output is not needed)
+    dynamics_terms(dh, mass, fm, Io, grav, q, z, M, tau)
+    # gravity and its Jacobian: RNEA(q, 0, 0) with gravity, along dq = e_j
+    for j in range(n):
+        e1[j] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, grav, q, z, z, e1, z, z, True, tau, dtau)
+        for i in range(n):
+            Gq[i, j] = dtau[i]
+            G[i] = tau[i]
+        e1[j] = 0.0
+    # Mdot: column j = d/dt (M e_j) along dq = qd
+    for j in range(n):
+        e1[j] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, grav, q, z, e1, qd, z, z, False, tau, dtau)
+        for i in range(n):
+            Md[i, j] = dtau[i]
+        e1[j] = 0.0
+    # D(q): column (k,k) = c(e_k); column (k,m) = d c(e_k)[e_m] = 2 h_km (exact)
+    col = 0
+    for k in range(n):
+        e1[k] = 1.0
+        for m in range(k, n):
+            e2[m] = 1.0
+            rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, z, e2, z, False, tau, dtau)
+            for i in range(n):
+                D[i, col] = tau[i] if m == k else dtau[i]
+            e2[m] = 0.0
+            col += 1
+        e1[k] = 0.0
+    # Ddot: column (k,k) = d/dt c(e_k); (k,m) = d/dt [c(e_k + e_m) - c(e_k) - c(e_m)] (polarisation)
+    for k in range(n):
+        e1[k] = 1.0
+        rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, qd, z, z, False, tau, dtau)
+        e1[k] = 0.0
+        for i in range(n):
+            Gb[k, i] = dtau[i]  # Gb used as scratch for d/dt c(e_k) here
+    col = 0
+    for k in range(n):
+        for m in range(k, n):
+            if m == k:
+                for i in range(n):
+                    Dd[i, col] = Gb[k, i]
+            else:
+                e1[k] = 1.0
+                e1[m] = 1.0
+                rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, qd, z, z, False, tau, dtau)
+                e1[k] = 0.0
+                e1[m] = 0.0
+                for i in range(n):
+                    Dd[i, col] = dtau[i] - Gb[k, i] - Gb[m, i]
+            col += 1
+    # mean-value gravity factor (factored form only)
+    if factored:
+        for i in range(n):
+            for j in range(n):
+                Gb[i, j] = 0.0
+        for s in range(gl_nodes.shape[0]):
+            for i in range(n):
+                dk[i] = gl_nodes[s] * q[i]
+            for j in range(n):
+                e1[j] = 1.0
+                rnea_directional_kernel(dh, mass, fm, Io, grav, dk, z, z, e1, z, z, True, tau, dtau)
+                for i in range(n):
+                    Gb[i, j] += gl_weights[s] * dtau[i]
+                e1[j] = 0.0
+    factor_times_velocity(D, qd, Dbar)
+    factor_times_velocity(Dd, qd, DdV)
+    factor_times_velocity(D, qdd, DVa)
+    # X2 = diag(B_r + R_L J_r) + R_L M + Mdot + D V(qd)   -> Psi2 = -H^{-1} X2
+    # X1 = diag(R_L B_r + K_E) + R_L Dbar + Ddot V(qd) + D V(qdd) + G_q   -> Psi1 = -H^{-1} X1
+    for i in range(n):
+        rl = mot[MOT_RA, i] / mot[MOT_LA, i]
+        for j in range(n):
+            Psi2[i, j] = rl * M[i, j] + (Md[i, j] + Dbar[i, j])
+            Psi1[i, j] = rl * Dbar[i, j] + (DdV[i, j] + DVa[i, j]) + Gq[i, j]
+            Psi0[i, j] = rl * Gb[i, j] if factored else 0.0
+            Bth[i, j] = 0.0
+        Psi2[i, i] += mot[MOT_BR, i] + rl * mot[MOT_JR, i]
+        Psi1[i, i] += rl * mot[MOT_BR, i] + mot[MOT_KE, i]
+        Bth[i, i] = mot[MOT_KU, i]
+        gamma[i] = 0.0 if factored else rl * G[i]
+        M[i, i] += mot[MOT_JR, i]
+    if not chol_factor(M, L):
+        return False
+    # H Y = X column by column; Psi = -Y, B_theta = +Y, gamma = -Y
+    for j in range(n):
+        for i in range(n):
+            col_rhs[i] = Psi2[i, j]
+        chol_solve(L, col_rhs, col_rhs)
+        for i in range(n):
+            Psi2[i, j] = -col_rhs[i]
+        for i in range(n):
+            col_rhs[i] = Psi1[i, j]
+        chol_solve(L, col_rhs, col_rhs)
+        for i in range(n):
+            Psi1[i, j] = -col_rhs[i]
+        if factored:
+            for i in range(n):
+                col_rhs[i] = Psi0[i, j]
+            chol_solve(L, col_rhs, col_rhs)
+            for i in range(n):
+                Psi0[i, j] = -col_rhs[i]
+        for i in range(n):
+            col_rhs[i] = Bth[i, j]
+        chol_solve(L, col_rhs, col_rhs)
+        for i in range(n):
+            Bth[i, j] = col_rhs[i]
+    chol_solve(L, gamma, gamma)
+    for i in range(n):
+        gamma[i] = -gamma[i]
+    return True
+
+
+
+@njit(**_JIT)
+def _batch_range(lo, hi, dh, mass0, fm0, Io0, dmass, dfm, dIo, grav, mot, Z, A3, Bth, gam):
+    """Points ``lo <= s < hi`` of :func:`coefficients_batch` (several threads run ranges at once)."""
     n = dh.shape[0]
     nc = n * (n + 1) // 2
-    if True:
+    mass = np.empty_like(mass0)
+    fm = np.empty_like(fm0)
+    Io = np.empty_like(Io0)
+    q = np.empty(n)
+    qd = np.empty(n)
+    qdd = np.empty(n)
+    Psi0 = np.empty((n, n))
+    Psi1 = np.empty((n, n))
+    Psi2 = np.empty((n, n))
+    B = np.empty((n, n))
+    g = np.empty(n)
+    ws_nn = np.empty((8, n, n))
+    ws_nc = np.empty((2, n, nc))
+    ws_v = np.empty((8, n))
+    nodes = np.empty(0)
+    for s in range(lo, hi):
         m = Z[s, 3 * n]
-        mass = mass0 + m * dmass
-        fm = fm0 + m * dfm
-        Io = Io0 + m * dIo
-        q = np.ascontiguousarray(Z[s, 0:n])
-        qd = np.ascontiguousarray(Z[s, n:2 * n])
-        qdd = np.ascontiguousarray(Z[s, 2 * n:3 * n])
-        M = np.empty((n, n))
-        crba_kernel(dh, mass, fm, Io, q, M)
-        D = np.empty((n, nc))
-        _coriolis_factor_kernel(dh, mass, fm, Io, grav, q, D)
-        Dd = np.empty((n, nc))
-        _coriolis_factor_dot_kernel(dh, mass, fm, Io, grav, q, qd, Dd)
-        Md = np.empty((n, n))
-        _mass_matrix_dot_kernel(dh, mass, fm, Io, grav, q, qd, Md)
-        Gq = np.empty((n, n))
-        _gravity_jacobian_kernel(dh, mass, fm, Io, grav, q, Gq)
-        z = np.zeros(n)
-        G = np.empty(n)
-        rnea_kernel(dh, mass, fm, Io, grav, q, z, z, True, G)
-        Dbar = np.empty((n, n))
-        factor_times_velocity(D, qd, Dbar)
-        DdV = np.empty((n, n))
-        factor_times_velocity(Dd, qd, DdV)
-        DVa = np.empty((n, n))
-        factor_times_velocity(D, qdd, DVa)
-        H = M.copy()
         for i in range(n):
-            H[i, i] += Jr[i]
-        Hinv = np.linalg.inv(H)
-        X2 = np.empty((n, n))
-        X1 = np.empty((n, n))
+            mass[i] = mass0[i] + m * dmass[i]
+            q[i] = Z[s, i]
+            qd[i] = Z[s, n + i]
+            qdd[i] = Z[s, 2 * n + i]
         for i in range(n):
-            for j in range(n):
-                X2[i, j] = RL[i] * M[i, j] + Md[i, j] + Dbar[i, j]
-                X1[i, j] = RL[i] * Dbar[i, j] + DdV[i, j] + DVa[i, j] + Gq[i, j]
-            X2[i, i] += Br[i] + RL[i] * Jr[i]
-            X1[i, i] += RL[i] * Br[i] + KE[i]
-        P2 = -Hinv @ X2
-        P1 = -Hinv @ X1
+            for k in range(3):
+                fm[i, k] = fm0[i, k] + m * dfm[i, k]
+                for l in range(3):
+                    Io[i, k, l] = Io0[i, k, l] + m * dIo[i, k, l]
+        if not model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, False, nodes, nodes,
+                                Psi0, Psi1, Psi2, B, g, ws_nn, ws_nc, ws_v):
+            for i in range(n):  # H not positive definite: no coefficients at this point
+                gam[s, i] = np.nan
+                for j in range(n):
+                    A3[s, i, j, 0] = np.nan
+                    A3[s, i, j, 1] = np.nan
+                    A3[s, i, j, 2] = np.nan
+                    Bth[s, i, j] = np.nan
+            continue
         for i in range(n):
-            acc = 0.0
             for j in range(n):
                 A3[s, i, j, 0] = 0.0
-                A3[s, i, j, 1] = P1[i, j]
-                A3[s, i, j, 2] = P2[i, j]
-                Bth[s, i, j] = Hinv[i, j] * Ku[j]
-                acc -= Hinv[i, j] * RL[j] * G[j]
-            gam[s, i] = acc
+                A3[s, i, j, 1] = Psi1[i, j]
+                A3[s, i, j, 2] = Psi2[i, j]
+                Bth[s, i, j] = B[i, j]
+            gam[s, i] = g[i]
 
 
 keyed_all(globals())  # cached with the hot-path source hash: they call manipctl.dynamics.recursive
@@ -114,7 +250,7 @@ def coefficients_batch(model, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
     args = (geometry_array(base.dh), c(base.mass), c(base.first_moment), c(base.inertia_origin),
             c(unit.mass - base.mass), c(unit.first_moment - base.first_moment),
             c(unit.inertia_origin - base.inertia_origin), c(base.gravity),
-            c(mo.J_r), c(mo.B_r), c(mo.R_L), c(mo.K_E), c(mo.K_u), Z, A3, B, g)
+            motor_table(mo), Z, A3, B, g)
     chunk = 256  # points per call: threads for large batches, one call for small ones
 
     def part(k: int) -> None:

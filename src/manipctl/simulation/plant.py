@@ -62,8 +62,10 @@ from numba import njit, uint64
 
 from manipctl._jit.cache import keyed_all, plain_bools
 from manipctl._jit.intrinsics import data_ptr
-from manipctl.dynamics.recursive import (chol_factor, chol_solve, dynamics_terms, factor_times_velocity,
-                                         rnea_directional_kernel)
+from manipctl.dynamics.modelb import model_b_matrices
+from manipctl.dynamics.motor_table import (MOT_BR, MOT_JR, MOT_KB, MOT_KE, MOT_KR, MOT_KU, MOT_LA, MOT_RA,
+                                           motor_table)
+from manipctl.dynamics.recursive import chol_factor, chol_solve, dynamics_terms
 
 __all__ = [
     "MOT_BR",
@@ -86,6 +88,7 @@ __all__ = [
     "current_from_accel",
     "drive_table",
     "gauss",
+    "model_b_matrices",
     "motor_table",
     "project_current",
     "quantize",
@@ -100,21 +103,12 @@ _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy",
 # (reference-count traffic), comparable to the whole Newton-Euler pass for N = 3.
 _JIT_INLINE = dict(_JIT, inline="always")
 
-MOT_JR, MOT_BR, MOT_KR, MOT_RA, MOT_LA, MOT_KB, MOT_KE, MOT_KU = range(8)
 #: Rows 8-10 of the simulator's motor table: the drive's current limit I_max (A, inf: none), the current
 #: the metrics compare with (A, inf: none) and the motor-side torque constant K_a (N m/A). The dynamics
 #: callbacks read rows 0-7 only (their (8, N) layout is the first 8 N entries).
 MOT_IMAX, MOT_IREF, MOT_KA = 8, 9, 10
 N_MOT = 11
 PLANT_A, PLANT_B = 0, 1
-
-
-def motor_table(motors) -> np.ndarray:
-    """The (8, N) motor array of :class:`~manipctl.dynamics.integrated.MotorArrays` (rows 0-7 above: what the
-    dynamics callbacks read)."""
-    return np.ascontiguousarray(np.stack([
-        motors.J_r, motors.B_r, motors.K_r, motors.resistance, motors.inductance,
-        motors.back_emf_joint, motors.K_E, motors.K_u]), dtype=np.float64)
 
 
 def drive_table(motors, current_limit=None, current_reference=None) -> np.ndarray:
@@ -226,151 +220,6 @@ def rhs_a(dh, mass, fm, Io, grav, mot, x, u, out, q, qd, ia, qdd, M, bias, L, me
 # ------------------------------------------------------------------------------------------------
 # model B, factorised (structural perturbation, methods §7.4)
 # ------------------------------------------------------------------------------------------------
-@njit(**_JIT)
-def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes, gl_weights,
-                     Psi0, Psi1, Psi2, Bth, gamma, ws_nn, ws_nc, ws_v):
-    """Psi0, Psi1, Psi2, B_theta (N, N) and gamma (N,) of model B at ``(q, qd, qdd)`` (methods §2.4).
-
-    Scratch: ``ws_nn`` (8, N, N), ``ws_nc`` (2, N, N(N+1)/2), ``ws_v`` (8, N). Returns False if H is not
-    positive definite. ``factored``: gravity as Psi0 q with the mean-value factor
-    ``Gbar = sum_s w_s G_q(s q)`` (nodes/weights on [0, 1]) and gamma = 0; else Psi0 = 0.
-    """
-    n = q.shape[0]
-    M = ws_nn[0]
-    L = ws_nn[1]
-    Md = ws_nn[2]
-    Gq = ws_nn[3]
-    Dbar = ws_nn[4]
-    DdV = ws_nn[5]
-    DVa = ws_nn[6]
-    Gb = ws_nn[7]
-    D = ws_nc[0]
-    Dd = ws_nc[1]
-    z = ws_v[0]
-    e1 = ws_v[1]
-    e2 = ws_v[2]
-    tau = ws_v[3]
-    dtau = ws_v[4]
-    G = ws_v[5]
-    dk = ws_v[6]
-    col_rhs = ws_v[7]
-    for i in range(n):
-        z[i] = 0.0
-        e1[i] = 0.0
-        e2[i] = 0.0
-    # mass matrix (the bias output is not needed)
-    dynamics_terms(dh, mass, fm, Io, grav, q, z, M, tau)
-    # gravity and its Jacobian: RNEA(q, 0, 0) with gravity, along dq = e_j
-    for j in range(n):
-        e1[j] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, grav, q, z, z, e1, z, z, True, tau, dtau)
-        for i in range(n):
-            Gq[i, j] = dtau[i]
-            G[i] = tau[i]
-        e1[j] = 0.0
-    # Mdot: column j = d/dt (M e_j) along dq = qd
-    for j in range(n):
-        e1[j] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, grav, q, z, e1, qd, z, z, False, tau, dtau)
-        for i in range(n):
-            Md[i, j] = dtau[i]
-        e1[j] = 0.0
-    # D(q): column (k,k) = c(e_k); column (k,m) = d c(e_k)[e_m] = 2 h_km (exact)
-    col = 0
-    for k in range(n):
-        e1[k] = 1.0
-        for m in range(k, n):
-            e2[m] = 1.0
-            rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, z, e2, z, False, tau, dtau)
-            for i in range(n):
-                D[i, col] = tau[i] if m == k else dtau[i]
-            e2[m] = 0.0
-            col += 1
-        e1[k] = 0.0
-    # Ddot: column (k,k) = d/dt c(e_k); (k,m) = d/dt [c(e_k + e_m) - c(e_k) - c(e_m)] (polarisation)
-    for k in range(n):
-        e1[k] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, qd, z, z, False, tau, dtau)
-        e1[k] = 0.0
-        for i in range(n):
-            Gb[k, i] = dtau[i]  # Gb used as scratch for d/dt c(e_k) here
-    col = 0
-    for k in range(n):
-        for m in range(k, n):
-            if m == k:
-                for i in range(n):
-                    Dd[i, col] = Gb[k, i]
-            else:
-                e1[k] = 1.0
-                e1[m] = 1.0
-                rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, qd, z, z, False, tau, dtau)
-                e1[k] = 0.0
-                e1[m] = 0.0
-                for i in range(n):
-                    Dd[i, col] = dtau[i] - Gb[k, i] - Gb[m, i]
-            col += 1
-    # mean-value gravity factor (factored form only)
-    if factored:
-        for i in range(n):
-            for j in range(n):
-                Gb[i, j] = 0.0
-        for s in range(gl_nodes.shape[0]):
-            for i in range(n):
-                dk[i] = gl_nodes[s] * q[i]
-            for j in range(n):
-                e1[j] = 1.0
-                rnea_directional_kernel(dh, mass, fm, Io, grav, dk, z, z, e1, z, z, True, tau, dtau)
-                for i in range(n):
-                    Gb[i, j] += gl_weights[s] * dtau[i]
-                e1[j] = 0.0
-    factor_times_velocity(D, qd, Dbar)
-    factor_times_velocity(Dd, qd, DdV)
-    factor_times_velocity(D, qdd, DVa)
-    # X2 = diag(B_r + R_L J_r) + R_L M + Mdot + D V(qd)   -> Psi2 = -H^{-1} X2
-    # X1 = diag(R_L B_r + K_E) + R_L Dbar + Ddot V(qd) + D V(qdd) + G_q   -> Psi1 = -H^{-1} X1
-    for i in range(n):
-        rl = mot[MOT_RA, i] / mot[MOT_LA, i]
-        for j in range(n):
-            Psi2[i, j] = rl * M[i, j] + (Md[i, j] + Dbar[i, j])
-            Psi1[i, j] = rl * Dbar[i, j] + (DdV[i, j] + DVa[i, j]) + Gq[i, j]
-            Psi0[i, j] = rl * Gb[i, j] if factored else 0.0
-            Bth[i, j] = 0.0
-        Psi2[i, i] += mot[MOT_BR, i] + rl * mot[MOT_JR, i]
-        Psi1[i, i] += rl * mot[MOT_BR, i] + mot[MOT_KE, i]
-        Bth[i, i] = mot[MOT_KU, i]
-        gamma[i] = 0.0 if factored else rl * G[i]
-        M[i, i] += mot[MOT_JR, i]
-    if not chol_factor(M, L):
-        return False
-    # H Y = X column by column; Psi = -Y, B_theta = +Y, gamma = -Y
-    for j in range(n):
-        for i in range(n):
-            col_rhs[i] = Psi2[i, j]
-        chol_solve(L, col_rhs, col_rhs)
-        for i in range(n):
-            Psi2[i, j] = -col_rhs[i]
-        for i in range(n):
-            col_rhs[i] = Psi1[i, j]
-        chol_solve(L, col_rhs, col_rhs)
-        for i in range(n):
-            Psi1[i, j] = -col_rhs[i]
-        if factored:
-            for i in range(n):
-                col_rhs[i] = Psi0[i, j]
-            chol_solve(L, col_rhs, col_rhs)
-            for i in range(n):
-                Psi0[i, j] = -col_rhs[i]
-        for i in range(n):
-            col_rhs[i] = Bth[i, j]
-        chol_solve(L, col_rhs, col_rhs)
-        for i in range(n):
-            Bth[i, j] = col_rhs[i]
-    chol_solve(L, gamma, gamma)
-    for i in range(n):
-        gamma[i] = -gamma[i]
-    return True
-
-
 @njit(**_JIT)
 def rhs_b_factorised(dh, mass, fm, Io, grav, mot, E, factored, gl_nodes, gl_weights, x, u, out,
                      q, qd, qdd, Psi, ws_nn, ws_nc, ws_v):
