@@ -118,7 +118,7 @@ claims:
     rule: {type: ratio, pairs: [[local, matched], [global, matched], [hd_local, hd_matched], [hd_global, hd_matched]],
            value: max_e_q, op: within, threshold: 0.01}
   - id: 17g
-    text: "17b judged against the matched-gain linear law (+ ff) instead of the low-gain baseline: no robust method beats it by a factor 2 on any joint (puma3 and puma3-hd). Measured (full mode, ratio to it): local and global 1.00, hier2 0.91-0.94 on puma3 (0.91-2.85 on puma3-hd), hier1 6.6-7.7, centralized 8-91 on puma3 (0.77-4.1 on puma3-hd)."
+    text: "17b judged against the matched-gain linear law (+ ff) instead of the low-gain baseline: no robust method beats it by a factor 2 on any joint (puma3 and puma3-hd). Measured (full mode, ratio to it): local and global 1.00, hier2 0.91-0.94 on puma3 (0.91-2.85 on puma3-hd), hier1 6.6-7.7, centralized 8-90 on puma3 (0.77-4.1 on puma3-hd)."
     source: manipctl behaviour target (the matched-gain comparison)
     expect: holds
     rule: {type: ratio, pairs: [[local, matched], [global, matched], [hier1, matched], [hier2, matched], [central, matched],
