@@ -207,3 +207,16 @@ def test_simulate_bad_options_exit_2(cli):
     assert code == 2 and "multiple" in err
     code, _, err = cli("simulate", "puma3", "--controller", "linear", "--perturbation", "S9", *FAST)
     assert code == 2 and "perturbation" in err
+
+
+def test_the_parser_and_help_import_no_numerics():
+    """Start-up: building the whole parser (``manipctl --help``, and every command before its work) imports
+    neither numba nor scipy; the commands import what they need when they run."""
+    code = """
+import sys
+from manipctl.cli.main import build_parser
+build_parser().format_help()
+print(sorted(m for m in ("numba", "scipy", "cvxpy", "xarray", "matplotlib") if m in sys.modules))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out

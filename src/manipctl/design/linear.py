@@ -21,6 +21,7 @@ import scipy.linalg
 import scipy.optimize
 
 from manipctl.design.lyapunov import check_spd
+from manipctl.design.options import DEFAULT_POLES
 from manipctl.errors import DesignError
 
 __all__ = ["closed_loop_poles", 
@@ -39,9 +40,6 @@ __all__ = ["closed_loop_poles",
     "scaled_weight",
 ]
 
-#: Default closed-loop poles of a subsystem (1/s): two poles near the natural
-#: electromechanical ones, dominant pole at -20 (methods §4.1).
-DEFAULT_POLES: tuple[float, float, float] = (-20.0, -150.0, -250.0)
 
 #: Imaginary parts below this fraction of a pole's magnitude count as zero, and two poles
 #: this close (relative) count as each other's conjugate.

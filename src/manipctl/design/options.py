@@ -6,8 +6,12 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 from manipctl.design.feedforward import FEEDFORWARD_MODELS
-from manipctl.design.linear import DEFAULT_POLES
 from manipctl.errors import ConfigError
+
+#: Default closed-loop poles of a subsystem (1/s): two poles near the natural
+#: electromechanical ones, dominant pole at -20 (methods §4.1). Kept here, not in
+#: :mod:`manipctl.design.linear`, so that the option parsers of the command line do not import scipy.
+DEFAULT_POLES: tuple[float, float, float] = (-20.0, -150.0, -250.0)
 
 __all__ = ["DesignOptions", "CONTROLLERS", "THESIS_EPS", "THESIS_EPS_SETS", "default_eps"]
 
