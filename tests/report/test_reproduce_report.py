@@ -50,7 +50,7 @@ def test_exit_code_and_every_file(demo):
                  "table5_1.csv"):
         assert (out / name).is_file(), name
     runs = list((out / "runs").iterdir())
-    assert len(runs) == 5 + 9 + 6  # study 3: 5 runs, 9: 9 runs (design-only cases have none), 16: 6 runs
+    assert len(runs) == 8 + 9 + 6  # study 3: 8 runs (3 with the encoder), 9: 9 (design-only cases have none), 16: 6
     records = json.loads((out / "records.json").read_text(encoding="utf-8"))
     plotted = {rd["run_folder"] for st in records["studies"] for rd in st["records"] if rd["run_folder"]} & {
         f"runs/{r.name}" for r in runs if (r / "timeseries.nc").is_file()}
