@@ -29,9 +29,14 @@ from manipctl.simulation.plant import motor_table
 from manipctl.trajectory import thesis_move
 
 
-def _assert_close(a, b):
+def _assert_same_run(a, b):
+    """The same closed loop: status, sample count and divergence tick exactly."""
     assert a["status"] == b["status"], (a["message"], b["message"])
     assert a["n_samples"] == b["n_samples"] and a["diverged_at"] == b["diverged_at"]
+
+
+def _assert_close(a, b):
+    _assert_same_run(a, b)
     np.testing.assert_allclose(metric_values(a), metric_values(b), rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True)
 
 
@@ -45,14 +50,13 @@ def _assert_close_or_ill_conditioned(model, design_, scenario, a, b):
     and metrics within ROUNDOFF_FACTOR x the change that a 1-ulp larger payload makes in the per-scenario
     path; that change must itself exceed LANE_RTOL / ROUNDOFF_FACTOR (a well-conditioned run gets no
     allowance)."""
-    try:
-        _assert_close(a, b)
+    _assert_same_run(a, b)
+    va, vb = metric_values(a), metric_values(b)
+    if np.allclose(va, vb, rtol=LANE_RTOL, atol=LANE_ATOL, equal_nan=True):
         return
-    except AssertionError:
-        assert a["status"] == b["status"] and a["n_samples"] == b["n_samples"] and a["diverged_at"] == b["diverged_at"]
     (c,) = simulate_batch(model, design_, [scenario.with_(payload=float(np.nextafter(scenario.payload, np.inf)))],
                           lanes=False)
-    va, vb, vc = metric_values(a), metric_values(b), metric_values(c)
+    vc = metric_values(c)
     sensitivity = float(np.nanmax(np.abs(vc - vb) / np.maximum(np.abs(vb), LANE_ATOL)))
     assert sensitivity > LANE_RTOL / ROUNDOFF_FACTOR, f"a well-conditioned run (sensitivity {sensitivity:.1e}) differs"
     np.testing.assert_allclose(va, vb, rtol=ROUNDOFF_FACTOR * sensitivity, atol=LANE_ATOL, equal_nan=True)

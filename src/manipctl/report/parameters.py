@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from manipctl.report.numbers import column_scale, fmt, fmt_matrix, fmt_scaled, fmt_vector
+from manipctl.results.flags import beyond_rating, payload_beyond_rating
 
 __all__ = ["PARAMETERS_FILE", "collect_parameters", "design_ids", "parameter_tables"]
 
@@ -162,8 +163,7 @@ def _rating_rows(results: Sequence[Any], robot_of: Callable[[str], Any]) -> list
                     continue
                 cur = row["peak_torque"][k]
                 row["peak_torque"][k] = float(v) if cur is None else max(cur, float(v))
-                lim = row["rating"][k]
-                beyond = beyond or (lim is not None and float(v) > lim * (1 + 1e-9))
+                beyond = beyond or beyond_rating(v, row["rating"][k])
             row["runs_beyond"] += int(beyond)
     return sorted(rows.values(), key=lambda d: (d["robot"], d["payload"]))
 
@@ -171,10 +171,9 @@ def _rating_rows(results: Sequence[Any], robot_of: Callable[[str], Any]) -> list
 def _rating_verdict(d: dict) -> str:
     parts = []
     rated = d.get("rated_payload")
-    if rated is not None and d["payload"] > rated * (1 + 1e-12):
+    if payload_beyond_rating(d["payload"], rated):
         parts.append(f"beyond the rated payload {fmt(rated)} kg")
-    over = [j for j, t, lim in zip(d["joints"], d["peak_torque"], d["rating"])
-            if t is not None and lim is not None and t > lim * (1 + 1e-9)]
+    over = [j for j, t, lim in zip(d["joints"], d["peak_torque"], d["rating"]) if beyond_rating(t, lim)]
     if over:
         parts.append(f"motor torque beyond its rating on {', '.join(over)} in {d['runs_beyond']} of "
                      f"{d['runs_ok']} finished runs")

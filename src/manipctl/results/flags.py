@@ -7,7 +7,26 @@ import warnings
 
 import numpy as np
 
-__all__ = ["physical_flags"]
+__all__ = ["physical_flags", "beyond_rating", "payload_beyond_rating"]
+
+#: A value beyond its rating by less than this relative amount is round-off, not beyond it.
+RATING_RTOL = 1e-9
+#: The same for a payload against the arm's rated payload.
+PAYLOAD_RTOL = 1e-12
+
+
+def beyond_rating(value, rating) -> bool:
+    """Whether ``value`` (a peak |u|, |i_a| or motor torque) exceeds ``rating``; False where either is missing
+    (None) or not finite (no rating, or no value)."""
+    if value is None or rating is None:
+        return False
+    v, r = float(value), float(rating)
+    return bool(np.isfinite(v) and np.isfinite(r) and v > r * (1 + RATING_RTOL))
+
+
+def payload_beyond_rating(payload: float, rated_mass) -> bool:
+    """Whether ``payload`` is heavier than the arm's rated payload (False where the robot file gives none)."""
+    return rated_mass is not None and float(payload) > float(rated_mass) * (1 + PAYLOAD_RTOL)
 
 
 def physical_flags(model, design, result, metrics: dict, payload: float) -> dict:
@@ -44,12 +63,12 @@ def physical_flags(model, design, result, metrics: dict, payload: float) -> dict
         imax = np.nanmax(np.abs(ia), axis=0) if ia.size else np.full(len(joints), np.nan)
     except (KeyError, ValueError):
         imax = np.full(len(joints), np.nan)
-    over_v = [j for j, u, v in zip(joints, umax, vlim) if np.isfinite(v) and np.isfinite(u) and u > v * (1 + 1e-9)]
-    over_i = [j for j, i, c in zip(joints, imax, ilim) if np.isfinite(c) and np.isfinite(i) and i > c * (1 + 1e-9)]
+    over_v = [j for j, u, v in zip(joints, umax, vlim) if beyond_rating(u, v)]
+    over_i = [j for j, i, c in zip(joints, imax, ilim) if beyond_rating(i, c)]
     robot = model.robot
     trat = np.array([np.nan if j.motor.torque_rating is None else j.motor.torque_rating for j in robot.joints])
     tmax = imax * np.array([float(j.motor.torque_constant) for j in robot.joints])
-    over_t = [j for j, t, r in zip(joints, tmax, trat) if np.isfinite(r) and np.isfinite(t) and t > r * (1 + 1e-9)]
+    over_t = [j for j, t, r in zip(joints, tmax, trat) if beyond_rating(t, r)]
     flags["drive_rating"] = {"voltage_limit": [float(v) if np.isfinite(v) else None for v in vlim],
                              "stall_current": [float(c) if np.isfinite(c) else None for c in ilim],
                              "max_abs_current": [float(i) if np.isfinite(i) else None for i in imax],
@@ -58,7 +77,7 @@ def physical_flags(model, design, result, metrics: dict, payload: float) -> dict
     flags["beyond_drive_rating"] = {"voltage": over_v, "current": over_i, "torque": over_t}
     rated = robot.payload.rated_mass
     flags["rated_payload"] = None if rated is None else float(rated)
-    flags["payload_beyond_rating"] = rated is not None and payload > float(rated) * (1 + 1e-12)
+    flags["payload_beyond_rating"] = payload_beyond_rating(payload, rated)
     if flags["payload_beyond_rating"]:
         warnings.warn(f"payload {payload:g} kg is beyond the arm's rated payload {float(rated):g} kg "
                       f"(the robot file's payload.rated_mass)", UserWarning, stacklevel=2)
