@@ -63,7 +63,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -83,6 +83,8 @@ __all__ = [
     "param_equal",
     "parse_rule",
     "parse_selection",
+    "rename_cases",
+    "rule_selections",
     "select",
     "unmeasurable",
 ]
@@ -536,6 +538,29 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
         kw["transform"] = _choice(data.get("transform", "identity"), _TRANSFORMS, f"{path}.transform", problems)
         kw["tolerance"] = _number(data.get("tolerance", 0.01), f"{path}.tolerance", problems, nonneg=True)
     return Rule(**kw)
+
+
+def rule_selections(rule: Rule) -> list[Selection]:
+    """Every selection ``rule`` reads: its two sides (ratio rules) or its selection, any reference and the
+    ``references`` of an inside-eta rule."""
+    if rule.num is not None or rule.den is not None:
+        sels = [rule.num, rule.den, rule.reference]
+    else:
+        sels = [rule.select, rule.reference]
+    return [s for s in sels + [r[0] for r in rule.references] if s is not None]
+
+
+def rename_cases(rule: Rule, names: Mapping[str, str]) -> Rule:
+    """``rule`` with every case its selections name replaced by ``names[case]`` (cases not in ``names`` kept)."""
+
+    def sel(s: Selection | None) -> Selection | None:
+        if s is None or s.cases is None:
+            return s
+        return replace(s, cases=tuple(names.get(c, c) for c in s.cases))
+
+    return replace(rule, select=sel(rule.select), num=sel(rule.num), den=sel(rule.den),
+                   reference=sel(rule.reference),
+                   references=tuple((sel(r[0]), *r[1:]) for r in rule.references))
 
 
 def _restrict(sel: Selection, cases: tuple[str, ...]) -> Selection:

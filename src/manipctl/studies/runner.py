@@ -37,6 +37,7 @@ from manipctl.studies.rules import (
     check_rule,
     evaluate_rule,
     param_equal,
+    rule_selections,
     select,
 )
 from manipctl.studies.spec import Case, Claim, Study
@@ -481,21 +482,13 @@ def decide_claims(study: Study, records: Sequence[Record], quick: bool = False) 
     return [ClaimResult(study.id, c, evaluate_rule(c.rule, records)) for c in study.claims if c.id not in skip]
 
 
-def _rule_selections(rule) -> list:
-    if rule.num is not None or rule.den is not None:  # ratio rules: the two sides (and any reference)
-        sels = [rule.num, rule.den, rule.reference]
-    else:
-        sels = [rule.select, rule.reference]
-    return [s for s in sels + [r[0] for r in rule.references] if s is not None]
-
-
 def full_mode_claims(study: Study) -> tuple[str, ...]:
     """Ids of the claims decided in the full run only: every case they select is left out of quick mode
     (``quick: false``, e.g. a certificate that takes minutes to solve)."""
     excluded = {c.name for c in study.cases if not c.quick}
     out = []
     for c in study.claims:
-        sels = _rule_selections(c.rule)
+        sels = rule_selections(c.rule)
         if sels and all(s.cases is not None and set(s.cases) <= excluded for s in sels):
             out.append(c.id)
     return tuple(out)

@@ -42,7 +42,7 @@ import importlib.resources
 import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +51,7 @@ from manipctl.errors import ConfigError
 from manipctl.limits import MAX_DURATION_S, MAX_PAYLOAD_KG
 from manipctl.yamlio import parse_config_yaml
 from manipctl.studies.presets import OPTION_PRESETS, PERTURBATION_PRESETS
-from manipctl.studies.rules import Rule, Selection, parse_rule, parse_selection
+from manipctl.studies.rules import Rule, Selection, parse_rule, parse_selection, rename_cases, rule_selections
 
 __all__ = [
     "CASE_KINDS",
@@ -97,7 +97,12 @@ _CERTIFY_KEYS = ("certificate", "bounds_method", "quick_bounds_method", "margins
                  "envelope")
 _FIG_KEYS = ("file", "thesis", "kind", "variable", "select", "joints", "title", "caption", "x", "metrics",
              "log_x", "log_y", "quick")
-_CLAIM_KEYS = ("id", "text", "source", "expect", "rule", "note")
+_CLAIM_KEYS = ("id", "text", "source", "expect", "rule", "note", "ideal")
+#: Scenario fields of realistic sensing: an ideal-sensing twin case drops them (docs/reproduce.md, "Ideal lines").
+_SENSING_FIELDS = ("sensing", "encoder_counts", "encoder_side", "observer", "observer_cutoff", "observer_jerk")
+#: Suffixes of an ideal line: its twin cases' names and its claim's id.
+IDEAL_CASE_SUFFIX = "_ideal"
+IDEAL_CLAIM_SUFFIX = "-ideal"
 _TABLE_KEYS = ("name", "title", "rows", "columns", "note")
 _COLUMN_KEYS = ("label", "select", "values")
 _EXPECT = ("holds", "fails", "none")
@@ -188,6 +193,9 @@ class Claim:
 
     ``expect`` is what the manipctl behaviour targets or the reference values of an independent prototype
     (docs/methods.md §13) expect: ``holds``, ``fails`` or ``none`` (no stated expectation: the verdict is new information).
+    ``ideal`` (the same choices, or None) asks for the claim's *ideal line*: the same rule decided again on
+    ideal-sensing twins of the cases it selects, with that expectation; the parser adds it as its own claim,
+    whose ``ideal_of`` is this claim's id.
     """
 
     id: str
@@ -196,6 +204,8 @@ class Claim:
     expect: str
     rule: Rule
     note: str = ""
+    ideal: str | None = None
+    ideal_of: str | None = None
 
 
 @dataclass(frozen=True)
@@ -583,12 +593,72 @@ def _parse_claim(k: int, data: Any, case_names: Sequence[str], problems: list[st
     if "rule" not in data:
         problems.append(f"{path}.rule: missing (the rule that decides the claim)")
         return None
+    ideal = data.get("ideal")
+    if ideal is not None and ideal not in _EXPECT:
+        problems.append(f"{path}.ideal: must be one of {', '.join(_EXPECT)} (the expectation of the claim's "
+                        f"ideal-sensing line; got {ideal!r})")
+        ideal = None
     rule = parse_rule(data["rule"], f"{path}.rule", problems, case_names, _value_names())
     if rule is None:
         return None
     return Claim(id=cid, text=_str(data.get("text"), f"{path}.text", problems),
                  source=_str(data.get("source"), f"{path}.source", problems, required=False) or "",
-                 expect=expect, rule=rule, note=_str(data.get("note"), f"{path}.note", problems, required=False))
+                 expect=expect, rule=rule, note=_str(data.get("note"), f"{path}.note", problems, required=False),
+                 ideal=ideal)
+
+
+def _ideal_lines(study_scenario: Mapping, cases: list[Case], claims: list[Claim],
+                 problems: list[str]) -> tuple[list[Case], list[Claim]]:
+    """The cases and claims with every claim's ideal line added.
+
+    A claim with ``ideal`` is decided twice: as written, on its cases with the sensing they have (the
+    reproduction's studies run with an encoder and observers), and on their *ideal-sensing twins*: the same
+    case, named ``<case>_ideal``, with ``sensing: ideal`` and no observer (the law reads the exact qd and qdd).
+    The second verdict is its own claim, ``<id>-ideal``, right after the first, with ``ideal`` as its
+    expectation. Cases that already sense ideally, and design or trajectory cases, are their own twins.
+    """
+    by_name = {c.name: c for c in cases}
+    twins: dict[str, Case] = {}
+    out: list[Claim] = []
+    ids = {c.id for c in claims}
+    for c in claims:
+        out.append(c)
+        if c.ideal is None:
+            continue
+        path = f"claims[{c.id}].ideal"
+        names: dict[str, str] = {}
+        for sel in rule_selections(c.rule):
+            if sel.cases is None:
+                problems.append(f"{path}: an ideal line needs every selection of the rule to name its cases")
+                break
+            for nm in sel.cases:
+                base = by_name.get(nm)
+                if base is None or base.kind != "simulation":
+                    continue
+                sensing = {**study_scenario, **base.scenario}.get("sensing", "ideal")
+                if sensing == "ideal":
+                    continue
+                twin_name = nm + IDEAL_CASE_SUFFIX
+                if twin_name in by_name:
+                    problems.append(f"{path}: the ideal-sensing twin of case {nm!r} would be named {twin_name!r}, "
+                                    "which another case has")
+                    continue
+                if nm not in twins:
+                    scen = {k: v for k, v in base.scenario.items() if k not in _SENSING_FIELDS}
+                    twins[nm] = replace(base, name=twin_name, label=f"{base.label}, ideal sensing",
+                                        scenario={**scen, "sensing": "ideal", "observer": None})
+                names[nm] = twin_name
+        if not names:
+            problems.append(f"{path}: no case of the rule senses with an encoder, so its ideal line would repeat it")
+            continue
+        cid = c.id + IDEAL_CLAIM_SUFFIX
+        if cid in ids:
+            problems.append(f"{path}: the ideal line's id {cid!r} is used by another claim")
+            continue
+        rule = replace(rename_cases(c.rule, names), part_of=None)
+        out.append(Claim(id=cid, text=f"Ideal sensing (the exact qd and qdd, no encoder): {c.text}",
+                         source=c.source, expect=c.ideal, rule=rule, note=c.note, ideal_of=c.id))
+    return cases + list(twins.values()), out
 
 
 def _parse_table(k: int, data: Any, case_names: Sequence[str], problems: list[str]) -> TableSpec | None:
@@ -723,6 +793,7 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
     ids = [c.id for c in claims]
     for c in sorted({x for x in ids if ids.count(x) > 1}):
         problems.append(f"claims: id {c!r} is used twice")
+    cases, claims = _ideal_lines(scen_for_cases, cases, claims, problems)
     tables_raw = data.get("tables", []) or []
     if not isinstance(tables_raw, list):
         problems.append("tables: must be a list")
