@@ -50,7 +50,9 @@ def test_exit_code_and_every_file(demo):
                  "table5_1.csv"):
         assert (out / name).is_file(), name
     runs = list((out / "runs").iterdir())
-    assert len(runs) == 8 + 9 + 6  # study 3: 8 runs (3 with the encoder), 9: 9 (design-only cases have none), 16: 6
+    # study 3: 5 runs and the ideal-sensing twins of its local and linear cases (3b, 3c); study 9: 9 (design-only
+    # cases have none) and the 4 twins of its eps scan (9c); study 16: 6
+    assert len(runs) == 7 + 13 + 6
     records = json.loads((out / "records.json").read_text(encoding="utf-8"))
     plotted = {rd["run_folder"] for st in records["studies"] for rd in st["records"] if rd["run_folder"]} & {
         f"runs/{r.name}" for r in runs if (r / "timeseries.nc").is_file()}

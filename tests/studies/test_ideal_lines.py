@@ -55,6 +55,13 @@ def test_the_ideal_line_is_its_own_claim_on_twin_cases():
     assert "lin_exact_ideal" not in [c.name for c in s.cases]  # t2 has no ideal line
 
 
+def test_paired_cases_are_renamed_too():
+    text = STUDY.replace("rule: {type: ratio, num: {case: local}, den: {case: linear}, value: max_e_q,",
+                         "rule: {type: ratio, pairs: [[local, linear], [lin_exact, linear]], value: max_e_q,")
+    line = study_from_text(text, "tiny.yaml").claims[1]
+    assert line.rule.pairs == (("local_ideal", "linear_ideal"), ("lin_exact", "linear_ideal"))
+
+
 def test_a_twin_drops_the_case_s_own_sensing_fields():
     text = STUDY.replace("local: {controller: local, preset: documented, label: local, loads: [10]}",
                          "local: {controller: local, preset: documented, label: local, loads: [10], "

@@ -103,9 +103,10 @@ def test_runs_shared_between_studies_are_planned_once(studies, runner):
     # ~105, 28 of study 17's payload sweep (0, 2.5, 5, 15 kg) and its 12 runs of the model-based baselines
     # (pd-gravity and computed torque at 0, 2.5, 5, 10, 15, 20 kg), and the rated 2.5 kg of the payload studies 2, 4,
     # 8, 14 (most shared with study 17), and study 15's linear + ff and matched-gain baselines on the perturbed
-    # plants S0-S3 (8 runs; the unperturbed ones of studies 12-14 are shared with studies 4 and 17), and study 3's
-    # three encoder runs: 164 planned today
-    assert 150 <= len(set(keys)) <= 170
+    # plants S0-S3 (8 runs; the unperturbed ones of studies 12-14 are shared with studies 4 and 17): 161 runs with
+    # the encoder, and 64 of the ideal-sensing twins of the cases the 21 ideal lines select (shared between
+    # studies as the encoder runs are): 225 planned today
+    assert 210 <= len(set(keys)) <= 240
 
 
 def test_claims_accounting_in_the_packaged_studies():

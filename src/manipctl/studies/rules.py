@@ -551,15 +551,17 @@ def rule_selections(rule: Rule) -> list[Selection]:
 
 
 def rename_cases(rule: Rule, names: Mapping[str, str]) -> Rule:
-    """``rule`` with every case its selections name replaced by ``names[case]`` (cases not in ``names`` kept)."""
+    """``rule`` with every case its selections and ``pairs`` name replaced by ``names[case]`` (cases not in
+    ``names`` kept)."""
 
     def sel(s: Selection | None) -> Selection | None:
         if s is None or s.cases is None:
             return s
         return replace(s, cases=tuple(names.get(c, c) for c in s.cases))
 
+    pairs = None if rule.pairs is None else tuple((names.get(a, a), names.get(b, b)) for a, b in rule.pairs)
     return replace(rule, select=sel(rule.select), num=sel(rule.num), den=sel(rule.den),
-                   reference=sel(rule.reference),
+                   reference=sel(rule.reference), pairs=pairs,
                    references=tuple((sel(r[0]), *r[1:]) for r in rule.references))
 
 

@@ -16,7 +16,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4}
 cases:  # each law starts empty (loads: [0]) and picks up 2.5, 10 or 20 kg at t = 1.0 s
   linear: {controller: linear, label: linear baseline, loads: [0],

@@ -17,7 +17,7 @@ robot: puma560
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 # quick: 0 kg and each arm's largest payload (20 kg on puma560, 5 kg on ur5, 3 kg on panda), 0.2 ms RK4 step
 quick: {loads: [0, 3, 5, 20], step: 2.0e-4, horizon: 2.5}
 cases:

@@ -13,7 +13,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4}   # every load: the §13.1 reference check needs 10 kg too
 cases:
   linear: {controller: linear, label: linear baseline, loads: [0, 2.5, 10, 20]}

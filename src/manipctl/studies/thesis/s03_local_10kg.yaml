@@ -9,22 +9,19 @@ summary: >
   as working (affine ratio bounds, error scaling omega_c = 100 rad/s, sampling-aware boundary layer; no
   feed-forward) and the literal thesis method (separate element bounds, unscaled errors, constant thesis
   eps), whose certificate and closed loop fail on this arm (docs/methods.md §13.2). Supply +-40 V unless stated.
+  Every run senses as a real drive does (an encoder of 2,000 lines x 4 on each motor, each joint's Kalman observer
+  estimating qd and qdd); 3b and 3c are also decided with ideal sensing (3b-ideal, 3c-ideal), as the thesis assumed.
 robot: puma3
 payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4, horizon: 2.5}
 cases:
   local: {controller: local, preset: documented, label: local, loads: [10]}
   linear: {controller: linear, label: linear baseline, loads: [10]}
   matched: {controller: matched-linear, preset: documented, label: "matched-gain linear (K_i + g_i S_i)", loads: [10]}
-  local_enc: {controller: local, preset: documented, label: "local, encoder + observer", loads: [10],
-              scenario: {sensing: encoder}}
-  linear_enc: {controller: linear, label: "linear baseline, encoder + observer", loads: [10], scenario: {sensing: encoder}}
-  matched_enc: {controller: matched-linear, preset: documented, label: "matched-gain linear, encoder + observer",
-                loads: [10], scenario: {sensing: encoder}}
   literal: {controller: local, preset: literal, label: "local, literal thesis options", loads: [10]}
   literal_free: {controller: local, preset: literal, label: "local, literal, no supply limit", loads: [10],
                  scenario: {voltage_limit: null}}
@@ -50,12 +47,14 @@ claims:
     text: "All three states are tracked closely: position, velocity and acceleration errors are each smaller than the linear baseline's."
     source: thesis [S-abs] ("close tracking of all three states")
     expect: none
+    ideal: none
     rule: {type: ratio, num: {case: local}, den: {case: linear}, value: [max_e_q, max_e_qd, max_e_qdd], op: "<",
            threshold: 1.0}
   - id: 3c
     text: "Smooth inputs: no chattering, total variation of u at most 50 V/s on every joint."
     source: manipctl behaviour target; thesis [S-abs]
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: bound, select: {case: local}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 3d
     text: "Bounded inputs: the voltage never reaches the +-40 V supply limit."
@@ -89,21 +88,6 @@ claims:
     source: manipctl behaviour target (the matched-gain comparison)
     expect: holds
     rule: {type: bound, select: {case: local}, value: time_outside, op: "<=", threshold: 0.0}
-  - id: 3i
-    text: "With realistic sensing (an encoder of 2,000 lines x 4 on each motor shaft, each joint's default observer estimating qd and qdd from its own angle; 1 ms): the local law still keeps the max position error at or below 0.1 x the linear baseline's with the same sensing, on every joint (10 kg). Measured (full mode): 0.058 / 0.046 / 0.056, the local law's errors within 0.3 % of ideal sensing's."
-    source: manipctl behaviour target (realistic sensing)
-    expect: holds
-    rule: {type: ratio, num: {case: local_enc}, den: {case: linear_enc}, value: max_e_q, op: "<=", threshold: 0.1}
-  - id: 3j
-    text: "With realistic sensing the local law equals the matched-gain linear law with the same sensing within 1 % on every joint: the robust term adds nothing measurable with the encoder either."
-    source: manipctl behaviour target (the matched-gain comparison)
-    expect: holds
-    rule: {type: ratio, num: {case: local_enc}, den: {case: matched_enc}, value: max_e_q, op: within, threshold: 0.01}
-  - id: 3k
-    text: "With realistic sensing the input is not smooth: the encoder's quantisation goes through the high-gain loop and the total variation of u passes 50 V/s on some joint (3c holds with ideal sensing only). Measured (full mode): 2,327 / 1,548 / 798 V/s (ideal sensing 10 / 16 / 7 V/s; the linear baseline with the encoder 309 / 167 / 71 V/s); no sample reaches the 40 V supply."
-    source: manipctl measurement (realistic sensing)
-    expect: holds
-    rule: {type: bound, select: {case: local_enc}, value: tv_u_per_s, op: ">", threshold: 50.0, quantifier: any}
 notes:
   - "§13.3 options: bounds: ratio, error_scaling: 100, boundary_layer: sampled (preset 'documented'); literal:
     bounds: element, error_scaling: null, boundary_layer: constant, eps = (0.25, 0.2, 0.54) (preset 'literal')."

@@ -12,7 +12,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {loads: [0, 20], step: 2.0e-4, horizon: 2.5}
 cases:
   local: {controller: local, preset: documented, label: local, loads: [0, 2.5, 10, 20]}
@@ -57,12 +57,14 @@ claims:
   - id: 4c
     text: "No chattering: total variation of u at most 50 V/s at every load."
     source: manipctl behaviour target
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: bound, select: {case: [local, local_ff]}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 4d
     text: With the feed-forward on, the local law's max error is at or below 0.1 x (linear + feed-forward)'s at every load.
     source: manipctl behaviour target
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: ratio, num: {case: local_ff}, den: {case: linear_ff}, value: max_e_q, op: "<=", threshold: 0.1}
   - id: 4e
     text: The literal thesis configuration stays bounded at every load.

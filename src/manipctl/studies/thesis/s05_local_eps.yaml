@@ -13,7 +13,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4, horizon: 2.5}
 cases:
   scan_ff: {controller: local, preset: documented, options: {boundary_layer: constant, feedforward: true},
@@ -43,7 +43,8 @@ claims:
   - id: 5a
     text: With constant eps (and the feed-forward), the error falls monotonically as eps shrinks from 1x to 0.001x the thesis set.
     source: manipctl behaviour target; thesis [R] (eta_L grows with sqrt(sum eps))
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: monotone, select: {case: scan_ff}, over: eps_scale, direction: increasing, value: max_e_q}
   - id: 5b
     text: Without the feed-forward the error also falls monotonically as eps shrinks.
@@ -71,12 +72,14 @@ claims:
   - id: 5g
     text: "At the thesis eps (1 x) the same law does not chatter: less than 0.1 % of the feedback's power above the servo bandwidth on every joint."
     source: manipctl behaviour target (the effort split)
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: bound, select: {case: scan, eps_scale: 1}, value: hf_feedback_fraction, op: "<=", threshold: 1.0e-3}
   - id: 5e
     text: "Smaller eps gives harsher inputs also with the feed-forward on (same test as 5d)."
     source: thesis [R]
     expect: none
+    ideal: none
     rule: {type: ratio, num: {case: scan_ff, eps_scale: 0.001}, den: {case: scan_ff, eps_scale: 1}, value: tv_u_per_s,
            op: ">=", threshold: 1.5, quantifier: any}
 notes:

@@ -11,7 +11,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4, horizon: 2.5}
 cases:
   qscan: {controller: local, preset: documented, options: {boundary_layer: constant, feedforward: true},
@@ -48,4 +48,5 @@ claims:
     text: "No chattering at any q: total variation of u at most 50 V/s."
     source: manipctl behaviour target (threshold); an independent prototype (docs/methods.md §13.4) saw chattering at q = 5
     expect: none
+    ideal: none
     rule: {type: bound, select: {case: qscan}, value: tv_u_per_s, op: "<=", threshold: 50.0}

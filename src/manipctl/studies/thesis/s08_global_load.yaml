@@ -11,7 +11,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {loads: [0, 20], step: 2.0e-4, horizon: 2.5}
 cases:
   global: {controller: global, preset: documented, label: global, loads: [0, 2.5, 10, 20]}
@@ -56,12 +56,14 @@ claims:
   - id: 8c
     text: "No chattering: total variation of u at most 50 V/s at every load."
     source: manipctl behaviour target
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: bound, select: {case: [global, global_ff]}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 8d
     text: With the feed-forward on, the global law's max error is at or below 0.1 x (linear + feed-forward)'s at every load.
     source: manipctl behaviour target
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: ratio, num: {case: global_ff}, den: {case: linear_ff}, value: max_e_q, op: "<=", threshold: 0.1}
   - id: 8e
     text: The literal thesis configuration of the global law stays bounded at every load.

@@ -12,7 +12,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4, horizon: 2.5}
 cases:
   sets: {controller: global, preset: documented, options: {boundary_layer: constant, feedforward: true},
@@ -74,7 +74,8 @@ claims:
   - id: 9c
     text: With constant eps the global law's error falls monotonically as eps shrinks from 1x to 0.001x the thesis set.
     source: manipctl behaviour target; thesis [R]
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: monotone, select: {case: scan}, over: eps_scale, direction: increasing, value: max_e_q}
   - id: 9d
     text: "Trade-off: smaller eps costs input activity (total variation of u at 0.001x eps at least 1.5 x that at 1x, on some joint)."

@@ -11,7 +11,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4, horizon: 2.5}
 cases:
   qscan: {controller: global, preset: documented, options: {boundary_layer: constant, feedforward: true},

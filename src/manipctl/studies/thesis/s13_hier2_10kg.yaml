@@ -12,7 +12,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4, horizon: 2.5}
 cases:
   hier2: {controller: hier2, preset: documented, options: {feedforward: true, coordinator_period_s: 0.01},
@@ -39,6 +39,7 @@ claims:
     text: "Smooth inputs: total variation of u at most 50 V/s."
     source: manipctl behaviour target (threshold)
     expect: none
+    ideal: none
     rule: {type: bound, select: {case: hier2}, value: tv_u_per_s, op: "<=", threshold: 50.0}
   - id: 13c
     text: "The method-2 design is certified on puma3 0-20 kg (lambda_min(W_H2) > 0, finite eta_H2)."
@@ -50,17 +51,19 @@ claims:
       select: {case: hier2}
       require: [{field: test_matrix_min_eig, op: ">", value: 0}, {field: holds, op: "==", value: true}]
   - id: 13d
-    text: "13a judged against the linear law with the same feed-forward (linear + ff): Method 2's max position error is at most 0.1 x of it on every joint. Measured (full mode): 0.053 / 0.043 / 0.047."
+    text: "13a judged against the linear law with the same feed-forward (linear + ff): Method 2's max position error is at most 0.1 x of it on every joint. Measured (full mode): 0.091 / 0.043 / 0.052 with the encoder (0.053 / 0.043 / 0.047 with ideal sensing)."
     source: manipctl behaviour target (the matched-gain comparison)
     expect: holds
     rule: {type: ratio, num: {case: hier2}, den: {case: linear_ff}, value: max_e_q, op: "<=", threshold: 0.1}
   - id: 13e
-    text: "Judged against a linear law of the same gain: Method 2 beats the matched-gain linear law (K_i + g_i S_i, + the same ff, every 1 ms) on every joint. Measured (full mode): 0.914 / 0.940 / 0.913 of its error."
+    text: "Judged against a linear law of the same gain: Method 2 beats the matched-gain linear law (K_i + g_i S_i, + the same ff, every 1 ms) on every joint. Measured (full mode): 1.24 / 0.93 / 0.98 of its error with the encoder, 0.914 / 0.940 / 0.913 with ideal sensing."
     source: manipctl behaviour target (the matched-gain comparison)
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: ratio, num: {case: hier2}, den: {case: matched}, value: max_e_q, op: "<", threshold: 1.0}
   - id: 13f
     text: "Method 2's advantage over the matched-gain linear law is under 10 % on every joint (13e's ratios within 1 +- 0.1): the high gain does the work, the coordinator (T_c = 0.01 s) adds the last few per cent."
     source: manipctl behaviour target (the matched-gain comparison)
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: ratio, num: {case: hier2}, den: {case: matched}, value: max_e_q, op: within, threshold: 0.1}

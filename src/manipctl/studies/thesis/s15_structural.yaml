@@ -14,7 +14,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {step: 2.0e-4, horizon: 2.5}
 cases:
   hier1: {controller: hier1, preset: documented, options: {feedforward: true}, label: "hierarchical M1 + ff",
@@ -72,19 +72,20 @@ claims:
     expect: none
     rule: {type: status, select: {case: [hier1, hier2], perturbation: S4}}
   - id: 15e
-    text: "15b judged against the linear law with the same feed-forward on the same perturbed plant (linear + ff, S0-S3, 20 kg): both methods keep the errors at or below half of it on every joint. Measured (full mode): Method 1 0.32-0.48 (the largest: S3, elbow), Method 2 0.042-0.054."
+    text: "15b judged against the linear law with the same feed-forward on the same perturbed plant (linear + ff, S0-S3, 20 kg): both methods keep the errors at or below half of it on every joint. Measured (full mode): with the encoder Method 1 0.33-0.49 (the largest: S3, elbow), Method 2 0.043-0.082 (ideal sensing: 0.32-0.48, 0.042-0.054)."
     source: manipctl behaviour target (the matched-gain comparison)
     expect: holds
     rule: {type: ratio, num: {case: [hier1, hier2], perturbation: [S0, S1, S2, S3]}, den: {case: linear_ff},
            match: [perturbation], value: max_e_q, op: "<=", threshold: 0.5}
   - id: 15f
-    text: "Judged against a linear law of the same gain on the same perturbed plant: for every E in [0, 1] Method 2 is within 10 % of the matched-gain linear law (K_i + g_i S_i, + the same ff) on every joint. Measured (full mode): 0.913-0.942."
+    text: "Judged against a linear law of the same gain on the same perturbed plant: for every E in [0, 1] Method 2 is within 10 % of the matched-gain linear law (K_i + g_i S_i, + the same ff) on every joint. Measured (full mode): 0.93-1.28 with the encoder, 0.913-0.942 with ideal sensing."
     source: manipctl behaviour target (the matched-gain comparison)
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: ratio, num: {case: hier2, perturbation: [S0, S1, S2, S3]}, den: {case: matched}, match: [perturbation],
            value: max_e_q, op: within, threshold: 0.1}
   - id: 15g
-    text: "Judged against a linear law of the same gain on the same perturbed plant: for every E in [0, 1] the matched-gain linear law tracks better than Method 1 on every joint (Method 1's robust term is held for T_c = 0.01 s). Measured (full mode): Method 1's error is 6.5-8.9 x the matched law's."
+    text: "Judged against a linear law of the same gain on the same perturbed plant: for every E in [0, 1] the matched-gain linear law tracks better than Method 1 on every joint (Method 1's robust term is held for T_c = 0.01 s). Measured (full mode): Method 1's error is 6.4-7.2 x the matched law's with the encoder (6.5-8.9 with ideal sensing)."
     source: manipctl behaviour target (the matched-gain comparison)
     expect: holds
     rule: {type: ratio, num: {case: hier1, perturbation: [S0, S1, S2, S3]}, den: {case: matched}, match: [perturbation],

@@ -16,7 +16,7 @@ payload_range: [0, 20]
 horizon: 3.0
 step: 1.0e-4
 control_period: 1.0e-3
-scenario: {voltage_limit: 40}
+scenario: {voltage_limit: 40, sensing: encoder}  # realistic sensing (docs/reproduce.md, "Realistic sensing")
 quick: {loads: [0, 2.5, 5, 10, 15, 20], step: 2.0e-4, horizon: 2.5}
 cases:
   local: {controller: local, preset: documented, options: {feedforward: true}, label: local + ff, loads: [10, 20]}
@@ -114,11 +114,12 @@ claims:
   - id: 17f
     text: "Judged against a linear law of the same gain: the local and global laws (+ ff) equal the matched-gain linear law (K_i + g_i S_i, + the same ff) within 1 % on every joint, on puma3 and puma3-hd."
     source: manipctl behaviour target (the matched-gain comparison)
-    expect: holds
+    expect: none  # with the encoder: no stated expectation (the target was set with ideal sensing)
+    ideal: holds
     rule: {type: ratio, pairs: [[local, matched], [global, matched], [hd_local, hd_matched], [hd_global, hd_matched]],
            value: max_e_q, op: within, threshold: 0.01}
   - id: 17g
-    text: "17b judged against the matched-gain linear law (+ ff) instead of the low-gain baseline: no robust method beats it by a factor 2 on any joint (puma3 and puma3-hd). Measured (full mode, ratio to it): local and global 1.00, hier2 0.91-0.94 on puma3 (0.91-2.85 on puma3-hd), hier1 6.6-7.7, centralized 8-90 on puma3 (0.77-4.1 on puma3-hd)."
+    text: "17b judged against the matched-gain linear law (+ ff) instead of the low-gain baseline: no robust method beats it by a factor 2 on any joint (puma3 and puma3-hd). Measured (full mode, ratio to it, puma3 and puma3-hd): with the encoder local 1.00-5.8, global 1.00-6.4, hier2 0.93-10.9, hier1 3.1-18, centralized 1.4-71; with ideal sensing local and global 1.00, hier2 0.91-0.94 on puma3 (0.91-2.85 on puma3-hd), hier1 6.6-7.7, centralized 8-90 on puma3 (0.77-4.1 on puma3-hd)."
     source: manipctl behaviour target (the matched-gain comparison)
     expect: holds
     rule: {type: ratio, pairs: [[local, matched], [global, matched], [hier1, matched], [hier2, matched], [central, matched],
@@ -126,7 +127,7 @@ claims:
                                 [hd_hier2, hd_matched], [hd_central, hd_matched]],
            value: max_e_q, op: ">=", threshold: 0.5}
   - id: 17h
-    text: "Judged against computed torque at the linear baseline's bandwidth (nominal model at 10 kg): away from its nominal payload (0, 2.5, 5, 15 and 20 kg) the local law (+ ff) is at least 10 x better on every joint. Measured (quick mode; full mode the same to 3 digits at 0, 2.5, 10, 20 kg): local / computed torque 0.0015-0.044, the largest on the shoulder at 15 kg (computed torque 7-18 mrad on the shoulder from 5-10 kg of payload mismatch). At its nominal 10 kg computed torque tracks to 0.07 / 0.14 / 0.23 mrad: 2.1 x better than the local law on the shoulder, 4.4 x and 2.2 x worse on the waist and elbow."
+    text: "Judged against computed torque at the linear baseline's bandwidth (nominal model at 10 kg): away from its nominal payload (0, 2.5, 5, 15 and 20 kg) the local law (+ ff) is at least 10 x better on every joint. Measured (full mode, the encoder): local / computed torque 0.0027-0.045, the largest on the shoulder at 15 kg (computed torque 9-18 mrad on the shoulder from 5-10 kg of payload mismatch). At its nominal 10 kg computed torque tracks to 0.07 / 0.14 / 0.22 mrad: 2.2 x better than the local law on the shoulder, 3.4 x and 2.1 x worse on the waist and elbow (ideal sensing: 0.0015-0.044; 2.1 x better, 4.4 x and 2.2 x worse)."
     source: manipctl measurement (docs/methods.md §9.3)
     expect: holds
     rule: {type: ratio, num: {case: [local, sweep_local], payload: [0, 2.5, 5, 15, 20]},
