@@ -1,5 +1,6 @@
 """``manipctl simulate`` with realistic sensing: ``--sensing``, ``--encoder-counts``, ``--encoder-side``,
-``--observer``, ``--observer-cutoff``, ``--observer-jerk``, ``--measurement-delay``."""
+``--observer``, ``--observer-cutoff``, ``--observer-jerk``, ``--current-sensing``, ``--current-resolution``,
+``--observer-current-bias``, ``--measurement-delay``."""
 
 from __future__ import annotations
 
@@ -20,6 +21,16 @@ def test_encoder_and_observer_run_and_are_recorded(cli, tmp_path):
     manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
     text = json.dumps(manifest)
     assert '"sensing": "encoder"' in text and '"encoder_counts": 4096' in text and "measurement_delay" in text
+
+
+def test_current_sensing_from_the_command_line(cli, tmp_path):
+    code, out, err = cli(*RUN, "--sensing", "encoder", "--current-sensing", "--current-resolution", "1e-3,2e-3,1e-3",
+                         "--observer-current-bias", "5e-3", "--out", tmp_path / "run")
+    assert code == 0, err
+    assert json.loads(out)["status"] == "ok"
+    text = json.dumps(json.loads((tmp_path / "run" / "manifest.json").read_text()))
+    assert '"current_sensing": true' in text and '"current_resolution": [0.001, 0.002, 0.001]' in text
+    assert '"observer_current_bias": 0.005' in text
 
 
 def test_bumpless_start_from_the_command_line(cli):
@@ -43,6 +54,12 @@ def test_bumpless_start_from_the_command_line(cli):
     (["--measurement-delay", "1.5e-4"], "--measurement-delay: must be an integer multiple of the step"),
     (["--measurement-delay", "-1"], "--measurement-delay: must be >= 0"),
     (["--measurement-delay", "9"], "--measurement-delay: must not exceed the duration"),
+    (["--current-sensing"], "--current-sensing: the measured current is read by a Kalman observer"),
+    (["--sensing", "encoder", "--current-sensing", "--current-resolution", "fine"],
+     "--current-resolution: expected a number"),
+    (["--sensing", "encoder", "--current-sensing", "--current-resolution", "-1"], "--current-resolution: must be >= 0"),
+    (["--sensing", "encoder", "--current-resolution", "1e-3"], "--current-resolution: is a setting of current sensing"),
+    (["--sensing", "encoder", "--current-sensing", "--perturbation", "0.5"], "--current-sensing: a structural perturbation"),
 ])
 def test_bad_sensing_options_exit_2_with_one_line(cli, args, text):
     code, out, err = cli("simulate", "puma3", "--controller", "linear", "--duration", "0.3", *FAST,
@@ -70,4 +87,11 @@ def test_campaign_simulation_block_takes_the_sensing_fields():
         ("encoder", 4096, "link", "filtered-difference", 250.0, 2e-4)
     data["simulation"]["encoder_counts"] = 0
     with pytest.raises(ConfigError, match=r"simulation\.encoder_counts: must be an integer in \[1, 1e9\]"):
+        parse_campaign_text(yaml.safe_dump(data))
+    data["simulation"].update(encoder_counts=4096, observer="kalman", current_sensing=True, current_resolution=1e-3,
+                              observer_current_bias=2e-3)
+    sc = parse_campaign_text(yaml.safe_dump(data)).base_scenario()
+    assert (sc.current_sensing, sc.current_resolution, sc.observer_current_bias) == (True, 1e-3, 2e-3)
+    data["simulation"]["observer"] = "filtered-difference"
+    with pytest.raises(ConfigError, match=r"simulation\.current_sensing: the measured current is read by a Kalman"):
         parse_campaign_text(yaml.safe_dump(data))

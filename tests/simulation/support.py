@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from manipctl.description.robot import DH, Joint, Link, Motor, Payload, Robot
-from manipctl.simulation.controllers import ControllerArrays, linear_arrays
+from manipctl.simulation.controllers import ControllerArrays, estimator_start, estimator_update, linear_arrays
 from manipctl.trajectory import thesis_move
 
 #: methods §4.1 / §9.1 closed-loop poles of every subsystem, 1/s.
@@ -148,3 +148,21 @@ def metric_values(row) -> np.ndarray:
         v = row[name]
         out.append([np.nan if x is None else x for x in (v if isinstance(v, list) else [v])])
     return np.array(out, dtype=float)
+
+
+def run_estimator(F, g, h, y, u, y2=None):
+    """The compiled per-sample helper over a sequence of one joint's samples (what the loops call); ``g`` (m,)
+    for the angle alone, (m, 2) with the current ``y2``."""
+    m = F.shape[0]
+    g = g[:, None] if g.ndim == 1 else g
+    Fa, Ga, Ha = F[None, None].copy(), g[None, None].copy(), h[None, None].copy()
+    y2 = np.zeros(len(y)) if y2 is None else y2
+    Z = np.zeros(m)
+    out = np.empty((len(y), 3))
+    Z0 = np.zeros((1, 1, m))
+    if g.shape[1] > 1:  # current sensing: the bias starts at the first measured current (as the loops)
+        Z0[0, 0, -1] = y2[0]
+    out[0] = estimator_start(Z, 0, 1, m, float(y[0]), Z0, 0, 0)
+    for k in range(1, len(y)):
+        out[k] = estimator_update(Fa, Ga, Ha, 0, 0, Z, 0, 1, float(y[k]), float(u[k - 1]), float(y2[k]))
+    return out

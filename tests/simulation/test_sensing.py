@@ -11,10 +11,9 @@ import math
 
 import numpy as np
 import pytest
-from simulation_support import LANE_ATOL, LANE_RTOL, LinearDesign, metric_values
+from simulation_support import LANE_ATOL, LANE_RTOL, LinearDesign, metric_values, run_estimator
 
 from manipctl.errors import ConfigError
-from manipctl.simulation.controllers import estimator_start, estimator_update
 from manipctl.simulation import Scenario, simulate, simulate_batch
 from manipctl.simulation.sensing import (
     discretise,
@@ -26,18 +25,6 @@ from manipctl.simulation.sensing import (
 )
 
 GEAR = (62.6111, 107.815, 53.7063)  # puma3's gear ratios
-
-
-def _run_estimator(F, g, h, y, u):
-    """The compiled per-sample helper over a sequence of one joint's samples (what the loops call)."""
-    m = F.shape[0]
-    Fa, Ga, Ha = F[None, None].copy(), g[None, None].copy(), h[None, None].copy()
-    Z = np.zeros(m)
-    out = np.empty((len(y), 3))
-    out[0] = estimator_start(Z, 0, 1, m, float(y[0]), np.zeros((1, 1, m)), 0, 0)
-    for k in range(1, len(y)):
-        out[k] = estimator_update(Fa, Ga, Ha, 0, 0, Z, 0, 1, float(y[k]), float(u[k - 1]))
-    return out
 
 
 # ---------------------------------------------------------------------------------------------- encoder
@@ -116,13 +103,13 @@ def test_filtered_difference_on_a_ramp_and_a_parabola_is_its_closed_form(fc):
     F, g, h = filtered_difference_arrays(T, fc)
     k = np.arange(400)
     b = 0.7  # ramp y = y0 + b t: v_k = b (1 - a^k), w_k = k a^(k-1) (1 - a)^2 b / T
-    est = _run_estimator(F, g, h, 0.3 + b * k * T, np.zeros_like(k, dtype=float))
+    est = run_estimator(F, g, h, 0.3 + b * k * T, np.zeros_like(k, dtype=float))
     np.testing.assert_allclose(est[:, 0], 0.3 + b * k * T, rtol=0, atol=1e-15)
     np.testing.assert_allclose(est[:, 1], b * (1 - a ** k), rtol=1e-10, atol=1e-12)
     w = np.where(k > 0, k * a ** np.maximum(k - 1, 0) * (1 - a) ** 2 * b / T, 0.0)
     np.testing.assert_allclose(est[:, 2], w, rtol=1e-8, atol=1e-9)
     c = 2.5  # parabola y = c t^2 / 2: raw differences c T (j - 1/2), v_k = (1 - a) sum_j a^(k-j) c T (j - 1/2)
-    est = _run_estimator(F, g, h, 0.5 * c * (k * T) ** 2, np.zeros(len(k)))
+    est = run_estimator(F, g, h, 0.5 * c * (k * T) ** 2, np.zeros(len(k)))
     s1 = (1 - a ** k) / (1 - a)  # sum_{m<k} a^m
     sm = a * (1 - k * a ** np.maximum(k - 1, 0) + (k - 1) * a ** k) / (1 - a) ** 2  # sum_{m<k} m a^m
     v = (1 - a) * c * T * ((k - 0.5) * s1 - sm)
@@ -177,7 +164,7 @@ def test_kalman_observer_error_converges_on_the_noise_free_nominal_subsystem(dis
     x[0] = [0.1, 0.3, -2.0]  # the estimator starts at (y, 0, 0): wrong velocity and acceleration
     for k in range(1, n):
         x[k] = Ad @ x[k - 1] + bd * u[k - 1]
-    est = _run_estimator(F, g, h, x[:, 0], u)
+    est = run_estimator(F, g, h, x[:, 0], u)
     err = np.abs(est - x).max(axis=1)
     assert err[0] > 1.0
     assert err[-200:].max() < 1e-9 * (1.0 + np.abs(x).max())

@@ -105,8 +105,8 @@ DISTRIBUTIONS = ("uniform", "normal", "lognormal", "choice", "grid", "linspace")
 SIMULATION_FIELDS = ("duration", "step", "control_period", "coordinator_period", "voltage_limit", "quantization",
                      "delay", "payload_change", "divergence_error", "divergence_velocity", "divergence_current",
                      "noise_q", "noise_qd", "noise_qdd", "perturbation", "payload", "sensing", "encoder_counts",
-                     "encoder_side", "observer", "observer_cutoff", "observer_jerk", "measurement_delay", "start",
-                     "current_limit")
+                     "encoder_side", "observer", "observer_cutoff", "observer_jerk", "current_sensing",
+                     "current_resolution", "observer_current_bias", "measurement_delay", "start", "current_limit")
 
 DEFAULT_METRICS = ("max_e_q", "rms_e_q", "max_u", "status")
 #: Scenarios per chunk by default: two lane blocks (manipctl.simulation.lanes runs model-A batches in blocks of

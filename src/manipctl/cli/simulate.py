@@ -58,6 +58,14 @@ def add_simulate_parser(sub) -> None:
     s.add_argument("--observer-cutoff", metavar="HZ", help="the filtered-difference low-pass cutoff, Hz (default 300)")
     s.add_argument("--observer-jerk", metavar="STD",
                    help="the Kalman observers' process-noise std on the jerk, rad/s^3 per sample")
+    s.add_argument("--current-sensing", action="store_true",
+                   help="each drive also measures its armature current; a Kalman observer reads it (with a "
+                        "current-bias state for the load)")
+    s.add_argument("--current-resolution", metavar="A|A1,A2,..",
+                   help="the current sensor's resolution, A, one value or one per joint (default 20/4096 A: a 12-bit "
+                        "converter over +-10 A; 0: exact)")
+    s.add_argument("--observer-current-bias", metavar="STD",
+                   help="the current-bias state's random-walk std per sample, A (default 3e-3)")
     s.add_argument("--start", choices=("rest", "bumpless"), default="rest",
                    help="rest: the law's output from t = 0 as it is (default); bumpless: offset by the voltage that "
                         "held the arm at t = 0 (the drives' currents read once), observers started at rest")
@@ -100,6 +108,8 @@ def parse_current_limit(text: str | None, n: int | None = None):
 _SENSING_FLAGS = {"sensing": "--sensing", "encoder_counts": "--encoder-counts", "encoder_side": "--encoder-side",
                   "observer": "--observer", "observer_cutoff": "--observer-cutoff",
                   "observer_jerk": "--observer-jerk", "measurement_delay": "--measurement-delay", "start": "--start",
+                  "current_sensing": "--current-sensing", "current_resolution": "--current-resolution",
+                  "observer_current_bias": "--observer-current-bias",
                   "noise_qd": "--noise", "noise_qdd": "--noise"}
 
 
@@ -123,7 +133,18 @@ def sensing_options(args) -> dict:
             "encoder_side": args.encoder_side, "observer": args.observer,
             "observer_cutoff": _number(args.observer_cutoff, "--observer-cutoff"),
             "observer_jerk": _number(args.observer_jerk, "--observer-jerk"),
-            "measurement_delay": _number(args.measurement_delay, "--measurement-delay"), "start": args.start}
+            "measurement_delay": _number(args.measurement_delay, "--measurement-delay"), "start": args.start,
+            "current_sensing": bool(args.current_sensing),
+            "current_resolution": _numbers(args.current_resolution, "--current-resolution"),
+            "observer_current_bias": _number(args.observer_current_bias, "--observer-current-bias")}
+
+
+def _numbers(text, flag_name: str):
+    """One number or a comma-separated list of them (one per joint), given as text; ConfigError naming the flag."""
+    if text is None:
+        return None
+    vals = tuple(_number(t.strip(), flag_name) for t in str(text).split(","))
+    return vals[0] if len(vals) == 1 else vals
 
 
 def build_scenario(**fields):

@@ -89,7 +89,8 @@ class BatchArrays:
         Initial model-A states.
     h, ratio, n_samples, cratio
         The shared time grid (float, int, int, int).
-    vlimS (S, N), noiseS (S, 3, N), quantS (S, N), delayS (S,) bool, seedS (S,) int64
+    vlimS (S, N), noiseS (S, 3, N), quantS (S, 2N) (the angle's and the current's resolutions), delayS (S,) bool,
+    seedS (S,) int64
         Saturation and sensors.
     derrS, dvelS, dcurS : (S,)
         Divergence limits, rad, rad/s, A.
@@ -97,7 +98,7 @@ class BatchArrays:
         Desired trajectory at the control samples; ``ca`` the design's controller arrays (shared).
     mticks : int
         The measurement delay in ticks (shared by the batch).
-    estS (S,) bool, EFS (S, N, m, m), EGS, EHS, EZ0S (S, N, m)
+    estS (S,) bool, EFS (S, N, m, m), EGS (S, N, m, p), EHS, EZ0S (S, N, m)
         Each scenario's estimator (:mod:`manipctl.simulation.sensing`) and its initial state, zero-padded to the
         batch's largest m.
     bumpS (S,) bool, U0S (S, N)
@@ -150,20 +151,24 @@ class BatchArrays:
 
 
 def _stack_estimators(ests: Sequence, idx: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
-    """(estS, EFS, EGS, EHS, ZuS) of the estimators ``ests`` gathered by ``idx``, zero-padded to the largest m."""
+    """(estS, EFS, EGS, EHS, ZuS, ZiS) of the estimators ``ests`` gathered by ``idx``, zero-padded to the largest m
+    and the largest number of measurements p (a zero gain column reads nothing)."""
     m = max(e.m for e in ests)
+    p = max(e.p for e in ests)
     F = np.zeros((len(ests), n, m, m))
-    G = np.zeros((len(ests), n, m))
+    G = np.zeros((len(ests), n, m, p))
     H = np.zeros((len(ests), n, m))
     Zu = np.zeros((len(ests), n, m))
+    Zi = np.zeros((len(ests), n, m))
     for u, e in enumerate(ests):
         F[u, :, :e.m, :e.m] = e.F
-        G[u, :, :e.m] = e.G
+        G[u, :, :e.m, :e.p] = e.G
         H[u, :, :e.m] = e.H
         Zu[u, :, :e.m] = e.Zu
+        Zi[u, :, :e.m] = e.Zi
     act = np.array([e.active for e in ests], dtype=np.bool_)
     return (act[idx], np.ascontiguousarray(F[idx]), np.ascontiguousarray(G[idx]), np.ascontiguousarray(H[idx]),
-            np.ascontiguousarray(Zu[idx]))
+            np.ascontiguousarray(Zu[idx]), np.ascontiguousarray(Zi[idx]))
 
 
 def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequence[Scenario],
@@ -238,8 +243,9 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
         groups[u].append(j)
         idx[j] = u
     per = [_settings_arrays(st, n) for st in ulist]
-    estS, EFS, EGS, EHS, ZuS = _stack_estimators(
-        [run_estimator(design, st, scs[rows[0]], n) for st, rows in zip(ulist, groups)], idx, n)
+    mot_nominal = drive_table(model.motors)  # the controller's motors (the robot file's)
+    estS, EFS, EGS, EHS, ZuS, ZiS = _stack_estimators(
+        [run_estimator(design, st, scs[rows[0]], n, mot_nominal) for st, rows in zip(ulist, groups)], idx, n)
     plantS = np.array([p[0] for p in per], dtype=np.int64)[idx]
     ES = np.ascontiguousarray(np.stack([p[1] for p in per]).astype(np.float64)[idx])
     vlimS = np.ascontiguousarray(np.stack([p[2] for p in per]).astype(np.float64)[idx])
@@ -291,7 +297,7 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
         x3[hold, :, 2] = G / motors.K_r[hold]
     x0S = project_current(x0S, ilimS)  # within the drives' current limits, as prepare_run
     bumpS = np.array([sc.start == "bumpless" for sc in scs], dtype=np.bool_)
-    U0S, EZ0S = start_offsets(drive_table(m), x0S, ZuS, bumpS)
+    U0S, EZ0S = start_offsets(mot_nominal, x0S, ZuS, bumpS, ZiS, quantS)
     # -- the dynamics kernels' parameter vectors
     P1S = _pack_rows(kern, dh, grav, massS, fmS, IoS)
     P2S = P1S.copy()

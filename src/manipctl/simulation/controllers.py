@@ -261,7 +261,8 @@ def control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, varian
 @njit(**_JIT_INLINE)
 def estimator_start(Z, zoff, zs, m, y, Z0, l, i):
     """z(0) = (y, Z0[l, i, 1], .., Z0[l, i, m-1]) at ``Z[zoff + r * zs]``, r < m (Z0: the rest of the initial
-    state, zero from rest); returns the estimates (q^, qd^, qdd^)."""
+    state, zero from rest; with current sensing its current bias is the first measured current); returns the
+    estimates (q^, qd^, qdd^)."""
     Z[zoff] = y
     for r in range(1, m):
         Z[zoff + r * zs] = Z0[l, i, r]
@@ -269,23 +270,30 @@ def estimator_start(Z, zoff, zs, m, y, Z0, l, i):
 
 
 @njit(**_JIT_INLINE)
-def estimator_update(F, G, H, l, i, Z, zoff, zs, y, u):
-    """z(k) = F z(k-1) + g y(k) + h u(k-1) for joint i (arrays of lane/run ``l``: ``F[l, i]`` (m, m),
-    ``G[l, i]``, ``H[l, i]`` (m,)), the state at ``Z[zoff + r * zs]``; returns (q^, qd^, qdd^).
+def estimator_update(F, G, H, l, i, Z, zoff, zs, y, u, y2):
+    """z(k) = F z(k-1) + g [y(k), y2(k)] + h u(k-1) for joint i (arrays of lane/run ``l``: ``F[l, i]`` (m, m),
+    ``G[l, i]`` (m, p), ``H[l, i]`` (m,); m <= 5), the state at ``Z[zoff + r * zs]``; returns (q^, qd^, qdd^).
+    ``y`` is the measured angle, ``y2`` the measured current (read only when p = 2: current sensing).
 
-    Each row sums in one order, ``((((F_r0 z0 + F_r1 z1) + F_r2 z2) + F_r3 z3) + g_r y) + h_r u``, in every
-    path that calls it (the same bits for the same inputs)."""
+    Each row sums in one order, ``(((((F_r0 z0 + F_r1 z1) + F_r2 z2) + F_r3 z3) + F_r4 z4) + g_r0 y) [+ g_r1 y2]
+    + h_r u``, in every path that calls it (the same bits for the same inputs)."""
     m = F.shape[2]
+    p = G.shape[3]
     z0 = Z[zoff]
     z1 = Z[zoff + zs]
     z2 = Z[zoff + 2 * zs]
     z3 = Z[zoff + 3 * zs] if m > 3 else 0.0
+    z4 = Z[zoff + 4 * zs] if m > 4 else 0.0
     for r in range(m):
         v = F[l, i, r, 0] * z0 + F[l, i, r, 1] * z1
         v = v + F[l, i, r, 2] * z2
         if m > 3:
             v = v + F[l, i, r, 3] * z3
-        v = v + G[l, i, r] * y
+        if m > 4:
+            v = v + F[l, i, r, 4] * z4
+        v = v + G[l, i, r, 0] * y
+        if p > 1:
+            v = v + G[l, i, r, 1] * y2
         v = v + H[l, i, r] * u
         Z[zoff + r * zs] = v
     return Z[zoff], Z[zoff + zs], Z[zoff + 2 * zs]

@@ -205,17 +205,19 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
         ``cratio`` samples (0: never).
     vlim : (N,)
         Saturation limits, V (inf: none). The drives' current limits are row ``MOT_IMAX`` of ``mot``
-        (:mod:`manipctl.simulation.plant`, "Drive current limit"; model A only). ``noise`` (3, N) std of q, qd, qdd; ``quant`` (N,) encoder
-        resolution (0: none); ``delay`` bool; ``seed`` int.
+        (:mod:`manipctl.simulation.plant`, "Drive current limit"; model A only). ``noise`` (3, N) std of q, qd, qdd; ``quant`` (2N,) the
+        resolutions of the angle (encoder, rad) and of the current sensor (A; read with current sensing only), 0: none;
+        ``delay`` bool; ``seed`` int.
     div_err, div_vel, div_cur : float
         Divergence limits (rad, rad/s, A).
     mticks : int
         Measurement delay in ticks (0: none): the sensors read the plant state of tick ``k ratio - mticks``
         (the initial state before t = 0), kept in a ring buffer of ``mticks // ratio + 1`` past states.
     est : bool
-        Per-joint estimator (:mod:`manipctl.simulation.sensing`) with arrays ``EF`` (1, N, m, m), ``EG``,
-        ``EH`` (1, N, m): the law reads its (q^, qd^, qdd^) from the measured angle instead of the measured
-        qd and qdd. ``EZ0`` (1, N, m): the estimators' initial states but their first entry (the angle).
+        Per-joint estimator (:mod:`manipctl.simulation.sensing`) with arrays ``EF`` (1, N, m, m), ``EG``
+        (1, N, m, p), ``EH`` (1, N, m): the law reads its (q^, qd^, qdd^) from the measured angle (and, p = 2,
+        the measured armature current) instead of the measured qd and qdd. ``EZ0`` (1, N, m): the estimators'
+        initial states but their first entry (the angle).
     bump : bool
         Bumpless start: the law's output is offset by ``U0`` (N,), V (the voltage that held the arm at t = 0).
     xd : (n_samples, 4, N)
@@ -265,7 +267,7 @@ def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot
 
 
 _N_VEC3 = 8
-_N_VECN = 32  # rows 24-31: the model-based laws' scratch (controllers.model_term_into)
+_N_VECN = 33  # rows 24-31: the model-based laws' scratch (controllers.model_term_into); 32: the current sensors
 
 
 @njit(**_JIT)
@@ -308,6 +310,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
     qdm = vecn[22]
     qddm = vecn[23]
     cw = vecn[24:32]  # the model-based laws' scratch (8, N)
+    iam = vecn[32]  # the (delayed) current sensors' i_a
     nb = XB.shape[0]
     me = EF.shape[2]
     for r in range(3 * n):
@@ -420,11 +423,13 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                     qm[i] = XB[b, 3 * i]
                     qdm[i] = XB[b, 3 * i + 1]
                     qddm[i] = QB[b, i]
+                    iam[i] = XB[b, 3 * i + 2]  # model A: the current (current sensing runs model A only)
             else:
                 for i in range(n):
                     qm[i] = qs[i]
                     qdm[i] = qds[i]
                     qddm[i] = qdds[i]
+                    iam[i] = ias[i]
             # true errors and the measurement
             for i in range(n):
                 eq[i] = qs[i] - xd[k, 0, i]
@@ -435,11 +440,14 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                     vq = vq + noise[0, i] * gauss(seed, k, i)
                 if quant[i] > 0.0:
                     vq = quantize(vq, quant[i])
-                if est:  # the joint's estimator: its angle and the voltage applied on [t_k-1, t_k)
+                if est:  # the joint's estimator: its angle (and current) and the voltage applied on [t_k-1, t_k)
                     if k == 0:
                         vq, vqd, vqdd = estimator_start(ZE, i * me, 1, me, vq, EZ0, 0, i)
                     else:
-                        vq, vqd, vqdd = estimator_update(EF, EG, EH, 0, i, ZE, i * me, 1, vq, uprev[i])
+                        vi = iam[i]
+                        if quant[n + i] > 0.0:
+                            vi = quantize(vi, quant[n + i])
+                        vq, vqd, vqdd = estimator_update(EF, EG, EH, 0, i, ZE, i * me, 1, vq, uprev[i], vi)
                 else:
                     vqd = qdm[i]
                     if noise[1, i] > 0.0:
@@ -699,8 +707,10 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     # bit for bit, without a limit or within it)
     x0a = project_current(x0a, rs.current_limit)
     plant, E, vlim, quant = _settings_arrays(rs, n)
-    est = run_estimator(design, rs, scenario, n)
-    u0, ez0 = start_offsets(drive_table(model.motors), x0a[None], est.Zu[None], scenario.start == "bumpless")
+    mot_nominal = drive_table(model.motors)
+    est = run_estimator(design, rs, scenario, n, mot_nominal)
+    u0, ez0 = start_offsets(mot_nominal, x0a[None], est.Zu[None], scenario.start == "bumpless", est.Zi[None],
+                            quant[None])
     factored = plant_model.gravity_form == "factored"
     # the geometry as a 3-D array for every arm (a D-H table as (N, 1, 4)): one compiled loop for D-H and URDF
     plant_args = (plant, geometry_array(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
@@ -721,33 +731,55 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
                        start_offset=u0[0].copy() if scenario.start == "bumpless" else None)
 
 
-def start_offsets(mot_nominal: np.ndarray, x0S: np.ndarray, ZuS: np.ndarray, bumpless) -> tuple[np.ndarray, np.ndarray]:
+def start_offsets(mot_nominal: np.ndarray, x0S: np.ndarray, ZuS: np.ndarray, bumpless, ZiS: np.ndarray | None = None,
+                  quantS: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A bumpless start's voltage offsets ``u0 = R_a i_a(0) + K_b n qd(0)`` (S, N) from the initial states
     ``x0S`` (S, 3N) and the robot file's motor table (the controller's values), and the estimators' initial
-    states ``Zu * u0`` (S, N, m); zeros where ``bumpless`` (bool or (S,)) is false. Elementwise: a batch row
-    equals the single run's."""
+    states ``Zu * u0 + Zi * y2(0)`` (S, N, m): the first term zero where ``bumpless`` (bool or (S,)) is false,
+    the second the current sensors' first reading (the initial current on the grid of ``quantS[:, N:]``, the
+    loops' formula; ``ZiS`` None or zero: no current sensing). Elementwise: a batch row equals the single run's."""
     b = np.broadcast_to(np.asarray(bumpless, dtype=bool), (x0S.shape[0],))
     u0 = mot_nominal[MOT_RA] * x0S[:, 2::3] + mot_nominal[MOT_KB] * x0S[:, 1::3]
     u0 = np.ascontiguousarray(np.where(b[:, None], u0, 0.0))
-    ez0 = np.ascontiguousarray(np.where(b[:, None, None], ZuS * u0[:, :, None], 0.0))
-    return u0, ez0
+    ez0 = np.where(b[:, None, None], ZuS * u0[:, :, None], 0.0)
+    if ZiS is not None and np.any(ZiS):
+        n = x0S.shape[1] // 3
+        i0 = x0S[:, 2::3].copy()
+        res = quantS[:, n:]
+        on = res > 0.0
+        i0[on] = res[on] * np.floor(i0[on] / res[on] + 0.5)
+        ez0 = ez0 + ZiS * i0[:, :, None]
+    return u0, np.ascontiguousarray(ez0)
 
 
-def run_estimator(design: DesignLike, rs, scenario: Scenario, n: int) -> EstimatorArrays:
+def run_estimator(design: DesignLike, rs, scenario: Scenario, n: int, motors=None) -> EstimatorArrays:
     """The estimator arrays of a scenario with its resolved settings ``rs`` (:class:`ResolvedScenario` or
     :class:`~manipctl.simulation.scenario.ResolvedSettings`): :func:`manipctl.simulation.sensing.estimator_arrays`
-    at the run's control period (``none``: empty arrays)."""
+    at the run's control period (``none``: empty arrays). ``motors``: the controller's motor table (the robot
+    file's, :func:`~manipctl.simulation.plant.drive_table` of the model's motors), needed with current sensing."""
+    current = None
+    if rs.current_resolution is not None:
+        from manipctl.simulation.sensing import DEFAULT_CURRENT_BIAS_STD
+
+        bias = DEFAULT_CURRENT_BIAS_STD if scenario.observer_current_bias is None else scenario.observer_current_bias
+        current = (rs.current_resolution, motors, bias)
     return estimator_arrays(rs.observer, n, rs.ratio * scenario.step, design, rs.measurement_variance,
-                            scenario.observer_cutoff, scenario.observer_jerk)
+                            scenario.observer_cutoff, scenario.observer_jerk, current)
 
 
 def _settings_arrays(rs, n: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """The kernel's forms of a resolved scenario's (or :class:`ResolvedSettings`') plant and sensor options:
-    ``(plant, E (N, N), vlim (N,), quant (N,))`` (model A: E = 1; no saturation: inf; no encoder: 0)."""
+    ``(plant, E (N, N), vlim (N,), quant (2N,))`` (model A: E = 1; no saturation: inf; ``quant``: the
+    angle's resolution, then the current sensor's, 0: none)."""
     plant = PLANT_A if rs.perturbation is None else PLANT_B
     E = np.ones((n, n)) if rs.perturbation is None else np.ascontiguousarray(rs.perturbation)
     vlim = np.full(n, np.inf) if rs.voltage_limit is None else np.ascontiguousarray(rs.voltage_limit, float)
-    quant = np.zeros(n) if rs.quantization is None else np.ascontiguousarray(rs.quantization, float)
+    quant = np.zeros(2 * n)
+    if rs.quantization is not None:
+        quant[:n] = rs.quantization
+    cur = getattr(rs, "current_resolution", None)
+    if cur is not None:
+        quant[n:] = cur
     return plant, E, vlim, quant
 
 
@@ -865,6 +897,8 @@ def _run_attrs(rs: ResolvedScenario, prep: PreparedRun, design) -> dict[str, Any
             "encoder_side": sc.encoder_side if sc.sensing == "encoder" else None,
             "encoder_resolution": None if rs.encoder_resolution is None else rs.encoder_resolution.tolist(),
             "measurement_delay": rs.measurement_ticks * sc.step, "measurement_delay_ticks": rs.measurement_ticks,
+            "current_sensing": rs.current_resolution is not None,
+            "current_resolution": None if rs.current_resolution is None else rs.current_resolution.tolist(),
             "estimator": None if prep.estimator is None else prep.estimator.to_dict()}}
     start = {} if prep.start_offset is None else {"start_offset": [float(v) for v in prep.start_offset]}
     return {

@@ -244,7 +244,9 @@ def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT,
     run's copy). The sensors read ``SX`` (3N state rows) and ``SQDD`` (N acceleration rows): the plant now
     (``X``, ``QDD``) or its delayed states. Lanes with ``ESTL`` set replace (q, qd, qdd) by their
     estimator's (q^, qd^, qdd^) (:func:`manipctl.simulation.controllers.estimator_update`, the single run's
-    helper; state ``ZL`` row ``i * m + r``, the voltages ``U`` applied on [t_k-1, t_k))."""
+    helper; state ``ZL`` row ``i * m + r``, the voltages ``U`` applied on [t_k-1, t_k)); with current sensing
+    (``EG`` with two gain columns) it also reads the sensors' armature current, state row ``3 i + 2`` of ``SX``
+    (model A), quantised to ``QUANT`` row ``N + i``."""
     me = EF.shape[2]
     for i in range(n):
         xq = xd[k, 0, i]
@@ -299,13 +301,18 @@ def _measure_lanes(nl, k, n, X, QDD, xd, NOISE, NZ, has_noise, has_quant, QUANT,
             mq[l] = res * math.floor(v / res + 0.5) if res > 0.0 else v
         if has_est:
             u_ = _row(U, i)
+            si = _row(SX, 3 * i + 2)
+            qi = _row(QUANT, n + i)
             for l in range(nl):
                 if ESTL[l] != 0.0:
                     zo = i * me * LANES + l
                     if k == 0:
                         a, b, c = estimator_start(ZL, zo, LANES, me, mq[l], EZ0, l, i)
                     else:
-                        a, b, c = estimator_update(EF, EG, EH, l, i, ZL, zo, LANES, mq[l], u_[l])
+                        vi = si[l]
+                        if qi[l] > 0.0:
+                            vi = qi[l] * math.floor(vi / qi[l] + 0.5)
+                        a, b, c = estimator_update(EF, EG, EH, l, i, ZL, zo, LANES, mq[l], u_[l], vi)
                     mq[l] = a
                     mqd[l] = b
                     mqdd[l] = c
@@ -735,6 +742,7 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
             U[i * LANES + l] = u0
             UPEND[i * LANES + l] = u0
             QUANT[i * LANES + l] = quantS[src, i]
+            QUANT[(n + i) * LANES + l] = quantS[src, n + i]
             VLIM[i * LANES + l] = vlimS[src, i]
             for c in range(3):
                 NOISE[(c * n + i) * LANES + l] = noiseS[src, c, i]
@@ -759,7 +767,8 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
             U0L[i * LANES + l] = U0S[src, i]
             for r in range(me):
                 EZ0[l, i, r] = EZ0S[src, i, r]
-                EG[l, i, r] = EGS[src, i, r]
+                for c in range(EGS.shape[3]):
+                    EG[l, i, r, c] = EGS[src, i, r, c]
                 EH[l, i, r] = EHS[src, i, r]
                 for c in range(me):
                     EF[l, i, r, c] = EFS[src, i, r, c]
@@ -1000,8 +1009,8 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
     A3 = (np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3), np.zeros(m3),
           np.zeros(m3), np.zeros(m3))
     AN = (np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn),
-          np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(mn),
-          np.zeros(mn), np.zeros(mn))
+          np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(2 * mn), np.zeros(mn), np.zeros(mn), np.zeros(mn),
+          np.zeros(mn), np.zeros(mn))  # QUANT (2N rows: the angle's and the current's resolutions)
     AL = (np.zeros(LANES), np.zeros(LANES), np.zeros(LANES), np.zeros(LANES))
     NOISE = np.zeros(m3)
     NZ = np.zeros(m3)
@@ -1015,8 +1024,9 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
     sidx = np.zeros(LANES, dtype=np.int64)
     nb = mticks // ratio + 1 if mticks > 0 else 1
     me = EFS.shape[2]
+    pe = EGS.shape[3]
     SENS = (np.zeros(nb * m3), np.zeros(nb * mn), np.zeros(m3), np.zeros(mn), np.zeros(mn), np.zeros(LANES),
-            np.zeros(max(me, 1) * mn), np.zeros(LANES), np.zeros((LANES, n, me, me)), np.zeros((LANES, n, me)),
+            np.zeros(max(me, 1) * mn), np.zeros(LANES), np.zeros((LANES, n, me, me)), np.zeros((LANES, n, me, pe)),
             np.zeros((LANES, n, me)), np.zeros((LANES, n, me)), np.zeros(mn), np.zeros(LANES))
     _block_body(b * LANES, S, accel, borrow(PS1), borrow(PS2), borrow(changeS), borrow(motS), borrow(x0S), h, ratio,
                 n_samples, cratio, borrow(vlimS), borrow(noiseS), borrow(quantS), borrow(delayS), borrow(seedS),

@@ -370,6 +370,14 @@ class Scenario:
         The filtered-difference estimator's low-pass cutoff, Hz (None: 300 Hz).
     observer_jerk : float or None
         The Kalman observers' process-noise std on the jerk per sample, rad/s^3 (None: their default).
+    current_sensing : bool
+        Each drive also measures its armature current (model A), quantised to ``current_resolution``; a Kalman
+        observer (``kalman``, ``kalman-disturbance``) reads it as a second measurement, with a current-bias
+        state for the load (docs/methods.md, "Sensing and estimators"). Default False.
+    current_resolution : float, tuple (N,) or None
+        The current sensor's resolution, A (>= 0; 0: exact). None: a 12-bit converter over +-10 A (4.9 mA).
+    observer_current_bias : float or None
+        The current-bias state's random-walk std per sample, A (None: 3e-3 A).
     start : {"rest", "bumpless"}
         ``rest`` (the default, as before): the law's output is applied from t = 0 as it is, against the
         plant's static holding current. ``bumpless``: the controller reads the drives' currents once at
@@ -409,6 +417,9 @@ class Scenario:
     observer: str | None = None
     observer_cutoff: float | None = None
     observer_jerk: float | None = None
+    current_sensing: bool = False
+    current_resolution: float | tuple[float, ...] | None = None
+    observer_current_bias: float | None = None
     measurement_delay: float = 0.0
     start: str = "rest"
 
@@ -509,7 +520,12 @@ class Scenario:
             if not isinstance(v, str) or v.strip().lower() not in OBSERVERS:
                 raise _fail("observer", f"must be one of {', '.join(OBSERVERS)}", v)
             set_("observer", v.strip().lower())
-        for nm in ("observer_cutoff", "observer_jerk"):
+        if not isinstance(self.current_sensing, (bool, np.bool_)):
+            raise _fail("current_sensing", "must be true or false", self.current_sensing)
+        set_("current_sensing", bool(self.current_sensing))
+        if self.current_resolution is not None:
+            set_("current_resolution", _scalar_or_vector(self.current_resolution, "current_resolution", nonneg=True))
+        for nm in ("observer_cutoff", "observer_jerk", "observer_current_bias"):
             if getattr(self, nm) is not None:
                 x = _real(getattr(self, nm), nm, positive=True)
                 if x > 1e9:
@@ -532,6 +548,18 @@ class Scenario:
             if obs == "none":
                 raise _fail("observer", "sensing 'encoder' measures the angle only: qd and qdd need an "
                             "observer (filtered-difference, kalman or kalman-disturbance)", self.observer)
+        if self.current_sensing:
+            if obs not in ("kalman", "kalman-disturbance"):
+                raise _fail("current_sensing", "the measured current is read by a Kalman observer: give observer "
+                            f"kalman or kalman-disturbance (this scenario's is {obs!r})", show=False)
+            if self.perturbation is not None:
+                raise _fail("current_sensing", "a structural perturbation runs model B, which has no armature "
+                            "current to measure", show=False)
+        else:
+            for nm in ("current_resolution", "observer_current_bias"):
+                if getattr(self, nm) is not None:
+                    raise _fail(nm, "is a setting of current sensing: give current_sensing true",
+                                getattr(self, nm))
         if obs != "none":
             for nm in ("noise_qd", "noise_qdd"):
                 if np.any(np.asarray(getattr(self, nm)) > 0.0):
@@ -571,7 +599,7 @@ class Scenario:
             change_tick=st.change_tick, new_mass=float(self.payload if st.new_mass is None else st.new_mass),
             current_limit=st.current_limit, current_reference=st.current_reference, observer=st.observer,
             measurement_ticks=st.measurement_ticks, measurement_variance=st.measurement_variance,
-            encoder_resolution=st.encoder_resolution)
+            encoder_resolution=st.encoder_resolution, current_resolution=st.current_resolution)
 
     def resolve_settings(self, robot: Robot, design_control_period: float | None,
                          design_coordinator_period: float | None) -> ResolvedSettings:
@@ -606,6 +634,12 @@ class Scenario:
             quant = enc_res = encoder_resolution(self.encoder_counts, self.encoder_side,
                                                  robot.motor_array("gear_ratio"))
         observer = self.resolved_observer()
+        cur_res = None
+        if self.current_sensing:
+            from manipctl.simulation.sensing import DEFAULT_CURRENT_RESOLUTION
+
+            cur_res = (np.full(n, DEFAULT_CURRENT_RESOLUTION) if self.current_resolution is None
+                       else _per_joint(self.current_resolution, n, "current_resolution"))
         mvar = None
         if observer != "none":
             from manipctl.simulation.sensing import measurement_variance
@@ -648,7 +682,7 @@ class Scenario:
             divergence_current=self.divergence_current, supply_limit=lim, change_tick=change_tick,
             new_mass=new_mass, current_limit=ilim, current_reference=iref, observer=observer,
             measurement_ticks=int(round(self.measurement_delay / self.step)), measurement_variance=mvar,
-            encoder_resolution=enc_res)
+            encoder_resolution=enc_res, current_resolution=cur_res)
 
     def _current_limits(self, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
         """``(limit, reference)`` (N,), A, inf where none: the drives' current limits of this scenario, and the
@@ -759,7 +793,8 @@ _SCALE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ParameterScale))
 #: The sensing fields and their defaults: :meth:`Scenario.to_dict` leaves them out at these values.
 _SENSING_DEFAULTS: dict[str, Any] = {"sensing": "ideal", "encoder_counts": 8000, "encoder_side": "motor",
                                      "observer": None, "observer_cutoff": None, "observer_jerk": None,
-                                     "measurement_delay": 0.0, "start": "rest"}
+                                     "current_sensing": False, "current_resolution": None,
+                                     "observer_current_bias": None, "measurement_delay": 0.0, "start": "rest"}
 #: Scenario fields :meth:`Scenario.resolve_settings` depends on.
 _SETTINGS_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Scenario)
                                           if f.name not in ("payload", "parameter_scale", "seed", "name"))
@@ -823,6 +858,7 @@ class ResolvedSettings:
     measurement_ticks: int = 0  # the measurement delay in ticks of the step
     measurement_variance: np.ndarray | None = None  # (N,), rad^2, for the observer
     encoder_resolution: np.ndarray | None = None  # (N,), rad (sensing 'encoder')
+    current_resolution: np.ndarray | None = None  # (N,), A (current sensing; None: off)
 
 
 @dataclass(frozen=True)
@@ -858,6 +894,7 @@ class ResolvedScenario:
     measurement_ticks: int = 0
     measurement_variance: np.ndarray | None = None
     encoder_resolution: np.ndarray | None = None
+    current_resolution: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
 
     @property

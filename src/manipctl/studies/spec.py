@@ -99,7 +99,8 @@ _FIG_KEYS = ("file", "thesis", "kind", "variable", "select", "joints", "title", 
              "log_x", "log_y", "quick")
 _CLAIM_KEYS = ("id", "text", "source", "expect", "rule", "note", "ideal")
 #: Scenario fields of realistic sensing: an ideal-sensing twin case drops them (docs/reproduce.md, "Ideal lines").
-_SENSING_FIELDS = ("sensing", "encoder_counts", "encoder_side", "observer", "observer_cutoff", "observer_jerk")
+_SENSING_FIELDS = ("sensing", "encoder_counts", "encoder_side", "observer", "observer_cutoff", "observer_jerk",
+                   "current_sensing", "current_resolution", "observer_current_bias")
 #: Suffixes of an ideal line: its twin cases' names and its claim's id.
 IDEAL_CASE_SUFFIX = "_ideal"
 IDEAL_CLAIM_SUFFIX = "-ideal"
