@@ -337,3 +337,23 @@ def test_bumpless_start_in_lanes_and_batches(puma3, documented_local):
 def test_bad_start_is_named():
     with pytest.raises(ConfigError, match="'start': must be one of rest, bumpless"):
         Scenario(start="warm")
+
+
+def test_the_kalman_arrays_are_solved_once_per_joint_set_up(documented_local):
+    """estimator_arrays memoises each joint's Kalman arrays by value: a second run with the same set-up reuses
+    them, gets arrays of its own (changing them changes nothing for the next run) and the same numbers."""
+    from manipctl.simulation.sensing import _kalman_memo
+
+    R = np.array([1e-11, 2e-11, 3e-11])
+    first = estimator_arrays("kalman-disturbance", 3, 1e-3, documented_local, R, jerk_std=777.0)
+    hits = _kalman_memo.cache_info().hits
+    second = estimator_arrays("kalman-disturbance", 3, 1e-3, documented_local, R, jerk_std=777.0)
+    assert _kalman_memo.cache_info().hits == hits + 3
+    for nm in ("F", "G", "H", "L", "Zu"):
+        np.testing.assert_array_equal(getattr(first, nm), getattr(second, nm))
+        assert getattr(second, nm).flags.writeable
+    second.F[:] = 0.0
+    third = estimator_arrays("kalman-disturbance", 3, 1e-3, documented_local, R, jerk_std=777.0)
+    np.testing.assert_array_equal(third.F, first.F)
+    other = estimator_arrays("kalman-disturbance", 3, 1e-3, documented_local, R, jerk_std=778.0)
+    assert not np.array_equal(other.F, first.F)

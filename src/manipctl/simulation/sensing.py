@@ -43,6 +43,7 @@ with ``F = (I - L C) A_d``, ``g = L``, ``h = (I - L C) b_d`` and ``L = P C' (C P
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -205,6 +206,25 @@ def kalman_arrays(A: np.ndarray, b: float, T: float, R: float, jerk_std: float, 
     return ImLC @ Ada, L.copy(), ImLC @ np.append(bd, 0.0), L
 
 
+#: Joints' Kalman arrays kept by :func:`_kalman_memo` (a run of N joints uses N; a study's runs share a few).
+KALMAN_MEMO_SIZE = 256
+
+
+@functools.lru_cache(maxsize=KALMAN_MEMO_SIZE)
+def _kalman_memo(A_bytes: bytes, b: float, T: float, R: float, jerk_std: float, disturbance: bool,
+                 current: tuple[bytes, float, float] | None) -> tuple[np.ndarray, ...]:
+    """:func:`kalman_arrays` memoised by value: the key is every number it reads (the nominal matrix as its
+    bytes, the sensor row likewise). Runs of one design at one period with one sensor set-up (a payload sweep,
+    a study's cases, repeated single runs) solve each joint's Riccati equation once. The arrays are read-only;
+    :func:`estimator_arrays` stacks them into new ones."""
+    A = np.frombuffer(A_bytes, dtype=np.float64).reshape(3, 3)
+    cur = None if current is None else (np.frombuffer(current[0], dtype=np.float64), current[1], current[2])
+    out = kalman_arrays(A, b, T, R, jerk_std, disturbance, cur)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 def filtered_difference_arrays(T: float, cutoff_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(F, g, h) of the filtered-difference estimator (m = 3; see the module docstring)."""
     a = math.exp(-2.0 * math.pi * cutoff_hz * T)
@@ -321,7 +341,9 @@ def estimator_arrays(kind: str, n: int, T: float, design=None, R: np.ndarray | N
         cur = [(current_measurement(b[i], mot[MOT_BR, i], mot[MOT_KR, i], mot[MOT_LA, i]), float(R2[i]), float(bias))
                for i in range(n)]
         params.update(current_resolution=np.asarray(res, dtype=float).tolist(), current_bias_std=float(bias))
-    out = [kalman_arrays(A[i], b[i], T, float(R[i]), sj, kind == "kalman-disturbance", cur[i]) for i in range(n)]
+    out = [_kalman_memo(np.ascontiguousarray(A[i], dtype=np.float64).tobytes(), float(b[i]), float(T), float(R[i]),
+                        sj, kind == "kalman-disturbance",
+                        None if cur[i] is None else (cur[i][0].tobytes(), cur[i][1], cur[i][2])) for i in range(n)]
     F, G, H, L = (np.ascontiguousarray(np.stack([o[j] for o in out])) for j in range(4))
     if G.ndim == 2:  # one measurement: (N, m) -> (N, m, 1)
         G, L = G[:, :, None].copy(), L[:, :, None].copy()
