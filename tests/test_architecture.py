@@ -26,6 +26,7 @@ LAYERS: dict[str, int] = {
     "_jit": 0,           # numba plumbing: cache keys and compile lock, intrinsics, vector width, thread pool
     "children": 0,       # child processes that die with their parent; imports nothing of manipctl
     "limits": 1,         # the stated ranges of every input and their checks; imports errors
+    "checks": 1,         # one way to report a configuration file's problems; imports errors
     "trajectory": 1,     # desired motions; imports errors and serialization
     "yamlio": 2,         # the YAML reader with limits; imports errors and limits
     "description": 3,    # robot files -> Robot

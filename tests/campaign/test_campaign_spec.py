@@ -91,7 +91,7 @@ BAD_CASES = {
         S.campaign_data(scenarios=dict(S.BASE_CAMPAIGN["scenarios"], control_period={"grid": [0.001, 0.0015]}),
                         simulation={"duration": 0.5, "step": 0.001}),
         "scenarios.control_period: value 0.0015"),
-    "samples null": (_with("scenarios", samples=None), "scenarios.samples: must be an integer >= 1, got None"),
+    "samples null": (_with("scenarios", samples=None), "scenarios.samples: must be an integer >= 1 (got None)"),
     "samples missing": ({k: ({kk: vv for kk, vv in v.items() if kk != "samples"} if k == "scenarios" else v)
                          for k, v in S.campaign_data().items()}, "scenarios.samples: required"),
     "samples not an integer": (_with("scenarios", samples=2.5), "scenarios.samples: must be an integer >= 1"),

@@ -58,6 +58,7 @@ from typing import Any
 
 import numpy as np
 
+from manipctl.checks import Problems, integer, show, unknown
 from manipctl.errors import ConfigError, RobotFileError
 from manipctl.limits import MAX_CAMPAIGN_SCENARIOS, MAX_GRID_POINTS, MAX_REGION_SAMPLES
 from manipctl.yamlio import parse_config_yaml
@@ -503,24 +504,6 @@ def _jsonable(v):
 # ------------------------------------------------------------------------------------------------
 # parsing
 # ------------------------------------------------------------------------------------------------
-class _Problems:
-    def __init__(self, source: str):
-        self.source = source
-        self.lines: list[str] = []
-
-    def add(self, path: str, problem: str) -> None:
-        self.lines.append(f"{self.source}: {path}: {problem}")
-
-    def raise_if_any(self) -> None:
-        if self.lines:
-            raise ConfigError("\n".join(self.lines))
-
-
-def _show(v: Any) -> str:
-    t = repr(v)
-    return t if len(t) <= 60 else t[:57] + "..."
-
-
 _ABSENT = object()
 
 
@@ -528,45 +511,26 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))
 
 
-def _is_int(v: Any) -> bool:
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
-
-
-def _unknown(pr: _Problems, path: str, data: dict, allowed) -> None:
-    for k in data:
-        if k not in allowed:
-            pr.add(f"{path}.{k}" if path else str(k),
-                   f"unknown field (allowed: {', '.join(allowed)})")
-
-
 def _int_field(pr, path, v, lo, default=None, hi=None):
     """An integer in [lo, hi] (hi None: no upper bound); ``_ABSENT`` gives ``default`` (an explicit null is an
     error)."""
-    if v is _ABSENT:
-        return default
-    if not _is_int(v) or v < lo:
-        pr.add(path, f"must be an integer >= {lo}, got {_show(v)}")
-        return default
-    if hi is not None and v > hi:
-        pr.add(path, f"must be an integer <= {hi}, got {_show(v)}")
-        return default
-    return int(v)
+    return default if v is _ABSENT else integer(v, path, pr, lo, hi, default)
 
 
-def _parse_value(pr: _Problems, path: str, v: Any, domain: str, *, per_joint: bool, default_independent: bool,
+def _parse_value(pr: Problems, path: str, v: Any, domain: str, *, per_joint: bool, default_independent: bool,
                  allow_random: bool = True) -> Distribution | None:
     dom = _DOMAIN_TEXT[domain]
 
     def check_fixed(x, where):
         ok = (domain == "real") or (domain == "positive" and x > 0) or (domain == "nonneg" and x >= 0)
         if not ok:
-            pr.add(where, f"must be {dom} (physical range), got {_show(x)}")
+            pr.add(where, f"must be {dom} (physical range)", x)
         return ok
 
     if _is_number(v):
         return Distribution("constant", (float(v),)) if check_fixed(float(v), path) else None
     if not isinstance(v, dict):
-        pr.add(path, f"must be a number or a distribution mapping ({', '.join(DISTRIBUTIONS)}), got {_show(v)}")
+        pr.add(path, f"must be a number or a distribution mapping ({', '.join(DISTRIBUTIONS)})", v)
         return None
     keys = [k for k in v if k != "independent"]
     extra = [k for k in keys if k not in DISTRIBUTIONS]
@@ -575,20 +539,20 @@ def _parse_value(pr: _Problems, path: str, v: Any, domain: str, *, per_joint: bo
                      "and 'independent')")
         return None
     if len(keys) != 1:
-        pr.add(path, f"needs exactly one distribution key ({', '.join(DISTRIBUTIONS)}), got {keys or 'none'}")
+        pr.add(path, f"needs exactly one distribution key ({', '.join(DISTRIBUTIONS)}) (got {keys or 'none'})")
         return None
     kind = keys[0]
     args = v[kind]
     where = f"{path}.{kind}"
     independent = v.get("independent", default_independent)
     if not isinstance(independent, bool):
-        pr.add(f"{path}.independent", f"must be true or false, got {_show(independent)}")
+        pr.add(f"{path}.independent", "must be true or false", independent)
         return None
     if "independent" in v and not per_joint:
         pr.add(f"{path}.independent", "applies only to per-joint quantities (scale, noise, perturbation)")
         return None
     if not isinstance(args, list) or not all(_is_number(a) for a in args):
-        pr.add(where, f"must be a list of finite numbers, got {_show(args)}")
+        pr.add(where, "must be a list of finite numbers", args)
         return None
     args = [float(a) for a in args]
     if kind in ("uniform", "normal", "lognormal"):
@@ -597,26 +561,26 @@ def _parse_value(pr: _Problems, path: str, v: Any, domain: str, *, per_joint: bo
             return None
         if len(args) != 2:
             names = {"uniform": "[lo, hi]", "normal": "[mean, std]", "lognormal": "[mu, sigma]"}[kind]
-            pr.add(where, f"expects {names}, got {len(args)} values")
+            pr.add(where, f"expects {names} (got {len(args)} values)")
             return None
         a, b = args
         if kind == "uniform":
             if not a < b:
-                pr.add(where, f"needs lo < hi, got [{a}, {b}]")
+                pr.add(where, f"needs lo < hi (got [{a}, {b}])")
                 return None
             if (domain == "positive" and b <= 0) or (domain == "nonneg" and b < 0):
                 pr.add(where, f"support [{a}, {b}] lies outside the physical range ({dom})")
                 return None
         elif not b > 0:
-            pr.add(where, f"the second parameter (spread) must be > 0, got {b}")
+            pr.add(where, f"the second parameter (spread) must be > 0 (got {b})")
             return None
         return Distribution(kind, (a, b), independent)
     if kind == "linspace":
         if len(args) != 3 or not float(args[2]).is_integer() or args[2] < 1:
-            pr.add(where, f"expects [lo, hi, n] with an integer n >= 1, got {_show(v[kind])}")
+            pr.add(where, "expects [lo, hi, n] with an integer n >= 1", v[kind])
             return None
         if args[2] > MAX_GRID_POINTS:
-            pr.add(where, f"n must be <= {MAX_GRID_POINTS} grid points, got {_show(v[kind][2])}")
+            pr.add(where, f"n must be <= {MAX_GRID_POINTS} grid points", v[kind][2])
             return None
         vals = np.linspace(args[0], args[1], int(args[2])).tolist()
         kind = "grid"
@@ -626,7 +590,7 @@ def _parse_value(pr: _Problems, path: str, v: Any, domain: str, *, per_joint: bo
             pr.add(where, "must not be empty")
             return None
         if len(vals) > MAX_GRID_POINTS:
-            pr.add(where, f"must list at most {MAX_GRID_POINTS} values, got {len(vals)}")
+            pr.add(where, f"must list at most {MAX_GRID_POINTS} values (got {len(vals)})")
             return None
     if kind == "grid" and "independent" in v and independent:
         pr.add(f"{path}.independent", "a grid axis is one value shared by all joints")
@@ -636,11 +600,11 @@ def _parse_value(pr: _Problems, path: str, v: Any, domain: str, *, per_joint: bo
     return Distribution(kind, tuple(vals), independent if kind == "choice" else False)
 
 
-def _parse_space(pr: _Problems, data: Any, simulation: dict) -> ScenarioSpace | None:
+def _parse_space(pr: Problems, data: Any, simulation: dict) -> ScenarioSpace | None:
     if not isinstance(data, dict):
-        pr.add("scenarios", f"must be a mapping, got {_show(data)}")
+        pr.add("scenarios", "must be a mapping", data)
         return None
-    _unknown(pr, "scenarios", data, _SPACE_KEYS)
+    unknown(data, _SPACE_KEYS, "scenarios", pr)
     samples = _int_field(pr, "scenarios.samples", data.get("samples", _ABSENT), 1, None, hi=MAX_CAMPAIGN_SCENARIOS)
     seed = _int_field(pr, "scenarios.seed", data.get("seed", _ABSENT), 0, 0)
     if seed is not None and seed >= 2**63:
@@ -648,7 +612,7 @@ def _parse_space(pr: _Problems, data: Any, simulation: dict) -> ScenarioSpace | 
     max_resample = _int_field(pr, "scenarios.max_resample", data.get("max_resample", _ABSENT), 0, DEFAULT_MAX_RESAMPLE)
     invalid = data.get("invalid", "resample")
     if invalid not in ("resample", "reject"):
-        pr.add("scenarios.invalid", f"must be 'resample' or 'reject', got {_show(invalid)}")
+        pr.add("scenarios.invalid", "must be 'resample' or 'reject'", invalid)
     axes: list[Axis] = []
 
     def add(name, value, domain, *, per_joint, default_independent=False, allow_random=True):
@@ -664,7 +628,7 @@ def _parse_space(pr: _Problems, data: Any, simulation: dict) -> ScenarioSpace | 
     scale = data.get("scale")
     if scale is not None:
         if not isinstance(scale, dict) or not scale:
-            pr.add("scenarios.scale", f"must be a non-empty mapping of parameter: value, got {_show(scale)}")
+            pr.add("scenarios.scale", "must be a non-empty mapping of parameter: value", scale)
         else:
             for k in scale:
                 if k not in SCALE_PARAMETERS:
@@ -677,9 +641,9 @@ def _parse_space(pr: _Problems, data: Any, simulation: dict) -> ScenarioSpace | 
     noise = data.get("noise")
     if noise is not None:
         if not isinstance(noise, dict) or not noise:
-            pr.add("scenarios.noise", f"must be a mapping with keys among {', '.join(_NOISE_KEYS)}, got {_show(noise)}")
+            pr.add("scenarios.noise", f"must be a mapping with keys among {', '.join(_NOISE_KEYS)}", noise)
         else:
-            _unknown(pr, "scenarios.noise", noise, _NOISE_KEYS)
+            unknown(noise, _NOISE_KEYS, "scenarios.noise", pr)
             for k in _NOISE_KEYS:
                 if k in noise:
                     add(f"noise.{k}", noise[k], "nonneg", per_joint=True, default_independent=True)
@@ -709,13 +673,13 @@ def _parse_space(pr: _Problems, data: Any, simulation: dict) -> ScenarioSpace | 
     return ScenarioSpace(samples=samples, seed=seed, invalid=invalid, max_resample=max_resample, axes=tuple(axes))
 
 
-def _parse_simulation(pr: _Problems, data: Any) -> dict | None:
+def _parse_simulation(pr: Problems, data: Any) -> dict | None:
     if data is None:
         return {}
     if not isinstance(data, dict):
-        pr.add("simulation", f"must be a mapping, got {_show(data)}")
+        pr.add("simulation", "must be a mapping", data)
         return None
-    _unknown(pr, "simulation", data, SIMULATION_FIELDS)
+    unknown(data, SIMULATION_FIELDS, "simulation", pr)
     sim = {k: v for k, v in data.items() if k in SIMULATION_FIELDS}
     from manipctl.simulation.scenario import Scenario
 
@@ -735,20 +699,20 @@ def _parse_simulation(pr: _Problems, data: Any) -> dict | None:
     return sim
 
 
-def _parse_metrics(pr: _Problems, data: Any) -> tuple[MetricSpec, ...] | None:
+def _parse_metrics(pr: Problems, data: Any) -> tuple[MetricSpec, ...] | None:
     from manipctl.results.metrics import METRIC_NAMES
 
     if data is None:
         data = list(DEFAULT_METRICS)
     if not isinstance(data, list) or not data:
-        pr.add("metrics", f"must be a non-empty list of metric names, got {_show(data)}")
+        pr.add("metrics", "must be a non-empty list of metric names", data)
         return None
     allowed = list(METRIC_NAMES) + list(METRIC_ALIASES) + ["status"]
     out: list[MetricSpec] = []
     seen: dict[str, str] = {}
     for j, m in enumerate(data):
         if not isinstance(m, str) or m not in allowed:
-            pr.add(f"metrics[{j}]", f"unknown metric {_show(m)} (allowed: {', '.join(allowed)})")
+            pr.add(f"metrics[{j}]", f"unknown metric {show(m)} (allowed: {', '.join(allowed)})")
             continue
         canon = METRIC_ALIASES.get(m, m)
         if canon in seen:
@@ -761,12 +725,12 @@ def _parse_metrics(pr: _Problems, data: Any) -> tuple[MetricSpec, ...] | None:
     return tuple(out)
 
 
-def _parse_designs(pr: _Problems, data: Any, default_samples: int, default_seed: int,
+def _parse_designs(pr: Problems, data: Any, default_samples: int, default_seed: int,
                    simulation: dict) -> tuple[DesignEntry, ...] | None:
     from manipctl.design.options import CONTROLLERS, DesignOptions
 
     if not isinstance(data, list) or not data:
-        pr.add("designs", f"must be a non-empty list of designs, got {_show(data)}")
+        pr.add("designs", "must be a non-empty list of designs", data)
         return None
     option_fields = [f.name for f in fields(DesignOptions) if f.name not in ("controller", "extra")]
     out: list[DesignEntry] = []
@@ -774,23 +738,23 @@ def _parse_designs(pr: _Problems, data: Any, default_samples: int, default_seed:
     for j, d in enumerate(data):
         p = f"designs[{j}]"
         if not isinstance(d, dict):
-            pr.add(p, f"must be a mapping with name and controller, got {_show(d)}")
+            pr.add(p, "must be a mapping with name and controller", d)
             continue
-        n0 = len(pr.lines)
-        _unknown(pr, p, d, _DESIGN_KEYS)
+        n0 = len(pr)
+        unknown(d, _DESIGN_KEYS, p, pr)
         name = d.get("name")
         if not isinstance(name, str) or not _NAME_RE.match(name):
-            pr.add(f"{p}.name", f"required: letters, digits, '_', '.', '-' (got {_show(name)})")
+            pr.add(f"{p}.name", f"required: letters, digits, '_', '.', '-' (got {show(name)})")
         elif name in names:
             pr.add(f"{p}.name", f"duplicate design name {name!r}")
         else:
             names.add(name)
         controller = d.get("controller")
         if controller not in CONTROLLERS:
-            pr.add(f"{p}.controller", f"must be one of {', '.join(CONTROLLERS)}, got {_show(controller)}")
+            pr.add(f"{p}.controller", f"must be one of {', '.join(CONTROLLERS)}", controller)
         options = d.get("options", {}) or {}
         if not isinstance(options, dict):
-            pr.add(f"{p}.options", f"must be a mapping of design options, got {_show(options)}")
+            pr.add(f"{p}.options", "must be a mapping of design options", options)
             options = {}
         for k in options:
             if k not in option_fields:
@@ -803,13 +767,13 @@ def _parse_designs(pr: _Problems, data: Any, default_samples: int, default_seed:
         if pr_range is not None:
             if (not isinstance(pr_range, list) or len(pr_range) != 2 or not all(_is_number(x) for x in pr_range)
                     or not 0 <= pr_range[0] <= pr_range[1]):
-                pr.add(f"{p}.payload_range", f"must be [lo, hi] kg with 0 <= lo <= hi, got {_show(pr_range)}")
+                pr.add(f"{p}.payload_range", "must be [lo, hi] kg with 0 <= lo <= hi", pr_range)
             else:
                 payload_range = (float(pr_range[0]), float(pr_range[1]))
         samples = _int_field(pr, f"{p}.samples", d.get("samples", _ABSENT), 100, default_samples,
                              hi=MAX_REGION_SAMPLES)
         seed = _int_field(pr, f"{p}.seed", d.get("seed", _ABSENT), 0, default_seed)
-        if len(pr.lines) > n0:
+        if len(pr) > n0:
             continue
         try:
             opts = DesignOptions(controller=controller, **_as_option_values(options))
@@ -848,24 +812,24 @@ def campaign_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path |
         One line per problem, each naming the field (``robot``, ``designs[1].controller``,
         ``scenarios.scale.link.mass.uniform``, ``metrics[2]``, ...).
     """
-    pr = _Problems(source)
+    pr = Problems()
     if not isinstance(data, dict):
-        pr.add("campaign", f"must be a mapping, got {_show(data)}")
-        pr.raise_if_any()
-    _unknown(pr, "", data, _TOP_KEYS)
+        pr.add("campaign", "must be a mapping", data)
+        pr.raise_for(source)
+    unknown(data, _TOP_KEYS, "", pr)
     for req in ("robot", "designs", "scenarios"):
         if req not in data:
             pr.add(req, "required field is missing")
     name = data.get("name", Path(source).stem if source != "<dict>" else "campaign")
     if not isinstance(name, str):
-        pr.add("name", f"must be a string, got {_show(name)}")
+        pr.add("name", "must be a string", name)
     description = data.get("description", "")
     if not isinstance(description, str):
-        pr.add("description", f"must be a string, got {_show(description)}")
+        pr.add("description", "must be a string", description)
     robot_ref = data.get("robot")
     if robot is None and "robot" in data:
         if not isinstance(robot_ref, str) or not robot_ref:
-            pr.add("robot", f"must be a catalog name or a path, got {_show(robot_ref)}")
+            pr.add("robot", "must be a catalog name or a path", robot_ref)
         else:
             robot = _load_robot(pr, robot_ref, base_dir)
     design_samples = _int_field(pr, "design_samples", data.get("design_samples", _ABSENT), 100, DEFAULT_DESIGN_SAMPLES,
@@ -882,13 +846,13 @@ def campaign_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path |
                                  design_seed or 0, sim_for_checks)
     if space is not None and simulation is not None:
         _check_periods(pr, space, simulation)
-    pr.raise_if_any()
+    pr.raise_for(source)
     return Campaign(name=name, description=description, robot=robot, robot_ref=robot_ref, designs=designs,
                     space=space, simulation=simulation, metrics=metrics, chunk_size=chunk_size, source=source,
                     text=text)
 
 
-def _check_periods(pr: _Problems, space: ScenarioSpace, simulation: dict) -> None:
+def _check_periods(pr: Problems, space: ScenarioSpace, simulation: dict) -> None:
     """Every control period of the space must fit the simulation's step and duration."""
     ax = space.axis("control_period")
     if ax is None:
@@ -902,7 +866,7 @@ def _check_periods(pr: _Problems, space: ScenarioSpace, simulation: dict) -> Non
             pr.add("scenarios.control_period", f"value {v}: {str(exc).splitlines()[0]}")
 
 
-def _load_robot(pr: _Problems, ref: str, base_dir):
+def _load_robot(pr: Problems, ref: str, base_dir):
     from manipctl.description import load_robot
 
     target: Any = ref

@@ -27,6 +27,19 @@ from manipctl.dynamics.recursive import (chol_factor, chol_solve, dynamics_terms
 __all__ = ["model_b_matrices", "coefficients_batch", "jerk_parts"]
 
 _JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
+_JIT_INLINE = dict(_JIT, inline="always")
+
+
+@njit(**_JIT_INLINE)
+def _solve_column(L, X, j, sign, rhs):
+    """Column j of X replaced by ``sign * H^{-1} X[:, j]`` (H = L L', ``rhs`` scratch (N,)); sign is +-1, an
+    exact scaling."""
+    n = X.shape[0]
+    for i in range(n):
+        rhs[i] = X[i, j]
+    chol_solve(L, rhs, rhs)
+    for i in range(n):
+        X[i, j] = sign * rhs[i]
 
 
 @njit(**_JIT)
@@ -147,27 +160,11 @@ def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes
         return False
     # H Y = X column by column; Psi = -Y, B_theta = +Y, gamma = -Y
     for j in range(n):
-        for i in range(n):
-            col_rhs[i] = Psi2[i, j]
-        chol_solve(L, col_rhs, col_rhs)
-        for i in range(n):
-            Psi2[i, j] = -col_rhs[i]
-        for i in range(n):
-            col_rhs[i] = Psi1[i, j]
-        chol_solve(L, col_rhs, col_rhs)
-        for i in range(n):
-            Psi1[i, j] = -col_rhs[i]
+        _solve_column(L, Psi2, j, -1.0, col_rhs)
+        _solve_column(L, Psi1, j, -1.0, col_rhs)
         if factored:
-            for i in range(n):
-                col_rhs[i] = Psi0[i, j]
-            chol_solve(L, col_rhs, col_rhs)
-            for i in range(n):
-                Psi0[i, j] = -col_rhs[i]
-        for i in range(n):
-            col_rhs[i] = Bth[i, j]
-        chol_solve(L, col_rhs, col_rhs)
-        for i in range(n):
-            Bth[i, j] = col_rhs[i]
+            _solve_column(L, Psi0, j, -1.0, col_rhs)
+        _solve_column(L, Bth, j, 1.0, col_rhs)
     chol_solve(L, gamma, gamma)
     for i in range(n):
         gamma[i] = -gamma[i]

@@ -68,6 +68,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from manipctl.checks import choice, number
+
 __all__ = [
     "COUNTS",
     "OPS",
@@ -345,19 +347,12 @@ _RULE_KEYS = {
 
 
 def _number(v: Any, path: str, problems: list[str], *, nonneg: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        problems.append(f"{path}: must be a finite number (got {v!r})")
-        return 0.0
-    if nonneg and v < 0:
-        problems.append(f"{path}: must be >= 0 (got {v!r})")
-    return float(v)
+    x = number(v, path, problems, nonneg=nonneg)
+    return 0.0 if x is None else x
 
 
 def _choice(v: Any, allowed: Sequence[str], path: str, problems: list[str]) -> str:
-    if v not in allowed:
-        problems.append(f"{path}: must be one of {', '.join(allowed)} (got {v!r})")
-        return allowed[0]
-    return v
+    return choice(v, allowed, path, problems)
 
 
 def _value_spec(v: Any, path: str, problems: list[str], value_names: Sequence[str]) -> str:

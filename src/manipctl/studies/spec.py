@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 
+from manipctl.checks import Problems, number, string, unknown
 from manipctl.errors import ConfigError
 from manipctl.limits import MAX_DURATION_S, MAX_PAYLOAD_KG
 from manipctl.yamlio import parse_config_yaml
@@ -288,38 +289,9 @@ def _value_names() -> tuple[str, ...]:
     return tuple(METRIC_NAMES) + TRAJECTORY_METRICS + EFFORT_NAMES + PICKUP_NAMES
 
 
-def _num(v: Any, path: str, problems: list[str], *, positive: bool = False, nonneg: bool = False,
-         hi: float | None = None) -> float | None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        problems.append(f"{path}: must be a finite number (got {v!r})")
-        return None
-    x = float(v)
-    if positive and x <= 0:
-        problems.append(f"{path}: must be > 0 (got {v!r})")
-    if nonneg and x < 0:
-        problems.append(f"{path}: must be >= 0 (got {v!r})")
-    if hi is not None and x > hi:
-        problems.append(f"{path}: must be <= {hi:g} (got {v!r})")
-        return None
-    return x
-
-
-def _str(v: Any, path: str, problems: list[str], *, required: bool = True, pattern: re.Pattern | None = None) -> str:
-    if v is None and not required:
-        return ""
-    if not isinstance(v, str) or (required and not v.strip()):
-        problems.append(f"{path}: must be a non-empty string (got {v!r})")
-        return ""
-    if pattern is not None and not pattern.match(v):
-        problems.append(f"{path}: must use letters, digits, '_', '-', '.' only (got {v!r})")
-    return v
-
-
-def _unknown(data: Mapping, allowed: Sequence[str], path: str, problems: list[str]) -> None:
-    for key in data:
-        if key not in allowed:
-            where = f"{path}." if path else ""
-            problems.append(f"{where}{key}: unknown field (allowed: {', '.join(allowed)})")
+_num = number
+_str = string
+_unknown = unknown
 
 
 def _payload_range(v: Any, path: str, problems: list[str]) -> tuple[float, float] | None:
@@ -702,7 +674,7 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
     """
     if not isinstance(data, Mapping):
         raise ConfigError(f"{source}: a study file must be a mapping (got {type(data).__name__})")
-    problems: list[str] = []
+    problems = Problems()
     _unknown(data, _TOP_KEYS, "", problems)
     for key in ("id", "name", "title", "robot", "cases"):
         if key not in data:
@@ -800,8 +772,7 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
         problems.append("tables: must be a list")
         tables_raw = []
     tables = [t for k, d in enumerate(tables_raw) if (t := _parse_table(k, d, case_names, problems)) is not None]
-    if problems:
-        raise ConfigError("\n".join(f"{source}: {p}" for p in problems))
+    problems.raise_for(source)
     return Study(id=sid, name=name, title=title, section=section, figure_numbers=fignums, summary=summary,
                  notes=tuple(notes), robot=robot, payload_range=pr, trajectory=None if traj is None else dict(traj),
                  horizon=horizon, step=step, control_period=cp, scenario=dict(scen), quick=quick,
