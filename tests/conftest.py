@@ -7,6 +7,14 @@ import os
 import pickle
 from contextlib import contextmanager
 
+# One compiled variant for the whole suite. The `manipctl` command asks numba for 512-bit vectors on an
+# AVX-512 CPU (manipctl._jit.simd.configure_simd); the library used by the tests does not ask, and numba keys
+# its on-disk cache by the feature string, so every test that starts the command in a fresh process (the
+# kill -9 tests, the Dask workers, ...) compiled the simulator's loops a second time on such a machine: 78 s in
+# one test of a fresh clone's run. The tests' child processes keep LLVM's default tuning instead (the
+# setting a user can make too); tests/test_simd.py clears it to test the 512-bit path.
+os.environ.setdefault("MANIPCTL_SIMD", "256")
+
 import numpy as np
 import pytest
 
