@@ -166,3 +166,20 @@ def run_estimator(F, g, h, y, u, y2=None):
     for k in range(1, len(y)):
         out[k] = estimator_update(Fa, Ga, Ha, 0, 0, Z, 0, 1, float(y[k]), float(u[k - 1]), float(y2[k]))
     return out
+
+
+def assert_batches_match_single_runs(model, design, scenarios, trajectory) -> list:
+    """The per-scenario batch equals single runs bit for bit and the lane blocks equal them to round-off (the
+    lanes' own sine, as for every lane run), every run 'ok'; returns the per-scenario batch's metrics."""
+    from manipctl.results.metrics import compute_metrics
+    from manipctl.simulation import simulate, simulate_batch
+
+    lanes = simulate_batch(model, design, scenarios, trajectory, lanes=True)
+    per = simulate_batch(model, design, scenarios, trajectory, lanes=False)
+    for j, sc in enumerate(scenarios):
+        single = compute_metrics(simulate(model, design, sc, trajectory))
+        assert per[j]["status"] == single["status"] == lanes[j]["status"] == "ok"
+        np.testing.assert_array_equal(metric_values(per[j]), metric_values(single))
+        np.testing.assert_allclose(metric_values(lanes[j]), metric_values(per[j]), rtol=LANE_RTOL, atol=LANE_ATOL,
+                                   equal_nan=True)
+    return per

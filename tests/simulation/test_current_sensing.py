@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from simulation_support import LANE_ATOL, LANE_RTOL, metric_values, run_estimator
+from simulation_support import assert_batches_match_single_runs, metric_values, run_estimator
 
 from manipctl.errors import ConfigError
-from manipctl.simulation import Scenario, simulate, simulate_batch
+from manipctl.simulation import Scenario, simulate
 from manipctl.simulation.sensing import current_measurement, discretise, kalman_arrays
 
 # one joint's drive (PUMA-like, link side): inertia, damping, K_r = K_a n, R_a, L_a, K_b n
@@ -141,14 +141,7 @@ def test_lanes_and_single_runs_agree_with_current_sensing(puma3, local_ff, delay
                                             "observer_current_bias": 1e-2}))]
     from manipctl.results.metrics import compute_metrics
 
-    lanes = simulate_batch(puma3, local_ff, scs, traj, lanes=True)
-    per = simulate_batch(puma3, local_ff, scs, traj, lanes=False)
-    for j, sc in enumerate(scs):
-        single = compute_metrics(simulate(puma3, local_ff, sc, traj))
-        assert per[j]["status"] == single["status"] == lanes[j]["status"] == "ok"
-        np.testing.assert_array_equal(metric_values(per[j]), metric_values(single))
-        np.testing.assert_allclose(metric_values(lanes[j]), metric_values(per[j]), rtol=LANE_RTOL, atol=LANE_ATOL,
-                                   equal_nan=True)
+    per = assert_batches_match_single_runs(puma3, local_ff, scs, traj)
     # the current is read: the same scenario without it is another run
     off = compute_metrics(simulate(puma3, local_ff, scs[0].with_(current_sensing=False), traj))
     assert not np.array_equal(metric_values(off), metric_values(per[0]))

@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 import pytest
-from simulation_support import LANE_ATOL, LANE_RTOL, LinearDesign, metric_values, run_estimator
+from simulation_support import (LANE_ATOL, LANE_RTOL, LinearDesign, assert_batches_match_single_runs, metric_values,
+                                run_estimator)
 
 from manipctl.errors import ConfigError
 from manipctl.simulation import Scenario, simulate, simulate_batch
@@ -229,18 +230,9 @@ def _sensing_scenarios():
 def test_lanes_and_single_runs_agree_with_encoders_and_observers(puma3, documented_local, delay):
     """The estimator is one helper in both loops: the per-scenario batch equals single runs bit for bit,
     the lane blocks equal them to round-off (the lanes' own sine, as for every lane run)."""
-    from manipctl.results.metrics import compute_metrics
-
     scs = [s.with_(measurement_delay=delay) for s in _sensing_scenarios()]
     traj = documented_local.trajectory
-    lanes = simulate_batch(puma3, documented_local, scs, traj, lanes=True)
-    per = simulate_batch(puma3, documented_local, scs, traj, lanes=False)
-    for j, sc in enumerate(scs):
-        single = compute_metrics(simulate(puma3, documented_local, sc, traj))
-        assert per[j]["status"] == single["status"] == lanes[j]["status"] == "ok"
-        np.testing.assert_array_equal(metric_values(per[j]), metric_values(single))
-        np.testing.assert_allclose(metric_values(lanes[j]), metric_values(per[j]), rtol=LANE_RTOL, atol=LANE_ATOL,
-                                   equal_nan=True)
+    per = assert_batches_match_single_runs(puma3, documented_local, scs, traj)
     # the sensing really acts: every row differs from the ideal one
     for j in range(1, 5):
         assert not np.array_equal(metric_values(per[j]), metric_values(simulate_batch(puma3, documented_local, [
