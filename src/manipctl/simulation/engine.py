@@ -752,11 +752,11 @@ def start_offsets(mot_nominal: np.ndarray, x0S: np.ndarray, ZuS: np.ndarray, bum
     return u0, np.ascontiguousarray(ez0)
 
 
-def run_estimator(design: DesignLike, rs, scenario: Scenario, n: int, motors=None) -> EstimatorArrays:
+def run_estimator(design: DesignLike, rs, scenario: Scenario, n: int, motors: np.ndarray) -> EstimatorArrays:
     """The estimator arrays of a scenario with its resolved settings ``rs`` (:class:`ResolvedScenario` or
     :class:`~manipctl.simulation.scenario.ResolvedSettings`): :func:`manipctl.simulation.sensing.estimator_arrays`
     at the run's control period (``none``: empty arrays). ``motors``: the controller's motor table (the robot
-    file's, :func:`~manipctl.simulation.plant.drive_table` of the model's motors), needed with current sensing."""
+    file's, :func:`~manipctl.simulation.plant.drive_table` of the model's motors), read with current sensing."""
     current = None
     if rs.current_resolution is not None:
         from manipctl.simulation.sensing import DEFAULT_CURRENT_BIAS_STD
@@ -777,9 +777,8 @@ def _settings_arrays(rs, n: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarra
     quant = np.zeros(2 * n)
     if rs.quantization is not None:
         quant[:n] = rs.quantization
-    cur = getattr(rs, "current_resolution", None)
-    if cur is not None:
-        quant[n:] = cur
+    if rs.current_resolution is not None:
+        quant[n:] = rs.current_resolution
     return plant, E, vlim, quant
 
 

@@ -148,7 +148,7 @@ def kalman_gain(Ad: np.ndarray, Qd: np.ndarray, R, C: np.ndarray | None = None) 
     Rm = np.diag(np.atleast_1d(np.asarray(R, dtype=float)))
     P = solve_discrete_are(Ad.T, C.T, Qd, Rm)
     P = 0.5 * (P + P.T)
-    if one:
+    if one:  # the scalar formula the angle-only observers always had: their runs keep their bits
         return (P @ C.T).ravel() / ((C @ P @ C.T).item() + float(R)), P
     return np.linalg.solve(C @ P @ C.T + Rm, C @ P).T, P  # P C' S^-1 (S symmetric)
 

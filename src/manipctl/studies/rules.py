@@ -351,10 +351,6 @@ def _number(v: Any, path: str, problems: list[str], *, nonneg: bool = False) -> 
     return 0.0 if x is None else x
 
 
-def _choice(v: Any, allowed: Sequence[str], path: str, problems: list[str]) -> str:
-    return choice(v, allowed, path, problems)
-
-
 def _value_spec(v: Any, path: str, problems: list[str], value_names: Sequence[str]) -> str:
     if not isinstance(v, str):
         problems.append(f"{path}: must be a metric name or cert.<field> (got {v!r})")
@@ -384,7 +380,7 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
             problems.append(f"{path}.{key}: unknown field for a '{t}' rule (allowed: {', '.join(sorted(allowed))})")
     kw: dict[str, Any] = {"type": t}
     if "counts" in data:
-        kw["counts"] = _choice(data["counts"], COUNTS, f"{path}.counts", problems)
+        kw["counts"] = choice(data["counts"], COUNTS, f"{path}.counts", problems)
     if "part_of" in data:
         if not isinstance(data["part_of"], str) or not data["part_of"]:
             problems.append(f"{path}.part_of: must be a claim id, e.g. 3e (got {data['part_of']!r})")
@@ -429,7 +425,7 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
     else:
         problems.append(f"{path}.joints: must be 'all', 'worst' or a list of joint names (got {j!r})")
     if "op" in data:
-        kw["op"] = _choice(data["op"], RULE_OPS, f"{path}.op", problems)
+        kw["op"] = choice(data["op"], RULE_OPS, f"{path}.op", problems)
     if "threshold" in data:
         kw["threshold"] = _number(data["threshold"], f"{path}.threshold", problems)
     elif t in ("bound", "ratio", "spread"):
@@ -437,7 +433,7 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
     elif t == "inside_eta":
         kw["threshold"] = 1.0
     if "quantifier" in data:
-        kw["quantifier"] = _choice(data["quantifier"], _QUANTIFIERS, f"{path}.quantifier", problems)
+        kw["quantifier"] = choice(data["quantifier"], _QUANTIFIERS, f"{path}.quantifier", problems)
     if t == "ratio":
         pairs = data.get("pairs")
         if pairs is not None:
@@ -475,9 +471,9 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
     if t == "monotone":
         if "direction" not in data:
             problems.append(f"{path}.direction: missing (increasing or decreasing)")
-        kw["direction"] = _choice(data.get("direction", "decreasing"), _DIRECTIONS, f"{path}.direction", problems)
+        kw["direction"] = choice(data.get("direction", "decreasing"), _DIRECTIONS, f"{path}.direction", problems)
     if t == "status":
-        kw["expect_status"] = _choice(data.get("expect_status", "ok"), ("ok", "diverged"),
+        kw["expect_status"] = choice(data.get("expect_status", "ok"), ("ok", "diverged"),
                                       f"{path}.expect_status", problems)
     if t == "certificate":
         req = data.get("require")
@@ -493,7 +489,7 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
                 f = r["field"]
                 if f not in _CERT_FIELDS:
                     problems.append(f"{p}.field: unknown certificate field {f!r} (one of {', '.join(_CERT_FIELDS)})")
-                op = _choice(r.get("op", "=="), OPS, f"{p}.op", problems)
+                op = choice(r.get("op", "=="), OPS, f"{p}.op", problems)
                 val = r.get("value", True)
                 if not isinstance(val, (bool, int, float)):
                     problems.append(f"{p}.value: must be a number or true/false (got {val!r})")
@@ -530,7 +526,7 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
         kw["references"] = tuple(out)
         kw["tolerance"] = _number(data.get("tolerance", 0.05), f"{path}.tolerance", problems, nonneg=True)
     if t == "proportional":
-        kw["transform"] = _choice(data.get("transform", "identity"), _TRANSFORMS, f"{path}.transform", problems)
+        kw["transform"] = choice(data.get("transform", "identity"), _TRANSFORMS, f"{path}.transform", problems)
         kw["tolerance"] = _number(data.get("tolerance", 0.01), f"{path}.tolerance", problems, nonneg=True)
     return Rule(**kw)
 

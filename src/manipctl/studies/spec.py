@@ -289,18 +289,13 @@ def _value_names() -> tuple[str, ...]:
     return tuple(METRIC_NAMES) + TRAJECTORY_METRICS + EFFORT_NAMES + PICKUP_NAMES
 
 
-_num = number
-_str = string
-_unknown = unknown
-
-
 def _payload_range(v: Any, path: str, problems: list[str]) -> tuple[float, float] | None:
     if v is None:
         return None
     if not isinstance(v, list) or len(v) != 2:
         problems.append(f"{path}: must be [lo, hi] in kg (got {v!r})")
         return None
-    lo, hi = (_num(x, f"{path}[{k}]", problems, nonneg=True) for k, x in enumerate(v))
+    lo, hi = (number(x, f"{path}[{k}]", problems, nonneg=True) for k, x in enumerate(v))
     if lo is None or hi is None:
         return None
     if lo > hi:
@@ -355,7 +350,7 @@ def _parse_case(name: str, data: Any, study_scenario: Mapping, path: str, proble
     if not isinstance(data, Mapping):
         problems.append(f"{path}: must be a mapping (got {data!r})")
         return None
-    _unknown(data, _CASE_KEYS, path, problems)
+    unknown(data, _CASE_KEYS, path, problems)
     kind = data.get("kind", "simulation")
     if kind not in CASE_KINDS:
         problems.append(f"{path}.kind: must be one of {', '.join(CASE_KINDS)} (got {kind!r})")
@@ -383,10 +378,10 @@ def _parse_case(name: str, data: Any, study_scenario: Mapping, path: str, proble
     label = data.get("label")
     if label is None:
         label = name if controller is None else (controller + (f" ({preset})" if preset else ""))
-    label = _str(label, f"{path}.label", problems)
+    label = string(label, f"{path}.label", problems)
     robot = data.get("robot")
     if robot is not None:
-        robot = _str(robot, f"{path}.robot", problems)
+        robot = string(robot, f"{path}.robot", problems)
     pr = _payload_range(data.get("payload_range"), f"{path}.payload_range", problems)
     loads_raw = data.get("loads", [0.0] if kind != "simulation" else None)
     loads: tuple[float, ...] = ()
@@ -395,7 +390,7 @@ def _parse_case(name: str, data: Any, study_scenario: Mapping, path: str, proble
     elif not isinstance(loads_raw, list) or not loads_raw:
         problems.append(f"{path}.loads: must be a non-empty list of payloads in kg (got {loads_raw!r})")
     else:
-        loads = tuple(x for x in (_num(v, f"{path}.loads[{k}]", problems, nonneg=True, hi=MAX_PAYLOAD_KG)
+        loads = tuple(x for x in (number(v, f"{path}.loads[{k}]", problems, nonneg=True, hi=MAX_PAYLOAD_KG)
                                   for k, v in enumerate(loads_raw)) if x is not None)
         if len(set(loads)) != len(loads):
             problems.append(f"{path}.loads: values must be distinct (got {loads_raw!r})")
@@ -424,7 +419,7 @@ def _parse_case(name: str, data: Any, study_scenario: Mapping, path: str, proble
                 for k, val in enumerate(vals):
                     p = f"{path}.vary.{key}[{k}]"
                     if key == "eps_scale":
-                        _num(val, p, problems, positive=True)
+                        number(val, p, problems, positive=True)
                     elif key in design_keys and controller is not None:
                         o = dict(merged)
                         o[key] = val
@@ -441,7 +436,7 @@ def _parse_case(name: str, data: Any, study_scenario: Mapping, path: str, proble
     certify = _parse_certify(data.get("certify"), controller, f"{path}.certify", problems)
     return Case(name=name, kind=kind, controller=controller, label=label, preset=preset, options=merged,
                 robot=robot, payload_range=pr, loads=loads, vary=vary, scenario=dict(scen), quick=quick,
-                note=_str(data.get("note"), f"{path}.note", problems, required=False), certify=certify)
+                note=string(data.get("note"), f"{path}.note", problems, required=False), certify=certify)
 
 
 def _parse_certify(data: Any, controller: str | None, path: str, problems: list[str]) -> dict | None:
@@ -453,7 +448,7 @@ def _parse_certify(data: Any, controller: str | None, path: str, problems: list[
     if not isinstance(data, Mapping):
         problems.append(f"{path}: must be a mapping {{certificate, bounds_method, quick_bounds_method}} (got {data!r})")
         return None
-    _unknown(data, _CERTIFY_KEYS, path, problems)
+    unknown(data, _CERTIFY_KEYS, path, problems)
     out = {"certificate": data.get("certificate", "lmi"), "bounds_method": data.get("bounds_method", "interval")}
     out["quick_bounds_method"] = data.get("quick_bounds_method", out["bounds_method"])
     if out["certificate"] != "lmi":
@@ -509,8 +504,8 @@ def _parse_figure(k: int, data: Any, case_names: Sequence[str], problems: list[s
     if not isinstance(data, Mapping):
         problems.append(f"{path}: must be a mapping (got {data!r})")
         return None
-    _unknown(data, _FIG_KEYS, path, problems)
-    file = _str(data.get("file"), f"{path}.file", problems, pattern=_FILE_RE)
+    unknown(data, _FIG_KEYS, path, problems)
+    file = string(data.get("file"), f"{path}.file", problems, pattern=_FILE_RE)
     file = file.removesuffix(".png")
     kind = data.get("kind", "timeseries")
     if kind not in FIGURE_KINDS:
@@ -544,8 +539,8 @@ def _parse_figure(k: int, data: Any, case_names: Sequence[str], problems: list[s
     return FigureSpec(file=file, thesis=None if thesis is None else str(thesis), kind=kind, variable=variable,
                       select=parse_selection(data.get("select"), f"{path}.select", problems, case_names),
                       joints=None if joints is None else tuple(joints),
-                      title=_str(data.get("title"), f"{path}.title", problems, required=False) or None,
-                      caption=_str(data.get("caption"), f"{path}.caption", problems, required=False) or None,
+                      title=string(data.get("title"), f"{path}.title", problems, required=False) or None,
+                      caption=string(data.get("caption"), f"{path}.caption", problems, required=False) or None,
                       x=x if isinstance(x, str) else None, metrics=tuple(m for m in metrics if isinstance(m, str)),
                       log_x=bool(data.get("log_x", False)), log_y=bool(data.get("log_y", False)),
                       quick=bool(data.get("quick", True)))
@@ -556,9 +551,9 @@ def _parse_claim(k: int, data: Any, case_names: Sequence[str], problems: list[st
     if not isinstance(data, Mapping):
         problems.append(f"{path}: must be a mapping (got {data!r})")
         return None
-    _unknown(data, _CLAIM_KEYS, path, problems)
+    unknown(data, _CLAIM_KEYS, path, problems)
     cid = data.get("id")
-    cid = _str(str(cid) if isinstance(cid, (int, float)) else cid, f"{path}.id", problems)
+    cid = string(str(cid) if isinstance(cid, (int, float)) else cid, f"{path}.id", problems)
     expect = data.get("expect", "holds")
     if expect not in _EXPECT:
         problems.append(f"{path}.expect: must be one of {', '.join(_EXPECT)} (got {expect!r})")
@@ -574,9 +569,9 @@ def _parse_claim(k: int, data: Any, case_names: Sequence[str], problems: list[st
     rule = parse_rule(data["rule"], f"{path}.rule", problems, case_names, _value_names())
     if rule is None:
         return None
-    return Claim(id=cid, text=_str(data.get("text"), f"{path}.text", problems),
-                 source=_str(data.get("source"), f"{path}.source", problems, required=False) or "",
-                 expect=expect, rule=rule, note=_str(data.get("note"), f"{path}.note", problems, required=False),
+    return Claim(id=cid, text=string(data.get("text"), f"{path}.text", problems),
+                 source=string(data.get("source"), f"{path}.source", problems, required=False) or "",
+                 expect=expect, rule=rule, note=string(data.get("note"), f"{path}.note", problems, required=False),
                  ideal=ideal)
 
 
@@ -639,7 +634,7 @@ def _parse_table(k: int, data: Any, case_names: Sequence[str], problems: list[st
     if not isinstance(data, Mapping):
         problems.append(f"{path}: must be a mapping (got {data!r})")
         return None
-    _unknown(data, _TABLE_KEYS, path, problems)
+    unknown(data, _TABLE_KEYS, path, problems)
     cols = data.get("columns")
     out = []
     if not isinstance(cols, list) or not cols:
@@ -650,18 +645,18 @@ def _parse_table(k: int, data: Any, case_names: Sequence[str], problems: list[st
         if not isinstance(c, Mapping):
             problems.append(f"{p}: must be a mapping {{label, select, values}}")
             continue
-        _unknown(c, _COLUMN_KEYS, p, problems)
+        unknown(c, _COLUMN_KEYS, p, problems)
         vals = c.get("values", ["cert.eta"])
         if not isinstance(vals, list) or not all(isinstance(v, str) for v in vals):
             problems.append(f"{p}.values: must be a list of value names (cert.eta, max_e_q, ...)")
             vals = ["cert.eta"]
-        out.append(TableColumn(label=_str(c.get("label"), f"{p}.label", problems),
+        out.append(TableColumn(label=string(c.get("label"), f"{p}.label", problems),
                                select=parse_selection(c.get("select"), f"{p}.select", problems, case_names),
                                values=tuple(vals)))
-    return TableSpec(name=_str(data.get("name"), f"{path}.name", problems, pattern=_FILE_RE),
-                     title=_str(data.get("title"), f"{path}.title", problems),
-                     rows=_str(data.get("rows"), f"{path}.rows", problems), columns=tuple(out),
-                     note=_str(data.get("note"), f"{path}.note", problems, required=False))
+    return TableSpec(name=string(data.get("name"), f"{path}.name", problems, pattern=_FILE_RE),
+                     title=string(data.get("title"), f"{path}.title", problems),
+                     rows=string(data.get("rows"), f"{path}.rows", problems), columns=tuple(out),
+                     note=string(data.get("note"), f"{path}.note", problems, required=False))
 
 
 def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | None = None) -> Study:
@@ -675,7 +670,7 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
     if not isinstance(data, Mapping):
         raise ConfigError(f"{source}: a study file must be a mapping (got {type(data).__name__})")
     problems = Problems()
-    _unknown(data, _TOP_KEYS, "", problems)
+    unknown(data, _TOP_KEYS, "", problems)
     for key in ("id", "name", "title", "robot", "cases"):
         if key not in data:
             problems.append(f"{key}: missing (required)")
@@ -683,20 +678,20 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
     if isinstance(sid, bool) or not isinstance(sid, int) or sid < 1:
         problems.append(f"id: must be an integer >= 1 (got {sid!r})")
         sid = 0
-    name = _str(data.get("name", ""), "name", problems, pattern=_NAME_RE) if "name" in data else ""
-    title = _str(data.get("title", ""), "title", problems) if "title" in data else ""
+    name = string(data.get("name", ""), "name", problems, pattern=_NAME_RE) if "name" in data else ""
+    title = string(data.get("title", ""), "title", problems) if "title" in data else ""
     thesis = data.get("thesis", {}) or {}
     if not isinstance(thesis, Mapping) or set(thesis) - {"section", "figures"}:
         problems.append(f"thesis: must be a mapping {{section, figures}} (got {thesis!r})")
         thesis = {}
     section = str(thesis.get("section", ""))
     fignums = str(thesis.get("figures", ""))
-    summary = _str(data.get("summary"), "summary", problems, required=False)
+    summary = string(data.get("summary"), "summary", problems, required=False)
     notes = data.get("notes", []) or []
     if not isinstance(notes, list) or not all(isinstance(x, str) for x in notes):
         problems.append("notes: must be a list of strings")
         notes = []
-    robot = _str(data.get("robot", "puma3"), "robot", problems) if "robot" in data else ""
+    robot = string(data.get("robot", "puma3"), "robot", problems) if "robot" in data else ""
     pr = _payload_range(data.get("payload_range"), "payload_range", problems)
     traj = data.get("trajectory")
     if traj is not None and traj != "thesis":
@@ -712,9 +707,9 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
                 problems.append(f"trajectory: {exc}")
     if traj == "thesis":
         traj = None
-    horizon = _num(data.get("horizon", 3.0), "horizon", problems, positive=True, hi=MAX_DURATION_S) or 3.0
-    step = _num(data.get("step", 1e-4), "step", problems, positive=True, hi=1.0) or 1e-4
-    cp = _num(data.get("control_period", 1e-3), "control_period", problems, positive=True, hi=1.0) or 1e-3
+    horizon = number(data.get("horizon", 3.0), "horizon", problems, positive=True, hi=MAX_DURATION_S) or 3.0
+    step = number(data.get("step", 1e-4), "step", problems, positive=True, hi=1.0) or 1e-4
+    cp = number(data.get("control_period", 1e-3), "control_period", problems, positive=True, hi=1.0) or 1e-3
     scen = data.get("scenario", {}) or {}
     if not isinstance(scen, Mapping):
         problems.append(f"scenario: must be a mapping of scenario fields (got {scen!r})")
@@ -727,17 +722,17 @@ def study_from_dict(data: Any, source: str = "<dict>", base_dir: str | Path | No
     if not isinstance(q, Mapping):
         problems.append(f"quick: must be a mapping {{loads, step, horizon}} (got {q!r})")
     else:
-        _unknown(q, ("loads", "step", "horizon"), "quick", problems)
+        unknown(q, ("loads", "step", "horizon"), "quick", problems)
         ql = q.get("loads")
         if ql is not None and (not isinstance(ql, list) or not ql):
             problems.append(f"quick.loads: must be a non-empty list of payloads in kg (got {ql!r})")
             ql = None
         quick = QuickSettings(
             loads=None if ql is None else tuple(
-                x for x in (_num(v, f"quick.loads[{k}]", problems, nonneg=True, hi=MAX_PAYLOAD_KG)
+                x for x in (number(v, f"quick.loads[{k}]", problems, nonneg=True, hi=MAX_PAYLOAD_KG)
                             for k, v in enumerate(ql)) if x is not None),
-            step=None if q.get("step") is None else _num(q["step"], "quick.step", problems, positive=True, hi=1.0),
-            horizon=None if q.get("horizon") is None else _num(q["horizon"], "quick.horizon", problems,
+            step=None if q.get("step") is None else number(q["step"], "quick.step", problems, positive=True, hi=1.0),
+            horizon=None if q.get("horizon") is None else number(q["horizon"], "quick.horizon", problems,
                                                                positive=True, hi=MAX_DURATION_S))
     cases_raw = data.get("cases", {})
     cases: list[Case] = []
