@@ -103,9 +103,15 @@ def _write_random(tmp_path: Path, seed: int, n: int) -> tuple[Path, Path, list[s
     return path, urdf, side
 
 
-def _compare(params, ref, rng, states=3):
+def _compare(params, ref, rng, states=3, generated=False):
+    """The recursive kernels (and with ``generated`` the generated ones, :mod:`manipctl.dynamics.codegen`) against
+    Pinocchio at random states."""
     n = params.n
     worst = 0.0
+    if generated:
+        kern = codegen.dynamics_kernels(params)
+        assert kern.method == "unrolled"
+        P = kern.pack(params)
     for _ in range(states):
         q, qd, qdd = rng.uniform(-3, 3, n), rng.normal(size=n), rng.normal(size=n)
         M_ref = ref.mass_matrix(q)
@@ -118,6 +124,9 @@ def _compare(params, ref, rng, states=3):
                 rel_err(recursive.inverse_dynamics(params, q, qd, qdd), ref.rnea(q, qd, qdd), ft)]
         M, b = recursive.bias(params, q, qd)
         errs += [rel_err(M, M_ref), rel_err(b, ref.nonlinear(q, qd), fc)]
+        if generated:
+            M, b = kern.mass_and_bias(P, q, qd)
+            errs += [rel_err(M, M_ref), rel_err(b, ref.nonlinear(q, qd), fc)]
         assert max(errs) <= REL_EXACT, errs
         worst = max(worst, *errs)
     return worst
@@ -131,7 +140,9 @@ def test_random_urdf_chains_against_pinocchio(tmp_path, seed, n):
     rng = np.random.default_rng(seed)
     for payload in (0.0, 3.5):
         ref = PinocchioUrdf(urdf, side, "tool", GRAVITY, "base_link", payload, PAYLOAD_COM)
-        _compare(rigid_body_params(robot, payload), ref, rng)
+        # the generated kernels of one general chain (random rotations and axes, fixed links merged, 7 joints;
+        # each new geometry compiles for about 5 s): one kernel, both payloads
+        _compare(rigid_body_params(robot, payload), ref, rng, generated=seed == 4)
 
 
 def test_random_urdf_chain_derivatives_against_pinocchio(tmp_path):
@@ -202,10 +213,13 @@ def test_placement_robot_round_trips_losslessly():
         urdf.dh_table()
 
 
-def test_placement_robots_use_the_recursive_kernels_behind_the_c_signatures():
+def test_placement_robots_run_the_recursive_kernels_behind_the_c_signatures_on_request():
+    """``'recursive'`` on a placement robot is the placement recursion itself (the same bits); ``'auto'``
+    picks the generated unrolled kernels (checked against Pinocchio above and in tests/perf_kernels);
+    ``'expanded'`` needs a D-H table."""
     _, urdf = _puma_pair(PAYLOAD_COM)
     params = rigid_body_params(urdf, 4.0)
-    kern = codegen.dynamics_kernels(params)
+    kern = codegen.dynamics_kernels(params, method="recursive")
     assert kern.method == "recursive"
     P = kern.pack(params)
     q, qd = np.linspace(-1.0, 1.0, 6), np.linspace(0.5, -0.3, 6)
@@ -214,7 +228,9 @@ def test_placement_robots_use_the_recursive_kernels_behind_the_c_signatures():
     np.testing.assert_array_equal(M, M_ref)
     np.testing.assert_array_equal(b, b_ref)
     with pytest.raises(ConfigError, match="needs a D-H table"):
-        codegen.dynamics_kernels(params, method="unrolled")
+        codegen.dynamics_kernels(params, method="expanded")
+    with pytest.raises(ConfigError, match="needs a D-H table"):
+        codegen.generate_source(params.dh, params.gravity, "expanded")
     dh_kern = codegen.dynamics_kernels(rigid_body_params(load_robot("puma560"), 4.0), method="recursive")
     with pytest.raises(ConfigError, match="geometry form"):
         dh_kern.pack(params)
@@ -258,4 +274,4 @@ def test_catalog_urdf_robots_against_pinocchio(name):
     com = yaml.safe_load((catalog / f"{name}.yaml").read_text())["payload"]["com"]
     for payload in robot.payload.mass_range:
         ref = PinocchioUrdf(path, locked, tip, robot.gravity, base, payload, com)
-        _compare(rigid_body_params(robot, payload), ref, rng, states=3)
+        _compare(rigid_body_params(robot, payload), ref, rng, states=3, generated=True)

@@ -63,6 +63,9 @@ CASES = [
     ("puma560", lambda: load_robot("puma560"), "unrolled"),
     ("random3-aligned", lambda: _random_robot(np.random.default_rng(11), 3, True), "expanded"),
     ("random4-general", lambda: _random_robot(np.random.default_rng(12), 4, False), "unrolled"),
+    # URDF arms (joint placements): generated from the placement recursions
+    ("ur5", lambda: load_robot("ur5"), "unrolled"),
+    ("panda", lambda: load_robot("panda"), "unrolled"),
 ]
 
 
@@ -156,6 +159,10 @@ def test_geometry_key_and_pack_guard_the_geometry():
                                                                                  "expanded")
     assert cg.geometry_key(other_dh, puma.gravity, "expanded") != cg.geometry_key(puma.dh, puma.gravity, "expanded")
     assert cg.geometry_key(puma.dh, puma.gravity, "unrolled") != cg.geometry_key(puma.dh, puma.gravity, "expanded")
+    # the same numbers as a D-H table (15, 4) and as joint placements (4, 5, 3) are two geometries
+    numbers = np.random.default_rng(3).normal(size=60)
+    assert cg.geometry_key(numbers.reshape(15, 4), puma.gravity, "unrolled") != cg.geometry_key(
+        numbers.reshape(4, 5, 3), puma.gravity, "unrolled")
     kern = cg.dynamics_kernels(puma)
     planar = rigid_body_params(load_robot("planar2"), 0.0)
     with pytest.raises(ConfigError, match="joints"):

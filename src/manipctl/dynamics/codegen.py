@@ -4,13 +4,13 @@ The hot path of the simulator needs two things from the rigid-body dynamics at e
 mass matrix M(q) and the bias ``coriolis + gravity``, and from them the model-A joint acceleration.
 The recursive kernels of :mod:`manipctl.dynamics.recursive` compute them for any arm; this module
 writes *straight-line* numba source for one robot geometry instead (no loops, exact zeros of the D-H
-table folded away, shared subexpressions computed once), compiles it as numba ``cfunc`` callbacks and
+table or of the joint placements folded away, shared subexpressions computed once), compiles it as numba ``cfunc`` callbacks and
 keeps the source and the compiled code on disk.
 
 Parameters stay runtime inputs
 ------------------------------
-Only the geometry is baked into the code: the D-H table, the gravity vector and N (the cache key,
-:func:`geometry_key`). The inertial parameters -- per link ``pi_i = (m, h_x, h_y, h_z, I_xx, I_xy,
+Only the geometry is baked into the code: the D-H table (or the joint placements of a URDF arm), the
+gravity vector and N (the cache key, :func:`geometry_key`). The inertial parameters -- per link ``pi_i = (m, h_x, h_y, h_z, I_xx, I_xy,
 I_xz, I_yy, I_yz, I_zz)`` with ``h = m c`` and the inertia about the frame origin, i.e. exactly
 :class:`~manipctl.dynamics.params.RigidBodyParams` -- enter through a parameter vector ``P``. Since
 the dynamics are linear in them, ``P = A pi`` for a constant matrix A written by the generator, and
@@ -24,12 +24,15 @@ Two generation methods
     distinct forms (up to sign) are the *grouped parameters* ``P = A pi`` (a regressor in closed form).
     For puma3 this is ~120 multiplications over 32 grouped parameters, the trig and velocity monomials
     shared by common-subexpression elimination.
-``"unrolled"`` (larger N)
+``"unrolled"`` (larger N, and every arm given by joint placements)
     The Newton-Euler bias pass and the composite-rigid-body mass matrix of
     :mod:`~manipctl.dynamics.recursive`, traced symbolically with ``P = pi`` and the D-H constants
     folded in (``cos alpha = 0``, ``a = 0`` ... remove their terms), then common-subexpression
     eliminated. The expanded polynomial of a 6-joint arm would have ~7,000 terms; the unrolled
-    recursion stays linear in N.
+    recursion stays linear in N. For joint placements (URDF form, a table (N, 5, 3)) the traced
+    recursions are the placement ones (``_rnea_frames_core``, ``_crba_frames_core``): ``E_i = R_i Rot(a_i,
+    q_i)`` with the fixed rotation, translation and axis as constants, so a URDF's axis-aligned
+    rotations (entries 0 and +-1, snapped as the D-H twists are) and coordinate axes fold the same way.
 
 ``"recursive"`` is the fallback and the reference: the same C signatures around the general kernels of
 :mod:`~manipctl.dynamics.recursive` (``P`` then packs the flat rigid-body arrays). The tests in
@@ -441,7 +444,7 @@ def _auto_method(dh: np.ndarray, gravity: np.ndarray) -> str:
     n = dh.shape[0]
     if os.environ.get("MANIPCTL_CODEGEN", "1").strip().lower() in ("0", "false", "no", "off"):
         return "recursive"
-    if n <= EXPANDED_MAX_JOINTS and _axis_aligned(dh, gravity):
+    if n <= EXPANDED_MAX_JOINTS and is_dh_table(dh) and _axis_aligned(dh, gravity):
         return "expanded"
     if n <= GENERATED_MAX_JOINTS:
         return "unrolled"
@@ -454,13 +457,14 @@ def dynamics_kernels(params: RigidBodyParams, method: str = "auto") -> DynamicsK
     Parameters
     ----------
     params : RigidBodyParams
-        Only the geometry (D-H table, gravity, N) selects the code; the inertial parameters are
-        runtime inputs (:meth:`DynamicsKernels.pack`).
+        Only the geometry (D-H table or joint placements, gravity, N) selects the code; the inertial
+        parameters are runtime inputs (:meth:`DynamicsKernels.pack`).
     method : {'auto', 'expanded', 'unrolled', 'recursive'}
         ``'auto'``: expanded for N <= 3 when every D-H twist is a multiple of pi/2 and gravity lies
         along a base axis (the PUMA-like case: the polynomial stays small; a general 3-joint geometry
-        expands to ~100 kB of source in ~45 s), unrolled up to N = 12, else recursive; recursive when
-        the environment sets ``MANIPCTL_CODEGEN=0``.
+        expands to ~100 kB of source in ~45 s), unrolled up to N = 12 (joint placements: always
+        unrolled up to N = 12), else recursive; recursive when the environment sets ``MANIPCTL_CODEGEN=0``.
+        ``'expanded'`` needs a D-H table.
 
     Returns
     -------
@@ -469,11 +473,12 @@ def dynamics_kernels(params: RigidBodyParams, method: str = "auto") -> DynamicsK
     Raises
     ------
     ConfigError
-        For an unknown method.
+        For an unknown method, or ``'expanded'`` with joint placements.
 
     Notes
     -----
-    The first call for a new geometry runs sympy and numba (about 2-5 s for puma3); later calls in
+    The first call for a new geometry runs sympy and numba (about 2-5 s for puma3, 5 s for a URDF arm
+    of six or seven joints and 3 s more for its lane kernel on first batch use); later calls in
     the process are a dictionary lookup, and later processes import the cached source and load the
     compiled code from numba's cache (tens of milliseconds).
     """
@@ -493,15 +498,14 @@ _BY_GEOMETRY: dict[tuple, DynamicsKernels] = {}
 
 def _dynamics_kernels(params: RigidBodyParams, method: str) -> DynamicsKernels:
     n = params.n
-    if not is_dh_table(params.dh):  # joint placements (URDF form): the generated kernels need a D-H table
-        if method not in ("auto", "recursive"):
-            raise ConfigError(f"dynamics method {method!r} needs a D-H table; robots with joint placements "
-                              "(URDF form) use the recursive kernels")
-        return _recursive_kernels(n, frames=True)
+    placements = not is_dh_table(params.dh)  # joint placements (URDF form): unrolled or recursive
+    if placements and method == "expanded":
+        raise ConfigError("dynamics method 'expanded' needs a D-H table; robots with joint placements "
+                          "(URDF form) use 'unrolled' or 'recursive'")
     if method == "auto":
         method = _auto_method(np.asarray(params.dh, float), np.asarray(params.gravity, float))
     if method == "recursive":
-        return _recursive_kernels(n)
+        return _recursive_kernels(n, frames=placements)
     dh = np.array(params.dh, dtype=float)
     grav = np.array(params.gravity, dtype=float)
     key = geometry_key(dh, grav, method)
@@ -556,10 +560,12 @@ def _generation_lock_path(path: Path, what: str = "generate") -> str:
 
 
 def geometry_key(dh: np.ndarray, gravity: np.ndarray, method: str) -> str:
-    """Hex key (24 chars) of the generated code for a geometry: D-H table, gravity, method, generator."""
+    """Hex key (24 chars) of the generated code for a geometry: D-H table or joint placements, gravity,
+    method, generator."""
     h = hashlib.sha256()
-    h.update(f"v{CODEGEN_VERSION}|{method}|".encode())
-    h.update(np.ascontiguousarray(dh, dtype="<f8").tobytes())
+    dh = np.ascontiguousarray(dh, dtype="<f8")
+    h.update(f"v{CODEGEN_VERSION}|{method}|{dh.shape}|".encode())  # the shape: a D-H table or placements
+    h.update(dh.tobytes())
     h.update(np.ascontiguousarray(gravity, dtype="<f8").tobytes())
     h.update(_GENERATOR_HASH.encode())
     return h.hexdigest()[:24]
@@ -778,6 +784,141 @@ def _symbolic_dynamics(sp, geo, c, s, qd, pis, grav):
     return M, bias
 
 
+def _symbolic_dynamics_frames(sp, geo, c, s, qd, pis, grav):
+    """:func:`_symbolic_dynamics` for joint placements: the recursions of ``recursive._rnea_frames_core``
+    (qdd = 0, gravity as the base acceleration -g) and ``recursive._crba_frames_core``.
+
+    ``geo[i] = (R, p, a)``: the fixed rotation (3 x 3), translation and unit axis of joint i as sympy
+    numbers (exact 0 and +-1 where the table has them, so their terms vanish).
+
+    Returns ``(M, bias, defs)``: every intermediate vector of the recursions is bound to a symbol as it is
+    computed (``defs``, ``[(symbol, expression)]`` in evaluation order, equal expressions bound once), so the
+    expressions stay as shallow as the recursion. Traced unbound, a general rotation's numeric entries
+    distribute over the nested sums and sympy's common-subexpression pass grows faster than exponentially
+    in N (a random 4-joint chain took 9 s, the 7-joint one did not finish in 10 minutes).
+    """
+    cross, add, scale = _vec_ops(sp)
+    n = len(geo)
+    defs: list = []
+    seen: dict = {}
+
+    def bind(e):
+        e = sp.sympify(e)
+        if e.is_Number or e.is_Symbol:
+            return e
+        neg = -e
+        if neg in seen:  # -x of a bound x: keep the sign outside (one line, not two)
+            return -seen[neg]
+        if e not in seen:
+            sym = sp.Symbol(f"u{len(defs)}")
+            defs.append((sym, e))
+            seen[e] = sym
+        return seen[e]
+
+    def bv(v):
+        return tuple(bind(x) for x in v)
+
+    def dot(u, v):
+        return sp.Add(*[u[k] * v[k] for k in range(3)])
+
+    E = []  # E_i = R_i Rot(a_i, q_i) (frame i -> frame i-1), as in recursive._fill_frames
+    for i in range(n):
+        R, _, (x, y, z) = geo[i]
+        C, S = c[i], s[i]
+        t = 1 - C
+        rt = ((C + t * x * x, t * x * y - S * z, t * x * z + S * y),
+              (t * x * y + S * z, C + t * y * y, t * y * z - S * x),
+              (t * x * z - S * y, t * y * z + S * x, C + t * z * z))
+        E.append(tuple(bv(sp.Add(*[R[r][k] * rt[k][col] for k in range(3)]) for col in range(3))
+                       for r in range(3)))
+
+    def emv(i, v):
+        return tuple(sp.Add(*[E[i][r][k] * v[k] for k in range(3)]) for r in range(3))
+
+    def emtv(i, v):
+        return tuple(sp.Add(*[E[i][k][r] * v[k] for k in range(3)]) for r in range(3))
+
+    def inertia(i):
+        _, _, _, _, xx, xy, xz, yy, yz, zz = pis[i]
+        return ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
+
+    def matvec(I, v):
+        return tuple(dot(I[r], v) for r in range(3))
+
+    # ---- bias: RNEA with qdd = 0
+    w = (0, 0, 0)
+    wd = (0, 0, 0)
+    vd = tuple(-gk for gk in grav)
+    FN = []
+    for i in range(n):
+        _, p, ax = geo[i]
+        vd = bv(emtv(i, add(vd, cross(wd, p), cross(w, cross(w, p)))))
+        u = bv(emtv(i, w))
+        wd = bv(add(emtv(i, wd), scale(qd[i], cross(u, ax))))
+        w = bv(add(u, scale(qd[i], ax)))
+        h = pis[i][1:4]
+        I = inertia(i)
+        Iw = bv(matvec(I, w))
+        F = bv(add(scale(pis[i][0], vd), cross(wd, h), cross(w, bv(cross(w, h)))))
+        Nm = bv(add(matvec(I, wd), cross(w, Iw), cross(h, vd)))
+        FN.append((F, Nm))
+    fc = (0, 0, 0)
+    nc = (0, 0, 0)
+    bias = [None] * n
+    for i in range(n - 1, -1, -1):
+        F, Nm = FN[i]
+        _, p, ax = geo[i]
+        f = bv(add(F, fc))
+        nn = bv(add(Nm, nc))
+        bias[i] = dot(ax, nn)
+        if i == 0:
+            break
+        fc = bv(emv(i, f))
+        nc = bv(add(emv(i, nn), cross(p, fc)))
+
+    # ---- mass matrix: composite rigid bodies about each joint origin, in joint-frame axes
+    M = {}
+    cm = 0
+    ch = (0, 0, 0)
+    cxx = cyy = czz = cxy = cxz = cyz = 0
+    for i in range(n - 1, -1, -1):
+        mpar, hx, hy, hz, Ixx0, Ixy0, Ixz0, Iyy0, Iyz0, Izz0 = pis[i]
+        m = bind(cm + mpar)
+        h = bv((ch[0] + hx, ch[1] + hy, ch[2] + hz))
+        Ixx, Iyy, Izz = bv((cxx + Ixx0, cyy + Iyy0, czz + Izz0))
+        Ixy, Ixz, Iyz = bv((cxy + Ixy0, cxz + Ixz0, cyz + Iyz0))
+        Ic = ((Ixx, Ixy, Ixz), (Ixy, Iyy, Iyz), (Ixz, Iyz, Izz))
+        ax = geo[i][2]
+        Ia = bv(matvec(Ic, ax))
+        M[(i, i)] = dot(ax, Ia)
+        f = bv(cross(ax, h))
+        nv = Ia
+        for j in range(i, 0, -1):  # wrench at origin j (frame j) -> origin j-1 (frame j-1)
+            pj = geo[j][1]
+            f = bv(emv(j, f))
+            nv = bv(add(emv(j, nv), cross(pj, f)))
+            M[(j - 1, i)] = dot(geo[j - 1][2], nv)
+        if i == 0:
+            break
+        r0, r1, r2 = E[i]
+        t0, t1, t2 = bv(matvec(Ic, r0)), bv(matvec(Ic, r1)), bv(matvec(Ic, r2))
+        Rxx, Ryy, Rzz = dot(r0, t0), dot(r1, t1), dot(r2, t2)
+        Rxy, Rxz, Ryz = dot(r0, t1), dot(r0, t2), dot(r1, t2)
+        hR = bv(emv(i, h))
+        p = geo[i][1]
+        pp = dot(p, p)
+        ph2 = bind(2 * dot(p, hR))
+        cxx = bind(Rxx + m * (pp - p[0] * p[0]) + ph2 - 2 * p[0] * hR[0])
+        cyy = bind(Ryy + m * (pp - p[1] * p[1]) + ph2 - 2 * p[1] * hR[1])
+        czz = bind(Rzz + m * (pp - p[2] * p[2]) + ph2 - 2 * p[2] * hR[2])
+        cxy = bind(Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1])
+        cxz = bind(Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2])
+        cyz = bind(Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2])
+        ch = bv((hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2]))
+        cm = m
+    return M, bias, defs
+
+
 def _number(sp, x: float):
     for v in (0.0, 1.0, -1.0):
         if abs(x - v) < _SNAP:
@@ -911,18 +1052,25 @@ def _generate_unrolled(sp, dh, grav):
     qd = sp.symbols(f"qd0:{n}")
     Psym = [sp.Symbol(f"P{k}") for k in range(N_INERTIAL * n)]
     pis = [tuple(Psym[N_INERTIAL * i:N_INERTIAL * (i + 1)]) for i in range(n)]
-    geo = []
-    for i in range(n):
-        a, alpha, d, _ = (float(v) for v in dh[i])
-        geo.append((_number(sp, a), _number(sp, math.cos(alpha)), _number(sp, math.sin(alpha)), _number(sp, d)))
     gsyms = [_number(sp, float(g)) for g in grav]
-    M, bias = _symbolic_dynamics(sp, geo, c, s, qd, pis, gsyms)
+    if is_dh_table(dh):
+        geo = []
+        for i in range(n):
+            a, alpha, d, _ = (float(v) for v in dh[i])
+            geo.append((_number(sp, a), _number(sp, math.cos(alpha)), _number(sp, math.sin(alpha)),
+                        _number(sp, d)))
+        M, bias = _symbolic_dynamics(sp, geo, c, s, qd, pis, gsyms)
+        defs = None
+    else:  # joint placements (N, 5, 3): rows R (3), p, axis
+        num = lambda row: tuple(_number(sp, float(v)) for v in row)  # noqa: E731
+        geo = [(tuple(num(G[r]) for r in range(3)), num(G[3]), num(G[4])) for G in np.asarray(dh, float)]
+        M, bias, defs = _symbolic_dynamics_frames(sp, geo, c, s, qd, pis, gsyms)
     exprs = {}
     for (i, j), e in M.items():
         exprs[("M", i, j)] = e
     for i, e in enumerate(bias):
         exprs[("b", i)] = e
-    return exprs, None, Psym, c, s, qd
+    return exprs, None, Psym, c, s, qd, defs
 
 
 # ------------------------------------------------------------------------------------------------
@@ -1102,8 +1250,8 @@ def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str =
 
     Parameters
     ----------
-    dh : ndarray, shape (N, 4)
-        D-H table (a, alpha, d, offset).
+    dh : ndarray, shape (N, 4) or (N, 5, 3)
+        D-H table (a, alpha, d, offset), or joint placements (rows of R, p, axis; ``'unrolled'`` only).
     gravity : ndarray, shape (3,)
         Base-frame gravity, m/s^2.
     method : {'expanded', 'unrolled'}
@@ -1114,14 +1262,21 @@ def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str =
 
     dh = np.asarray(dh, float)
     n = dh.shape[0]
+    if method == "expanded" and not is_dh_table(dh):
+        raise ConfigError("generate_source: the 'expanded' method needs a D-H table; joint placements "
+                          "(URDF form) are generated 'unrolled'")
     if method == "expanded":
         exprs, A, Psym, c, s, qd = _generate_expanded(sp, dh, gravity)
+        defs = None
     elif method == "unrolled":
-        exprs, A, Psym, c, s, qd = _generate_unrolled(sp, dh, gravity)
+        exprs, A, Psym, c, s, qd, defs = _generate_unrolled(sp, dh, gravity)
     else:
         raise ConfigError(f"generate_source: method must be 'expanded' or 'unrolled', got {method!r}")
     names = list(exprs)
-    reps, reduced = sp.cse([exprs[k] for k in names], symbols=sp.numbered_symbols("t"), optimizations=None)
+    if defs is None:
+        reps, reduced = sp.cse([exprs[k] for k in names], symbols=sp.numbered_symbols("t"), optimizations=None)
+    else:  # the placement tracer bound its intermediates itself (see _symbolic_dynamics_frames)
+        reps, reduced = defs, [exprs[k] for k in names]
     pr = _Printer(sp)
     free = set()
     for _, e in reps:
@@ -1141,7 +1296,7 @@ def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str =
         out_expr[nm] = pr(e) if e != 0 else "0.0"
 
     def angle(src, i):
-        off = float(dh[i, 3])
+        off = float(dh[i, 3]) if is_dh_table(dh) else 0.0  # placements: q is the rotation about the axis
         return f"{src}" if off == 0.0 else f"{src} + {_fmt_number(off)}"
 
     n_params = len(Psym) if A is None else A.shape[0]
@@ -1149,7 +1304,10 @@ def generate_source(dh: np.ndarray, gravity: np.ndarray, method: str, key: str =
     lines.append('"""Generated by manipctl.dynamics.codegen -- do not edit (regenerated when the generator changes).')
     lines.append("")
     lines.append(f"method {method}, N = {n}, key {key}, codegen version {CODEGEN_VERSION}")
-    lines.append("D-H table (a, alpha, d, offset): " + repr([[float(v) for v in row] for row in dh]))
+    if is_dh_table(dh):
+        lines.append("D-H table (a, alpha, d, offset): " + repr([[float(v) for v in row] for row in dh]))
+    else:
+        lines.append("joint placements (rows of R, p, axis): " + repr(np.asarray(dh, float).tolist()))
     lines.append("gravity: " + repr([float(v) for v in gravity]))
     lines.append(f"P = A pi with A = P_MATRIX ({n_params} x {N_INERTIAL * n})" if A is not None else
                  "P = pi (the 10 N inertial parameters)")
