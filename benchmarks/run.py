@@ -458,7 +458,7 @@ def memory(bundle, design, n_scen: int) -> dict:
 
 # ------------------------------------------------------------------------------------------------
 def table(results: dict) -> str:
-    rows = [("manipctl (compiled loop, its default kernels: generated for D-H arms)", "manipctl_ms", None),
+    rows = [("manipctl (compiled loop, its default kernels: generated for the arm's geometry)", "manipctl_ms", None),
             ("manipctl simulate() end to end", "manipctl_simulate_ms", None),
             ("manipctl, recursive kernels", "manipctl_recursive_ms", None),
             ("Pinocchio `aba`, Python RK4 loop", "pinocchio_loop_ms", "pinocchio_loop_ratio"),
@@ -553,8 +553,9 @@ Machine: {machine}; {versions}.
 * **How.** The hot path is one compiled loop: measurement, controller, ZOH and RK4 run on borrowed
   array views (no reference counting per step), and the plant's joint acceleration comes from a C
   callback generated for the robot's geometry (`manipctl.dynamics.codegen`): sympy closed forms of
-  M(q) and the bias (puma3: the expanded regressor over {np3} grouped inertial parameters; puma560: the
-  unrolled Newton-Euler / composite-rigid-body recursion), with the inertial parameters as runtime
+  M(q) and the bias (puma3: the expanded regressor over {np3} grouped inertial parameters; puma560 and the
+  URDF arm panda: the unrolled Newton-Euler / composite-rigid-body recursion, D-H or joint placements), with
+  the inertial parameters as runtime
   inputs, so payloads and parameter scalings reuse one compiled kernel. The general recursive kernels
   remain the fallback and the reference (`simulate(..., dynamics="recursive")`:
   {rec3:.1f} ms / {rec6:.1f} ms).

@@ -140,9 +140,9 @@ def test_random_urdf_chains_against_pinocchio(tmp_path, seed, n):
     rng = np.random.default_rng(seed)
     for payload in (0.0, 3.5):
         ref = PinocchioUrdf(urdf, side, "tool", GRAVITY, "base_link", payload, PAYLOAD_COM)
-        # the generated kernels of one general chain (random rotations and axes, fixed links merged, 7 joints;
+        # the generated kernels of one general chain (random rotations and axes, fixed links merged, 5 joints;
         # each new geometry compiles for about 5 s): one kernel, both payloads
-        _compare(rigid_body_params(robot, payload), ref, rng, generated=seed == 4)
+        _compare(rigid_body_params(robot, payload), ref, rng, generated=seed == 2)
 
 
 def test_random_urdf_chain_derivatives_against_pinocchio(tmp_path):
