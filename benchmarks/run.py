@@ -117,7 +117,8 @@ def versions() -> dict:
 # ------------------------------------------------------------------------------------------------
 def build_designs(log):
     from manipctl.design import design_for_robot
-    from manipctl.design.api import default_trajectory
+    from manipctl.description import load_robot
+    from manipctl.design.api import robot_default_trajectory
     from manipctl.design.options import DesignOptions
 
     t0 = time.perf_counter()
@@ -127,7 +128,7 @@ def build_designs(log):
     log(f"puma3 designs built in {time.perf_counter() - t0:.1f} s (local certificate holds: "
         f"{b3.design.certificate.holds})")
     t0 = time.perf_counter()
-    traj6 = default_trajectory(6)
+    traj6 = robot_default_trajectory(load_robot("puma560"))
     try:
         b6 = design_for_robot("puma560", "local", trajectory=traj6)
         log(f"puma560 local design built in {time.perf_counter() - t0:.1f} s (certificate holds: "
@@ -136,7 +137,7 @@ def build_designs(log):
         log(f"puma560 local design FAILED: {exc}")
         b6 = None
     t0, c0 = time.perf_counter(), time.process_time()
-    traj7 = default_trajectory(7)
+    traj7 = robot_default_trajectory(load_robot("panda"))
     try:
         # the literal local law diverges on panda (docs/reproduce.md, study 21): the documented one, as in study 21
         b7 = design_for_robot("panda", DesignOptions(controller="local", bounds="ratio", error_scaling=100.0,

@@ -90,13 +90,14 @@ def test_simulate_saved_design_and_rerun_same_bits(saved, cli, arm):
 def test_every_law_designs_and_runs_on_the_saved_decomposition(saved, arm):
     from manipctl import Scenario, build_model, load_robot, simulate
     from manipctl.design import design
-    from manipctl.design.api import default_trajectory
+    from manipctl.design.api import robot_default_trajectory
     from manipctl.results.store import load_decomposition
 
     n, rated = ARMS[arm]
     dec = load_decomposition(saved[arm][1])
-    model = build_model(load_robot(arm))
-    traj = default_trajectory(n)
+    robot = load_robot(arm)
+    model = build_model(robot)
+    traj = robot_default_trajectory(robot)
     doc = dict(bounds="ratio", error_scaling=100.0, boundary_layer="sampled")
     for law in LAWS:
         opts = {} if law in ("linear", "pd") else dict(doc, feedforward=law != "centralized")

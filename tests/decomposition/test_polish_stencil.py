@@ -10,7 +10,7 @@ import pytest
 from manipctl.decomposition import bounds as B
 from manipctl.decomposition.region import region_from_trajectory
 from manipctl.description import load_robot
-from manipctl.design.api import default_trajectory
+from manipctl.design.api import robot_default_trajectory
 from manipctl.dynamics.integrated import build_model
 from manipctl.dynamics.modelb import coefficients_batch
 
@@ -18,7 +18,7 @@ from manipctl.dynamics.modelb import coefficients_batch
 def _setup(name):
     robot = load_robot(name)
     model = build_model(robot)
-    return model, region_from_trajectory(robot, default_trajectory(robot.n))
+    return model, region_from_trajectory(robot, robot_default_trajectory(robot))
 
 
 def _with_h(model, Z):

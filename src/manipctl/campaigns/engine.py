@@ -283,11 +283,11 @@ def make_decomposition(campaign: Campaign, entry: DesignEntry):
     ``design_for_robot(robot, options, payload_range=..., samples=..., seed=...)``.
     """
     from manipctl.decomposition import decompose, region_from_trajectory
-    from manipctl.design.api import default_trajectory
+    from manipctl.design.api import robot_default_trajectory
     from manipctl.dynamics.integrated import build_model
 
     robot = campaign.robot
-    traj = default_trajectory(robot.n)
+    traj = robot_default_trajectory(robot)
     region = region_from_trajectory(robot, traj, payload_range=entry.payload_range)
     return decompose(build_model(robot), region, samples=entry.samples, seed=entry.seed, polish=True,
                      trajectory=traj)

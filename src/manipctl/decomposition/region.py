@@ -133,6 +133,13 @@ def _envelope(robot: Robot, trajectory, margin_q: float, n_eval: int):
         raise ConfigError(f"region: trajectory has {trajectory.n} joints, robot {robot.name!r} has {robot.n}")
     s = trajectory.evaluate(np.linspace(0.0, trajectory.duration, n_eval))
     lim = robot.q_limits()
+    qmin, qmax = s.q.min(axis=0), s.q.max(axis=0)
+    tol = 1e-9 * np.maximum(1.0, np.abs(lim))
+    out = np.flatnonzero((qmin < lim[:, 0] - tol[:, 0]) | (qmax > lim[:, 1] + tol[:, 1]))
+    if out.size:  # the region would be clipped away from the motion: bounds that do not cover it
+        i = int(out[0])
+        raise ConfigError(f"trajectory: joint {robot.joint_names[i]!r} moves over [{qmin[i]:.4g}, {qmax[i]:.4g}] rad, "
+                          f"outside its limits [{lim[i, 0]:.4g}, {lim[i, 1]:.4g}] rad")
     return s, np.maximum(s.q.min(axis=0) - margin_q, lim[:, 0]), np.minimum(s.q.max(axis=0) + margin_q, lim[:, 1])
 
 

@@ -34,6 +34,7 @@ _LAZY = {
     "certificate": "manipctl.design.certificate", "linear": "manipctl.design.linear",
     "lyapunov": "manipctl.design.lyapunov", "robust": "manipctl.design.robust",
     "DesignBundle": "manipctl.design.api", "default_trajectory": "manipctl.design.api",
+    "robot_default_trajectory": "manipctl.design.api",
     "design": "manipctl.design.api", "design_for_robot": "manipctl.design.api",
     "CONTROLLERS": "manipctl.design.options", "THESIS_EPS": "manipctl.design.options",
     "THESIS_EPS_SETS": "manipctl.design.options", "DesignOptions": "manipctl.design.options",
@@ -43,11 +44,12 @@ _LAZY = {
 
 __all__ = ["certificate", "linear", "lyapunov", "robust", "design", "design_for_robot", "DesignBundle",
            "DesignOptions", "ControllerDesign", "Certificate", "SubsystemDesign", "CONTROLLERS", "THESIS_EPS",
-           "THESIS_EPS_SETS", "default_trajectory"]
+           "THESIS_EPS_SETS", "default_trajectory", "robot_default_trajectory"]
 
 if TYPE_CHECKING:  # pragma: no cover
     from manipctl.design import certificate, linear, lyapunov, robust  # noqa: F401
-    from manipctl.design.api import DesignBundle, default_trajectory, design, design_for_robot  # noqa: F401
+    from manipctl.design.api import (DesignBundle, default_trajectory, design, design_for_robot,  # noqa: F401
+                                     robot_default_trajectory)
     from manipctl.design.options import CONTROLLERS, THESIS_EPS, THESIS_EPS_SETS, DesignOptions  # noqa: F401
     from manipctl.design.types import Certificate, ControllerDesign, SubsystemDesign  # noqa: F401
 

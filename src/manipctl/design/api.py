@@ -20,16 +20,52 @@ from manipctl.design.types import ControllerDesign
 from manipctl.dynamics.integrated import IntegratedModel, build_model
 from manipctl.errors import ConfigError
 
-__all__ = ["design", "design_for_robot", "DesignBundle", "default_trajectory"]
+__all__ = ["design", "design_for_robot", "DesignBundle", "default_trajectory", "robot_default_trajectory"]
 
 
-def default_trajectory(n: int):
-    """The thesis move (methods §8) for 3 joints; otherwise a 2 s cycloidal move of 0.5 rad on every joint."""
+#: The default move of an arm with other than three joints: every joint turns by DEFAULT_STROKE rad in
+#: DEFAULT_DURATION s (cycloidal), keeping DEFAULT_CLEARANCE rad (the regions' angle margin) from its limits.
+DEFAULT_STROKE = 0.5
+DEFAULT_DURATION = 2.0
+DEFAULT_CLEARANCE = 0.1
+
+
+def default_trajectory(n: int, q_limits=None):
+    """The thesis move (methods §8) for 3 joints; otherwise a 2 s cycloidal move of 0.5 rad on every joint.
+
+    Each joint starts at 0, or, where ``q_limits`` (N, 2) leave no room for the move from 0 with 0.1 rad to
+    spare on both sides (panda's joint 4 turns in [-3.07, -0.07] rad), at the middle of its range less half
+    the stroke (rounded to 0.01 rad). Without ``q_limits`` every joint starts at 0.
+
+    Raises
+    ------
+    ConfigError
+        If a joint's range is narrower than the move and its clearance.
+    """
     import numpy as np
 
     from manipctl.trajectory import cycloidal, thesis_move
 
-    return thesis_move(n) if n == 3 else cycloidal(np.zeros(n), np.full(n, 0.5), 2.0)
+    if n == 3:
+        return thesis_move(n)
+    start = np.zeros(n)
+    if q_limits is not None:
+        lim = np.asarray(q_limits, float).reshape(n, 2)
+        lo, hi = lim[:, 0] + DEFAULT_CLEARANCE, lim[:, 1] - DEFAULT_CLEARANCE
+        for i in range(n):
+            if hi[i] - lo[i] < DEFAULT_STROKE:
+                raise ConfigError(f"default move: joint {i + 1}'s range [{lim[i, 0]:.4g}, {lim[i, 1]:.4g}] rad is "
+                                  f"narrower than the {DEFAULT_STROKE:g} rad move with {DEFAULT_CLEARANCE:g} rad to "
+                                  "spare on both sides; give the trajectory")
+            if not (lo[i] <= 0.0 and DEFAULT_STROKE <= hi[i]):
+                start[i] = min(max(round(0.5 * (lo[i] + hi[i]) - 0.5 * DEFAULT_STROKE, 2), lo[i]),
+                               hi[i] - DEFAULT_STROKE)
+    return cycloidal(start, np.full(n, DEFAULT_STROKE), DEFAULT_DURATION)
+
+
+def robot_default_trajectory(robot):
+    """:func:`default_trajectory` of ``robot`` (its joint count and angle limits)."""
+    return default_trajectory(robot.n, robot.q_limits())
 
 _BUILDERS = {
     "linear": design_linear, "pd": design_linear, "local": design_local, "global": design_global,
@@ -72,7 +108,8 @@ def design(decomposition: Decomposition, options: DesignOptions | str, trajector
     elif option_changes:
         options = options.with_changes(**option_changes)
     if trajectory is None:
-        trajectory = default_trajectory(decomposition.n)
+        trajectory = (robot_default_trajectory(model.robot) if model is not None and model.n == decomposition.n
+                      else default_trajectory(decomposition.n))
     if trajectory.n != decomposition.n:
         raise ConfigError(f"trajectory has {trajectory.n} joints, the decomposition {decomposition.n}")
     from manipctl.trajectory import check_jerk
@@ -118,7 +155,7 @@ def design_for_robot(robot, options: DesignOptions | str, trajectory=None, *, pa
     """
     robot = load_robot(robot)
     model = build_model(robot)
-    traj = default_trajectory(robot.n) if trajectory is None else trajectory
+    traj = robot_default_trajectory(robot) if trajectory is None else trajectory
     if decomposition is None:
         if region == "trajectory":
             reg = region_from_trajectory(robot, traj, payload_range=payload_range)

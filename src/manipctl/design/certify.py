@@ -225,7 +225,7 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     CertifyReport
     """
     from manipctl.description import load_robot
-    from manipctl.design.api import default_trajectory, design
+    from manipctl.design.api import design, robot_default_trajectory
     from manipctl.design.options import DesignOptions
     from manipctl.decomposition.region import CERTIFICATE_MARGINS
     from manipctl.dynamics.integrated import build_model
@@ -249,7 +249,7 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
         if not (math.isfinite(control_period) and control_period > 0):
             raise ConfigError(f"--control-period: must be a finite period > 0 s (got {control_period})")
         options = options.with_changes(control_period_s=float(control_period))
-    traj = default_trajectory(robot.n) if trajectory is None else trajectory
+    traj = robot_default_trajectory(robot) if trajectory is None else trajectory
     pr = tuple(robot.payload.mass_range) if payload_range is None else tuple(float(v) for v in payload_range)
     model = build_model(robot)
     reg = _region(robot, traj, pr, region)

@@ -936,6 +936,9 @@ def certify_lmi(model, design, enclosure, *, structure: str = "block", control_p
     iterations = 0
     if rates is None:
         rates = default_rates(tube)
+    if not failure and nb == 0:  # every cell left out by the pairing: nothing to certify the motion on
+        failure = ("no box of the region comes within the angle margin of the desired motion (does the motion "
+                   "stay inside the region?)")
     if not failure:
         count, dmax, entries = sdp_entries(data, T * omega if functional else 0.0)
         if entries > MAX_SDP_ENTRIES:

@@ -198,13 +198,16 @@ def _attach_series(results: Sequence[Any], folder: Path) -> bool:
            for r in recs):
         return False
     cache: dict[str, Any] = {}
+    robots: dict[str, Any] = {}  # the default move depends on the arm's joint limits
     for r in recs:
         if id(r) in needed:
             if r.run_folder not in cache:
                 cache[r.run_folder] = read_run(folder / r.run_folder)
             r.result = cache[r.run_folder]
-        r.trajectory = _trajectory(r.planned.trajectory, len(r.joints) if r.joints else load_robot(
-            r.planned.robot_ref).n)
+        ref = r.planned.robot_ref
+        if ref not in robots:
+            robots[ref] = load_robot(ref)
+        r.trajectory = _trajectory(r.planned.trajectory, robots[ref])
     return True
 
 

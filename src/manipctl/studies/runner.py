@@ -217,11 +217,12 @@ class _RobotCache:
         return self.robots[ref]
 
 
-def _trajectory(config: dict | None, n: int):
-    from manipctl.design.api import default_trajectory
+def _trajectory(config: dict | None, robot):
+    """The study's trajectory (``config``), else the robot's default move."""
+    from manipctl.design.api import robot_default_trajectory
     from manipctl.trajectory import from_config
 
-    return default_trajectory(n) if config is None else from_config(config)
+    return robot_default_trajectory(robot) if config is None else from_config(config)
 
 
 def plan_study(study: Study, quick: bool = False, *, robots: _RobotCache | None = None,
@@ -254,7 +255,7 @@ def plan_study(study: Study, quick: bool = False, *, robots: _RobotCache | None 
         pr = case.payload_range or study.payload_range
         traj_cfg = None if study.trajectory is None else dict(study.trajectory)
         try:
-            _trajectory(traj_cfg, n)
+            _trajectory(traj_cfg, robot)
         except ConfigError as exc:
             raise ConfigError(f"{study.source}: trajectory: {exc}") from None
         values = [None] if case.vary is None else list(case.vary[1])
@@ -636,7 +637,7 @@ class Runner:
             from manipctl.decomposition import decompose, region_from_trajectory
 
             robot = self.robots.robot(ref)
-            traj = _trajectory(traj_cfg, robot.n)
+            traj = _trajectory(traj_cfg, robot)
             t0 = time.perf_counter()
             region = region_from_trajectory(robot, traj, payload_range=payload_range)
             self._decomps[key] = decompose(self.model(ref), region, samples=self.samples, seed=self.seed,
@@ -649,7 +650,7 @@ class Runner:
             from manipctl.design import design
 
             dec = self.decomposition(p.robot_ref, p.payload_range, p.trajectory)
-            traj = _trajectory(p.trajectory, dec.n)
+            traj = _trajectory(p.trajectory, self.robots.robot(p.robot_ref))
             t0 = time.perf_counter()
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
@@ -799,7 +800,7 @@ class Runner:
         robot = self.robots.robot(p.robot_ref)
         joints = tuple(robot.joint_names)
         if p.kind == "trajectory":
-            traj = _trajectory(p.trajectory, robot.n)
+            traj = _trajectory(p.trajectory, robot)
             return Record(planned=p, robot_name=robot.name, joints=joints, status="ok", message="",
                           metrics=trajectory_metrics(traj, study.horizon), certificate={}, design_text="",
                           trajectory=traj)
