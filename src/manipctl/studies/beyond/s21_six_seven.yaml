@@ -8,8 +8,9 @@ summary: >
   six-joint PUMA 560 (puma560, 0-20 kg, 40 V), the six-joint Universal Robots UR5 (ur5, 0-5 kg, 48 V) and the
   seven-joint Franka Emika Panda (panda, 0-3 kg, 48 V). The ur5 and panda kinematics and inertials are their
   URDFs'; their drives (gear ratios, motor constants) are assumed in the robot files, consistent with the
-  published joint torques, speeds and supplies. Each arm follows the default move of its catalog entry (a 2 s
-  cycloidal move of 0.5 rad on every joint), each law is designed once for the arm's whole payload range with
+  published joint torques, speeds and supplies. Each arm follows its default move (a 2 s cycloidal move of
+  0.5 rad on every joint, from 0 or, where the joint limits leave no room, from mid-range: panda's joints 4
+  and 6), each law is designed once for the arm's whole payload range with
   sampled bounds, and runs with the 1 ms controller at 0 kg, intermediate loads and the rated payload. Every
   design reports the thesis's certificate (W_L, W_G, W_H2); the claims record what was measured, the rules
   decide them, and none states an expectation.
