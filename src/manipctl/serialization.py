@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["LIST_LIMIT", "encode", "decode", "canonical_json", "content_hash", "dumps", "loads"]
+__all__ = ["LIST_LIMIT", "NONFINITE_MODES", "encode", "decode", "canonical_json", "content_hash", "dumps", "loads",
+           "plain"]
 
 #: Arrays with more elements than this are stored as base64 bytes instead of nested lists.
 LIST_LIMIT = 4096
@@ -167,3 +168,52 @@ def dumps(data: Any) -> str:
 def loads(text: str) -> Any:
     """Parse JSON text written by :func:`dumps` (the encoded data; call ``from_data`` on it)."""
     return json.loads(text)
+
+
+# ------------------------------------------------------------------------------------------------
+# plain JSON views (lossy): reports, --json outputs and hashes of settings
+# ------------------------------------------------------------------------------------------------
+#: How :func:`plain` writes a non-finite float: ``"null"``: NaN as None (JSON null), infinities as the
+#: strings ``"inf"`` / ``"-inf"``; ``"string"``: NaN as ``"nan"`` too; ``"keep"``: the float as it is.
+NONFINITE_MODES = ("null", "string", "keep")
+
+
+def plain(value: Any, *, nonfinite: str = "null", str_keys: bool = True) -> Any:
+    """A plain-JSON view of ``value``: numpy arrays as nested lists, numpy scalars as Python ones, tuples
+    as lists, non-finite floats as ``nonfinite`` says (:data:`NONFINITE_MODES`), mapping keys as ``str``
+    when ``str_keys``. Lossy and untagged, unlike :func:`encode`: for what people and other programs read
+    (``--json`` outputs, certificate files, reports) and for hashing settings.
+
+    A 0-d real array becomes a float (its ``float()``); a finite real or integer array takes numpy's
+    ``tolist`` (the same values and Python types as the element-wise conversion, at C speed).
+    """
+    if nonfinite not in NONFINITE_MODES:
+        raise ValueError(f"plain: nonfinite must be one of {NONFINITE_MODES} (got {nonfinite!r})")
+    return _plain(value, nonfinite, str_keys)
+
+
+def _plain(v: Any, nonfinite: str, str_keys: bool) -> Any:
+    if isinstance(v, np.ndarray):
+        if v.ndim == 0:
+            return _plain(float(v) if v.dtype.kind in "biuf" else v.item(), nonfinite, str_keys)
+        if v.dtype.kind in "iub" or (v.dtype.kind == "f" and (nonfinite == "keep" or np.isfinite(v).all())):
+            return v.tolist()
+        return [_plain(x, nonfinite, str_keys) for x in v.tolist()]
+    if isinstance(v, (list, tuple)):
+        return [_plain(x, nonfinite, str_keys) for x in v]
+    if isinstance(v, Mapping):
+        return {(str(k) if str_keys else k): _plain(x, nonfinite, str_keys) for k, x in v.items()}
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        if math.isfinite(f) or nonfinite == "keep":
+            return f
+        if math.isnan(f):
+            return None if nonfinite == "null" else "nan"
+        return "inf" if f > 0 else "-inf"
+    if isinstance(v, np.generic):
+        return v.item()
+    return v

@@ -61,6 +61,7 @@ import numpy as np
 from manipctl.checks import Problems, integer, show, unknown
 from manipctl.errors import ConfigError, RobotFileError
 from manipctl.limits import MAX_CAMPAIGN_SCENARIOS, MAX_GRID_POINTS, MAX_REGION_SAMPLES
+from manipctl.serialization import plain
 from manipctl.yamlio import parse_config_yaml
 
 __all__ = [
@@ -490,17 +491,8 @@ class Campaign:
 
 
 def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
+    """The plain-JSON view of campaign settings (floats as they are; :func:`manipctl.serialization.plain`)."""
+    return plain(v, nonfinite="keep")
 # ------------------------------------------------------------------------------------------------
 # parsing
 # ------------------------------------------------------------------------------------------------

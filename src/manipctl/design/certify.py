@@ -28,6 +28,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from manipctl.errors import ConfigError
+from manipctl.serialization import plain
 
 __all__ = ["CERTIFICATES", "BOUNDS_METHODS", "CERTIFIABLE", "CertifyReport", "certify", "certify_design",
            "payload_envelope",
@@ -45,9 +46,8 @@ TUBE_SEGMENTS = {"sampled": 16, "interval": 64}
 
 
 def _jsonable(v):
-    from manipctl.design.types import _jsonable as j
-
-    return j(v)
+    """The plain-JSON view of a report (NaN as null, as the designs')."""
+    return plain(v, nonfinite="null", str_keys=False)
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,7 @@ import numpy as np
 
 from manipctl.design.runtime import CENTRAL, HIER1, HIER2, LINEAR, ROBUST
 from manipctl.design.sdp_pool import solve_all
+from manipctl.serialization import plain
 
 __all__ = ["LmiCertificate", "certify_lmi", "check_lmi_certificate", "OMEGA", "LMI_MARGIN", "SECTOR_FORMS",
            "OBJECTIVES", "layer_halfwidth"]
@@ -83,22 +84,8 @@ _LAYER_TINY = 1e-12
 
 
 def _jsonable(v):
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        f = float(v)
-        return f if math.isfinite(f) else ("inf" if f > 0 else ("-inf" if f < 0 else "nan"))
-    return v
-
-
+    """The plain-JSON view of certificate data (NaN as "nan", read back by :func:`_unjson`)."""
+    return plain(v, nonfinite="string")
 def _unjson(v):
     if isinstance(v, str) and v in ("inf", "-inf", "nan"):
         return float(v)

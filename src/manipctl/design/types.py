@@ -80,24 +80,8 @@ def _ro(a):
 
 
 def _jsonable(v):
-    if isinstance(v, np.ndarray):
-        if v.ndim and (v.dtype.kind in "iub" or (v.dtype.kind == "f" and np.isfinite(v).all())):
-            return v.tolist()  # plain ints / bools / finite floats: what the element-wise path gives
-        return [_jsonable(x) for x in v.tolist()] if v.ndim else _jsonable(float(v))
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, dict):
-        return {k: _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if np.isfinite(f) else (None if np.isnan(f) else ("inf" if f > 0 else "-inf"))
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
-
-
+    """The plain-JSON view of design data (NaN as null; :func:`manipctl.serialization.plain`)."""
+    return ser.plain(v, nonfinite="null", str_keys=False)
 def fields_to_data(obj, skip: tuple[str, ...] = ()) -> dict:
     """Lossless data of a frozen dataclass: every init field through :func:`manipctl.serialization.encode`."""
     return {f.name: ser.encode(getattr(obj, f.name)) for f in fields(obj) if f.init and f.name not in skip}

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from manipctl.errors import ConfigError, RobotFileError
+from manipctl.serialization import plain
 from manipctl.studies.presets import perturbation_description, perturbation_preset
 from manipctl.studies.rules import (
     Verdict,
@@ -119,17 +120,7 @@ def _resolve_robot_ref(ref: str, base_dir: str | None) -> str:
 
 
 def _hash(obj: Any) -> str:
-    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=_json_default).encode()).hexdigest()
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, tuple):
-        return list(o)
-    raise TypeError(type(o).__name__)
+    return hashlib.sha1(json.dumps(plain(obj, nonfinite="keep", str_keys=False), sort_keys=True).encode()).hexdigest()
 
 
 def _slugify(text: str) -> str:
