@@ -29,8 +29,8 @@ SHOW_CHARS = 60
 
 
 def show(v: Any) -> str:
-    """``repr(v)``, cut to :data:`SHOW_CHARS` characters."""
-    t = repr(v)
+    """``repr(v)`` on one line (an array's line breaks as spaces), cut to :data:`SHOW_CHARS` characters."""
+    t = repr(v).replace("\n", " ")
     return t if len(t) <= SHOW_CHARS else t[:SHOW_CHARS - 3] + "..."
 
 

@@ -14,6 +14,7 @@ __all__ = [
     "ManipctlError",
     "RobotFileError",
     "ConfigError",
+    "ScenarioFieldError",
     "DesignError",
     "SimulationError",
 ]
@@ -56,6 +57,23 @@ class RobotFileError(ManipctlError, ValueError):
 
 class ConfigError(ManipctlError, ValueError):
     """A study, campaign, scenario or command-line option is invalid."""
+
+
+class ScenarioFieldError(ConfigError):
+    """A scenario field is invalid: ``field`` names it, ``rule`` says what it must be (with ``(got <value>)``).
+
+    The message is ``scenario: <field>: <rule>``; the study and campaign parsers write the same problem
+    under their own field path (``cases.x.scenario.<field>: <rule>``, ``simulation.<field>: <rule>``) and the
+    command line under the option's name.
+    """
+
+    def __init__(self, field: str, rule: str):
+        self.field = str(field)
+        self.rule = str(rule)
+        super().__init__(f"scenario: {self.field}: {self.rule}")
+
+    def _init_args(self) -> tuple:
+        return (self.field, self.rule)
 
 
 class DesignError(ManipctlError):

@@ -20,7 +20,8 @@ from manipctl.design import design
 from manipctl.design.options import CONTROLLERS
 from manipctl.design.types import ControllerDesign, schedule_from_data
 from manipctl.dynamics.integrated import build_model
-from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError, SimulationError
+from manipctl.errors import (ConfigError, DesignError, ManipctlError, RobotFileError, ScenarioFieldError,
+                             SimulationError)
 from manipctl.trajectory import Trajectory, cycloidal, thesis_move, via_points
 
 TUNED = {"bounds": "ratio", "error_scaling": 100.0, "boundary_layer": "sampled"}
@@ -248,6 +249,7 @@ def test_design_from_data_rejects_bad_data(designs):
     lambda: ManipctlError("base problem"),
     lambda: RobotFileError("arm.yaml", ["joints[0].mass: must be >= 0 (got -1)", "name: missing"]),
     lambda: ConfigError("--eps: expected 3 values"),
+    lambda: ScenarioFieldError("voltage_limit[1]", "must be > 0 (got -1.0)"),
     lambda: DesignError("b_min <= 0"),
     lambda: SimulationError("loop failed"),
 ])
@@ -259,3 +261,6 @@ def test_every_exception_pickles(make):
     assert back.__dict__ == e.__dict__
     if isinstance(e, RobotFileError):
         assert back.source == "arm.yaml" and back.problems == e.problems
+    if isinstance(e, ScenarioFieldError):
+        assert (back.field, back.rule) == ("voltage_limit[1]", "must be > 0 (got -1.0)")
+        assert str(back) == "scenario: voltage_limit[1]: must be > 0 (got -1.0)" and isinstance(back, ConfigError)

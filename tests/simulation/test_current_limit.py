@@ -194,7 +194,7 @@ def test_scenario_current_limit_field():
 
 
 def test_current_limit_per_joint_length_and_model_b_are_refused(puma3, puma_design):
-    with pytest.raises(ConfigError, match=r"scenario field 'current_limit': must have 3 entries"):
+    with pytest.raises(ConfigError, match=r"scenario: current_limit: must have 3 entries"):
         simulate(puma3, puma_design, Scenario(duration=0.1, current_limit=(1.0, 2.0)))
     with pytest.raises(ConfigError, match=r"current_limit.*model-A plant.*model B"):
         simulate(puma3, puma_design, Scenario(duration=0.1, current_limit=5.0, perturbation=0.5))

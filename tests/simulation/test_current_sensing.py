@@ -148,16 +148,16 @@ def test_lanes_and_single_runs_agree_with_current_sensing(puma3, local_ff, delay
 
 
 @pytest.mark.parametrize(("fields", "text"), [
-    ({"current_sensing": True}, "'current_sensing': the measured current is read by a Kalman observer"),
+    ({"current_sensing": True}, "scenario: current_sensing: the measured current is read by a Kalman observer"),
     ({"current_sensing": True, "sensing": "encoder", "observer": "filtered-difference"},
-     "'current_sensing': the measured current is read by a Kalman observer"),
+     "scenario: current_sensing: the measured current is read by a Kalman observer"),
     ({"current_sensing": True, "sensing": "encoder", "perturbation": 0.5}, "model B, which has no armature current"),
-    ({"current_resolution": 0.01}, "'current_resolution': is a setting of current sensing"),
-    ({"observer_current_bias": 0.01, "sensing": "encoder"}, "'observer_current_bias': is a setting of current"),
-    ({"current_sensing": True, "sensing": "encoder", "current_resolution": -1.0}, "'current_resolution': must be >= 0"),
-    ({"current_sensing": "yes", "sensing": "encoder"}, "'current_sensing': must be true or false"),
+    ({"current_resolution": 0.01}, "scenario: current_resolution: is a setting of current sensing"),
+    ({"observer_current_bias": 0.01, "sensing": "encoder"}, "scenario: observer_current_bias: is a setting of current"),
+    ({"current_sensing": True, "sensing": "encoder", "current_resolution": -1.0}, "scenario: current_resolution: must be >= 0"),
+    ({"current_sensing": "yes", "sensing": "encoder"}, "scenario: current_sensing: must be true or false"),
     ({"current_sensing": True, "sensing": "encoder", "observer_current_bias": 0.0},
-     "'observer_current_bias': must be > 0"),
+     "scenario: observer_current_bias: must be > 0"),
 ])
 def test_bad_current_sensing_fields_name_the_field(fields, text):
     with pytest.raises(ConfigError) as exc:

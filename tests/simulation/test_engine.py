@@ -247,7 +247,7 @@ def test_bad_combinations_raise_config_error(puma3, puma_design):
     wrong_n = ArraysDesign(lambda n_s, n_c: linear_arrays(np.zeros((2, 3)), np.zeros((n_s, 2))))
     with pytest.raises(ConfigError, match="controller is for 2 joints"):
         simulate(puma3, wrong_n, Scenario(duration=0.01))
-    with pytest.raises(ConfigError, match="'control_period': must be an integer multiple of step"):
+    with pytest.raises(ConfigError, match="scenario: control_period: must be an integer multiple of step"):
         simulate(puma3, puma_design, Scenario(duration=0.012, step=3e-4))
 
 

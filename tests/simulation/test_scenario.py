@@ -17,35 +17,35 @@ from manipctl.simulation.scenario import (
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"payload": -1.0}, "'payload': must be >= 0"),
-    ({"payload": float("nan")}, "'payload': must be finite"),
-    ({"payload": "heavy"}, "'payload': must be a real number"),
-    ({"duration": 0.0}, "'duration': must be > 0"),
-    ({"step": -1e-4}, "'step': must be > 0"),
-    ({"step": 5.0, "duration": 3.0}, "'step': must not exceed the duration"),
-    ({"control_period": 1.5e-4}, "'control_period': must be an integer multiple of step"),
-    ({"control_period": 1e-3, "duration": 3.0005}, "'duration': must be an integer multiple of control_period"),
+    ({"payload": -1.0}, "scenario: payload: must be >= 0"),
+    ({"payload": float("nan")}, "scenario: payload: must be finite"),
+    ({"payload": "heavy"}, "scenario: payload: must be a real number"),
+    ({"duration": 0.0}, "scenario: duration: must be > 0"),
+    ({"step": -1e-4}, "scenario: step: must be > 0"),
+    ({"step": 5.0, "duration": 3.0}, "scenario: step: must not exceed the duration"),
+    ({"control_period": 1.5e-4}, "scenario: control_period: must be an integer multiple of step"),
+    ({"control_period": 1e-3, "duration": 3.0005}, "scenario: duration: must be an integer multiple of control_period"),
     ({"control_period": 1e-3, "coordinator_period": 2.5e-3},
-     "'coordinator_period': must be an integer multiple of control_period"),
-    ({"voltage_limit": 0.0}, "'voltage_limit': must be > 0"),
-    ({"voltage_limit": [40.0, -1.0, 40.0]}, "'voltage_limit[1]': must be > 0"),
-    ({"noise_q": -1e-3}, "'noise_q': must be >= 0"),
-    ({"noise_qdd": [0.0, float("inf")]}, "'noise_qdd[1]': must be finite"),
-    ({"quantization": 0.0}, "'quantization': must be > 0"),
-    ({"delay": 1}, "'delay': must be true or false"),
-    ({"perturbation": [[1.0, 0.5]]}, "'perturbation': must be a scalar or a square"),
-    ({"perturbation": [[1.0, "x"], [0.0, 1.0]]}, "'perturbation[0][1]': must be a real number"),
-    ({"payload_change": (1.0,)}, "'payload_change': must be (time, new_mass)"),
-    ({"payload_change": (5.0, 1.0)}, "'payload_change.time': must lie within the run"),
-    ({"payload_change": (1.0, -2.0)}, "'payload_change.new_mass': must be >= 0"),
-    ({"seed": -1}, "'seed': must be an integer"),
-    ({"seed": 1.5}, "'seed': must be an integer"),
-    ({"initial_state": [0.0, 0.0]}, "'initial_state': must be a model-A state"),
-    ({"divergence_error": 0.0}, "'divergence_error': must be > 0"),
-    ({"divergence_velocity": -3.0}, "'divergence_velocity': must be > 0"),
-    ({"divergence_current": float("nan")}, "'divergence_current': must be finite"),
-    ({"parameter_scale": 3.0}, "'parameter_scale': must be a ParameterScale"),
-    ({"name": 3}, "'name': must be a string"),
+     "scenario: coordinator_period: must be an integer multiple of control_period"),
+    ({"voltage_limit": 0.0}, "scenario: voltage_limit: must be > 0"),
+    ({"voltage_limit": [40.0, -1.0, 40.0]}, "scenario: voltage_limit[1]: must be > 0"),
+    ({"noise_q": -1e-3}, "scenario: noise_q: must be >= 0"),
+    ({"noise_qdd": [0.0, float("inf")]}, "scenario: noise_qdd[1]: must be finite"),
+    ({"quantization": 0.0}, "scenario: quantization: must be > 0"),
+    ({"delay": 1}, "scenario: delay: must be true or false"),
+    ({"perturbation": [[1.0, 0.5]]}, "scenario: perturbation: must be a scalar or a square"),
+    ({"perturbation": [[1.0, "x"], [0.0, 1.0]]}, "scenario: perturbation[0][1]: must be a real number"),
+    ({"payload_change": (1.0,)}, "scenario: payload_change: must be (time, new_mass)"),
+    ({"payload_change": (5.0, 1.0)}, "scenario: payload_change.time: must lie within the run"),
+    ({"payload_change": (1.0, -2.0)}, "scenario: payload_change.new_mass: must be >= 0"),
+    ({"seed": -1}, "scenario: seed: must be an integer"),
+    ({"seed": 1.5}, "scenario: seed: must be an integer"),
+    ({"initial_state": [0.0, 0.0]}, "scenario: initial_state: must be a model-A state"),
+    ({"divergence_error": 0.0}, "scenario: divergence_error: must be > 0"),
+    ({"divergence_velocity": -3.0}, "scenario: divergence_velocity: must be > 0"),
+    ({"divergence_current": float("nan")}, "scenario: divergence_current: must be finite"),
+    ({"parameter_scale": 3.0}, "scenario: parameter_scale: must be a ParameterScale"),
+    ({"name": 3}, "scenario: name: must be a string"),
 ])
 def test_invalid_fields_raise_config_error_naming_the_field(kwargs, message):
     with pytest.raises(ConfigError, match=re.escape(message)):
@@ -53,27 +53,27 @@ def test_invalid_fields_raise_config_error_naming_the_field(kwargs, message):
 
 
 def test_parameter_scale_rejects_non_positive():
-    with pytest.raises(ConfigError, match=r"'parameter_scale.link_mass': must be > 0"):
+    with pytest.raises(ConfigError, match=r"scenario: parameter_scale.link_mass: must be > 0"):
         ParameterScale(link_mass=0.0)
-    with pytest.raises(ConfigError, match=r"'parameter_scale.resistance\[2\]': must be > 0"):
+    with pytest.raises(ConfigError, match=r"scenario: parameter_scale.resistance\[2\]: must be > 0"):
         ParameterScale(resistance=(1.0, 1.0, -1.0))
 
 
 def test_robot_dependent_sizes_are_checked_at_resolve(puma3):
     robot = puma3.robot
-    with pytest.raises(ConfigError, match="'voltage_limit': must have 3 entries"):
+    with pytest.raises(ConfigError, match="scenario: voltage_limit: must have 3 entries"):
         Scenario(voltage_limit=[40.0, 40.0]).resolve(robot, 1e-3, None)
-    with pytest.raises(ConfigError, match="'perturbation': must be 3 x 3"):
+    with pytest.raises(ConfigError, match="scenario: perturbation: must be 3 x 3"):
         Scenario(perturbation=np.ones((2, 2))).resolve(robot, 1e-3, None)
-    with pytest.raises(ConfigError, match="'initial_state': must have 3N = 9 entries"):
+    with pytest.raises(ConfigError, match="scenario: initial_state: must have 3N = 9 entries"):
         Scenario(initial_state=[0.0] * 6).resolve(robot, 1e-3, None)
-    with pytest.raises(ConfigError, match="'parameter_scale.link_mass': must have 3 entries"):
+    with pytest.raises(ConfigError, match="scenario: parameter_scale.link_mass: must have 3 entries"):
         Scenario(parameter_scale=ParameterScale(link_mass=(1.0, 2.0))).resolve(robot, 1e-3, None)
-    with pytest.raises(ConfigError, match="'control_period': not given"):
+    with pytest.raises(ConfigError, match="scenario: control_period: not given"):
         Scenario().resolve(robot, None, None)
-    with pytest.raises(ConfigError, match="'control_period': must be an integer multiple of step"):
+    with pytest.raises(ConfigError, match="scenario: control_period: must be an integer multiple of step"):
         Scenario().resolve(robot, 1.25e-4, None)
-    with pytest.raises(ConfigError, match="'coordinator_period': must be an integer multiple of control_period"):
+    with pytest.raises(ConfigError, match="scenario: coordinator_period: must be an integer multiple of control_period"):
         Scenario().resolve(robot, 1e-3, 0.0105)
 
 

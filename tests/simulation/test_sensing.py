@@ -247,21 +247,21 @@ def test_a_batch_shares_one_measurement_delay(puma3, puma_design):
 
 # ---------------------------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize(("fields", "text"), [
-    ({"sensing": "camera"}, "'sensing': must be one of ideal, encoder"),
-    ({"encoder_counts": 0}, "'encoder_counts': must be an integer in [1, 1e9]"),
-    ({"encoder_counts": 12.5}, "'encoder_counts': must be an integer"),
-    ({"encoder_counts": True}, "'encoder_counts': must be an integer"),
-    ({"encoder_side": "gearbox"}, "'encoder_side': must be one of motor, link"),
-    ({"observer": "luenberger"}, "'observer': must be one of none, filtered-difference"),
-    ({"sensing": "encoder", "observer": "none"}, "'observer': sensing 'encoder' measures the angle only"),
-    ({"sensing": "encoder", "quantization": 1e-5}, "'quantization': is set by the encoder"),
-    ({"sensing": "encoder", "noise_qd": 1e-3}, "'noise_qd': there is no velocity or acceleration sensor"),
-    ({"observer_cutoff": -5.0}, "'observer_cutoff': must be > 0"),
-    ({"observer_jerk": float("nan")}, "'observer_jerk': must be finite"),
-    ({"measurement_delay": -1e-3}, "'measurement_delay': must be >= 0"),
-    ({"measurement_delay": 1.5e-4}, "'measurement_delay': must be an integer multiple of the step"),
-    ({"measurement_delay": 5.0}, "'measurement_delay': must not exceed the duration"),
-    ({"measurement_delay": "1ms"}, "'measurement_delay': must be a real number"),
+    ({"sensing": "camera"}, "scenario: sensing: must be one of ideal, encoder"),
+    ({"encoder_counts": 0}, "scenario: encoder_counts: must be an integer in [1, 1e9]"),
+    ({"encoder_counts": 12.5}, "scenario: encoder_counts: must be an integer"),
+    ({"encoder_counts": True}, "scenario: encoder_counts: must be an integer"),
+    ({"encoder_side": "gearbox"}, "scenario: encoder_side: must be one of motor, link"),
+    ({"observer": "luenberger"}, "scenario: observer: must be one of none, filtered-difference"),
+    ({"sensing": "encoder", "observer": "none"}, "scenario: observer: sensing 'encoder' measures the angle only"),
+    ({"sensing": "encoder", "quantization": 1e-5}, "scenario: quantization: is set by the encoder"),
+    ({"sensing": "encoder", "noise_qd": 1e-3}, "scenario: noise_qd: there is no velocity or acceleration sensor"),
+    ({"observer_cutoff": -5.0}, "scenario: observer_cutoff: must be > 0"),
+    ({"observer_jerk": float("nan")}, "scenario: observer_jerk: must be finite"),
+    ({"measurement_delay": -1e-3}, "scenario: measurement_delay: must be >= 0"),
+    ({"measurement_delay": 1.5e-4}, "scenario: measurement_delay: must be an integer multiple of the step"),
+    ({"measurement_delay": 5.0}, "scenario: measurement_delay: must not exceed the duration"),
+    ({"measurement_delay": "1ms"}, "scenario: measurement_delay: must be a real number"),
 ])
 def test_bad_sensing_fields_name_the_field(fields, text):
     with pytest.raises(ConfigError) as exc:
@@ -327,7 +327,7 @@ def test_bumpless_start_in_lanes_and_batches(puma3, documented_local):
 
 
 def test_bad_start_is_named():
-    with pytest.raises(ConfigError, match="'start': must be one of rest, bumpless"):
+    with pytest.raises(ConfigError, match="scenario: start: must be one of rest, bumpless"):
         Scenario(start="warm")
 
 

@@ -60,6 +60,8 @@ def test_the_good_file_loads(tmp_path):
     ("loads: [10]}\n  local", "loads: [-1]}\n  local", ["cases.linear.loads[0]: must be >= 0"]),
     ("loads: [10]}\n  local", "}\n  local", ["cases.linear.loads: missing"]),
     ("scenario: {voltage_limit: 40}", "scenario: {voltage_limt: 40}", ["study.yaml: scenario.voltage_limt: unknown scenario field"]),
+    ("scenario: {voltage_limit: 40}", "scenario: {voltage_limit: -40}",
+     ["study.yaml: scenario.voltage_limit: must be > 0 (got -40)"]),
     ("preset: documented,", "preset: documented, vary: {eps_scale: [1], q_scale: [2]},",
      ["cases.local.vary: must be a mapping with exactly one parameter"]),
     ("preset: documented,", "preset: documented, vary: {flux: [1, 2]},", ["cases.local.vary.flux: unknown parameter"]),

@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from manipctl.checks import Problems, integer, show, unknown
-from manipctl.errors import ConfigError, RobotFileError
+from manipctl.errors import ConfigError, RobotFileError, ScenarioFieldError
 from manipctl.limits import MAX_CAMPAIGN_SCENARIOS, MAX_GRID_POINTS, MAX_REGION_SAMPLES
 from manipctl.serialization import plain
 from manipctl.yamlio import parse_config_yaml
@@ -677,13 +677,12 @@ def _parse_simulation(pr: Problems, data: Any) -> dict | None:
 
     try:
         Scenario.from_dict(copy.deepcopy(sim))
+    except ScenarioFieldError as exc:
+        pr.add(f"simulation.{exc.field}", exc.rule)
+        return None
     except ConfigError as exc:
-        for line in str(exc).splitlines():
-            m = re.match(r"scenario field '([^']+)': (.*)", line)
-            if m:
-                pr.add(f"simulation.{m.group(1)}", m.group(2))
-            else:
-                pr.add("simulation", line)
+        for text in str(exc).splitlines():
+            pr.add("simulation", text)
         return None
     except (TypeError, ValueError) as exc:
         pr.add("simulation", str(exc))

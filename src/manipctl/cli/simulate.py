@@ -21,7 +21,7 @@ from manipctl.cli.common import (
     payload_range,
     print_json,
 )
-from manipctl.errors import ConfigError
+from manipctl.errors import ConfigError, ScenarioFieldError
 
 
 def add_simulate_parser(sub) -> None:
@@ -153,12 +153,9 @@ def build_scenario(**fields):
 
     try:
         return Scenario(**fields)
-    except ConfigError as exc:
-        text = str(exc)
-        for fld, fl in _SENSING_FLAGS.items():
-            head = f"scenario field '{fld}': "
-            if text.startswith(head):
-                raise ConfigError(f"{fl}: {text[len(head):]}") from None
+    except ScenarioFieldError as exc:
+        if exc.field in _SENSING_FLAGS:
+            raise ConfigError(f"{_SENSING_FLAGS[exc.field]}: {exc.rule}") from None
         raise
 
 

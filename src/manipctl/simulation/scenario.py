@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from manipctl.description.robot import Link, Robot
-from manipctl.errors import ConfigError
+from manipctl.checks import line
+from manipctl.errors import ConfigError, ScenarioFieldError
 
 __all__ = [
     "CURRENT_SANITY_FACTOR",
@@ -58,11 +59,10 @@ _DEFAULT_SUPPLY_V = 100.0
 _MULTIPLE_RTOL = 1e-9
 
 
-def _fail(name: str, problem: str, value: Any = None, show: bool = True) -> ConfigError:
-    text = repr(value).replace("\n", " ")
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return ConfigError(f"scenario field '{name}': {problem}" + (f", got {text}" if show else ""))
+def _fail(name: str, problem: str, value: Any = None, show: bool = True) -> ScenarioFieldError:
+    """The error of field ``name``: ``<rule> (got <value>)`` as every configuration file's problems read
+    (:func:`manipctl.checks.line`)."""
+    return ScenarioFieldError(name, line("", problem, value) if show else problem)
 
 
 def _is_real(x: Any) -> bool:
@@ -738,7 +738,7 @@ class Scenario:
     def from_dict(cls, data: dict) -> Scenario:
         """Build a scenario from a mapping (unknown keys are a ConfigError naming them)."""
         if not isinstance(data, dict):
-            raise ConfigError(f"scenario: must be a mapping, got {type(data).__name__}")
+            raise ConfigError(f"scenario: must be a mapping (got {type(data).__name__})")
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:

@@ -48,7 +48,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from manipctl.errors import ConfigError
+from manipctl.errors import ConfigError, ScenarioFieldError
 
 __all__ = [
     "DEFAULT_CURRENT_BIAS_STD",
@@ -286,9 +286,8 @@ class EstimatorArrays:
 def _nominal_subsystems(design, n: int) -> tuple[np.ndarray, np.ndarray]:
     subs = getattr(design, "subsystems", None)
     if not subs or len(subs) != n or not all(hasattr(s, "A_nominal") and hasattr(s, "b_nominal") for s in subs):
-        raise ConfigError("scenario field 'observer': a Kalman observer needs the design's nominal joint "
-                          "subsystems (A_nominal, b_nominal); this design has none: use observer "
-                          "'filtered-difference'")
+        raise ScenarioFieldError("observer", "a Kalman observer needs the design's nominal joint subsystems "
+                                 "(A_nominal, b_nominal); this design has none: use observer 'filtered-difference'")
     A = np.stack([np.asarray(s.A_nominal, dtype=float) for s in subs])
     b = np.array([float(s.b_nominal) for s in subs])
     return A, b
@@ -321,8 +320,8 @@ def estimator_arrays(kind: str, n: int, T: float, design=None, R: np.ndarray | N
     from manipctl.dynamics.motor_table import MOT_BR, MOT_KR, MOT_LA
 
     if current is not None and kind not in ("kalman", "kalman-disturbance"):
-        raise ConfigError(f"scenario field 'current_sensing': the measured current is read by a Kalman observer "
-                          f"(kalman or kalman-disturbance), not by observer {kind!r}")
+        raise ScenarioFieldError("current_sensing", "the measured current is read by a Kalman observer "
+                                 f"(kalman or kalman-disturbance), not by observer {kind!r}")
     if kind == "none":
         z = np.zeros((n, 0, 0))
         return EstimatorArrays(kind, z, np.zeros((n, 0, 1)), np.zeros((n, 0)))

@@ -48,7 +48,7 @@ from typing import Any
 
 
 from manipctl.checks import Problems, number, string, unknown
-from manipctl.errors import ConfigError
+from manipctl.errors import ConfigError, ScenarioFieldError
 from manipctl.limits import MAX_DURATION_S, MAX_PAYLOAD_KG
 from manipctl.yamlio import parse_config_yaml
 from manipctl.studies.presets import OPTION_PRESETS, PERTURBATION_PRESETS
@@ -338,6 +338,8 @@ def _check_scenario(sc: Mapping[str, Any], path: str, problems: list[str]) -> No
         clean[key] = val
     try:
         Scenario.from_dict(clean)
+    except ScenarioFieldError as exc:
+        problems.append(f"{path}.{exc.field}: {exc.rule}")
     except ConfigError as exc:
         problems.append(f"{path}: {exc}")
 
