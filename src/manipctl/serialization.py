@@ -16,6 +16,9 @@ bit, including through a JSON file:
   quick to read);
 * tuples become lists (each ``from_data`` knows which fields are tuples), numpy integers and booleans
   plain ``int`` and ``bool``; mapping keys must be strings that do not start with ``"__"``.
+
+:func:`plain` is the lossy, untagged view for what people and other programs read (``--json`` outputs,
+certificate files, reports, hashes of settings): the one converter of numpy values to plain JSON.
 """
 
 from __future__ import annotations

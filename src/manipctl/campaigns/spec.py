@@ -493,6 +493,8 @@ class Campaign:
 def _jsonable(v):
     """The plain-JSON view of campaign settings (floats as they are; :func:`manipctl.serialization.plain`)."""
     return plain(v, nonfinite="keep")
+
+
 # ------------------------------------------------------------------------------------------------
 # parsing
 # ------------------------------------------------------------------------------------------------

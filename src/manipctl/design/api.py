@@ -67,6 +67,7 @@ def robot_default_trajectory(robot):
     """:func:`default_trajectory` of ``robot`` (its joint count and angle limits)."""
     return default_trajectory(robot.n, robot.q_limits())
 
+
 _BUILDERS = {
     "linear": design_linear, "pd": design_linear, "local": design_local, "global": design_global,
     "centralized": design_centralized, "hier1": design_hier1, "hier2": design_hier2,

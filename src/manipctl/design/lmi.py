@@ -86,6 +86,8 @@ _LAYER_TINY = 1e-12
 def _jsonable(v):
     """The plain-JSON view of certificate data (NaN as "nan", read back by :func:`_unjson`)."""
     return plain(v, nonfinite="string")
+
+
 def _unjson(v):
     if isinstance(v, str) and v in ("inf", "-inf", "nan"):
         return float(v)

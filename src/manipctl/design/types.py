@@ -82,6 +82,8 @@ def _ro(a):
 def _jsonable(v):
     """The plain-JSON view of design data (NaN as null; :func:`manipctl.serialization.plain`)."""
     return ser.plain(v, nonfinite="null", str_keys=False)
+
+
 def fields_to_data(obj, skip: tuple[str, ...] = ()) -> dict:
     """Lossless data of a frozen dataclass: every init field through :func:`manipctl.serialization.encode`."""
     return {f.name: ser.encode(getattr(obj, f.name)) for f in fields(obj) if f.init and f.name not in skip}

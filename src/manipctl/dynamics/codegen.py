@@ -4,14 +4,14 @@ The hot path of the simulator needs two things from the rigid-body dynamics at e
 mass matrix M(q) and the bias ``coriolis + gravity``, and from them the model-A joint acceleration.
 The recursive kernels of :mod:`manipctl.dynamics.recursive` compute them for any arm; this module
 writes *straight-line* numba source for one robot geometry instead (no loops, exact zeros of the D-H
-table or of the joint placements folded away, shared subexpressions computed once), compiles it as numba ``cfunc`` callbacks and
-keeps the source and the compiled code on disk.
+table or of the joint placements folded away, shared subexpressions computed once), compiles it as
+numba ``cfunc`` callbacks and keeps the source and the compiled code on disk.
 
 Parameters stay runtime inputs
 ------------------------------
 Only the geometry is baked into the code: the D-H table (or the joint placements of a URDF arm), the
-gravity vector and N (the cache key, :func:`geometry_key`). The inertial parameters -- per link ``pi_i = (m, h_x, h_y, h_z, I_xx, I_xy,
-I_xz, I_yy, I_yz, I_zz)`` with ``h = m c`` and the inertia about the frame origin, i.e. exactly
+gravity vector and N (the cache key, :func:`geometry_key`). The inertial parameters -- per link
+``pi_i = (m, h_x, h_y, h_z, I_xx, I_xy, I_xz, I_yy, I_yz, I_zz)`` with ``h = m c`` and the inertia about the frame origin, i.e. exactly
 :class:`~manipctl.dynamics.params.RigidBodyParams` -- enter through a parameter vector ``P``. Since
 the dynamics are linear in them, ``P = A pi`` for a constant matrix A written by the generator, and
 any payload, parameter scaling or sampled plant reuses the same compiled code (:meth:`DynamicsKernels.pack`).
@@ -794,8 +794,8 @@ def _symbolic_dynamics_frames(sp, geo, c, s, qd, pis, grav):
     Returns ``(M, bias, defs)``: every intermediate vector of the recursions is bound to a symbol as it is
     computed (``defs``, ``[(symbol, expression)]`` in evaluation order, equal expressions bound once), so the
     expressions stay as shallow as the recursion. Traced unbound, a general rotation's numeric entries
-    distribute over the nested sums and sympy's common-subexpression pass grows faster than exponentially
-    in N (a random 4-joint chain took 9 s, the 7-joint one did not finish in 10 minutes).
+    distribute over the nested sums and sympy's common-subexpression pass grows steeply with N (random
+    chains: 1.5 s for 3 joints, 9 s for 4; the 7-joint one did not finish in 10 minutes).
     """
     cross, add, scale = _vec_ops(sp)
     n = len(geo)
