@@ -670,6 +670,60 @@ def _vec_ops(sp):
     return cross, add, scale
 
 
+def _same(e):
+    return e
+
+
+def _inertia_of(pi):
+    """The 3 x 3 inertia about the frame origin from a link's 10 inertial parameters (symmetric)."""
+    _, _, _, _, xx, xy, xz, yy, yz, zz = pi
+    return ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
+
+
+def _matvec(I, v):
+    return tuple(I[r][0] * v[0] + I[r][1] * v[1] + I[r][2] * v[2] for r in range(3))
+
+
+def _dot(u, v):
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+
+def _link_wrench(sp, pi, w, wd, vd, bind=_same):
+    """Newton-Euler force and moment of one link about its frame origin (both tracers):
+    ``F = m vd + wd x h + w x (w x h)``, ``N = I wd + w x (I w) + h x vd``; ``bind`` names intermediates
+    (one expression at a time; identity for the D-H tracer)."""
+    cross, add, scale = _vec_ops(sp)
+    bv = lambda v: tuple(bind(x) for x in v)  # noqa: E731
+    h = pi[1:4]
+    I = _inertia_of(pi)
+    Iw = bv(_matvec(I, w))
+    F = bv(add(scale(pi[0], vd), cross(wd, h), cross(w, bv(cross(w, h)))))
+    Nm = bv(add(_matvec(I, wd), cross(w, Iw), cross(h, vd)))
+    return F, Nm
+
+
+def _shifted_composite(Ic, rows, m, p, h, rotate, bind=_same):
+    """The composite inertia ``Ic`` (about origin i, frame-i axes) seen from origin i-1 in frame i-1 axes:
+    ``R Ic R^T`` with ``rows`` the rows of R, then the parallel-axis shift by ``p`` (frame i-1) for mass ``m``
+    and first moment ``R h = rotate(h)``, as ``recursive._crba_core`` / ``_crba_frames_core``. Returns
+    ``(cxx, cyy, czz, cxy, cxz, cyz, ch)``."""
+    r0, r1, r2 = rows
+    t0, t1, t2 = (tuple(bind(x) for x in _matvec(Ic, r)) for r in rows)
+    hR = tuple(bind(x) for x in rotate(h))
+    Rxx, Ryy, Rzz = _dot(r0, t0), _dot(r1, t1), _dot(r2, t2)
+    Rxy, Rxz, Ryz = _dot(r0, t1), _dot(r0, t2), _dot(r1, t2)
+    pp = _dot(p, p)
+    ph2 = bind(2 * _dot(p, hR))
+    cxx = bind(Rxx + m * (pp - p[0] * p[0]) + ph2 - 2 * p[0] * hR[0])
+    cyy = bind(Ryy + m * (pp - p[1] * p[1]) + ph2 - 2 * p[1] * hR[1])
+    czz = bind(Rzz + m * (pp - p[2] * p[2]) + ph2 - 2 * p[2] * hR[2])
+    cxy = bind(Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1])
+    cxz = bind(Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2])
+    cyz = bind(Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2])
+    ch = tuple(bind(x) for x in (hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2]))
+    return cxx, cyy, czz, cxy, cxz, cyz, ch
+
+
 def _symbolic_dynamics(sp, geo, c, s, qd, pis, grav):
     """M (dict (i, j) -> expr, i <= j) and bias (list) of the recursions of manipctl.dynamics.recursive.
 
@@ -693,13 +747,6 @@ def _symbolic_dynamics(sp, geo, c, s, qd, pis, grav):
         wz = sa * v[1] + ca * v[2]
         return (C * v[0] - S * wy, S * v[0] + C * wy, wz)
 
-    def inertia(i):
-        _, _, _, _, xx, xy, xz, yy, yz, zz = pis[i]
-        return ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
-
-    def matvec(I, v):
-        return tuple(I[r][0] * v[0] + I[r][1] * v[1] + I[r][2] * v[2] for r in range(3))
-
     def pstar(i):
         a, ca, sa, d = geo[i]
         return (a, sa * d, ca * d)
@@ -715,11 +762,7 @@ def _symbolic_dynamics(sp, geo, c, s, qd, pis, grav):
         wd = rot_t(i, b)
         p = pstar(i)
         vd = add(rot_t(i, vd), cross(wd, p), cross(w, cross(w, p)))
-        h = pis[i][1:4]
-        I = inertia(i)
-        F = add(scale(pis[i][0], vd), cross(wd, h), cross(w, cross(w, h)))
-        Nm = add(matvec(I, wd), cross(w, matvec(I, w)), cross(h, vd))
-        FN.append((F, Nm))
+        FN.append(_link_wrench(sp, pis[i], w, wd, vd))
     f = (0, 0, 0)
     nn = (0, 0, 0)
     bias = [None] * n
@@ -745,32 +788,9 @@ def _symbolic_dynamics(sp, geo, c, s, qd, pis, grav):
         h = (ch[0] + hx, ch[1] + hy, ch[2] + hz)
         Ixx, Iyy, Izz = cxx + Ixx0, cyy + Iyy0, czz + Izz0
         Ixy, Ixz, Iyz = cxy + Ixy0, cxz + Ixz0, cyz + Iyz0
-        r0 = (C, -S * ca, S * sa)
-        r1 = (S, C * ca, -C * sa)
-        r2 = (0, sa, ca)
-
-        def col(r, Ixx=Ixx, Ixy=Ixy, Ixz=Ixz, Iyy=Iyy, Iyz=Iyz, Izz=Izz):
-            return (Ixx * r[0] + Ixy * r[1] + Ixz * r[2], Ixy * r[0] + Iyy * r[1] + Iyz * r[2],
-                    Ixz * r[0] + Iyz * r[1] + Izz * r[2])
-
-        t0, t1, t2 = col(r0), col(r1), col(r2)
-
-        def dot(u, v):
-            return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-
-        Rxx, Ryy, Rzz = dot(r0, t0), dot(r1, t1), dot(r2, t2)
-        Rxy, Rxz, Ryz = dot(r0, t1), dot(r0, t2), dot(r1, t2)
-        hR = rot(i, h)
-        p = (a * C, a * S, d)
-        pp = dot(p, p)
-        ph2 = 2 * dot(p, hR)
-        cxx = Rxx + m * (pp - p[0] * p[0]) + ph2 - 2 * p[0] * hR[0]
-        cyy = Ryy + m * (pp - p[1] * p[1]) + ph2 - 2 * p[1] * hR[1]
-        czz = Rzz + m * (pp - p[2] * p[2]) + ph2 - 2 * p[2] * hR[2]
-        cxy = Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1]
-        cxz = Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2]
-        cyz = Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2]
-        ch = (hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2])
+        rows = ((C, -S * ca, S * sa), (S, C * ca, -C * sa), (0, sa, ca))
+        Ic = ((Ixx, Ixy, Ixz), (Ixy, Iyy, Iyz), (Ixz, Iyz, Izz))
+        cxx, cyy, czz, cxy, cxz, cyz, ch = _shifted_composite(Ic, rows, m, (a * C, a * S, d), h, lambda v: rot(i, v))
         cm = m
         M[(i, i)] = czz
         fv = (-ch[1], ch[0], 0)
@@ -818,9 +838,6 @@ def _symbolic_dynamics_frames(sp, geo, c, s, qd, pis, grav):
     def bv(v):
         return tuple(bind(x) for x in v)
 
-    def dot(u, v):
-        return sp.Add(*[u[k] * v[k] for k in range(3)])
-
     E = []  # E_i = R_i Rot(a_i, q_i) (frame i -> frame i-1), as in recursive._fill_frames
     for i in range(n):
         R, _, (x, y, z) = geo[i]
@@ -838,13 +855,6 @@ def _symbolic_dynamics_frames(sp, geo, c, s, qd, pis, grav):
     def emtv(i, v):
         return tuple(sp.Add(*[E[i][k][r] * v[k] for k in range(3)]) for r in range(3))
 
-    def inertia(i):
-        _, _, _, _, xx, xy, xz, yy, yz, zz = pis[i]
-        return ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
-
-    def matvec(I, v):
-        return tuple(dot(I[r], v) for r in range(3))
-
     # ---- bias: RNEA with qdd = 0
     w = (0, 0, 0)
     wd = (0, 0, 0)
@@ -856,12 +866,7 @@ def _symbolic_dynamics_frames(sp, geo, c, s, qd, pis, grav):
         u = bv(emtv(i, w))
         wd = bv(add(emtv(i, wd), scale(qd[i], cross(u, ax))))
         w = bv(add(u, scale(qd[i], ax)))
-        h = pis[i][1:4]
-        I = inertia(i)
-        Iw = bv(matvec(I, w))
-        F = bv(add(scale(pis[i][0], vd), cross(wd, h), cross(w, bv(cross(w, h)))))
-        Nm = bv(add(matvec(I, wd), cross(w, Iw), cross(h, vd)))
-        FN.append((F, Nm))
+        FN.append(_link_wrench(sp, pis[i], w, wd, vd, bind))
     fc = (0, 0, 0)
     nc = (0, 0, 0)
     bias = [None] * n
@@ -870,7 +875,7 @@ def _symbolic_dynamics_frames(sp, geo, c, s, qd, pis, grav):
         _, p, ax = geo[i]
         f = bv(add(F, fc))
         nn = bv(add(Nm, nc))
-        bias[i] = dot(ax, nn)
+        bias[i] = _dot(ax, nn)
         if i == 0:
             break
         fc = bv(emv(i, f))
@@ -889,32 +894,19 @@ def _symbolic_dynamics_frames(sp, geo, c, s, qd, pis, grav):
         Ixy, Ixz, Iyz = bv((cxy + Ixy0, cxz + Ixz0, cyz + Iyz0))
         Ic = ((Ixx, Ixy, Ixz), (Ixy, Iyy, Iyz), (Ixz, Iyz, Izz))
         ax = geo[i][2]
-        Ia = bv(matvec(Ic, ax))
-        M[(i, i)] = dot(ax, Ia)
+        Ia = bv(_matvec(Ic, ax))
+        M[(i, i)] = _dot(ax, Ia)
         f = bv(cross(ax, h))
         nv = Ia
         for j in range(i, 0, -1):  # wrench at origin j (frame j) -> origin j-1 (frame j-1)
             pj = geo[j][1]
             f = bv(emv(j, f))
             nv = bv(add(emv(j, nv), cross(pj, f)))
-            M[(j - 1, i)] = dot(geo[j - 1][2], nv)
+            M[(j - 1, i)] = _dot(geo[j - 1][2], nv)
         if i == 0:
             break
-        r0, r1, r2 = E[i]
-        t0, t1, t2 = bv(matvec(Ic, r0)), bv(matvec(Ic, r1)), bv(matvec(Ic, r2))
-        Rxx, Ryy, Rzz = dot(r0, t0), dot(r1, t1), dot(r2, t2)
-        Rxy, Rxz, Ryz = dot(r0, t1), dot(r0, t2), dot(r1, t2)
-        hR = bv(emv(i, h))
-        p = geo[i][1]
-        pp = dot(p, p)
-        ph2 = bind(2 * dot(p, hR))
-        cxx = bind(Rxx + m * (pp - p[0] * p[0]) + ph2 - 2 * p[0] * hR[0])
-        cyy = bind(Ryy + m * (pp - p[1] * p[1]) + ph2 - 2 * p[1] * hR[1])
-        czz = bind(Rzz + m * (pp - p[2] * p[2]) + ph2 - 2 * p[2] * hR[2])
-        cxy = bind(Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1])
-        cxz = bind(Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2])
-        cyz = bind(Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2])
-        ch = bv((hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2]))
+        cxx, cyy, czz, cxy, cxz, cyz, ch = _shifted_composite(Ic, E[i], m, geo[i][1], h, lambda v: emv(i, v),
+                                                               bind)
         cm = m
     return M, bias, defs
 
