@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
 from simulation_support import LinearDesign, hanging_two_link_robot
@@ -22,6 +23,7 @@ from manipctl.results.metrics import (A_FINALEQ, A_FINALEQD, A_MAXEQ, A_MAXEQD, 
 from manipctl.simulation import ParameterScale, Scenario, simulate, simulate_batch
 from manipctl.simulation.batchprep import batch_rows, prepare_batch
 from manipctl.simulation.engine import _divergence_text, prepare_run
+from manipctl.simulation.records import PER_SCENARIO
 from manipctl.simulation.scenario import stack_parameter_scales
 from manipctl.trajectory import cycloidal, thesis_move
 
@@ -103,43 +105,52 @@ def _same_bits(a, b, what):
         assert np.float64(a).tobytes() == np.float64(b).tobytes(), (what, a, b)
 
 
-_PLANT = ("plantS", "dh", "massS", "fmS", "IoS", "grav", "mass2S", "fm2S", "Io2S", "ctickS", "motS", "ES", "factored",
-          "gl_nodes", "gl_weights")
-_RUN = ("x0S", "h", "ratio", "n_samples", "cratio", "vlimS", "noiseS", "quantS", "delayS", "seedS", "derrS", "dvelS",
-        "dcurS", "mticks", "estS", "EFS", "EGS", "EHS", "EZ0S", "bumpS", "U0S", "xd")
-_EST = ("EFS", "EGS", "EHS", "EZ0S")  # (1, N, m, m) / (1, N, m) per run; the batch's rows zero-padded to its largest m
+_RECORDS = ("plant", "sensors", "limits", "schedule", "control")
+_EST = ("F", "G", "H", "z0")  # (1, N, m, ...) per run; the batch's rows zero-padded to its largest m and p
 
 
 def _assert_equals_prepare_run(model, design, scs, traj, dynamics):
     b = prepare_batch(model, design, scs, traj, dynamics)
     S = len(scs)
-    for name in _PLANT + _RUN + ("P1S", "P2S"):
-        a = getattr(b, name)
-        if isinstance(a, np.ndarray):
-            assert a.flags.c_contiguous and a.flags.writeable, name
-            if name.endswith("S"):
-                assert a.shape[0] == S, name
-    assert b.plantS.dtype == np.int64 and b.ctickS.dtype == np.int64 and b.seedS.dtype == np.int64
-    assert b.delayS.dtype == np.bool_
+    for rname in _RECORDS:
+        rec = getattr(b, rname)
+        per = PER_SCENARIO[type(rec)]
+        for name, a in zip(rec._fields, rec):
+            if isinstance(a, np.ndarray):
+                assert a.flags.c_contiguous and a.flags.writeable, (rname, name)
+            if name in per:
+                assert isinstance(a, np.ndarray) and a.shape[0] == S, (rname, name)
+    for a in (b.plant.model, b.plant.change_tick, b.sensors.seed):
+        assert a.dtype == np.int64
+    assert b.control.delay.dtype == np.bool_ and b.control.bumpless.dtype == np.bool_
+    assert b.sensors.estimator.dtype == np.bool_
     for s, sc in enumerate(scs):
         prep = prepare_run(model, design, sc, traj, dynamics=dynamics)
-        for name, ref in zip(_PLANT, prep.plant_args):
-            got = getattr(b, name)
-            _same_bits(got[s] if name.endswith("S") else got, ref, (s, name))
-        assert len(_RUN) == len(prep.run_args)
-        for name, ref in zip(_RUN, prep.run_args):
-            got = getattr(b, name)
-            if name in _EST:
-                m = ref.shape[2]
-                pad = got[s:s + 1]
-                _same_bits(np.ascontiguousarray(pad[:, :, :m, :m] if name == "EFS" else pad[:, :, :m]), ref, (s, name))
-                assert not pad[:, :, m:].any() and (name != "EFS" or not pad[:, :, :, m:].any())
-                continue
-            _same_bits(got[s] if name.endswith("S") else got, ref, (s, name))
-        accel, P1, P2 = prep.dyn_args
-        assert b.dyn_accel is accel and b.kernels is prep.kernels
-        _same_bits(b.P1S[s], P1, (s, "P1"))
-        _same_bits(b.P2S[s], P2, (s, "P2"))
+        row = b.row(s)
+        for rname, got_row in zip(_RECORDS, row):
+            got_rec, ref_rec = getattr(b, rname), getattr(prep, rname)
+            per = PER_SCENARIO[type(got_rec)]
+            # the row a batch's per-scenario path runs has the single run's numba types: one specialisation
+            assert numba.typeof(got_row) == numba.typeof(ref_rec), (s, rname)
+            for name in ref_rec._fields:
+                got, ref = getattr(got_rec, name), getattr(ref_rec, name)
+                if name == "args":  # the controller's kernel tuple (shared)
+                    assert len(got) == len(ref)
+                    for j, (x, y) in enumerate(zip(got, ref)):
+                        _same_bits(x, y, (s, rname, name, j))
+                    continue
+                if name in _EST:
+                    pad = got[s:s + 1]
+                    inner = (slice(None),) + tuple(slice(0, d) for d in ref.shape[1:])
+                    _same_bits(np.ascontiguousarray(pad[inner]), ref, (s, name))
+                    rest = pad.copy()
+                    rest[inner] = 0.0
+                    assert not rest.any(), (s, name)  # the padding is zeros
+                    continue
+                _same_bits(got[s] if name in per else got, ref, (s, rname, name))
+                if name not in _EST:
+                    _same_bits(getattr(got_row, name), ref, (s, rname, name, "row"))
+        assert b.dyn_accel is prep.kernels.accel and b.kernels is prep.kernels
     return b
 
 
@@ -148,11 +159,11 @@ def test_batch_arrays_equal_prepare_run_bit_for_bit_puma3(puma3, puma_design, dy
     scs = _random_scenarios(3, 40, seed=5)
     b = _assert_equals_prepare_run(puma3, puma_design, scs, thesis_move(3), dynamics)
     # the set covers what it should: both plants, payload changes, given and default initial states and limits
-    assert set(b.plantS.tolist()) == {0, 1}
-    assert (b.ctickS >= 0).any() and (b.ctickS < 0).any()
+    assert set(b.plant.model.tolist()) == {0, 1}
+    assert (b.plant.change_tick >= 0).any() and (b.plant.change_tick < 0).any()
     assert any(sc.initial_state is None for sc in scs) and any(sc.initial_state is not None for sc in scs)
     assert any(sc.divergence_current is None for sc in scs) and any(sc.divergence_current is not None for sc in scs)
-    assert np.signbit(b.noiseS[:, 0, 0]).any()  # the -0.0 scenario kept its sign
+    assert np.signbit(b.sensors.noise[:, 0, 0]).any()  # the -0.0 scenario kept its sign
     if dynamics == "auto":
         assert b.kernels.p_matrix is not None  # P = p_matrix @ pi, one product per row
 
@@ -178,7 +189,7 @@ def test_factored_gravity_form_is_prepared_scenario_by_scenario():
            Scenario(duration=DURATION, payload=0.5, parameter_scale=ParameterScale(link_mass=(1.0, 1.2))),
            Scenario(duration=DURATION, perturbation=0.5, payload_change=(0.01, 2.0))]
     b = _assert_equals_prepare_run(model, design, scs, cycloidal([0.0, 0.0], [0.3, -0.2], DURATION), "recursive")
-    assert b.factored is True
+    assert b.plant.factored is True
 
 
 # ------------------------------------------------------------------------------------------------
@@ -225,11 +236,11 @@ def test_rows_equal_the_per_scenario_rows(puma3, puma_design):
         status[s] = [code, int(rng.integers(0, 400)), s % (n + 1), int(status[s, 3])]  # joint n: unknown ("?")
     value = rng.normal(size=(S, 1)) * 100.0
     rows = batch_rows(b, puma3.robot.joint_names, acc, status, value)
-    tc = b.ratio * b.h
+    tc = b.schedule.ratio * b.schedule.h
     dcp = puma_design.control_period_s
     for s, sc in enumerate(scs):
         rs = sc.resolve(puma3.robot, dcp, getattr(puma_design, "coordinator_period_s", None))
-        ref = _reference_row(s, sc, rs, acc[s], status[s], value[s, 0], b.h, tc, puma3.robot.joint_names)
+        ref = _reference_row(s, sc, rs, acc[s], status[s], value[s, 0], b.schedule.h, tc, puma3.robot.joint_names)
         assert list(rows[s]) == list(ref), s  # the same keys in the same order
         for k, v in ref.items():
             assert rows[s][k] == v and type(rows[s][k]) is type(v), (s, k)

@@ -72,14 +72,21 @@ def test_memoised_runs_equal_fresh_runs_bit_for_bit(designs, kind):
     prep = prepare_run(model, d, SC, traj)
     ref = _fresh_arrays(model, d, SC, traj)
     np.testing.assert_array_equal(prep.xd, ref.xd)
-    for a, b in zip(prep.kernel_args(), ref.kernel_args()):
-        if isinstance(a, np.ndarray):
-            assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
-        elif isinstance(a, tuple):
-            for x, y in zip(a, b):
-                assert np.asarray(x).tobytes() == np.asarray(y).tobytes()
-        elif not callable(a):
-            assert a == b
+    _same_inputs(prep.kernel_args(), ref.kernel_args())
+
+
+def _same_inputs(a, b):
+    """The kernel inputs ``a`` and ``b`` (records, nested tuples, arrays, scalars) are the same, bit for bit."""
+    if isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    elif isinstance(a, tuple):
+        assert type(a) is type(b) and len(a) == len(b)
+        for x, y in zip(a, b):
+            _same_inputs(x, y)
+    elif callable(a):
+        assert a is b
+    else:
+        assert type(a) is type(b) and a == b
 
 
 def test_memo_hands_out_copies(designs):

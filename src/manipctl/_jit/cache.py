@@ -64,6 +64,7 @@ HOT_PATH_SOURCES: tuple[str, ...] = (
     "simulation/batch.py",
     "simulation/lanes.py",
     "simulation/metrics.py",
+    "simulation/records.py",
 )
 
 

@@ -50,24 +50,31 @@ def view(typingctx, arr):
     return arr.copy(readonly=False)(arr), _ownerless
 
 
+def _ownerless_members(context, builder, ttype, val):
+    """``val`` (a tuple of type ``ttype``) with every array member, in nested tuples too, made ownerless."""
+    for k, ty in enumerate(ttype):
+        if isinstance(ty, types.Array):
+            item = builder.extract_value(val, k)
+            ary = cgutils.create_struct_proxy(ty)(context, builder, value=item)
+            ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+            ary.parent = cgutils.get_null_value(ary.parent.type)
+            val = builder.insert_value(val, ary._getvalue(), k)
+        elif isinstance(ty, types.BaseTuple) and len(ty) > 0:
+            item = _ownerless_members(context, builder, ty, builder.extract_value(val, k))
+            val = builder.insert_value(val, item, k)
+    return val
+
+
 @intrinsic
 def borrow_tuple(typingctx, tup):
-    """:func:`borrow` applied to every array member of a (heterogeneous) tuple; other members pass."""
+    """:func:`borrow` applied to every array member of a (heterogeneous, possibly named) tuple and of the
+    tuples nested in it; other members pass."""
     if not isinstance(tup, types.BaseTuple):
         return None
     sig = tup(tup)
 
     def codegen(context, builder, signature, args):
-        ttype = signature.args[0]
-        val = args[0]
-        for k, ty in enumerate(ttype):
-            if isinstance(ty, types.Array):
-                item = builder.extract_value(val, k)
-                ary = cgutils.create_struct_proxy(ty)(context, builder, value=item)
-                ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
-                ary.parent = cgutils.get_null_value(ary.parent.type)
-                val = builder.insert_value(val, ary._getvalue(), k)
-        return val
+        return _ownerless_members(context, builder, signature.args[0], args[0])
 
     return sig, codegen
 

@@ -32,10 +32,11 @@ from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel
 from manipctl.errors import ConfigError
 from manipctl.simulation.batchprep import batch_rows, prepare_batch
-from manipctl.simulation.engine import LOG_VARS, DesignLike, _normalised, as_model, closed_loop
+from manipctl.simulation.engine import LOG_VARS, DesignLike, as_model, closed_loop
 from manipctl.simulation.lanes import LANE_KINDS, run_blocks
 from manipctl.simulation.metrics import N_ACC
 from manipctl.simulation.plant import PLANT_A
+from manipctl.simulation.records import OutputRecord
 from manipctl.simulation.scenario import ParameterScale, Scenario
 from manipctl._jit.threads import for_each
 from manipctl.trajectory import Trajectory, thesis_move
@@ -118,7 +119,7 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     traj = thesis_move(model.n) if trajectory is None else trajectory
     b = prepare_batch(model, design, scs, traj, dynamics)
     ca = b.ca
-    lane_ok = (b.kernels is not None and b.kernels.accel_lanes is not None and bool(np.all(b.plantS == PLANT_A))
+    lane_ok = (b.kernels is not None and b.kernels.accel_lanes is not None and bool(np.all(b.plant.model == PLANT_A))
                and int(ca.kind) in LANE_KINDS)
     if lanes and not lane_ok:
         if int(ca.kind) not in LANE_KINDS:
@@ -133,27 +134,14 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     statusS = np.zeros((S, 4), dtype=np.int64)
     valueS = np.zeros((S, 1))
     if use_lanes:
-        run_blocks(b.kernels.accel_lanes, b.P1S, b.P2S, b.ctickS, b.motS, b.x0S, b.h, b.ratio, b.n_samples, b.cratio,
-                   b.vlimS, b.noiseS, b.quantS, b.delayS, b.seedS, b.derrS, b.dvelS, b.dcurS, b.xd, int(ca.kind),
-                   _normalised(ca.kernel_args()), accS, statusS, valueS, parallel=parallel, mticks=b.mticks,
-                   estS=b.estS, EFS=b.EFS, EGS=b.EGS, EHS=b.EHS, EZ0S=b.EZ0S, bumpS=b.bumpS, U0S=b.U0S)
+        run_blocks(b.kernels.accel_lanes, b.plant, b.sensors, b.limits, b.schedule, b.control, accS, statusS, valueS,
+                   parallel=parallel)
     else:
-        ca_args = _normalised(ca.kernel_args())
-        kind = int(ca.kind)
-
         def one(s: int) -> None:
-            # the single run's compiled closed_loop with the single run's argument types (Python scalars:
-            # no second specialisation), metrics into row s
-            log = np.zeros((1, _NV, n))
-            clog = np.zeros((1, n))
-            closed_loop(int(b.plantS[s]), b.dh, b.massS[s], b.fmS[s], b.IoS[s], b.grav, b.mass2S[s], b.fm2S[s],
-                        b.Io2S[s], int(b.ctickS[s]), b.motS[s], b.ES[s], b.factored, b.gl_nodes, b.gl_weights,
-                        b.dyn_accel, b.P1S[s], b.P2S[s], b.x0S[s], b.h, b.ratio, b.n_samples, b.cratio, b.vlimS[s],
-                        b.noiseS[s], b.quantS[s], bool(b.delayS[s]), int(b.seedS[s]), float(b.derrS[s]),
-                        float(b.dvelS[s]), float(b.dcurS[s]), int(b.mticks), bool(b.estS[s]), b.EFS[s:s + 1],
-                        b.EGS[s:s + 1], b.EHS[s:s + 1], b.EZ0S[s:s + 1], bool(b.bumpS[s]), b.U0S[s], b.xd, kind,
-                        ca_args, False, log, clog, accS[s],
-                        statusS[s], valueS[s])
+            # the single run's compiled closed_loop on scenario s's single-run records (the same argument
+            # types: no second specialisation), metrics into row s
+            out = OutputRecord(False, np.zeros((1, _NV, n)), np.zeros((1, n)), accS[s], statusS[s], valueS[s])
+            closed_loop(b.dyn_accel, *b.row(s), out)
 
         for_each(one, S, parallel=parallel)
     return batch_rows(b, model.robot.joint_names, accS, statusS, valueS)

@@ -48,6 +48,8 @@ from manipctl.simulation.engine import (DesignLike, _divergence_text, _settings_
                                        run_inputs, start_offsets)
 from manipctl.simulation.metrics import finalize, metrics_to_dicts
 from manipctl.simulation.plant import drive_table, project_current
+from manipctl.simulation.records import (ControlRecord, LimitRecord, PlantRecord, ScheduleRecord, SensorRecord,
+                                         scenario_row, stack_rows)
 from manipctl.simulation.scenario import (
     ResolvedSettings,
     Scenario,
@@ -63,91 +65,41 @@ __all__ = ["BatchArrays", "batch_rows", "prepare_batch"]
 
 @dataclass(frozen=True, eq=False)
 class BatchArrays:
-    """The kernel inputs of a batch of S scenarios (N joints), stacked along axis 0 (C-contiguous).
+    """The kernel inputs of a batch of S scenarios (N joints): the single run's records
+    (:mod:`manipctl.simulation.records`) with the fields that differ between scenarios
+    (:data:`~manipctl.simulation.records.PER_SCENARIO`) stacked along axis 0 (C-contiguous).
 
-    The per-scenario arrays ``*S`` are, row by row, the arrays
-    :func:`~manipctl.simulation.engine.prepare_run` builds for that scenario (``plant_args``,
-    ``dyn_args`` and ``run_args``, in the order of
-    :func:`~manipctl.simulation.engine.closed_loop`); the others are shared by the batch.
+    Row s of every stacked field is, bit for bit, the field :func:`~manipctl.simulation.engine.prepare_run`
+    builds for scenario s alone (:meth:`row`); the other fields (the geometry, gravity, model B's gravity
+    form, the measurement delay, the time grid, the desired motion and the controller) are the batch's.
+    The estimator arrays (S, N, m, m), (S, N, m, p), (S, N, m) are zero-padded to the batch's largest m and
+    p (a zero gain column reads nothing).
 
     Attributes
     ----------
     scenarios : tuple of Scenario
-    plantS : (S,) int64
-        0: model A, 1: model B (structural perturbation ``ES`` (S, N, N)).
-    dh (N, 4), grav (3,)
-        The plants' geometry (parameter scalings do not change it).
-    massS (S, N), fmS (S, N, 3), IoS (S, N, 3, 3)
-        True rigid-body parameters (payload included) before the payload change; ``mass2S``, ``fm2S``,
-        ``Io2S`` after it, at tick ``ctickS`` (S,) int64 (-1: never).
-    motS : (S, 11, N)
-        Motor tables (rows 8-10: current limit, the metrics' reference current, K_a). ``factored``, ``gl_nodes``, ``gl_weights``: model B's gravity form.
+    plant, sensors, limits, schedule, control
+        :class:`~manipctl.simulation.records.PlantRecord`, ... of the batch.
     kernels : DynamicsKernels or None
         The plants' compiled dynamics (None if the scenarios' differ); ``dyn_accel`` its ``accel`` (of the
-        first scenario's), ``P1S``, ``P2S`` (S, n_params) the packed parameters before / after the change.
-    x0S : (S, 3N)
-        Initial model-A states.
-    h, ratio, n_samples, cratio
-        The shared time grid (float, int, int, int).
-    vlimS (S, N), noiseS (S, 3, N), quantS (S, 2N) (the angle's and the current's resolutions), delayS (S,) bool,
-    seedS (S,) int64
-        Saturation and sensors.
-    derrS, dvelS, dcurS : (S,)
-        Divergence limits, rad, rad/s, A.
-    xd : (n_samples, 4, N)
-        Desired trajectory at the control samples; ``ca`` the design's controller arrays (shared).
-    mticks : int
-        The measurement delay in ticks (shared by the batch).
-    estS (S,) bool, EFS (S, N, m, m), EGS (S, N, m, p), EHS, EZ0S (S, N, m)
-        Each scenario's estimator (:mod:`manipctl.simulation.sensing`) and its initial state, zero-padded to the
-        batch's largest m.
-    bumpS (S,) bool, U0S (S, N)
-        Bumpless starts and their voltage offsets (:func:`~manipctl.simulation.engine.start_offsets`).
+        first scenario's).
+    ca : ControllerArrays
+        The design's controller arrays (shared; ``control.args`` is their kernel tuple).
     """
 
     scenarios: tuple
-    plantS: np.ndarray
-    dh: np.ndarray
-    massS: np.ndarray
-    fmS: np.ndarray
-    IoS: np.ndarray
-    grav: np.ndarray
-    mass2S: np.ndarray
-    fm2S: np.ndarray
-    Io2S: np.ndarray
-    ctickS: np.ndarray
-    motS: np.ndarray
-    ES: np.ndarray
-    factored: bool
-    gl_nodes: np.ndarray
-    gl_weights: np.ndarray
+    plant: PlantRecord
+    sensors: SensorRecord
+    limits: LimitRecord
+    schedule: ScheduleRecord
+    control: ControlRecord
     kernels: DynamicsKernels | None
     dyn_accel: Any
-    P1S: np.ndarray
-    P2S: np.ndarray
-    x0S: np.ndarray
-    h: float
-    ratio: int
-    n_samples: int
-    cratio: int
-    vlimS: np.ndarray
-    noiseS: np.ndarray
-    quantS: np.ndarray
-    delayS: np.ndarray
-    seedS: np.ndarray
-    derrS: np.ndarray
-    dvelS: np.ndarray
-    dcurS: np.ndarray
-    xd: np.ndarray
     ca: ControllerArrays
-    mticks: int = 0
-    estS: np.ndarray | None = None
-    EFS: np.ndarray | None = None
-    EGS: np.ndarray | None = None
-    EHS: np.ndarray | None = None
-    EZ0S: np.ndarray | None = None
-    bumpS: np.ndarray | None = None
-    U0S: np.ndarray | None = None
+
+    def row(self, s: int) -> tuple:
+        """Scenario ``s``'s single-run records ``(plant, sensors, limits, schedule, control)`` (views)."""
+        return tuple(scenario_row(r, s) for r in (self.plant, self.sensors, self.limits, self.schedule, self.control))
 
 
 def _stack_estimators(ests: Sequence, idx: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
@@ -227,8 +179,8 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
     prep0 = prepare_run(model, design, scs[0], trajectory, controller_arrays=ca, resolved=r0, dynamics=dynamics,
                         xd=xd)
     kern = prep0.kernels
-    dh, grav = prep0.plant_args[1], prep0.plant_args[5]  # shared: the geometry, model B's gravity form
-    factored, gl_nodes, gl_weights = prep0.plant_args[12:15]
+    shared = prep0.plant  # the geometry, gravity and model B's gravity form
+    dh, grav = shared.geometry, shared.gravity
     # -- distinct settings: their arrays once, then gathered by scenario
     uniq: dict[int, int] = {}
     ulist: list[ResolvedSettings] = []
@@ -304,14 +256,16 @@ def prepare_batch(model: IntegratedModel, design: DesignLike, scenarios: Sequenc
     if chg.size:
         P2S[chg] = _pack_rows(kern, dh, grav, mass2S[chg], fm2S[chg], Io2S[chg])
     return BatchArrays(
-        scenarios=scs, plantS=plantS, dh=dh, massS=massS, fmS=fmS, IoS=IoS, grav=grav, mass2S=mass2S, fm2S=fm2S,
-        Io2S=Io2S, ctickS=ctickS, motS=motS, ES=ES, factored=factored, gl_nodes=gl_nodes, gl_weights=gl_weights,
-        kernels=kern, dyn_accel=kern.accel, P1S=P1S, P2S=P2S, x0S=x0S, h=float(scs[0].step), ratio=int(r0.ratio),
-        n_samples=int(r0.n_samples), cratio=int(r0.cratio), vlimS=vlimS, noiseS=noiseS, quantS=quantS,
-        delayS=np.array([sc.delay for sc in scs], dtype=np.bool_),
-        seedS=np.array([sc.seed for sc in scs], dtype=np.int64),
-        derrS=np.array([sc.divergence_error for sc in scs], dtype=float), dvelS=dvelS, dcurS=dcurS, xd=xd, ca=ca,
-        mticks=int(r0.measurement_ticks), estS=estS, EFS=EFS, EGS=EGS, EHS=EHS, EZ0S=EZ0S, bumpS=bumpS, U0S=U0S)
+        scenarios=scs,
+        plant=PlantRecord(plantS, dh, massS, fmS, IoS, grav, mass2S, fm2S, Io2S, ctickS, motS, ES, shared.factored,
+                          shared.gl_nodes, shared.gl_weights, P1S, P2S, x0S),
+        sensors=SensorRecord(noiseS, quantS, np.array([sc.seed for sc in scs], dtype=np.int64),
+                             int(r0.measurement_ticks), estS, EFS, EGS, EHS, EZ0S),
+        limits=LimitRecord(vlimS, np.array([sc.divergence_error for sc in scs], dtype=float), dvelS, dcurS),
+        schedule=prep0.schedule,
+        control=prep0.control._replace(delay=np.array([sc.delay for sc in scs], dtype=np.bool_), bumpless=bumpS,
+                                       offset=U0S),
+        kernels=kern, dyn_accel=kern.accel, ca=ca)
 
 
 def _check_one_grid(scs: Sequence[Scenario], grids: Sequence) -> None:
@@ -380,44 +334,18 @@ def _prepare_per_scenario(model: IntegratedModel, design: DesignLike, scs: tuple
     _check_one_grid(scs, resolved)
     r0 = resolved[0]
     xd, ca = run_inputs(design, trajectory, r0, model.n)
-    pa, ra, dyn, ests = [], [], [], []
-    kerns = {}
+    rows, kerns, accel = [], {}, None
     for sc, rs in zip(scs, resolved):  # keep only the small per-scenario arrays (xd and ca are shared)
         prep = prepare_run(model, design, sc, trajectory, controller_arrays=ca, resolved=rs, dynamics=dynamics,
                            xd=xd)
-        pa.append(prep.plant_args)
-        ra.append(prep.run_args)
-        dyn.append(prep.dyn_args)
-        ests.append(prep.estimator)
+        rows.append((prep.plant, prep.sensors, prep.limits, prep.schedule, prep.control))
         kerns[id(prep.kernels)] = prep.kernels
+        accel = prep.kernels.accel if accel is None else accel  # the first scenario's
         del prep
-
-    def stack(rows, i):
-        return np.ascontiguousarray(np.stack([a[i] for a in rows]))
-
-    def scalars(rows, i, dtype):
-        return np.array([a[i] for a in rows], dtype=dtype)
-
-    return BatchArrays(
-        scenarios=scs, plantS=scalars(pa, 0, np.int64), dh=pa[0][1], massS=stack(pa, 2), fmS=stack(pa, 3),
-        IoS=stack(pa, 4), grav=pa[0][5], mass2S=stack(pa, 6), fm2S=stack(pa, 7), Io2S=stack(pa, 8),
-        ctickS=scalars(pa, 9, np.int64), motS=stack(pa, 10), ES=stack(pa, 11), factored=pa[0][12],
-        gl_nodes=pa[0][13], gl_weights=pa[0][14], kernels=next(iter(kerns.values())) if len(kerns) == 1 else None,
-        dyn_accel=dyn[0][0], P1S=stack(dyn, 1), P2S=stack(dyn, 2), x0S=stack(ra, 0), h=ra[0][1], ratio=ra[0][2],
-        n_samples=ra[0][3], cratio=ra[0][4], vlimS=stack(ra, 5), noiseS=stack(ra, 6), quantS=stack(ra, 7),
-        delayS=scalars(ra, 8, np.bool_), seedS=scalars(ra, 9, np.int64), derrS=scalars(ra, 10, float),
-        dvelS=scalars(ra, 11, float), dcurS=scalars(ra, 12, float), xd=xd, ca=ca, mticks=int(ra[0][13]),
-        **dict(zip(("estS", "EFS", "EGS", "EHS"), _stack_estimators(ests, np.arange(len(ests)), model.n)[:4])),
-        EZ0S=_pad_stack([a[18][0] for a in ra]), bumpS=scalars(ra, 19, np.bool_), U0S=stack(ra, 20))
-
-
-def _pad_stack(arrays: Sequence[np.ndarray]) -> np.ndarray:
-    """(S, N, m) from (N, m_s) arrays, zero-padded to the largest m."""
-    m = max(a.shape[1] for a in arrays)
-    out = np.zeros((len(arrays), arrays[0].shape[0], m))
-    for s, a in enumerate(arrays):
-        out[s, :, :a.shape[1]] = a
-    return out
+    plant, sensors, limits, schedule, control = (stack_rows([r[i] for r in rows]) for i in range(5))
+    kern = next(iter(kerns.values())) if len(kerns) == 1 else None
+    return BatchArrays(scenarios=scs, plant=plant, sensors=sensors, limits=limits, schedule=schedule,
+                       control=control, kernels=kern, dyn_accel=accel, ca=ca)
 
 
 def batch_rows(b: BatchArrays, joints: Sequence[str], accS: np.ndarray, statusS: np.ndarray,
@@ -442,14 +370,14 @@ def batch_rows(b: BatchArrays, joints: Sequence[str], accS: np.ndarray, statusS:
     joints = tuple(joints)
     codes = statusS[:, 0].tolist()
     statuses = ["ok" if c == 0 else "diverged" for c in codes]
-    metrics = metrics_to_dicts(finalize(accS, b.ratio * b.h), list(joints), statuses, statusS[:, 3].tolist())
+    metrics = metrics_to_dicts(finalize(accS, b.schedule.ratio * b.schedule.h), list(joints), statuses, statusS[:, 3].tolist())
     rows = []
     for s, (sc, md) in enumerate(zip(b.scenarios, metrics)):
         message, t_div = "", None
         if codes[s] != 0:
-            limits = SimpleNamespace(scenario=sc, divergence_velocity=float(b.dvelS[s]),
-                                     divergence_current=float(b.dcurS[s]))
-            message, t_div = _divergence_text(statusS[s], float(valueS[s, 0]), b.h, joints, limits)
+            limits = SimpleNamespace(scenario=sc, divergence_velocity=float(b.limits.velocity[s]),
+                                     divergence_current=float(b.limits.current[s]))
+            message, t_div = _divergence_text(statusS[s], float(valueS[s, 0]), b.schedule.h, joints, limits)
         row = {"index": s, "name": sc.name, "payload": sc.payload, "seed": sc.seed, "message": message,
                "diverged_at": t_div}
         row.update(md)

@@ -58,7 +58,7 @@ from manipctl.simulation.metrics import accumulate, new_accumulator
 from manipctl.simulation.result import SimResult, build_result
 from manipctl.dynamics.codegen import DynamicsKernels, dynamics_kernels
 from manipctl._jit.cache import keyed_all
-from manipctl._jit.intrinsics import borrow, borrow_tuple, data_ptr
+from manipctl._jit.intrinsics import borrow_tuple, data_ptr
 from manipctl.dynamics.recursive import geometry_array
 from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.simulation.controllers import (
@@ -84,6 +84,8 @@ from manipctl.simulation.plant import (
     rk4_step,
     rk4_step_a,
 )
+from manipctl.simulation.records import (ControlRecord, LimitRecord, OutputRecord, PlantRecord, ScheduleRecord,
+                                         SensorRecord)
 from manipctl.simulation.scenario import ResolvedScenario, Scenario
 from manipctl.simulation.sensing import EstimatorArrays, estimator_arrays
 from manipctl.trajectory import Trajectory, sample_grid, thesis_move
@@ -173,97 +175,58 @@ def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord, xi):
 
 
 @njit(**_JIT)
-def closed_loop(plant, dh, mass, fm, Io, grav, mass2, fm2, Io2, change_tick, mot, E, factored,
-                gl_nodes, gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant,
-                delay, seed, div_err, div_vel, div_cur, mticks, est, EF, EG, EH, EZ0, bump, U0, xd, kind, ca_args,
-                do_log, log, clog, acc, status, value):
+def closed_loop(dyn_accel, plant, sensors, limits, schedule, control, out):
     """One closed-loop run (see the module docstring for the timing).
 
-    Parameters (all float64 arrays C-contiguous unless noted)
+    Parameters (arrays float64 and C-contiguous unless noted; the records of
+    :mod:`manipctl.simulation.records`)
     ----------
-    plant : int
-        0: model A; 1: factorised model B with interconnection matrix ``E`` (N, N).
-    dh, mass, fm, Io, grav
-        True rigid-body parameters (payload included) before the payload change.
-    mass2, fm2, Io2
-        After the change, applied at tick ``change_tick`` (-1: never).
-    mot : (11, N)
-        Motor table of :func:`manipctl.simulation.plant.drive_table` (rows 8-10: the current limit, the
-        current the metrics compare with, K_a).
-    factored : bool
-        Model B gravity in the factored form (Psi0 q) instead of the additive gamma.
     dyn_accel : numba cfunc
         Model-A acceleration callback (:data:`manipctl.dynamics.codegen.ACCEL_SIG`) of the plant's
         geometry (generated closed forms or the recursive kernels); the model-A path uses it for the
-        acceleration sensor and every RK4 stage.
-    P1, P2 : (n_params,)
-        Its parameter vectors before / after the payload change (:meth:`DynamicsKernels.pack`).
-    x0a : (3N,)
-        Initial model-A state (q, qd, i_a per joint).
-    h : float
-        Base step, s. ``ratio`` ticks per control sample, ``n_samples`` samples, coordinator every
-        ``cratio`` samples (0: never).
-    vlim : (N,)
-        Saturation limits, V (inf: none). The drives' current limits are row ``MOT_IMAX`` of ``mot``
-        (:mod:`manipctl.simulation.plant`, "Drive current limit"; model A only). ``noise`` (3, N) std of q, qd, qdd; ``quant`` (2N,) the
-        resolutions of the angle (encoder, rad) and of the current sensor (A; read with current sensing only), 0: none;
-        ``delay`` bool; ``seed`` int.
-    div_err, div_vel, div_cur : float
-        Divergence limits (rad, rad/s, A).
-    mticks : int
-        Measurement delay in ticks (0: none): the sensors read the plant state of tick ``k ratio - mticks``
-        (the initial state before t = 0), kept in a ring buffer of ``mticks // ratio + 1`` past states.
-    est : bool
-        Per-joint estimator (:mod:`manipctl.simulation.sensing`) with arrays ``EF`` (1, N, m, m), ``EG``
-        (1, N, m, p), ``EH`` (1, N, m): the law reads its (q^, qd^, qdd^) from the measured angle (and, p = 2,
-        the measured armature current) instead of the measured qd and qdd. ``EZ0`` (1, N, m): the estimators'
-        initial states but their first entry (the angle).
-    bump : bool
-        Bumpless start: the law's output is offset by ``U0`` (N,), V (the voltage that held the arm at t = 0).
-    xd : (n_samples, 4, N)
-        Desired q, qd, qdd, qddd at the control samples.
-    kind : int
-        Controller kind. ``ca_args`` is the tuple :meth:`ControllerArrays.kernel_args` (passed on as
-        ``control_law(kind, *ca_args, k, ...)``).
-    do_log : bool
-        Fill ``log`` (n_samples, len(LOG_VARS), N) and ``clog`` (n_coord, N); otherwise they may be
-        dummies (only the accumulator ``acc`` is filled).
-    acc : (N_ACC, N)
-        Metric accumulator (:mod:`manipctl.simulation.metrics`), updated at every sample: the run's metrics
-        (:func:`simulate` hands it to the result; nothing recomputes them from the time series).
-    status : int64 (4,)
-        Out: [cause code, tick of detection, joint index, number of valid samples].
-    value : (1,)
-        Out: the offending value.
+        acceleration sensor and every RK4 stage, with ``plant.params1`` / ``plant.params2`` (before / after
+        the payload change).
+    plant : PlantRecord
+        The true plant: model A or B, rigid-body parameters before and after the payload change, motor table
+        (row ``MOT_IMAX``: the drives' current limits, :mod:`manipctl.simulation.plant`, "Drive current
+        limit"; model A only), initial state.
+    sensors : SensorRecord
+        Noise, resolutions, seed, measurement delay (the sensors read the plant state of tick
+        ``k ratio - measurement_ticks``, the initial state before t = 0, kept in a ring buffer of
+        ``measurement_ticks // ratio + 1`` past states) and the per-joint estimator: with it the law reads
+        its (q^, qd^, qdd^) from the measured angle (and, p = 2, the measured armature current) instead of
+        the measured qd and qdd.
+    limits : LimitRecord
+        Saturation limits, V, and the divergence limits (rad, rad/s, A).
+    schedule : ScheduleRecord
+        Base step h, ticks per control sample, samples, coordinator ratio (0: never) and the desired motion
+        (n_samples, 4, N).
+    control : ControlRecord
+        The law (``kind``, ``args`` passed on as ``control_law(kind, *args, k, ...)``), the computation delay
+        and the bumpless start's offset.
+    out : OutputRecord
+        ``log`` / ``clog`` filled if ``do_log``; the metric accumulator ``acc`` (:mod:`manipctl.simulation.metrics`),
+        updated at every sample: the run's metrics (:func:`simulate` hands it to the result; nothing recomputes
+        them from the time series); ``status`` [cause code, tick of detection, joint index, number of valid
+        samples] and ``value`` (the offending value).
     """
-    n = mass.shape[0]
+    n = plant.mass.shape[0]
     m3 = 3 * n
     nc = n * (n + 1) // 2
-    wm = mass.copy()
-    wfm = fm.copy()
-    wIo = Io.copy()
+    ratio = schedule.ratio
+    mticks = sensors.measurement_ticks
     vec = np.zeros((_N_VEC3, m3))  # per-run scratch (3N,) rows
     vecn = np.zeros((_N_VECN, n))  # per-run scratch (N,) rows
-    M = np.zeros((n, n))
-    L = np.zeros((n, n))
-    Psi = np.zeros((5, n, n))
-    ws_nn = np.zeros((8, n, n))
-    ws_nc = np.zeros((2, n, nc))
-    ws_v = np.zeros((8, n))
     nb = mticks // ratio + 1 if mticks > 0 else 1
-    XB = np.zeros((nb, m3))  # the delayed measurement's ring buffer: states, and their accelerations
-    QB = np.zeros((nb, n))
-    ZE = np.zeros(n * max(EF.shape[2], 1))  # the estimators' states, joint-major
+    # the working rigid-body parameters (switched at the payload change), the delayed measurement's ring
+    # buffer (states and their accelerations), the estimators' states (joint-major), per-run scratch
+    work = (plant.mass.copy(), plant.first_moment.copy(), plant.inertia_origin.copy(), np.zeros((nb, m3)),
+            np.zeros((nb, n)), np.zeros(n * max(sensors.F.shape[2], 1)), vec, vecn, np.zeros((n, n)),
+            np.zeros((n, n)), np.zeros((5, n, n)), np.zeros((8, n, n)), np.zeros((2, n, nc)), np.zeros((8, n)))
     # Everything below runs on borrowed views (no reference counting in the per-step path): the
     # owners (arguments and the arrays above) stay alive until _closed_loop_body returns.
-    _closed_loop_body(
-        plant, borrow(dh), borrow(wm), borrow(wfm), borrow(wIo), borrow(grav), borrow(mass2), borrow(fm2),
-        borrow(Io2), change_tick, borrow(mot), borrow(E), factored, borrow(gl_nodes), borrow(gl_weights),
-        dyn_accel, borrow(P1), borrow(P2), borrow(x0a), h, ratio, n_samples, cratio, borrow(vlim), borrow(noise),
-        borrow(quant), delay, seed, div_err, div_vel, div_cur, mticks, est, borrow(EF), borrow(EG), borrow(EH),
-        borrow(EZ0), bump, borrow(U0), borrow(XB), borrow(QB), borrow(ZE), borrow(xd), kind, borrow_tuple(ca_args), do_log,
-        borrow(log), borrow(clog), borrow(acc), borrow(status), borrow(value), borrow(vec), borrow(vecn),
-        borrow(M), borrow(L), borrow(Psi), borrow(ws_nn), borrow(ws_nc), borrow(ws_v))
+    _closed_loop_body(dyn_accel, borrow_tuple(plant), borrow_tuple(sensors), borrow_tuple(limits),
+                      borrow_tuple(schedule), borrow_tuple(control), borrow_tuple(out), borrow_tuple(work))
 
 
 _N_VEC3 = 8
@@ -271,11 +234,52 @@ _N_VECN = 33  # rows 24-31: the model-based laws' scratch (controllers.model_ter
 
 
 @njit(**_JIT)
-def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tick, mot, E, factored, gl_nodes,
-                      gl_weights, dyn_accel, P1, P2, x0a, h, ratio, n_samples, cratio, vlim, noise, quant, delay,
-                      seed, div_err, div_vel, div_cur, mticks, est, EF, EG, EH, EZ0, bump, U0, XB, QB, ZE, xd, kind,
-                      ca_args,
-                      do_log, log, clog, acc, status, value, vec, vecn, M, L, Psi, ws_nn, ws_nc, ws_v):
+def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out, work):
+    pk = plant.model
+    dh = plant.geometry
+    grav = plant.gravity
+    mass2 = plant.mass2
+    fm2 = plant.first_moment2
+    Io2 = plant.inertia_origin2
+    change_tick = plant.change_tick
+    mot = plant.motors
+    E = plant.interconnection
+    factored = plant.factored
+    gl_nodes = plant.gl_nodes
+    gl_weights = plant.gl_weights
+    P1 = plant.params1
+    P2 = plant.params2
+    x0a = plant.x0
+    noise = sensors.noise
+    quant = sensors.resolution
+    seed = sensors.seed
+    mticks = sensors.measurement_ticks
+    est = sensors.estimator
+    EF = sensors.F
+    EG = sensors.G
+    EH = sensors.H
+    EZ0 = sensors.z0
+    vlim = limits.voltage
+    div_err = limits.error
+    div_vel = limits.velocity
+    div_cur = limits.current
+    h = schedule.h
+    ratio = schedule.ratio
+    n_samples = schedule.n_samples
+    cratio = schedule.cratio
+    xd = schedule.desired
+    kind = control.kind
+    ca_args = control.args
+    delay = control.delay
+    bump = control.bumpless
+    U0 = control.offset
+    do_log = out.do_log
+    log = out.log
+    clog = out.clog
+    acc = out.acc
+    status = out.status
+    value = out.value
+    wm, wfm, wIo, XB, QB, ZE, vec, vecn, M, L, Psi, ws_nn, ws_nc, ws_v = work
     n = wm.shape[0]
     x = vec[0]
     k1 = vec[1]
@@ -329,7 +333,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
         upend[i] = mot[MOT_RA, i] * x0a[3 * i + 2] + mot[MOT_KB, i] * x0a[3 * i + 1]
         uprev[i] = upend[i]
         uapp[i] = upend[i]
-    if plant == 1:
+    if pk == 1:
         for i in range(n):
             q[i] = x0a[3 * i]
             qd[i] = x0a[3 * i + 1]
@@ -341,7 +345,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
             x[3 * i + 2] = qdd[i]
     if mticks > 0:  # before t = 0 the sensors read the initial state
         if not est:
-            if plant == 0:
+            if pk == 0:
                 if not dyn_accel(p_P, p_mot, p_x, data_ptr(QB[0])):
                     status[0] = 5
                     return
@@ -361,7 +365,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
     kc = 0
     for tick in range(n_ticks + 1):
         if tick == change_tick:
-            if plant == 1:  # keep the current continuous: qdd jumps with the mass
+            if pk == 1:  # keep the current continuous: qdd jumps with the mass
                 for i in range(n):
                     q[i] = x[3 * i]
                     qd[i] = x[3 * i + 1]
@@ -375,7 +379,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                         wIo[i, a, b] = Io2[i, a, b]
             Pc = P2
             p_P = data_ptr(Pc)
-            if plant == 1:
+            if pk == 1:
                 if not accel_a(dh, wm, wfm, wIo, grav, mot, q, qd, ia, M, bias, L, qdd):
                     status[0] = 5
                     status[1] = tick
@@ -387,7 +391,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
             for r in range(3 * n):
                 XB[b, r] = x[r]
             if not est:  # the acceleration sensor of this state (model B: its qdd state)
-                if plant == 0:
+                if pk == 0:
                     if not dyn_accel(p_P, p_mot, p_x, data_ptr(QB[b])):
                         status[0] = 5
                         status[1] = tick
@@ -401,7 +405,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
             for i in range(n):
                 qs[i] = x[3 * i]
                 qds[i] = x[3 * i + 1]
-            if plant == 0:
+            if pk == 0:
                 for i in range(n):
                     ias[i] = x[3 * i + 2]
                 if not dyn_accel(p_P, p_mot, p_x, p_qdds):
@@ -512,7 +516,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                     status[2] = i
                     value[0] = eq[i]
                     return
-                if plant == 1 and not abs(ias[i]) <= div_cur:
+                if pk == 1 and not abs(ias[i]) <= div_cur:
                     status[0] = 4
                     status[1] = tick
                     status[2] = i
@@ -528,10 +532,10 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                 return
             if k == n_samples - 1:
                 break
-        if plant == 0:
+        if pk == 0:
             ok = rk4_step_a(dyn_accel, p_P, mot, x, uapp, h, k1_ready, k1, k2, k3, k4, xrk, qdd, has_ilim)
         else:
-            ok = rk4_step(plant, dh, wm, wfm, wIo, grav, mot, E, factored, gl_nodes, gl_weights, x, uapp, h,
+            ok = rk4_step(pk, dh, wm, wfm, wIo, grav, mot, E, factored, gl_nodes, gl_weights, x, uapp, h,
                           False, k1, k2, k3, k4, xrk, q, qd, ia, qdd, M, bias, L, Psi, ws_nn, ws_nc, ws_v)
         if not ok:
             status[0] = 5
@@ -553,7 +557,7 @@ def _closed_loop_body(plant, dh, wm, wfm, wIo, grav, mass2, fm2, Io2, change_tic
                 status[2] = i
                 value[0] = b
                 return
-            if plant == 0 and abs(c) > div_cur:
+            if pk == 0 and abs(c) > div_cur:
                 status[0] = 4
                 status[1] = tick + 1
                 status[2] = i
@@ -576,7 +580,8 @@ def as_model(model_or_robot: IntegratedModel | Robot | str) -> IntegratedModel:
 
 @dataclass(frozen=True)
 class PreparedRun:
-    """Flat kernel inputs of one run (everything :func:`closed_loop` needs besides the outputs)."""
+    """The kernel inputs of one run: the records :func:`closed_loop` takes besides its outputs
+    (:mod:`manipctl.simulation.records`), and what they were made from."""
 
     resolved: ResolvedScenario
     plant_model: IntegratedModel  # the true plant (parameter-scaled robot)
@@ -584,16 +589,19 @@ class PreparedRun:
     ca: ControllerArrays
     xd: np.ndarray  # (n_s, 4, N)
     x0a: np.ndarray  # (3N,)
-    plant_args: tuple  # plant .. gl_weights
-    run_args: tuple  # x0a .. xd  (after dyn_args)
-    kernels: DynamicsKernels | None = None  # the plant's compiled dynamics (model-A hot path)
-    dyn_args: tuple = ()  # (accel callback, P1, P2)  (after plant_args)
+    plant: PlantRecord
+    sensors: SensorRecord
+    limits: LimitRecord
+    schedule: ScheduleRecord
+    control: ControlRecord
+    kernels: DynamicsKernels  # the plant's compiled dynamics (model-A hot path)
     estimator: EstimatorArrays | None = None  # the per-joint estimator (sensing), as plain data
     start_offset: np.ndarray | None = None  # (N,) V: a bumpless start's constant offset u0 (None: start at rest)
 
     def kernel_args(self) -> tuple:
-        ca = self.ca
-        return self.plant_args + self.dyn_args + self.run_args + (int(ca.kind), _normalised(ca.kernel_args()))
+        """``(dyn_accel, plant, sensors, limits, schedule, control)``: :func:`closed_loop`'s arguments but
+        the outputs."""
+        return (self.kernels.accel, self.plant, self.sensors, self.limits, self.schedule, self.control)
 
 
 def _normalised(args) -> tuple:
@@ -712,22 +720,26 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     u0, ez0 = start_offsets(mot_nominal, x0a[None], est.Zu[None], scenario.start == "bumpless", est.Zi[None],
                             quant[None])
     factored = plant_model.gravity_form == "factored"
-    # the geometry as a 3-D array for every arm (a D-H table as (N, 1, 4)): one compiled loop for D-H and URDF
-    plant_args = (plant, geometry_array(p1.dh), np.array(p1.mass), np.array(p1.first_moment),
-                  np.array(p1.inertia_origin), np.array(p1.gravity), np.array(p2.mass), np.array(p2.first_moment),
-                  np.array(p2.inertia_origin), int(rs.change_tick), mot, E, bool(factored), _GL_NODES, _GL_WEIGHTS)
-    run_args = _normalised((np.ascontiguousarray(x0a, float), float(h), int(rs.ratio), int(rs.n_samples),
-                            int(rs.cratio), vlim, np.ascontiguousarray(rs.noise), quant, bool(scenario.delay),
-                            int(scenario.seed), float(scenario.divergence_error), float(rs.divergence_velocity),
-                            float(rs.divergence_current), int(rs.measurement_ticks), bool(est.active),
-                            est.F[None], est.G[None], est.H[None], ez0, scenario.start == "bumpless", u0[0])) + (xd,)
-    # xd: shared, not copied
     kern = dynamics_kernels(p1, dynamics)
     P1 = kern.pack(p1)
     P2 = kern.pack(p2) if rs.change_tick >= 0 else P1.copy()
+    # the geometry as a 3-D array for every arm (a D-H table as (N, 1, 4)): one compiled loop for D-H and URDF
+    plant_rec = PlantRecord._make(_normalised((
+        plant, geometry_array(p1.dh), np.array(p1.mass), np.array(p1.first_moment), np.array(p1.inertia_origin),
+        np.array(p1.gravity), np.array(p2.mass), np.array(p2.first_moment), np.array(p2.inertia_origin),
+        int(rs.change_tick), mot, E, bool(factored), _GL_NODES, _GL_WEIGHTS, P1, P2,
+        np.ascontiguousarray(x0a, float))))
+    sensors = SensorRecord._make(_normalised((np.ascontiguousarray(rs.noise), quant, int(scenario.seed),
+                                              int(rs.measurement_ticks), bool(est.active), est.F[None], est.G[None],
+                                              est.H[None], ez0)))
+    limits = LimitRecord._make(_normalised((vlim, float(scenario.divergence_error), float(rs.divergence_velocity),
+                                            float(rs.divergence_current))))
+    schedule = ScheduleRecord(float(h), int(rs.ratio), int(rs.n_samples), int(rs.cratio), xd)  # xd: shared, not copied
+    control = ControlRecord(int(controller_arrays.kind), _normalised(controller_arrays.kernel_args()),
+                            bool(scenario.delay), scenario.start == "bumpless", _normalised((u0[0],))[0])
     return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
-                       x0a=x0a, plant_args=_normalised(plant_args), run_args=run_args,
-                       kernels=kern, dyn_args=(kern.accel, P1, P2), estimator=est,
+                       x0a=x0a, plant=plant_rec, sensors=sensors, limits=limits, schedule=schedule, control=control,
+                       kernels=kern, estimator=est,
                        start_offset=u0[0].copy() if scenario.start == "bumpless" else None)
 
 
@@ -844,7 +856,7 @@ def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, 
     value = np.zeros(1)
     t0 = time.perf_counter()
     try:
-        closed_loop(*prep.kernel_args(), True, log, clog, acc, status, value)
+        closed_loop(*prep.kernel_args(), OutputRecord(True, log, clog, acc, status, value))
     except Exception as exc:  # pragma: no cover - numba internal failure
         raise SimulationError(f"simulation loop failed: {exc}") from exc
     wall = time.perf_counter() - t0
@@ -887,7 +899,7 @@ def _run_attrs(rs: ResolvedScenario, prep: PreparedRun, design) -> dict[str, Any
     from manipctl.simulation.metrics import drive_currents_attr
     from manipctl.simulation.plant import MOT_IMAX, MOT_IREF, MOT_KA
 
-    mot = prep.plant_args[10]
+    mot = prep.plant.motors
     sensing = {}
     sc = rs.scenario
     if sc.sensing != "ideal" or rs.observer != "none" or rs.measurement_ticks > 0:

@@ -69,13 +69,15 @@ from numba.np.arrayobj import populate_array
 
 from manipctl.dynamics.codegen import LANES
 from manipctl._jit.cache import keyed_all, plain_bools
-from manipctl._jit.intrinsics import borrow, borrow_tuple, data_ptr
+from manipctl._jit.intrinsics import borrow_tuple, data_ptr
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import _TINY, estimator_start, estimator_update
 from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD,
                                          A_MAXEQDD, A_MAXI, A_MAXTAU, A_MAXU, A_N, A_NEXIT, A_NILIM, A_NOUT,
                                          A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV, N_ACC)
 from manipctl.simulation.plant import MOT_IMAX, MOT_IREF, MOT_KA, MOT_KB, MOT_LA, MOT_RA, N_MOT, gauss
+from manipctl.simulation.records import (ControlRecord, LimitRecord, OutputRecord, PlantRecord, ScheduleRecord,
+                                         SensorRecord)
 from manipctl._jit.threads import for_each
 
 __all__ = ["LANES", "LANE_KINDS", "run_blocks"]
@@ -691,10 +693,40 @@ def _retire(l, s, nvalid, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, 
 
 
 @njit(**_JIT)
-def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS,
-                quantS, delayS, seedS, derrS, dvelS, dcurS, mticks, estS, EFS, EGS, EHS, EZ0S, bumpS, U0S, xd, kind,
-                ca_args, accS, statusS, valueS, P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, live, sidx,
-                SENS):
+def _block_body(first, accel, plant, sensors, limits, schedule, control, out, work):
+    PS1 = plant.params1
+    PS2 = plant.params2
+    changeS = plant.change_tick
+    motS = plant.motors
+    x0S = plant.x0
+    noiseS = sensors.noise
+    quantS = sensors.resolution
+    seedS = sensors.seed
+    mticks = sensors.measurement_ticks
+    estS = sensors.estimator
+    EFS = sensors.F
+    EGS = sensors.G
+    EHS = sensors.H
+    EZ0S = sensors.z0
+    vlimS = limits.voltage
+    derrS = limits.error
+    dvelS = limits.velocity
+    dcurS = limits.current
+    h = schedule.h
+    ratio = schedule.ratio
+    n_samples = schedule.n_samples
+    cratio = schedule.cratio
+    xd = schedule.desired
+    kind = control.kind
+    ca_args = control.args
+    delayS = control.delay
+    bumpS = control.bumpless
+    U0S = control.offset
+    accS = out.acc
+    statusS = out.status
+    valueS = out.value
+    S = x0S.shape[0]
+    P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, live, sidx, SENS = work
     n = x0S.shape[1] // 3
     n_par = PS1.shape[1]
     # separate allocations (rows of one 2D array would look like possible overlaps to LLVM)
@@ -996,12 +1028,10 @@ def _block_body(first, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_sampl
 
 
 @njit(**_JIT)
-def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS, delayS,
-           seedS, derrS, dvelS, dcurS, mticks, estS, EFS, EGS, EHS, EZ0S, bumpS, U0S, xd, kind, ca_args, accS, statusS,
-           valueS):
+def _block(b, accel, plant, sensors, limits, schedule, control, out):
     """Run block ``b`` (scenarios ``b * LANES ...``): allocate its lane arrays, run on borrowed views."""
-    n = x0S.shape[1] // 3
-    n_par = PS1.shape[1]
+    n = plant.x0.shape[1] // 3
+    n_par = plant.params1.shape[1]
     P = np.zeros(n_par * LANES)
     mot = np.ones(N_MOT * n * LANES)
     m3 = 3 * n * LANES
@@ -1012,95 +1042,60 @@ def _block(b, S, accel, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, crati
           np.zeros(mn), np.zeros(mn), np.zeros(mn), np.zeros(2 * mn), np.zeros(mn), np.zeros(mn), np.zeros(mn),
           np.zeros(mn), np.zeros(mn))  # QUANT (2N rows: the angle's and the current's resolutions)
     AL = (np.zeros(LANES), np.zeros(LANES), np.zeros(LANES), np.zeros(LANES))
-    NOISE = np.zeros(m3)
-    NZ = np.zeros(m3)
-    ACC = np.zeros(N_ACC * n * LANES)
-    BAD = np.zeros(LANES)
-    BADACC = np.zeros(LANES)
-    DELAY = np.zeros(LANES)
-    x0L = np.zeros((LANES, 3 * n))
-    u0L = np.zeros((LANES, n))
-    live = np.zeros(LANES, dtype=np.bool_)
-    sidx = np.zeros(LANES, dtype=np.int64)
-    nb = mticks // ratio + 1 if mticks > 0 else 1
-    me = EFS.shape[2]
-    pe = EGS.shape[3]
+    mticks = sensors.measurement_ticks
+    nb = mticks // schedule.ratio + 1 if mticks > 0 else 1
+    me = sensors.F.shape[2]
+    pe = sensors.G.shape[3]
     SENS = (np.zeros(nb * m3), np.zeros(nb * mn), np.zeros(m3), np.zeros(mn), np.zeros(mn), np.zeros(LANES),
             np.zeros(max(me, 1) * mn), np.zeros(LANES), np.zeros((LANES, n, me, me)), np.zeros((LANES, n, me, pe)),
             np.zeros((LANES, n, me)), np.zeros((LANES, n, me)), np.zeros(mn), np.zeros(LANES))
-    _block_body(b * LANES, S, accel, borrow(PS1), borrow(PS2), borrow(changeS), borrow(motS), borrow(x0S), h, ratio,
-                n_samples, cratio, borrow(vlimS), borrow(noiseS), borrow(quantS), borrow(delayS), borrow(seedS),
-                borrow(derrS), borrow(dvelS), borrow(dcurS), mticks, borrow(estS), borrow(EFS), borrow(EGS),
-                borrow(EHS), borrow(EZ0S), borrow(bumpS), borrow(U0S), borrow(xd), kind, borrow_tuple(ca_args), borrow(accS),
-                borrow(statusS), borrow(valueS), borrow(P), borrow(mot), borrow_tuple(A3), borrow_tuple(AN), borrow_tuple(AL),
-                borrow(NOISE), borrow(NZ), borrow(ACC), borrow(BAD), borrow(BADACC), borrow(DELAY), borrow(x0L), borrow(u0L),
-                borrow(live), borrow(sidx), borrow_tuple(SENS))
+    # P, mot, A3, AN, AL, NOISE, NZ, ACC, BAD, BADACC, DELAY, x0L, u0L, live, sidx, SENS
+    work = (P, mot, A3, AN, AL, np.zeros(m3), np.zeros(m3), np.zeros(N_ACC * n * LANES), np.zeros(LANES),
+            np.zeros(LANES), np.zeros(LANES), np.zeros((LANES, 3 * n)), np.zeros((LANES, n)),
+            np.zeros(LANES, dtype=np.bool_), np.zeros(LANES, dtype=np.int64), SENS)
+    _block_body(b * LANES, accel, borrow_tuple(plant), borrow_tuple(sensors), borrow_tuple(limits),
+                borrow_tuple(schedule), borrow_tuple(control), borrow_tuple(out), borrow_tuple(work))
 
 
 keyed_all(globals())
 
 
-def run_blocks(accel_lanes, PS1: np.ndarray, PS2: np.ndarray, changeS: np.ndarray, motS: np.ndarray,
-               x0S: np.ndarray, h: float, ratio: int, n_samples: int, cratio: int, vlimS: np.ndarray,
-               noiseS: np.ndarray, quantS: np.ndarray, delayS: np.ndarray, seedS: np.ndarray, derrS: np.ndarray,
-               dvelS: np.ndarray, dcurS: np.ndarray, xd: np.ndarray, kind: int, ca_args: tuple,
-               accS: np.ndarray, statusS: np.ndarray, valueS: np.ndarray, parallel: bool = True, *,
-               mticks: int = 0, estS: np.ndarray | None = None, EFS: np.ndarray | None = None,
-               EGS: np.ndarray | None = None, EHS: np.ndarray | None = None, EZ0S: np.ndarray | None = None,
-               bumpS: np.ndarray | None = None, U0S: np.ndarray | None = None) -> None:
+def run_blocks(accel_lanes, plant: PlantRecord, sensors: SensorRecord, limits: LimitRecord,
+               schedule: ScheduleRecord, control: ControlRecord, accS: np.ndarray, statusS: np.ndarray,
+               valueS: np.ndarray, parallel: bool = True) -> None:
     """Run S scenarios of model A in blocks of :data:`LANES` (outputs ``accS``, ``statusS``, ``valueS``).
 
     Parameters
     ----------
     accel_lanes : numba cfunc
         The plant geometry's ``accel_lanes`` (:attr:`manipctl.dynamics.codegen.DynamicsKernels.accel_lanes`).
-    PS1, PS2 : (S, n_params)
-        Parameter vectors of the plants before / after the payload change at tick ``changeS`` (S,) (-1: never).
-    motS : (S, 11, N)
-        Motor tables (:func:`manipctl.simulation.plant.drive_table`; row MOT_IMAX: the drives' current
-        limits). ``x0S`` (S, 3N) initial model-A states.
-    h, ratio, n_samples, cratio
-        The shared time grid (as :func:`manipctl.simulation.engine.closed_loop`).
-    vlimS (S, N), noiseS (S, 3, N), quantS (S, N), delayS (S,) bool, seedS (S,) int64, derrS, dvelS, dcurS (S,)
-        Per-scenario saturation, sensors and divergence limits.
-    xd : (n_samples, 4, N)
-        Desired trajectory at the control samples; ``kind``, ``ca_args`` the shared controller.
+    plant, sensors, limits, schedule, control
+        The batch's records (:mod:`manipctl.simulation.records`, as
+        :func:`manipctl.simulation.batchprep.prepare_batch` stacks them): per scenario the plants' packed
+        parameters before / after the payload change and its tick, the motor tables (row MOT_IMAX: the drives'
+        current limits), initial states, saturation, sensors, estimators, divergence limits, delays and
+        bumpless starts; shared the time grid, the measurement delay, the desired motion and the controller.
+        A lane reads only the model-A fields (the geometry is in the packed parameters).
     accS : (S, N_ACC, N), statusS : (S, 4) int64, valueS : (S, 1)
         Outputs, as for S single runs.
-    mticks : int
-        The batch's measurement delay in ticks (shared).
-    estS (S,) bool, EFS (S, N, m, m), EGS, EHS, EZ0S (S, N, m)
-        Each scenario's estimator (:mod:`manipctl.simulation.sensing`) and its initial state; None: none.
-    bumpS (S,) bool, U0S (S, N)
-        Bumpless starts and their voltage offsets; None: every run starts from rest.
+    parallel : bool
+        Blocks on :func:`manipctl._jit.threads.for_each`'s threads (numba's thread count; ``_block`` runs
+        without the GIL) or one after the other: the same compiled ``_block``, so the same bits.
 
     Raises
     ------
     ConfigError
-        If ``kind`` is not in :data:`LANE_KINDS`.
-    parallel : bool
-        Blocks on :func:`manipctl._jit.threads.for_each`'s threads (numba's thread count; ``_block`` runs
-        without the GIL) or one after the other: the same compiled ``_block``, so the same bits.
+        If ``control.kind`` is not in :data:`LANE_KINDS`.
     """
-    if int(kind) not in LANE_KINDS:
+    kind = int(control.kind)
+    if kind not in LANE_KINDS:
         raise ConfigError(f"lanes: controller kind {kind} has no lane form (only {LANE_KINDS})")
-    S = PS1.shape[0]
+    S = plant.x0.shape[0]
     n_blocks = (S + LANES - 1) // LANES
-    n = x0S.shape[1] // 3
-    if estS is None:
-        estS = np.zeros(S, dtype=np.bool_)
-        EFS = np.zeros((S, n, 0, 0))
-        EGS = np.zeros((S, n, 0))
-        EHS = np.zeros((S, n, 0))
-    if EZ0S is None:
-        EZ0S = np.zeros(EHS.shape)
-    if bumpS is None:
-        bumpS = np.zeros(S, dtype=np.bool_)
-        U0S = np.zeros((S, n))
+    none = np.zeros((1, 1))
+    out = OutputRecord(False, none, none, accS, statusS, valueS)
 
     def block(b: int) -> None:
-        _block(b, S, accel_lanes, PS1, PS2, changeS, motS, x0S, h, ratio, n_samples, cratio, vlimS, noiseS, quantS,
-               delayS, seedS, derrS, dvelS, dcurS, int(mticks), estS, EFS, EGS, EHS, EZ0S, bumpS, U0S, xd, kind,
-               ca_args, accS, statusS, valueS)
+        _block(b, accel_lanes, plant, sensors, limits, schedule, control, out)
 
     for_each(block, n_blocks, parallel=parallel)
