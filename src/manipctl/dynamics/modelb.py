@@ -19,10 +19,12 @@ import numpy as np
 from numba import njit
 
 from manipctl._jit.cache import keyed_all
+from manipctl._jit.intrinsics import borrow
 from manipctl._jit.threads import for_each
 from manipctl.dynamics.motor_table import MOT_BR, MOT_JR, MOT_KE, MOT_KU, MOT_LA, MOT_RA, motor_table
-from manipctl.dynamics.recursive import (chol_factor, chol_solve, dynamics_terms, factor_times_velocity, geometry_array,
-                                         rnea_directional_kernel)
+from manipctl.dynamics.recursive import (_frames_once, chol_factor, chol_solve, coriolis_factor_dot_into,
+                                         coriolis_factor_into, dynamics_terms, factor_times_velocity, geometry_array,
+                                         gravity_jacobian_into, mass_matrix_dot_into, rnea_directional_kernel)
 
 __all__ = ["model_b_matrices", "coefficients_batch", "jerk_parts"]
 
@@ -76,55 +78,19 @@ def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes
         e2[i] = 0.0
     # mass matrix (the bias output is not needed)
     dynamics_terms(dh, mass, fm, Io, grav, q, z, M, tau)
-    # gravity and its Jacobian: RNEA(q, 0, 0) with gravity, along dq = e_j
-    for j in range(n):
-        e1[j] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, grav, q, z, z, e1, z, z, True, tau, dtau)
-        for i in range(n):
-            Gq[i, j] = dtau[i]
-            G[i] = tau[i]
-        e1[j] = 0.0
-    # Mdot: column j = d/dt (M e_j) along dq = qd
-    for j in range(n):
-        e1[j] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, grav, q, z, e1, qd, z, z, False, tau, dtau)
-        for i in range(n):
-            Md[i, j] = dtau[i]
-        e1[j] = 0.0
-    # D(q): column (k,k) = c(e_k); column (k,m) = d c(e_k)[e_m] = 2 h_km (exact)
-    col = 0
-    for k in range(n):
-        e1[k] = 1.0
-        for m in range(k, n):
-            e2[m] = 1.0
-            rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, z, e2, z, False, tau, dtau)
-            for i in range(n):
-                D[i, col] = tau[i] if m == k else dtau[i]
-            e2[m] = 0.0
-            col += 1
-        e1[k] = 0.0
-    # Ddot: column (k,k) = d/dt c(e_k); (k,m) = d/dt [c(e_k + e_m) - c(e_k) - c(e_m)] (polarisation)
-    for k in range(n):
-        e1[k] = 1.0
-        rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, qd, z, z, False, tau, dtau)
-        e1[k] = 0.0
-        for i in range(n):
-            Gb[k, i] = dtau[i]  # Gb used as scratch for d/dt c(e_k) here
-    col = 0
-    for k in range(n):
-        for m in range(k, n):
-            if m == k:
-                for i in range(n):
-                    Dd[i, col] = Gb[k, i]
-            else:
-                e1[k] = 1.0
-                e1[m] = 1.0
-                rnea_directional_kernel(dh, mass, fm, Io, grav, q, e1, z, qd, z, z, False, tau, dtau)
-                e1[k] = 0.0
-                e1[m] = 0.0
-                for i in range(n):
-                    Dd[i, col] = dtau[i] - Gb[k, i] - Gb[m, i]
-            col += 1
+    fb = _frames_once(dh, q)  # placement form: the joint rotations at q, shared by the passes below
+    # gravity and its Jacobian (RNEA(q, 0, 0) with gravity, along dq = e_j), Mdot, D(q), Ddot: the
+    # recursive kernels' own cores (Gb: Ddot's scratch d/dt c(e_k) here), on borrowed views (their ~20
+    # directional passes are calls: without reference counting on the arguments)
+    bdh, bfb, bm, bfm, bIo = borrow(dh), borrow(fb), borrow(mass), borrow(fm), borrow(Io)
+    bg, bq = borrow(grav), borrow(q)
+    bz, be1, btau, bdtau, bqd = borrow(z), borrow(e1), borrow(tau), borrow(dtau), borrow(qd)
+    gravity_jacobian_into(bdh, bfb, bm, bfm, bIo, bg, bq, borrow(Gq), bz, be1, btau, bdtau)
+    for i in range(n):
+        G[i] = tau[i]
+    mass_matrix_dot_into(bdh, bfb, bm, bfm, bIo, bg, bq, bqd, borrow(Md), bz, be1, btau, bdtau)
+    coriolis_factor_into(bdh, bfb, bm, bfm, bIo, bg, bq, borrow(D), bz, be1, borrow(e2), btau, bdtau)
+    coriolis_factor_dot_into(bdh, bfb, bm, bfm, bIo, bg, bq, bqd, borrow(Dd), bz, be1, borrow(Gb), btau, bdtau)
     # mean-value gravity factor (factored form only)
     if factored:
         for i in range(n):

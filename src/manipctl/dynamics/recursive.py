@@ -982,15 +982,15 @@ def _directional_at(dh, fbuf, mass, fm, Io, g, q, qd, qdd, dq, dqd, dqdd, with_g
 
 
 @njit(**_JIT_INLINE)
-def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
-    """D(q) of methods §1.4: column (k,k) = c(e_k) = h_kk, column (k,m) = d c(e_k)[e_m] = 2 h_km."""
+def coriolis_factor_into(dh, fb, mass, fm, Io, g, q, D, z, ek, em, tau, dtau):
+    """D(q) of methods §1.4 into ``D`` (N, N(N+1)/2): column (k,k) = c(e_k) = h_kk, column (k,m) =
+    d c(e_k)[e_m] = 2 h_km.
+
+    Scratch: ``fb = _frames_once(dh, q)``; ``z``, ``ek``, ``em`` (N,) zero on entry and on return; ``tau``,
+    ``dtau`` (N,). The allocation-free core of :func:`coriolis_factor` and of model B's coefficients
+    (:func:`manipctl.dynamics.modelb.model_b_matrices`).
+    """
     n = q.shape[0]
-    fb = _frames_once(dh, q)
-    z = np.zeros(n)
-    ek = np.zeros(n)
-    em = np.zeros(n)
-    tau = np.empty(n)
-    dtau = np.empty(n)
     col = 0
     for k in range(n):
         ek[k] = 1.0
@@ -1006,15 +1006,20 @@ def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
 
 
 @njit(**_JIT_INLINE)
-def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
-    """Ddot = sum_j dD/dq_j qd_j, by polarisation of c(v) and AD along dq = qd."""
+def _coriolis_factor_kernel(dh, mass, fm, Io, g, q, D):
     n = q.shape[0]
-    fb = _frames_once(dh, q)
-    z = np.zeros(n)
-    v = np.zeros(n)
-    tau = np.empty(n)
-    dk = np.empty((n, n))  # dk[k] = d/dt c(e_k)
-    dtau = np.empty(n)
+    coriolis_factor_into(dh, _frames_once(dh, q), mass, fm, Io, g, q, D, np.zeros(n), np.zeros(n), np.zeros(n),
+                         np.empty(n), np.empty(n))
+
+
+@njit(**_JIT_INLINE)
+def coriolis_factor_dot_into(dh, fb, mass, fm, Io, g, q, qd, Dd, z, v, dk, tau, dtau):
+    """Ddot = sum_j dD/dq_j qd_j into ``Dd``, by polarisation of c(v) and AD along dq = qd.
+
+    Scratch as :func:`coriolis_factor_into` (``v`` (N,) zero on entry and on return) and ``dk`` (N, N):
+    ``dk[k] = d/dt c(e_k)`` on return.
+    """
+    n = q.shape[0]
     for k in range(n):
         v[k] = 1.0
         _directional_at(dh, fb, mass, fm, Io, g, q, v, z, qd, z, z, False, tau, dtau)
@@ -1040,20 +1045,30 @@ def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
 
 
 @njit(**_JIT_INLINE)
-def _mass_matrix_dot_kernel(dh, mass, fm, Io, g, q, qd, Md):
-    """Mdot: column j = d/dt (M e_j) = directional derivative of RNEA(q, 0, e_j) along dq = qd."""
+def _coriolis_factor_dot_kernel(dh, mass, fm, Io, g, q, qd, Dd):
     n = q.shape[0]
-    fb = _frames_once(dh, q)
-    z = np.zeros(n)
-    e = np.zeros(n)
-    tau = np.empty(n)
-    dtau = np.empty(n)
+    coriolis_factor_dot_into(dh, _frames_once(dh, q), mass, fm, Io, g, q, qd, Dd, np.zeros(n), np.zeros(n),
+                             np.empty((n, n)), np.empty(n), np.empty(n))
+
+
+@njit(**_JIT_INLINE)
+def mass_matrix_dot_into(dh, fb, mass, fm, Io, g, q, qd, Md, z, e, tau, dtau):
+    """Mdot into ``Md``: column j = d/dt (M e_j) = directional derivative of RNEA(q, 0, e_j) along dq = qd.
+    Scratch as :func:`coriolis_factor_into` (``e`` (N,) zero on entry and on return)."""
+    n = q.shape[0]
     for j in range(n):
         e[j] = 1.0
         _directional_at(dh, fb, mass, fm, Io, g, q, z, e, qd, z, z, False, tau, dtau)
         for i in range(n):
             Md[i, j] = dtau[i]
         e[j] = 0.0
+
+
+@njit(**_JIT_INLINE)
+def _mass_matrix_dot_kernel(dh, mass, fm, Io, g, q, qd, Md):
+    n = q.shape[0]
+    mass_matrix_dot_into(dh, _frames_once(dh, q), mass, fm, Io, g, q, qd, Md, np.zeros(n), np.zeros(n), np.empty(n),
+                         np.empty(n))
 
 
 @njit(**_JIT)
@@ -1099,20 +1114,23 @@ def _rnea_jacobians_kernel(dh, mass, fm, Io, g, q, qd, qdd, with_gravity, Jq, Jq
 
 
 @njit(**_JIT_INLINE)
-def _gravity_jacobian_kernel(dh, mass, fm, Io, g, q, Gq):
-    """G_q: column j = directional derivative of RNEA(q, 0, 0) with gravity along dq = e_j."""
+def gravity_jacobian_into(dh, fb, mass, fm, Io, g, q, Gq, z, e, tau, dtau):
+    """G_q into ``Gq``: column j = directional derivative of RNEA(q, 0, 0) with gravity along dq = e_j; on
+    return ``tau`` holds G(q). Scratch as :func:`mass_matrix_dot_into`."""
     n = q.shape[0]
-    fb = _frames_once(dh, q)
-    z = np.zeros(n)
-    e = np.zeros(n)
-    tau = np.empty(n)
-    dtau = np.empty(n)
     for j in range(n):
         e[j] = 1.0
         _directional_at(dh, fb, mass, fm, Io, g, q, z, z, e, z, z, True, tau, dtau)
         for i in range(n):
             Gq[i, j] = dtau[i]
         e[j] = 0.0
+
+
+@njit(**_JIT_INLINE)
+def _gravity_jacobian_kernel(dh, mass, fm, Io, g, q, Gq):
+    n = q.shape[0]
+    gravity_jacobian_into(dh, _frames_once(dh, q), mass, fm, Io, g, q, Gq, np.zeros(n), np.zeros(n), np.empty(n),
+                          np.empty(n))
 
 
 # ------------------------------------------------------------------------------------------------

@@ -370,7 +370,8 @@ def batch_rows(b: BatchArrays, joints: Sequence[str], accS: np.ndarray, statusS:
     joints = tuple(joints)
     codes = statusS[:, 0].tolist()
     statuses = ["ok" if c == 0 else "diverged" for c in codes]
-    metrics = metrics_to_dicts(finalize(accS, b.schedule.ratio * b.schedule.h), list(joints), statuses, statusS[:, 3].tolist())
+    tc = b.schedule.ratio * b.schedule.h
+    metrics = metrics_to_dicts(finalize(accS, tc), list(joints), statuses, statusS[:, 3].tolist())
     rows = []
     for s, (sc, md) in enumerate(zip(b.scenarios, metrics)):
         message, t_div = "", None
