@@ -129,10 +129,9 @@ def exported_laws(model, design, scenario, trajectory=None) -> ExportedLaws:
         If the design does not fit the robot or the grid, or has non-finite arrays.
     """
     from manipctl.simulation.engine import run_inputs
-    from manipctl.trajectory import thesis_move
+    from manipctl.trajectory import run_trajectory
 
-    traj = trajectory if trajectory is not None else getattr(design, "trajectory", None)
-    traj = thesis_move(model.n) if traj is None else traj
+    traj = run_trajectory(model.robot, design, trajectory)
     if traj.n != model.n:
         raise ConfigError(f"trajectory has {traj.n} joints, robot {model.robot.name!r} has {model.n}")
     rs = scenario.resolve(model.robot, design.control_period_s, design.coordinator_period_s)

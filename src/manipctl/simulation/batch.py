@@ -39,7 +39,7 @@ from manipctl.simulation.plant import PLANT_A
 from manipctl.simulation.records import OutputRecord
 from manipctl.simulation.scenario import ParameterScale, Scenario
 from manipctl._jit.threads import for_each
-from manipctl.trajectory import Trajectory, thesis_move
+from manipctl.trajectory import Trajectory, run_trajectory
 
 __all__ = ["simulate_batch"]
 
@@ -84,7 +84,8 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     scenarios : list of Scenario, or array of payloads (kg)
         With payloads, each scenario is ``base_scenario`` (default ``Scenario()``) with that payload.
     trajectory : Trajectory, optional
-        Default :func:`manipctl.trajectory.thesis_move`.
+        Desired motion; default: the one the design was made for (its ``trajectory``), else the robot's
+        default move (:func:`manipctl.trajectory.run_trajectory`; the thesis move on three joints).
     parameter_scales : list of ParameterScale or None, optional
         Per-scenario plant scalings (replace the scenarios' own ``parameter_scale``).
     parallel : bool
@@ -116,7 +117,7 @@ def simulate_batch(model_or_robot: IntegratedModel | Robot | str, design: Design
     """
     model = as_model(model_or_robot)
     scs = _as_scenarios(scenarios, base_scenario, parameter_scales)
-    traj = thesis_move(model.n) if trajectory is None else trajectory
+    traj = run_trajectory(model.robot, design, trajectory)
     b = prepare_batch(model, design, scs, traj, dynamics)
     ca = b.ca
     lane_ok = (b.kernels is not None and b.kernels.accel_lanes is not None and bool(np.all(b.plant.model == PLANT_A))

@@ -88,7 +88,7 @@ from manipctl.simulation.records import (ControlRecord, LimitRecord, OutputRecor
                                          SensorRecord)
 from manipctl.simulation.scenario import ResolvedScenario, Scenario
 from manipctl.simulation.sensing import EstimatorArrays, estimator_arrays
-from manipctl.trajectory import Trajectory, sample_grid, thesis_move
+from manipctl.trajectory import Trajectory, run_trajectory, sample_grid
 
 __all__ = [
     "CAUSES",
@@ -682,7 +682,7 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     ConfigError
         Naming the scenario field or the design's arrays that do not fit, or an unknown ``dynamics``.
     """
-    traj = thesis_move(model.n) if trajectory is None else trajectory
+    traj = run_trajectory(model.robot, design, trajectory)
     if traj.n != model.n:
         raise ConfigError(f"trajectory has {traj.n} joints, robot {model.robot.name!r} has {model.n}")
     if not isinstance(scenario, Scenario):
@@ -827,7 +827,8 @@ def simulate(model_or_robot: IntegratedModel | Robot | str, design: DesignLike, 
         The controller; it never sees the true payload.
     scenario : Scenario
     trajectory : Trajectory, optional
-        Desired motion; default :func:`manipctl.trajectory.thesis_move`.
+        Desired motion; default: the one the design was made for (its ``trajectory``), else the robot's
+        default move (:func:`manipctl.trajectory.run_trajectory`; the thesis move on three joints).
     dynamics : {'auto', 'expanded', 'unrolled', 'recursive'}
         Compiled plant dynamics of the model-A hot path (:func:`manipctl.dynamics.codegen.dynamics_kernels`;
         ``'auto'``: closed forms generated for the robot's geometry, cached on disk). The choice changes
