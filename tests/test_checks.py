@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
-from manipctl.checks import NOTHING, Problems, choice, integer, line, number, show, string, unknown
+from manipctl.checks import (NOTHING, Problems, boolean, choice, first_problem, integer, line, number, show, string,
+                            unknown)
 from manipctl.errors import ConfigError
 
 
@@ -63,3 +65,31 @@ def test_integer_string_choice_unknown():
                         "s: must use letters, digits, '_', '-', '.' only (got 'a b')",
                         "o: must be one of none, kalman (got 'x')", "top.zz: unknown field (allowed: a, b)",
                         "q: unknown field (allowed: a)"]
+
+
+def test_boolean():
+    pr = Problems()
+    assert boolean(True, "b", pr) is True and boolean(np.bool_(False), "b", pr) is False
+    assert boolean(1, "b", pr) is None and boolean("yes", "b", pr, default=True) is True
+    assert list(pr) == ["b: must be true or false (got 1)", "b: must be true or false (got 'yes')"]
+
+
+def test_first_problem_runs_a_check_for_a_caller_that_stops_at_the_first():
+    assert first_problem(number, 2.0, positive=True) == (2.0, None)
+    assert first_problem(integer, -1, lo=0, hi=10) == (None, "must be an integer >= 0 (got -1)")
+    assert first_problem(choice, "x", allowed=("a", "b")) == ("a", "must be one of a, b (got 'x')")
+
+
+def test_a_scenario_reports_the_files_messages():
+    """A Scenario's field problems read as the same check's in a study or campaign file (manipctl.checks)."""
+    from manipctl.simulation import Scenario
+
+    for kw, field, check, args in (({"payload": "heavy"}, "payload", number, {"nonneg": True}),
+                                   ({"delay": 1}, "delay", boolean, {}),
+                                   ({"seed": -3}, "seed", integer, {"lo": 0, "hi": 2**63 - 1}),
+                                   ({"sensing": "camera"}, "sensing", choice, {"allowed": ("ideal", "encoder")})):
+        pr = Problems()
+        check(kw[field], path=field, problems=pr, **args)
+        with pytest.raises(ConfigError) as exc:
+            Scenario(**kw)
+        assert str(exc.value) == f"scenario: {pr[0]}"

@@ -44,7 +44,7 @@ def test_bumpless_start_from_the_command_line(cli):
 @pytest.mark.parametrize(("args", "text"), [
     (["--sensing", "sonar"], "--sensing: invalid choice"),
     (["--start", "hot"], "--start: invalid choice"),
-    (["--encoder-counts", "-3"], "--encoder-counts: must be an integer in [1, 1e9]"),
+    (["--encoder-counts", "-3"], "--encoder-counts: must be an integer >= 1"),
     (["--encoder-counts", "lots"], "--encoder-counts: expected an integer"),
     (["--encoder-side", "belt"], "--encoder-side: invalid choice"),
     (["--observer", "magic"], "--observer: invalid choice"),
@@ -86,7 +86,7 @@ def test_campaign_simulation_block_takes_the_sensing_fields():
     assert (sc.sensing, sc.encoder_counts, sc.encoder_side, sc.observer, sc.observer_cutoff, sc.measurement_delay) == \
         ("encoder", 4096, "link", "filtered-difference", 250.0, 2e-4)
     data["simulation"]["encoder_counts"] = 0
-    with pytest.raises(ConfigError, match=r"simulation\.encoder_counts: must be an integer in \[1, 1e9\]"):
+    with pytest.raises(ConfigError, match=r"simulation\.encoder_counts: must be an integer >= 1 \(got 0\)"):
         parse_campaign_text(yaml.safe_dump(data))
     data["simulation"].update(encoder_counts=4096, observer="kalman", current_sensing=True, current_resolution=1e-3,
                               observer_current_bias=2e-3)

@@ -7,7 +7,10 @@ The parsers of study files (:mod:`manipctl.studies.spec`, :mod:`manipctl.studies
 
 (``designs[1].controller: must be one of linear, ... (got 'lqr')``), the value shown by :func:`show`, as the
 robot files' pydantic schema does (:mod:`manipctl.description.schema`). :class:`Problems` collects them; the
-field checks below append to it and return the value they accept (or None).
+field checks below append to it and return the value they accept (or None). A :class:`Scenario
+<manipctl.simulation.scenario.Scenario>` (built from a study's or campaign's scenario fields, the command
+line's flags or Python) runs the same checks and stops at its first problem (:func:`first_problem`), raised
+as the field's :class:`~manipctl.errors.ScenarioFieldError`; the parsers relay it under their own path.
 """
 
 from __future__ import annotations
@@ -18,9 +21,12 @@ import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from manipctl.errors import ConfigError
 
-__all__ = ["NOTHING", "Problems", "choice", "integer", "line", "number", "show", "string", "unknown"]
+__all__ = ["NOTHING", "Problems", "boolean", "choice", "first_problem", "integer", "line", "number", "show", "string",
+           "unknown"]
 
 #: ``value`` of a problem that names no value (a missing field, a conflict between two fields).
 NOTHING = object()
@@ -98,6 +104,23 @@ def choice(v: Any, allowed: Sequence[str], path: str, problems: list[str], defau
         problems.append(line(path, f"must be one of {', '.join(map(str, allowed))}", v))
         return allowed[0] if default is None else default
     return v
+
+
+def boolean(v: Any, path: str, problems: list[str], default: Any = None) -> Any:
+    """``v`` if it is true or false (a numpy bool too), as a Python bool; else ``default``."""
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    problems.append(line(path, "must be true or false", v))
+    return default
+
+
+def first_problem(check, value: Any, **kwargs: Any) -> tuple[Any, str | None]:
+    """``check(value, path="", problems=..., **kwargs)`` (one of the checks above, its other arguments by
+    name) for a caller that stops at the first problem: ``(its result, the first problem's rule and value, or
+    None)``."""
+    problems: list[str] = []
+    out = check(value, path="", problems=problems, **kwargs)
+    return out, (problems[0] if problems else None)
 
 
 def string(v: Any, path: str, problems: list[str], *, required: bool = True, pattern: re.Pattern | None = None) -> str:

@@ -187,7 +187,7 @@ def test_scenario_current_limit_field():
     sc = Scenario(current_limit=(1.0, 2.0, 3.0))
     assert Scenario.from_dict(sc.to_dict()) == sc
     for bad, text in ((-1.0, "must be > 0"), (0.0, "must be > 0"), ("lots", "must be 'robot'"),
-                      (math.inf, "must be finite"), (True, "must be a number or a list")):
+                      (math.inf, "must be a finite number"), (True, "must be a number or a list")):
         with pytest.raises(ConfigError, match="current_limit") as exc:
             Scenario(current_limit=bad)
         assert text in str(exc.value)

@@ -18,8 +18,8 @@ from manipctl.simulation.scenario import (
 
 @pytest.mark.parametrize("kwargs, message", [
     ({"payload": -1.0}, "scenario: payload: must be >= 0"),
-    ({"payload": float("nan")}, "scenario: payload: must be finite"),
-    ({"payload": "heavy"}, "scenario: payload: must be a real number"),
+    ({"payload": float("nan")}, "scenario: payload: must be a finite number"),
+    ({"payload": "heavy"}, "scenario: payload: must be a finite number"),
     ({"duration": 0.0}, "scenario: duration: must be > 0"),
     ({"step": -1e-4}, "scenario: step: must be > 0"),
     ({"step": 5.0, "duration": 3.0}, "scenario: step: must not exceed the duration"),
@@ -30,11 +30,11 @@ from manipctl.simulation.scenario import (
     ({"voltage_limit": 0.0}, "scenario: voltage_limit: must be > 0"),
     ({"voltage_limit": [40.0, -1.0, 40.0]}, "scenario: voltage_limit[1]: must be > 0"),
     ({"noise_q": -1e-3}, "scenario: noise_q: must be >= 0"),
-    ({"noise_qdd": [0.0, float("inf")]}, "scenario: noise_qdd[1]: must be finite"),
+    ({"noise_qdd": [0.0, float("inf")]}, "scenario: noise_qdd[1]: must be a finite number"),
     ({"quantization": 0.0}, "scenario: quantization: must be > 0"),
     ({"delay": 1}, "scenario: delay: must be true or false"),
     ({"perturbation": [[1.0, 0.5]]}, "scenario: perturbation: must be a scalar or a square"),
-    ({"perturbation": [[1.0, "x"], [0.0, 1.0]]}, "scenario: perturbation[0][1]: must be a real number"),
+    ({"perturbation": [[1.0, "x"], [0.0, 1.0]]}, "scenario: perturbation[0][1]: must be a finite number"),
     ({"payload_change": (1.0,)}, "scenario: payload_change: must be (time, new_mass)"),
     ({"payload_change": (5.0, 1.0)}, "scenario: payload_change.time: must lie within the run"),
     ({"payload_change": (1.0, -2.0)}, "scenario: payload_change.new_mass: must be >= 0"),
@@ -43,7 +43,7 @@ from manipctl.simulation.scenario import (
     ({"initial_state": [0.0, 0.0]}, "scenario: initial_state: must be a model-A state"),
     ({"divergence_error": 0.0}, "scenario: divergence_error: must be > 0"),
     ({"divergence_velocity": -3.0}, "scenario: divergence_velocity: must be > 0"),
-    ({"divergence_current": float("nan")}, "scenario: divergence_current: must be finite"),
+    ({"divergence_current": float("nan")}, "scenario: divergence_current: must be a finite number"),
     ({"parameter_scale": 3.0}, "scenario: parameter_scale: must be a ParameterScale"),
     ({"name": 3}, "scenario: name: must be a string"),
 ])

@@ -248,7 +248,7 @@ def test_a_batch_shares_one_measurement_delay(puma3, puma_design):
 # ---------------------------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize(("fields", "text"), [
     ({"sensing": "camera"}, "scenario: sensing: must be one of ideal, encoder"),
-    ({"encoder_counts": 0}, "scenario: encoder_counts: must be an integer in [1, 1e9]"),
+    ({"encoder_counts": 0}, "scenario: encoder_counts: must be an integer >= 1"),
     ({"encoder_counts": 12.5}, "scenario: encoder_counts: must be an integer"),
     ({"encoder_counts": True}, "scenario: encoder_counts: must be an integer"),
     ({"encoder_side": "gearbox"}, "scenario: encoder_side: must be one of motor, link"),
@@ -257,11 +257,11 @@ def test_a_batch_shares_one_measurement_delay(puma3, puma_design):
     ({"sensing": "encoder", "quantization": 1e-5}, "scenario: quantization: is set by the encoder"),
     ({"sensing": "encoder", "noise_qd": 1e-3}, "scenario: noise_qd: there is no velocity or acceleration sensor"),
     ({"observer_cutoff": -5.0}, "scenario: observer_cutoff: must be > 0"),
-    ({"observer_jerk": float("nan")}, "scenario: observer_jerk: must be finite"),
+    ({"observer_jerk": float("nan")}, "scenario: observer_jerk: must be a finite number"),
     ({"measurement_delay": -1e-3}, "scenario: measurement_delay: must be >= 0"),
     ({"measurement_delay": 1.5e-4}, "scenario: measurement_delay: must be an integer multiple of the step"),
     ({"measurement_delay": 5.0}, "scenario: measurement_delay: must not exceed the duration"),
-    ({"measurement_delay": "1ms"}, "scenario: measurement_delay: must be a real number"),
+    ({"measurement_delay": "1ms"}, "scenario: measurement_delay: must be a finite number"),
 ])
 def test_bad_sensing_fields_name_the_field(fields, text):
     with pytest.raises(ConfigError) as exc:

@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from manipctl.checks import Problems, integer, show, unknown
+from manipctl.checks import Problems, boolean, integer, show, unknown
 from manipctl.errors import ConfigError, RobotFileError, ScenarioFieldError
 from manipctl.limits import MAX_CAMPAIGN_SCENARIOS, MAX_GRID_POINTS, MAX_REGION_SAMPLES
 from manipctl.serialization import plain
@@ -538,9 +538,8 @@ def _parse_value(pr: Problems, path: str, v: Any, domain: str, *, per_joint: boo
     kind = keys[0]
     args = v[kind]
     where = f"{path}.{kind}"
-    independent = v.get("independent", default_independent)
-    if not isinstance(independent, bool):
-        pr.add(f"{path}.independent", "must be true or false", independent)
+    independent = boolean(v.get("independent", default_independent), f"{path}.independent", pr)
+    if independent is None:
         return None
     if "independent" in v and not per_joint:
         pr.add(f"{path}.independent", "applies only to per-joint quantities (scale, noise, perturbation)")

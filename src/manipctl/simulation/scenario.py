@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from manipctl.description.robot import Link, Robot
-from manipctl.checks import line
+from manipctl.checks import boolean, choice, first_problem, integer, line, number
 from manipctl.errors import ConfigError, ScenarioFieldError
 
 __all__ = [
@@ -69,19 +69,19 @@ def _is_real(x: Any) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
 
 
+def _checked(name: str, check, value: Any, **kwargs: Any) -> Any:
+    """``value`` through one of :mod:`manipctl.checks`' field checks (its other arguments by name); its first
+    problem raised as field ``name``'s :class:`ScenarioFieldError` (the messages of every configuration file)."""
+    out, problem = first_problem(check, value, **kwargs)
+    if problem is not None:
+        raise ScenarioFieldError(name, problem)
+    return out
+
+
 def _real(value: Any, name: str, *, positive: bool = False, nonneg: bool = False) -> float:
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value.item()
-    if not _is_real(value):
-        raise _fail(name, "must be a real number", value)
-    x = float(value)
-    if not math.isfinite(x):
-        raise _fail(name, "must be finite", value)
-    if positive and not x > 0.0:
-        raise _fail(name, "must be > 0", value)
-    if nonneg and not x >= 0.0:
-        raise _fail(name, "must be >= 0", value)
-    return x
+    return _checked(name, number, value, positive=positive, nonneg=nonneg)
 
 
 def _scalar_or_vector(value: Any, name: str, *, positive: bool = False, nonneg: bool = False):
@@ -464,9 +464,7 @@ class Scenario:
             set_(nm, _scalar_or_vector(getattr(self, nm), nm, nonneg=True))
         if self.quantization is not None:
             set_("quantization", _scalar_or_vector(self.quantization, "quantization", positive=True))
-        if not isinstance(self.delay, (bool, np.bool_)):
-            raise _fail("delay", "must be true or false", self.delay)
-        set_("delay", bool(self.delay))
+        set_("delay", _checked("delay", boolean, self.delay))
         if self.perturbation is not None:
             set_("perturbation", _perturbation(self.perturbation))
         if self.payload_change is not None:
@@ -477,10 +475,7 @@ class Scenario:
             if t > self.duration:
                 raise _fail("payload_change.time", f"must lie within the run (<= {self.duration} s)", t)
             set_("payload_change", (t, _real(pc[1], "payload_change.new_mass", nonneg=True)))
-        if not isinstance(self.seed, numbers.Integral) or isinstance(self.seed, bool) or self.seed < 0 \
-                or self.seed >= 2**63:
-            raise _fail("seed", "must be an integer in [0, 2^63)", self.seed)
-        set_("seed", int(self.seed))
+        set_("seed", _checked("seed", integer, self.seed, lo=0, hi=2**63 - 1))
         if self.initial_state is not None:
             v = self.initial_state
             if _is_real(v) or not isinstance(v, (list, tuple, np.ndarray)) or np.ndim(v) != 1 or len(v) % 3:
@@ -504,25 +499,17 @@ class Scenario:
     def _check_sensing(self, set_) -> None:
         from manipctl.simulation.sensing import ENCODER_SIDES, OBSERVERS, SENSING
 
-        for nm, allowed in (("sensing", SENSING), ("encoder_side", ENCODER_SIDES), ("start", ("rest", "bumpless"))):
+        names = [("sensing", SENSING), ("encoder_side", ENCODER_SIDES), ("start", ("rest", "bumpless"))]
+        if self.observer is not None:
+            names.append(("observer", OBSERVERS))
+        for nm, allowed in names:
             v = getattr(self, nm)
-            if not isinstance(v, str) or v.strip().lower() not in allowed:
-                raise _fail(nm, f"must be one of {', '.join(allowed)}", v)
-            set_(nm, v.strip().lower())
+            set_(nm, _checked(nm, choice, v.strip().lower() if isinstance(v, str) else v, allowed=allowed))
         c = self.encoder_counts
         if isinstance(c, float) and c.is_integer():
             c = int(c)
-        if not isinstance(c, numbers.Integral) or isinstance(c, bool) or not 1 <= c <= 10**9:
-            raise _fail("encoder_counts", "must be an integer in [1, 1e9] (counts per revolution)", c)
-        set_("encoder_counts", int(c))
-        if self.observer is not None:
-            v = self.observer
-            if not isinstance(v, str) or v.strip().lower() not in OBSERVERS:
-                raise _fail("observer", f"must be one of {', '.join(OBSERVERS)}", v)
-            set_("observer", v.strip().lower())
-        if not isinstance(self.current_sensing, (bool, np.bool_)):
-            raise _fail("current_sensing", "must be true or false", self.current_sensing)
-        set_("current_sensing", bool(self.current_sensing))
+        set_("encoder_counts", _checked("encoder_counts", integer, c, lo=1, hi=10**9))  # counts per revolution
+        set_("current_sensing", _checked("current_sensing", boolean, self.current_sensing))
         if self.current_resolution is not None:
             set_("current_resolution", _scalar_or_vector(self.current_resolution, "current_resolution", nonneg=True))
         for nm in ("observer_cutoff", "observer_jerk", "observer_current_bias"):

@@ -68,7 +68,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from manipctl.checks import choice, number
+from manipctl.checks import boolean, choice, number
 
 __all__ = [
     "COUNTS",
@@ -412,9 +412,7 @@ def parse_rule(data: Any, path: str, problems: list[str], case_names: Sequence[s
     elif t in ("proportional",):
         kw["value"] = "cert.eta"
     if "abs" in data:
-        if not isinstance(data["abs"], bool):
-            problems.append(f"{path}.abs: must be true or false (got {data['abs']!r})")
-        kw["abs"] = bool(data["abs"])
+        kw["abs"] = boolean(data["abs"], f"{path}.abs", problems, default=bool(data["abs"]))
     if "include_diverged" in data:
         kw["include_diverged"] = bool(data["include_diverged"])
     j = data.get("joints", "worst" if t == "inside_eta" else "all")

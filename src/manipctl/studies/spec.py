@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any
 
 
-from manipctl.checks import Problems, number, string, unknown
+from manipctl.checks import Problems, boolean, number, string, unknown
 from manipctl.errors import ConfigError, ScenarioFieldError
 from manipctl.limits import MAX_DURATION_S, MAX_PAYLOAD_KG
 from manipctl.yamlio import parse_config_yaml
@@ -431,10 +431,7 @@ def _parse_case(name: str, data: Any, study_scenario: Mapping, path: str, proble
                 vary = (key, tuple(_freeze(x) for x in vals))
                 if len(set(map(repr, vary[1]))) != len(vary[1]):
                     problems.append(f"{path}.vary.{key}: values must be distinct")
-    quick = data.get("quick", True)
-    if not isinstance(quick, bool):
-        problems.append(f"{path}.quick: must be true or false (got {quick!r})")
-        quick = True
+    quick = boolean(data.get("quick", True), f"{path}.quick", problems, default=True)
     certify = _parse_certify(data.get("certify"), controller, f"{path}.certify", problems)
     return Case(name=name, kind=kind, controller=controller, label=label, preset=preset, options=merged,
                 robot=robot, payload_range=pr, loads=loads, vary=vary, scenario=dict(scen), quick=quick,
@@ -536,8 +533,8 @@ def _parse_figure(k: int, data: Any, case_names: Sequence[str], problems: list[s
     if kind == "trend" and not isinstance(x, str):
         problems.append(f"{path}.x: a trend figure needs the parameter on its x axis (e.g. eps_scale)")
     for flag in ("log_x", "log_y", "quick"):
-        if flag in data and not isinstance(data[flag], bool):
-            problems.append(f"{path}.{flag}: must be true or false (got {data[flag]!r})")
+        if flag in data:
+            boolean(data[flag], f"{path}.{flag}", problems)
     return FigureSpec(file=file, thesis=None if thesis is None else str(thesis), kind=kind, variable=variable,
                       select=parse_selection(data.get("select"), f"{path}.select", problems, case_names),
                       joints=None if joints is None else tuple(joints),
