@@ -300,6 +300,61 @@ def _emtv(buf, i, v):
             buf[i, 2] * v[0] + buf[i, 5] * v[1] + buf[i, 8] * v[2])
 
 
+@njit(**_JIT_INLINE)
+def _link_wrench(mass, fm, Io, i, w, wd, vd):
+    """Newton-Euler wrench of link i about its frame origin, in its frame: ``F = m vd + wd x h + w x (w x h)``,
+    ``N = I wd + w x (I w) + h x vd`` (``h`` the first moment, ``I`` the inertia about the origin)."""
+    h = (fm[i, 0], fm[i, 1], fm[i, 2])
+    F = _add3(_scale(mass[i], vd), _cross(wd, h), _cross(w, _cross(w, h)))
+    Nm = _add3(_matvec(Io, i, wd), _cross(w, _matvec(Io, i, w)), _cross(h, vd))
+    return F, Nm
+
+
+@njit(**_JIT_INLINE)
+def _composite_add(cm, ch, cI, mass, fm, Io, i):
+    """The composite (m, h, I) of links i..N about origin i: that of links i+1..N (``cm``, ``ch``, ``cI`` =
+    (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)) plus link i (its inertia symmetrised)."""
+    m = cm + mass[i]
+    h = (ch[0] + fm[i, 0], ch[1] + fm[i, 1], ch[2] + fm[i, 2])
+    I = (cI[0] + Io[i, 0, 0], cI[1] + Io[i, 1, 1], cI[2] + Io[i, 2, 2], cI[3] + 0.5 * (Io[i, 0, 1] + Io[i, 1, 0]),
+         cI[4] + 0.5 * (Io[i, 0, 2] + Io[i, 2, 0]), cI[5] + 0.5 * (Io[i, 1, 2] + Io[i, 2, 1]))
+    return m, h, I
+
+
+@njit(**_JIT_INLINE)
+def _composite_shift(m, I, r0, r1, r2, hR, p):
+    """A composite (mass ``m``, inertia ``I`` as in :func:`_composite_add`) about the previous origin in the
+    previous frame's axes: ``R I R^T`` (R's rows r0, r1, r2), then the parallel-axis shift by ``p`` with the
+    rotated first moment ``hR``: ``I_O = R I R^T + m(|p|^2 1 - p p^T) + 2(p.h) 1 - p h^T - h p^T``. Returns
+    the shifted inertia and first moment ``hR + m p``."""
+    Ixx, Iyy, Izz, Ixy, Ixz, Iyz = I
+    # columns of I R^T are I r_k
+    t0 = (Ixx * r0[0] + Ixy * r0[1] + Ixz * r0[2],
+          Ixy * r0[0] + Iyy * r0[1] + Iyz * r0[2],
+          Ixz * r0[0] + Iyz * r0[1] + Izz * r0[2])
+    t1 = (Ixx * r1[0] + Ixy * r1[1] + Ixz * r1[2],
+          Ixy * r1[0] + Iyy * r1[1] + Iyz * r1[2],
+          Ixz * r1[0] + Iyz * r1[1] + Izz * r1[2])
+    t2 = (Ixx * r2[0] + Ixy * r2[1] + Ixz * r2[2],
+          Ixy * r2[0] + Iyy * r2[1] + Iyz * r2[2],
+          Ixz * r2[0] + Iyz * r2[1] + Izz * r2[2])
+    Rxx = r0[0] * t0[0] + r0[1] * t0[1] + r0[2] * t0[2]
+    Ryy = r1[0] * t1[0] + r1[1] * t1[1] + r1[2] * t1[2]
+    Rzz = r2[0] * t2[0] + r2[1] * t2[1] + r2[2] * t2[2]
+    Rxy = r0[0] * t1[0] + r0[1] * t1[1] + r0[2] * t1[2]
+    Rxz = r0[0] * t2[0] + r0[1] * t2[1] + r0[2] * t2[2]
+    Ryz = r1[0] * t2[0] + r1[1] * t2[1] + r1[2] * t2[2]
+    pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+    ph2 = 2.0 * (p[0] * hR[0] + p[1] * hR[1] + p[2] * hR[2])
+    shifted = (Rxx + m * (pp - p[0] * p[0]) + ph2 - 2.0 * p[0] * hR[0],
+               Ryy + m * (pp - p[1] * p[1]) + ph2 - 2.0 * p[1] * hR[1],
+               Rzz + m * (pp - p[2] * p[2]) + ph2 - 2.0 * p[2] * hR[2],
+               Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1],
+               Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2],
+               Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2])
+    return shifted, (hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2])
+
+
 @njit(**_JIT)
 def _fill_frames(G, q, buf):
     """``E_i = R_i Rot(a_i, q_i)`` (Rodrigues) into ``buf[i, 0:9]``, row-major."""
@@ -354,9 +409,7 @@ def _rnea_frames_core(G, mass, fm, Io, gvec, gscale, q, qd, qdd, use_qdd, tau, b
         u = _emtv(buf, i, w)
         wd = _add3(_emtv(buf, i, wd), _scale(qddi, ax), _scale(qdi, _cross(u, ax)))
         w = _add(u, _scale(qdi, ax))
-        h = (fm[i, 0], fm[i, 1], fm[i, 2])
-        F = _add3(_scale(mass[i], vd), _cross(wd, h), _cross(w, _cross(w, h)))
-        Nm = _add3(_matvec(Io, i, wd), _cross(w, _matvec(Io, i, w)), _cross(h, vd))
+        F, Nm = _link_wrench(mass, fm, Io, i, w, wd, vd)
         for k in range(3):
             buf[i, 9 + k] = F[k]
             buf[i, 12 + k] = Nm[k]
@@ -381,16 +434,10 @@ def _crba_frames_core(G, mass, fm, Io, M, buf):
     n = M.shape[0]
     cm = 0.0
     ch = (0.0, 0.0, 0.0)
-    cxx = cyy = czz = cxy = cxz = cyz = 0.0
+    cI = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for i in range(n - 1, -1, -1):
-        m = cm + mass[i]
-        h = (ch[0] + fm[i, 0], ch[1] + fm[i, 1], ch[2] + fm[i, 2])
-        Ixx = cxx + Io[i, 0, 0]
-        Iyy = cyy + Io[i, 1, 1]
-        Izz = czz + Io[i, 2, 2]
-        Ixy = cxy + 0.5 * (Io[i, 0, 1] + Io[i, 1, 0])
-        Ixz = cxz + 0.5 * (Io[i, 0, 2] + Io[i, 2, 0])
-        Iyz = cyz + 0.5 * (Io[i, 1, 2] + Io[i, 2, 1])
+        m, h, I = _composite_add(cm, ch, cI, mass, fm, Io, i)
+        Ixx, Iyy, Izz, Ixy, Ixz, Iyz = I
         ax = (G[i, 4, 0], G[i, 4, 1], G[i, 4, 2])
         Ia = (Ixx * ax[0] + Ixy * ax[1] + Ixz * ax[2],
               Ixy * ax[0] + Iyy * ax[1] + Iyz * ax[2],
@@ -408,35 +455,9 @@ def _crba_frames_core(G, mass, fm, Io, M, buf):
         if i == 0:
             break
         # composite about origin i-1, frame i-1 axes: R I R^T, then the parallel-axis shift by p_i
-        r0 = (buf[i, 0], buf[i, 1], buf[i, 2])
-        r1 = (buf[i, 3], buf[i, 4], buf[i, 5])
-        r2 = (buf[i, 6], buf[i, 7], buf[i, 8])
-        t0 = (Ixx * r0[0] + Ixy * r0[1] + Ixz * r0[2],
-              Ixy * r0[0] + Iyy * r0[1] + Iyz * r0[2],
-              Ixz * r0[0] + Iyz * r0[1] + Izz * r0[2])
-        t1 = (Ixx * r1[0] + Ixy * r1[1] + Ixz * r1[2],
-              Ixy * r1[0] + Iyy * r1[1] + Iyz * r1[2],
-              Ixz * r1[0] + Iyz * r1[1] + Izz * r1[2])
-        t2 = (Ixx * r2[0] + Ixy * r2[1] + Ixz * r2[2],
-              Ixy * r2[0] + Iyy * r2[1] + Iyz * r2[2],
-              Ixz * r2[0] + Iyz * r2[1] + Izz * r2[2])
-        Rxx = r0[0] * t0[0] + r0[1] * t0[1] + r0[2] * t0[2]
-        Ryy = r1[0] * t1[0] + r1[1] * t1[1] + r1[2] * t1[2]
-        Rzz = r2[0] * t2[0] + r2[1] * t2[1] + r2[2] * t2[2]
-        Rxy = r0[0] * t1[0] + r0[1] * t1[1] + r0[2] * t1[2]
-        Rxz = r0[0] * t2[0] + r0[1] * t2[1] + r0[2] * t2[2]
-        Ryz = r1[0] * t2[0] + r1[1] * t2[1] + r1[2] * t2[2]
-        hR = _emv(buf, i, h)
-        p = (G[i, 3, 0], G[i, 3, 1], G[i, 3, 2])
-        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
-        ph2 = 2.0 * (p[0] * hR[0] + p[1] * hR[1] + p[2] * hR[2])
-        cxx = Rxx + m * (pp - p[0] * p[0]) + ph2 - 2.0 * p[0] * hR[0]
-        cyy = Ryy + m * (pp - p[1] * p[1]) + ph2 - 2.0 * p[1] * hR[1]
-        czz = Rzz + m * (pp - p[2] * p[2]) + ph2 - 2.0 * p[2] * hR[2]
-        cxy = Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1]
-        cxz = Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2]
-        cyz = Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2]
-        ch = (hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2])
+        cI, ch = _composite_shift(m, I, (buf[i, 0], buf[i, 1], buf[i, 2]), (buf[i, 3], buf[i, 4], buf[i, 5]),
+                                  (buf[i, 6], buf[i, 7], buf[i, 8]), _emv(buf, i, h),
+                                  (G[i, 3, 0], G[i, 3, 1], G[i, 3, 2]))
         cm = m
 
 
@@ -558,9 +579,7 @@ def _rnea_core(dh, mass, fm, Io, gvec, gscale, q, qd, qdd, use_qdd, tau, buf):
         wd = _rot_t(c, s, ca, sa, b)
         p = (dh[i, 0], sa * dh[i, 2], ca * dh[i, 2])
         vd = _add3(_rot_t(c, s, ca, sa, vd), _cross(wd, p), _cross(w, _cross(w, p)))
-        h = (fm[i, 0], fm[i, 1], fm[i, 2])
-        F = _add3(_scale(mass[i], vd), _cross(wd, h), _cross(w, _cross(w, h)))
-        Nm = _add3(_matvec(Io, i, wd), _cross(w, _matvec(Io, i, w)), _cross(h, vd))
+        F, Nm = _link_wrench(mass, fm, Io, i, w, wd, vd)
         buf[i, 4] = F[0]
         buf[i, 5] = F[1]
         buf[i, 6] = F[2]
@@ -589,56 +608,20 @@ def _crba_core(dh, mass, fm, Io, M, buf):
     # composite of links i+1..N about the origin of frame i, frame-i axes (after transformation)
     cm = 0.0
     ch = (0.0, 0.0, 0.0)
-    cxx = cyy = czz = cxy = cxz = cyz = 0.0
+    cI = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for i in range(n - 1, -1, -1):
         c = buf[i, 0]
         s = buf[i, 1]
         ca = buf[i, 2]
         sa = buf[i, 3]
-        # add link i (frame i)
-        m = cm + mass[i]
-        h = (ch[0] + fm[i, 0], ch[1] + fm[i, 1], ch[2] + fm[i, 2])
-        Ixx = cxx + Io[i, 0, 0]
-        Iyy = cyy + Io[i, 1, 1]
-        Izz = czz + Io[i, 2, 2]
-        Ixy = cxy + 0.5 * (Io[i, 0, 1] + Io[i, 1, 0])
-        Ixz = cxz + 0.5 * (Io[i, 0, 2] + Io[i, 2, 0])
-        Iyz = cyz + 0.5 * (Io[i, 1, 2] + Io[i, 2, 1])
-        # rotate into frame i-1 axes: R I R^T with R = [r0; r1; r2] (rows)
-        r0 = (c, -s * ca, s * sa)
-        r1 = (s, c * ca, -c * sa)
-        r2 = (0.0, sa, ca)
-        # columns of I R^T are I r_k
-        t0 = (Ixx * r0[0] + Ixy * r0[1] + Ixz * r0[2],
-              Ixy * r0[0] + Iyy * r0[1] + Iyz * r0[2],
-              Ixz * r0[0] + Iyz * r0[1] + Izz * r0[2])
-        t1 = (Ixx * r1[0] + Ixy * r1[1] + Ixz * r1[2],
-              Ixy * r1[0] + Iyy * r1[1] + Iyz * r1[2],
-              Ixz * r1[0] + Iyz * r1[1] + Izz * r1[2])
-        t2 = (Ixx * r2[0] + Ixy * r2[1] + Ixz * r2[2],
-              Ixy * r2[0] + Iyy * r2[1] + Iyz * r2[2],
-              Ixz * r2[0] + Iyz * r2[1] + Izz * r2[2])
-        Rxx = r0[0] * t0[0] + r0[1] * t0[1] + r0[2] * t0[2]
-        Ryy = r1[0] * t1[0] + r1[1] * t1[1] + r1[2] * t1[2]
-        Rzz = r2[0] * t2[0] + r2[1] * t2[1] + r2[2] * t2[2]
-        Rxy = r0[0] * t1[0] + r0[1] * t1[1] + r0[2] * t1[2]
-        Rxz = r0[0] * t2[0] + r0[1] * t2[1] + r0[2] * t2[2]
-        Ryz = r1[0] * t2[0] + r1[1] * t2[1] + r1[2] * t2[2]
-        hR = _rot(c, s, ca, sa, h)
-        # translate from origin i to origin i-1: p = (a c, a s, d) in frame i-1
+        # add link i (frame i), rotate into frame i-1 axes (R = [r0; r1; r2], rows) and translate from origin
+        # i to origin i-1: p = (a c, a s, d) in frame i-1
+        m, h, I = _composite_add(cm, ch, cI, mass, fm, Io, i)
         a = dh[i, 0]
-        p = (a * c, a * s, dh[i, 2])
-        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
-        ph2 = 2.0 * (p[0] * hR[0] + p[1] * hR[1] + p[2] * hR[2])
-        # I_O = R I R^T + m(|p|^2 I - p p^T) + 2(p.h) I - p h^T - h p^T
-        cxx = Rxx + m * (pp - p[0] * p[0]) + ph2 - 2.0 * p[0] * hR[0]
-        cyy = Ryy + m * (pp - p[1] * p[1]) + ph2 - 2.0 * p[1] * hR[1]
-        czz = Rzz + m * (pp - p[2] * p[2]) + ph2 - 2.0 * p[2] * hR[2]
-        cxy = Rxy - m * p[0] * p[1] - p[0] * hR[1] - hR[0] * p[1]
-        cxz = Rxz - m * p[0] * p[2] - p[0] * hR[2] - hR[0] * p[2]
-        cyz = Ryz - m * p[1] * p[2] - p[1] * hR[2] - hR[1] * p[2]
-        ch = (hR[0] + m * p[0], hR[1] + m * p[1], hR[2] + m * p[2])
+        cI, ch = _composite_shift(m, I, (c, -s * ca, s * sa), (s, c * ca, -c * sa), (0.0, sa, ca),
+                                  _rot(c, s, ca, sa, h), (a * c, a * s, dh[i, 2]))
         cm = m
+        cxz, cyz, czz = cI[4], cI[5], cI[2]
         # unit acceleration of joint i (rotation about e3 through origin i-1):
         # force e3 x h, moment I e3 (about origin i-1, frame i-1 axes)
         M[i, i] = czz
