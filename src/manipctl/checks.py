@@ -73,7 +73,9 @@ def number(v: Any, path: str, problems: list[str], *, positive: bool = False, no
            hi: float | None = None) -> float | None:
     """A finite real number (not a bool), optionally > 0, >= 0 and <= ``hi``; None if it is not a number or
     above ``hi``."""
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(float(v)):
+    t = type(v)
+    real = t is float or t is int or (t is not bool and isinstance(v, numbers.Real))  # float, int: no ABC check
+    if not real or not math.isfinite(float(v)):
         problems.append(line(path, "must be a finite number", v))
         return None
     x = float(v)

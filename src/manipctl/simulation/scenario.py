@@ -79,9 +79,15 @@ def _checked(name: str, check, value: Any, **kwargs: Any) -> Any:
 
 
 def _real(value: Any, name: str, *, positive: bool = False, nonneg: bool = False) -> float:
+    """:func:`manipctl.checks.number` of ``value`` (a 0-d array as its item), as :func:`_checked` (called
+    directly: a Scenario checks about twenty numbers)."""
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value.item()
-    return _checked(name, number, value, positive=positive, nonneg=nonneg)
+    problems: list[str] = []
+    x = number(value, "", problems, positive=positive, nonneg=nonneg)
+    if problems:
+        raise ScenarioFieldError(name, problems[0])
+    return x
 
 
 def _scalar_or_vector(value: Any, name: str, *, positive: bool = False, nonneg: bool = False):
