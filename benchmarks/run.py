@@ -118,7 +118,7 @@ def versions() -> dict:
 def build_designs(log):
     from manipctl.design import design_for_robot
     from manipctl.description import load_robot
-    from manipctl.design.api import robot_default_trajectory
+    from manipctl.trajectory import robot_default_trajectory
     from manipctl.design.options import DesignOptions
 
     t0 = time.perf_counter()

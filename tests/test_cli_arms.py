@@ -90,7 +90,7 @@ def test_simulate_saved_design_and_rerun_same_bits(saved, cli, arm):
 def test_every_law_designs_and_runs_on_the_saved_decomposition(saved, arm):
     from manipctl import Scenario, build_model, load_robot, simulate
     from manipctl.design import design
-    from manipctl.design.api import robot_default_trajectory
+    from manipctl.trajectory import robot_default_trajectory
     from manipctl.results.store import load_decomposition
 
     n, rated = ARMS[arm]

@@ -10,7 +10,7 @@ import pytest
 from manipctl.decomposition import bounds as B
 from manipctl.decomposition.region import region_from_trajectory
 from manipctl.description import load_robot
-from manipctl.design.api import robot_default_trajectory
+from manipctl.trajectory import robot_default_trajectory
 from manipctl.dynamics.integrated import build_model
 from manipctl.dynamics.modelb import coefficients_batch
 

@@ -1,4 +1,4 @@
-"""The default move of an arm (manipctl.design.api.default_trajectory) stays inside its joint limits, and a
+"""The default move of an arm (manipctl.trajectory.default_trajectory) stays inside its joint limits, and a
 desired motion that leaves them is refused where a region is built around it (the bounds would not cover it).
 
 panda's joint 4 turns in [-3.07, -0.07] rad: the old default (every joint from 0 to 0.5 rad) drove it through
@@ -13,10 +13,9 @@ import pytest
 from manipctl.decomposition import region_from_trajectory
 from manipctl.decomposition.region import region_for_certificate
 from manipctl.description import load_robot
-from manipctl.design.api import (DEFAULT_CLEARANCE, DEFAULT_STROKE, default_trajectory,
-                                 robot_default_trajectory)
 from manipctl.errors import ConfigError
-from manipctl.trajectory import cycloidal
+from manipctl.trajectory import (DEFAULT_CLEARANCE, DEFAULT_STROKE, cycloidal, default_trajectory,
+                                 robot_default_trajectory)
 
 CATALOG = ("planar2", "puma3", "puma560", "ur5", "panda")
 

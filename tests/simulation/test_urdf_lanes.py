@@ -10,7 +10,7 @@ import numpy as np
 from simulation_support import assert_batches_match_single_runs, linear_design_for
 
 from manipctl.description import load_robot
-from manipctl.design.api import robot_default_trajectory
+from manipctl.trajectory import robot_default_trajectory
 from manipctl.dynamics import codegen
 from manipctl.dynamics.integrated import build_model
 from manipctl.dynamics.params import rigid_body_params

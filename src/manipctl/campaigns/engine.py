@@ -283,7 +283,7 @@ def make_decomposition(campaign: Campaign, entry: DesignEntry):
     ``design_for_robot(robot, options, payload_range=..., samples=..., seed=...)``.
     """
     from manipctl.decomposition import decompose, region_from_trajectory
-    from manipctl.design.api import robot_default_trajectory
+    from manipctl.trajectory import robot_default_trajectory
     from manipctl.dynamics.integrated import build_model
 
     robot = campaign.robot

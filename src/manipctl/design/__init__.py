@@ -33,8 +33,8 @@ from typing import TYPE_CHECKING
 _LAZY = {
     "certificate": "manipctl.design.certificate", "linear": "manipctl.design.linear",
     "lyapunov": "manipctl.design.lyapunov", "robust": "manipctl.design.robust",
-    "DesignBundle": "manipctl.design.api", "default_trajectory": "manipctl.design.api",
-    "robot_default_trajectory": "manipctl.design.api",
+    "DesignBundle": "manipctl.design.api", "default_trajectory": "manipctl.trajectory",
+    "robot_default_trajectory": "manipctl.trajectory",
     "design": "manipctl.design.api", "design_for_robot": "manipctl.design.api",
     "CONTROLLERS": "manipctl.design.options", "THESIS_EPS": "manipctl.design.options",
     "THESIS_EPS_SETS": "manipctl.design.options", "DesignOptions": "manipctl.design.options",
@@ -48,8 +48,8 @@ __all__ = ["certificate", "linear", "lyapunov", "robust", "design", "design_for_
 
 if TYPE_CHECKING:  # pragma: no cover
     from manipctl.design import certificate, linear, lyapunov, robust  # noqa: F401
-    from manipctl.design.api import (DesignBundle, default_trajectory, design, design_for_robot,  # noqa: F401
-                                     robot_default_trajectory)
+    from manipctl.design.api import DesignBundle, design, design_for_robot  # noqa: F401
+    from manipctl.trajectory import default_trajectory, robot_default_trajectory  # noqa: F401
     from manipctl.design.options import CONTROLLERS, THESIS_EPS, THESIS_EPS_SETS, DesignOptions  # noqa: F401
     from manipctl.design.types import Certificate, ControllerDesign, SubsystemDesign  # noqa: F401
 

@@ -19,10 +19,9 @@ from manipctl.design.options import DesignOptions
 from manipctl.design.types import ControllerDesign
 from manipctl.dynamics.integrated import IntegratedModel, build_model
 from manipctl.errors import ConfigError
-from manipctl.trajectory import (DEFAULT_CLEARANCE, DEFAULT_DURATION, DEFAULT_STROKE, default_trajectory,
-                                 robot_default_trajectory)
+from manipctl.trajectory import default_trajectory, robot_default_trajectory
 
-__all__ = ["design", "design_for_robot", "DesignBundle", "default_trajectory", "robot_default_trajectory"]
+__all__ = ["design", "design_for_robot", "DesignBundle"]
 
 
 _BUILDERS = {

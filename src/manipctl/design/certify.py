@@ -225,7 +225,8 @@ def certify(robot, options, *, certificate: str = "lmi", bounds_method: str = "i
     CertifyReport
     """
     from manipctl.description import load_robot
-    from manipctl.design.api import design, robot_default_trajectory
+    from manipctl.design.api import design
+    from manipctl.trajectory import robot_default_trajectory
     from manipctl.design.options import DesignOptions
     from manipctl.decomposition.region import CERTIFICATE_MARGINS
     from manipctl.dynamics.integrated import build_model

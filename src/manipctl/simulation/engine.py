@@ -735,8 +735,8 @@ def prepare_run(model: IntegratedModel, design: DesignLike, scenario: Scenario,
     limits = LimitRecord._make(_normalised((vlim, float(scenario.divergence_error), float(rs.divergence_velocity),
                                             float(rs.divergence_current))))
     schedule = ScheduleRecord(float(h), int(rs.ratio), int(rs.n_samples), int(rs.cratio), xd)  # xd: shared, not copied
-    control = ControlRecord(int(controller_arrays.kind), _normalised(controller_arrays.kernel_args()),
-                            bool(scenario.delay), scenario.start == "bumpless", _normalised((u0[0],))[0])
+    control = ControlRecord._make(_normalised((controller_arrays.kind, _normalised(controller_arrays.kernel_args()),
+                                               scenario.delay, scenario.start == "bumpless", u0[0])))
     return PreparedRun(resolved=rs, plant_model=plant_model, trajectory=traj, ca=controller_arrays, xd=xd,
                        x0a=x0a, plant=plant_rec, sensors=sensors, limits=limits, schedule=schedule, control=control,
                        kernels=kern, estimator=est,

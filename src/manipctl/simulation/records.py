@@ -186,15 +186,6 @@ PER_SCENARIO: dict[type, tuple[str, ...]] = {
 _KEEP_AXIS = frozenset({"F", "G", "H", "z0"})
 
 
-def _scalar(a: np.ndarray) -> bool | int | float:
-    """A 0-d array element as the Python scalar a single run passes (one numba signature for both)."""
-    if a.dtype == np.bool_:
-        return bool(a)
-    if a.dtype.kind in "iu":
-        return int(a)
-    return float(a)
-
-
 def scenario_row(record, s: int):
     """Scenario ``s``'s single-run record from a batch's stacked ``record`` (views, no copies; scalars as
     Python scalars)."""
@@ -203,10 +194,8 @@ def scenario_row(record, s: int):
     for name, value in zip(record._fields, record):
         if name in per:
             value = value[s:s + 1] if name in _KEEP_AXIS else value[s]
-            if isinstance(value, np.ndarray) and value.ndim == 0:
-                value = _scalar(value)
-            elif isinstance(value, np.generic):
-                value = _scalar(np.asarray(value))
+            if isinstance(value, np.generic):  # the Python scalar a single run passes (one numba signature)
+                value = value.item()
         values.append(value)
     return type(record)._make(values)
 

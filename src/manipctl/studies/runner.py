@@ -210,8 +210,7 @@ class _RobotCache:
 
 def _trajectory(config: dict | None, robot):
     """The study's trajectory (``config``), else the robot's default move."""
-    from manipctl.design.api import robot_default_trajectory
-    from manipctl.trajectory import from_config
+    from manipctl.trajectory import from_config, robot_default_trajectory
 
     return robot_default_trajectory(robot) if config is None else from_config(config)
 
