@@ -1,14 +1,15 @@
 """Benchmark: a payload + parameter campaign for puma3 / local, on a local Dask cluster versus one direct
 ``simulate_batch`` call on the same scenarios, in one run.
 
-    .venv/bin/python benchmarks/campaign_bench.py                  # 10 000 scenarios, the issue's campaign
+    .venv/bin/python benchmarks/campaign_bench.py                  # 10 000 scenarios, the reference campaign
     .venv/bin/python benchmarks/campaign_bench.py --samples 1000 --step 1e-3 --json out.json
 
-Target (issue): 10 000 scenarios in < 30 s with the local cluster (2 workers x 1 thread on 2 cores),
-within 1.5 x of the direct call. Measured:
+Targets: 10 000 scenarios in < 30 s with the local cluster (2 workers x 1 thread on 2 cores), within
+1.5 x of the direct call, and the stricter 1.2 x. Measured:
 
 * ``direct_s``: one ``simulate_batch(model, design, scenarios, parallel=True)`` call (threads over
-  all cores), scenarios built beforehand (``build_scenarios_s``), design made beforehand (``design_s``).
+  all cores), scenarios built beforehand (``build_scenarios_s``), design made beforehand (``design_s``,
+  timed warm: a second design after the warm-up).
 * ``campaign_s``: ``run_campaign`` end to end: local cluster start, decomposition + design on a worker,
   every chunk (draws, scenarios, serial kernel per worker, Parquet), atomic writes, manifest, shutdown.
 * ``ratio`` = campaign_s / direct_s; ``ratio_incl_design`` = campaign_s / (design_s + build_scenarios_s + direct_s).
@@ -90,15 +91,17 @@ def main(argv=None) -> int:
         # workers started below load them from the cache, as they do in an installed package
         t0 = time.perf_counter()
         ctx = make_design(campaign, campaign.designs[0])
-        out["design_s"] = time.perf_counter() - t0
         base = campaign.base_scenario()
         n = campaign.robot.n
         traj = ctx.design.trajectory
-        t0 = time.perf_counter()
         warm = [scenario_for_draw(campaign, campaign.space.draw(i, n), base) for i in range(2)]
         simulate_batch(ctx.model, ctx.design, warm, traj, parallel=True)
         simulate_batch(ctx.model, ctx.design, warm, traj, parallel=False)
         out["warmup_s"] = time.perf_counter() - t0
+        # the design once more, warm (the first one above loaded or compiled its kernels)
+        t0 = time.perf_counter()
+        ctx = make_design(campaign, campaign.designs[0])
+        out["design_s"] = time.perf_counter() - t0
 
         if not args.skip_direct:
             # -- direct: one simulate_batch on the same scenarios -------------------------------
@@ -141,6 +144,10 @@ def main(argv=None) -> int:
         out["target_30s_met"] = out["campaign_s"] < 30.0
         if "ratio" in out:
             out["target_1_5x_met"] = out["ratio"] <= 1.5
+            # the stricter target (the second key counts the direct call's design and scenarios, which
+            # the campaign makes itself)
+            out["target_1_2x_met"] = out["ratio"] <= 1.2
+            out["target_1_2x_met_incl_design"] = out["ratio_incl_design"] <= 1.2
     text = json.dumps(out, indent=2)
     print(text)
     if args.json:

@@ -54,12 +54,14 @@ import warnings
 import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
 from manipctl.errors import ConfigError
+
+if TYPE_CHECKING:  # scipy.interpolate is imported by the spline profiles, which use it
+    from scipy.interpolate import BSpline
 
 __all__ = [
     "PROFILES",
@@ -371,6 +373,8 @@ class Trajectory:
             degree = 5 if profile == "quintic_spline" else 7
             zeros = np.zeros(points.shape[1])
             ends = [(order, zeros) for order in range(1, (degree + 1) // 2)]
+            from scipy.interpolate import BSpline, make_interp_spline
+
             spline = make_interp_spline(knots, points, k=degree, bc_type=(ends, ends))
             c = spline.c.copy()
             c.setflags(write=False)
@@ -531,6 +535,8 @@ class Trajectory:
                 "qdd_abs_max": np.max(c2 * a / tau**2, axis=0),
                 "qddd_abs_max": np.max(c3 * a / tau**3, axis=0),
             }
+        from scipy.interpolate import BSpline, PPoly
+
         base = self._splines[0]
         out = {key: np.empty(self.n) for key in
                ("q_min", "q_max", "qd_abs_max", "qdd_abs_max", "qddd_abs_max")}

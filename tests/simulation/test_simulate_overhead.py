@@ -255,3 +255,22 @@ def test_trajectory_memos():
     a["envelope"]["q_max"][0] = 99.0
     a["profile"] = "x"
     assert t.describe() == fresh
+
+
+def test_the_batch_path_imports_neither_xarray_nor_the_spline_code():
+    """A batch (a campaign's worker, ``simulate_batch``) builds no Dataset and no spline: importing the
+    simulator leaves xarray (with pandas) and scipy.interpolate unimported (a Dask worker imports it in
+    about a third of the time); a spline move imports scipy.interpolate when it is made."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+import manipctl.simulation.batch, manipctl.trajectory
+before = sorted(m for m in ("xarray", "pandas", "scipy.interpolate") if m in sys.modules)
+from manipctl.trajectory import Trajectory
+t = Trajectory(profile="septic_spline", points=[[0.0, 0.0], [0.3, -0.2], [0.5, 0.1]], durations=[1.0, 1.0])
+print(before, "scipy.interpolate" in sys.modules, float(t.envelope()["q_max"][0]) >= 0.5)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[] True True", out

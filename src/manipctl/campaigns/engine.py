@@ -724,7 +724,8 @@ def _connect(scheduler: str | None, workers: int | None, timeout_s: float):
     # loopback only; the scheduler's HTTP server (dashboard / health) on a free port, not 8787. The worker
     # processes are started with SIGINT ignored (inherited), so a Ctrl-C at the terminal, which reaches
     # the whole process group, interrupts this process only: it then cancels the work and closes them.
-    with _sigint_ignored():
+    import dask
+    with _sigint_ignored(), dask.config.set({"distributed.worker.profile.enabled": False}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     try:
@@ -925,6 +926,12 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
     dec_futs: dict[tuple, Any] = {}
     ctx_futs: dict[str, Any] = {}
 
+    try:
+        addresses = list(client.scheduler_info().get("workers", {}))
+    except Exception:  # noqa: BLE001 - placing the first designs is an optimisation only
+        addresses = []
+    busy: list[str] = []  # workers given a decomposition to start with
+
     def context_future(entry: DesignEntry):
         fut = ctx_futs.get(entry.name)
         if fut is not None and fut.status != "error":
@@ -932,8 +939,14 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
         key = entry.decomposition_key()
         dfut = dec_futs.get(key)
         if dfut is None or dfut.status == "error":
+            # the first decompositions go to distinct workers (a preference, not a restriction), which
+            # skip the warm-up below: their first chunk imports the simulator
+            place = {}
+            if len(busy) < len(addresses):
+                busy.append(addresses[len(busy)])
+                place = {"workers": [busy[-1]], "allow_other_workers": True}
             dfut = client.submit(make_decomposition, campaign, entry, key=f"campaign-decomposition-{entry.name}-"
-                                 f"{uuid.uuid4().hex[:8]}", pure=False)
+                                 f"{uuid.uuid4().hex[:8]}", pure=False, **place)
             dec_futs[key] = dfut
         fut = client.submit(make_design, campaign, entry, dfut, key=f"campaign-design-{entry.name}-"
                             f"{uuid.uuid4().hex[:8]}", pure=False)
@@ -947,16 +960,12 @@ def _drive(client, campaign: Campaign, chunks, pending, folder: Path, manifest: 
         return client.submit(_run_chunk, ctx, chunk, key=f"campaign-chunk-{chunk.id:05d}-{token}-{e['attempts']}",
                              pure=False)
 
-    # every worker imports the simulator and loads its compiled kernels now, while one of them builds the
-    # design that every chunk waits for (otherwise the others would do it after, on their first chunk)
-    try:
-        addresses = list(client.scheduler_info().get("workers", {}))
-    except Exception:  # noqa: BLE001 - warming up is an optimisation only
-        addresses = []
-    warm = [client.submit(_warm_worker, workers=[a], allow_other_workers=False, pure=False,
-                          key=f"campaign-warm-{token}-{i}") for i, a in enumerate(addresses)]
+    # the designs first (every chunk waits for its design), then the other workers import the simulator
+    # meanwhile (otherwise they would do it after, on their first chunk)
     summaries = {e.name: client.submit(_context_summary, context_future(e), pure=False,
                                        key=f"campaign-summary-{e.name}-{token}") for e in need}
+    warm = [client.submit(_warm_worker, workers=[a], allow_other_workers=False, pure=False,
+                          key=f"campaign-warm-{token}-{i}") for i, a in enumerate(addresses) if a not in busy]
     live: dict[str, tuple[Any, int]] = {}
     for c in pending:
         f = submit(c)

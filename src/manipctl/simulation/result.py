@@ -38,10 +38,12 @@ import pickle
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:  # xarray is imported when a Dataset is first built (a batch never needs one)
+    import xarray as xr
 
 __all__ = ["STATUSES", "VARIABLE_UNITS", "SimResult", "build_result"]
 
@@ -119,6 +121,8 @@ class _PendingDataset:
                     data[name] = (dims, arr, {"units": VARIABLE_UNITS[name]}) if name in VARIABLE_UNITS else (dims, arr)
                 coords = {"time": ("time", self.times, {"units": "s"}), "joint": ("joint", list(self.joints)),
                           "coord_time": ("coord_time", self.coord_times, {"units": "s"})}
+                import xarray as xr
+
                 ds = xr.Dataset(data, coords=coords)
                 ds.attrs.update(self.attrs)
                 self._built = ds
