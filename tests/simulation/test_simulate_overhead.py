@@ -274,3 +274,31 @@ print(before, "scipy.interpolate" in sys.modules, float(t.envelope()["q_max"][0]
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[] True True", out
+
+
+def test_the_collector_pause_restores_the_callers_setting(designs):
+    """gcpause.paused: off inside, the caller's setting after (on stays on, off stays off), also when the
+    block raises; a batch leaves it as it found it."""
+    import gc
+
+    from manipctl.simulation.gcpause import paused
+
+    assert gc.isenabled()
+    with paused():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError), paused():
+        raise RuntimeError("boom")
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with paused():
+            assert not gc.isenabled()
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    from manipctl.simulation import simulate_batch
+
+    model, traj, ds = designs
+    rows = simulate_batch(model, ds["local"], [SC, SC.with_(payload=5.0)], traj)
+    assert gc.isenabled() and [r["status"] for r in rows] == ["ok", "ok"]

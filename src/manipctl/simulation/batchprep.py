@@ -46,6 +46,7 @@ from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import ControllerArrays
 from manipctl.simulation.engine import (DesignLike, _divergence_text, _settings_arrays, prepare_run, run_estimator,
                                        run_inputs, start_offsets)
+from manipctl.simulation.gcpause import paused
 from manipctl.simulation.metrics import finalize, metrics_to_dicts
 from manipctl.simulation.plant import drive_table, project_current
 from manipctl.simulation.records import (ControlRecord, LimitRecord, PlantRecord, ScheduleRecord, SensorRecord,
@@ -371,16 +372,18 @@ def batch_rows(b: BatchArrays, joints: Sequence[str], accS: np.ndarray, statusS:
     codes = statusS[:, 0].tolist()
     statuses = ["ok" if c == 0 else "diverged" for c in codes]
     tc = b.schedule.ratio * b.schedule.h
-    metrics = metrics_to_dicts(finalize(accS, tc), list(joints), statuses, statusS[:, 3].tolist())
-    rows = []
-    for s, (sc, md) in enumerate(zip(b.scenarios, metrics)):
-        message, t_div = "", None
-        if codes[s] != 0:
-            limits = SimpleNamespace(scenario=sc, divergence_velocity=float(b.limits.velocity[s]),
-                                     divergence_current=float(b.limits.current[s]))
-            message, t_div = _divergence_text(statusS[s], float(valueS[s, 0]), b.schedule.h, joints, limits)
-        row = {"index": s, "name": sc.name, "payload": sc.payload, "seed": sc.seed, "message": message,
-               "diverged_at": t_div}
-        row.update(md)
-        rows.append(row)
+    values = finalize(accS, tc)
+    with paused():  # some thousand lists and dicts per hundred scenarios: no heap walks in between
+        metrics = metrics_to_dicts(values, list(joints), statuses, statusS[:, 3].tolist())
+        rows = []
+        for s, (sc, md) in enumerate(zip(b.scenarios, metrics)):
+            message, t_div = "", None
+            if codes[s] != 0:
+                limits = SimpleNamespace(scenario=sc, divergence_velocity=float(b.limits.velocity[s]),
+                                         divergence_current=float(b.limits.current[s]))
+                message, t_div = _divergence_text(statusS[s], float(valueS[s, 0]), b.schedule.h, joints, limits)
+            row = {"index": s, "name": sc.name, "payload": sc.payload, "seed": sc.seed, "message": message,
+                   "diverged_at": t_div}
+            row.update(md)
+            rows.append(row)
     return rows
