@@ -4,7 +4,7 @@
     .venv/bin/python benchmarks/run.py --quick         # fewer repetitions, no cold-compile measurement
     .venv/bin/python benchmarks/run.py --section arms  # only the single runs of puma3, puma560 and panda
 
-The scenario (issue 6): a 5 s run, control period 1 ms, one RK4 step of 1 ms per sample, plant model A
+The scenario: a 5 s run, control period 1 ms, one RK4 step of 1 ms per sample, plant model A
 (links + reflected rotor inertia + viscous friction + armature circuit), payload 10 kg, the `local`
 decentralized robust controller (puma3: ``DesignOptions(controller="local", bounds="ratio",
 error_scaling=100.0, boundary_layer="sampled")``; puma560 and panda: ``"local"`` on the default 0.5 rad
@@ -65,7 +65,7 @@ DURATION = 5.0
 STEP = 1e-3
 #: Peers simulate the same plant and law: only round-off separates the trajectories.
 AGREE_RAD = 1e-9
-#: The issue's accuracy requirement against the 0.1 ms reference.
+#: The accuracy required against the 0.1 ms reference.
 ACCURACY_RAD = 1e-4
 TARGETS = {"puma3": {"manipctl_ms": 3.0, "pinocchio": 50.0, "mujoco": 10.0},
            "puma560": {"pinocchio": 10.0, "mujoco": 3.0}, "panda": {"pinocchio": 30.0, "mujoco": 5.0},
