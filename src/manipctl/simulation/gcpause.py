@@ -1,12 +1,13 @@
-"""Python's cyclic garbage collector held off while a batch builds its many small objects.
+"""Python's cyclic garbage collector held off while a batch builds its result rows.
 
-A batch of S scenarios makes O(S) Python objects (the per-scenario records it prepares, then one
-dict of metric lists per scenario). They hold no reference cycles, so reference counting frees them;
-but every 700 allocations the cyclic collector runs, and now and then it walks the whole heap (a
-generation-2 collection), which in a process that has loaded numba's compiled kernels is large: 61 ms
-for one such collection measured in a 1,024-scenario puma3 batch that took 0.39 s. :func:`paused` keeps
-the collector off for the batch and restores the caller's setting afterwards (the collections simply
-happen later, in the caller's code, as if the batch had made its objects there).
+A batch of S scenarios returns S dicts of metric lists (seventeen per-joint lists each). They hold no reference
+cycles, so reference counting frees them; but every 700 allocations the cyclic collector runs, and now
+and then it walks the whole heap (a generation-2 collection), which in a process that has loaded numba's
+compiled kernels is large: one such collection took 61 ms in four 1,024-scenario puma3 batches of
+0.39 s each. :func:`paused` keeps the collector off while the rows are built and restores the caller's
+setting afterwards (the collections simply happen later, in the caller's code, as if the rows had been
+made there). The compiled calls stay outside it: a cold cache compiles there, and numba's compiler makes
+cyclic garbage.
 """
 
 from __future__ import annotations
