@@ -825,7 +825,6 @@ def run_trajectory(robot, design=None, trajectory: Trajectory | None = None) -> 
     return robot_default_trajectory(robot)
 
 
-
 @functools.lru_cache(maxsize=8)
 def _thesis_move(n, profile) -> Trajectory:
     if not isinstance(n, numbers.Integral) or isinstance(n, bool) or n != len(_THESIS_DELTA):

@@ -357,8 +357,8 @@ def simulate_chunk(ctx: ChunkContext, scenario_ids, *, parallel: bool = False):
     sims: dict[int, dict] = {}
     if valid:
         scenarios = [scenario_for_draw(campaign, d, base) for d in valid]
-        traj = getattr(ctx.design, "trajectory", None)
-        rows = simulate_batch(ctx.model, ctx.design, scenarios, traj, parallel=parallel)
+        # the design's own move (simulate_batch's default, manipctl.trajectory.run_trajectory)
+        rows = simulate_batch(ctx.model, ctx.design, scenarios, parallel=parallel)
         sims = {d.scenario: r for d, r in zip(valid, rows)}
     cols: dict[str, list] = {name: [] for name, _ in result_columns(campaign)}
     axis_cols = _axis_columns(campaign)

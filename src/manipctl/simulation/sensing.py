@@ -48,7 +48,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from manipctl.errors import ConfigError, ScenarioFieldError
+from manipctl.errors import ScenarioFieldError
 
 __all__ = [
     "DEFAULT_CURRENT_BIAS_STD",
