@@ -1,12 +1,13 @@
 """Compile the simulator's large shared numba kernels before the test suite starts (``make test``).
 
 On a fresh clone every cache is empty, and the first tests of both pytest-xdist workers need the same big
-compiled kernels: the sampled closed loop (``engine.closed_loop``) and the lane-blocked batch
-(``lanes._block``), each about a minute of numba. manipctl._jit.cache's file lock makes them compile once, but the
-worker that does not hold the lock waits idle for that minute (and a test file stays on its worker, so the
-wait is not filled). Here the two are compiled *at the same time*, one per process, into numba's on-disk
-cache; the workers then load them in milliseconds. The kernels shared by both jobs (the recursive
-dynamics, the generated puma3 kernels, the plant) compile once under the same locks.
+compiled kernels: the sampled closed loop (``engine._closed_loop``, in three specialisations: a model-A plant
+with a law that is not model-based, the model-based laws, a model-B plant) and the lane-blocked batch
+(``lanes._block``), each tens of seconds of numba. manipctl._jit.cache's file lock makes them compile once, but
+the worker that does not hold the lock waits idle meanwhile (and a test file stays on its worker, so the wait is
+not filled). Here they are compiled *at the same time*, one per process, into numba's on-disk cache; the
+workers then load them in milliseconds. The kernels shared by the jobs (the recursive dynamics, the generated
+puma3 kernels, the plant) compile once under the same locks.
 
 Nothing here is a test: a failure is reported and ``make test`` goes on (the tests then compile what they
 need themselves, as without this step). ``--jobs 1`` runs the jobs one after the other in this process.
@@ -20,13 +21,28 @@ import time
 
 #: name -> source run in a fresh interpreter (each job is one process).
 JOBS = {
-    # the one-scenario closed loop (simulate, and the per-scenario batch that runs the same kernel)
+    # the one-scenario closed loop (simulate, and the per-scenario batch that runs the same kernel) of a
+    # model-A plant and a law that is not model-based
     "closed-loop": """
 from manipctl.design import design_for_robot
 from manipctl.simulation import Scenario, simulate, simulate_batch
 b = design_for_robot("puma3", "linear", samples=500, polish=False)
 simulate(b.model, b.design, Scenario(payload=1.0, duration=0.01))
 simulate_batch(b.model, b.design, [Scenario(payload=1.0, duration=0.01)], lanes=False)
+""",
+    # its specialisation for a model-B plant (a structural perturbation)
+    "closed-loop-model-b": """
+from manipctl.design import design_for_robot
+from manipctl.simulation import Scenario, simulate
+b = design_for_robot("puma3", "linear", samples=500, polish=False)
+simulate(b.model, b.design, Scenario(payload=1.0, duration=0.01, perturbation=0.5))
+""",
+    # and for the model-based laws (the nominal model's RNEA every sample)
+    "closed-loop-model-law": """
+from manipctl.design import design_for_robot
+from manipctl.simulation import Scenario, simulate
+b = design_for_robot("puma3", "pd-gravity", samples=500, polish=False)
+simulate(b.model, b.design, Scenario(payload=1.0, duration=0.01))
 """,
     # the lane-blocked batch (its own loop with the plant vectorised across lanes), with a hand-made linear
     # law (no decomposition: that part compiles in the other job meanwhile), then planar2's generated kernels

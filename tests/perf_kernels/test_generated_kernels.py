@@ -215,9 +215,9 @@ def test_hot_path_caches_are_keyed_by_the_source_hash():
 
     h = jitcache.source_hash()
     assert len(h) == 64
-    for disp in (engine.closed_loop, engine._closed_loop_body, plant.rk4_step, controllers.control_law,
+    for disp in (engine._closed_loop, engine._closed_loop_body, plant.rk4_step, controllers.control_law,
                  lanes._block):
         assert isinstance(disp._cache, jitcache._KeyedCache), disp
         assert disp._cache._extra == h
-    key = engine.closed_loop._cache._index_key((), engine.closed_loop.targetctx.codegen())
+    key = engine._closed_loop._cache._index_key((), engine._closed_loop.targetctx.codegen())
     assert key[-1] == h

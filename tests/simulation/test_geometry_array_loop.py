@@ -12,11 +12,11 @@ def test_the_compiled_loop_takes_one_geometry_form(puma3, puma_design):
     geometry argument: a URDF arm (placement table, 3-D too) reuses it instead of compiling its own."""
     from manipctl.dynamics.modelb import _batch_range, coefficients_batch
     from manipctl.simulation import Scenario, simulate
-    from manipctl.simulation.engine import closed_loop
+    from manipctl.simulation.engine import _closed_loop
     from manipctl.simulation.records import PlantRecord
 
     simulate(puma3, puma_design, Scenario(payload=1.0, duration=0.01))
     coefficients_batch(puma3, np.zeros((1, 3 * puma3.n + 1)))
-    assert closed_loop.signatures and all(sig[1].types[PlantRecord._fields.index("geometry")].ndim == 3
-                                           for sig in closed_loop.signatures)
+    assert _closed_loop.signatures and all(sig[1].types[PlantRecord._fields.index("geometry")].ndim == 3
+                                            for sig in _closed_loop.signatures)
     assert _batch_range.signatures and all(sig[2].ndim == 3 for sig in _batch_range.signatures)

@@ -62,6 +62,8 @@ from manipctl._jit.intrinsics import borrow_tuple, data_ptr
 from manipctl.dynamics.recursive import geometry_array
 from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.simulation.controllers import (
+    COMPUTED_TORQUE,
+    PD_GRAVITY,
     ControllerArrays,
     control_law_into,
     coordinator_update_into,
@@ -157,12 +159,19 @@ class DesignLike(Protocol):
 # The controller's arguments are the tuple ControllerArrays.kernel_args() (unpacked here: numba's
 # IR inliner does not take *args, and an out-of-line call per sample costs ~100 ns of argument traffic).
 @njit(**_JIT_INLINE)
-def _control(kind, ca_args, k, xt, x, coord, u_out, flags, s, xi, cw):
+def _control(kind, ca_args, k, xt, x, coord, u_out, flags, s, xi):
     (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
      layer_gain_c, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd) = ca_args
     control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                      coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, s, xi)
-    if kind == 5 or kind == 6:  # the model-based baselines (PD_GRAVITY, COMPUTED_TORQUE)
+
+
+@njit(**_JIT_INLINE)
+def _model_term(kind, ca_args, k, xt, x, u_out, cw):
+    """The nominal-model voltage of the model-based baselines (PD_GRAVITY, COMPUTED_TORQUE), added to ``u_out``."""
+    (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
+     layer_gain_c, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd) = ca_args
+    if kind == 5 or kind == 6:
         model_term_into(kind, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd, k, xt, x, u_out, cw)
 
 
@@ -174,9 +183,24 @@ def _coordinator(kind, ca_args, kc, xt, x, u_prev, coord, xi):
                             coord_mode, layer_gain_c, kc, xt, x, u_prev, coord, xi)
 
 
+def closed_loop(dyn_accel, plant, sensors, limits, schedule, control, out) -> None:
+    """One closed-loop run (see the module docstring for the timing): :func:`_closed_loop` specialised to the run.
+
+    The compiled loop's code for a model-B plant and for the model-based laws (PD_GRAVITY, COMPUTED_TORQUE: an
+    RNEA with its directional derivative every sample) sits behind two of its arguments, ``None`` when the run
+    does not need that code: numba removes the branches on ``arg is None`` of a ``None`` argument before it types
+    a function, so such a run's loop compiles without it (a model-A plant with any other law: the common case,
+    and a cold first ``simulate``'s compilation in well under half the time). The other runs compile their own
+    specialisation, once; numba's cache keeps each. Arguments as :func:`_closed_loop`'s, less the two.
+    """
+    model_b = None if int(plant.model) == PLANT_A else int(plant.model)
+    model_law = int(control.kind) if int(control.kind) in (PD_GRAVITY, COMPUTED_TORQUE) else None
+    _closed_loop(dyn_accel, plant, model_b, sensors, limits, schedule, control, model_law, out)
+
+
 @njit(**_JIT)
-def closed_loop(dyn_accel, plant, sensors, limits, schedule, control, out):
-    """One closed-loop run (see the module docstring for the timing).
+def _closed_loop(dyn_accel, plant, model_b, sensors, limits, schedule, control, model_law, out):
+    """The compiled closed loop of :func:`closed_loop`.
 
     Parameters (arrays float64 and C-contiguous unless noted; the records of
     :mod:`manipctl.simulation.records`)
@@ -190,6 +214,8 @@ def closed_loop(dyn_accel, plant, sensors, limits, schedule, control, out):
         The true plant: model A or B, rigid-body parameters before and after the payload change, motor table
         (row ``MOT_IMAX``: the drives' current limits, :mod:`manipctl.simulation.plant`, "Drive current
         limit"; model A only), initial state.
+    model_b : None or int
+        ``None`` for a model-A plant (the loop compiles without model B's code), else ``plant.model``.
     sensors : SensorRecord
         Noise, resolutions, seed, measurement delay (the sensors read the plant state of tick
         ``k ratio - measurement_ticks``, the initial state before t = 0, kept in a ring buffer of
@@ -204,6 +230,9 @@ def closed_loop(dyn_accel, plant, sensors, limits, schedule, control, out):
     control : ControlRecord
         The law (``kind``, ``args`` passed on as ``control_law(kind, *args, k, ...)``), the computation delay
         and the bumpless start's offset.
+    model_law : None or int
+        ``None`` unless the law is model-based (PD_GRAVITY, COMPUTED_TORQUE; then its kind): without it the loop
+        compiles without the nominal model's terms.
     out : OutputRecord
         ``log`` / ``clog`` filled if ``do_log``; the metric accumulator ``acc`` (:mod:`manipctl.simulation.metrics`),
         updated at every sample: the run's metrics (:func:`simulate` hands it to the result; nothing recomputes
@@ -225,8 +254,9 @@ def closed_loop(dyn_accel, plant, sensors, limits, schedule, control, out):
             np.zeros((n, n)), np.zeros((5, n, n)), np.zeros((8, n, n)), np.zeros((2, n, nc)), np.zeros((8, n)))
     # Everything below runs on borrowed views (no reference counting in the per-step path): the
     # owners (arguments and the arrays above) stay alive until _closed_loop_body returns.
-    _closed_loop_body(dyn_accel, borrow_tuple(plant), borrow_tuple(sensors), borrow_tuple(limits),
-                      borrow_tuple(schedule), borrow_tuple(control), borrow_tuple(out), borrow_tuple(work))
+    _closed_loop_body(dyn_accel, borrow_tuple(plant), model_b, borrow_tuple(sensors), borrow_tuple(limits),
+                      borrow_tuple(schedule), borrow_tuple(control), model_law, borrow_tuple(out),
+                      borrow_tuple(work))
 
 
 _N_VEC3 = 8
@@ -234,7 +264,7 @@ _N_VECN = 33  # rows 24-31: the model-based laws' scratch (controllers.model_ter
 
 
 @njit(**_JIT)
-def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out, work):
+def _closed_loop_body(dyn_accel, plant, model_b, sensors, limits, schedule, control, model_law, out, work):
     pk = plant.model
     dh = plant.geometry
     grav = plant.gravity
@@ -333,7 +363,7 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
         upend[i] = mot[MOT_RA, i] * x0a[3 * i + 2] + mot[MOT_KB, i] * x0a[3 * i + 1]
         uprev[i] = upend[i]
         uapp[i] = upend[i]
-    if pk == 1:
+    if model_b is not None:
         for i in range(n):
             q[i] = x0a[3 * i]
             qd[i] = x0a[3 * i + 1]
@@ -345,7 +375,7 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
             x[3 * i + 2] = qdd[i]
     if mticks > 0:  # before t = 0 the sensors read the initial state
         if not est:
-            if pk == 0:
+            if model_b is None:
                 if not dyn_accel(p_P, p_mot, p_x, data_ptr(QB[0])):
                     status[0] = 5
                     return
@@ -365,7 +395,7 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
     kc = 0
     for tick in range(n_ticks + 1):
         if tick == change_tick:
-            if pk == 1:  # keep the current continuous: qdd jumps with the mass
+            if model_b is not None:  # keep the current continuous: qdd jumps with the mass
                 for i in range(n):
                     q[i] = x[3 * i]
                     qd[i] = x[3 * i + 1]
@@ -379,7 +409,7 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
                         wIo[i, a, b] = Io2[i, a, b]
             Pc = P2
             p_P = data_ptr(Pc)
-            if pk == 1:
+            if model_b is not None:
                 if not accel_a(dh, wm, wfm, wIo, grav, mot, q, qd, ia, M, bias, L, qdd):
                     status[0] = 5
                     status[1] = tick
@@ -391,7 +421,7 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
             for r in range(3 * n):
                 XB[b, r] = x[r]
             if not est:  # the acceleration sensor of this state (model B: its qdd state)
-                if pk == 0:
+                if model_b is None:
                     if not dyn_accel(p_P, p_mot, p_x, data_ptr(QB[b])):
                         status[0] = 5
                         status[1] = tick
@@ -405,7 +435,7 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
             for i in range(n):
                 qs[i] = x[3 * i]
                 qds[i] = x[3 * i + 1]
-            if pk == 0:
+            if model_b is None:
                 for i in range(n):
                     ias[i] = x[3 * i + 2]
                 if not dyn_accel(p_P, p_mot, p_x, p_qdds):
@@ -471,7 +501,9 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
                     for i in range(n):
                         clog[kc, i] = coord[i]
                 kc += 1
-            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags, cs, cxi, cw)
+            _control(kind, ca_args, k, xe, xm, coord, ucmd, flags, cs, cxi)
+            if model_law is not None:  # the model-based laws' nominal-model voltage
+                _model_term(kind, ca_args, k, xe, xm, ucmd, cw)
             if bump:  # the bumpless start's offset: the voltage that held the arm at t = 0
                 for i in range(n):
                     ucmd[i] = ucmd[i] + U0[i]
@@ -516,12 +548,13 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
                     status[2] = i
                     value[0] = eq[i]
                     return
-                if pk == 1 and not abs(ias[i]) <= div_cur:
-                    status[0] = 4
-                    status[1] = tick
-                    status[2] = i
-                    value[0] = ias[i]
-                    return
+                if model_b is not None:
+                    if not abs(ias[i]) <= div_cur:
+                        status[0] = 4
+                        status[1] = tick
+                        status[2] = i
+                        value[0] = ias[i]
+                        return
             if bad_u:
                 for i in range(n):
                     if not np.isfinite(uapp[i]):
@@ -532,7 +565,7 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
                 return
             if k == n_samples - 1:
                 break
-        if pk == 0:
+        if model_b is None:
             ok = rk4_step_a(dyn_accel, p_P, mot, x, uapp, h, k1_ready, k1, k2, k3, k4, xrk, qdd, has_ilim)
         else:
             ok = rk4_step(pk, dh, wm, wfm, wIo, grav, mot, E, factored, gl_nodes, gl_weights, x, uapp, h,
@@ -557,12 +590,13 @@ def _closed_loop_body(dyn_accel, plant, sensors, limits, schedule, control, out,
                 status[2] = i
                 value[0] = b
                 return
-            if pk == 0 and abs(c) > div_cur:
-                status[0] = 4
-                status[1] = tick + 1
-                status[2] = i
-                value[0] = c
-                return
+            if model_b is None:
+                if abs(c) > div_cur:
+                    status[0] = 4
+                    status[1] = tick + 1
+                    status[2] = i
+                    value[0] = c
+                    return
 
 
 keyed_all(globals())
