@@ -31,8 +31,9 @@ chromium:
 # the suite on TEST_WORKERS processes (pytest-xdist; a test file stays on one worker, so its module
 # fixtures are built once; the slowest files are queued first, tests/conftest.py SLOW_FILES, so xdist's
 # reordering by test count is off); TEST_WORKERS=0 runs it in this process. First scripts/warm_kernels.py compiles
-# the two largest shared kernels (closed loop, lane batch) side by side into numba's cache, which both
-# workers would otherwise need at once (one compiling, the other waiting on its lock); it never fails the target
+# the largest shared kernels (the closed loop's three specialisations, the lane batch) side by side into numba's
+# cache, which both workers would otherwise need at once (one compiling, the other waiting on its lock); it never
+# fails the target
 TEST_WORKERS ?= 2
 
 test: venv-python $(STAMP) chromium

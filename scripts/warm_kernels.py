@@ -76,23 +76,26 @@ dynamics_kernels(rigid_body_params(load_robot("planar2"), 0.0)).accel_lanes  # t
 def main(argv: list[str]) -> int:
     jobs = 1 if "--jobs" in argv and argv[argv.index("--jobs") + 1] == "1" else len(JOBS)
     t0 = time.perf_counter()
-    procs = []
+    done: dict[str, tuple[int, float]] = {}  # name -> (exit code, seconds after the start)
+    running = {}
     for name, src in JOBS.items():
         if jobs == 1:
-            code = subprocess.run([sys.executable, "-c", src]).returncode
-            procs.append((name, None, code))
+            done[name] = (subprocess.run([sys.executable, "-c", src]).returncode, time.perf_counter() - t0)
         else:
-            procs.append((name, subprocess.Popen([sys.executable, "-c", src]), None))
-    failed = []
-    for name, proc, code in procs:
-        code = proc.wait() if proc is not None else code
-        if code != 0:
-            failed.append(f"{name} (exit {code})")
+            running[name] = subprocess.Popen([sys.executable, "-c", src])
+    while running:
+        for name, proc in list(running.items()):
+            if proc.poll() is not None:
+                done[name] = (proc.returncode, time.perf_counter() - t0)
+                del running[name]
+        time.sleep(0.1)
     took = time.perf_counter() - t0
+    failed = [f"{name} (exit {code})" for name, (code, _) in done.items() if code != 0]
     if failed:
         sys.stdout.write(f"warm-up: {', '.join(failed)} failed after {took:.0f} s; the tests compile what they need\n")
     else:
-        sys.stdout.write(f"warm-up: kernels compiled in {took:.0f} s ({', '.join(JOBS)})\n")
+        ends = ", ".join(f"{name} {done[name][1]:.0f} s" for name in JOBS)
+        sys.stdout.write(f"warm-up: kernels compiled in {took:.0f} s (done after: {ends})\n")
     return 0
 
 

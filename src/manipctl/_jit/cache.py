@@ -17,11 +17,15 @@ Compiled once across processes
 ------------------------------
 numba's cache is safe for concurrent use but does not share work: two processes that miss the same
 entry at the same time (the test suite's pytest-xdist workers, a campaign's workers on a fresh
-machine) both compile it, and ``engine.closed_loop`` alone takes about a minute. A keyed function
-therefore compiles under an advisory file lock beside its index (``<index>.nbi.lock``, POSIX
-``flock``): a process that finds the lock taken waits, then loads the entry the first one saved
-instead of compiling it again. The lock is only a shortcut: where it cannot be taken (no ``fcntl``,
-a read-only cache folder, or no release after :data:`LOCK_TIMEOUT_S`) the function simply compiles.
+machine) both compile it, and the closed loop alone takes tens of seconds. A keyed function therefore
+compiles each signature under an advisory file lock of that signature beside its index
+(``<index>.nbi.<signature hash>.lock``, POSIX ``flock``): a process that finds the lock taken waits, then
+loads the entry the first one saved instead of compiling it again, while other signatures of the same function
+(the closed loop's specialisations) compile in other processes at the same time. Saving an entry rewrites the
+function's index (numba reads it, adds the entry and picks a free data file name), so saves take the
+function's own lock (``<index>.nbi.lock``): two processes saving different signatures at once keep both.
+The locks are only a shortcut: where one cannot be taken (no ``fcntl``, a read-only cache folder, or no
+release after :data:`LOCK_TIMEOUT_S`) the function simply compiles (or saves).
 
 One specialisation per flag type
 --------------------------------
@@ -141,13 +145,23 @@ class _KeyedCache(FunctionCache):
     def _index_key(self, sig, codegen):
         return super()._index_key(sig, codegen) + (self._extra,)
 
-    def lock_path(self) -> str:
-        """The lock file beside this function's index (held while it is loaded or compiled)."""
-        return self._cache_file._index_path + ".lock"
+    def lock_path(self, args: tuple | None = None) -> str:
+        """The lock file beside this function's index: of the argument types ``args`` (held while that
+        signature is loaded or compiled), or of the function (``None``: held while an entry is saved)."""
+        base = self._cache_file._index_path
+        if args is None:
+            return base + ".lock"
+        return f"{base}.{hashlib.sha256(repr(tuple(str(a) for a in args)).encode()).hexdigest()[:16]}.lock"
+
+    def save_overload(self, sig, data):
+        # numba's save reads the index, adds the entry under a free data file name and rewrites the index:
+        # serialised across processes, so that concurrent saves of different signatures keep both
+        with _compile_lock(self.lock_path()):
+            super().save_overload(sig, data)
 
 
 def _locked_compile(dispatcher, compile_method):
-    """``dispatcher.compile`` that loads or compiles a new signature under the function's lock file."""
+    """``dispatcher.compile`` that loads or compiles a new signature under that signature's lock file."""
     from numba.core import sigutils
     from numba.core.compiler_lock import global_compiler_lock
 
@@ -157,7 +171,7 @@ def _locked_compile(dispatcher, compile_method):
         if tuple(args) in dispatcher.overloads or not isinstance(cache, _KeyedCache):
             return compile_method(sig)
         # the process's compiler lock first (numba takes it anyway): one thread here holds file locks
-        with global_compiler_lock, _compile_lock(cache.lock_path()):
+        with global_compiler_lock, _compile_lock(cache.lock_path(tuple(args))):
             return compile_method(sig)  # a hit in the cache if another process compiled it meanwhile
 
     compile.__doc__ = compile_method.__doc__
@@ -233,11 +247,12 @@ def keyed_cfunc(sig, **options):
 
 
 def clean(root: Path | None = None) -> int:
-    """Delete numba cache files (``*.nbi``, ``*.nbc``, and the ``*.nbi.lock`` files) under the package
-    (or ``root``); returns the count."""
+    """Delete numba cache files (``*.nbi``, ``*.nbc``, and the lock files ``*.nbi.lock``, ``*.nbi.*.lock``)
+    under the package (or ``root``); returns the count."""
     base = _PKG if root is None else Path(root)
     count = 0
-    for pattern in ("**/__pycache__/*.nbi", "**/__pycache__/*.nbc", "**/__pycache__/*.nbi.lock"):
+    for pattern in ("**/__pycache__/*.nbi", "**/__pycache__/*.nbc", "**/__pycache__/*.nbi.lock",
+                    "**/__pycache__/*.nbi.*.lock"):
         for path in base.glob(pattern):
             try:
                 path.unlink()
