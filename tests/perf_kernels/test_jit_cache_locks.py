@@ -65,6 +65,7 @@ def test_each_signature_has_its_own_lock_beside_the_functions(tmp_path):
     assert any(n.endswith(".nbi.lock") for n in made) and sum(".nbi." in n and n.endswith(".lock")
                                                               and not n.endswith(".nbi.lock") for n in made) == 2
     assert jitcache.clean(tmp_path) == len(made) and not list(pyc.glob("lockmod.f-*"))
+    sys.modules.pop("lockmod", None)
 
 
 def test_two_processes_saving_two_signatures_at_once_keep_both(tmp_path):

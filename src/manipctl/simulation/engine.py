@@ -190,7 +190,7 @@ def closed_loop(dyn_accel, plant, sensors, limits, schedule, control, out) -> No
     RNEA with its directional derivative every sample) sits behind two of its arguments, ``None`` when the run
     does not need that code: numba removes the branches on ``arg is None`` of a ``None`` argument before it types
     a function, so such a run's loop compiles without it (a model-A plant with any other law: the common case,
-    and a cold first ``simulate``'s compilation in well under half the time). The other runs compile their own
+    and a cold first ``simulate``'s compilation in under half the time). The other runs compile their own
     specialisation, once; numba's cache keeps each. Arguments as :func:`_closed_loop`'s, less the two.
     """
     model_b = None if int(plant.model) == PLANT_A else int(plant.model)
