@@ -36,7 +36,12 @@ chromium:
 # fails the target
 TEST_WORKERS ?= 2
 
+# compileall: manipctl's own modules as .pyc first (the editable install leaves them as sources; where the
+# environment sets PYTHONDONTWRITEBYTECODE, as this machine's does, every Python process of the suite, the
+# warm-up's, the Dask workers, the command-line and kill tests' ones, compiles them again from source: 3-6 %
+# of the Dask and fault-injection tests' time); under a second, and only changed files after the first time
 test: venv-python $(STAMP) chromium
+	$(PY) -m compileall -q src >/dev/null
 	$(PY) scripts/warm_kernels.py
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
