@@ -13,7 +13,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["borrow", "view", "borrow_tuple", "data_ptr"]
+__all__ = ["borrow", "view", "borrow_tuple", "data_ptr", "keep_alive"]
 
 
 def _ownerless(context, builder, signature, args):
@@ -92,5 +92,19 @@ def data_ptr(typingctx, arr):
     def codegen(context, builder, signature, args):
         ary = cgutils.create_struct_proxy(signature.args[0])(context, builder, value=args[0])
         return ary.data
+
+    return sig, codegen
+
+
+@intrinsic
+def keep_alive(typingctx, value):
+    """Nothing at run time: a use of ``value`` (any value, a tuple of owners say) where it is called, so that
+    numba, which releases a variable's references after its last use, keeps the arrays it owns alive up to
+    this point. Needed where borrowed views of them are used after their owners' last use in the source
+    (code inlined at numba-IR level after a :func:`borrow_tuple`)."""
+    sig = types.none(value)
+
+    def codegen(context, builder, signature, args):
+        return context.get_dummy_value()
 
     return sig, codegen

@@ -69,7 +69,7 @@ from numba.np.arrayobj import populate_array
 
 from manipctl.dynamics.codegen import LANES
 from manipctl._jit.cache import keyed_all, plain_bools
-from manipctl._jit.intrinsics import borrow_tuple, data_ptr
+from manipctl._jit.intrinsics import borrow_tuple, data_ptr, keep_alive
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import _TINY, estimator_start, estimator_update
 from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD,
@@ -692,7 +692,7 @@ def _retire(l, s, nvalid, n, live, X, U, x0L, u0L, ACC, LASTF, LASTU, ET, accS, 
     _stop_lane(l, live, X, U, x0L, u0L, n)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _block_body(first, accel, plant, sensors, limits, schedule, control, out, work):
     PS1 = plant.params1
     PS2 = plant.params2
@@ -1029,7 +1029,11 @@ def _block_body(first, accel, plant, sensors, limits, schedule, control, out, wo
 
 @njit(**_JIT)
 def _block(b, accel, plant, sensors, limits, schedule, control, out):
-    """Run block ``b`` (scenarios ``b * LANES ...``): allocate its lane arrays, run on borrowed views."""
+    """Run block ``b`` (scenarios ``b * LANES ...``): allocate its lane arrays, run on borrowed views.
+
+    :func:`_block_body` is inlined here at numba-IR level, so LLVM optimises its code once (as a separate
+    function it was optimised on its own, then again linked into this one: about 9 s of a 49 s compile);
+    :func:`keep_alive` holds the owners of the borrowed views until it has run."""
     n = plant.x0.shape[1] // 3
     n_par = plant.params1.shape[1]
     P = np.zeros(n_par * LANES)
@@ -1055,6 +1059,7 @@ def _block(b, accel, plant, sensors, limits, schedule, control, out):
             np.zeros(LANES, dtype=np.bool_), np.zeros(LANES, dtype=np.int64), SENS)
     _block_body(b * LANES, accel, borrow_tuple(plant), borrow_tuple(sensors), borrow_tuple(limits),
                 borrow_tuple(schedule), borrow_tuple(control), borrow_tuple(out), borrow_tuple(work))
+    keep_alive((plant, sensors, limits, schedule, control, out, work))  # the owners outlive the inlined body
 
 
 keyed_all(globals())
