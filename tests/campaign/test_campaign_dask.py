@@ -214,3 +214,28 @@ def test_local_cluster_records_divergence_exit_1(tmp_path, serial_reference, cap
     assert np.all((lin["diverged_at"] > 0) & (lin["diverged_at"] < 0.5))
     assert np.all(lin["max_abs_error"] > 0.005) and np.all(loc["diverged_at"].isna())
     assert read_manifest(tmp_path / "out")["runs"][-1]["cluster"] == "local cluster, 2 workers x 1 thread"
+
+
+def test_a_workers_start_imports_neither_xarray_nor_scipy_optimize(tmp_path, contexts_for):
+    """What a worker imports before its first chunk stays light: the campaign engine without xarray and
+    pandas (run folders only), a chunk's context (a design) unpickled without scipy.optimize (the design
+    methods import it where they run); the warm-up task imports pandas (pyarrow builds tables with it)."""
+    import pickle
+
+    from manipctl.campaigns.spec import campaign_from_dict
+
+    ctx = next(iter(contexts_for(campaign_from_dict(S.campaign_data())).values()))
+    path = tmp_path / "context.pickle"
+    path.write_bytes(pickle.dumps(ctx))
+    code = f"""
+import pickle, sys
+heavy = ("xarray", "pandas", "scipy.optimize")
+import manipctl.campaigns.engine as engine
+print(sorted(m for m in heavy if m in sys.modules))
+ctx = pickle.loads(open({str(path)!r}, "rb").read())
+print(type(ctx).__name__, sorted(m for m in heavy if m in sys.modules))
+engine._warm_worker()
+print(sorted(m for m in heavy if m in sys.modules))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split("\n")[:3] == ["[]", "ChunkContext []", "['pandas']"], out

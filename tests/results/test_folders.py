@@ -179,9 +179,10 @@ _HOLDER_WITH_WORKER = textwrap.dedent("""
     with hold(sys.argv[1]):
         pid = os.fork()  # a worker forked while the folder is being written (a figure or design pool)
         if pid == 0:
+            os.write(1, b"child running\\n")  # its fork handlers have run (one write: lines do not interleave)
             time.sleep(60)
             os._exit(0)
-        print(pid, flush=True)
+        os.write(1, f"{pid}\\n".encode())
         time.sleep(60)
 """)
 
@@ -192,7 +193,11 @@ def test_a_worker_forked_by_a_killed_writer_does_not_keep_its_lock(tmp_path):
     out = tmp_path / "study"
     holder = subprocess.Popen([sys.executable, "-c", _HOLDER_WITH_WORKER, str(out)], stdout=subprocess.PIPE,
                               text=True)
-    worker = int(holder.stdout.readline())
+    # both lines, in either order: the worker's pid from the writer, and the worker saying it runs (a kill
+    # before the worker's fork handlers have run would find the lock still held by its copy, for that moment)
+    lines = {holder.stdout.readline().strip() for _ in range(2)}
+    assert "child running" in lines, lines
+    worker = int((lines - {"child running"}).pop())
     try:
         os.kill(holder.pid, signal.SIGKILL)
         holder.wait(10)

@@ -415,8 +415,21 @@ def _count(table, column: str, value: str) -> int:
 
 
 def _warm_worker() -> None:
-    """Import the simulator (a task sent to every worker at the start of a run; results are not affected)."""
+    """Import the simulator and the modules a chunk's context unpickles into (a task sent to the workers
+    that do not design at the start of a run, while the design is made; results are not affected)."""
+    import pandas  # noqa: F401 - pyarrow imports it when it builds the first table
+    import pyarrow.parquet  # noqa: F401
+
+    import manipctl.design.centralized  # noqa: F401 - the run memo checks a design against its types
+    import manipctl.design.common  # noqa: F401
     import manipctl.simulation.batch  # noqa: F401
+
+    # numba fills its typing and lowering registries when it first loads a compiled function (0.2 s):
+    # done here, the first chunk only loads its kernels
+    from numba.core.registry import cpu_target
+
+    cpu_target.typing_context.refresh()
+    cpu_target.target_context.refresh()
 
 
 def _run_chunk(ctx: ChunkContext, chunk: Chunk) -> ChunkOutput:

@@ -196,7 +196,7 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
-    from manipctl.results.store import atomic_write
+    from manipctl.results.atomic import atomic_write
 
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight"))

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from manipctl.errors import ConfigError
-from manipctl.results.store import atomic_write, atomic_write_json
+from manipctl.results.atomic import atomic_write, atomic_write_json
 
 __all__ = [
     "CHUNK_DIR",

@@ -37,7 +37,6 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import minimize
 
 from manipctl import serialization as ser
 from manipctl.decomposition.region import OperatingRegion
@@ -489,6 +488,8 @@ def _polish(model, region, values, samples, rbar=None, bbar=None, abar=None, idx
     The optimisations are independent: they run on threads (:func:`manipctl._jit.threads.for_each`; the batch
     kernel releases the GIL), each with one BLAS thread, and every extreme is the same bits in any order.
     """
+    from scipy.optimize import minimize  # here, not on import: unpickling a design (campaign workers) needs no scipy
+
     lo_box, hi_box = region.lower, region.upper
     span = np.where(hi_box > lo_box, hi_box - lo_box, 1.0)
     fixed = hi_box <= lo_box

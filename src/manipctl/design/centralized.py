@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from scipy.optimize import minimize
 
 from manipctl.decomposition.bounds import Decomposition
 from manipctl.design.common import general_radius, joint_stage, sup_times
@@ -41,6 +40,8 @@ def _kappa(X: np.ndarray, Bs: np.ndarray) -> float:
 
 def minimax_input_matrix(Bs: np.ndarray, seed: int = 0, subsample: int = 400) -> np.ndarray:
     """Bbar_q minimising max_s ||Bbar_q^-1 B_s - I||_2 over the samples ``Bs`` (S, N, N)."""
+    from scipy.optimize import minimize  # here: running a saved design needs no scipy.optimize
+
     n = Bs.shape[1]
     rng = np.random.default_rng(seed)
     sub = Bs[rng.choice(len(Bs), size=min(subsample, len(Bs)), replace=False)]

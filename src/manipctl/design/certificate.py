@@ -49,7 +49,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 import scipy.linalg
-import scipy.optimize
 
 from manipctl.errors import DesignError
 
@@ -612,6 +611,8 @@ def max_norm_on_ellipsoid(P: ArrayLike, kappa: float, n_starts: int = 8, seed: i
         The largest ``||x||`` found (a lower bound of the true maximum, equal to it to
         round-off when the optimiser converges).
     """
+    from scipy.optimize import minimize  # here: importing the design package needs no scipy.optimize
+
     P = _sym("P", P)
     kappa = float(kappa)
     if not (np.isfinite(kappa) and kappa > 0.0):
@@ -643,8 +644,8 @@ def max_norm_on_ellipsoid(P: ArrayLike, kappa: float, n_starts: int = 8, seed: i
             # d/dy ||sk L^{-T} y||^2 = 2 sk L^{-1} x
             return -2.0 * sk * scipy.linalg.solve_triangular(Lc, to_x(y), lower=True) / s0
 
-        res = scipy.optimize.minimize(f, y0, jac=df, constraints=[cons], method="SLSQP",
-                                      options={"maxiter": 1000, "ftol": 1e-16})
+        res = minimize(f, y0, jac=df, constraints=[cons], method="SLSQP",
+                       options={"maxiter": 1000, "ftol": 1e-16})
         y = np.asarray(res.x, dtype=float)
         ny = float(np.linalg.norm(y))
         if ny > 1.0:

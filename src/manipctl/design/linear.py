@@ -18,7 +18,6 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 import scipy.linalg
-import scipy.optimize
 
 from manipctl.design.lyapunov import check_spd
 from manipctl.design.options import DEFAULT_POLES
@@ -241,7 +240,9 @@ def pole_distance(computed: ArrayLike, target: ArrayLike) -> float:
     if c.shape != t.shape:
         raise DesignError(f"pole sets differ in size: {c.size} vs {t.size}")
     D = np.abs(c[:, None] - t[None, :]) / np.maximum(np.abs(t)[None, :], 1.0)
-    r, k = scipy.optimize.linear_sum_assignment(D)
+    from scipy.optimize import linear_sum_assignment  # here: importing a design needs no scipy.optimize
+
+    r, k = linear_sum_assignment(D)
     return float(D[r, k].max())
 
 

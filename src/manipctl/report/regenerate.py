@@ -108,7 +108,7 @@ def _study_text(study) -> str | None:
 
 def write_records(results: Sequence[Any], out_dir: str | os.PathLike, meta: dict) -> None:
     """``records.json`` and ``studies/<slug>.yaml`` (what :func:`regenerate_report` needs)."""
-    from manipctl.results.store import atomic_write_text
+    from manipctl.results.atomic import atomic_write_text
 
     out_dir = Path(out_dir)
     studies = []

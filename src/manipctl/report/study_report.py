@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from manipctl.results.store import atomic_write_json, atomic_write_text
+from manipctl.results.atomic import atomic_write_json, atomic_write_text
 
 __all__ = [
     "figure_jobs",

@@ -421,7 +421,7 @@ def _fsync_dir(folder: Path) -> None:
 def finish_manifest(folder: str | os.PathLike, kind: str, manifest: dict[str, Any]) -> dict:
     """Write ``folder``/manifest.json: ``manifest`` with ``kind`` and the SHA-256 of every other file
     (``sha256``), atomically, after fsync'ing every file. Returns the manifest written."""
-    from manipctl.results.store import atomic_write_json
+    from manipctl.results.atomic import atomic_write_json
 
     folder = Path(folder)
     m = dict(manifest)

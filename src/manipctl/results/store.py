@@ -18,12 +18,9 @@ leaves any previous version of the target untouched; a reader never sees a half-
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import tempfile
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -63,63 +60,7 @@ DECOMPOSITION = "decomposition.json"
 DESIGN_FILE_FORMAT = "manipctl.design-file/1"
 
 
-from manipctl.results.folders import _fsync_dir  # noqa: E402 - one directory fsync for both writers
-
-
-def atomic_write(path: str | os.PathLike, writer: Callable[[Path], None]) -> Path:
-    """Write ``path`` atomically: ``writer(tmp_path)`` fills a temporary file next to it.
-
-    Raises whatever ``writer`` raises, after removing the temporary file (the old ``path``, if any, is
-    left intact).
-    """
-    path = Path(path)
-    folder = path.parent
-    folder.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
-        writer(tmp_path)
-        with open(tmp_path, "rb+") as fh:
-            fh.flush()
-            os.fsync(fh.fileno())
-        # mkstemp creates owner-only files; give results the ordinary mode a plain open() would (0666 & ~umask)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_path, 0o666 & ~umask)
-        os.replace(tmp_path, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
-        raise
-    _fsync_dir(folder)
-    return path
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Atomically write UTF-8 text."""
-    def w(tmp: Path) -> None:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-    return atomic_write(path, w)
-
-
-def _clean(obj: Any) -> Any:
-    """JSON-safe copy: non-finite floats become None (strict JSON has no NaN/inf)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "tolist"):
-        return _clean(obj.tolist())
-    return obj
-
-
-def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
-    """Atomically write strict JSON (sorted keys, indent 2; NaN/inf written as null)."""
-    return atomic_write_text(path, json.dumps(_clean(obj), indent=2, sort_keys=True, allow_nan=False) + "\n")
+from manipctl.results.atomic import atomic_write, atomic_write_json, atomic_write_text  # noqa: E402
 
 
 def _version() -> str:
