@@ -58,6 +58,7 @@ _PKG = Path(__file__).resolve().parent.parent
 HOT_PATH_SOURCES: tuple[str, ...] = (
     "_jit/cache.py",
     "_jit/intrinsics.py",
+    "_jit/options.py",
     "dynamics/recursive.py",
     "dynamics/codegen.py",
     "dynamics/modelb.py",

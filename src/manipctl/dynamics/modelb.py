@@ -25,11 +25,9 @@ from manipctl.dynamics.motor_table import MOT_BR, MOT_JR, MOT_KE, MOT_KU, MOT_LA
 from manipctl.dynamics.recursive import (_frames_once, chol_factor, chol_solve, coriolis_factor_dot_into,
                                          coriolis_factor_into, dynamics_terms, factor_times_velocity, geometry_array,
                                          gravity_jacobian_into, mass_matrix_dot_into, rnea_directional_kernel)
+from manipctl._jit.options import JIT as _JIT, JIT_INLINE as _JIT_INLINE
 
 __all__ = ["model_b_matrices", "coefficients_batch", "jerk_parts"]
-
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
-_JIT_INLINE = dict(_JIT, inline="always")
 
 
 @njit(**_JIT_INLINE)
@@ -135,7 +133,6 @@ def model_b_matrices(dh, mass, fm, Io, grav, mot, q, qd, qdd, factored, gl_nodes
     for i in range(n):
         gamma[i] = -gamma[i]
     return True
-
 
 
 @njit(**_JIT)

@@ -76,6 +76,9 @@ from manipctl._jit.intrinsics import view as _view
 from manipctl.dynamics.kinematics import check_q
 from manipctl.dynamics.lagrange import velocity_factor
 from manipctl.dynamics.params import RigidBodyParams
+# _JIT_INLINE: cores inlined at numba-IR level into the hot kernels: one straight function per kernel lets
+# LLVM schedule the three passes together (measured 195 vs 247 ns per dynamics_terms call, N = 3)
+from manipctl._jit.options import JIT as _JIT, JIT_INLINE as _JIT_INLINE
 
 __all__ = [
     # Python wrappers
@@ -109,11 +112,6 @@ __all__ = [
     "geometry_array",
     "is_dh_table",
 ]
-
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", boundscheck=False)
-# Cores inlined at numba-IR level into the hot kernels: one straight function per kernel lets
-# LLVM schedule the three passes together (measured 195 vs 247 ns per dynamics_terms call, N = 3).
-_JIT_INLINE = dict(_JIT, inline="always")
 
 #: Largest N for which :func:`dynamics_terms` keeps its scratch space on the stack (larger arms
 #: fall back to one heap allocation per call).

@@ -44,6 +44,7 @@ from numba import njit
 from manipctl.design.runtime import (CENTRAL, COMPUTED_TORQUE, HIER1, HIER2, KIND_NAMES, LINEAR, PD_GRAVITY, ROBUST,
                                      ControllerArrays, linear_arrays)
 from manipctl._jit.cache import keyed_all
+from manipctl._jit.options import JIT as _JIT, JIT_INLINE as _JIT_INLINE
 from manipctl.dynamics.recursive import rnea_directional_kernel
 
 __all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "PD_GRAVITY", "COMPUTED_TORQUE", "KIND_NAMES",
@@ -53,9 +54,6 @@ __all__ = ["LINEAR", "ROBUST", "HIER1", "HIER2", "CENTRAL", "PD_GRAVITY", "COMPU
            "estimator_update"]
 
 _TINY = 1e-12
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
-# inlined at numba-IR level into the simulation loop (the same arithmetic, no call boundary)
-_JIT_INLINE = dict(_JIT, inline="always")
 
 
 # ----------------------------------------------------------------------------------------------

@@ -59,6 +59,7 @@ from manipctl.simulation.result import SimResult, build_result
 from manipctl.dynamics.codegen import DynamicsKernels, dynamics_kernels
 from manipctl._jit.cache import keyed_all
 from manipctl._jit.intrinsics import borrow_tuple, data_ptr
+from manipctl._jit.options import JIT as _JIT, JIT_INLINE as _JIT_INLINE
 from manipctl.dynamics.recursive import geometry_array
 from manipctl.dynamics.recursive import gravity as recursive_gravity
 from manipctl.simulation.controllers import (
@@ -87,7 +88,7 @@ from manipctl.simulation.plant import (
     rk4_step_a,
 )
 from manipctl.simulation.records import (ControlRecord, LimitRecord, OutputRecord, PlantRecord, ScheduleRecord,
-                                         SensorRecord)
+                                         SensorRecord, record_stop)
 from manipctl.simulation.scenario import ResolvedScenario, Scenario
 from manipctl.simulation.sensing import EstimatorArrays, estimator_arrays
 from manipctl.trajectory import Trajectory, run_trajectory, sample_grid
@@ -102,9 +103,6 @@ __all__ = [
     "prepare_run",
     "simulate",
 ]
-
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
-_JIT_INLINE = dict(_JIT, inline="always")
 
 #: Logged per-sample variables (axis 1 of the log array), in order.
 LOG_VARS: tuple[str, ...] = ("q", "qd", "qdd", "i_a", "q_meas", "qd_meas", "qdd_meas", "u", "u_cmd",
@@ -171,7 +169,7 @@ def _model_term(kind, ca_args, k, xt, x, u_out, cw):
     """The nominal-model voltage of the model-based baselines (PD_GRAVITY, COMPUTED_TORQUE), added to ``u_out``."""
     (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
      layer_gain_c, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd) = ca_args
-    if kind == 5 or kind == 6:
+    if kind == PD_GRAVITY or kind == COMPUTED_TORQUE:  # the loop's marker allows it; the run's law decides
         model_term_into(kind, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd, k, xt, x, u_out, cw)
 
 
@@ -194,7 +192,8 @@ def closed_loop(dyn_accel, plant, sensors, limits, schedule, control, out) -> No
     specialisation, once; numba's cache keeps each. Arguments as :func:`_closed_loop`'s, less the two.
     """
     model_b = None if int(plant.model) == PLANT_A else int(plant.model)
-    model_law = int(control.kind) if int(control.kind) in (PD_GRAVITY, COMPUTED_TORQUE) else None
+    kind = int(control.kind)
+    model_law = kind if kind in (PD_GRAVITY, COMPUTED_TORQUE) else None
     _closed_loop(dyn_accel, plant, model_b, sensors, limits, schedule, control, model_law, out)
 
 
@@ -543,17 +542,11 @@ def _closed_loop_body(dyn_accel, plant, model_b, sensors, limits, schedule, cont
             status[3] = k + 1
             for i in range(n):
                 if not abs(eq[i]) <= div_err:
-                    status[0] = 2 if np.isfinite(eq[i]) else 1
-                    status[1] = tick
-                    status[2] = i
-                    value[0] = eq[i]
+                    record_stop(status, value, 2 if np.isfinite(eq[i]) else 1, tick, i, eq[i])
                     return
                 if model_b is not None:
                     if not abs(ias[i]) <= div_cur:
-                        status[0] = 4
-                        status[1] = tick
-                        status[2] = i
-                        value[0] = ias[i]
+                        record_stop(status, value, 4, tick, i, ias[i])
                         return
             if bad_u:
                 for i in range(n):
@@ -579,23 +572,14 @@ def _closed_loop_body(dyn_accel, plant, model_b, sensors, limits, schedule, cont
             b = x[3 * i + 1]
             c = x[3 * i + 2]
             if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(c)):
-                status[0] = 1
-                status[1] = tick + 1
-                status[2] = i
-                value[0] = np.nan
+                record_stop(status, value, 1, tick + 1, i, np.nan)
                 return
             if abs(b) > div_vel:
-                status[0] = 3
-                status[1] = tick + 1
-                status[2] = i
-                value[0] = b
+                record_stop(status, value, 3, tick + 1, i, b)
                 return
             if model_b is None:
                 if abs(c) > div_cur:
-                    status[0] = 4
-                    status[1] = tick + 1
-                    status[2] = i
-                    value[0] = c
+                    record_stop(status, value, 4, tick + 1, i, c)
                     return
 
 

@@ -70,6 +70,7 @@ from numba.np.arrayobj import populate_array
 from manipctl.dynamics.codegen import LANES
 from manipctl._jit.cache import keyed_all, plain_bools
 from manipctl._jit.intrinsics import borrow_tuple, data_ptr, keep_alive
+from manipctl._jit.options import JIT as _JIT, JIT_INLINE as _JIT_INLINE
 from manipctl.errors import ConfigError
 from manipctl.simulation.controllers import _TINY, estimator_start, estimator_update
 from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LASTU, A_MAXEQ, A_MAXEQD,
@@ -77,7 +78,7 @@ from manipctl.simulation.metrics import (A_FINALEQ, A_FINALEQD, A_LASTFLAG, A_LA
                                          A_NSAT, A_SSEQ, A_SSEQD, A_SSEQDD, A_SSU, A_TV, N_ACC)
 from manipctl.simulation.plant import MOT_IMAX, MOT_IREF, MOT_KA, MOT_KB, MOT_LA, MOT_RA, N_MOT, gauss
 from manipctl.simulation.records import (ControlRecord, LimitRecord, OutputRecord, PlantRecord, ScheduleRecord,
-                                         SensorRecord)
+                                         SensorRecord, record_stop)
 from manipctl._jit.threads import for_each
 
 __all__ = ["LANES", "LANE_KINDS", "run_blocks"]
@@ -86,9 +87,6 @@ __all__ = ["LANES", "LANE_KINDS", "run_blocks"]
 #: HIER2, CENTRAL). The model-based baselines (PD_GRAVITY, COMPUTED_TORQUE) evaluate the nominal arm model
 #: at the measured state every sample and have no lane form: their batches run one scenario per thread.
 LANE_KINDS = (0, 1, 2, 3, 4)
-
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
-_JIT_INLINE = dict(_JIT, inline="always")
 
 
 @intrinsic
@@ -941,10 +939,7 @@ def _block_body(first, accel, plant, sensors, limits, schedule, control, out, wo
                     for i in range(n):
                         e = ET[i * LANES + l]
                         if not abs(e) <= derrS[s]:
-                            statusS[s, 0] = 2 if np.isfinite(e) else 1
-                            statusS[s, 1] = tick
-                            statusS[s, 2] = i
-                            valueS[s, 0] = e
+                            record_stop(statusS[s], valueS[s], 2 if np.isfinite(e) else 1, tick, i, e)
                             stop = True
                             break
                     if not stop:
@@ -997,24 +992,15 @@ def _block_body(first, accel, plant, sensors, limits, schedule, control, out, wo
                         b = X[(3 * i + 1) * LANES + l]
                         c = X[(3 * i + 2) * LANES + l]
                         if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(c)):
-                            statusS[s, 0] = 1
-                            statusS[s, 1] = tick + 1
-                            statusS[s, 2] = i
-                            valueS[s, 0] = np.nan
+                            record_stop(statusS[s], valueS[s], 1, tick + 1, i, np.nan)
                             stop = True
                             break
                         if abs(b) > dvelS[s]:
-                            statusS[s, 0] = 3
-                            statusS[s, 1] = tick + 1
-                            statusS[s, 2] = i
-                            valueS[s, 0] = b
+                            record_stop(statusS[s], valueS[s], 3, tick + 1, i, b)
                             stop = True
                             break
                         if abs(c) > dcurS[s]:
-                            statusS[s, 0] = 4
-                            statusS[s, 1] = tick + 1
-                            statusS[s, 2] = i
-                            valueS[s, 0] = c
+                            record_stop(statusS[s], valueS[s], 4, tick + 1, i, c)
                             stop = True
                             break
                 if stop:

@@ -52,6 +52,8 @@ import math
 import numpy as np
 from numba import njit
 
+from manipctl._jit.options import JIT as _JIT, JIT_INLINE as _JIT_INLINE
+
 __all__ = [
     "METRIC_NAMES",
     "METRIC_UNITS",
@@ -65,9 +67,6 @@ __all__ = [
     "metrics_to_dicts",
     "new_accumulator",
 ]
-
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
-_JIT_INLINE = dict(_JIT, inline="always")  # no call boundary in the simulation loop
 
 (A_MAXEQ, A_SSEQ, A_MAXEQD, A_SSEQD, A_MAXEQDD, A_SSEQDD, A_MAXU, A_SSU, A_NSAT, A_NOUT, A_NEXIT,
  A_TV, A_LASTFLAG, A_LASTU, A_FINALEQ, A_FINALEQD, A_N, A_MAXI, A_MAXTAU, A_NILIM) = range(20)

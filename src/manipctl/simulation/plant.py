@@ -62,6 +62,7 @@ from numba import njit, uint64
 
 from manipctl._jit.cache import keyed_all, plain_bools
 from manipctl._jit.intrinsics import data_ptr
+from manipctl._jit.options import JIT as _JIT, JIT_INLINE as _JIT_INLINE
 from manipctl.dynamics.modelb import model_b_matrices
 from manipctl.dynamics.motor_table import (MOT_BR, MOT_JR, MOT_KB, MOT_KE, MOT_KR, MOT_KU, MOT_LA, MOT_RA,
                                            motor_table)
@@ -97,11 +98,6 @@ __all__ = [
     "rk4_step",
     "rk4_step_a",
 ]
-
-_JIT = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy", "boundscheck": False}
-# Inlined at numba-IR level into the loop: a call boundary with many array arguments costs ~100 ns
-# (reference-count traffic), comparable to the whole Newton-Euler pass for N = 3.
-_JIT_INLINE = dict(_JIT, inline="always")
 
 #: Rows 8-10 of the simulator's motor table: the drive's current limit I_max (A, inf: none), the current
 #: the metrics compare with (A, inf: none) and the motor-side torque constant K_a (N m/A). The dynamics

@@ -21,9 +21,12 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
+
+from manipctl._jit.options import JIT_INLINE
 
 __all__ = ["ControlRecord", "LimitRecord", "OutputRecord", "PER_SCENARIO", "PlantRecord", "ScheduleRecord",
-           "SensorRecord", "scenario_row", "stack_rows"]
+           "SensorRecord", "record_stop", "scenario_row", "stack_rows"]
 
 
 class PlantRecord(NamedTuple):
@@ -170,6 +173,18 @@ class OutputRecord(NamedTuple):
     acc: np.ndarray
     status: np.ndarray
     value: np.ndarray
+
+
+@njit(**JIT_INLINE)
+def record_stop(status, value, cause, tick, joint, v):
+    """Write a run's stop into its output record: ``status`` [cause code, tick of detection, joint index]
+    (the number of valid samples, ``status[3]``, is the loop's) and ``value[0]`` the offending value. The
+    compiled loops call it (the single run with its own record, a lane block with scenario ``s``'s rows
+    ``statusS[s]``, ``valueS[s]``) and return or retire the lane after it."""
+    status[0] = cause
+    status[1] = tick
+    status[2] = joint
+    value[0] = v
 
 
 #: The fields a batch stacks along a leading scenario axis (the others it shares), by record class.
