@@ -239,3 +239,31 @@ print(sorted(m for m in heavy if m in sys.modules))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split("\n")[:3] == ["[]", "ChunkContext []", "['pandas']"], out
+
+
+def test_a_local_clusters_worker_exits_without_finalising(tmp_path):
+    """The local cluster's workers load manipctl.campaigns.worker (a preload); its exit handler ends the
+    process with os._exit(0) after flushing stdout and stderr: output written before is kept, the handlers
+    registered before it (here one that would write a file) and the interpreter's finalisation are skipped."""
+    from manipctl.campaigns.engine import _close, _connect
+
+    client, cluster, _ = _connect(None, 1, 30.0)
+    try:
+        loaded = client.run(lambda: "manipctl.campaigns.worker" in sys.modules)
+    finally:
+        _close(client, cluster)
+    assert list(loaded.values()) == [True]
+
+    marker = tmp_path / "finalised"
+    code = f"""
+import atexit, sys
+atexit.register(lambda: open({str(marker)!r}, "w").write("ran"))
+from manipctl.campaigns.worker import dask_setup
+dask_setup(None)
+sys.stdout.write("kept")
+sys.stderr.write("kept too")
+sys.exit(0)
+"""
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert (res.returncode, res.stdout, res.stderr) == (0, "kept", "kept too")
+    assert not marker.exists()

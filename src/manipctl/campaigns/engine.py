@@ -740,7 +740,8 @@ def _connect(scheduler: str | None, workers: int | None, timeout_s: float):
     import dask
     with _sigint_ignored(), dask.config.set({"distributed.worker.profile.enabled": False}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                               preload=["manipctl.campaigns.worker"])  # exits without finalising
     try:
         client = Client(cluster, set_as_default=False)
     except BaseException:
