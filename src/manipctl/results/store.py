@@ -27,6 +27,7 @@ from typing import Any
 
 import xarray as xr
 
+from manipctl.results.atomic import atomic_write, atomic_write_json, atomic_write_text
 from manipctl.results.metrics import compute_metrics
 from manipctl.simulation.result import SimResult
 
@@ -58,9 +59,6 @@ DESIGN = "design.json"
 DECOMPOSITION = "decomposition.json"
 #: ``format`` tag of ``design.json``.
 DESIGN_FILE_FORMAT = "manipctl.design-file/1"
-
-
-from manipctl.results.atomic import atomic_write, atomic_write_json, atomic_write_text  # noqa: E402
 
 
 def _version() -> str:
