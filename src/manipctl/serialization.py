@@ -24,6 +24,7 @@ certificate files, reports, hashes of settings): the one converter of numpy valu
 from __future__ import annotations
 
 import base64
+import dataclasses
 import hashlib
 import json
 import math
@@ -33,7 +34,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["LIST_LIMIT", "NONFINITE_MODES", "encode", "decode", "canonical_json", "content_hash", "dumps", "loads",
-           "plain"]
+           "plain", "nonfinite_paths"]
 
 #: Arrays with more elements than this are stored as base64 bytes instead of nested lists.
 LIST_LIMIT = 4096
@@ -177,35 +178,40 @@ def loads(text: str) -> Any:
 # plain JSON views (lossy): reports, --json outputs and hashes of settings
 # ------------------------------------------------------------------------------------------------
 #: How :func:`plain` writes a non-finite float: ``"null"``: NaN as None (JSON null), infinities as the
-#: strings ``"inf"`` / ``"-inf"``; ``"string"``: NaN as ``"nan"`` too; ``"keep"``: the float as it is.
-NONFINITE_MODES = ("null", "string", "keep")
+#: strings ``"inf"`` / ``"-inf"``; ``"string"``: NaN as ``"nan"`` too; ``"none"``: every non-finite float as
+#: None; ``"keep"``: the float as it is.
+NONFINITE_MODES = ("null", "string", "none", "keep")
 
 
-def plain(value: Any, *, nonfinite: str = "null", str_keys: bool = True) -> Any:
+def plain(value: Any, *, nonfinite: str = "null", str_keys: bool = True, objects: bool = False) -> Any:
     """A plain-JSON view of ``value``: numpy arrays as nested lists, numpy scalars as Python ones, tuples
     as lists, non-finite floats as ``nonfinite`` says (:data:`NONFINITE_MODES`), mapping keys as ``str``
     when ``str_keys``. Lossy and untagged, unlike :func:`encode`: for what people and other programs read
-    (``--json`` outputs, certificate files, reports) and for hashing settings.
+    (``--json`` outputs, certificate files, run-folder JSON, reports) and for hashing settings.
+
+    With ``objects``, other values become data too: a dataclass instance the mapping of its fields, an object
+    with ``to_dict`` what that returns, anything else that is not JSON data its ``repr`` (settings that hold
+    study or option objects); without it they pass through unchanged.
 
     A 0-d real array becomes a float (its ``float()``); a finite real or integer array takes numpy's
     ``tolist`` (the same values and Python types as the element-wise conversion, at C speed).
     """
     if nonfinite not in NONFINITE_MODES:
         raise ValueError(f"plain: nonfinite must be one of {NONFINITE_MODES} (got {nonfinite!r})")
-    return _plain(value, nonfinite, str_keys)
+    return _plain(value, nonfinite, str_keys, objects)
 
 
-def _plain(v: Any, nonfinite: str, str_keys: bool) -> Any:
+def _plain(v: Any, nonfinite: str, str_keys: bool, objects: bool) -> Any:
     if isinstance(v, np.ndarray):
         if v.ndim == 0:
-            return _plain(float(v) if v.dtype.kind in "biuf" else v.item(), nonfinite, str_keys)
+            return _plain(float(v) if v.dtype.kind in "biuf" else v.item(), nonfinite, str_keys, objects)
         if v.dtype.kind in "iub" or (v.dtype.kind == "f" and (nonfinite == "keep" or np.isfinite(v).all())):
             return v.tolist()
-        return [_plain(x, nonfinite, str_keys) for x in v.tolist()]
+        return [_plain(x, nonfinite, str_keys, objects) for x in v.tolist()]
     if isinstance(v, (list, tuple)):
-        return [_plain(x, nonfinite, str_keys) for x in v]
+        return [_plain(x, nonfinite, str_keys, objects) for x in v]
     if isinstance(v, Mapping):
-        return {(str(k) if str_keys else k): _plain(x, nonfinite, str_keys) for k, x in v.items()}
+        return {(str(k) if str_keys else k): _plain(x, nonfinite, str_keys, objects) for k, x in v.items()}
     if isinstance(v, (bool, np.bool_)):
         return bool(v)
     if isinstance(v, np.integer):
@@ -214,9 +220,40 @@ def _plain(v: Any, nonfinite: str, str_keys: bool) -> Any:
         f = float(v)
         if math.isfinite(f) or nonfinite == "keep":
             return f
+        if nonfinite == "none" or (nonfinite == "null" and math.isnan(f)):
+            return None
         if math.isnan(f):
-            return None if nonfinite == "null" else "nan"
+            return "nan"
         return "inf" if f > 0 else "-inf"
     if isinstance(v, np.generic):
         return v.item()
+    if objects and not (v is None or isinstance(v, (str, int))):
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            return {f.name: _plain(getattr(v, f.name), nonfinite, str_keys, objects) for f in dataclasses.fields(v)}
+        if hasattr(v, "to_dict"):
+            return _plain(v.to_dict(), nonfinite, str_keys, objects)
+        return repr(v)
     return v
+
+
+def nonfinite_paths(value: Any, path: str = "") -> list[str]:
+    """Where ``value`` holds non-finite floats: ``"key.sub[i][j]"`` paths (``"(top level)"`` for a bare
+    float), in order; what a ``--json`` output reports beside the nulls :func:`plain` writes for them."""
+    bad: list[str] = []
+    _nonfinite_paths(value, path, bad)
+    return bad
+
+
+def _nonfinite_paths(v: Any, path: str, bad: list[str]) -> None:
+    if isinstance(v, (float, np.floating)):
+        if not math.isfinite(float(v)):
+            bad.append(path or "(top level)")
+    elif isinstance(v, np.ndarray):
+        if v.dtype.kind in "fc" and not np.isfinite(v).all():
+            _nonfinite_paths(v.tolist(), path, bad)
+    elif isinstance(v, Mapping):
+        for k, x in v.items():
+            _nonfinite_paths(x, f"{path}.{k}" if path else str(k), bad)
+    elif isinstance(v, (list, tuple)):
+        for i, x in enumerate(v):
+            _nonfinite_paths(x, f"{path}[{i}]", bad)

@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 
 from manipctl.design import design
-from manipctl.design.types import ControllerDesign, _jsonable
+from manipctl.design.types import ControllerDesign
 from manipctl.dynamics.params import rigid_body_params
 from manipctl.errors import ConfigError
+from manipctl.serialization import plain
 from manipctl.simulation import Scenario, runcache, simulate
 from manipctl.simulation.engine import LOG_VARS, prepare_run
 from manipctl.trajectory import Trajectory, cycloidal, thesis_move
@@ -207,14 +208,14 @@ def _reference_jsonable(v):
     return v
 
 
-def test_jsonable_fast_path_matches_the_elementwise_conversion():
+def test_the_design_view_fast_path_matches_the_elementwise_conversion():
     rng = np.random.default_rng(3)
     cases = [rng.normal(size=(3, 4)), rng.normal(size=5).astype(np.float32), np.arange(6).reshape(2, 3),
              np.arange(4, dtype=np.uint8), rng.random(4) > 0.5, np.array([1.0, np.nan, np.inf, -np.inf, -0.0]),
              np.array([[1.0, 2.0], [np.nan, 3.0]]), np.array(2.5), np.array(7), np.zeros((0, 3)),
              np.array([1 + 2j, 3 - 1j]), {"a": [np.float64(1.5), (np.int64(2), np.bool_(True))]}]
     for c in cases:
-        got, want = _jsonable(c), _reference_jsonable(c)
+        got, want = plain(c, nonfinite="null", str_keys=False), _reference_jsonable(c)
         assert pickle.dumps(got) == pickle.dumps(want), c  # same values and the same Python types
 
 

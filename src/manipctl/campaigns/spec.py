@@ -474,13 +474,14 @@ class Campaign:
         return {"name": self.name, "description": self.description, "robot": self.robot_ref,
                 "robot_description": robot_to_dict(self.robot),
                 "designs": [d.to_dict() for d in self.designs], "scenarios": self.space.to_dict(),
-                "simulation": _jsonable(self.simulation), "metrics": [m.name for m in self.metrics],
+                "simulation": plain(self.simulation, nonfinite="keep"), "metrics": [m.name for m in self.metrics],
                 "chunk_size": self.chunk_size}
 
     @property
     def sha256(self) -> str:
         """Hash of :meth:`to_dict` (what determines the results; comments and layout do not count)."""
-        text = json.dumps(_jsonable(self.to_dict()), sort_keys=True, separators=(",", ":"), allow_nan=False)
+        text = json.dumps(plain(self.to_dict(), nonfinite="keep"), sort_keys=True, separators=(",", ":"),
+                          allow_nan=False)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
     def base_scenario(self):
@@ -489,10 +490,6 @@ class Campaign:
 
         return Scenario.from_dict(copy.deepcopy(self.simulation))
 
-
-def _jsonable(v):
-    """The plain-JSON view of campaign settings (floats as they are; :func:`manipctl.serialization.plain`)."""
-    return plain(v, nonfinite="keep")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -777,7 +774,7 @@ def _parse_designs(pr: Problems, data: Any, default_samples: int, default_seed: 
             pr.add(f"{p}.options", str(exc))
             continue
         clean = {k: v for k, v in opts.to_dict().items() if k in options}
-        out.append(DesignEntry(name=name, controller=controller, options=_jsonable(clean),
+        out.append(DesignEntry(name=name, controller=controller, options=plain(clean, nonfinite="keep"),
                                payload_range=payload_range, samples=samples, seed=seed))
     return tuple(out)
 

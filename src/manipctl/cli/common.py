@@ -87,24 +87,13 @@ def parse_vector(text: str, name: str, n: int | None = None) -> np.ndarray:
     return np.array(vals)
 
 
-def strict_json(obj, path: str = "", bad: list | None = None):
+def strict_json(obj, bad: list | None = None):
     """A JSON-safe copy of ``obj``: non-finite floats become None; their paths are appended to ``bad``."""
-    if isinstance(obj, (float, np.floating)):
-        x = float(obj)
-        if math.isfinite(x):
-            return x
-        if bad is not None:
-            bad.append(path or "(top level)")
-        return None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return strict_json(obj.tolist(), path, bad)
-    if isinstance(obj, dict):
-        return {str(k): strict_json(v, f"{path}.{k}" if path else str(k), bad) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [strict_json(v, f"{path}[{i}]", bad) for i, v in enumerate(obj)]
-    return obj
+    from manipctl.serialization import nonfinite_paths, plain
+
+    if bad is not None:
+        bad.extend(nonfinite_paths(obj))
+    return plain(obj, nonfinite="none")
 
 
 def print_json(obj) -> None:

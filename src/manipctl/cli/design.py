@@ -203,10 +203,10 @@ def cmd_eta_table(args) -> int:
         c = design(dec, base.with_changes(q_scale=(q,)), traj).certificate
         rows_q.append({"q": q, "eta": c.eta, "holds": c.holds, "test_matrix_min_eig": c.test_matrix_min_eig})
     if args.json:
-        from manipctl.design.types import _jsonable
+        from manipctl.serialization import plain
 
-        print_json(_jsonable({"robot": dec.robot_name, "controller": base.controller, "bounds": base.bounds,
-                               "table_5_1": rows_eps, "table_5_2": rows_q}))
+        print_json(plain({"robot": dec.robot_name, "controller": base.controller, "bounds": base.bounds,
+                          "table_5_1": rows_eps, "table_5_2": rows_q}, nonfinite="null", str_keys=False))
         return EXIT_OK
     from rich.table import Table
 
@@ -302,10 +302,10 @@ def cmd_certify(args) -> int:
                           "design_options": rep.design.options.to_dict(),
                           "enclosure": None if rep.enclosure is None else rep.enclosure.to_dict(),
                           "decomposition": None if rep.decomposition is None else rep.decomposition.to_dict()}
-        from manipctl.design.types import _jsonable
+        from manipctl.serialization import plain
 
-        files = {CERTIFICATE_FILE: (json.dumps(_jsonable(saved), indent=1, sort_keys=True, allow_nan=False)
-                                    + "\n").encode(),
+        text = json.dumps(plain(saved, nonfinite="null", str_keys=False), indent=1, sort_keys=True, allow_nan=False)
+        files = {CERTIFICATE_FILE: (text + "\n").encode(),
                  DESIGN_FILE: _design_json(rep.design, robot, {"command": "certify", "samples": args.samples,
                                                                "seed": args.seed, "region": args.region})}
         if envelope is not None:

@@ -343,9 +343,9 @@ def cmd_simulate(args) -> int:
                            flags=flags)
         out["run_folder"] = str(folder)
     if args.json:
-        from manipctl.design.types import _jsonable
+        from manipctl.serialization import plain
 
-        print_json(_jsonable(out))
+        print_json(plain(out, nonfinite="null", str_keys=False))
     else:
         con = console()
         con.print(f"{out['robot']} / {out['controller']} at {payload} kg: status {result.status}"

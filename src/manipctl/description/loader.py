@@ -29,6 +29,7 @@ import numpy as np
 from manipctl.description.robot import DH, Joint, JointFrame, Link, Motor, Payload, Robot
 from manipctl.description.schema import UrdfRobotSpec, validate_robot_data
 from manipctl.errors import RobotFileError
+from manipctl.serialization import plain
 from manipctl.yamlio import InputFileError, YamlSyntaxError, parse_strict_yaml, read_input_text
 
 __all__ = ["CatalogEntry", "load_robot", "list_robots", "robot_from_dict", "robot_to_dict"]
@@ -44,20 +45,6 @@ def _parse_yaml(text: str, source: str) -> tuple[Any, list[str]]:
         return parse_strict_yaml(text)
     except YamlSyntaxError as exc:
         raise RobotFileError(source, [str(exc)]) from None
-
-
-# -- conversion --------------------------------------------------------------------------------
-def _plain(obj: Any) -> Any:
-    """Turn numpy values, tuples and other mappings into plain dict / list / float / int."""
-    if isinstance(obj, Mapping):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 def _robot_from_spec(spec, origin: str) -> Robot:
@@ -138,7 +125,8 @@ def robot_from_dict(data: Mapping[str, Any], source: str = "<dict>", base_dir: s
     RobotFileError
         Listing every problem of ``data``.
     """
-    return _build(_plain(data), source, source, base_dir=None if base_dir is None else Path(base_dir))
+    return _build(plain(data, nonfinite="keep", str_keys=False), source, source,
+                  base_dir=None if base_dir is None else Path(base_dir))
 
 
 def robot_to_dict(robot: Robot) -> dict[str, Any]:

@@ -45,10 +45,6 @@ TUBE_FEEDBACK_VOLTAGE = 10.0
 TUBE_SEGMENTS = {"sampled": 16, "interval": 64}
 
 
-def _jsonable(v):
-    """The plain-JSON view of a report (NaN as null, as the designs')."""
-    return plain(v, nonfinite="null", str_keys=False)
-
 
 @dataclass(frozen=True)
 class CertifyReport:
@@ -88,7 +84,7 @@ class CertifyReport:
 
     def to_dict(self) -> dict:
         """The ``--json`` answer (the keys of the command's documentation, plus detail)."""
-        return _jsonable({
+        return plain({
             "robot": self.robot, "controller": self.controller, "certificate": self.certificate,
             "bounds_method": self.bounds_method, "bounds_rigorous": self.bounds_rigorous,
             "bounds_label": "proven" if self.bounds_rigorous else "estimate",
@@ -103,7 +99,8 @@ class CertifyReport:
             "layer_halfwidth": (self.detail or {}).get("layer_halfwidth"),
             "s_extent": (self.detail or {}).get("s_extent"),
             "notes": list(self.notes),
-        })
+        }, nonfinite="null", str_keys=False)  # NaN as null, as the designs'
+
 
 
 # -------------------------------------------------------------------------------------------------

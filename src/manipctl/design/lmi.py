@@ -47,7 +47,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from manipctl.design.runtime import CENTRAL, HIER1, HIER2, LINEAR, ROBUST
+from manipctl.design.runtime import CENTRAL, HIER1, HIER2, ROBUST
 from manipctl.design.sdp_pool import solve_all
 from manipctl.serialization import plain
 
@@ -82,10 +82,6 @@ BYTES_PER_ENTRY = 30_000
 #: The controllers' floor of the sampling-aware layer's eps (simulation/controllers.py ``_TINY``).
 _LAYER_TINY = 1e-12
 
-
-def _jsonable(v):
-    """The plain-JSON view of certificate data (NaN as "nan", read back by :func:`_unjson`)."""
-    return plain(v, nonfinite="string")
 
 
 def _unjson(v):
@@ -225,7 +221,7 @@ class LmiCertificate:
 
     def to_dict(self) -> dict:
         """JSON-serialisable form (non-finite floats as the strings 'inf', '-inf', 'nan')."""
-        return _jsonable({f.name: getattr(self, f.name) for f in fields(self)})
+        return plain({f.name: getattr(self, f.name) for f in fields(self)}, nonfinite="string")
 
     @classmethod
     def from_dict(cls, d: dict) -> "LmiCertificate":

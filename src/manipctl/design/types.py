@@ -79,10 +79,6 @@ def _ro(a):
     return arr
 
 
-def _jsonable(v):
-    """The plain-JSON view of design data (NaN as null; :func:`manipctl.serialization.plain`)."""
-    return ser.plain(v, nonfinite="null", str_keys=False)
-
 
 def fields_to_data(obj, skip: tuple[str, ...] = ()) -> dict:
     """Lossless data of a frozen dataclass: every init field through :func:`manipctl.serialization.encode`."""
@@ -142,7 +138,7 @@ class SubsystemDesign:
         object.__setattr__(self, "closed_loop_poles", np.array(self.closed_loop_poles, dtype=complex))
 
     def to_dict(self) -> dict:
-        return _jsonable({
+        return ser.plain({
             "index": self.index, "name": self.name, "A_nominal": self.A_nominal, "b_nominal": self.b_nominal,
             "b_min": self.b_min, "b_max": self.b_max, "K": self.K,
             "closed_loop_poles": [[float(p.real), float(p.imag)] for p in self.closed_loop_poles],
@@ -151,7 +147,7 @@ class SubsystemDesign:
             "PB_norm": self.PB_norm, "K_norm_scaled": self.K_norm_scaled, "rho1": self.rho1,
             "layer_gain": self.layer_gain, "worst_true_pole_real": self.worst_true_pole_real,
             "warnings": list(self.warnings),
-        })
+        }, nonfinite="null", str_keys=False)
 
     def to_data(self) -> dict:
         """Lossless JSON data (:mod:`manipctl.serialization`); :meth:`from_data` rebuilds it bit for bit."""
@@ -200,14 +196,14 @@ class Certificate:
             object.__setattr__(self, k, _ro(getattr(self, k)))
 
     def to_dict(self) -> dict:
-        return _jsonable({
+        return ser.plain({
             "name": self.name, "test_matrix": self.test_matrix, "test_matrix_min_eig": self.test_matrix_min_eig,
             "holds": self.holds, "eta": self.eta, "eta_original": self.eta_original, "R": self.R,
             "kappa": self.kappa, "eps_effective": self.eps_effective, "effective_min_eig": self.effective_min_eig,
             "comparison_m_matrix": self.comparison_m_matrix, "rho_system_ok": self.rho_system_ok,
             "spectral_radius": self.spectral_radius, "input_gain_kappa": self.input_gain_kappa,
             "eta_subsystems": self.eta_subsystems, "d_vector": self.d_vector, "notes": list(self.notes),
-        })
+        }, nonfinite="null", str_keys=False)
 
     def to_data(self) -> dict:
         """Lossless JSON data (:mod:`manipctl.serialization`); :meth:`from_data` rebuilds it bit for bit."""
@@ -431,7 +427,7 @@ class ControllerDesign:
 
     def _describe(self) -> dict:
         c = self.certificate
-        return _jsonable({
+        return ser.plain({
             "controller": self.controller, "kernel": KIND_NAMES.get(self.kind), "robot": self.robot_name,
             "bounds_mode": self.bounds_mode, "options": self.options.to_dict(),
             "subsystems": [s.to_dict() for s in self.subsystems],
@@ -440,4 +436,4 @@ class ControllerDesign:
             "rho_gain_matrix": self.G, "decomposition": self.decomposition_summary,
             "trajectory": getattr(self.trajectory, "describe", lambda: None)(),
             **self.extra,
-        })
+        }, nonfinite="null", str_keys=False)

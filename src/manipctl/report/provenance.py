@@ -23,14 +23,13 @@ configuration give the same hash.
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import math
 import os
 import platform
 import subprocess
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,26 +41,11 @@ VERSION_PACKAGES = ("numpy", "numba", "scipy", "cvxpy", "clarabel", "xarray", "m
 
 
 def _plain(obj: Any) -> Any:
-    """Plain JSON data of a study value (dataclasses, mappings, tuples, numpy values)."""
-    import numpy as np
+    """Plain JSON data of a study value (dataclasses, option objects, mappings, tuples, numpy values; non-finite
+    floats as "nan" / "inf" / "-inf"): :func:`manipctl.serialization.plain`."""
+    from manipctl.serialization import plain
 
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        return obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return {"float": repr(obj)}
-    if obj is None or isinstance(obj, (str, int, float, bool)):
-        return obj
-    if hasattr(obj, "to_dict"):
-        return _plain(obj.to_dict())
-    return repr(obj)
+    return plain(obj, nonfinite="string", objects=True)
 
 
 def _study_data(study) -> dict:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -20,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from manipctl.results.folders import _fsync_dir
+from manipctl.serialization import plain
 
 __all__ = ["atomic_write", "atomic_write_json", "atomic_write_text"]
 
@@ -62,19 +62,7 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write(path, w)
 
 
-def _clean(obj: Any) -> Any:
-    """JSON-safe copy: non-finite floats become None (strict JSON has no NaN/inf)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "tolist"):
-        return _clean(obj.tolist())
-    return obj
-
-
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
     """Atomically write strict JSON (sorted keys, indent 2; NaN/inf written as null)."""
-    return atomic_write_text(path, json.dumps(_clean(obj), indent=2, sort_keys=True, allow_nan=False) + "\n")
+    return atomic_write_text(path, json.dumps(plain(obj, nonfinite="none"), indent=2, sort_keys=True,
+                                              allow_nan=False) + "\n")
