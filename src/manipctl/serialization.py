@@ -14,8 +14,10 @@ bit, including through a JSON file:
   complex arrays as ``[real part, imaginary part]``) when it has at most :data:`LIST_LIMIT` elements,
   else ``"base64"``: its little-endian bytes in base64 (the raw samples of a decomposition: compact and
   quick to read);
-* tuples become lists (each ``from_data`` knows which fields are tuples), numpy integers and booleans
-  plain ``int`` and ``bool``; mapping keys must be strings that do not start with ``"__"``.
+* tuples become lists (each ``from_data`` knows which fields are tuples), or with ``tuples=True``
+  ``{"__tuple__": [...]}`` (for free-form data such as a study's records, which :func:`decode` gives back as
+  tuples); numpy integers and booleans plain ``int`` and ``bool``; mapping keys must be strings that do not
+  start with ``"__"``.
 
 :func:`plain` is the lossy, untagged view for what people and other programs read (``--json`` outputs,
 certificate files, reports, hashes of settings): the one converter of numpy values to plain JSON.
@@ -72,8 +74,9 @@ def _encode_array(a: np.ndarray) -> dict:
     return out
 
 
-def encode(value: Any) -> Any:
-    """Plain JSON data of ``value`` (see the module docstring); objects with ``to_data`` use it.
+def encode(value: Any, *, tuples: bool = False) -> Any:
+    """Plain JSON data of ``value`` (see the module docstring); objects with ``to_data`` use it; ``tuples``
+    tags tuples so that :func:`decode` rebuilds them.
 
     Raises
     ------
@@ -96,10 +99,12 @@ def encode(value: Any) -> Any:
         for k, v in value.items():
             if not isinstance(k, str) or k.startswith("__"):
                 raise TypeError(f"encode: mapping keys must be strings not starting with '__' (got {k!r})")
-            out[k] = encode(v)
+            out[k] = encode(v, tuples=tuples)
         return out
+    if tuples and isinstance(value, tuple):
+        return {"__tuple__": [encode(v, tuples=True) for v in value]}
     if isinstance(value, (list, tuple)):
-        return [encode(v) for v in value]
+        return [encode(v, tuples=tuples) for v in value]
     if hasattr(value, "to_data"):
         return value.to_data()
     raise TypeError(f"encode: cannot encode a {type(value).__name__}")
@@ -133,12 +138,14 @@ def _decode_array(d: Mapping) -> np.ndarray:
 
 
 def decode(data: Any) -> Any:
-    """Inverse of :func:`encode` for arrays and floats (lists stay lists, mappings stay dicts)."""
+    """Inverse of :func:`encode` for arrays, floats and tagged tuples (lists stay lists, mappings stay dicts)."""
     if isinstance(data, Mapping):
         if "__ndarray__" in data:
             return _decode_array(data)
         if "__float__" in data:
             return _NONFINITE[data["__float__"]]
+        if "__tuple__" in data:
+            return tuple(decode(v) for v in data["__tuple__"])
         return {k: decode(v) for k, v in data.items()}
     if isinstance(data, list):
         return [decode(v) for v in data]

@@ -112,6 +112,19 @@ def test_encoder_round_trips_every_float_and_dtype():
         ser.encode(object())
 
 
+def test_tagged_tuples_round_trip_only_when_asked():
+    value = {"pair": (1, (2.5, float("nan"))), "list": [(), ("a",)], "arr": (np.array([1.0, -0.0]),)}
+    back = ser.decode(json.loads(ser.canonical_json(ser.encode(value, tuples=True))))
+    assert back["pair"][0] == 1 and back["pair"][1][0] == 2.5 and np.isnan(back["pair"][1][1])
+    assert type(back["pair"]) is tuple and type(back["pair"][1]) is tuple
+    assert back["list"] == [(), ("a",)] and type(back["list"]) is list
+    assert type(back["arr"]) is tuple and back["arr"][0].tobytes() == value["arr"][0].tobytes()
+    untagged = ser.decode(ser.encode({"pair": (1, (2, 3))}))
+    assert untagged == {"pair": [1, [2, 3]]}  # without tuples=True a tuple is a list
+    # a records file of the earlier format (non-finite floats by repr) reads the same
+    assert ser.decode({"__tuple__": [{"__float__": "inf"}, {"__float__": "-inf"}]}) == (float("inf"), float("-inf"))
+
+
 # ---- trajectory, robot, decomposition --------------------------------------------------------
 @pytest.mark.parametrize("make", [
     lambda: thesis_move(),

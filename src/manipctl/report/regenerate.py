@@ -19,52 +19,19 @@ summary figures are drawn from the records, always. The folder's manifest is rew
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from manipctl.errors import ConfigError
+from manipctl.serialization import decode, encode
 
 __all__ = ["RECORDS_FILE", "STUDIES_DIR", "RegenerateResult", "load_results", "regenerate_report", "write_records"]
 
 RECORDS_FILE = "records.json"
 STUDIES_DIR = "studies"
 RECORDS_FORMAT = "manipctl.study-records/1"
-
-
-# ------------------------------------------------------------------------------------------------
-# exact JSON of the records (tuples and non-finite floats tagged)
-# ------------------------------------------------------------------------------------------------
-def _enc(v: Any) -> Any:
-    import numpy as np
-
-    if isinstance(v, (np.floating, np.integer, np.bool_)):
-        v = v.item()
-    if isinstance(v, np.ndarray):
-        return [_enc(x) for x in v.tolist()]
-    if isinstance(v, float) and not math.isfinite(v):
-        return {"__float__": repr(v)}
-    if isinstance(v, tuple):
-        return {"__tuple__": [_enc(x) for x in v]}
-    if isinstance(v, list):
-        return [_enc(x) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _enc(x) for k, x in v.items()}
-    return v
-
-
-def _dec(v: Any) -> Any:
-    if isinstance(v, dict):
-        if set(v) == {"__float__"}:
-            return float(v["__float__"])
-        if set(v) == {"__tuple__"}:
-            return tuple(_dec(x) for x in v["__tuple__"])
-        return {k: _dec(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_dec(x) for x in v]
-    return v
 
 
 def _planned_data(p) -> dict:
@@ -126,7 +93,7 @@ def write_records(results: Sequence[Any], out_dir: str | os.PathLike, meta: dict
                         "records": [_record_data(r) for r in res.records]})
     doc = {"format": RECORDS_FORMAT, "meta": meta, "studies": studies}
     # insertion order kept (not sorted): the regenerated report lists everything in the original order
-    atomic_write_text(out_dir / RECORDS_FILE, json.dumps(_enc(doc), indent=1, allow_nan=False) + "\n")
+    atomic_write_text(out_dir / RECORDS_FILE, json.dumps(encode(doc, tuples=True), indent=1, allow_nan=False) + "\n")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -159,7 +126,7 @@ def load_results(folder: str | os.PathLike) -> tuple[list[Any], dict]:
     if not path.is_file():
         raise ConfigError(f"{folder}: no {RECORDS_FILE} (the folder was written by an older manipctl, or is not a "
                           "study folder); run the study again to get a folder that can be regenerated")
-    doc = _dec(json.loads(path.read_text(encoding="utf-8")))
+    doc = decode(json.loads(path.read_text(encoding="utf-8")))
     if doc.get("format") != RECORDS_FORMAT:
         raise ConfigError(f"{path}: format must be {RECORDS_FORMAT!r} (got {doc.get('format')!r})")
     results = []
