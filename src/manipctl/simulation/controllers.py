@@ -186,7 +186,11 @@ def model_term_into(kind, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd,
         u_out[i] += (m_mot[3, i] * cur + m_mot[5, i] * qd[i]) + m_mot[4, i] * dcur
 
 
-@njit(**_JIT_INLINE)
+# Compiled on its own and called (not inlined at numba-IR level like the small helpers): the single-run loop
+# calls it once per control sample, and numba's IR inliner copies a callee's IR block by block (each copy
+# duplicating the callee's whole variable scope), which made this law the costliest part of a cold first
+# simulate's compilation. The lane blocks have their own lane form of the laws.
+@njit(**_JIT)
 def control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                      coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, s, xi):
     """:func:`control_law` with the scratch vectors ``s``, ``xi`` (N,) supplied (no allocation per sample).
