@@ -187,9 +187,10 @@ def model_term_into(kind, m_dh, m_mass, m_fm, m_Io, m_grav, m_mot, m_gain, m_xd,
 
 
 # Compiled on its own and called (not inlined at numba-IR level like the small helpers): the single-run loop
-# calls it once per control sample, and numba's IR inliner copies a callee's IR block by block (each copy
-# duplicating the callee's whole variable scope), which made this law the costliest part of a cold first
-# simulate's compilation. The lane blocks have their own lane form of the laws.
+# calls it once per control sample. numba's IR inliner copies a callee's IR block by block, each copy
+# duplicating the callee's whole variable scope: inlined, this law added about 6.5 s to the loop's compilation
+# in a cold first simulate (25.8 against 19.2 s for the loop's body), on its own it compiles in about 1.5 s; the
+# call costs the 5 s puma3 loop 2-5 %. The lane blocks have their own lane form of the laws.
 @njit(**_JIT)
 def control_law_into(kind, K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c,
                      coord_mode, layer_gain_c, k, xt, x, coord, u_out, flags, s, xi):
