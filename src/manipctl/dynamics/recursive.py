@@ -71,7 +71,6 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from manipctl._jit.cache import keyed_all
-from manipctl._jit.intrinsics import borrow as _borrow
 from manipctl._jit.intrinsics import view as _view
 from manipctl.dynamics.kinematics import check_q
 from manipctl.dynamics.lagrange import velocity_factor

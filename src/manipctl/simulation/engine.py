@@ -154,8 +154,9 @@ class DesignLike(Protocol):
 # ------------------------------------------------------------------------------------------------
 # the compiled loop
 # ------------------------------------------------------------------------------------------------
-# The controller's arguments are the tuple ControllerArrays.kernel_args() (unpacked here: numba's
-# IR inliner does not take *args, and an out-of-line call per sample costs ~100 ns of argument traffic).
+# The controller's arguments are the tuple ControllerArrays.kernel_args(), unpacked here (numba's IR inliner
+# does not take *args). These wrappers are inlined; the law itself, control_law_into, is a call (its
+# definition in simulation/controllers.py says why).
 @njit(**_JIT_INLINE)
 def _control(kind, ca_args, k, xt, x, coord, u_out, flags, s, xi):
     (K, S_rows, sigma, G, r0, uff, eps, layer_gain, variant, Gc, r0c, Gx, Bu, eps_c, coord_mode,
