@@ -13,7 +13,17 @@ Targets: 10 000 scenarios in < 30 s with the local cluster (2 workers x 1 thread
 * ``campaign_s``: ``run_campaign`` end to end: local cluster start, decomposition + design on a worker,
   every chunk (draws, scenarios, serial kernel per worker, Parquet), atomic writes, manifest, shutdown.
 * ``ratio`` = campaign_s / direct_s; ``ratio_incl_design`` = campaign_s / (design_s + build_scenarios_s + direct_s).
+* ``campaign_fixed_s`` = campaign_s - (sum of the chunks' compute times) / workers: what the campaign spends
+  besides its chunks (cluster start, imports, design, kernel loads, waiting, shutdown), per worker.
 * ``identical``: the campaign's metric columns equal the direct call's, bit for bit.
+
+``--running-cluster``: the campaigns go to a local cluster started before the rounds (the same one the
+campaign starts for itself) and warmed by a small campaign, as campaigns sent to a running scheduler are;
+``campaign_s`` then counts the design (on a worker), the chunks and the writes, not the cluster's start.
+
+The direct call and the campaign run in turn, ``--rounds`` times (default 2): every figure above is the
+median over the rounds (each round's own figures are under ``rounds``), and the ratios are medians of each
+round's ratio, since this machine's speed changes by up to 2x from one minute to the next.
 
 Warm-up: both paths use numba's on-disk cache. This process first designs and runs a 2-scenario batch
 with each kernel (``warmup_s``: compilation if the cache is stale, else loading it), so the direct number
@@ -53,6 +63,58 @@ def campaign_dict(samples: int, duration: float, step: float | None, design_samp
     }
 
 
+def _round(args, campaign, ctx, base, n, traj, tmp: Path, client=None) -> dict:
+    """One direct call and one campaign on the same scenarios, one after the other (the campaign on
+    ``client``'s cluster if given, else on its own local cluster)."""
+    from manipctl.simulation import simulate_batch
+    from manipctl.campaigns.engine import read_results, run_campaign, scenario_for_draw
+
+    out: dict = {}
+    if not args.skip_direct:
+        # -- direct: one simulate_batch on the same scenarios -------------------------------
+        t0 = time.perf_counter()
+        scenarios = [scenario_for_draw(campaign, campaign.space.draw(i, n), base) for i in range(args.samples)]
+        out["build_scenarios_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        rows = simulate_batch(ctx.model, ctx.design, scenarios, traj, parallel=True)
+        out["direct_s"] = time.perf_counter() - t0
+        out["direct_per_scenario_ms"] = 1e3 * out["direct_s"] / args.samples
+        direct = np.array([list(r["max_e_q"]) for r in rows], dtype=float)
+        del rows, scenarios
+
+    # -- campaign on the local cluster (end to end) ------------------------------------------
+    marks = {}
+
+    def progress(p):
+        if p.phase == "chunk" and "first_chunk" not in marks:
+            marks["first_chunk"] = p.elapsed_s
+
+    folder = tmp / f"out-{time.monotonic_ns()}"
+    t0 = time.perf_counter()
+    if client is None:
+        outcome = run_campaign(campaign, folder, workers=args.workers, progress=progress)
+    else:
+        outcome = run_campaign(campaign, folder, client=client, progress=progress)
+    out["campaign_s"] = time.perf_counter() - t0
+    out["campaign_first_chunk_s"] = float(marks.get("first_chunk", float("nan")))
+    out["campaign_complete"] = outcome.complete
+    out["campaign_diverged"] = outcome.diverged
+    chunk_walls = [c["wall_s"] for c in outcome.manifest["chunks"]]
+    out["chunk_compute_s_sum"] = float(np.sum(chunk_walls))
+    out["chunks"] = len(chunk_walls)
+    out["worker_per_scenario_ms"] = 1e3 * out["chunk_compute_s_sum"] / args.samples
+    # what the campaign spends besides its chunks' compute, spread over the workers
+    out["campaign_fixed_s"] = out["campaign_s"] - out["chunk_compute_s_sum"] / args.workers
+    table = read_results(folder)
+    if not args.skip_direct:
+        out["ratio"] = out["campaign_s"] / out["direct_s"]
+        out["ratio_incl_design"] = out["campaign_s"] / (args.design_s + out["build_scenarios_s"] + out["direct_s"])
+        camp = table[[f"max_abs_error[{j}]" for j in campaign.joint_names]].to_numpy(dtype=float)
+        out["identical"] = bool(np.array_equal(direct, camp, equal_nan=True))
+    out["campaign_per_scenario_ms"] = 1e3 * out["campaign_s"] / args.samples
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=10000)
@@ -62,18 +124,19 @@ def main(argv=None) -> int:
     ap.add_argument("--chunk-size", type=int, default=128)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--skip-direct", action="store_true")
+    ap.add_argument("--rounds", type=int, default=2,
+                    help="direct call and campaign in turn, this many times (the ratios are per round)")
+    ap.add_argument("--running-cluster", action="store_true",
+                    help="send the campaigns to a local cluster started beforehand, as the campaign starts its own, "
+                         "and warmed by a small campaign (its start, imports and first kernel loads not timed): "
+                         "campaigns sent to a running scheduler")
     ap.add_argument("--json", help="also write the result here")
     args = ap.parse_args(argv)
 
     import yaml
 
     from manipctl.simulation import simulate_batch
-    from manipctl.campaigns.engine import (
-        make_design,
-        read_results,
-        run_campaign,
-        scenario_for_draw,
-    )
+    from manipctl.campaigns.engine import make_design, scenario_for_draw
     from manipctl.campaigns.spec import load_campaign
 
     out: dict = {"samples": args.samples, "duration_s": args.duration, "step_s": args.step,
@@ -101,53 +164,47 @@ def main(argv=None) -> int:
         # the design once more, warm (the first one above loaded or compiled its kernels)
         t0 = time.perf_counter()
         ctx = make_design(campaign, campaign.designs[0])
-        out["design_s"] = time.perf_counter() - t0
+        out["design_s"] = args.design_s = time.perf_counter() - t0
 
-        if not args.skip_direct:
-            # -- direct: one simulate_batch on the same scenarios -------------------------------
+        client = cluster = None
+        if args.running_cluster:
+            from manipctl.campaigns.engine import _close, _connect, run_campaign
+
+            # the same cluster as run_campaign's own (engine._connect), started once, then a small campaign of
+            # the same design (its workers import, load the kernels and make the design once)
+            client, cluster, out["cluster"] = _connect(None, args.workers, 30.0)
+            small = Path(tmp) / "small.yaml"
+            small.write_text(yaml.safe_dump(campaign_dict(2 * args.chunk_size * args.workers, args.duration, args.step,
+                                                          args.design_samples, args.chunk_size), sort_keys=False))
             t0 = time.perf_counter()
-            scenarios = [scenario_for_draw(campaign, campaign.space.draw(i, n), base) for i in range(args.samples)]
-            out["build_scenarios_s"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            rows = simulate_batch(ctx.model, ctx.design, scenarios, traj, parallel=True)
-            out["direct_s"] = time.perf_counter() - t0
-            out["direct_per_scenario_ms"] = 1e3 * out["direct_s"] / args.samples
-            direct = np.array([list(r["max_e_q"]) for r in rows], dtype=float)
-            del rows, scenarios
-
-        # -- campaign on the local cluster (end to end) ------------------------------------------
-        marks = {}
-
-        def progress(p):
-            if p.phase == "chunk" and "first_chunk" not in marks:
-                marks["first_chunk"] = p.elapsed_s
-
-        t0 = time.perf_counter()
-        outcome = run_campaign(campaign, Path(tmp) / "out", workers=args.workers, progress=progress)
-        out["campaign_s"] = time.perf_counter() - t0
-        out["campaign_first_chunk_s"] = marks.get("first_chunk")
-        out["campaign_complete"] = outcome.complete
-        out["campaign_diverged"] = outcome.diverged
-        chunk_walls = [c["wall_s"] for c in outcome.manifest["chunks"]]
-        out["chunk_compute_s_sum"] = float(np.sum(chunk_walls))
-        out["chunks"] = len(chunk_walls)
-        out["worker_per_scenario_ms"] = 1e3 * out["chunk_compute_s_sum"] / args.samples
-        table = read_results(Path(tmp) / "out")
-        if not args.skip_direct:
-            out["ratio"] = out["campaign_s"] / out["direct_s"]
-            out["ratio_incl_design"] = out["campaign_s"] / (out["design_s"] + out["build_scenarios_s"]
-                                                            + out["direct_s"])
-            camp = table[[f"max_abs_error[{j}]" for j in campaign.joint_names]].to_numpy(dtype=float)
-            out["identical"] = bool(np.array_equal(direct, camp, equal_nan=True))
-        out["campaign_per_scenario_ms"] = 1e3 * out["campaign_s"] / args.samples
-        out["loadavg_1min_at_end"] = os.getloadavg()[0]  # > workers: other processes shared the cores
-        out["target_30s_met"] = out["campaign_s"] < 30.0
-        if "ratio" in out:
-            out["target_1_5x_met"] = out["ratio"] <= 1.5
-            # the stricter target (the second key counts the direct call's design and scenarios, which
-            # the campaign makes itself)
-            out["target_1_2x_met"] = out["ratio"] <= 1.2
-            out["target_1_2x_met_incl_design"] = out["ratio_incl_design"] <= 1.2
+            run_campaign(load_campaign(small), Path(tmp) / "warm", client=client)
+            out["running_cluster_warmup_s"] = time.perf_counter() - t0
+        rounds = []
+        try:
+            for _ in range(max(1, args.rounds)):
+                rounds.append(_round(args, campaign, ctx, base, n, traj, Path(tmp), client))
+        finally:
+            if client is not None:
+                _close(client, cluster)
+    keys = [k for k in rounds[0] if isinstance(rounds[0][k], float) and "ratio" not in k]
+    for k in keys:  # medians over the rounds
+        out[k] = float(np.median([r[k] for r in rounds]))
+    out["rounds"] = rounds
+    out["identical"] = all(r.get("identical", True) for r in rounds)
+    out["campaign_complete"] = all(r["campaign_complete"] for r in rounds)
+    out["campaign_diverged"] = max(r["campaign_diverged"] for r in rounds)
+    out["chunks"] = rounds[0]["chunks"]
+    out["loadavg_1min_at_end"] = os.getloadavg()[0]  # > workers: other processes shared the cores
+    out["target_30s_met"] = out["campaign_s"] < 30.0
+    if not args.skip_direct:
+        # the median over rounds of each round's campaign / direct (one round: the two timed one after the other)
+        out["ratio"] = float(np.median([r["ratio"] for r in rounds]))
+        out["ratio_incl_design"] = float(np.median([r["ratio_incl_design"] for r in rounds]))
+        out["target_1_5x_met"] = out["ratio"] <= 1.5
+        # the stricter target (the second key counts the direct call's design and scenarios, which
+        # the campaign makes itself)
+        out["target_1_2x_met"] = out["ratio"] <= 1.2
+        out["target_1_2x_met_incl_design"] = out["ratio_incl_design"] <= 1.2
     text = json.dumps(out, indent=2)
     print(text)
     if args.json:

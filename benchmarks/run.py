@@ -10,7 +10,9 @@ decentralized robust controller (puma3: ``DesignOptions(controller="local", boun
 error_scaling=100.0, boundary_layer="sampled")``; puma560 and panda: ``"local"`` on the default 0.5 rad
 cycloidal move; panda, a URDF arm, at its rated 3 kg with the documented local law as in study 21: ratio
 bounds, omega_c = 100, the sampled boundary layer and the decentralized feed-forward, since the literal one
-diverges there). What is timed (medians over repetitions in this one run):
+diverges there). What is timed (medians over repetitions in this one run; manipctl and its peers in turn,
+round after round, and each ratio is the median over rounds of the two times of one round, since this
+machine's speed changes within minutes):
 
 * ``manipctl_ms``: the compiled closed loop of :func:`manipctl.simulation.simulate` (its
   ``SimResult.wall_time_s``: measurement, controller, ZOH, RK4, logging of every sample);
@@ -71,6 +73,37 @@ TARGETS = {"puma3": {"manipctl_ms": 3.0, "pinocchio": 50.0, "mujoco": 10.0},
            "puma560": {"pinocchio": 10.0, "mujoco": 3.0}, "panda": {"pinocchio": 30.0, "mujoco": 5.0},
            "batch_per_s": 3000.0, "start_s": 2.0,
            "batch_rss_mib": 2048.0}
+
+
+def _interleaved(timed: dict, rounds: int) -> dict[str, list[list[float]]]:
+    """Time the callables of ``timed`` in turn, round after round -> ``{name: [[s of each call] per round]}``.
+
+    ``timed`` maps a name to ``(fn, calls per round, rounds it takes part in)``. A callable that returns a
+    float reports its own time (a ``simulate()`` call reports its compiled loop's wall time). This machine's
+    speed changes by up to 2x from one minute to the next; timing two things in the same round, seconds
+    apart, makes their ratio (taken per round, then the median over rounds) insensitive to it, where the
+    ratio of two medians measured a minute apart is not."""
+    out: dict[str, list[list[float]]] = {name: [] for name in timed}
+    for r in range(rounds):
+        for name, (fn, calls, upto) in timed.items():
+            if r >= upto:
+                continue
+            ts = []
+            for _ in range(calls):
+                t0 = time.perf_counter()
+                own = fn()
+                ts.append(own if isinstance(own, float) else time.perf_counter() - t0)
+            out[name].append(ts)
+    return out
+
+
+def _round_ratio(num: list[list[float]], den: list[list[float]]) -> float:
+    """Median over the rounds both took part in of (num's median in the round / den's median in the round)."""
+    return float(np.median([np.median(a) / np.median(b) for a, b in zip(num, den)]))
+
+
+def _flat(rounds: list[list[float]]) -> list[float]:
+    return [t for ts in rounds for t in ts]
 
 
 def _median_time(fn, reps: int) -> tuple[float, list[float], object]:
@@ -168,15 +201,6 @@ def case(name, bundle, design, traj, reps, log, with_rtb=True, payload=PAYLOAD):
         log(f"{name}: manipctl run status {r.status}: {r.message}")
         res.update(status=r.status, message=r.message)
         return res  # nothing to compare a diverged run with
-    walls, totals = [], []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        r = simulate(model, design, sc, traj)
-        totals.append(time.perf_counter() - t0)
-        walls.append(r.wall_time_s)
-    res["manipctl_ms"] = 1e3 * float(np.median(walls))
-    res["manipctl_min_ms"] = 1e3 * float(np.min(walls))
-    res["manipctl_simulate_ms"] = 1e3 * float(np.median(totals))
     prep = prepare_run(model, design, sc, traj)
     res["dynamics_kernels"] = prep.kernels.method
     res["dynamics_params"] = prep.kernels.n_params
@@ -188,24 +212,35 @@ def case(name, bundle, design, traj, reps, log, with_rtb=True, payload=PAYLOAD):
     ref = simulate(model, design, sc.with_(step=STEP / 10), traj)
     res["max_abs_dev_rad"] = float(np.abs(q_m - np.asarray(ref["q"])).max())
     res["max_tracking_error_rad"] = float(np.abs(q_m - np.asarray(r.dataset["q_d"].values)).max())
-    # ---- peers on model A with the same law
+    # ---- the peers on model A with the same law: one run each for the same-trajectory checks (and warm-up)
     p = rigid_body_params(prep.plant_model.robot, payload)
     mot = peers.motor_arrays(prep.plant_model)
     law = peers.make_law(prep.ca)
     ns = prep.resolved.n_samples
     pm = peers.pinocchio_model(p, mot["Jr"])
-    t, _, (xf, Q) = _median_time(lambda: peers.pinocchio_model_a_loop(pm, mot, prep.x0a, prep.xd, law, STEP, ns),
-                                 max(3, reps // 4))
-    res["pinocchio_loop_ms"] = 1e3 * t
+    xf, Q = peers.pinocchio_model_a_loop(pm, mot, prep.x0a, prep.xd, law, STEP, ns)
     res["pinocchio_vs_manipctl_max_dq_rad"] = float(np.abs(Q - q_m).max())
     t_law, _, _ = _median_time(lambda: [law(k, np.zeros(3 * n)) for k in range(ns - 1)], 3)
     res["peer_law_share_ms"] = 1e3 * t_law
+    totals: list[float] = []
+
+    def manipctl_run() -> float:
+        t0 = time.perf_counter()
+        w = simulate(model, design, sc, traj).wall_time_s
+        totals.append(time.perf_counter() - t0)
+        return float(w)
+
+    rounds = max(3, reps // 4)
+    per_round = max(3, -(-reps // rounds))
+    timed = {"manipctl": (manipctl_run, per_round, rounds),
+             "pinocchio_loop": (lambda: peers.pinocchio_model_a_loop(pm, mot, prep.x0a, prep.xd, law, STEP, ns), 1,
+                                rounds)}
     if with_rtb and versions().get("roboticstoolbox"):
         try:
             rob = peers.rtb_robot(p, prep.plant_model)
-            t, _, (xr, Qr) = _median_time(lambda: peers.rtb_model_a_loop(rob, mot, prep.x0a, prep.xd, law, STEP, ns), 2)
-            res["rtb_loop_ms"] = 1e3 * t
+            xr, Qr = peers.rtb_model_a_loop(rob, mot, prep.x0a, prep.xd, law, STEP, ns)
             res["rtb_vs_manipctl_max_dq_rad"] = float(np.abs(Qr - q_m).max())
+            timed["rtb_loop"] = (lambda: peers.rtb_model_a_loop(rob, mot, prep.x0a, prep.xd, law, STEP, ns), 1, 2)
         except Exception as exc:  # noqa: BLE001 - optional peer
             log(f"{name}: Robotics Toolbox peer failed: {exc}")
     # ---- MuJoCo: torque level (no motor states), PD + gravity compensation
@@ -218,20 +253,27 @@ def case(name, bundle, design, traj, reps, log, with_rtb=True, payload=PAYLOAD):
         nst = ns - 1
         ctrl = np.ascontiguousarray(np.concatenate([prep.xd[:nst, 0], prep.xd[:nst, 1]], axis=1))
         mm, md, s0 = peers.mujoco_setup(peers.mjcf(p, mot["Jr"], mot["Br"], kp, kv, STEP), q0)
-        peers.mujoco_rollout(mm, md, s0, ctrl)
-        t, _, (Qm, _) = _median_time(lambda: peers.mujoco_rollout(mm, md, s0, ctrl), reps)
-        res["mujoco_rollout_ms"] = 1e3 * t
-        t, _, (Qs, _) = _median_time(lambda: peers.mujoco_step_loop(mm, md, s0, ctrl), max(3, reps // 3))
-        res["mujoco_step_loop_ms"] = 1e3 * t
+        Qm, _ = peers.mujoco_rollout(mm, md, s0, ctrl)
+        Qs, _ = peers.mujoco_step_loop(mm, md, s0, ctrl)
         Qp, _ = peers.pinocchio_torque_loop(pm, mot["Br"], kp, kv, q0, prep.xd[:nst, 0], prep.xd[:nst, 1], STEP)
         res["mujoco_vs_pinocchio_torque_max_dq_rad"] = float(np.abs(Qm - Qp).max())
         res["mujoco_step_vs_rollout_max_dq_rad"] = float(np.abs(Qs - Qm).max())
         res["torque_level_max_tracking_error_rad"] = float(np.abs(Qp - prep.xd[1:, 0]).max())
+        timed["mujoco_rollout"] = (lambda: peers.mujoco_rollout(mm, md, s0, ctrl), per_round, rounds)
+        timed["mujoco_step_loop"] = (lambda: peers.mujoco_step_loop(mm, md, s0, ctrl), max(1, per_round // 3), rounds)
     except Exception as exc:  # noqa: BLE001 - optional peer
         log(f"{name}: MuJoCo peer failed: {exc}")
-    for key in ("pinocchio_loop_ms", "rtb_loop_ms", "mujoco_rollout_ms", "mujoco_step_loop_ms"):
-        if key in res:
-            res[key.replace("_ms", "_ratio")] = res[key] / res["manipctl_ms"]
+    # ---- the timings, interleaved (see _interleaved): manipctl and every peer once per round, in turn
+    times = _interleaved(timed, rounds)
+    walls = _flat(times["manipctl"])
+    res["manipctl_ms"] = 1e3 * float(np.median(walls))
+    res["manipctl_min_ms"] = 1e3 * float(np.min(walls))
+    res["manipctl_simulate_ms"] = 1e3 * float(np.median(totals))
+    res["timing_rounds"] = rounds
+    for key in ("pinocchio_loop", "rtb_loop", "mujoco_rollout", "mujoco_step_loop"):
+        if key in times:
+            res[f"{key}_ms"] = 1e3 * float(np.median(_flat(times[key])))
+            res[f"{key}_ratio"] = _round_ratio(times[key], times["manipctl"])
     return res
 
 
@@ -285,32 +327,31 @@ def batch(bundle, design, n_scen, reps, log):
     out = {"n_scenarios": n_scen, "scenario": "puma3 local, 5 s at 1 ms, payload U(0, 20) kg x link-mass scale U(0.9, 1.1)",
            "vector_width_bits": simd.vector_width(), "vector_width": simd.status()}
     n_threads = numba.config.NUMBA_NUM_THREADS
-    for threads in (1, n_threads):
-        numba.set_num_threads(threads)
-        ts = []
-        for _ in range(reps):
-            t0 = time.perf_counter()
-            rows = simulate_batch(model, design, scs)
-            ts.append(time.perf_counter() - t0)
-        t = float(np.median(ts))
-        key = "single_thread_scenarios_per_s" if threads == 1 else "scenarios_per_s"
+    simulate_batch(model, design, scs[:4], lanes=False)
+    bad = []
+
+    def on(threads, lanes=True):
+        def run():
+            numba.set_num_threads(threads)
+            rows = simulate_batch(model, design, scs, lanes=lanes)
+            bad.append(sum(r["status"] != "ok" for r in rows))
+        return run
+
+    # one thread, all threads and the per-scenario path in turn, round after round (see _interleaved)
+    times = _interleaved({"one": (on(1), 1, reps), "all": (on(n_threads), 1, reps),
+                          "per_scenario": (on(n_threads, lanes=False), 1, max(1, reps // 2))}, reps)
+    numba.set_num_threads(n_threads)
+    for threads, key in ((1, "single_thread_scenarios_per_s"), (n_threads, "scenarios_per_s")):
+        t = float(np.median(_flat(times["one" if threads == 1 else "all"])))
         out[key] = n_scen / t
         out[f"seconds_{threads}_threads"] = t
-        out["threads"] = threads
-        bad = sum(r["status"] != "ok" for r in rows)
-        if bad:
-            log(f"batch: {bad} of {n_scen} scenarios diverged")
-    numba.set_num_threads(n_threads)
-    out["parallel_speedup"] = out["scenarios_per_s"] / out["single_thread_scenarios_per_s"]
+    out["threads"] = n_threads
+    if max(bad):
+        log(f"batch: {max(bad)} of {n_scen} scenarios diverged")
+    out["parallel_speedup"] = _round_ratio(times["one"], times["all"])
     # the peer in the same run: one scenario per thread (no lanes), all threads
-    simulate_batch(model, design, scs[:4], lanes=False)
-    ts = []
-    for _ in range(max(1, reps // 2)):
-        t0 = time.perf_counter()
-        simulate_batch(model, design, scs, lanes=False)
-        ts.append(time.perf_counter() - t0)
-    out["per_scenario_path_scenarios_per_s"] = n_scen / float(np.median(ts))
-    out["lanes_speedup"] = out["scenarios_per_s"] / out["per_scenario_path_scenarios_per_s"]
+    out["per_scenario_path_scenarios_per_s"] = n_scen / float(np.median(_flat(times["per_scenario"])))
+    out["lanes_speedup"] = _round_ratio(times["per_scenario"], times["all"])
     # where the time goes: the Python preparation of each scenario (resolve, plant parameters, packing),
     # measured on the same scenarios cut to 2 ms (2 control samples: the compiled part is negligible)
     short = [sc.with_(duration=2 * STEP) for sc in scs]
@@ -348,36 +389,51 @@ def batch_by_law(bundle, n_scen, reps, log) -> dict:
     scs = batch_scenarios(model, n_scen)
     sc1 = Scenario(payload=PAYLOAD, duration=DURATION, step=STEP, control_period=STEP)
     n_threads = numba.config.NUMBA_NUM_THREADS
-    out = {}
+    designs = {}
     for law, opts in BATCH_LAWS.items():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the thesis move's jerk steps (reported by the design)
-            d = make_design(bundle.decomposition, DesignOptions(controller=law, **(tuned if opts == "tuned" else opts)),
-                            traj)
-        simulate(model, d, sc1)
-        walls = [simulate(model, d, sc1).wall_time_s for _ in range(max(5, 3 * reps))]
-        simulate_batch(model, d, scs[:4])  # warm-up (compile or cache load)
-        row = {"single_run_ms": 1e3 * float(np.median(walls))}
-        for threads in (1, n_threads):
+            designs[law] = make_design(bundle.decomposition,
+                                       DesignOptions(controller=law, **(tuned if opts == "tuned" else opts)), traj)
+        simulate(model, designs[law], sc1)
+        simulate_batch(model, designs[law], scs[:4])  # warm-up (compile or cache load)
+    diverged = {}
+
+    def single(d):
+        return lambda: float(simulate(model, d, sc1).wall_time_s)
+
+    def on(law, threads):
+        def run():
             numba.set_num_threads(threads)
-            ts = []
-            for _ in range(reps):
-                t0 = time.perf_counter()
-                rows = simulate_batch(model, d, scs)
-                ts.append(time.perf_counter() - t0)
-            row["single_thread_scenarios_per_s" if threads == 1 else "scenarios_per_s"] = n_scen / float(np.median(ts))
-        numba.set_num_threads(n_threads)
-        row["threads"] = n_threads
-        row["parallel_speedup"] = row["scenarios_per_s"] / row["single_thread_scenarios_per_s"]
-        # one thread's cost of a scenario over the single run's compiled loop (the same 5 s run)
-        row["single_thread_cost_over_single_run"] = 1e3 / row["single_thread_scenarios_per_s"] / row["single_run_ms"]
-        row["diverged"] = sum(r["status"] != "ok" for r in rows)
+            rows = simulate_batch(model, designs[law], scs)
+            diverged[law] = sum(r["status"] != "ok" for r in rows)
+        return run
+
+    # every law's single run, one-thread batch and all-thread batch in turn, round after round (see
+    # _interleaved): each ratio compares times of one round, seconds apart
+    timed = {}
+    for law in BATCH_LAWS:
+        timed[(law, "single")] = (single(designs[law]), max(3, reps), reps)
+        timed[(law, 1)] = (on(law, 1), 1, reps)
+        timed[(law, n_threads)] = (on(law, n_threads), 1, reps)
+    times = _interleaved(timed, reps)
+    numba.set_num_threads(n_threads)
+    out = {}
+    for law in BATCH_LAWS:
+        one, all_, sgl = times[(law, 1)], times[(law, n_threads)], times[(law, "single")]
+        row = {"single_run_ms": 1e3 * float(np.median(_flat(sgl))),
+               "single_thread_scenarios_per_s": n_scen / float(np.median(_flat(one))),
+               "scenarios_per_s": n_scen / float(np.median(_flat(all_))), "threads": n_threads,
+               "parallel_speedup": _round_ratio(one, all_), "timing_rounds": reps}
+        # one thread's cost of a scenario over the single run's compiled loop (the same 5 s run), per round
+        row["single_thread_cost_over_single_run"] = _round_ratio(one, sgl) / n_scen
+        row["diverged"] = diverged[law]
         out[law] = row
         log(f"batch_by_law {law}: {row['scenarios_per_s']:,.0f}/s on {n_threads} threads, "
-            f"{row['single_thread_scenarios_per_s']:,.0f}/s on one, single run {row['single_run_ms']:.2f} ms")
-    loc = out["local"]["single_thread_scenarios_per_s"]
+            f"{row['single_thread_scenarios_per_s']:,.0f}/s on one, single run {row['single_run_ms']:.2f} ms, "
+            f"cost ratio {row['single_thread_cost_over_single_run']:.3f}, speed-up {row['parallel_speedup']:.2f}")
     for law, row in out.items():
-        row["single_thread_cost_over_local"] = loc / row["single_thread_scenarios_per_s"]
+        row["single_thread_cost_over_local"] = _round_ratio(times[(law, 1)], times[("local", 1)])
     return out
 
 
@@ -695,7 +751,8 @@ def main(argv=None) -> int:
         return _arms_section(args, reps, log)
 
     results = {"machine": machine(), "versions": versions(),
-               "note": "medians over repetitions in one run; *_ratio = peer time / manipctl_ms"}
+               "note": "medians over repetitions in one run; *_ratio = the median over timing rounds of (peer time / "
+                       "manipctl time in the same round): manipctl and its peers are timed in turn, round after round"}
     log(f"machine: {results['machine']}")
     b3 = _single_runs(results, args, reps, log)
     results.setdefault("puma560", None)  # no puma560 design: its row stays empty
