@@ -591,8 +591,10 @@ _README = """## Performance
 simulates the same trajectory, times each over several repetitions in one run and writes
 `benchmarks/results.json`. Scenario: a 5 s run, 1 ms control period, one RK4 step of 1 ms per sample,
 plant model A (links, reflected rotor inertia, viscous friction and the armature circuit), payload
-10 kg, the `local` decentralized robust controller. Medians; "x manipctl" is the peer's time over
-manipctl's compiled loop.
+10 kg, the `local` decentralized robust controller. Times are medians; manipctl and its peers are timed in
+turn, round after round, and "x manipctl" is the median over the rounds of the peer's time over manipctl's
+compiled loop in the same round (this machine's speed changes within minutes, so a ratio compares times taken
+seconds apart).
 
 Machine: {machine}; {versions}.
 
@@ -618,7 +620,8 @@ Machine: {machine}; {versions}.
   {rec3:.1f} ms / {rec6:.1f} ms).
 * **Batches.** `simulate_batch` of {nb:,} puma3 scenarios (payload and link-mass scale sampled),
   metrics only, end to end, in a fresh process: {bps:,.0f} scenarios/s on {bthreads} threads, {bps1:,.0f}/s on
-  one thread (parallel speed-up {bsp:.2f}; medians of 5). The same batch in the benchmark's own process,
+  one thread (parallel speed-up {bsp:.2f}: one and two threads in turn, the median of 5 rounds' ratios). The same
+  batch in the benchmark's own process,
   after the peers ran there: {aps:,.0f}/s on {bthreads} threads, {aps1:,.0f}/s on one (speed-up {asp:.2f}).
   The two-thread figure varies between runs on this machine (3,004-4,767/s seen for the same code).
   10,000 scenarios peak at {rss:.0f} MiB resident. Model-A batches run

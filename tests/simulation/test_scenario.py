@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
@@ -50,6 +51,39 @@ from manipctl.simulation.scenario import (
 def test_invalid_fields_raise_config_error_naming_the_field(kwargs, message):
     with pytest.raises(ConfigError, match=re.escape(message)):
         Scenario(**kwargs)
+
+
+def _fields(sc):
+    return {f.name: getattr(sc, f.name) for f in dataclasses.fields(sc)}
+
+
+@pytest.mark.parametrize("changes", [
+    {},
+    {"payload": 3, "seed": 7, "name": "s-7"},
+    {"parameter_scale": ParameterScale(link_mass=(1.05, 0.95, 1.0), resistance=np.float64(1.1))},
+    {"parameter_scale": ParameterScale()},
+    {"noise_q": np.array([1e-4, 0.0, 2e-4]), "control_period": 2e-3},
+    {"perturbation": 0.5},
+])
+def test_with_equals_dataclasses_replace(changes):
+    """Scenario.with_ copies the fields itself (no dataclasses.replace): the same normalised fields, the same
+    types, and the same errors."""
+    base = Scenario(payload=2.0, voltage_limit=[30.0, 40.0, 20.0], noise_q=1e-4, control_period=1e-3, seed=3,
+                    parameter_scale=ParameterScale(inductance=0.9))
+    fast, ref = base.with_(**changes), dataclasses.replace(base, **changes)
+    assert type(fast) is Scenario and fast == ref
+    assert {k: (type(v), v) for k, v in _fields(fast).items()} == {k: (type(v), v) for k, v in _fields(ref).items()}
+
+
+def test_with_rejects_what_replace_rejects():
+    base = Scenario()
+    with pytest.raises(ConfigError, match=re.escape("scenario: payload: must be >= 0")):
+        base.with_(payload=-1.0)
+    with pytest.raises(ConfigError, match=re.escape("scenario: parameter_scale: must be a ParameterScale")):
+        base.with_(parameter_scale=3.0)
+    with pytest.raises(TypeError, match="paylod"):
+        base.with_(paylod=1.0)
+    assert base == Scenario()  # the original is untouched
 
 
 def test_parameter_scale_rejects_non_positive():

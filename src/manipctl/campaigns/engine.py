@@ -230,7 +230,7 @@ def scenario_for_draw(campaign: Campaign, draw: Draw, base=None):
     ps: dict[str, Any] = {}
     for a in campaign.space.axes:
         v = draw.values[a.name]
-        one = float(v[0]) if len(v) == 1 else tuple(float(x) for x in v)
+        one = float(v[0]) if len(v) == 1 else tuple(map(float, v.tolist()))
         if a.name == "payload":
             kw["payload"] = one
         elif a.name == "control_period":

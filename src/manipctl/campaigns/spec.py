@@ -201,12 +201,12 @@ class Axis:
 
     def in_domain(self, values: np.ndarray) -> bool:
         v = np.asarray(values, dtype=float)
-        if not np.all(np.isfinite(v)):
+        if not np.isfinite(v).all():  # the array methods: np.all's dispatch costs more than these few values
             return False
         if self.domain == "positive":
-            return bool(np.all(v > 0.0))
+            return bool((v > 0.0).all())
         if self.domain == "nonneg":
-            return bool(np.all(v >= 0.0))
+            return bool((v >= 0.0).all())
         return True
 
 

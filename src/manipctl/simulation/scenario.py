@@ -66,6 +66,9 @@ def _fail(name: str, problem: str, value: Any = None, show: bool = True) -> Scen
 
 
 def _is_real(x: Any) -> bool:
+    t = type(x)
+    if t is float or t is int:  # the common case, without the ABC check
+        return True
     return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
 
 
@@ -81,6 +84,9 @@ def _checked(name: str, check, value: Any, **kwargs: Any) -> Any:
 def _real(value: Any, name: str, *, positive: bool = False, nonneg: bool = False) -> float:
     """:func:`manipctl.checks.number` of ``value`` (a 0-d array as its item), as :func:`_checked` (called
     directly: a Scenario checks about twenty numbers)."""
+    if type(value) is float and math.isfinite(value) and not (positive and value <= 0.0) \
+            and not (nonneg and value < 0.0):
+        return value  # what number() gives a valid float: the common case first
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value.item()
     problems: list[str] = []
@@ -247,14 +253,15 @@ class ParameterScale:
     inductance: float | tuple[float, ...] = 1.0
 
     def __post_init__(self):
-        for f in fields(self):
-            object.__setattr__(self, f.name,
-                               _scalar_or_vector(getattr(self, f.name), f"parameter_scale.{f.name}",
-                                                 positive=True))
+        for name in _SCALE_FIELDS:
+            object.__setattr__(self, name,
+                               _scalar_or_vector(getattr(self, name), f"parameter_scale.{name}", positive=True))
 
     @property
     def is_identity(self) -> bool:
-        return all(np.all(np.asarray(getattr(self, f.name)) == 1.0) for f in fields(self))
+        # every field is a float or a tuple of floats (__post_init__)
+        return all(v == 1.0 if type(v) is float else all(x == 1.0 for x in v)
+                   for v in (getattr(self, name) for name in _SCALE_FIELDS))
 
     def apply(self, robot: Robot) -> Robot:
         """The robot with its parameters scaled (a new frozen :class:`Robot`).
@@ -747,8 +754,19 @@ class Scenario:
         return cls(**kw)
 
     def with_(self, **changes) -> Scenario:
-        """A copy with some fields changed (validated again)."""
-        return replace(self, **changes)
+        """A copy with some fields changed (validated again).
+
+        ``dataclasses.replace`` without its per-field bookkeeping (a campaign makes one scenario per draw):
+        the fields, the changes over them, then the same ``__post_init__``; an unknown name goes through
+        ``replace`` itself, for its ``TypeError``."""
+        if not (_WITH_COPIES and changes.keys() <= _FIELD_SET):
+            return replace(self, **changes)
+        values = {name: getattr(self, name) for name in _FIELD_NAMES}
+        values.update(changes)
+        new = object.__new__(type(self))
+        new.__dict__.update(values)
+        new.__post_init__()
+        return new
 
 
 def _current_limit_field(value):
@@ -783,6 +801,10 @@ def _has_negative_zero(v) -> bool:
 
 
 _SCALE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ParameterScale))
+#: Scenario's fields, for :meth:`Scenario.with_` (which copies them itself while every one is an __init__ field).
+_FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Scenario))
+_FIELD_SET = frozenset(_FIELD_NAMES)
+_WITH_COPIES = all(f.init for f in fields(Scenario))
 #: The sensing fields and their defaults: :meth:`Scenario.to_dict` leaves them out at these values.
 _SENSING_DEFAULTS: dict[str, Any] = {"sensing": "ideal", "encoder_counts": 8000, "encoder_side": "motor",
                                      "observer": None, "observer_cutoff": None, "observer_jerk": None,
