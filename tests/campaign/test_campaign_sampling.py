@@ -16,7 +16,7 @@ from manipctl.campaigns.engine import (
     scenario_for_draw,
     simulate_chunk,
 )
-from manipctl.campaigns.spec import campaign_from_dict
+from manipctl.campaigns.spec import campaign_from_dict, stream
 from manipctl.errors import ConfigError
 
 N_JOINTS = 3
@@ -42,6 +42,22 @@ def test_draws_come_from_the_documented_stream():
         np.testing.assert_array_equal(d.values["scale.motor.resistance"], rng.normal(1.0, 0.05, 3))
         rng = np.random.default_rng([7, sid, zlib.crc32(b"noise_seed")])
         assert d.noise_seed == rng.integers(0, 2**63)
+
+
+@pytest.mark.parametrize("words", [(0, 0, 0), (7, 123, 2**32 - 1), (2**32, 5, 6), (2**63 - 1, 0, 1),
+                                   (7, 2**32 + 3, zlib.crc32(b"payload"))])
+def test_stream_is_default_rng_of_the_words(words):
+    """spec.stream passes words below 2**32 as one uint32 array: the same stream as numpy's list form."""
+    ref = np.random.default_rng(list(words))
+    got = stream(*words)
+    np.testing.assert_array_equal(got.random(8), ref.random(8))
+    assert got.integers(0, 2**63) == ref.integers(0, 2**63)
+
+
+def test_draws_with_a_seed_above_32_bits_come_from_the_documented_stream():
+    c = _campaign(seed=2**40 + 5)
+    d = c.space.draw(3, N_JOINTS)
+    assert d.values["payload"][0] == np.random.default_rng([2**40 + 5, 3, zlib.crc32(b"payload")]).uniform(0.0, 20.0)
 
 
 def test_draws_do_not_depend_on_order_or_on_other_axes():

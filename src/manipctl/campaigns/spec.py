@@ -82,6 +82,7 @@ __all__ = [
     "campaign_from_dict",
     "load_campaign",
     "parse_campaign_text",
+    "stream",
 ]
 
 #: Format tag of campaign manifests (bumped when the layout changes).
@@ -210,6 +211,17 @@ class Axis:
         return True
 
 
+def stream(*words: int) -> np.random.Generator:
+    """``numpy.random.default_rng(list(words))``: the random stream of a (seed, scenario id, key) triple.
+
+    numpy's SeedSequence reads each Python int of a list as its 32-bit words (one word below 2**32), so when
+    every word fits in 32 bits the same entropy goes in as one uint32 array: the same stream, without the
+    per-int conversion (a generator in ~12 us instead of ~17 us; a campaign makes four per scenario)."""
+    if all(0 <= w < 2**32 for w in words):
+        return np.random.default_rng(np.array(words, dtype=np.uint32))
+    return np.random.default_rng(list(words))
+
+
 #: Stream key of the measurement-noise seed of a scenario (``Scenario.seed``).
 NOISE_SEED_KEY = zlib.crc32(b"noise_seed")
 
@@ -299,7 +311,7 @@ class ScenarioSpace:
             resampled += tries
             if why and not reason:
                 reason = why
-        noise_seed = int(np.random.default_rng([self.seed, int(scenario_id), NOISE_SEED_KEY]).integers(0, 2**63))
+        noise_seed = int(stream(self.seed, int(scenario_id), NOISE_SEED_KEY).integers(0, 2**63))
         return Draw(scenario=int(scenario_id), grid_point=int(g), values=values, resampled=resampled,
                     valid=not reason, reason=reason, noise_seed=noise_seed)
 
@@ -317,7 +329,7 @@ class ScenarioSpace:
             return np.full(size, d.params[0]), 0, ""
         if d.is_grid:
             return np.full(size, d.params[gpos[a.name]]), 0, ""
-        rng = np.random.default_rng([self.seed, scenario_id, a.stream_key])
+        rng = stream(self.seed, scenario_id, a.stream_key)
         v = d.draw(rng, size)
         tries = 0
         while not a.in_domain(v):
