@@ -24,6 +24,7 @@ LAYERS: dict[str, int] = {
     "errors": 0,         # the exception classes; imports nothing of manipctl
     "serialization": 0,  # canonical JSON and content hashes; imports nothing of manipctl
     "_jit": 0,           # numba plumbing: cache keys and compile lock, intrinsics, vector width, thread pool
+    "_lazy": 0,          # package attributes loaded on first access; imports nothing of manipctl
     "children": 0,       # child processes that die with their parent; imports nothing of manipctl
     "limits": 1,         # the stated ranges of every input and their checks; imports errors
     "checks": 1,         # one way to report a configuration file's problems; imports errors

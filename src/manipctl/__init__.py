@@ -16,6 +16,7 @@ import types
 from typing import TYPE_CHECKING
 
 import manipctl.design as _design_package  # cheap: the package loads its names on first use
+from manipctl._lazy import lazy_attributes
 from manipctl.errors import ConfigError, DesignError, ManipctlError, RobotFileError, SimulationError
 
 __version__ = "0.1.0"
@@ -80,17 +81,5 @@ _design_package.__class__ = _DesignPackage
 design = _design_package
 
 
-def __getattr__(name: str):
-    """Lazy access to the public API (importing manipctl stays cheap: no numba, no scipy)."""
-    if name in _LAZY:
-        import importlib
-
-        mod, attr = _LAZY[name]
-        value = getattr(importlib.import_module(mod), attr)
-        globals()[name] = value  # later accesses skip this function
-        return value
-    raise AttributeError(f"module 'manipctl' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+# lazy access to the public API (importing manipctl stays cheap: no numba, no scipy)
+__getattr__, __dir__ = lazy_attributes(__name__, globals(), _LAZY)

@@ -219,7 +219,8 @@ def test_local_cluster_records_divergence_exit_1(tmp_path, serial_reference, cap
 def test_a_workers_start_imports_neither_xarray_nor_scipy_optimize(tmp_path, contexts_for):
     """What a worker imports before its first chunk stays light: the campaign engine without xarray and
     pandas (run folders only), a chunk's context (a design) unpickled without scipy.optimize (the design
-    methods import it where they run); the warm-up task imports pandas (pyarrow builds tables with it)."""
+    methods import it where they run) and without pydantic (the robot files' schema: a Robot unpickles
+    without the loader); the warm-up task imports pandas (pyarrow builds tables with it)."""
     import pickle
 
     from manipctl.campaigns.spec import campaign_from_dict
@@ -229,7 +230,7 @@ def test_a_workers_start_imports_neither_xarray_nor_scipy_optimize(tmp_path, con
     path.write_bytes(pickle.dumps(ctx))
     code = f"""
 import pickle, sys
-heavy = ("xarray", "pandas", "scipy.optimize")
+heavy = ("xarray", "pandas", "scipy.optimize", "pydantic")
 import manipctl.campaigns.engine as engine
 print(sorted(m for m in heavy if m in sys.modules))
 ctx = pickle.loads(open({str(path)!r}, "rb").read())

@@ -25,8 +25,9 @@ spec, and raise :class:`manipctl.errors.DesignError` on input they cannot proces
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from manipctl._lazy import lazy_attributes
 
 # Names are loaded on first use (PEP 562): the simulator imports only ``manipctl.design.runtime``, and
 # importing this package eagerly would pull in scipy.signal / scipy.stats (~0.6 s) for every run.
@@ -54,15 +55,4 @@ if TYPE_CHECKING:  # pragma: no cover
     from manipctl.design.types import Certificate, ControllerDesign, SubsystemDesign  # noqa: F401
 
 
-def __getattr__(name: str):
-    target = _LAZY.get(name)
-    if target is None:
-        raise AttributeError(f"module 'manipctl.design' has no attribute {name!r}")
-    module = importlib.import_module(target)
-    value = module if target.rsplit(".", 1)[1] == name else getattr(module, name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_attributes(__name__, globals(), _LAZY)

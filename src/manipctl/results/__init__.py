@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from manipctl._lazy import lazy_attributes
+
 #: public name -> module, imported on first access
 _LAZY = {
     "METRIC_NAMES": "manipctl.results.metrics",
@@ -29,15 +31,4 @@ if TYPE_CHECKING:
     from manipctl.simulation.result import SimResult
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'manipctl.results' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_attributes(__name__, globals(), _LAZY)

@@ -50,7 +50,6 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numba import njit
 
-from manipctl.description import load_robot
 from manipctl.description.robot import Robot
 from manipctl.dynamics.integrated import IntegratedModel, build_model
 from manipctl.errors import ConfigError, SimulationError
@@ -594,6 +593,8 @@ def as_model(model_or_robot: IntegratedModel | Robot | str) -> IntegratedModel:
     """An :class:`IntegratedModel` from a model, a :class:`Robot` or a catalog name / path."""
     if isinstance(model_or_robot, IntegratedModel):
         return model_or_robot
+    from manipctl.description import load_robot  # here: running a model needs no robot-file schema (pydantic)
+
     return build_model(load_robot(model_or_robot))
 
 
