@@ -63,9 +63,10 @@ def campaign_dict(samples: int, duration: float, step: float | None, design_samp
     }
 
 
-def _round(args, campaign, ctx, base, n, traj, tmp: Path, client=None) -> dict:
+def _round(args, campaign, ctx, base, n, traj, tmp: Path, design_s: float, client=None) -> dict:
     """One direct call and one campaign on the same scenarios, one after the other (the campaign on
-    ``client``'s cluster if given, else on its own local cluster)."""
+    ``client``'s cluster if given, else on its own local cluster); ``design_s`` is the direct call's warm design
+    time (for ``ratio_incl_design``)."""
     from manipctl.simulation import simulate_batch
     from manipctl.campaigns.engine import read_results, run_campaign, scenario_for_draw
 
@@ -108,7 +109,7 @@ def _round(args, campaign, ctx, base, n, traj, tmp: Path, client=None) -> dict:
     table = read_results(folder)
     if not args.skip_direct:
         out["ratio"] = out["campaign_s"] / out["direct_s"]
-        out["ratio_incl_design"] = out["campaign_s"] / (args.design_s + out["build_scenarios_s"] + out["direct_s"])
+        out["ratio_incl_design"] = out["campaign_s"] / (design_s + out["build_scenarios_s"] + out["direct_s"])
         camp = table[[f"max_abs_error[{j}]" for j in campaign.joint_names]].to_numpy(dtype=float)
         out["identical"] = bool(np.array_equal(direct, camp, equal_nan=True))
     out["campaign_per_scenario_ms"] = 1e3 * out["campaign_s"] / args.samples
@@ -164,7 +165,7 @@ def main(argv=None) -> int:
         # the design once more, warm (the first one above loaded or compiled its kernels)
         t0 = time.perf_counter()
         ctx = make_design(campaign, campaign.designs[0])
-        out["design_s"] = args.design_s = time.perf_counter() - t0
+        out["design_s"] = time.perf_counter() - t0
 
         client = cluster = None
         if args.running_cluster:
@@ -182,7 +183,7 @@ def main(argv=None) -> int:
         rounds = []
         try:
             for _ in range(max(1, args.rounds)):
-                rounds.append(_round(args, campaign, ctx, base, n, traj, Path(tmp), client))
+                rounds.append(_round(args, campaign, ctx, base, n, traj, Path(tmp), out["design_s"], client))
         finally:
             if client is not None:
                 _close(client, cluster)

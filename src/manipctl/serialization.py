@@ -256,7 +256,7 @@ def _nonfinite_paths(v: Any, path: str, bad: list[str]) -> None:
         if not math.isfinite(float(v)):
             bad.append(path or "(top level)")
     elif isinstance(v, np.ndarray):
-        if v.dtype.kind in "fc" and not np.isfinite(v).all():
+        if v.dtype.kind == "f" and not np.isfinite(v).all():  # complex entries are not floats: never reported
             _nonfinite_paths(v.tolist(), path, bad)
     elif isinstance(v, Mapping):
         for k, x in v.items():
