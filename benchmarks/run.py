@@ -324,7 +324,8 @@ def batch(bundle, design, n_scen, reps, log):
     simulate_batch(model, design, scs[:4])  # warm-up (cache load)
     from manipctl._jit import simd
 
-    out = {"n_scenarios": n_scen, "scenario": "puma3 local, 5 s at 1 ms, payload U(0, 20) kg x link-mass scale U(0.9, 1.1)",
+    out = {"n_scenarios": n_scen, "timing_rounds": reps,
+           "scenario": "puma3 local, 5 s at 1 ms, payload U(0, 20) kg x link-mass scale U(0.9, 1.1)",
            "vector_width_bits": simd.vector_width(), "vector_width": simd.status()}
     n_threads = numba.config.NUMBA_NUM_THREADS
     simulate_batch(model, design, scs[:4], lanes=False)
@@ -620,9 +621,8 @@ Machine: {machine}; {versions}.
   {rec3:.1f} ms / {rec6:.1f} ms).
 * **Batches.** `simulate_batch` of {nb:,} puma3 scenarios (payload and link-mass scale sampled),
   metrics only, end to end, in a fresh process: {bps:,.0f} scenarios/s on {bthreads} threads, {bps1:,.0f}/s on
-  one thread (parallel speed-up {bsp:.2f}: one and two threads in turn, the median of 5 rounds' ratios). The same
-  batch in the benchmark's own process,
-  after the peers ran there: {aps:,.0f}/s on {bthreads} threads, {aps1:,.0f}/s on one (speed-up {asp:.2f}).
+  one thread (parallel speed-up {bsp:.2f}: one and two threads in turn, the median of {brounds} rounds' ratios).
+  The same batch in the benchmark's own process, after the peers ran there: {aps:,.0f}/s on {bthreads} threads, {aps1:,.0f}/s on one (speed-up {asp:.2f}).
   The two-thread figure varies between runs on this machine (3,004-4,767/s seen for the same code).
   10,000 scenarios peak at {rss:.0f} MiB resident. Model-A batches run
   in lane blocks of 64 scenarios (`manipctl.simulation.lanes`: the generated dynamics and the
@@ -653,7 +653,7 @@ def readme_section(res: dict) -> str:
         dev3=p3["max_abs_dev_rad"], dev6=p6.get("max_abs_dev_rad", float("nan")),
         rec3=p3["manipctl_recursive_ms"], rec6=p6.get("manipctl_recursive_ms", float("nan")),
         np3=p3.get("dynamics_params", "?"), nb=b["n_scenarios"], bps=b["scenarios_per_s"], bthreads=b["threads"], bps1=b["single_thread_scenarios_per_s"],
-        bsp=b["parallel_speedup"], rss=m["peak_rss_mib"], lsp=b["lanes_speedup"],
+        bsp=b["parallel_speedup"], brounds=b["timing_rounds"], rss=m["peak_rss_mib"], lsp=b["lanes_speedup"],
         pps=b["per_scenario_path_scenarios_per_s"], vw=b.get("vector_width", "?"),
         aps=b.get("after_peers_in_process", {}).get("scenarios_per_s", float("nan")),
         aps1=b.get("after_peers_in_process", {}).get("single_thread_scenarios_per_s", float("nan")),
